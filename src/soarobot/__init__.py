@@ -1,0 +1,20 @@
+"""soarobot: Spatial Operator Algebra models of serial robots, validated against Pinocchio and MuJoCo.
+
+The public API is importable from here; the modules say which thesis chapter they implement.
+"""
+
+from .chain import SerialChain, check_link_inertia
+from .dynamics import (GRAVITY, Operators, bias_forces, coriolis_matrix, forward_dynamics, gravity_torques,
+                       inverse_dynamics, kinetic_energy, mass_matrix, mass_regressor, operators, tip_acceleration)
+from .errors import SoarobotError
+from .kinematics import (Kinematics, damped_pinv, forward_kinematics, inverse_kinematics, jacobian,
+                         link_velocities, tip_pose, velocity_ik)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "GRAVITY", "Kinematics", "Operators", "SerialChain", "SoarobotError", "bias_forces", "check_link_inertia",
+    "coriolis_matrix", "damped_pinv", "forward_dynamics", "forward_kinematics", "gravity_torques",
+    "inverse_dynamics", "inverse_kinematics", "jacobian", "kinetic_energy", "link_velocities", "mass_matrix",
+    "mass_regressor", "operators", "tip_acceleration", "tip_pose", "velocity_ik",
+]

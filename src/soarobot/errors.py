@@ -1,0 +1,45 @@
+"""The one exception type soarobot raises for bad input, and the checks that raise it."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class SoarobotError(ValueError):
+    """Bad input to soarobot: a model, an array, a file or a setting that cannot be used.
+
+    It subclasses ValueError so that callers who only know the standard library can still catch it.
+    The message names the offending link, joint, field or value.
+    """
+
+
+def as_vector(x, n: int, name: str) -> np.ndarray:
+    """Return ``x`` as a finite float64 vector of length ``n``, or raise naming ``name``."""
+    a = np.asarray(x, dtype=np.float64)
+    if a.shape != (n,):
+        raise SoarobotError(f"{name} must have shape ({n},), got {a.shape}")
+    if not np.isfinite(a).all():
+        bad = int(np.flatnonzero(~np.isfinite(a))[0])
+        raise SoarobotError(f"{name}[{bad}] is {a[bad]}: every entry must be finite")
+    return a
+
+
+def as_batch(x, n: int, name: str) -> np.ndarray:
+    """Return ``x`` as a finite float64 array of shape (N, n), or raise naming ``name``."""
+    a = np.asarray(x, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != n:
+        raise SoarobotError(f"{name} must have shape (N, {n}), got {a.shape}")
+    if not np.isfinite(a).all():
+        row, col = (int(i[0]) for i in np.nonzero(~np.isfinite(a)))
+        raise SoarobotError(f"{name}[{row}, {col}] is {a[row, col]}: every entry must be finite")
+    return np.ascontiguousarray(a)
+
+
+def as_matrix(x, shape: tuple[int, ...], name: str) -> np.ndarray:
+    """Return ``x`` as a finite float64 array of exactly ``shape``, or raise naming ``name``."""
+    a = np.asarray(x, dtype=np.float64)
+    if a.shape != tuple(shape):
+        raise SoarobotError(f"{name} must have shape {tuple(shape)}, got {a.shape}")
+    if not np.isfinite(a).all():
+        raise SoarobotError(f"{name} has entries that are not finite: {a}")
+    return a

@@ -1,0 +1,111 @@
+"""Test helpers: Pinocchio models of our chains, example-robot-data arms, random chains."""
+
+from __future__ import annotations
+
+import os
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+import soarobot as so
+from soarobot.export import write_urdf
+
+
+def erd_dir() -> Path:
+    """The example-robot-data robots folder (the wheel ships data only, under cmeel.prefix)."""
+    dist = metadata.distribution("example-robot-data")
+    for f in dist.files or []:
+        s = str(f)
+        if s.endswith("robots/ur_description/urdf/ur5_robot.urdf"):
+            return Path(dist.locate_file(f)).parents[2]
+    raise RuntimeError("example-robot-data is installed but its robots folder was not found")
+
+
+# (name, URDF path inside robots/, tip_link or None)
+ERD_ARMS = [
+    ("ur3", "ur_description/urdf/ur3_robot.urdf", None),
+    ("ur5", "ur_description/urdf/ur5_robot.urdf", None),
+    ("ur10", "ur_description/urdf/ur10_robot.urdf", None),
+    ("panda", "panda_description/urdf/panda.urdf", "panda_hand_tcp"),
+    ("xarm7", "xarm_description/urdf/xarm7.urdf", None),
+    ("z1", "z1_description/urdf/z1.urdf", None),
+    ("kinova", "kinova_description/robots/kinova.urdf", None),
+    ("so100", "so_arm_description/urdf/so100.urdf", None),
+]
+
+
+def erd_path(rel: str) -> str:
+    return str(erd_dir() / rel)
+
+
+def pin_model(urdf_path: str, chain: so.SerialChain):
+    """Pinocchio model of the URDF (no root joint), reduced to the chain's joints (others locked at 0),
+    with the chain's armature, and the frame id of the chain's tip."""
+    model = pin.buildModelFromUrdf(urdf_path)
+    lock = [model.getJointId(n) for n in model.names[1:] if n not in chain.joint_names]
+    if lock:
+        model = pin.buildReducedModel(model, lock, pin.neutral(model))
+    assert list(model.names[1:]) == list(chain.joint_names)
+    model.armature = np.array(chain.armature)
+    return model, model.getFrameId(chain.tip_name)
+
+
+def rel_err(a, b) -> float:
+    a, b = np.asarray(a), np.asarray(b)
+    return float(np.abs(a - b).max() / max(1.0, np.abs(b).max()))
+
+
+def random_state(chain: so.SerialChain, rng: np.random.Generator):
+    lo = np.where(np.isfinite(chain.lower), chain.lower, -np.pi)
+    hi = np.where(np.isfinite(chain.upper), chain.upper, np.pi)
+    q = rng.uniform(lo, hi)
+    return q, rng.normal(size=chain.dof), rng.normal(size=chain.dof)
+
+
+def random_chain(rng: np.random.Generator, n: int, prismatic_share: float = 0.3) -> so.SerialChain:
+    """A random serial chain: random joint types, axes and placements, full inertias with products of inertia."""
+    from soarobot.spatial import exp3
+
+    types, axes, placements, masses, coms, inertias = [], [], [], [], [], []
+    for k in range(n):
+        types.append("prismatic" if rng.random() < prismatic_share else "revolute")
+        a = rng.normal(size=3)
+        axes.append(a / np.linalg.norm(a))
+        T = np.eye(4)
+        T[:3, :3] = exp3(rng.normal(size=3))
+        T[:3, 3] = rng.normal(scale=0.3, size=3)
+        placements.append(T)
+        masses.append(rng.uniform(0.2, 5.0))
+        coms.append(rng.normal(scale=0.2, size=3))
+        # principal moments satisfying the triangle inequality, rotated
+        d = rng.uniform(0.01, 0.5, size=3)
+        d[2] = rng.uniform(abs(d[0] - d[1]), d[0] + d[1]) + 1e-3
+        Rr = exp3(rng.normal(size=3))
+        inertias.append(Rr @ np.diag(d) @ Rr.T)
+    tip = np.eye(4)
+    tip[:3, 3] = rng.normal(scale=0.2, size=3)
+    return so.SerialChain.build(
+        name="random", joint_names=[f"j{k}" for k in range(n)], link_names=[f"l{k}" for k in range(n + 1)],
+        joint_types=types, axes=axes, placements=placements, masses=masses, coms=coms, inertias=inertias,
+        lower=np.full(n, -2.0), upper=np.full(n, 2.0), tip=tip, tip_name="tip")
+
+
+def chain_and_pin(chain: so.SerialChain, tmp_dir) -> tuple:
+    """Write the chain as URDF, read it back with Pinocchio."""
+    path = os.path.join(str(tmp_dir), f"{chain.name}.urdf")
+    write_urdf(chain, path)
+    return pin_model(path, chain)
+
+
+def pin_q(model, q) -> np.ndarray:
+    """Our joint positions as a Pinocchio configuration (continuous joints take cos, sin)."""
+    out, i = [], 0
+    for j in model.joints[1:]:
+        if j.nq == 2:
+            out += [np.cos(q[i]), np.sin(q[i])]
+        else:
+            out.append(q[i])
+        i += 1
+    return np.array(out)
