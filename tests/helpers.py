@@ -81,7 +81,8 @@ def random_chain(rng: np.random.Generator, n: int, prismatic_share: float = 0.3)
         coms.append(rng.normal(scale=0.2, size=3))
         # principal moments satisfying the triangle inequality, rotated
         d = rng.uniform(0.01, 0.5, size=3)
-        d[2] = rng.uniform(abs(d[0] - d[1]), d[0] + d[1]) + 1e-3
+        lo, hi = abs(d[0] - d[1]), d[0] + d[1]
+        d[2] = lo + (hi - lo) * rng.uniform(0.05, 0.95)
         Rr = exp3(rng.normal(size=3))
         inertias.append(Rr @ np.diag(d) @ Rr.T)
     tip = np.eye(4)

@@ -273,14 +273,14 @@ def read_urdf_safely(path) -> bytes:
         raise SoarobotError(f"URDF {path} is {size} bytes, more than the {MAX_URDF_BYTES} accepted")
     with open(path, "rb") as f:
         data = f.read()
+    if b"<!DOCTYPE" in data or b"<!ENTITY" in data:
+        raise SoarobotError(f"URDF {path} declares a DOCTYPE or entities, which are not accepted")
     parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, dtd_validation=False,
                              huge_tree=False)
     try:
         root = etree.fromstring(data, parser=parser)
     except etree.XMLSyntaxError as e:
         raise SoarobotError(f"URDF {path} is not well-formed XML: {e}") from None
-    if root.getroottree().docinfo.doctype or b"<!ENTITY" in data:
-        raise SoarobotError(f"URDF {path} declares a DOCTYPE or entities, which are not accepted")
     if root.tag != "robot":
         raise SoarobotError(f"URDF {path}: root element is <{root.tag}>, expected <robot>")
     return data
@@ -356,9 +356,13 @@ def _chain_from_urdf(path, base_link, tip_link) -> SerialChain:
     def inertial_of(link_name):
         inert = links[link_name].inertial
         if inert is None or inert.mass is None or inert.mass == 0:
-            return 0.0, np.zeros(3), np.zeros((3, 3))
+            return 0.0, np.zeros(3), np.zeros((3, 3))  # a massless frame link
         T = _origin(inert.origin)
         I = np.array(inert.inertia, dtype=np.float64) if inert.inertia is not None else np.zeros((3, 3))
+        try:
+            check_link_inertia(link_name, float(inert.mass), I)
+        except SoarobotError as e:
+            raise SoarobotError(f"URDF {path}: {e}") from None
         return float(inert.mass), T[:3, 3], T[:3, :3] @ I @ T[:3, :3].T
 
     welded: list[str] = []

@@ -86,7 +86,8 @@ def log3(R) -> np.ndarray:
     check_rotation(R, "R")
     cos_t = min(1.0, max(-1.0, (np.trace(R) - 1.0) / 2.0))
     skew = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])  # = 2 sin θ ω
-    theta = math.acos(cos_t)
+    # atan2 of sin θ = |skew|/2 and cos θ is accurate over the whole range, where acos of eq. 2.16 is not near 0 and π.
+    theta = math.atan2(np.linalg.norm(skew) / 2.0, cos_t)
     if theta < _SMALL:
         return (0.5 + theta * theta / 12.0) * skew
     if math.pi - theta > 1e-3:
@@ -97,14 +98,12 @@ def log3(R) -> np.ndarray:
     axis = B[:, k] / math.sqrt(B[k, k])
     if axis @ skew < 0.0:
         axis = -axis
-    # Refine θ with both sin and cos: sin θ = |skew|/2 is accurate here where acos is not.
-    theta = math.atan2(np.linalg.norm(skew) / 2.0, cos_t)
     return theta * axis
 
 
 def left_jacobian3(w) -> np.ndarray:
     """The left Jacobian of SO(3), ``V(w) = I + (1−cos θ)/θ² ŵ + (θ−sin θ)/θ³ ŵ²``, which maps the
-    linear part of a twist to the translation of its exponential (eq. 2.34 in closed form)."""
+    linear part of a twist to the translation of its exponential (the series 2.28 summed in closed form)."""
     w = as_vector(w, 3, "w")
     W = hat(w)
     _, b, c = _rodrigues_coefficients(float(np.linalg.norm(w)))
