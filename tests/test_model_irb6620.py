@@ -107,9 +107,10 @@ def test_static_gravity_at_stretched_pose_within_limits(robot, k):
 
 
 def test_gravity_matches_a_hand_sum(robot):
-    """Joint-2 gravity torque = Σ m_i g × (horizontal COM distance from axis 2), at two poses."""
+    """Joint-2 holding torque = −Σ m_i g x_i (x_i: COM distance in front of axis 2; gravity's moment about +y
+    is +m g x), at two poses."""
     for q in (np.zeros(6), np.array([0.0, np.pi / 2, -np.pi / 2, 0.0, 0.0, 0.0])):
         kin = so.forward_kinematics(robot, q)
         coms = np.array([kin.p[i] + kin.R[i] @ robot.coms[i] for i in range(6)])
-        tau2 = sum(robot.masses[i] * 9.81 * (coms[i, 0] - kin.p[1][0]) for i in range(1, 6))
+        tau2 = -sum(robot.masses[i] * 9.81 * (coms[i, 0] - kin.p[1][0]) for i in range(1, 6))
         assert so.gravity_torques(robot, q)[1] == pytest.approx(tau2, rel=1e-12)

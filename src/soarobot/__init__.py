@@ -9,6 +9,8 @@ from .dynamics import (GRAVITY, Operators, bias_forces, coriolis_matrix, forward
 from .errors import SoarobotError
 from .kinematics import (Kinematics, damped_pinv, forward_kinematics, inverse_kinematics, jacobian,
                          link_velocities, tip_pose, velocity_ik)
+from .robots import (chain_from_parameters, irb6620_mjcf_path, irb6620_parameter_path, irb6620_scene_path,
+                     irb6620_urdf_path, load_irb6620, load_robot)
 
 __version__ = "0.1.0"
 
@@ -17,4 +19,6 @@ __all__ = [
     "coriolis_matrix", "damped_pinv", "forward_dynamics", "forward_kinematics", "gravity_torques",
     "inverse_dynamics", "inverse_kinematics", "jacobian", "kinetic_energy", "link_velocities", "mass_matrix",
     "mass_regressor", "operators", "tip_acceleration", "tip_pose", "velocity_ik",
+    "chain_from_parameters", "irb6620_mjcf_path", "irb6620_parameter_path", "irb6620_scene_path",
+    "irb6620_urdf_path", "load_irb6620", "load_robot",
 ]

@@ -1,0 +1,216 @@
+"""Robots that ship with soarobot (the ABB IRB 6620), parameter files, and resolving a ``--robot`` argument.
+
+A parameter file (TOML) is the human-readable source of a robot: joints parent to child, a tool frame
+and per-link mass properties, each with a ``source`` note. Its format is documented by the shipped
+example, ``models/irb6620/irb6620.toml``. The URDF and MJCF next to it are generated from it.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .chain import SerialChain
+from .errors import SoarobotError
+from .spatial import rpy_to_matrix
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:
+    import tomli as tomllib
+
+# models/ at the repository root is the one copy; src/soarobot/models links to it and the build
+# copies it into the package, so this path works for editable and plain installs alike.
+MODELS_DIR = Path(__file__).resolve().parent / "models"
+ROBOTS = ("irb6620",)
+
+_JOINT_KEYS = {"name", "parent", "child", "type", "xyz", "rpy", "rpy_deg", "axis", "range", "range_deg",
+               "max_speed", "max_speed_deg_s", "effort", "armature", "damping", "friction", "source"}
+_TOOL_KEYS = {"name", "parent", "xyz", "rpy", "rpy_deg", "source"}
+_LINK_KEYS = {"mass", "com", "inertia", "source"}
+_INERTIA_KEYS = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
+
+
+def irb6620_parameter_path() -> Path:
+    """The IRB 6620 parameter file, the source of every other IRB 6620 file."""
+    return _model_file("irb6620", "irb6620.toml")
+
+
+def irb6620_urdf_path() -> Path:
+    """The shipped IRB 6620 URDF (generated from the parameter file)."""
+    return _model_file("irb6620", "irb6620.urdf")
+
+
+def irb6620_mjcf_path() -> Path:
+    """The shipped IRB 6620 MJCF robot file (generated from the parameter file)."""
+    return _model_file("irb6620", "irb6620.xml")
+
+
+def irb6620_scene_path() -> Path:
+    """The shipped MuJoCo scene: the IRB 6620 robot file plus floor and light."""
+    return _model_file("irb6620", "scene.xml")
+
+
+def load_irb6620() -> SerialChain:
+    """The ABB IRB 6620-150/2.2 as a SerialChain (joint_1…joint_6, tip tool0), read from its parameter file."""
+    return chain_from_parameters(irb6620_parameter_path())
+
+
+def load_robot(spec, tip_link: str | None = None) -> SerialChain:
+    """Resolve a robot argument: a shipped robot's name (``"irb6620"``), a URDF path or a parameter file
+    (``.toml``). ``tip_link`` picks another tip link of the robot (``None``: the robot's own tip)."""
+    spec = os.fspath(spec)
+    if spec == "irb6620":
+        chain = load_irb6620()
+        if tip_link is None or tip_link == chain.tip_name:
+            return chain
+        return SerialChain.from_urdf(irb6620_urdf_path(), tip_link=tip_link)
+    ext = os.path.splitext(spec)[1].lower()
+    if ext not in (".urdf", ".toml"):
+        raise SoarobotError(f"robot {spec!r}: expected one of {list(ROBOTS)}, a .urdf file or a .toml parameter file")
+    if not os.path.isfile(spec):
+        raise SoarobotError(f"robot {spec!r}: no such file")
+    if ext == ".urdf":
+        return SerialChain.from_urdf(spec, tip_link=tip_link)
+    chain = chain_from_parameters(spec)
+    if tip_link is not None and tip_link != chain.tip_name:
+        raise SoarobotError(f"robot {spec!r}: a parameter file has one tip, {chain.tip_name!r}; "
+                            f"export it to URDF to choose tip {tip_link!r}")
+    return chain
+
+
+def chain_from_parameters(path) -> SerialChain:
+    """Read a parameter file (TOML) into a SerialChain, converting ``*_deg`` and ``*_deg_s`` entries to radians."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            doc = tomllib.load(f)
+    except OSError as e:
+        raise SoarobotError(f"parameter file {path}: cannot be read: {e.strerror}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise SoarobotError(f"parameter file {path}: not valid TOML: {e}") from None
+    where = f"parameter file {path}"
+    robot = _table(doc, "robot", where)
+    joints = doc.get("joint")
+    if not isinstance(joints, list) or not joints:
+        raise SoarobotError(f"{where}: needs at least one [[joint]] table")
+    links = _table(doc, "link", where)
+    tool = _table(doc, "tool", where)
+    base = _get(robot, "base_link", where + " [robot]", str)
+
+    names, link_names, types, axes, placements = [], [base], [], [], []
+    lower, upper, vel, eff, arm, damp, fric = [], [], [], [], [], [], []
+    masses, coms, inertias = [], [], []
+    for k, j in enumerate(joints):
+        jw = f"{where} joint #{k + 1}" + (f" {j['name']!r}" if isinstance(j.get("name"), str) else "")
+        _no_unknown(j, _JOINT_KEYS, jw)
+        names.append(_get(j, "name", jw, str))
+        parent, child = _get(j, "parent", jw, str), _get(j, "child", jw, str)
+        if parent != link_names[-1]:
+            raise SoarobotError(f"{jw}: parent {parent!r} must be the previous joint's child {link_names[-1]!r} "
+                                "(a serial chain, listed from the base)")
+        link_names.append(child)
+        types.append(_get(j, "type", jw, str))
+        placements.append(_frame(j, jw))
+        axes.append(_vec(j, "axis", jw))
+        lo, hi = _angle(j, "range", jw, 2, default=[-np.inf, np.inf])
+        lower.append(lo)
+        upper.append(hi)
+        vel.append(_angle(j, "max_speed", jw, 1, default=[np.inf])[0])
+        eff.append(_num(j, "effort", jw, np.inf))
+        arm.append(_num(j, "armature", jw, 0.0))
+        damp.append(_num(j, "damping", jw, 0.0))
+        fric.append(_num(j, "friction", jw, 0.0))
+        lw = f"{where} [link.{child}]"
+        lk = links.get(child)
+        if not isinstance(lk, dict):
+            raise SoarobotError(f"{lw}: missing (every moving link needs mass, com and inertia)")
+        _no_unknown(lk, _LINK_KEYS, lw)
+        masses.append(_num(lk, "mass", lw))
+        coms.append(_vec(lk, "com", lw))
+        inertias.append(_inertia(lk, lw))
+    tw = f"{where} [tool]"
+    _no_unknown(tool, _TOOL_KEYS, tw)
+    if _get(tool, "parent", tw, str) != link_names[-1]:
+        raise SoarobotError(f"{tw}: parent must be the last link {link_names[-1]!r}")
+    return SerialChain.build(
+        name=_get(robot, "name", where + " [robot]", str), joint_names=names, link_names=link_names,
+        joint_types=types, axes=axes, placements=placements, masses=masses, coms=coms, inertias=inertias,
+        lower=lower, upper=upper, velocity_limits=vel, effort_limits=eff, armature=arm, damping=damp,
+        friction=fric, tip=_frame(tool, tw), tip_name=_get(tool, "name", tw, str), source=str(path.resolve()))
+
+
+def _model_file(robot: str, name: str) -> Path:
+    p = MODELS_DIR / robot / name
+    if not p.is_file():
+        raise SoarobotError(f"model file {p} is missing: the soarobot installation is incomplete")
+    return p
+
+
+def _table(doc: dict, key: str, where: str) -> dict:
+    t = doc.get(key)
+    if not isinstance(t, dict):
+        raise SoarobotError(f"{where}: needs a [{key}] table")
+    return t
+
+
+def _no_unknown(t: dict, allowed: set, where: str) -> None:
+    extra = sorted(set(t) - allowed)
+    if extra:
+        raise SoarobotError(f"{where}: unknown key(s) {extra} (allowed: {sorted(allowed)})")
+
+
+def _get(t: dict, key: str, where: str, kind):
+    if key not in t:
+        raise SoarobotError(f"{where}: missing {key!r}")
+    if not isinstance(t[key], kind):
+        what = "number" if kind == (int, float) else kind.__name__
+        raise SoarobotError(f"{where}: {key!r} must be a {what}, got {t[key]!r}")
+    return t[key]
+
+
+def _num(t: dict, key: str, where: str, default=None) -> float:
+    if key not in t and default is not None:
+        return float(default)
+    v = _get(t, key, where, (int, float))
+    if isinstance(v, bool) or not np.isfinite(v):
+        raise SoarobotError(f"{where}: {key!r} must be a finite number, got {v!r}")
+    return float(v)
+
+
+def _vec(t: dict, key: str, where: str, n: int = 3, default=None) -> np.ndarray:
+    if key not in t and default is not None:
+        return np.array(default, dtype=np.float64)
+    if n == 1 and isinstance(t.get(key), (int, float)):
+        return np.array([_num(t, key, where)])
+    v = _get(t, key, where, list)
+    if len(v) != n or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+        raise SoarobotError(f"{where}: {key!r} must be a list of {n} numbers, got {v!r}")
+    return np.array(v, dtype=np.float64)
+
+
+def _angle(t: dict, key: str, where: str, n: int, default) -> np.ndarray:
+    """An angle entry given either in radians under ``key`` or in degrees under ``key_deg`` / ``key_deg_s``."""
+    deg_key = next((k for k in (f"{key}_deg", f"{key}_deg_s") if k in t), None)
+    if deg_key and key in t:
+        raise SoarobotError(f"{where}: give {key!r} or {deg_key!r}, not both")
+    if deg_key:
+        return np.deg2rad(_vec(t, deg_key, where, n))
+    return _vec(t, key, where, n, default=default)
+
+
+def _frame(t: dict, where: str) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = rpy_to_matrix(_angle(t, "rpy", where, 3, default=[0.0, 0.0, 0.0]))
+    T[:3, 3] = _vec(t, "xyz", where, default=[0.0, 0.0, 0.0])
+    return T
+
+
+def _inertia(t: dict, where: str) -> np.ndarray:
+    d = _get(t, "inertia", where, dict)
+    _no_unknown(d, set(_INERTIA_KEYS), where + " inertia")
+    ixx, iyy, izz, ixy, ixz, iyz = (_num(d, k, where + " inertia") for k in _INERTIA_KEYS)
+    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
