@@ -220,6 +220,8 @@ def check_link_inertia(link: str, mass: float, inertia: np.ndarray) -> None:
     if not (np.isfinite(mass) and mass > 0):
         raise SoarobotError(f"link {link!r}: mass must be > 0, got {mass}")
     I = np.asarray(inertia, dtype=np.float64)
+    if I.shape != (3, 3) or not np.isfinite(I).all():
+        raise SoarobotError(f"link {link!r}: inertia must be a finite 3×3 matrix, got {I.tolist()}")
     scale = max(np.abs(I).max(), 1e-300)
     if np.abs(I - I.T).max() > 1e-9 * scale:
         raise SoarobotError(f"link {link!r}: inertia is not symmetric: {I.tolist()}")
