@@ -178,3 +178,19 @@ def test_position_ik_reaches_and_fails_clearly():
     far[:3, 3] = [3.0, 0.0, 0.5]  # the UR5 reaches 0.85 m
     with pytest.raises(so.SoarobotError, match="unreachable"):
         so.inverse_kinematics(chain, far, q0=q_goal)
+
+
+@pytest.mark.parametrize("filename,ok", [
+    ("package://arm/meshes/a.stl", True), ("meshes/a.stl", True), ("../outside.stl", False),
+    ("/etc/passwd", False), ("file:///etc/passwd", False), ("http://example.com/a.stl", False),
+    ("meshes/../../b.stl", False),
+])
+def test_mesh_paths_must_stay_in_the_model_folder(tmp_path, filename, ok):
+    vis = f'<visual><geometry><mesh filename="{filename}"/></geometry></visual>'
+    body = ('<link name="base"/>' + link("a").replace("</link>", vis + "</link>") + joint("j1", "base", "a"))
+    path = write(tmp_path, body)
+    if ok:
+        assert so.SerialChain.from_urdf(path).dof == 1
+    else:
+        with pytest.raises(so.SoarobotError, match="link 'a' mesh .* outside the model folder|URI scheme"):
+            so.SerialChain.from_urdf(path)

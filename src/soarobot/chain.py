@@ -285,7 +285,26 @@ def read_urdf_safely(path) -> bytes:
         raise SoarobotError(f"URDF {path} is not well-formed XML: {e}") from None
     if root.tag != "robot":
         raise SoarobotError(f"URDF {path}: root element is <{root.tag}>, expected <robot>")
+    _check_mesh_paths(root, path)
     return data
+
+
+def _check_mesh_paths(root, path: str) -> None:
+    """Refuse mesh files that lie outside the URDF's folder. ``package://`` URIs name a ROS package and are
+    left alone; meshes are never read by soarobot, but a model that points outside its folder is not one we
+    pass on to other tools (the MJCF and URDF writers)."""
+    folder = os.path.realpath(os.path.dirname(os.path.abspath(path)))
+    for mesh in root.iter("mesh"):
+        name = mesh.get("filename", "")
+        if name.startswith("package://"):
+            continue
+        local = name[len("file://"):] if name.startswith("file://") else name
+        if "://" in local:
+            raise SoarobotError(f"URDF {path}: mesh {name!r} uses a URI scheme that is not accepted")
+        resolved = os.path.realpath(os.path.join(folder, local))
+        if os.path.commonpath([folder, resolved]) != folder:
+            link = next((a.get("name") for a in mesh.iterancestors("link")), "?")
+            raise SoarobotError(f"URDF {path}: link {link!r} mesh {name!r} lies outside the model folder {folder}")
 
 
 def _chain_from_urdf(path, base_link, tip_link) -> SerialChain:
