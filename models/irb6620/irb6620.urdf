@@ -11,7 +11,7 @@
   <joint name="joint_1" type="revolute">
     <parent link="base_link"/>
     <child link="link_1"/>
-    <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0"/>
+    <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
     <axis xyz="0.0 0.0 1.0"/>
     <limit lower="-2.9670597283903604" upper="2.9670597283903604" effort="4400.0" velocity="1.7453292519943295"/>
   </joint>
@@ -25,7 +25,7 @@
   <joint name="joint_2" type="revolute">
     <parent link="link_1"/>
     <child link="link_2"/>
-    <origin xyz="0.32 0.0 0.68" rpy="0.0 -0.0 0.0"/>
+    <origin xyz="0.32 0.0 0.68" rpy="0.0 0.0 0.0"/>
     <axis xyz="0.0 1.0 0.0"/>
     <limit lower="-1.1344640137963142" upper="2.443460952792061" effort="15230.0" velocity="1.5707963267948966"/>
   </joint>
@@ -39,7 +39,7 @@
   <joint name="joint_3" type="revolute">
     <parent link="link_2"/>
     <child link="link_3"/>
-    <origin xyz="0.0 0.0 0.975" rpy="0.0 -0.0 0.0"/>
+    <origin xyz="0.0 0.0 0.975" rpy="0.0 0.0 0.0"/>
     <axis xyz="0.0 1.0 0.0"/>
     <limit lower="-3.141592653589793" upper="1.2217304763960306" effort="2770.0" velocity="1.5707963267948966"/>
   </joint>
@@ -53,7 +53,7 @@
   <joint name="joint_4" type="revolute">
     <parent link="link_3"/>
     <child link="link_4"/>
-    <origin xyz="0.0 0.0 0.2" rpy="0.0 -0.0 0.0"/>
+    <origin xyz="0.0 0.0 0.2" rpy="0.0 0.0 0.0"/>
     <axis xyz="1.0 0.0 0.0"/>
     <limit lower="-5.235987755982989" upper="5.235987755982989" effort="736.0" velocity="2.6179938779914944"/>
   </joint>
@@ -67,7 +67,7 @@
   <joint name="joint_5" type="revolute">
     <parent link="link_4"/>
     <child link="link_5"/>
-    <origin xyz="0.887 0.0 0.0" rpy="0.0 -0.0 0.0"/>
+    <origin xyz="0.887 0.0 0.0" rpy="0.0 0.0 0.0"/>
     <axis xyz="0.0 1.0 0.0"/>
     <limit lower="-2.2689280275926285" upper="2.2689280275926285" effort="736.0" velocity="2.0943951023931953"/>
   </joint>
@@ -81,7 +81,7 @@
   <joint name="joint_6" type="revolute">
     <parent link="link_5"/>
     <child link="link_6"/>
-    <origin xyz="0.2 0.0 0.0" rpy="0.0 -0.0 0.0"/>
+    <origin xyz="0.2 0.0 0.0" rpy="0.0 0.0 0.0"/>
     <axis xyz="1.0 0.0 0.0"/>
     <limit lower="-5.235987755982989" upper="5.235987755982989" effort="383.0" velocity="3.3161255787892263"/>
   </joint>
@@ -89,6 +89,6 @@
   <joint name="tool0_joint" type="fixed">
     <parent link="link_6"/>
     <child link="tool0"/>
-    <origin xyz="0.0 0.0 0.0" rpy="0.0 1.5707963267948966 -0.0"/>
+    <origin xyz="0.0 0.0 0.0" rpy="0.0 1.5707963267948966 0.0"/>
   </joint>
 </robot>
