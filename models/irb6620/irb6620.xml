@@ -9,7 +9,7 @@
     </default>
   </default>
   <worldbody>
-    <body name="base_link" childclass="irb6620">
+    <body name="base_link">
       <geom class="visual" type="cylinder" fromto="0.0 0.0 0.0 0.0 0.0 0.1" size="0.2657982045357853" rgba="0.25 0.25 0.27 1"/>
       <body name="link_1" pos="0.0 0.0 0.0">
         <joint name="joint_1" type="hinge" axis="0.0 0.0 1.0" range="-2.9670597283903604 2.9670597283903604" armature="0.0" damping="0.0" frictionloss="0.0"/>
@@ -42,13 +42,13 @@
                   <inertial pos="-0.018059000000000047 5.76129e-17 9.490460000094458e-06" mass="2.579867144449596" fullinertia="0.012423785689379373 0.006474571886495745 0.006472636529685331 -8.343104112702197e-19 1.2633863193724998e-06 -1.7717570824524485e-22"/>
                   <geom class="visual" type="cylinder" fromto="-0.05231944243838524 0.0 0.0 0.05231944243838524 0.0 0.0" size="0.09591897780370628" rgba="0.25 0.25 0.27 1"/>
                   <site name="tool0" pos="0.0 0.0 0.0" quat="0.7071067811865476 0.0 0.7071067811865475 0.0" size="0.01"/>
-                  </body>
                 </body>
               </body>
             </body>
           </body>
         </body>
       </body>
+    </body>
   </worldbody>
   <actuator>
     <motor name="joint_1" joint="joint_1" gear="1" ctrlrange="-4400.0 4400.0"/>

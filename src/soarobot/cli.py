@@ -15,7 +15,10 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 # Each entry: (name, module, one-line help). The module defines ``add_arguments(parser)`` and
 # ``run(args) -> int``; it is imported only when its command runs, so `soarobot --help` stays fast.
-COMMANDS: list[tuple[str, str, str]] = []
+COMMANDS: list[tuple[str, str, str]] = [
+    ("export", "soarobot.export", "write a robot as URDF and MJCF (robot file + scene) from one chain"),
+    ("validate", "soarobot.validate", "compare SOA, Pinocchio (URDF) and MuJoCo (MJCF) dynamics; exit 1 above 1e-8"),
+]
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -186,14 +186,18 @@ def mjcf_string(chain: SerialChain, *, visuals: bool = True) -> str:
            "      </default>",
            "    </default>",
            "  </default>",
-           "  <worldbody>",
-           f"    <body name={quoteattr(chain.link_names[0])} childclass={quoteattr(chain.name)}>"]
+           "  <worldbody>"]
+    # MuJoCo reserves the name "world": a base link called so is the world body itself.
+    base_body = chain.link_names[0] != "world"
+    indent = "    "
+    if base_body:
+        out.append(f"{indent}<body name={quoteattr(chain.link_names[0])}>")
+        indent += "  "
     if visuals:
         # A plinth from the base plane up to the first joint (at least 0.1 high), wider than the first link.
         x, y, z = chain.placements[0][:3, 3]
-        out.append(f'      <geom class="visual" type="cylinder" fromto="{fmt([x, y, 0.0])} {fmt([x, y, max(z, 0.1)])}" '
+        out.append(f'{indent}<geom class="visual" type="cylinder" fromto="{fmt([x, y, 0.0])} {fmt([x, y, max(z, 0.1)])}" '
                    f'size="{fmt(1.6 * _visual_legs(chain, 0)[1])}" rgba="{_GREY}"/>')
-    indent = "      "
     for k in range(n):
         I = chain.inertias[k]
         lo, hi = chain.lower[k], chain.upper[k]
@@ -211,8 +215,9 @@ def mjcf_string(chain: SerialChain, *, visuals: bool = True) -> str:
             out += [f"{indent}  {g}" for g in _visual_geoms(chain, k)]
         indent += "  "
     out.append(f"{indent}<site name={quoteattr(chain.tip_name)} {_pose_attrs(chain.tip)} size=\"0.01\"/>")
-    for k in range(n, -1, -1):
-        out.append(f"{'  ' * (k + 3)}</body>")
+    while len(indent) > 4:
+        indent = indent[:-2]
+        out.append(f"{indent}</body>")
     out += ["  </worldbody>", "  <actuator>"]
     for k in range(n):
         e = chain.effort_limits[k]
@@ -265,3 +270,43 @@ def write_mjcf(chain: SerialChain, path, *, scene_path=None, visuals: bool = Tru
     write_atomic(path, mjcf_string(chain, visuals=visuals))
     write_atomic(scene_path, scene_string(rel, chain.name))
     return path, scene_path
+
+
+# ---------------------------------------------------------------------------------------------------------
+# soarobot export
+# ---------------------------------------------------------------------------------------------------------
+EXAMPLES = """examples:
+  soarobot export --robot irb6620 --urdf irb6620.urdf --mjcf irb6620.xml   # also writes scene.xml
+  soarobot export --robot arm.urdf --tip-link tool0 --mjcf out/arm.xml --scene out/arm_scene.xml
+
+The MJCF is written from the chain by soarobot's own writer (not MuJoCo's URDF importer): explicit
+inertias, motors with the effort limits as ctrlrange, joint ranges, armature/damping/frictionloss,
+the tip as a site, a 'home' keyframe and visual-only geometry."""
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--robot", required=True, help="'irb6620', a URDF file or a .toml parameter file")
+    parser.add_argument("--tip-link", default=None, help="tip link of the chain (default: the robot's own tip)")
+    parser.add_argument("--urdf", default=None, metavar="OUT", help="write the URDF here")
+    parser.add_argument("--mjcf", default=None, metavar="OUT", help="write the MJCF robot file here")
+    parser.add_argument("--scene", default=None, metavar="OUT",
+                        help="write the MuJoCo scene here (default: scene.xml next to --mjcf)")
+    parser.add_argument("--no-visuals", action="store_true", help="leave the visual capsules out of the MJCF")
+
+
+def run(args) -> int:
+    from .robots import load_robot
+
+    if args.urdf is None and args.mjcf is None:
+        raise SoarobotError("nothing to write: give --urdf OUT and/or --mjcf OUT")
+    if args.scene is not None and args.mjcf is None:
+        raise SoarobotError("--scene needs --mjcf (the scene includes the robot file)")
+    chain = load_robot(args.robot, args.tip_link)
+    written = []
+    if args.urdf is not None:
+        written.append(write_urdf(chain, args.urdf))
+    if args.mjcf is not None:
+        written.extend(write_mjcf(chain, args.mjcf, scene_path=args.scene, visuals=not args.no_visuals))
+    if not args.quiet:
+        print(f"{chain!r}: wrote " + ", ".join(written))
+    return 0

@@ -1,0 +1,242 @@
+"""Three-way validation: SOA (the chain) against Pinocchio (from the URDF) and MuJoCo (from the MJCF we write).
+
+At seeded random states inside the joint ranges it compares link and tip poses, the mass matrix, bias
+forces, gravity torques and inverse dynamics, and, once, MuJoCo's compiled masses and inertias. Each
+difference is ``max|a − b| / max(1, max|b|)`` over all samples (relative for large values, absolute
+below 1). Engine conventions are matched here, not hidden: MuJoCo's ``qfrc_bias`` leaves out the
+passive (damping) force that our bias forces include, and ``mj_inverse`` returns the applied force, so
+passive forces are added back; Pinocchio knows no damping, so ``damping·q̇`` is added to its torques;
+dry friction exists only in MuJoCo (a constraint), so MuJoCo runs with frictionloss 0 here.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .chain import SerialChain
+from .dynamics import bias_forces, gravity_torques, inverse_dynamics, mass_matrix
+from .errors import SoarobotError
+from .export import write_mjcf, write_urdf
+from .kinematics import forward_kinematics
+
+TOLERANCE = 1e-8
+QUANTITIES = ("link poses", "tip pose", "mass matrix", "bias forces", "gravity torques", "inverse dynamics",
+              "compiled inertia")
+ENGINES = ("pinocchio", "mujoco")
+
+
+@dataclass(frozen=True)
+class ValidationReport:
+    """Maximum relative differences per quantity and engine (SOA is the reference), and the verdict."""
+    robot: str
+    samples: int
+    seed: int
+    tolerance: float
+    urdf: str
+    mjcf: str
+    errors: dict = field(default_factory=dict)  # {quantity: {engine: difference}}
+
+    @property
+    def worst(self) -> float:
+        return max(e for per in self.errors.values() for e in per.values())
+
+    @property
+    def passed(self) -> bool:
+        return self.worst <= self.tolerance
+
+    def table(self) -> str:
+        """The differences as a plain-text table, one row per quantity."""
+        w = max(len(q) for q in self.errors)
+        rows = [f"{'quantity':<{w}}  {'pinocchio':>10}  {'mujoco':>10}"]
+        for q, per in self.errors.items():
+            cells = [f"{per[e]:10.2e}" if e in per else f"{'-':>10}" for e in ENGINES]
+            flag = "" if max(per.values()) <= self.tolerance else "  FAIL"
+            rows.append(f"{q:<{w}}  {'  '.join(cells)}{flag}")
+        verdict = "PASS" if self.passed else "FAIL"
+        rows.append(f"{verdict}: worst {self.worst:.2e} (tolerance {self.tolerance:.0e}), {self.samples} samples, "
+                    f"seed {self.seed}")
+        return "\n".join(rows)
+
+    def to_dict(self) -> dict:
+        return {"robot": self.robot, "samples": self.samples, "seed": self.seed, "tolerance": self.tolerance,
+                "urdf": self.urdf, "mjcf": self.mjcf, "errors": self.errors, "worst": self.worst,
+                "passed": self.passed}
+
+
+def random_states(chain: SerialChain, samples: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``samples`` seeded states (q, q̇, q̈): q uniform inside the joint ranges (±π where a side is open),
+    velocities and accelerations standard normal."""
+    rng = np.random.default_rng(seed)
+    lo = np.where(np.isfinite(chain.lower), chain.lower, -np.pi)
+    hi = np.where(np.isfinite(chain.upper), chain.upper, np.pi)
+    n = chain.dof
+    return rng.uniform(lo, hi, size=(samples, n)), rng.normal(size=(samples, n)), rng.normal(size=(samples, n))
+
+
+def pinocchio_model(urdf_path, chain: SerialChain):
+    """Pinocchio model of a URDF reduced to the chain's joints (the others locked at 0), with the chain's
+    armature; and a function mapping our q to Pinocchio's configuration (continuous joints take cos, sin)."""
+    import pinocchio as pin
+
+    model = pin.buildModelFromUrdf(os.fspath(urdf_path))
+    missing = [j for j in chain.joint_names if not model.existJointName(j)]
+    if missing:
+        raise SoarobotError(f"URDF {urdf_path}: has no joints {missing} of chain {chain.name!r}")
+    lock = [model.getJointId(name) for name in model.names[1:] if name not in chain.joint_names]
+    if lock:
+        model = pin.buildReducedModel(model, lock, pin.neutral(model))
+    if list(model.names[1:]) != list(chain.joint_names):
+        raise SoarobotError(f"URDF {urdf_path}: joint order {list(model.names[1:])} differs from the chain's "
+                            f"{list(chain.joint_names)}")
+    model.armature = np.array(chain.armature)
+    two = [j.nq == 2 for j in model.joints[1:]]
+
+    def config(q):
+        return np.concatenate([[np.cos(x), np.sin(x)] if c else [x] for x, c in zip(q, two)])
+
+    return model, config
+
+
+def _rel(a, b) -> float:
+    a, b = np.asarray(a), np.asarray(b)
+    return float(np.abs(a - b).max() / max(1.0, np.abs(b).max()))
+
+
+def validate(chain: SerialChain, *, urdf_path=None, mjcf_path=None, samples: int = 5, seed: int = 0,
+             tolerance: float = TOLERANCE) -> ValidationReport:
+    """Compare SOA with Pinocchio (loading ``urdf_path``; default: the chain written as URDF) and MuJoCo
+    (loading ``mjcf_path``; default: the chain written as MJCF) at ``samples`` seeded states."""
+    if samples < 1:
+        raise SoarobotError(f"samples must be ≥ 1, got {samples}")
+    with tempfile.TemporaryDirectory(prefix="soarobot-validate-") as tmp:
+        if urdf_path is None:
+            urdf_path = write_urdf(chain, os.path.join(tmp, f"{chain.name}.urdf"))
+        if mjcf_path is None:
+            mjcf_path, _ = write_mjcf(chain, os.path.join(tmp, f"{chain.name}.xml"))
+        errors = _compare(chain, urdf_path, mjcf_path, *random_states(chain, samples, seed))
+    return ValidationReport(robot=chain.name, samples=samples, seed=seed, tolerance=tolerance,
+                            urdf=os.fspath(urdf_path), mjcf=os.fspath(mjcf_path), errors=errors)
+
+
+def _compare(chain, urdf_path, mjcf_path, Q, QD, QDD) -> dict:
+    import mujoco
+    import pinocchio as pin
+
+    from .mujoco_compat import dense_mass_matrix
+
+    pm, config = pinocchio_model(urdf_path, chain)
+    pd = pm.createData()
+    frames = []
+    for name in (*chain.link_names[1:], chain.tip_name):
+        if not pm.existFrame(name):
+            raise SoarobotError(f"URDF {urdf_path}: has no frame {name!r}")
+        frames.append(pm.getFrameId(name))
+    try:
+        mm = mujoco.MjModel.from_xml_path(os.fspath(mjcf_path))
+    except ValueError as e:
+        raise SoarobotError(f"MJCF {mjcf_path} does not compile: {e}") from None
+    if mm.nv != chain.dof:
+        raise SoarobotError(f"MJCF {mjcf_path}: {mm.nv} degrees of freedom, the chain has {chain.dof}")
+    mm.dof_frictionloss[:] = 0.0
+    md = mujoco.MjData(mm)
+    bodies = [mm.body(name).id for name in chain.link_names[1:]]
+    site = mm.site(chain.tip_name).id
+
+    diffs = {q: {} for q in QUANTITIES}
+
+    def record(quantity, engine, ours, theirs):
+        e = _rel(theirs, ours)
+        diffs[quantity][engine] = max(diffs[quantity].get(engine, 0.0), e)
+
+    # MuJoCo compiles inertias to principal axes: rebuild the tensor in the body frame, and compare it
+    # relative to its own size (a light wrist link must not hide behind the scale of 1 kg·m²).
+    for k, b in enumerate(bodies):
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, mm.body_iquat[b])
+        R = R.reshape(3, 3)
+        record("compiled inertia", "mujoco", chain.masses[k], mm.body_mass[b])
+        record("compiled inertia", "mujoco", chain.coms[k], mm.body_ipos[b])
+        record("compiled inertia", "mujoco", chain.inertias[k] / np.abs(chain.inertias[k]).max(),
+               R @ np.diag(mm.body_inertia[b]) @ R.T / np.abs(chain.inertias[k]).max())
+    damping = chain.damping
+    for q, qd, qdd in zip(Q, QD, QDD):
+        kin = forward_kinematics(chain, q)
+        links = np.array([kin.link_transform(k) for k in range(chain.dof)] + [kin.tip])
+        M, C = mass_matrix(chain, q), bias_forces(chain, q, qd)
+        G, tau = gravity_torques(chain, q), inverse_dynamics(chain, q, qd, qdd)
+        # Pinocchio
+        x = config(q)
+        pin.framesForwardKinematics(pm, pd, x)
+        poses = np.array([pd.oMf[f].homogeneous for f in frames])
+        record("link poses", "pinocchio", links[:-1], poses[:-1])
+        record("tip pose", "pinocchio", links[-1], poses[-1])
+        Mp = pin.crba(pm, pd, x)
+        record("mass matrix", "pinocchio", M, np.triu(Mp) + np.triu(Mp, 1).T)
+        record("bias forces", "pinocchio", C, pin.nonLinearEffects(pm, pd, x, qd) + damping * qd)
+        record("gravity torques", "pinocchio", G, pin.computeGeneralizedGravity(pm, pd, x))
+        record("inverse dynamics", "pinocchio", tau, pin.rnea(pm, pd, x, qd, qdd) + damping * qd)
+        # MuJoCo
+        md.qpos[:], md.qvel[:], md.qacc[:] = q, qd, qdd
+        mujoco.mj_forward(mm, md)
+        mj = np.zeros((chain.dof + 1, 4, 4))
+        mj[:, 3, 3] = 1.0
+        mj[:-1, :3, :3] = md.xmat[bodies].reshape(-1, 3, 3)
+        mj[:-1, :3, 3] = md.xpos[bodies]
+        mj[-1, :3, :3] = md.site_xmat[site].reshape(3, 3)
+        mj[-1, :3, 3] = md.site_xpos[site]
+        record("link poses", "mujoco", links[:-1], mj[:-1])
+        record("tip pose", "mujoco", links[-1], mj[-1])
+        record("mass matrix", "mujoco", M, dense_mass_matrix(mm, md))
+        record("bias forces", "mujoco", C, md.qfrc_bias - md.qfrc_passive)
+        md.qacc[:] = qdd
+        mujoco.mj_inverse(mm, md)
+        record("inverse dynamics", "mujoco", tau, md.qfrc_inverse)
+        md.qvel[:] = 0.0
+        mujoco.mj_forward(mm, md)
+        record("gravity torques", "mujoco", G, md.qfrc_bias)
+    return diffs
+
+
+# ---------------------------------------------------------------------------------------------------------
+# soarobot validate
+# ---------------------------------------------------------------------------------------------------------
+EXAMPLES = """examples:
+  soarobot validate                                  # the shipped IRB 6620 URDF and MJCF
+  soarobot validate --robot arm.urdf --tip-link tool0 --samples 20 --seed 3
+  soarobot validate --json > report.json
+
+exit status: 0 all differences ≤ 1e-8, 1 above, 2 bad input"""
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--robot", default="irb6620", help="'irb6620' (default), a URDF file or a .toml parameter file")
+    parser.add_argument("--tip-link", default=None, help="tip link of the chain (default: the robot's own tip)")
+    parser.add_argument("--samples", type=int, default=5, help="random states to compare (default 5)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--json", action="store_true", help="print the report as JSON instead of a table")
+
+
+def run(args) -> int:
+    import json
+
+    from .robots import irb6620_mjcf_path, irb6620_urdf_path, load_robot
+
+    chain = load_robot(args.robot, args.tip_link)
+    urdf = mjcf = None
+    if args.robot == "irb6620" and chain.tip_name == "tool0":
+        urdf, mjcf = irb6620_urdf_path(), irb6620_mjcf_path()  # check the shipped files themselves
+    elif chain.source.endswith(".urdf"):
+        urdf = chain.source
+    report = validate(chain, urdf_path=urdf, mjcf_path=mjcf, samples=args.samples, seed=args.seed)
+    if args.json:
+        print(json.dumps(report.to_dict(), indent=2))
+    else:
+        if not args.quiet:
+            print(f"{chain!r}: SOA vs Pinocchio ({report.urdf}) and MuJoCo ({report.mjcf}); "
+                  "max relative difference")
+        print(report.table())
+    return 0 if report.passed else 1
