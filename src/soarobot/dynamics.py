@@ -21,389 +21,447 @@ from numba import njit
 
 from .chain import SerialChain
 from .errors import SoarobotError, as_vector
-from .kinematics import _cross, _pose_arrays, _poses, _velocities, phi, spatial_axes
+from .kinematics import (_ARMATURE, _DAMPING, _FIRST, _INERTIA, _MASS, _TYPE, _finite, _pose_arrays,
+                         _poses, _F64, _contiguous, _motion, _reject, link_table, phi, spatial_axes)
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
 
 # ---------------------------------------------------------------------------------------------------------
-# compiled kernels
+# compiled kernels (the chain comes in as kinematics.link_table; each entry point checks its inputs are
+# finite and returns False when one is not, so that the Python side can name it)
 # ---------------------------------------------------------------------------------------------------------
 @njit(cache=True)
-def _bias_accelerations(types, h, p, qd, V, a):
-    """Spatial bias accelerations a_k (eq. 3.30): ``[ω_{k−1} × ω_k; ω_{k−1} × (ω_{k−1} × l_{k−1,k})]``.
-
-    A prismatic joint adds the Coriolis term ``2 ω_{k−1} × h_k θ̇_k`` to the linear part (its origin moves
-    in link k−1), and has no angular part.
-    """
-    n = qd.shape[0]
-    wprev = np.zeros(3)
-    pprev = np.zeros(3)
-    t = np.empty(3)
-    u = np.empty(3)
-    for k in range(n):
-        l = p[k] - pprev
-        _cross(wprev, l, t)
-        _cross(wprev, t, u)
-        hq = h[k] * qd[k]
-        _cross(wprev, hq, t)
-        if types[k] == 0:
-            a[k, :3] = t
-            a[k, 3:] = u
-        else:
-            a[k, :3] = 0.0
-            a[k, 3:] = u + 2.0 * t
-        wprev = V[k, :3]
-        pprev = p[k]
-
-
-@njit(cache=True)
-def _world_inertias(R, first, Jo, c, J):
+def _world_inertias(L, R, c, J):
     """First moments m·l_c and rotational inertias about O_k of every link, rotated to world axes."""
     n = R.shape[0]
     for k in range(n):
-        Rk = R[k]
         for i in range(3):
-            c[k, i] = Rk[i, 0] * first[k, 0] + Rk[i, 1] * first[k, 1] + Rk[i, 2] * first[k, 2]
-        T = Rk @ Jo[k]
-        for i in range(3):
+            c[k, i] = R[k, i, 0] * L[k, _FIRST] + R[k, i, 1] * L[k, _FIRST + 1] + R[k, i, 2] * L[k, _FIRST + 2]
+            # row i of R J_o, then its products with the rows of R
+            t0 = R[k, i, 0] * L[k, _INERTIA] + R[k, i, 1] * L[k, _INERTIA + 3] + R[k, i, 2] * L[k, _INERTIA + 6]
+            t1 = R[k, i, 0] * L[k, _INERTIA + 1] + R[k, i, 1] * L[k, _INERTIA + 4] + R[k, i, 2] * L[k, _INERTIA + 7]
+            t2 = R[k, i, 0] * L[k, _INERTIA + 2] + R[k, i, 1] * L[k, _INERTIA + 5] + R[k, i, 2] * L[k, _INERTIA + 8]
             for j in range(3):
-                J[k, i, j] = T[i, 0] * Rk[j, 0] + T[i, 1] * Rk[j, 1] + T[i, 2] * Rk[j, 2]
+                J[k, i, j] = t0 * R[k, j, 0] + t1 * R[k, j, 1] + t2 * R[k, j, 2]
 
 
 @njit(cache=True)
-def _link_force(m, c, J, w, wd, vd, out):
-    """``M_k V̇_k + b_k`` (eqs. 3.32, 3.38, 3.40) for one link: world first moment c = m·l_c, inertia J about O_k."""
-    Jw = J @ w
-    Jwd = J @ wd
-    t = np.empty(3)
-    s = np.empty(3)
-    _cross(c, vd, t)
-    _cross(w, Jw, s)
-    for i in range(3):
-        out[i] = Jwd[i] + t[i] + s[i]
-    _cross(wd, c, t)
-    _cross(w, c, s)
-    _cross(w, s.copy(), s)
-    for i in range(3):
-        out[3 + i] = m * vd[i] + t[i] + s[i]
+def _link_force(L, k, R, w0, w1, w2, A0, A1, A2, A3, A4, A5, f):
+    """f[k] = ``M_k A + b_k`` (eqs. 3.32, 3.38, 3.40) for link k turning at ω = [w0, w1, w2] with spatial
+    acceleration A = [ω̇; v̇]: f[k] = [J ω̇ + c × v̇ + ω × Jω; m v̇ + ω̇ × c + ω × (ω × c)], with the world first
+    moment c = R m·l_c and J = R J_o Rᵀ applied as R (J_o (Rᵀ x)), which is cheaper than forming J."""
+    m = L[k, _MASS]
+    c0 = R[k, 0, 0] * L[k, _FIRST] + R[k, 0, 1] * L[k, _FIRST + 1] + R[k, 0, 2] * L[k, _FIRST + 2]
+    c1 = R[k, 1, 0] * L[k, _FIRST] + R[k, 1, 1] * L[k, _FIRST + 1] + R[k, 1, 2] * L[k, _FIRST + 2]
+    c2 = R[k, 2, 0] * L[k, _FIRST] + R[k, 2, 1] * L[k, _FIRST + 1] + R[k, 2, 2] * L[k, _FIRST + 2]
+    # Rᵀ ω and Rᵀ ω̇, then J_o times each, then R times each
+    bw0 = R[k, 0, 0] * w0 + R[k, 1, 0] * w1 + R[k, 2, 0] * w2
+    bw1 = R[k, 0, 1] * w0 + R[k, 1, 1] * w1 + R[k, 2, 1] * w2
+    bw2 = R[k, 0, 2] * w0 + R[k, 1, 2] * w1 + R[k, 2, 2] * w2
+    ba0 = R[k, 0, 0] * A0 + R[k, 1, 0] * A1 + R[k, 2, 0] * A2
+    ba1 = R[k, 0, 1] * A0 + R[k, 1, 1] * A1 + R[k, 2, 1] * A2
+    ba2 = R[k, 0, 2] * A0 + R[k, 1, 2] * A1 + R[k, 2, 2] * A2
+    I = _INERTIA
+    jw0 = L[k, I] * bw0 + L[k, I + 1] * bw1 + L[k, I + 2] * bw2
+    jw1 = L[k, I + 3] * bw0 + L[k, I + 4] * bw1 + L[k, I + 5] * bw2
+    jw2 = L[k, I + 6] * bw0 + L[k, I + 7] * bw1 + L[k, I + 8] * bw2
+    ja0 = L[k, I] * ba0 + L[k, I + 1] * ba1 + L[k, I + 2] * ba2
+    ja1 = L[k, I + 3] * ba0 + L[k, I + 4] * ba1 + L[k, I + 5] * ba2
+    ja2 = L[k, I + 6] * ba0 + L[k, I + 7] * ba1 + L[k, I + 8] * ba2
+    Jw0 = R[k, 0, 0] * jw0 + R[k, 0, 1] * jw1 + R[k, 0, 2] * jw2
+    Jw1 = R[k, 1, 0] * jw0 + R[k, 1, 1] * jw1 + R[k, 1, 2] * jw2
+    Jw2 = R[k, 2, 0] * jw0 + R[k, 2, 1] * jw1 + R[k, 2, 2] * jw2
+    Ja0 = R[k, 0, 0] * ja0 + R[k, 0, 1] * ja1 + R[k, 0, 2] * ja2
+    Ja1 = R[k, 1, 0] * ja0 + R[k, 1, 1] * ja1 + R[k, 1, 2] * ja2
+    Ja2 = R[k, 2, 0] * ja0 + R[k, 2, 1] * ja1 + R[k, 2, 2] * ja2
+    s0, s1, s2 = w1 * c2 - w2 * c1, w2 * c0 - w0 * c2, w0 * c1 - w1 * c0
+    f[k, 0] = Ja0 + ((c1 * A5 - c2 * A4) + (w1 * Jw2 - w2 * Jw1))
+    f[k, 1] = Ja1 + ((c2 * A3 - c0 * A5) + (w2 * Jw0 - w0 * Jw2))
+    f[k, 2] = Ja2 + ((c0 * A4 - c1 * A3) + (w0 * Jw1 - w1 * Jw0))
+    f[k, 3] = m * A3 + (A1 * c2 - A2 * c1) + (w1 * s2 - w2 * s1)
+    f[k, 4] = m * A4 + (A2 * c0 - A0 * c2) + (w2 * s0 - w0 * s2)
+    f[k, 5] = m * A5 + (A0 * c1 - A1 * c0) + (w0 * s1 - w1 * s0)
 
 
 @njit(cache=True)
-def _to_parent(F, l):
-    """φ_{k+1,k}ᵀ F: move a spatial force [n; f] from O_{k+1} to O_k, l = O_{k+1} − O_k (n += l × f)."""
-    t = np.empty(3)
-    _cross(l, F[3:], t)
-    for i in range(3):
-        F[i] += t[i]
+def _to_parent(F, p, k):
+    """φ_{k+1,k}ᵀ F: move a spatial force [n; f] from O_{k+1} to O_k (n += l × f, l = O_{k+1} − O_k)."""
+    l0, l1, l2 = p[k + 1, 0] - p[k, 0], p[k + 1, 1] - p[k, 1], p[k + 1, 2] - p[k, 2]
+    F[0] += l1 * F[5] - l2 * F[4]
+    F[1] += l2 * F[3] - l0 * F[5]
+    F[2] += l0 * F[4] - l1 * F[3]
 
 
 @njit(cache=True)
-def _project(types, h, k, F):
+def _from_parent(A, p, k):
+    """φ_{k,k−1} A: move a spatial acceleration [ω̇; v̇] from O_{k−1} to O_k (v̇ += ω̇ × l, l = O_k − O_{k−1})."""
+    if k > 0:
+        l0, l1, l2 = p[k, 0] - p[k - 1, 0], p[k, 1] - p[k - 1, 1], p[k, 2] - p[k - 1, 2]
+        A[3] += A[1] * l2 - A[2] * l1
+        A[4] += A[2] * l0 - A[0] * l2
+        A[5] += A[0] * l1 - A[1] * l0
+
+
+@njit(cache=True)
+def _project(L, h, k, F):
     """H_kᵀ F."""
-    if types[k] == 0:
-        return h[k, 0] * F[0] + h[k, 1] * F[1] + h[k, 2] * F[2]
-    return h[k, 0] * F[3] + h[k, 1] * F[4] + h[k, 2] * F[5]
+    off = 0 if L[k, _TYPE] == 0 else 3
+    return h[k, 0] * F[off] + h[k, 1] * F[off + 1] + h[k, 2] * F[off + 2]
 
 
 @njit(cache=True)
-def _rnea(types, axes, placements, mass, first, Jo, armature, damping, q, qd, qdd, g, tau):
+def _add_axis(L, h, k, x, A):
+    """A += H_k x."""
+    off = 0 if L[k, _TYPE] == 0 else 3
+    for i in range(3):
+        A[off + i] += h[k, i] * x
+
+
+@njit(cache=True)
+def _rnea(L, q, qd, qdd, g, tau):
     """Newton–Euler inverse dynamics in SOA form: V̇ = Φ(Hθ̈ + a) base to tip (eq. 3.29), F = Φᵀ(MV̇ + b)
-    tip to base (eq. 3.32), τ = HᵀF (eq. 3.35). O(n)."""
+    tip to base (eq. 3.32), τ = HᵀF (eq. 3.35). O(n).
+
+    The base-to-tip pass carries V_k, a_k (as in :func:`_motion`) and V̇_k in scalars, which the compiler
+    keeps in registers; at n = 6 this is a third faster than storing V and a first."""
+    if not (_finite(q) and _finite(qd) and _finite(qdd)):
+        return False
     n = q.shape[0]
     R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
-    _poses(types, axes, placements, q, R, p, h)
-    V = np.empty((n, 6))
-    _velocities(types, h, p, qd, V)
-    a = np.empty((n, 6))
-    _bias_accelerations(types, h, p, qd, V, a)
-    c, J = np.empty((n, 3)), np.empty((n, 3, 3))
-    _world_inertias(R, first, Jo, c, J)
-    Vd = np.empty((n, 6))
-    wd = np.zeros(3)
-    vd = -g
-    pprev = np.zeros(3)
-    t = np.empty(3)
+    _poses(L, q, R, p, h)
+    f = np.empty((n, 6))
+    w0 = w1 = w2 = v0 = v1 = v2 = 0.0
+    A0 = A1 = A2 = 0.0
+    A3, A4, A5 = -g[0], -g[1], -g[2]
     for k in range(n):
-        _cross(wd, p[k] - pprev, t)
-        vd = vd + t
-        if types[k] == 0:
-            wd = wd + h[k] * qdd[k]
+        if k == 0:
+            l0 = l1 = l2 = 0.0
         else:
-            vd = vd + h[k] * qdd[k]
-        wd = wd + a[k, :3]
-        vd = vd + a[k, 3:]
-        Vd[k, :3] = wd
-        Vd[k, 3:] = vd
-        pprev = p[k]
-    F = np.zeros(6)
-    f = np.empty(6)
+            l0, l1, l2 = p[k, 0] - p[k - 1, 0], p[k, 1] - p[k - 1, 1], p[k, 2] - p[k - 1, 2]
+        # φ_{k,k−1}: v += ω × l, v̇ += ω̇ × l; a_k from ω_{k−1} (eq. 3.30)
+        t0, t1, t2 = w1 * l2 - w2 * l1, w2 * l0 - w0 * l2, w0 * l1 - w1 * l0
+        u0, u1, u2 = w1 * t2 - w2 * t1, w2 * t0 - w0 * t2, w0 * t1 - w1 * t0
+        x0, x1, x2 = h[k, 0] * qd[k], h[k, 1] * qd[k], h[k, 2] * qd[k]
+        c0, c1, c2 = w1 * x2 - w2 * x1, w2 * x0 - w0 * x2, w0 * x1 - w1 * x0
+        v0, v1, v2 = v0 + t0, v1 + t1, v2 + t2
+        A3 += A1 * l2 - A2 * l1
+        A4 += A2 * l0 - A0 * l2
+        A5 += A0 * l1 - A1 * l0
+        y0, y1, y2 = h[k, 0] * qdd[k], h[k, 1] * qdd[k], h[k, 2] * qdd[k]
+        if L[k, _TYPE] == 0:
+            w0, w1, w2 = w0 + x0, w1 + x1, w2 + x2
+            A0, A1, A2 = A0 + y0 + c0, A1 + y1 + c1, A2 + y2 + c2
+            A3, A4, A5 = A3 + u0, A4 + u1, A5 + u2
+        else:
+            v0, v1, v2 = v0 + x0, v1 + x1, v2 + x2
+            A3, A4, A5 = A3 + y0 + (u0 + 2.0 * c0), A4 + y1 + (u1 + 2.0 * c1), A5 + y2 + (u2 + 2.0 * c2)
+        _link_force(L, k, R, w0, w1, w2, A0, A1, A2, A3, A4, A5, f)
+    F0 = F1 = F2 = F3 = F4 = F5 = 0.0
     for k in range(n - 1, -1, -1):
         if k < n - 1:
-            _to_parent(F, p[k + 1] - p[k])
-        _link_force(mass[k], c[k], J[k], V[k, :3], Vd[k, :3], Vd[k, 3:], f)
-        F += f
-        tau[k] = _project(types, h, k, F) + armature[k] * qdd[k] + damping[k] * qd[k]
+            l0, l1, l2 = p[k + 1, 0] - p[k, 0], p[k + 1, 1] - p[k, 1], p[k + 1, 2] - p[k, 2]
+            F0 += l1 * F5 - l2 * F4
+            F1 += l2 * F3 - l0 * F5
+            F2 += l0 * F4 - l1 * F3
+        F0, F1, F2, F3, F4, F5 = F0 + f[k, 0], F1 + f[k, 1], F2 + f[k, 2], F3 + f[k, 3], F4 + f[k, 4], F5 + f[k, 5]
+        if L[k, _TYPE] == 0:
+            t = h[k, 0] * F0 + h[k, 1] * F1 + h[k, 2] * F2
+        else:
+            t = h[k, 0] * F3 + h[k, 1] * F4 + h[k, 2] * F5
+        tau[k] = t + L[k, _ARMATURE] * qdd[k] + L[k, _DAMPING] * qd[k]
+    return True
 
 
 @njit(cache=True)
-def _crba(types, axes, placements, mass, first, Jo, armature, q, Mq):
+def _crba(L, q, Mq):
     """Mass matrix by composite rigid bodies: R_k = M_k + φ_{k+1,k}ᵀ R_{k+1} φ_{k+1,k}, then
     𝓜_{jk} = H_jᵀ φ_{k,j}ᵀ R_k H_k (eq. 3.43 evaluated tip to base). O(n²) for the n² entries."""
+    if not _finite(q):
+        return False
     n = q.shape[0]
     R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
-    _poses(types, axes, placements, q, R, p, h)
+    _poses(L, q, R, p, h)
     c, J = np.empty((n, 3)), np.empty((n, 3, 3))
-    _world_inertias(R, first, Jo, c, J)
-    # composite body about O_k: mass mc, first moment cc, rotational inertia Jc
-    mc = 0.0
-    cc = np.zeros(3)
-    Jc = np.zeros((3, 3))
-    F = np.empty(6)
-    t = np.empty(3)
+    _world_inertias(L, R, c, J)
+    # composite body about O_k, in scalars: mass mc, first moment (c0, c1, c2), rotational inertia
+    # (symmetric: J00 J01 J02 J11 J12 J22)
+    mc = c0 = c1 = c2 = J00 = J01 = J02 = J11 = J12 = J22 = 0.0
     for k in range(n - 1, -1, -1):
         if k < n - 1:
-            l = p[k + 1] - p[k]
-            # shift to O_k: J' = J − (ĉ l̂ + l̂ ĉ) − m l̂ l̂, c' = c + m l
-            cl = cc[0] * l[0] + cc[1] * l[1] + cc[2] * l[2]
-            ll = l[0] * l[0] + l[1] * l[1] + l[2] * l[2]
-            for i in range(3):
-                for j in range(3):
-                    d = 1.0 if i == j else 0.0
-                    Jc[i, j] += (2.0 * cl * d - cc[i] * l[j] - l[i] * cc[j]) + mc * (ll * d - l[i] * l[j])
-            cc += mc * l
-        mc += mass[k]
-        cc += c[k]
-        Jc += J[k]
-        # F = R_k H_k
-        if types[k] == 0:
-            hk = h[k]
-            for i in range(3):
-                F[i] = Jc[i, 0] * hk[0] + Jc[i, 1] * hk[1] + Jc[i, 2] * hk[2]
-            _cross(hk, cc, t)
-            F[3:] = t
+            l0, l1, l2 = p[k + 1, 0] - p[k, 0], p[k + 1, 1] - p[k, 1], p[k + 1, 2] - p[k, 2]
+            # shift to O_k: J' = J − (ĉ l̂ + l̂ ĉ) − m l̂ l̂ = J + 2(c·l) I − c lᵀ − l cᵀ + m(l·l I − l lᵀ), c' = c + m l
+            d = 2.0 * (c0 * l0 + c1 * l1 + c2 * l2) + mc * (l0 * l0 + l1 * l1 + l2 * l2)
+            J00 += d - 2.0 * c0 * l0 - mc * l0 * l0
+            J11 += d - 2.0 * c1 * l1 - mc * l1 * l1
+            J22 += d - 2.0 * c2 * l2 - mc * l2 * l2
+            J01 -= c0 * l1 + l0 * c1 + mc * l0 * l1
+            J02 -= c0 * l2 + l0 * c2 + mc * l0 * l2
+            J12 -= c1 * l2 + l1 * c2 + mc * l1 * l2
+            c0, c1, c2 = c0 + mc * l0, c1 + mc * l1, c2 + mc * l2
+        mc += L[k, _MASS]
+        c0, c1, c2 = c0 + c[k, 0], c1 + c[k, 1], c2 + c[k, 2]
+        J00, J01, J02 = J00 + J[k, 0, 0], J01 + J[k, 0, 1], J02 + J[k, 0, 2]
+        J11, J12, J22 = J11 + J[k, 1, 1], J12 + J[k, 1, 2], J22 + J[k, 2, 2]
+        # F = R_k H_k, then φ_{k,j}ᵀ F for j = k−1 … 0, in scalars that stay in registers
+        h0, h1, h2 = h[k, 0], h[k, 1], h[k, 2]
+        if L[k, _TYPE] == 0:
+            F0 = J00 * h0 + J01 * h1 + J02 * h2
+            F1 = J01 * h0 + J11 * h1 + J12 * h2
+            F2 = J02 * h0 + J12 * h1 + J22 * h2
+            F3, F4, F5 = h1 * c2 - h2 * c1, h2 * c0 - h0 * c2, h0 * c1 - h1 * c0
+            Mq[k, k] = h0 * F0 + h1 * F1 + h2 * F2 + L[k, _ARMATURE]
         else:
-            hk = h[k]
-            _cross(cc, hk, t)
-            F[:3] = t
-            F[3:] = mc * hk
-        Mq[k, k] = _project(types, h, k, F) + armature[k]
+            F0, F1, F2 = c1 * h2 - c2 * h1, c2 * h0 - c0 * h2, c0 * h1 - c1 * h0
+            F3, F4, F5 = mc * h0, mc * h1, mc * h2
+            Mq[k, k] = h0 * F3 + h1 * F4 + h2 * F5 + L[k, _ARMATURE]
         for j in range(k - 1, -1, -1):
-            _to_parent(F, p[j + 1] - p[j])
-            Mq[j, k] = Mq[k, j] = _project(types, h, j, F)
+            l0, l1, l2 = p[j + 1, 0] - p[j, 0], p[j + 1, 1] - p[j, 1], p[j + 1, 2] - p[j, 2]
+            F0 += l1 * F5 - l2 * F4
+            F1 += l2 * F3 - l0 * F5
+            F2 += l0 * F4 - l1 * F3
+            if L[j, _TYPE] == 0:
+                m = h[j, 0] * F0 + h[j, 1] * F1 + h[j, 2] * F2
+            else:
+                m = h[j, 0] * F3 + h[j, 1] * F4 + h[j, 2] * F5
+            Mq[j, k] = Mq[k, j] = m
+    return True
 
 
 @njit(cache=True)
-def _shift_articulated(P, l, out):
-    """φᵀ P φ for a symmetric 6×6 P and φ = [[I, 0], [−l̂, I]] (eq. 3.6): out = [[A + L C − (B + L D) L,
-    B + L D], [C − D L, D]] with P = [[A, B], [C, D]] and L = l̂."""
-    L = np.zeros((3, 3))
-    L[0, 1], L[0, 2], L[1, 2] = -l[2], l[1], -l[0]
-    L[1, 0], L[2, 0], L[2, 1] = l[2], -l[1], l[0]
-    BLD = np.empty((3, 3))
+def _shift_articulated(P, p, k, out):
+    """φᵀ P φ for a symmetric 6×6 P and φ = φ_{k+1,k} = [[I, 0], [−l̂, I]] (eq. 3.6), l = O_{k+1} − O_k:
+    with P = [[A, B], [C, D]] and L = l̂, out = [[A + L C − (B + L D) L, B + L D], [C − D L, D]]. Here L X is
+    l × (each column of X) and X L is (each row of X) × l."""
+    l0, l1, l2 = p[k + 1, 0] - p[k, 0], p[k + 1, 1] - p[k, 1], p[k + 1, 2] - p[k, 2]
+    for j in range(3):
+        # columns: B + L D and A + L C
+        d0, d1, d2 = P[3, 3 + j], P[4, 3 + j], P[5, 3 + j]
+        out[0, 3 + j] = P[0, 3 + j] + (l1 * d2 - l2 * d1)
+        out[1, 3 + j] = P[1, 3 + j] + (l2 * d0 - l0 * d2)
+        out[2, 3 + j] = P[2, 3 + j] + (l0 * d1 - l1 * d0)
+        e0, e1, e2 = P[3, j], P[4, j], P[5, j]
+        out[0, j] = P[0, j] + (l1 * e2 - l2 * e1)
+        out[1, j] = P[1, j] + (l2 * e0 - l0 * e2)
+        out[2, j] = P[2, j] + (l0 * e1 - l1 * e0)
     for i in range(3):
+        # rows: − (B + L D) L and C − D L
+        b0, b1, b2 = out[i, 3], out[i, 4], out[i, 5]
+        out[i, 0] -= b1 * l2 - b2 * l1
+        out[i, 1] -= b2 * l0 - b0 * l2
+        out[i, 2] -= b0 * l1 - b1 * l0
+        d0, d1, d2 = P[3 + i, 3], P[3 + i, 4], P[3 + i, 5]
+        out[3 + i, 0] = P[3 + i, 0] - (d1 * l2 - d2 * l1)
+        out[3 + i, 1] = P[3 + i, 1] - (d2 * l0 - d0 * l2)
+        out[3 + i, 2] = P[3 + i, 2] - (d0 * l1 - d1 * l0)
         for j in range(3):
-            s = P[i, 3 + j]
-            for m in range(3):
-                s += L[i, m] * P[3 + m, 3 + j]
-            BLD[i, j] = s
-    for i in range(3):
-        for j in range(3):
-            s = P[i, j]
-            t = P[3 + i, j]
-            for m in range(3):
-                s += L[i, m] * P[3 + m, j] - BLD[i, m] * L[m, j]
-                t -= P[3 + i, 3 + m] * L[m, j]
-            out[i, j] = s
-            out[i, 3 + j] = BLD[i, j]
-            out[3 + i, j] = t
             out[3 + i, 3 + j] = P[3 + i, 3 + j]
 
 
 @njit(cache=True)
-def _aba(types, axes, placements, mass, first, Jo, armature, damping, q, qd, tau, g, qdd):
+def _aba(L, q, qd, tau, g, qdd):
     """Forward dynamics by the innovations factorization of the mass matrix (Jain 2011, the SOA form of the
     articulated-body algorithm). Tip to base: P_k = φᵀ P⁺_{k+1} φ + M_k, D_k = H_kᵀP_kH_k, G_k = P_kH_k/D_k,
     P⁺_k = P_k − G_k D_k G_kᵀ, z_k = φᵀ z⁺_{k+1} + P_k a_k + b_k, ε_k = τ_k − H_kᵀ z_k, z⁺_k = z_k + G_k ε_k.
     Base to tip: α⁺_k = φ α_{k−1}, θ̈_k = ε_k/D_k − G_kᵀ α⁺_k, α_k = α⁺_k + H_k θ̈_k + a_k. O(n)."""
+    if not (_finite(q) and _finite(qd) and _finite(tau)):
+        return False
     n = q.shape[0]
     R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
-    _poses(types, axes, placements, q, R, p, h)
-    V = np.empty((n, 6))
-    _velocities(types, h, p, qd, V)
-    a = np.empty((n, 6))
-    _bias_accelerations(types, h, p, qd, V, a)
+    _poses(L, q, R, p, h)
+    V, a = np.empty((n, 6)), np.empty((n, 6))
+    _motion(L, h, p, qd, V, a)
     c, J = np.empty((n, 3)), np.empty((n, 3, 3))
-    _world_inertias(R, first, Jo, c, J)
-    Hs = np.zeros((n, 6))
-    for k in range(n):
-        if types[k] == 0:
-            Hs[k, :3] = h[k]
-        else:
-            Hs[k, 3:] = h[k]
+    _world_inertias(L, R, c, J)
     G = np.empty((n, 6))
-    D = np.empty(n)
     nu = np.empty(n)
     Pplus = np.zeros((6, 6))
-    zplus = np.zeros(6)
     P = np.empty((6, 6))
-    z = np.empty(6)
-    b = np.empty(6)
-    zero3 = np.zeros(3)
+    z = np.zeros(6)
+    b = np.empty((n, 6))
+    PH = np.empty(6)
     for k in range(n - 1, -1, -1):
         if k < n - 1:
-            l = p[k + 1] - p[k]
-            _shift_articulated(Pplus, l, P)
-            z[:] = zplus
-            _to_parent(z, l)
+            _shift_articulated(Pplus, p, k, P)
+            _to_parent(z, p, k)
         else:
             P[:, :] = 0.0
-            z[:] = 0.0
-        # add M_k (eq. 3.38) and b_k (eq. 3.40) = link force at zero acceleration
-        m = mass[k]
-        ck = c[k]
-        P[:3, :3] += J[k]
-        P[3, 3] += m
-        P[4, 4] += m
-        P[5, 5] += m
-        # m l̂_c blocks
-        P[0, 4] -= ck[2]; P[0, 5] += ck[1]; P[1, 3] += ck[2]; P[1, 5] -= ck[0]; P[2, 3] -= ck[1]; P[2, 4] += ck[0]
-        P[4, 0] -= ck[2]; P[5, 0] += ck[1]; P[3, 1] += ck[2]; P[5, 1] -= ck[0]; P[3, 2] -= ck[1]; P[4, 2] += ck[0]
-        _link_force(m, ck, J[k], V[k, :3], zero3, zero3, b)
-        z += P @ a[k] + b
-        PH = P @ Hs[k]
-        D[k] = Hs[k] @ PH + armature[k]
-        G[k] = PH / D[k]
-        eps = tau[k] - damping[k] * qd[k] - Hs[k] @ z
-        nu[k] = eps / D[k]
+        # add M_k (eq. 3.38): [[J, m l̂_c], [−m l̂_c, m I]]
+        m = L[k, _MASS]
+        c0, c1, c2 = c[k, 0], c[k, 1], c[k, 2]
+        for i in range(3):
+            P[3 + i, 3 + i] += m
+            for j in range(3):
+                P[i, j] += J[k, i, j]
+        P[0, 4] -= c2; P[0, 5] += c1; P[1, 3] += c2; P[1, 5] -= c0; P[2, 3] -= c1; P[2, 4] += c0
+        P[4, 0] -= c2; P[5, 0] += c1; P[3, 1] += c2; P[5, 1] -= c0; P[3, 2] -= c1; P[4, 2] += c0
+        # b_k (eq. 3.40) is the link force at zero acceleration
+        _link_force(L, k, R, V[k, 0], V[k, 1], V[k, 2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, b)
+        off = 0 if L[k, _TYPE] == 0 else 3
+        for i in range(6):
+            s = b[k, i]
+            for j in range(6):
+                s += P[i, j] * a[k, j]
+            z[i] += s
+            PH[i] = P[i, off] * h[k, 0] + P[i, off + 1] * h[k, 1] + P[i, off + 2] * h[k, 2]
+        D = _project(L, h, k, PH) + L[k, _ARMATURE]
+        eps = tau[k] - L[k, _DAMPING] * qd[k] - _project(L, h, k, z)
+        nu[k] = eps / D
+        for i in range(6):
+            G[k, i] = PH[i] / D
         for i in range(6):
             for j in range(6):
                 Pplus[i, j] = P[i, j] - PH[i] * G[k, j]
-        zplus[:] = z + G[k] * eps
+            z[i] += G[k, i] * eps
     alpha = np.zeros(6)
-    alpha[3:] = -g
-    pprev = np.zeros(3)
-    t = np.empty(3)
+    alpha[3], alpha[4], alpha[5] = -g[0], -g[1], -g[2]
     for k in range(n):
-        _cross(alpha[:3], p[k] - pprev, t)
-        alpha[3:] += t
-        qdd[k] = nu[k] - G[k] @ alpha
-        alpha += Hs[k] * qdd[k] + a[k]
-        pprev = p[k]
+        _from_parent(alpha, p, k)
+        s = nu[k]
+        for i in range(6):
+            s -= G[k, i] * alpha[i]
+        qdd[k] = s
+        _add_axis(L, h, k, s, alpha)
+        for i in range(6):
+            alpha[i] += a[k, i]
+    return True
 
 
 @njit(cache=True)
-def _mass_regressor(types, axes, placements, mass, first, Jo, q, qd, qdr, qddr, g, Y):
+def _mass_regressor(L, q, qd, qdr, qddr, g, Y):
     """Columns k of Y: the joint torques caused by link k's inertia per kilogram, for the reference motion
     (q̇_r, q̈_r) seen at the actual velocity q̇ (Slotine & Li 1987). Per link, in Plücker coordinates at O_k:
     A_k = φ A_{k−1} + H_k q̈_r + V_k × H_k q̇_r, f_k = M̄_k A_k + V_k ×* (M̄_k V_r,k), with M̄_k = M_k/m_k.
     With q̇_r = q̇ and q̈_r = q̈, Y·m is the inverse dynamics (eq. 5.1); in general Y·m = 𝓜q̈_r + C(q, q̇)q̇_r + g
     with a C for which 𝓜̇ − 2C is skew-symmetric. O(n²)."""
+    if not (_finite(q) and _finite(qd) and _finite(qdr) and _finite(qddr)):
+        return False
     n = q.shape[0]
     R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
-    _poses(types, axes, placements, q, R, p, h)
-    V = np.empty((n, 6))
-    _velocities(types, h, p, qd, V)
-    Vr = np.empty((n, 6))
-    _velocities(types, h, p, qdr, Vr)
+    _poses(L, q, R, p, h)
+    V, Vr, a = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6))
+    _motion(L, h, p, qd, V, a)
+    _motion(L, h, p, qdr, Vr, a)
     c, J = np.empty((n, 3)), np.empty((n, 3, 3))
-    _world_inertias(R, first, Jo, c, J)
+    _world_inertias(L, R, c, J)
     A = np.zeros(6)
-    A[3:] = -g
-    pprev = np.zeros(3)
-    t = np.empty(3)
-    s = np.empty(3)
+    A[3], A[4], A[5] = -g[0], -g[1], -g[2]
     F = np.empty(6)
     for k in range(n):
-        _cross(A[:3], p[k] - pprev, t)
-        A[3:] += t
-        w, v = V[k, :3], V[k, 3:]
-        hk = h[k] * qdr[k]
-        if types[k] == 0:
-            A[:3] += h[k] * qddr[k]
-            _cross(w, hk, t)
-            A[:3] += t
-            _cross(v, hk, t)
-            A[3:] += t
+        _from_parent(A, p, k)
+        w0, w1, w2, v0, v1, v2 = V[k, 0], V[k, 1], V[k, 2], V[k, 3], V[k, 4], V[k, 5]
+        x0, x1, x2 = h[k, 0] * qdr[k], h[k, 1] * qdr[k], h[k, 2] * qdr[k]
+        _add_axis(L, h, k, qddr[k], A)
+        # V_k × H_k q̇_r: [ω × x; v × x] (revolute) or [0; ω × x] (prismatic)
+        if L[k, _TYPE] == 0:
+            A[0] += w1 * x2 - w2 * x1
+            A[1] += w2 * x0 - w0 * x2
+            A[2] += w0 * x1 - w1 * x0
+            A[3] += v1 * x2 - v2 * x1
+            A[4] += v2 * x0 - v0 * x2
+            A[5] += v0 * x1 - v1 * x0
         else:
-            A[3:] += h[k] * qddr[k]
-            _cross(w, hk, t)
-            A[3:] += t
-        pprev = p[k]
+            A[3] += w1 * x2 - w2 * x1
+            A[4] += w2 * x0 - w0 * x2
+            A[5] += w0 * x1 - w1 * x0
         # unit-mass link: first moment cu, rotational inertia Ju about O_k
-        m = mass[k]
-        cu = c[k] / m
-        Ju = J[k] / m
-        wr, vr = Vr[k, :3], Vr[k, 3:]
-        # M̄ A
-        Jw = Ju @ A[:3]
-        _cross(cu, A[3:], t)
-        F[:3] = Jw + t
-        _cross(A[:3], cu, t)
-        F[3:] = A[3:] + t
-        # h_r = M̄ V_r = [Ju ωr + cu × vr; vr + ωr × cu]; then V ×* h_r = [ω × n + v × f; ω × f]
-        hn = Ju @ wr
-        _cross(cu, vr, t)
-        hn = hn + t
-        _cross(wr, cu, t)
-        hf = vr + t
-        _cross(w, hn, t)
-        _cross(v, hf, s)
-        F[:3] += t + s
-        _cross(w, hf, t)
-        F[3:] += t
-        Y[k, k] = _project(types, h, k, F)
+        m = L[k, _MASS]
+        cu0, cu1, cu2 = c[k, 0] / m, c[k, 1] / m, c[k, 2] / m
+        wr0, wr1, wr2, vr0, vr1, vr2 = Vr[k, 0], Vr[k, 1], Vr[k, 2], Vr[k, 3], Vr[k, 4], Vr[k, 5]
+        # M̄ A = [Ju ω̇ + cu × v̇; v̇ + ω̇ × cu]; h_r = M̄ V_r = [Ju ωr + cu × vr; vr + ωr × cu]
+        for i in range(3):
+            F[i] = (J[k, i, 0] * A[0] + J[k, i, 1] * A[1] + J[k, i, 2] * A[2]) / m
+        F[0] += cu1 * A[5] - cu2 * A[4]
+        F[1] += cu2 * A[3] - cu0 * A[5]
+        F[2] += cu0 * A[4] - cu1 * A[3]
+        F[3] = A[3] + (A[1] * cu2 - A[2] * cu1)
+        F[4] = A[4] + (A[2] * cu0 - A[0] * cu2)
+        F[5] = A[5] + (A[0] * cu1 - A[1] * cu0)
+        hn0 = (J[k, 0, 0] * wr0 + J[k, 0, 1] * wr1 + J[k, 0, 2] * wr2) / m + (cu1 * vr2 - cu2 * vr1)
+        hn1 = (J[k, 1, 0] * wr0 + J[k, 1, 1] * wr1 + J[k, 1, 2] * wr2) / m + (cu2 * vr0 - cu0 * vr2)
+        hn2 = (J[k, 2, 0] * wr0 + J[k, 2, 1] * wr1 + J[k, 2, 2] * wr2) / m + (cu0 * vr1 - cu1 * vr0)
+        hf0 = vr0 + (wr1 * cu2 - wr2 * cu1)
+        hf1 = vr1 + (wr2 * cu0 - wr0 * cu2)
+        hf2 = vr2 + (wr0 * cu1 - wr1 * cu0)
+        # V ×* h_r = [ω × n + v × f; ω × f]
+        F[0] += (w1 * hn2 - w2 * hn1) + (v1 * hf2 - v2 * hf1)
+        F[1] += (w2 * hn0 - w0 * hn2) + (v2 * hf0 - v0 * hf2)
+        F[2] += (w0 * hn1 - w1 * hn0) + (v0 * hf1 - v1 * hf0)
+        F[3] += w1 * hf2 - w2 * hf1
+        F[4] += w2 * hf0 - w0 * hf2
+        F[5] += w0 * hf1 - w1 * hf0
+        Y[k, k] = _project(L, h, k, F)
         for j in range(k - 1, -1, -1):
-            _to_parent(F, p[j + 1] - p[j])
-            Y[j, k] = _project(types, h, j, F)
+            _to_parent(F, p, j)
+            Y[j, k] = _project(L, h, j, F)
         for j in range(k + 1, n):
             Y[j, k] = 0.0
+    return True
 
 
 # ---------------------------------------------------------------------------------------------------------
 # public API
 # ---------------------------------------------------------------------------------------------------------
 def _gravity(gravity) -> np.ndarray:
-    return GRAVITY if gravity is None else as_vector(gravity, 3, "gravity")
+    return as_vector(gravity, 3, "gravity")
+
+
+def _zeros(chain: SerialChain) -> np.ndarray:
+    """A zero vector of the chain's length, kept with the chain: the kernels never write to their inputs."""
+    z = chain._cache.get("zeros")
+    if z is None:
+        z = chain._cache["zeros"] = np.zeros(chain.dof)
+    return z
 
 
 def inverse_dynamics(chain: SerialChain, q, qd, qdd, gravity=None) -> np.ndarray:
     """Joint torques τ = 𝓜(q)θ̈ + C(q, θ̇) (eq. 3.42 on a fixed base, no tip force), by the O(n) SOA
     Newton–Euler recursion (eqs. 3.29, 3.32, 3.35), plus armature and damping."""
-    n = chain.dof
-    q, qd, qdd = as_vector(q, n, "q"), as_vector(qd, n, "qd"), as_vector(qdd, n, "qdd")
+    L = link_table(chain)
+    n = len(L) - 1
+    q, qd, qdd = _contiguous(q, dtype=_F64), _contiguous(qd, dtype=_F64), _contiguous(qdd, dtype=_F64)
+    if q.shape != (n,) or qd.shape != (n,) or qdd.shape != (n,):
+        _reject(n, (q, "q"), (qd, "qd"), (qdd, "qdd"))
     tau = np.empty(n)
-    _rnea(*chain.kernel_data, q, qd, qdd, _gravity(gravity), tau)
+    if not _rnea(L, q, qd, qdd, GRAVITY if gravity is None else _gravity(gravity), tau):
+        _reject(n, (q, "q"), (qd, "qd"), (qdd, "qdd"))
     return tau
 
 
 def mass_matrix(chain: SerialChain, q) -> np.ndarray:
     """The generalized mass matrix 𝓜 = HᵀΦᵀMΦH (eq. 3.43), by composite bodies, plus diag(armature)."""
-    n = chain.dof
-    q = as_vector(q, n, "q")
+    L = link_table(chain)
+    n = len(L) - 1
+    q = _contiguous(q, dtype=_F64)
+    if q.shape != (n,):
+        _reject(n, (q, "q"))
     Mq = np.empty((n, n))
-    types, axes, placements, mass, first, Jo, armature, _ = chain.kernel_data
-    _crba(types, axes, placements, mass, first, Jo, armature, q, Mq)
+    if not _crba(L, q, Mq):
+        _reject(n, (q, "q"))
     return Mq
 
 
 def bias_forces(chain: SerialChain, q, qd, gravity=None) -> np.ndarray:
     """C = HᵀΦᵀ(MΦa + b) (eq. 3.44): Coriolis, centrifugal and gravity torques (plus damping ⊙ θ̇)."""
-    return inverse_dynamics(chain, q, qd, np.zeros(chain.dof), gravity)
+    return inverse_dynamics(chain, q, qd, _zeros(chain), gravity)
 
 
 def gravity_torques(chain: SerialChain, q, gravity=None) -> np.ndarray:
     """The torques that hold the chain still at q against gravity."""
-    z = np.zeros(chain.dof)
+    z = _zeros(chain)
     return inverse_dynamics(chain, q, z, z, gravity)
 
 
 def forward_dynamics(chain: SerialChain, q, qd, tau, gravity=None) -> np.ndarray:
     """Joint accelerations θ̈ = 𝓜⁻¹(τ − C) by the O(n) innovations factorization (Jain 2011)."""
-    n = chain.dof
-    q, qd, tau = as_vector(q, n, "q"), as_vector(qd, n, "qd"), as_vector(tau, n, "tau")
+    L = link_table(chain)
+    n = len(L) - 1
+    q, qd, tau = _contiguous(q, dtype=_F64), _contiguous(qd, dtype=_F64), _contiguous(tau, dtype=_F64)
+    if q.shape != (n,) or qd.shape != (n,) or tau.shape != (n,):
+        _reject(n, (q, "q"), (qd, "qd"), (tau, "tau"))
     qdd = np.empty(n)
-    _aba(*chain.kernel_data, q, qd, tau, _gravity(gravity), qdd)
+    if not _aba(L, q, qd, tau, GRAVITY if gravity is None else _gravity(gravity), qdd):
+        _reject(n, (q, "q"), (qd, "qd"), (tau, "tau"))
     return qdd
 
 
@@ -415,12 +473,15 @@ def mass_regressor(chain: SerialChain, q, qd, qdd, qd_ref=None, gravity=None) ->
     with ``qdd`` taken as q̈_r: Y·m = 𝓜q̈_r + C(q, q̇)q̇_r + g, where 𝓜̇ − 2C is skew-symmetric.
     Armature and damping are joint terms, not link masses, and are not included.
     """
-    n = chain.dof
-    q, qd, qdd = as_vector(q, n, "q"), as_vector(qd, n, "qd"), as_vector(qdd, n, "qdd")
-    qdr = qd if qd_ref is None else as_vector(qd_ref, n, "qd_ref")
+    L = link_table(chain)
+    n = len(L) - 1
+    q, qd, qdd = _contiguous(q, dtype=_F64), _contiguous(qd, dtype=_F64), _contiguous(qdd, dtype=_F64)
+    qdr = qd if qd_ref is None else _contiguous(qd_ref, dtype=_F64)
+    if q.shape != (n,) or qd.shape != (n,) or qdd.shape != (n,) or qdr.shape != (n,):
+        _reject(n, (q, "q"), (qd, "qd"), (qdr, "qd_ref"), (qdd, "qdd"))
     Y = np.empty((n, n))
-    types, axes, placements, mass, first, Jo, _, _ = chain.kernel_data
-    _mass_regressor(types, axes, placements, mass, first, Jo, q, qd, qdr, qdd, _gravity(gravity), Y)
+    if not _mass_regressor(L, q, qd, qdr, qdd, GRAVITY if gravity is None else _gravity(gravity), Y):
+        _reject(n, (q, "q"), (qd, "qd"), (qdr, "qd_ref"), (qdd, "qdd"))
     return Y
 
 
@@ -499,11 +560,10 @@ def operators(chain: SerialChain, q, qd, gravity=None) -> Operators:
     n = chain.dof
     q, qd = as_vector(q, n, "q"), as_vector(qd, n, "qd")
     R, p, h = _pose_arrays(chain, q)
-    V = np.empty((n, 6))
-    _velocities(chain.joint_types, h, p, qd, V)
-    a = np.empty((n, 6))
-    _bias_accelerations(chain.joint_types, h, p, qd, V, a)
-    a[0, 3:] -= _gravity(gravity)
+    L = link_table(chain)
+    V, a = np.empty((n, 6)), np.empty((n, 6))
+    _motion(L, h, p, qd, V, a)
+    a[0, 3:] -= GRAVITY if gravity is None else _gravity(gravity)
     Phi = np.zeros((6 * n, 6 * n))
     for i in range(n):
         for j in range(i + 1):
@@ -513,8 +573,8 @@ def operators(chain: SerialChain, q, qd, gravity=None) -> Operators:
     M = np.zeros((6 * n, 6 * n))
     b = np.zeros(6 * n)
     c, J = np.empty((n, 3)), np.empty((n, 3, 3))
-    _, _, _, mass, first, Jo, _, _ = chain.kernel_data
-    _world_inertias(R, first, Jo, c, J)
+    _world_inertias(L, R, c, J)
+    mass = chain.masses
     for k in range(n):
         H[6 * k:6 * k + 6, k] = Hs[k]
         Ck = np.array([[0.0, -c[k, 2], c[k, 1]], [c[k, 2], 0.0, -c[k, 0]], [-c[k, 1], c[k, 0], 0.0]])

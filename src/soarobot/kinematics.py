@@ -22,7 +22,37 @@ from .spatial import log3
 # ---------------------------------------------------------------------------------------------------------
 # compiled kernels
 # ---------------------------------------------------------------------------------------------------------
-@njit(cache=True, fastmath=False)
+# The compiled recursions take the whole chain as one (n + 1, LINK_WIDTH) table, one row per joint and a last
+# row for the tip frame: the dispatcher's cost grows with every argument, and at n = 6 it is most of the call.
+# Columns: joint type, unit axis (joint frame), placement rotation (row-major) and translation (in the parent
+# link frame), mass, first moment m·c and rotational inertia about O_k (link frame), armature, damping.
+_TYPE, _AXIS, _ROT, _POS, _MASS, _FIRST, _INERTIA, _ARMATURE, _DAMPING = 0, 1, 4, 13, 16, 17, 20, 29, 30
+LINK_WIDTH = 31
+
+
+def link_table(chain: SerialChain) -> np.ndarray:
+    """The chain as the kernels' (n + 1, LINK_WIDTH) table, built once per chain."""
+    table = chain._cache.get("link_table")
+    if table is None:
+        types, axes, placements, mass, first, Jo, armature, damping = chain.kernel_data
+        n = chain.dof
+        frames = np.concatenate([placements, chain.tip[None]])
+        table = np.zeros((n + 1, LINK_WIDTH))
+        table[:n, _TYPE] = types
+        table[n, _TYPE] = -1.0
+        table[:n, _AXIS:_AXIS + 3] = axes
+        table[:, _ROT:_ROT + 9] = frames[:, :3, :3].reshape(n + 1, 9)
+        table[:, _POS:_POS + 3] = frames[:, :3, 3]
+        table[:n, _MASS] = mass
+        table[:n, _FIRST:_FIRST + 3] = first
+        table[:n, _INERTIA:_INERTIA + 9] = Jo.reshape(n, 9)
+        table[:n, _ARMATURE] = armature
+        table[:n, _DAMPING] = damping
+        chain._cache["link_table"] = table
+    return table
+
+
+@njit(cache=True)
 def _cross(a, b, out):
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]
@@ -30,74 +60,101 @@ def _cross(a, b, out):
 
 
 @njit(cache=True)
-def _joint_rotation(axis, angle, out):
-    """Rodrigues (eq. 2.14) for a unit axis: I + sin θ ŵ + (1 − cos θ) ŵ²."""
-    s, c = math.sin(angle), math.cos(angle)
-    v = 1.0 - c
-    x, y, z = axis[0], axis[1], axis[2]
-    out[0, 0] = c + x * x * v
-    out[0, 1] = x * y * v - z * s
-    out[0, 2] = x * z * v + y * s
-    out[1, 0] = y * x * v + z * s
-    out[1, 1] = c + y * y * v
-    out[1, 2] = y * z * v - x * s
-    out[2, 0] = z * x * v - y * s
-    out[2, 1] = z * y * v + x * s
-    out[2, 2] = c + z * z * v
+def _finite(x):
+    """Whether every entry of the vector x is finite (checked inside the kernels, where it costs nothing)."""
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            return False
+    return True
 
 
 @njit(cache=True)
-def _poses(types, axes, placements, q, R, p, h):
-    """World rotation R[k], origin p[k] and world joint axis h[k] of every link frame."""
+def _poses(L, q, R, p, h):
+    """World rotation R[k], origin p[k] and world joint axis h[k] of every link frame: T_k = T_{k−1} X_k
+    exp(ŵ_k θ_k), the joint rotation by Rodrigues (eq. 2.14), I + sin θ ŵ + (1 − cos θ) ŵ²."""
     n = q.shape[0]
-    Rj = np.empty((3, 3))
-    Rprev = np.eye(3)
-    pprev = np.zeros(3)
     for k in range(n):
-        X = placements[k]
-        # joint frame in world: T_{k-1} · X_k
+        # joint frame in world: T_{k−1} X_k
         for i in range(3):
+            if k == 0:
+                a0, a1, a2, o = 1.0 * (i == 0), 1.0 * (i == 1), 1.0 * (i == 2), 0.0
+            else:
+                a0, a1, a2, o = R[k - 1, i, 0], R[k - 1, i, 1], R[k - 1, i, 2], p[k - 1, i]
             for j in range(3):
-                R[k, i, j] = Rprev[i, 0] * X[0, j] + Rprev[i, 1] * X[1, j] + Rprev[i, 2] * X[2, j]
-            p[k, i] = pprev[i] + Rprev[i, 0] * X[0, 3] + Rprev[i, 1] * X[1, 3] + Rprev[i, 2] * X[2, 3]
-        a = axes[k]
+                R[k, i, j] = a0 * L[k, _ROT + j] + a1 * L[k, _ROT + 3 + j] + a2 * L[k, _ROT + 6 + j]
+            p[k, i] = o + a0 * L[k, _POS] + a1 * L[k, _POS + 1] + a2 * L[k, _POS + 2]
+        x, y, z = L[k, _AXIS], L[k, _AXIS + 1], L[k, _AXIS + 2]
         for i in range(3):
-            h[k, i] = R[k, i, 0] * a[0] + R[k, i, 1] * a[1] + R[k, i, 2] * a[2]
-        if types[k] == 0:
-            _joint_rotation(a, q[k], Rj)
-            Rk = R[k].copy()
+            h[k, i] = R[k, i, 0] * x + R[k, i, 1] * y + R[k, i, 2] * z
+        if L[k, _TYPE] == 0:
+            s, c = math.sin(q[k]), math.cos(q[k])
+            v = 1.0 - c
+            r00, r01, r02 = c + x * x * v, x * y * v - z * s, x * z * v + y * s
+            r10, r11, r12 = y * x * v + z * s, c + y * y * v, y * z * v - x * s
+            r20, r21, r22 = z * x * v - y * s, z * y * v + x * s, c + z * z * v
             for i in range(3):
-                for j in range(3):
-                    R[k, i, j] = Rk[i, 0] * Rj[0, j] + Rk[i, 1] * Rj[1, j] + Rk[i, 2] * Rj[2, j]
+                a0, a1, a2 = R[k, i, 0], R[k, i, 1], R[k, i, 2]
+                R[k, i, 0] = a0 * r00 + a1 * r10 + a2 * r20
+                R[k, i, 1] = a0 * r01 + a1 * r11 + a2 * r21
+                R[k, i, 2] = a0 * r02 + a1 * r12 + a2 * r22
         else:
             for i in range(3):
                 p[k, i] += h[k, i] * q[k]
-        Rprev = R[k]
-        pprev = p[k]
 
 
 @njit(cache=True)
-def _velocities(types, h, p, qd, V):
-    """Spatial velocities of all links by the recursion V_k = φ_{k,k−1} V_{k−1} + H_k θ̇_k (eq. 3.9)."""
-    n = qd.shape[0]
-    w = np.zeros(3)
-    v = np.zeros(3)
-    pprev = np.zeros(3)
-    t = np.empty(3)
-    for k in range(n):
-        l = p[k] - pprev
-        _cross(w, l, t)  # v_k = v_{k-1} + ω_{k-1} × l  (= v_{k-1} − l̂ ω_{k-1}, eq. 3.2)
-        for i in range(3):
-            v[i] += t[i]
-        if types[k] == 0:
-            for i in range(3):
-                w[i] += h[k, i] * qd[k]
+def _motion(L, h, p, qd, V, a):
+    """Spatial velocities V_k = φ_{k,k−1} V_{k−1} + H_k θ̇_k (eq. 3.9) and bias accelerations a_k (eq. 3.30),
+    ``[ω_{k−1} × ω_k; ω_{k−1} × (ω_{k−1} × l_{k−1,k})]``, of all links in one base-to-tip pass. A prismatic
+    joint adds the Coriolis term ``2 ω_{k−1} × h_k θ̇_k`` to a_k's linear part (its origin moves in link k−1)
+    and has no angular part."""
+    w0 = w1 = w2 = v0 = v1 = v2 = 0.0
+    for k in range(qd.shape[0]):
+        if k == 0:
+            l0 = l1 = l2 = 0.0
         else:
-            for i in range(3):
-                v[i] += h[k, i] * qd[k]
-        V[k, :3] = w
-        V[k, 3:] = v
-        pprev = p[k]
+            l0, l1, l2 = p[k, 0] - p[k - 1, 0], p[k, 1] - p[k - 1, 1], p[k, 2] - p[k - 1, 2]
+        # t = ω_{k−1} × l is also φ's velocity transfer, v_k = v_{k−1} − l̂ ω_{k−1} (eq. 3.2)
+        t0, t1, t2 = w1 * l2 - w2 * l1, w2 * l0 - w0 * l2, w0 * l1 - w1 * l0
+        u0, u1, u2 = w1 * t2 - w2 * t1, w2 * t0 - w0 * t2, w0 * t1 - w1 * t0
+        x0, x1, x2 = h[k, 0] * qd[k], h[k, 1] * qd[k], h[k, 2] * qd[k]
+        c0, c1, c2 = w1 * x2 - w2 * x1, w2 * x0 - w0 * x2, w0 * x1 - w1 * x0
+        v0, v1, v2 = v0 + t0, v1 + t1, v2 + t2
+        if L[k, _TYPE] == 0:
+            w0, w1, w2 = w0 + x0, w1 + x1, w2 + x2
+            a[k, 0], a[k, 1], a[k, 2] = c0, c1, c2
+            a[k, 3], a[k, 4], a[k, 5] = u0, u1, u2
+        else:
+            v0, v1, v2 = v0 + x0, v1 + x1, v2 + x2
+            a[k, 0] = a[k, 1] = a[k, 2] = 0.0
+            a[k, 3], a[k, 4], a[k, 5] = u0 + 2.0 * c0, u1 + 2.0 * c1, u2 + 2.0 * c2
+        V[k, 0], V[k, 1], V[k, 2], V[k, 3], V[k, 4], V[k, 5] = w0, w1, w2, v0, v1, v2
+
+
+@njit(cache=True)
+def _jacobian(L, q, J):
+    """Column k of the tip Jacobian: [h_k; h_k × (p_t − O_k)] (revolute) or [0; h_k] (prismatic). Returns
+    False when q has an entry that is not finite."""
+    if not _finite(q):
+        return False
+    n = q.shape[0]
+    R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    _poses(L, q, R, p, h)
+    t = L[n, _POS:_POS + 3]
+    pt = np.empty(3)
+    for i in range(3):
+        pt[i] = p[n - 1, i] + R[n - 1, i, 0] * t[0] + R[n - 1, i, 1] * t[1] + R[n - 1, i, 2] * t[2]
+    for k in range(n):
+        if L[k, _TYPE] == 0:
+            d0, d1, d2 = pt[0] - p[k, 0], pt[1] - p[k, 1], pt[2] - p[k, 2]
+            J[0, k], J[1, k], J[2, k] = h[k, 0], h[k, 1], h[k, 2]
+            J[3, k] = h[k, 1] * d2 - h[k, 2] * d1
+            J[4, k] = h[k, 2] * d0 - h[k, 0] * d2
+            J[5, k] = h[k, 0] * d1 - h[k, 1] * d0
+        else:
+            J[0, k] = J[1, k] = J[2, k] = 0.0
+            J[3, k], J[4, k], J[5, k] = h[k, 0], h[k, 1], h[k, 2]
+    return True
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -119,11 +176,25 @@ class Kinematics:
         return T
 
 
+# The hot entry points validate in two halves: here, only what the compiled kernel cannot see (the shape;
+# ascontiguousarray also gives the kernels one memory layout, so no call recompiles them), and inside the
+# kernel the finiteness, which it reports by returning False. Then _reject names the bad entry. The aliases
+# save the attribute look-ups, a visible part of a call that takes about a microsecond.
+_contiguous, _F64 = np.ascontiguousarray, np.float64
+
+
+def _reject(n: int, *named) -> None:
+    """Raise the :class:`SoarobotError` of :func:`errors.as_vector` for the first of the (array, name) pairs
+    that has the wrong shape or an entry that is not finite."""
+    for a, name in named:
+        as_vector(a, n, name)
+    raise AssertionError("a kernel reported a non-finite input that as_vector accepts")
+
+
 def _pose_arrays(chain: SerialChain, q: np.ndarray):
     n = chain.dof
     R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
-    types, axes, placements = chain.kernel_data[:3]
-    _poses(types, axes, placements, q, R, p, h)
+    _poses(link_table(chain), q, R, p, h)
     return R, p, h
 
 
@@ -155,8 +226,8 @@ def link_velocities(chain: SerialChain, q, qd) -> np.ndarray:
     q = as_vector(q, chain.dof, "q")
     qd = as_vector(qd, chain.dof, "qd")
     _, p, h = _pose_arrays(chain, q)
-    V = np.empty((chain.dof, 6))
-    _velocities(chain.joint_types, h, p, qd, V)
+    V, a = np.empty((chain.dof, 6)), np.empty((chain.dof, 6))
+    _motion(link_table(chain), h, p, qd, V, a)
     return V
 
 
@@ -174,14 +245,14 @@ def jacobian(chain: SerialChain, q) -> np.ndarray:
     Column k is φ_{t,k} H_k, which for a revolute joint is ``[h_k; h_k × (p_t − O_k)]`` and for a prismatic
     joint ``[0; h_k]``.
     """
-    q = as_vector(q, chain.dof, "q")
-    R, p, h = _pose_arrays(chain, q)
-    pt = R[-1] @ chain.tip[:3, 3] + p[-1]
-    J = np.zeros((6, chain.dof))
-    rev = chain.joint_types == 0
-    J[:3, rev] = h[rev].T
-    J[3:, rev] = np.cross(h[rev], pt - p[rev]).T
-    J[3:, ~rev] = h[~rev].T
+    L = link_table(chain)
+    n = len(L) - 1
+    q = _contiguous(q, dtype=_F64)
+    if q.shape != (n,):
+        _reject(n, (q, "q"))
+    J = np.empty((6, n))
+    if not _jacobian(L, q, J):
+        _reject(n, (q, "q"))
     return J
 
 
