@@ -17,10 +17,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .chain import SerialChain
-from .errors import SoarobotError, as_vector
+from .errors import SoarobotError, as_batch, as_vector
 from .kinematics import (_ARMATURE, _DAMPING, _FIRST, _INERTIA, _MASS, _TYPE, _finite, _pose_arrays,
                          _poses, _F64, _contiguous, _motion, _reject, link_table, phi, spatial_axes)
 
@@ -399,6 +399,27 @@ def _mass_regressor(L, q, qd, qdr, qddr, g, Y):
     return True
 
 
+@njit(cache=True, parallel=True)
+def _rnea_batch(L, Q, QD, QDD, g, TAU):
+    """:func:`_rnea` for every row, the rows shared among the cores."""
+    for i in prange(Q.shape[0]):
+        _rnea(L, Q[i], QD[i], QDD[i], g, TAU[i])
+
+
+@njit(cache=True, parallel=True)
+def _crba_batch(L, Q, M):
+    """:func:`_crba` for every row, the rows shared among the cores."""
+    for i in prange(Q.shape[0]):
+        _crba(L, Q[i], M[i])
+
+
+@njit(cache=True, parallel=True)
+def _aba_batch(L, Q, QD, TAU, g, QDD):
+    """:func:`_aba` for every row, the rows shared among the cores."""
+    for i in prange(Q.shape[0]):
+        _aba(L, Q[i], QD[i], TAU[i], g, QDD[i])
+
+
 # ---------------------------------------------------------------------------------------------------------
 # public API
 # ---------------------------------------------------------------------------------------------------------
@@ -483,6 +504,42 @@ def mass_regressor(chain: SerialChain, q, qd, qdd, qd_ref=None, gravity=None) ->
     if not _mass_regressor(L, q, qd, qdr, qdd, GRAVITY if gravity is None else _gravity(gravity), Y):
         _reject(n, (q, "q"), (qd, "qd"), (qdr, "qd_ref"), (qdd, "qdd"))
     return Y
+
+
+def _batches(chain: SerialChain, named) -> list[np.ndarray]:
+    """Validate (N, n) batches of states that belong together: same N, finite (errors.as_batch)."""
+    out = [as_batch(x, chain.dof, name) for x, name in named]
+    rows = {a.shape[0] for a in out}
+    if len(rows) > 1:
+        sizes = ", ".join(f"{name} {a.shape[0]}" for a, (_, name) in zip(out, named))
+        raise SoarobotError(f"the batches must have the same number of rows, got {sizes}")
+    return out
+
+
+def inverse_dynamics_batch(chain: SerialChain, Q, QD, QDD, gravity=None) -> np.ndarray:
+    """:func:`inverse_dynamics` for N states at once: (N, n) arrays in, (N, n) torques out, computed in
+    parallel on all cores."""
+    Q, QD, QDD = _batches(chain, [(Q, "Q"), (QD, "QD"), (QDD, "QDD")])
+    TAU = np.empty_like(Q)
+    _rnea_batch(link_table(chain), Q, QD, QDD, GRAVITY if gravity is None else _gravity(gravity), TAU)
+    return TAU
+
+
+def mass_matrix_batch(chain: SerialChain, Q) -> np.ndarray:
+    """:func:`mass_matrix` for N configurations at once: (N, n) in, (N, n, n) out, in parallel."""
+    (Q,) = _batches(chain, [(Q, "Q")])
+    M = np.empty((Q.shape[0], chain.dof, chain.dof))
+    _crba_batch(link_table(chain), Q, M)
+    return M
+
+
+def forward_dynamics_batch(chain: SerialChain, Q, QD, TAU, gravity=None) -> np.ndarray:
+    """:func:`forward_dynamics` for N states at once: (N, n) arrays in, (N, n) accelerations out, in
+    parallel."""
+    Q, QD, TAU = _batches(chain, [(Q, "Q"), (QD, "QD"), (TAU, "TAU")])
+    QDD = np.empty_like(Q)
+    _aba_batch(link_table(chain), Q, QD, TAU, GRAVITY if gravity is None else _gravity(gravity), QDD)
+    return QDD
 
 
 def coriolis_matrix(chain: SerialChain, q, qd) -> np.ndarray:
