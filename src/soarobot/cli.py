@@ -18,6 +18,8 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 COMMANDS: list[tuple[str, str, str]] = [
     ("export", "soarobot.export", "write a robot as URDF and MJCF (robot file + scene) from one chain"),
     ("validate", "soarobot.validate", "compare SOA, Pinocchio (URDF) and MuJoCo (MJCF) dynamics; exit 1 above 1e-8"),
+    ("simulate", "soarobot.simulation", "run one closed-loop scenario (controller, trajectory, mass mismatch) on the "
+                                        "MuJoCo plant and save its record and metrics"),
 ]
 
 

@@ -1,0 +1,425 @@
+"""Joint-space tracking controllers (thesis ch. 4 and 5), each holding the SOA model it believes in.
+
+Every controller has the same interface, used by both plants of :mod:`soarobot.plant`:
+
+- ``reset(q0, qd0)`` before a run (adaptive estimates back to the model's masses, gains that depend on
+  M(q0) fixed);
+- ``torque(q, qd, qdd, q_d, qd_d, qdd_d) -> tau`` once per control period, which returns the torque sent to
+  the actuators, saturated at the model's effort limits; ``demand`` holds the unsaturated torque and
+  ``saturated`` the per-joint flags of the last call; adaptive controllers update ``phi_hat`` (the link-mass
+  estimates) in discrete time at the control period ``dt``.
+
+Errors are e = q_d − q (eq. 4.3). The chain's armature and viscous damping are joint terms known to the
+controller: they are added as ``armature ⊙ q̈_ref + damping ⊙ q̇`` outside the mass regressor, which covers
+the link masses only (eq. 5.1).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .chain import SerialChain
+from .dynamics import GRAVITY, _crba, _mass_regressor, _rnea, mass_matrix
+from .errors import SoarobotError, as_vector
+from .kinematics import _ARMATURE, _DAMPING, _FIRST, _INERTIA, _MASS, _finite, link_table
+
+
+# ---------------------------------------------------------------------------------------------------------
+# compiled steps: one call per control period. The model comes in as a kinematics.link_table; the gains
+# as rows of one array G (the dispatcher's cost grows with every argument). Each returns False when a
+# measured input is not finite.
+# ---------------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _saturate(demand, limit, tau, flags):
+    for i in range(demand.shape[0]):
+        d = demand[i]
+        if d > limit[i]:
+            tau[i], flags[i] = limit[i], True
+        elif d < -limit[i]:
+            tau[i], flags[i] = -limit[i], True
+        else:
+            tau[i], flags[i] = d, False
+
+
+@njit(cache=True)
+def _outer_loop(G, q, qd, q_d, qd_d, qdd_d, v):
+    """v = q̈_d + K_v ė + K_p e with K_p = G[0], K_v = G[1]."""
+    for i in range(q.shape[0]):
+        v[i] = qdd_d[i] + G[1, i] * (qd_d[i] - qd[i]) + G[0, i] * (q_d[i] - q[i])
+
+
+@njit(cache=True)
+def _ctc_step(L, g, G, q, qd, q_d, qd_d, qdd_d, v, demand):
+    """Eq. 4.13, τ = 𝓜(q)(q̈_d + K_v ė + K_p e) + C(q, q̇), evaluated as one Newton–Euler pass at q̈ = v."""
+    _outer_loop(G, q, qd, q_d, qd_d, qdd_d, v)
+    return _rnea(L, q, qd, v, g, demand)
+
+
+@njit(cache=True)
+def _set_masses(L0, phi, L):
+    """L = the model L0 with link k's mass, first moment and inertia scaled to mass φ̂_k (shape per kg fixed),
+    then parameter resetting (thesis §5.3.4) already applied to φ̂ by the caller."""
+    for k in range(phi.shape[0]):
+        f = phi[k] / L0[k, _MASS]
+        L[k, _MASS] = phi[k]
+        for i in range(3):
+            L[k, _FIRST + i] = f * L0[k, _FIRST + i]
+        for i in range(9):
+            L[k, _INERTIA + i] = f * L0[k, _INERTIA + i]
+
+
+@njit(cache=True)
+def _project_masses(phi, lo, hi):
+    """Parameter resetting (thesis §5.3.4): keep every estimate inside [m_min, m_max] so M̂ stays positive definite."""
+    for i in range(phi.shape[0]):
+        if phi[i] < lo[i]:
+            phi[i] = lo[i]
+        elif phi[i] > hi[i]:
+            phi[i] = hi[i]
+
+
+@njit(cache=True)
+def _cholesky_solve(M, b):
+    """b ← M⁻¹ b for a symmetric positive-definite M, overwriting M with its Cholesky factor."""
+    n = b.shape[0]
+    for j in range(n):
+        d = M[j, j]
+        for k in range(j):
+            d -= M[j, k] * M[j, k]
+        d = math.sqrt(d)
+        M[j, j] = d
+        for i in range(j + 1, n):
+            x = M[i, j]
+            for k in range(j):
+                x -= M[i, k] * M[j, k]
+            M[i, j] = x / d
+    for i in range(n):
+        x = b[i]
+        for k in range(i):
+            x -= M[i, k] * b[k]
+        b[i] = x / M[i, i]
+    for i in range(n - 1, -1, -1):
+        x = b[i]
+        for k in range(i + 1, n):
+            x -= M[k, i] * b[k]
+        b[i] = x / M[i, i]
+
+
+@njit(cache=True)
+def _craig_step(L0, L, g, G, c, q, qd, qdd, q_d, qd_d, qdd_d, phi, W, Mh, v, demand):
+    """Craig's adaptive computed torque: update φ̂ by eq. 5.25 (one explicit step of length dt, then the
+    projection), then the torque of eq. 5.24 with the new estimate. L holds the model at masses φ̂.
+
+    φ̂̇ = Γ Wᵀ(q, q̇, q̈) M̂⁻¹(q) Bᵀ P ψ with Bᵀ P ψ = P₂ e + P₃ ė (eq. 5.29). W is the SOA regressor (eq. 5.1),
+    or with ``thesis`` the rank-one W = τ̂ φ̂ᵀ/(φ̂ᵀφ̂) of eq. 5.27, τ̂ = the estimated model's torque at the
+    measured q̈, so that W φ̂ = M̂ q̈ + Ĉ (eq. 5.35) holds but the columns no longer separate the links.
+    G rows: K_p, K_v, Γ, m_min, m_max; c = (P₂, P₃, dt, thesis).
+    """
+    n = q.shape[0]
+    if not _finite(qdd):
+        return False
+    if not _mass_regressor(L, q, qd, qd, qdd, g, W):
+        return False
+    if c[3] != 0.0:
+        nrm = 0.0
+        for k in range(n):
+            nrm += phi[k] * phi[k]
+        for i in range(n):
+            x = 0.0
+            for k in range(n):
+                x += W[i, k] * phi[k]
+            for k in range(n):
+                W[i, k] = x * phi[k] / nrm
+    _crba(L, q, Mh)
+    for i in range(n):
+        v[i] = c[0] * (q_d[i] - q[i]) + c[1] * (qd_d[i] - qd[i])
+    _cholesky_solve(Mh, v)
+    for k in range(n):
+        x = 0.0
+        for i in range(n):
+            x += W[i, k] * v[i]
+        phi[k] += c[2] * G[2, k] * x
+    _project_masses(phi, G[3], G[4])
+    _set_masses(L0, phi, L)
+    _outer_loop(G, q, qd, q_d, qd_d, qdd_d, v)
+    return _rnea(L, q, qd, v, g, demand)
+
+
+@njit(cache=True)
+def _slotine_li_step(L, g, G, dt, q, qd, q_d, qd_d, qdd_d, phi, Y, work, demand):
+    """Slotine & Li (1987): s = ė + Λe, q̇_r = q̇_d + Λe, q̈_r = q̈_d + Λė, φ̂ ← Π(φ̂ + dt Γ Yᵀ s), then
+    τ = Y(q, q̇, q̇_r, q̈_r) φ̂ + K_D s + armature ⊙ q̈_r + damping ⊙ q̇. G rows: Λ, K_D, Γ, m_min, m_max."""
+    n = q.shape[0]
+    qdr, qddr, s = work[0], work[1], work[2]
+    for i in range(n):
+        e = q_d[i] - q[i]
+        ed = qd_d[i] - qd[i]
+        qdr[i] = qd_d[i] + G[0, i] * e
+        qddr[i] = qdd_d[i] + G[0, i] * ed
+        s[i] = ed + G[0, i] * e
+    if not _mass_regressor(L, q, qd, qdr, qddr, g, Y):
+        return False
+    for k in range(n):
+        x = 0.0
+        for i in range(n):
+            x += Y[i, k] * s[i]
+        phi[k] += dt * G[2, k] * x
+    _project_masses(phi, G[3], G[4])
+    for i in range(n):
+        x = G[1, i] * s[i] + L[i, _ARMATURE] * qddr[i] + L[i, _DAMPING] * qd[i]
+        for k in range(n):
+            x += Y[i, k] * phi[k]
+        demand[i] = x
+    return True
+
+
+@njit(cache=True)
+def _pdg_step(L, g, G, q, qd, q_d, qd_d, zero, demand):
+    """τ = K_p e + K_d ė + g(q), G rows K_p, K_d."""
+    if not (_finite(qd) and _rnea(L, q, zero, zero, g, demand)):
+        return False
+    for i in range(q.shape[0]):
+        demand[i] += G[0, i] * (q_d[i] - q[i]) + G[1, i] * (qd_d[i] - qd[i])
+    return True
+
+
+# ---------------------------------------------------------------------------------------------------------
+# controllers
+# ---------------------------------------------------------------------------------------------------------
+def _gain(x, n: int, name: str) -> np.ndarray:
+    a = as_vector(np.broadcast_to(np.asarray(x, dtype=np.float64), (n,)), n, name)
+    if not (a > 0).all():
+        k = int(np.flatnonzero(~(a > 0))[0])
+        raise SoarobotError(f"{name}[{k}] is {a[k]}: it must be > 0")
+    return a
+
+
+class Controller:
+    """Base class: the model the controller believes in, its effort limits and the last saturation."""
+
+    name = "controller"
+    needs_acceleration = False
+
+    def __init__(self, model: SerialChain, dt: float = 1e-3, gravity=None):
+        if not isinstance(model, SerialChain):
+            raise SoarobotError(f"controller model must be a SerialChain, got {type(model).__name__}")
+        if not (math.isfinite(dt) and dt > 0):
+            raise SoarobotError(f"control period dt must be a finite number > 0 s, got {dt}")
+        self.model = model
+        self.dt = float(dt)
+        self.gravity = np.array(GRAVITY if gravity is None else as_vector(gravity, 3, "gravity"))
+        n = self.n = model.dof
+        self.limits = np.array(model.effort_limits, dtype=np.float64)
+        self.demand = np.zeros(n)
+        self.tau = np.zeros(n)
+        self.saturated = np.zeros(n, dtype=np.bool_)
+        self._L = link_table(model)
+        self._v = np.empty(n)
+        self._G = np.zeros((5, n))
+
+    @property
+    def phi_hat(self) -> np.ndarray | None:
+        """The current link-mass estimates (adaptive controllers), else None."""
+        return None
+
+    def reset(self, q0, qd0) -> None:
+        self.demand[:] = 0.0
+        self.tau[:] = 0.0
+        self.saturated[:] = False
+
+    def _finish(self, ok: bool, q, qd, qdd=None) -> np.ndarray:
+        if not ok:
+            for a, name in ((q, "measured q"), (qd, "measured qd"), (qdd, "measured qdd")):
+                if a is not None:
+                    as_vector(a, self.n, name)
+            raise SoarobotError(f"{self.name} controller: a reference or gain is not finite")
+        _saturate(self.demand, self.limits, self.tau, self.saturated)
+        return self.tau
+
+    def config(self) -> dict:
+        """The resolved parameters, JSON-ready."""
+        return {"type": self.name, "dt": self.dt, "model": self.model.name,
+                "model_masses": self.model.masses.tolist(), "effort_limits": self.limits.tolist()}
+
+
+class ComputedTorque(Controller):
+    """Computed torque with a PD outer loop, eq. 4.13: τ = 𝓜̂(q)(q̈_d + K_v ė + K_p e) + Ĉ(q, q̇).
+
+    Defaults K_p = 100, K_v = 20 (thesis §6.4): with the exact model every joint's error obeys
+    ë + 20ė + 100e = 0, a critically damped pair of poles at −10 rad/s (eq. 4.21).
+    """
+
+    name = "ctc"
+
+    def __init__(self, model: SerialChain, Kp=100.0, Kv=20.0, dt: float = 1e-3, gravity=None):
+        super().__init__(model, dt, gravity)
+        self._G[0], self._G[1] = _gain(Kp, self.n, "Kp"), _gain(Kv, self.n, "Kv")
+
+    def torque(self, q, qd, qdd, q_d, qd_d, qdd_d) -> np.ndarray:
+        ok = _ctc_step(self._L, self.gravity, self._G, q, qd, q_d, qd_d, qdd_d, self._v, self.demand)
+        return self._finish(ok, q, qd)
+
+    def config(self) -> dict:
+        return {**super().config(), "Kp": self._G[0].tolist(), "Kv": self._G[1].tolist()}
+
+
+class _MassAdaptive(Controller):
+    """Shared parts of the adaptive controllers: φ̂ (link masses), Γ, the bounds of the projection."""
+
+    def __init__(self, model, gamma, m_min, m_max, dt, gravity):
+        super().__init__(model, dt, gravity)
+        m0 = model.masses
+        self._G[2] = _gain(gamma, self.n, "gamma")
+        self._G[3] = _gain(0.1 * m0 if m_min is None else m_min, self.n, "m_min")
+        self._G[4] = _gain(10.0 * m0 if m_max is None else m_max, self.n, "m_max")
+        bad = np.flatnonzero(self._G[3] >= self._G[4])
+        if bad.size:
+            k = int(bad[0])
+            raise SoarobotError(f"link {model.link_names[k + 1]!r}: m_min {self._G[3, k]} must be below m_max "
+                                f"{self._G[4, k]}")
+        self._phi = np.array(m0, dtype=np.float64)
+        self._W = np.empty((self.n, self.n))
+
+    @property
+    def phi_hat(self) -> np.ndarray:
+        return self._phi
+
+    @property
+    def gamma(self) -> np.ndarray:
+        return self._G[2].copy()
+
+    def reset(self, q0, qd0) -> None:
+        super().reset(q0, qd0)
+        self._phi[:] = np.clip(self.model.masses, self._G[3], self._G[4])
+
+    def config(self) -> dict:
+        return {**super().config(), "gamma": self._G[2].tolist(), "m_min": self._G[3].tolist(),
+                "m_max": self._G[4].tolist()}
+
+
+class AdaptiveComputedTorque(_MassAdaptive):
+    """Craig's adaptive computed torque (Craig 1985; thesis eqs. 5.24–5.25) estimating the link masses.
+
+    τ = 𝓜̂(q)(q̈_d + K_v ė + K_p e) + Ĉ(q, q̇) with the model at masses φ̂, and φ̂̇ = Γ Wᵀ M̂⁻¹ Bᵀ P ψ with
+    P of eq. 5.29 (P₂ = 1/4, P₃ = 1/2, so Bᵀ P ψ = (e + 2ė)/4). Defaults K_p = 100, K_v = 20, Γ = 500·I
+    (thesis §6.5). φ̂ starts at the model's masses and is kept inside [m_min, m_max] (default 0.1× and 10×
+    the model's masses), the parameter resetting of §5.3.4. The law needs the measured q̈.
+
+    ``regressor="soa"`` (default) uses the SOA mass regressor, W·m = τ exactly (eq. 5.1); ``"thesis"`` uses
+    the thesis's eq. 5.27, W = τ̂ φ̂^# (see :func:`_craig_step`).
+    """
+
+    name = "act"
+    needs_acceleration = True
+
+    def __init__(self, model: SerialChain, Kp=100.0, Kv=20.0, gamma=500.0, *, regressor: str = "soa",
+                 m_min=None, m_max=None, dt: float = 1e-3, gravity=None):
+        super().__init__(model, gamma, m_min, m_max, dt, gravity)
+        if regressor not in ("soa", "thesis"):
+            raise SoarobotError(f"regressor must be 'soa' or 'thesis', got {regressor!r}")
+        self.regressor = regressor
+        self._G[0], self._G[1] = _gain(Kp, self.n, "Kp"), _gain(Kv, self.n, "Kv")
+        # eq. 5.29: P = ¼ [[(2k_p + k_v) I, I], [I, 2 I]]; only Bᵀ P = [P₂ I, P₃ I] enters the law
+        self.P2, self.P3 = 0.25, 0.5
+        self._c = np.array([self.P2, self.P3, self.dt, 1.0 if regressor == "thesis" else 0.0])
+        self._L0 = self._L
+        self._L = self._L0.copy()
+        self._Mh = np.empty((self.n, self.n))
+
+    def reset(self, q0, qd0) -> None:
+        super().reset(q0, qd0)
+        self._L[:] = self._L0
+        _set_masses(self._L0, self._phi, self._L)
+
+    def torque(self, q, qd, qdd, q_d, qd_d, qdd_d) -> np.ndarray:
+        ok = _craig_step(self._L0, self._L, self.gravity, self._G, self._c, q, qd, qdd, q_d, qd_d, qdd_d,
+                         self._phi, self._W, self._Mh, self._v, self.demand)
+        return self._finish(ok, q, qd, qdd)
+
+    def config(self) -> dict:
+        return {**super().config(), "Kp": self._G[0].tolist(), "Kv": self._G[1].tolist(),
+                "regressor": self.regressor, "P2": self.P2, "P3": self.P3}
+
+
+class SlotineLi(_MassAdaptive):
+    """Slotine–Li adaptive control (Slotine & Li 1987; beyond the thesis): no q̈ needed.
+
+    s = ė + Λe, q̇_r = q̇_d + Λe, τ = Y(q, q̇, q̇_r, q̈_r) φ̂ + K_D s, φ̂̇ = Γ Yᵀ s, with Y the SOA mass regressor
+    built with a C for which 𝓜̇ − 2C is skew-symmetric, and the same projection as Craig's law.
+
+    Defaults: Λ = 10 rad/s and K_D = Λ · diag(𝓜̂(q0)) set at :meth:`reset`. With the exact model the loop is
+    𝓜ṡ + (C + K_D)s = 0 and ė + Λe = s, so near q0 both s and e decay at about 10 rad/s: the same double pole
+    at −10 rad/s as computed torque with K_p = 100, K_v = 20. Γ = 500 per link, as for Craig's law.
+    ``KD`` given explicitly (N·m·s/rad per joint) replaces the 𝓜̂(q0)-based default.
+    """
+
+    name = "slotine-li"
+
+    def __init__(self, model: SerialChain, lam=10.0, KD=None, gamma=500.0, *, m_min=None, m_max=None,
+                 dt: float = 1e-3, gravity=None):
+        super().__init__(model, gamma, m_min, m_max, dt, gravity)
+        self._G[0] = _gain(lam, self.n, "lam")
+        self._KD_given = None if KD is None else _gain(KD, self.n, "KD")
+        self._work = np.empty((3, self.n))
+
+    @property
+    def KD(self) -> np.ndarray:
+        return self._G[1].copy()
+
+    def reset(self, q0, qd0) -> None:
+        super().reset(q0, qd0)
+        self._G[1] = self._KD_given if self._KD_given is not None else self._G[0] * np.diag(mass_matrix(self.model, q0))
+
+    def torque(self, q, qd, qdd, q_d, qd_d, qdd_d) -> np.ndarray:
+        ok = _slotine_li_step(self._L, self.gravity, self._G, self.dt, q, qd, q_d, qd_d, qdd_d, self._phi, self._W,
+                              self._work, self.demand)
+        return self._finish(ok, q, qd)
+
+    def config(self) -> dict:
+        return {**super().config(), "lam": self._G[0].tolist(), "KD": self._G[1].tolist(),
+                "KD_rule": "given" if self._KD_given is not None else "lam * diag(M_model(q0))"}
+
+
+class PDGravity(Controller):
+    """PD plus gravity compensation, the baseline: τ = K_p e + K_d ė + ĝ(q).
+
+    Defaults (set at :meth:`reset`): K_p = ω² · diag(𝓜̂(q0)) and K_d = 2ω · diag(𝓜̂(q0)) with ω = 10 rad/s,
+    so each joint, seen alone with its inertia at q0, has the computed-torque loop's critically damped poles.
+    Explicit ``Kp``/``Kd`` (N·m/rad, N·m·s/rad) replace them.
+    """
+
+    name = "pdg"
+
+    def __init__(self, model: SerialChain, Kp=None, Kd=None, omega: float = 10.0, dt: float = 1e-3, gravity=None):
+        super().__init__(model, dt, gravity)
+        if not (math.isfinite(omega) and omega > 0):
+            raise SoarobotError(f"omega must be a finite number > 0 rad/s, got {omega}")
+        self.omega = float(omega)
+        self._given = (None if Kp is None else _gain(Kp, self.n, "Kp"), None if Kd is None else _gain(Kd, self.n, "Kd"))
+        self._zero = np.zeros(self.n)
+
+    def reset(self, q0, qd0) -> None:
+        super().reset(q0, qd0)
+        d = np.diag(mass_matrix(self.model, q0))
+        self._G[0] = self._given[0] if self._given[0] is not None else self.omega**2 * d
+        self._G[1] = self._given[1] if self._given[1] is not None else 2 * self.omega * d
+
+    def torque(self, q, qd, qdd, q_d, qd_d, qdd_d) -> np.ndarray:
+        ok = _pdg_step(self._L, self.gravity, self._G, q, qd, q_d, qd_d, self._zero, self.demand)
+        return self._finish(ok, q, qd)
+
+    def config(self) -> dict:
+        return {**super().config(), "Kp": self._G[0].tolist(), "Kd": self._G[1].tolist(), "omega": self.omega}
+
+
+CONTROLLERS = {c.name: c for c in (ComputedTorque, AdaptiveComputedTorque, SlotineLi, PDGravity)}
+
+
+def make_controller(name: str, model: SerialChain, **params) -> Controller:
+    """The controller called ``name`` (ctc, act, slotine-li, pdg) around ``model``, with keyword parameters."""
+    if name not in CONTROLLERS:
+        raise SoarobotError(f"unknown controller {name!r}; choose one of {sorted(CONTROLLERS)}")
+    return CONTROLLERS[name](model, **params)

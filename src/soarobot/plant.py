@@ -1,0 +1,351 @@
+"""The simulated robot a controller drives: the MJCF in MuJoCo (the true robot), or the SOA model itself.
+
+Both plants hold the commanded torque constant over a control period (zero-order hold) while the physics
+takes ``control_dt / physics_dt`` steps (an integer), clip it at the actuators' effort limits, and report
+what the controller measures:
+
+- q and q̇, plus seeded Gaussian noise of standard deviations ``noise = (σ_q, σ_q̇, σ_q̈)`` if given;
+- q̈ (only for controllers that need it), ``acceleration="ideal"``: the plant's true acceleration at the
+  present state under the torque held over the last period (MuJoCo's ``qacc``, or SOA forward dynamics);
+  ``"filtered"``: finite differences of the measured q̇ over one control period through a first-order
+  low-pass filter of cutoff ``filter_cutoff`` Hz, which is what a real drive can provide.
+
+A divergence (a state that is not finite, or a MuJoCo instability warning) raises :class:`PlantDiverged`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+from numba import njit
+
+from .chain import SerialChain
+from .dynamics import GRAVITY, _aba
+from .errors import SoarobotError, as_vector
+from .kinematics import _finite, link_table
+
+INTEGRATORS_SOA = ("rk4", "euler")
+INTEGRATORS_MUJOCO = ("rk4", "euler", "implicit", "implicitfast")
+ACCELERATION_MODES = ("ideal", "filtered")
+
+
+class PlantDiverged(SoarobotError):
+    """The simulation became unstable; ``time`` says when. :func:`soarobot.simulation.simulate` attaches the
+    part of the run computed so far as ``result``."""
+
+    def __init__(self, message: str, time: float):
+        super().__init__(message)
+        self.time = time
+        self.result = None
+
+
+@njit(cache=True)
+def _soa_advance(L, g, q, qd, tau, h, steps, rk4, qdd, want_qdd):
+    """``steps`` physics steps of length h with constant τ: classical RK4 on (q, q̇), or semi-implicit Euler
+    (q̇ += h q̈, then q += h q̇, as MuJoCo's Euler). With ``want_qdd``, q̈ at the final state. False when the
+    state stops being finite."""
+    n = q.shape[0]
+    k1, k2, k3, k4 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    qa, v2, v3, v4 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    for _ in range(steps):
+        if rk4:
+            if not _aba(L, q, qd, tau, g, k1):
+                return False
+            for i in range(n):
+                qa[i] = q[i] + 0.5 * h * qd[i]
+                v2[i] = qd[i] + 0.5 * h * k1[i]
+            if not _aba(L, qa, v2, tau, g, k2):
+                return False
+            for i in range(n):
+                qa[i] = q[i] + 0.5 * h * v2[i]
+                v3[i] = qd[i] + 0.5 * h * k2[i]
+            if not _aba(L, qa, v3, tau, g, k3):
+                return False
+            for i in range(n):
+                qa[i] = q[i] + h * v3[i]
+                v4[i] = qd[i] + h * k3[i]
+            if not _aba(L, qa, v4, tau, g, k4):
+                return False
+            for i in range(n):
+                q[i] += h / 6.0 * (qd[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
+                qd[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        else:
+            if not _aba(L, q, qd, tau, g, k1):
+                return False
+            for i in range(n):
+                qd[i] += h * k1[i]
+                q[i] += h * qd[i]
+    if want_qdd:
+        return _aba(L, q, qd, tau, g, qdd)
+    return _finite(q) and _finite(qd)
+
+
+@njit(cache=True)
+def _clip(tau, limit, out):
+    for i in range(tau.shape[0]):
+        out[i] = min(max(tau[i], -limit[i]), limit[i])
+
+
+def _steps(control_dt: float, physics_dt: float) -> int:
+    for name, v in (("control_dt", control_dt), ("physics_dt", physics_dt)):
+        if not (math.isfinite(v) and v > 0):
+            raise SoarobotError(f"{name} must be a finite number > 0 s, got {v}")
+    r = control_dt / physics_dt
+    steps = int(round(r))
+    if steps < 1 or abs(r - steps) > 1e-9 * max(1.0, r):
+        raise SoarobotError(f"control_dt {control_dt} s must be an integer multiple of physics_dt {physics_dt} s "
+                            f"(ratio {r:.6g})")
+    return steps
+
+
+class Plant:
+    """Common parts: the true chain, the time steps, the measurement model and the applied-torque record."""
+
+    kind = "plant"
+
+    def __init__(self, chain: SerialChain, *, control_dt: float = 1e-3, physics_dt: float = 1e-3,
+                 integrator: str = "rk4", acceleration: str = "ideal", filter_cutoff: float = 100.0,
+                 noise=None, seed: int = 0, integrators=INTEGRATORS_SOA):
+        if not isinstance(chain, SerialChain):
+            raise SoarobotError(f"plant chain must be a SerialChain, got {type(chain).__name__}")
+        self.chain = chain
+        n = self.n = chain.dof
+        self.substeps = _steps(control_dt, physics_dt)
+        self.control_dt, self.physics_dt = float(control_dt), float(physics_dt)
+        if integrator not in integrators:
+            raise SoarobotError(f"integrator {integrator!r} is not one of {list(integrators)} for a {self.kind} plant")
+        self.integrator = integrator
+        if acceleration not in ACCELERATION_MODES:
+            raise SoarobotError(f"acceleration must be one of {list(ACCELERATION_MODES)}, got {acceleration!r}")
+        self.acceleration = acceleration
+        if not (math.isfinite(filter_cutoff) and filter_cutoff > 0):
+            raise SoarobotError(f"filter_cutoff must be a finite number > 0 Hz, got {filter_cutoff}")
+        self.filter_cutoff = float(filter_cutoff)
+        self._alpha = 1.0 - math.exp(-2.0 * math.pi * self.filter_cutoff * self.control_dt)
+        sig = np.zeros(3) if noise is None else np.asarray(noise, dtype=np.float64)
+        if sig.shape != (3,) or not np.isfinite(sig).all() or (sig < 0).any():
+            raise SoarobotError(f"noise must be three standard deviations (σ_q, σ_qd, σ_qdd) ≥ 0, got {noise!r}")
+        self.noise = sig
+        self.seed = int(seed)
+        self.limits = np.array(chain.effort_limits, dtype=np.float64)
+        self.q, self.qd, self.qdd = np.zeros(n), np.zeros(n), np.zeros(n)
+        self.applied = np.zeros(n)
+        self._qm, self._qdm, self._qddm, self._qd_prev = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+        self.time = 0.0
+
+    def config(self) -> dict:
+        return {"type": self.kind, "robot": self.chain.name, "control_dt": self.control_dt,
+                "physics_dt": self.physics_dt, "substeps": self.substeps, "integrator": self.integrator,
+                "acceleration": self.acceleration, "filter_cutoff": self.filter_cutoff,
+                "noise": self.noise.tolist(), "seed": self.seed, "effort_limits": self.limits.tolist()}
+
+    @property
+    def true_masses(self) -> np.ndarray:
+        """The link masses of the true robot, to score mass estimates against."""
+        return np.array(self.chain.masses)
+
+    def reset(self, q0, qd0, track_acceleration: bool = True) -> None:
+        """Put the robot at (q0, q̇0) with zero torque. ``track_acceleration=False`` skips computing the true q̈
+        after every period, for controllers that do not use it."""
+        n = self.n
+        self.track_acceleration = bool(track_acceleration)
+        self.q[:] = as_vector(q0, n, "q0")
+        self.qd[:] = as_vector(qd0, n, "qd0")
+        self.applied[:] = 0.0
+        self.time = 0.0
+        self._rng = np.random.default_rng(self.seed)
+        self._qd_prev[:] = self.qd
+        self._qddm[:] = 0.0
+        self._reset_physics()
+
+    def measure(self, need_acceleration: bool):
+        """What the controller sees now: (q, q̇, q̈) buffers, q̈ only filled if ``need_acceleration``."""
+        qm, qdm = self._qm, self._qdm
+        qm[:] = self.q
+        qdm[:] = self.qd
+        sq, sqd, sqdd = self.noise
+        if sq > 0:
+            qm += sq * self._rng.standard_normal(self.n)
+        if sqd > 0:
+            qdm += sqd * self._rng.standard_normal(self.n)
+        if need_acceleration:
+            if self.acceleration == "ideal":
+                self._qddm[:] = self.qdd
+                if sqdd > 0:
+                    self._qddm += sqdd * self._rng.standard_normal(self.n)
+            else:
+                self._qddm += self._alpha * ((qdm - self._qd_prev) / self.control_dt - self._qddm)
+                self._qd_prev[:] = qdm
+        return qm, qdm, self._qddm
+
+    def step(self, tau) -> None:
+        """Hold ``tau`` (clipped at the actuator limits) for one control period; ``applied`` is then the torque
+        the actuators exerted."""
+        _clip(tau, self.limits, self.applied)
+        if not self._advance():
+            raise PlantDiverged(f"{self.kind} plant diverged at t = {self.time + self.control_dt:.4f} s: the state "
+                                f"is not finite (physics_dt {self.physics_dt} s, integrator {self.integrator})",
+                                self.time + self.control_dt)
+        self.time += self.control_dt
+
+    def _reset_physics(self) -> None:
+        raise NotImplementedError
+
+    def _advance(self) -> bool:
+        """One control period; False if the state stopped being finite."""
+        raise NotImplementedError
+
+
+class SoaPlant(Plant):
+    """The SOA model as the plant: forward dynamics by the innovations factorization, integrated by RK4
+    (default) or semi-implicit Euler. Joint armature and viscous damping of the chain are included;
+    Coulomb friction and the joint-range stops (MuJoCo's limit constraints) are not: it equals the MuJoCo
+    plant while the robot stays inside its ranges and the MJCF has no friction loss."""
+
+    kind = "soa"
+
+    def __init__(self, chain: SerialChain, *, gravity=None, **kw):
+        super().__init__(chain, integrators=INTEGRATORS_SOA, **kw)
+        self.gravity = np.ascontiguousarray(GRAVITY if gravity is None else as_vector(gravity, 3, "gravity"))
+        self._L = link_table(chain)
+
+    def _reset_physics(self) -> None:
+        _aba(self._L, self.q, self.qd, self.applied, self.gravity, self.qdd)
+
+    def _advance(self) -> bool:
+        return _soa_advance(self._L, self.gravity, self.q, self.qd, self.applied, self.physics_dt, self.substeps,
+                     self.integrator == "rk4", self.qdd, self.track_acceleration)
+
+
+class MujocoPlant(Plant):
+    """The MJCF robot in MuJoCo, the true robot. ``chain`` is the SOA description of the same robot: its joint
+    names pick the MuJoCo joints and motors (one motor per joint acting on it), and it scores tip poses.
+
+    The physics timestep and integrator are set on the loaded model; the motors' force limits are the
+    MJCF's ``ctrlrange`` (or ``forcerange``). The MJCF's own joint damping, armature and friction loss are
+    part of the plant.
+    """
+
+    kind = "mujoco"
+
+    def __init__(self, chain: SerialChain, mjcf=None, *, model=None, **kw):
+        import mujoco
+
+        super().__init__(chain, integrators=INTEGRATORS_MUJOCO, **kw)
+        if model is None:
+            if mjcf is None:
+                raise SoarobotError("MujocoPlant needs an MJCF path or a loaded mujoco.MjModel")
+            path = os.fspath(mjcf)
+            if not os.path.isfile(path):
+                raise SoarobotError(f"MJCF file not found: {path}")
+            try:
+                model = mujoco.MjModel.from_xml_path(path)
+            except ValueError as e:
+                raise SoarobotError(f"MJCF {path} could not be loaded: {e}") from None
+            self.mjcf = path
+        else:
+            self.mjcf = None
+        m = self.m = model
+        m.opt.timestep = self.physics_dt
+        m.opt.integrator = {"rk4": mujoco.mjtIntegrator.mjINT_RK4, "euler": mujoco.mjtIntegrator.mjINT_EULER,
+                            "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+                            "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}[self.integrator]
+        self.d = mujoco.MjData(m)
+        self._mj = mujoco
+        qadr, dadr, act = [], [], []
+        for name in chain.joint_names:
+            j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+            if j < 0:
+                raise SoarobotError(f"MJCF has no joint {name!r} (chain {chain.name!r})")
+            if int(m.jnt_type[j]) not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
+                raise SoarobotError(f"MJCF joint {name!r} is not a hinge or slide joint")
+            qadr.append(int(m.jnt_qposadr[j]))
+            dadr.append(int(m.jnt_dofadr[j]))
+            motors = [a for a in range(m.nu) if int(m.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)
+                      and m.actuator_trnid[a, 0] == j]
+            if len(motors) != 1:
+                raise SoarobotError(f"MJCF joint {name!r} needs exactly one motor acting on it, found {len(motors)}")
+            act.append(motors[0])
+        self._qadr, self._dadr, self._act = np.array(qadr), np.array(dadr), np.array(act)
+        self.gear = np.array(m.actuator_gear[self._act, 0])
+        limits = []
+        for k, a in enumerate(self._act):
+            if m.actuator_ctrllimited[a]:
+                limits.append(min(abs(m.actuator_ctrlrange[a, 0]), abs(m.actuator_ctrlrange[a, 1])) * abs(self.gear[k]))
+            elif m.actuator_forcelimited[a]:
+                limits.append(min(abs(m.actuator_forcerange[a, 0]), abs(m.actuator_forcerange[a, 1])))
+            else:
+                limits.append(np.inf)
+        self.limits = np.array(limits)
+        self._bad = [int(mujoco.mjtWarning.mjWARN_BADQACC), int(mujoco.mjtWarning.mjWARN_BADQVEL),
+                     int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADCTRL)]
+        contiguous = (np.array_equal(self._qadr, np.arange(self.n)) and np.array_equal(self._dadr, np.arange(self.n))
+                      and np.array_equal(self._act, np.arange(self.n)) and m.nq == self.n and m.nv == self.n
+                      and m.nu == self.n)
+        self._contiguous = contiguous
+        self._unit_gear = bool(np.all(self.gear == 1.0))
+        self._ctrl = np.zeros(m.nu)
+
+    def config(self) -> dict:
+        return {**super().config(), "mjcf": self.mjcf}
+
+    @property
+    def true_masses(self) -> np.ndarray:
+        """Mass of each joint's body plus the bodies welded to it (no joint of their own), from the MJCF."""
+        m = self.m
+        owner = np.full(m.nbody, -1)
+        jbody = {int(m.jnt_bodyid[mj]): k for k, mj in enumerate(
+            [self._mj.mj_name2id(m, self._mj.mjtObj.mjOBJ_JOINT, nm) for nm in self.chain.joint_names])}
+        out = np.zeros(self.n)
+        for b in range(1, m.nbody):
+            if b in jbody:
+                owner[b] = jbody[b]
+            elif m.body_jntnum[b] == 0:
+                owner[b] = owner[m.body_parentid[b]]
+            if owner[b] >= 0:
+                out[owner[b]] += m.body_mass[b]
+        return out
+
+    def _read(self) -> None:
+        d = self.d
+        if self._contiguous:
+            self.q[:] = d.qpos
+            self.qd[:] = d.qvel
+        else:
+            self.q[:] = d.qpos[self._qadr]
+            self.qd[:] = d.qvel[self._dadr]
+
+    def _accel(self) -> None:
+        self._mj.mj_forward(self.m, self.d)
+        self.qdd[:] = self.d.qacc if self._contiguous else self.d.qacc[self._dadr]
+
+    def _reset_physics(self) -> None:
+        mj, m, d = self._mj, self.m, self.d
+        mj.mj_resetData(m, d)
+        d.qpos[self._qadr] = self.q
+        d.qvel[self._dadr] = self.qd
+        d.ctrl[:] = 0.0
+        self._accel()
+
+    def _advance(self) -> bool:
+        d = self.d
+        if self._contiguous and self._unit_gear:
+            d.ctrl[:] = self.applied
+        else:
+            self._ctrl[self._act] = self.applied / self.gear
+            d.ctrl[:] = self._ctrl
+        self._mj.mj_step(self.m, d, self.substeps)
+        warn = d.warning.number
+        for w in self._bad:
+            if warn[w]:
+                raise PlantDiverged(f"MuJoCo reported an unstable simulation at t = {d.time:.4f} s "
+                                    f"({self._mj.mjtWarning(w).name}; physics_dt {self.physics_dt} s, integrator "
+                                    f"{self.integrator}): reduce the timestep or the gains", d.time)
+        self._read()
+        self.applied[:] = d.qfrc_actuator if self._contiguous else d.qfrc_actuator[self._dadr]
+        if self.track_acceleration:
+            self._accel()
+        # MuJoCo checks qpos, qvel and qacc itself (the warnings above); a NaN torque is refused before.
+        return True

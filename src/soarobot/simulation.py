@@ -1,0 +1,423 @@
+"""One closed-loop run: a controller tracking a trajectory on a plant (thesis ch. 6), its record and metrics.
+
+:func:`simulate` takes the objects (a controller from :mod:`soarobot.control`, a trajectory from
+:mod:`soarobot.trajectories`, a plant from :mod:`soarobot.plant`); :func:`run_scenario` builds them from
+names, as the ``soarobot simulate`` command does, and records the resolved configuration.
+
+Timing: the run has N = duration / control_dt control periods. Sample k is taken at t_k = k·control_dt:
+the measured state goes to the controller, whose torque is held over [t_k, t_{k+1}). The record holds the
+N samples t_0 … t_{N−1}; "second half" means t ≥ duration/2.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from .chain import SerialChain
+from .control import Controller, make_controller
+from .errors import SoarobotError
+from .kinematics import _POS, _ROT, _poses, link_table
+from .plant import MujocoPlant, Plant, PlantDiverged, SoaPlant
+from .trajectories import JointSine, TipEllipse, Trajectory, check_trajectory
+
+RESULT_ARRAYS = ("time", "q", "qd", "q_des", "qd_des", "qdd_des", "tau_demand", "tau", "tau_applied", "saturated",
+                 "phi_hat", "tip_des", "tip", "true_masses", "initial_masses")
+
+
+@dataclass
+class SimulationResult:
+    """The record of one run. Per sample k (first axis, N samples): ``time``; true ``q``, ``qd``; desired
+    ``q_des``, ``qd_des``, ``qdd_des``; the controller's unsaturated ``tau_demand``, the commanded (saturated)
+    ``tau`` and the plant's ``tau_applied`` (held over [t_k, t_{k+1})); ``saturated`` flags per joint;
+    ``phi_hat`` (link-mass estimates after the update at t_k, adaptive controllers only, else None);
+    ``tip_des`` and ``tip`` (4×4 world poses). ``true_masses`` are the plant's link masses and
+    ``initial_masses`` the controller model's. ``config`` is the resolved configuration; ``diverged`` the
+    divergence message if the run stopped early."""
+
+    time: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    q_des: np.ndarray
+    qd_des: np.ndarray
+    qdd_des: np.ndarray
+    tau_demand: np.ndarray
+    tau: np.ndarray
+    tau_applied: np.ndarray
+    saturated: np.ndarray
+    phi_hat: np.ndarray | None
+    tip_des: np.ndarray
+    tip: np.ndarray
+    true_masses: np.ndarray
+    initial_masses: np.ndarray
+    config: dict = field(default_factory=dict)
+    diverged: str | None = None
+    _metrics: dict | None = field(default=None, repr=False)
+
+    @property
+    def error(self) -> np.ndarray:
+        """Joint tracking error e = q_d − q (eq. 4.3), (N, n)."""
+        return self.q_des - self.q
+
+    @property
+    def metrics(self) -> dict:
+        """See :func:`compute_metrics`."""
+        if self._metrics is None:
+            self._metrics = compute_metrics(self)
+        return self._metrics
+
+    def save(self, out_dir, force: bool = False) -> None:
+        """Write ``results.npz`` (the arrays), ``metrics.json`` and ``config.json`` into ``out_dir``. An existing
+        run folder (one holding any of these files) is refused unless ``force``."""
+        out_dir = os.fspath(out_dir)
+        names = ("results.npz", "metrics.json", "config.json")
+        if os.path.exists(out_dir) and not os.path.isdir(out_dir):
+            raise SoarobotError(f"output {out_dir} exists and is not a folder")
+        existing = [n for n in names if os.path.exists(os.path.join(out_dir, n))]
+        if existing and not force:
+            raise SoarobotError(f"{out_dir} already holds a run ({', '.join(existing)}); pass --force (force=True) "
+                                "to overwrite it")
+        os.makedirs(out_dir, exist_ok=True)
+        arrays = {k: getattr(self, k) for k in RESULT_ARRAYS if getattr(self, k) is not None}
+        np.savez_compressed(os.path.join(out_dir, "results.npz"), **arrays)
+        with open(os.path.join(out_dir, "metrics.json"), "w") as f:
+            json.dump(self.metrics, f, indent=2)
+            f.write("\n")
+        with open(os.path.join(out_dir, "config.json"), "w") as f:
+            json.dump({**self.config, "diverged": self.diverged}, f, indent=2)
+            f.write("\n")
+
+    @classmethod
+    def load(cls, out_dir) -> "SimulationResult":
+        """Read a run folder written by :meth:`save`."""
+        out_dir = os.fspath(out_dir)
+        path = os.path.join(out_dir, "results.npz")
+        if not os.path.isfile(path):
+            raise SoarobotError(f"{out_dir} holds no results.npz")
+        with np.load(path) as z:
+            arrays = {k: (z[k] if k in z.files else None) for k in RESULT_ARRAYS}
+        config = {}
+        cpath = os.path.join(out_dir, "config.json")
+        if os.path.isfile(cpath):
+            with open(cpath) as f:
+                config = json.load(f)
+        diverged = config.pop("diverged", None)
+        return cls(**arrays, config=config, diverged=diverged)
+
+
+def _rms(x, axis=0):
+    return np.sqrt(np.mean(np.square(x), axis=axis))
+
+
+def compute_metrics(r: SimulationResult) -> dict:
+    """Tracking metrics of a run, JSON-ready.
+
+    Joint errors in rad: ``joint_rms``/``joint_max`` per joint over the whole run and ``*_second_half`` over
+    t ≥ duration/2; ``rms``/``rms_second_half`` pool all joints (the RMS of every entry of e), ``max``/
+    ``max_second_half`` the largest |e|. Tip: position error ‖p_d − p‖ RMS and max in mm (whole run and second
+    half), orientation error: the angle of R_d Rᵀ, RMS and max in rad. ``saturated_fraction``: share of control
+    periods in which at least one joint's torque was saturated, and per joint. For adaptive runs,
+    ``final_masses``, ``mass_error_relative`` = (φ̂_end − m_true)/m_true per link and its largest magnitude.
+    """
+    e = r.error
+    if len(e) == 0:
+        return {"samples": 0}
+    duration = float(r.config.get("duration", r.time[-1] + (r.time[1] - r.time[0] if len(r.time) > 1 else 0.0)))
+    half = r.time >= duration / 2 - 1e-9
+    if not half.any():
+        half = np.ones(len(e), dtype=bool)
+    eh = e[half]
+    dp = np.linalg.norm(r.tip_des[:, :3, 3] - r.tip[:, :3, 3], axis=1) * 1e3
+    # rotation angle between R_d and R from ‖R_d − R‖_F = 2√2 sin(θ/2), accurate for small angles
+    chord = np.linalg.norm((r.tip_des[:, :3, :3] - r.tip[:, :3, :3]).reshape(len(e), 9), axis=1)
+    ang = 2.0 * np.arcsin(np.minimum(chord / (2.0 * np.sqrt(2.0)), 1.0))
+    m = {
+        "samples": int(len(e)),
+        "duration": duration,
+        "rms": float(_rms(e.ravel())), "max": float(np.abs(e).max()),
+        "rms_second_half": float(_rms(eh.ravel())), "max_second_half": float(np.abs(eh).max()),
+        "joint_rms": _rms(e).tolist(), "joint_max": np.abs(e).max(axis=0).tolist(),
+        "joint_rms_second_half": _rms(eh).tolist(), "joint_max_second_half": np.abs(eh).max(axis=0).tolist(),
+        "tip_position_rms_mm": float(_rms(dp)), "tip_position_max_mm": float(dp.max()),
+        "tip_position_rms_mm_second_half": float(_rms(dp[half])),
+        "tip_position_max_mm_second_half": float(dp[half].max()),
+        "tip_orientation_rms_rad": float(_rms(ang)), "tip_orientation_max_rad": float(ang.max()),
+        "saturated_fraction": float(r.saturated.any(axis=1).mean()),
+        "saturated_fraction_per_joint": r.saturated.mean(axis=0).tolist(),
+        "max_abs_tau": np.abs(r.tau).max(axis=0).tolist(),
+        "diverged": r.diverged,
+    }
+    if r.phi_hat is not None:
+        final = r.phi_hat[-1]
+        rel = (final - r.true_masses) / r.true_masses
+        m.update({"final_masses": final.tolist(), "true_masses": r.true_masses.tolist(),
+                  "mass_error_relative": rel.tolist(), "mass_error_relative_max": float(np.abs(rel).max())})
+    return m
+
+
+@njit(cache=True)
+def _tip_batch(L, Q, out):
+    """World tip pose (4×4) for every row of Q: the last link's pose times the tip frame (the table's last row)."""
+    N, n = Q.shape
+    R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    for s in range(N):
+        _poses(L, Q[s], R, p, h)
+        for i in range(3):
+            for j in range(3):
+                out[s, i, j] = R[n - 1, i, 0] * L[n, _ROT + j] + R[n - 1, i, 1] * L[n, _ROT + 3 + j] \
+                    + R[n - 1, i, 2] * L[n, _ROT + 6 + j]
+            out[s, i, 3] = p[n - 1, i] + R[n - 1, i, 0] * L[n, _POS] + R[n - 1, i, 1] * L[n, _POS + 1] \
+                + R[n - 1, i, 2] * L[n, _POS + 2]
+            out[s, 3, i] = 0.0
+        out[s, 3, 3] = 1.0
+
+
+def _tip_poses(chain: SerialChain, Q: np.ndarray) -> np.ndarray:
+    out = np.empty((len(Q), 4, 4))
+    _tip_batch(link_table(chain), np.ascontiguousarray(Q), out)
+    return out
+
+
+def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, duration: float, *, q0=None, qd0=None,
+             check: bool = True, progress=None, config: dict | None = None) -> SimulationResult:
+    """Run ``controller`` on ``plant`` tracking ``trajectory`` for ``duration`` seconds.
+
+    The robot starts at (q0, q̇0), by default on the trajectory, (q_d(0), q̇_d(0)). The controller's period
+    must equal the plant's control period. With ``check`` the trajectory is first checked against the
+    plant robot's joint ranges and speeds (:func:`check_trajectory`). ``progress(fraction)`` is called about
+    every 5 %. A divergence raises :class:`PlantDiverged` with the record so far as its ``result``.
+    """
+    n = plant.n
+    if controller.n != n or trajectory.dof != n:
+        raise SoarobotError(f"controller ({controller.n}), trajectory ({trajectory.dof}) and plant ({n}) must have "
+                            "the same number of joints")
+    dt = plant.control_dt
+    if abs(controller.dt - dt) > 1e-12:
+        raise SoarobotError(f"controller period {controller.dt} s differs from the plant's control period {dt} s")
+    if not (math.isfinite(duration) and duration > 0):
+        raise SoarobotError(f"duration must be a finite number > 0 s, got {duration}")
+    N = int(round(duration / dt))
+    if N < 1 or abs(N * dt - duration) > 1e-9 * max(1.0, duration):
+        raise SoarobotError(f"duration {duration} s must be a whole number of control periods ({dt} s)")
+    if check:
+        check_trajectory(plant.chain, trajectory, duration, dt)
+    t = np.arange(N) * dt
+    Qd, Qdd_d, Qddd_d = (np.ascontiguousarray(a) for a in trajectory.sample(t))
+    q0 = Qd[0] if q0 is None else q0
+    qd0 = Qdd_d[0] if qd0 is None else qd0
+    need_qdd = controller.needs_acceleration
+    plant.reset(q0, qd0, track_acceleration=need_qdd)
+    controller.reset(plant.q.copy(), plant.qd.copy())
+    rec = {k: np.full((N, n), np.nan) for k in ("q", "qd", "tau_demand", "tau", "tau_applied")}
+    sat = np.zeros((N, n), dtype=bool)
+    adaptive = controller.phi_hat is not None
+    phi = np.full((N, n), np.nan) if adaptive else None
+    Rq, Rqd, Rdem, Rtau, Rapp = rec["q"], rec["qd"], rec["tau_demand"], rec["tau"], rec["tau_applied"]
+    every = max(1, N // 20)
+    diverged, done = None, N
+    try:
+        for k in range(N):
+            qm, qdm, qddm = plant.measure(need_qdd)
+            tau = controller.torque(qm, qdm, qddm, Qd[k], Qdd_d[k], Qddd_d[k])
+            Rq[k] = plant.q
+            Rqd[k] = plant.qd
+            Rdem[k] = controller.demand
+            Rtau[k] = tau
+            sat[k] = controller.saturated
+            if adaptive:
+                phi[k] = controller.phi_hat
+            plant.step(tau)
+            Rapp[k] = plant.applied
+            if progress is not None and (k + 1) % every == 0:
+                progress((k + 1) / N)
+    except PlantDiverged as e:
+        diverged, done = str(e), k + 1
+        err = e
+    sl = slice(0, done)
+    cfg = dict(config or {})
+    cfg.setdefault("duration", float(duration))
+    cfg.setdefault("controller", controller.config())
+    cfg.setdefault("trajectory", trajectory.config())
+    cfg.setdefault("plant", plant.config())
+    target = trajectory.tip_target(t[sl])
+    result = SimulationResult(
+        time=t[sl], q=Rq[sl], qd=Rqd[sl], q_des=Qd[sl], qd_des=Qdd_d[sl], qdd_des=Qddd_d[sl],
+        tau_demand=Rdem[sl], tau=Rtau[sl], tau_applied=Rapp[sl], saturated=sat[sl],
+        phi_hat=None if phi is None else phi[sl],
+        tip_des=_tip_poses(plant.chain, Qd[sl]) if target is None else target,
+        tip=_tip_poses(plant.chain, Rq[sl]), true_masses=plant.true_masses,
+        initial_masses=np.array(controller.model.masses), config=cfg, diverged=diverged)
+    if diverged is not None:
+        err.result = result
+        raise err
+    return result
+
+
+# ---------------------------------------------------------------------------------------------------------
+# scenarios by name
+# ---------------------------------------------------------------------------------------------------------
+# The joint sinusoid of the issue-4 prototype on the IRB 6620: q0, amplitudes (rad), 0.25 Hz.
+SINE_DEFAULTS = {"offset": [0.0, 0.3, -0.3, 0.0, 0.6, 0.0], "amplitude": [0.5, 0.4, 0.4, 0.8, 0.6, 1.0],
+                 "frequency": 0.25}
+# A vertical ellipse (world y–z plane) started at the tip of the sinusoid's q0, tool orientation held.
+ELLIPSE_DEFAULTS = {"q_start": [0.0, 0.3, -0.3, 0.0, 0.6, 0.0], "semi_axes": [0.3, 0.2], "period": 4.0,
+                    "plane": "yz"}
+TRAJECTORIES = ("joint-sine", "ellipse")
+PLANTS = ("mujoco", "soa")
+
+
+def make_trajectory(name: str, chain: SerialChain, duration: float, **params) -> Trajectory:
+    """The trajectory ``name`` (joint-sine, ellipse) for ``chain`` with the defaults above, overridden by params."""
+    if name == "joint-sine":
+        return JointSine(**{**SINE_DEFAULTS, **params})
+    if name == "ellipse":
+        return TipEllipse(chain, duration=duration, **{**ELLIPSE_DEFAULTS, **params})
+    raise SoarobotError(f"unknown trajectory {name!r}; choose one of {list(TRAJECTORIES)}")
+
+
+def run_scenario(controller: str = "ctc", trajectory: str = "joint-sine", mass_factor=1.0,
+                 duration: float = 10.0, *, robot: str = "irb6620", plant: str = "mujoco", mjcf=None,
+                 control_dt: float = 1e-3, physics_dt: float = 1e-3, integrator: str = "rk4",
+                 acceleration: str = "ideal", filter_cutoff: float = 100.0, noise=None, seed: int = 0,
+                 controller_params: dict | None = None, trajectory_params: dict | None = None,
+                 progress=None) -> SimulationResult:
+    """One named scenario: the true robot ``robot`` on a ``plant`` ("mujoco": its MJCF, "soa": its SOA model),
+    a ``controller`` (ctc, act, slotine-li, pdg) whose model is the robot with every link's mass, first moment
+    and inertia ×``mass_factor`` (a scalar or one factor per link, SerialChain.scaled), tracking
+    ``trajectory`` (joint-sine, ellipse)."""
+    from .robots import irb6620_mjcf_path, load_robot
+
+    truth = load_robot(robot)
+    pkw = dict(control_dt=control_dt, physics_dt=physics_dt, integrator=integrator, acceleration=acceleration,
+               filter_cutoff=filter_cutoff, noise=noise, seed=seed)
+    if plant == "mujoco":
+        if mjcf is None:
+            if robot != "irb6620":
+                raise SoarobotError(f"plant 'mujoco' for robot {robot!r} needs an MJCF file (mjcf=...)")
+            mjcf = irb6620_mjcf_path()
+        the_plant = MujocoPlant(truth, mjcf, **pkw)
+    elif plant == "soa":
+        the_plant = SoaPlant(truth, **pkw)
+    else:
+        raise SoarobotError(f"unknown plant {plant!r}; choose one of {list(PLANTS)}")
+    model = truth.scaled(mass_factor if np.ndim(mass_factor) else float(mass_factor))
+    ctrl = make_controller(controller, model, dt=control_dt, **(controller_params or {}))
+    traj = make_trajectory(trajectory, truth, duration, **(trajectory_params or {}))
+    config = {"robot": robot, "mass_factor": np.asarray(mass_factor, dtype=float).tolist(), "duration": float(duration),
+              "controller_name": controller, "trajectory_name": trajectory, "plant_name": plant}
+    return simulate(ctrl, traj, the_plant, duration, progress=progress, config=config)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# soarobot simulate
+# ---------------------------------------------------------------------------------------------------------
+EXAMPLES = """examples:
+  soarobot simulate --controller ctc --trajectory joint-sine --mass-factor 2 --out runs/ctc-x2
+  soarobot simulate --controller act --mass-factor 0.5 --duration 60 --gamma 5e4 --out runs/act-half
+  soarobot simulate --controller slotine-li --trajectory ellipse --mass-factor 1.5 --out runs/sl-ellipse
+  soarobot simulate --controller act --acceleration filtered --noise 0 1e-4 0 --out runs/act-fd
+
+The run folder gets results.npz (time series), metrics.json and config.json (resolved configuration).
+"""
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--controller", choices=["ctc", "act", "slotine-li", "pdg"], default="ctc",
+                   help="computed torque (eq. 4.13), Craig's adaptive computed torque (eqs. 5.24-5.25), "
+                        "Slotine-Li adaptive, or PD + gravity (default: ctc)")
+    p.add_argument("--trajectory", choices=list(TRAJECTORIES), default="joint-sine",
+                   help="joint sinusoid (q0 (0,.3,-.3,0,.6,0), amplitudes (.5,.4,.4,.8,.6,1) rad, 0.25 Hz) or a "
+                        "tip ellipse (0.3 x 0.2 m, y-z plane, 4 s) (default: joint-sine)")
+    p.add_argument("--mass-factor", type=float, default=1.0, metavar="K",
+                   help="the controller's model has every link's mass and inertia times K (default: 1, exact)")
+    p.add_argument("--duration", type=float, default=10.0, metavar="T", help="seconds (default: 10)")
+    p.add_argument("--out", required=True, metavar="DIR", help="run folder to write")
+    p.add_argument("--force", action="store_true", help="overwrite an existing run folder")
+    p.add_argument("--robot", default="irb6620", help="irb6620 (default), a .urdf or a .toml parameter file")
+    p.add_argument("--plant", choices=list(PLANTS), default="mujoco",
+                   help="mujoco: the MJCF in MuJoCo (default); soa: the SOA model with RK4")
+    p.add_argument("--mjcf", help="MJCF of the robot for the mujoco plant (default: the shipped IRB 6620)")
+    p.add_argument("--control-dt", type=float, default=1e-3, help="control period, s (default: 0.001)")
+    p.add_argument("--physics-dt", type=float, default=1e-3, help="physics timestep, s (default: 0.001)")
+    p.add_argument("--integrator", default="rk4", help="rk4 (default), euler; mujoco also implicit, implicitfast")
+    p.add_argument("--acceleration", choices=["ideal", "filtered"], default="ideal",
+                   help="q̈ given to Craig's law: the plant's true acceleration, or filtered finite differences")
+    p.add_argument("--filter-cutoff", type=float, default=100.0, help="finite-difference filter cutoff, Hz")
+    p.add_argument("--noise", type=float, nargs=3, metavar=("SQ", "SQD", "SQDD"),
+                   help="measurement noise standard deviations on q, q̇, q̈ (rad, rad/s, rad/s²)")
+    p.add_argument("--seed", type=int, default=0, help="noise seed (default: 0)")
+    g = p.add_argument_group("controller parameters (defaults as documented per controller)")
+    g.add_argument("--kp", type=float, help="ctc/act: K_p (default 100); pdg: K_p in N·m/rad")
+    g.add_argument("--kv", type=float, help="ctc/act: K_v (default 20); pdg: K_d in N·m·s/rad")
+    g.add_argument("--gamma", type=float, help="act/slotine-li: adaptation gain Γ per link (default 500)")
+    g.add_argument("--lam", type=float, help="slotine-li: Λ in rad/s (default 10)")
+    g.add_argument("--regressor", choices=["soa", "thesis"], help="act: SOA regressor (default) or eq. 5.27")
+
+
+def _controller_params(args) -> dict:
+    out = {}
+    if args.controller in ("ctc", "act"):
+        if args.kp is not None:
+            out["Kp"] = args.kp
+        if args.kv is not None:
+            out["Kv"] = args.kv
+    if args.controller == "pdg":
+        if args.kp is not None:
+            out["Kp"] = args.kp
+        if args.kv is not None:
+            out["Kd"] = args.kv
+    if args.controller in ("act", "slotine-li") and args.gamma is not None:
+        out["gamma"] = args.gamma
+    if args.controller == "slotine-li" and args.lam is not None:
+        out["lam"] = args.lam
+    if args.controller == "act" and args.regressor is not None:
+        out["regressor"] = args.regressor
+    unused = [f for f, ok in (("--kp", args.kp is None or args.controller != "slotine-li"),
+                              ("--kv", args.kv is None or args.controller != "slotine-li"),
+                              ("--gamma", args.gamma is None or args.controller in ("act", "slotine-li")),
+                              ("--lam", args.lam is None or args.controller == "slotine-li"),
+                              ("--regressor", args.regressor is None or args.controller == "act")) if not ok]
+    if unused:
+        raise SoarobotError(f"{', '.join(unused)} do not apply to controller {args.controller!r}")
+    return out
+
+
+def run(args) -> int:
+    out = args.out
+    names = ("results.npz", "metrics.json", "config.json")
+    if not args.force and any(os.path.exists(os.path.join(out, n)) for n in names):
+        raise SoarobotError(f"{out} already holds a run; pass --force to overwrite it")
+    quiet = getattr(args, "quiet", False)
+    start = time.perf_counter()
+
+    def progress(fraction):
+        if not quiet:
+            print(f"  simulate {100 * fraction:5.1f} %  ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
+    if not quiet:
+        print(f"simulating {args.controller} on {args.plant}, {args.trajectory}, masses ×{args.mass_factor:g}, "
+              f"{args.duration:g} s", file=sys.stderr)
+    try:
+        result = run_scenario(args.controller, args.trajectory, args.mass_factor, args.duration, robot=args.robot,
+                              plant=args.plant, mjcf=args.mjcf, control_dt=args.control_dt,
+                              physics_dt=args.physics_dt, integrator=args.integrator,
+                              acceleration=args.acceleration, filter_cutoff=args.filter_cutoff, noise=args.noise,
+                              seed=args.seed, controller_params=_controller_params(args), progress=progress)
+    except PlantDiverged as e:
+        if e.result is not None:
+            e.result.save(out, force=args.force)
+        print(f"soarobot simulate: run failed: {e} (partial run saved in {out})", file=sys.stderr)
+        return 1
+    result.save(out, force=args.force)
+    m = result.metrics
+    print(f"rms error {m['rms']:.3e} rad (second half {m['rms_second_half']:.3e}), tip {m['tip_position_rms_mm']:.3f} mm "
+          f"rms, saturated {100 * m['saturated_fraction']:.1f} % -> {out}")
+    if "mass_error_relative" in m:
+        print("final mass errors: " + ", ".join(f"{100 * x:+.1f} %" for x in m["mass_error_relative"]))
+    return 0

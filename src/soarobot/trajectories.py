@@ -1,0 +1,271 @@
+"""Desired trajectories q_d(t), q̇_d(t), q̈_d(t) for the controllers (thesis §4.2, §6.6, §6.7).
+
+Every trajectory answers ``evaluate(t)`` for one time and ``sample(times)`` for many, returning
+``(q_d, q̇_d, q̈_d)``; joint-space trajectories are analytic. The operational-space ellipse is turned into
+joint space by the SOA once, on a time grid: positions by the iterative inverse kinematics, velocities by
+J⁺V (eq. 3.26) and accelerations by J⁺(V̇ − J̇q̇); between grid points it is interpolated by quintic
+Hermite polynomials, which match q, q̇ and q̈ at both ends.
+
+:func:`check_trajectory` refuses a trajectory that leaves the joint ranges or speed limits of a chain
+(thesis Table 6.2), or whose Jacobian comes close to singular.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .chain import SerialChain
+from .dynamics import tip_acceleration
+from .errors import SoarobotError, as_matrix, as_vector
+from .kinematics import inverse_kinematics, jacobian, tip_pose
+
+# A trajectory whose tip Jacobian has a smallest singular value below this is refused as too close to a
+# singularity (rows are [ω; v], so the value mixes rad and m; 0.05 keeps the pseudo-inverse's gain
+# below 20 and well away from the damped region of :func:`soarobot.kinematics.damped_pinv`).
+MIN_SINGULAR_VALUE = 0.05
+
+
+def _times(times) -> np.ndarray:
+    t = np.asarray(times, dtype=np.float64)
+    if t.ndim != 1 or not np.isfinite(t).all():
+        raise SoarobotError(f"times must be a finite 1-D array, got shape {t.shape}")
+    return t
+
+
+class Trajectory:
+    """A desired joint trajectory for ``dof`` joints. Subclasses implement :meth:`sample`."""
+
+    dof: int
+    name: str = "trajectory"
+
+    def sample(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_d, q̇_d, q̈_d), each of shape (len(times), dof)."""
+        raise NotImplementedError
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_d, q̇_d, q̈_d) at one time."""
+        q, qd, qdd = self.sample(np.array([float(t)]))
+        return q[0], qd[0], qdd[0]
+
+    def tip_target(self, times) -> np.ndarray | None:
+        """The desired tip poses (N, 4, 4) if the trajectory is defined in operational space, else None."""
+        return None
+
+    def config(self) -> dict:
+        """The parameters that rebuild this trajectory, as JSON-ready values."""
+        raise NotImplementedError
+
+
+class JointSine(Trajectory):
+    """q_d,i(t) = offset_i + amplitude_i · sin(2π frequency_i t + phase_i), for every joint (thesis §6.6)."""
+
+    name = "joint-sine"
+
+    def __init__(self, offset, amplitude, frequency, phase=0.0):
+        self.offset = np.asarray(offset, dtype=np.float64).ravel()
+        self.dof = self.offset.size
+        n = self.dof
+        self.offset = as_vector(self.offset, n, "offset")
+        self.amplitude = as_vector(np.broadcast_to(np.asarray(amplitude, dtype=np.float64), (n,)), n, "amplitude")
+        self.frequency = as_vector(np.broadcast_to(np.asarray(frequency, dtype=np.float64), (n,)), n, "frequency")
+        self.phase = as_vector(np.broadcast_to(np.asarray(phase, dtype=np.float64), (n,)), n, "phase")
+        if (self.frequency < 0).any():
+            k = int(np.flatnonzero(self.frequency < 0)[0])
+            raise SoarobotError(f"frequency[{k}] is {self.frequency[k]}: frequencies must be ≥ 0 Hz")
+
+    def sample(self, times):
+        t = _times(times)[:, None]
+        w = 2.0 * np.pi * self.frequency
+        arg = w * t + self.phase
+        s, c = np.sin(arg), np.cos(arg)
+        return self.offset + self.amplitude * s, self.amplitude * w * c, -self.amplitude * w * w * s
+
+    def config(self) -> dict:
+        return {"type": self.name, "offset": self.offset.tolist(), "amplitude": self.amplitude.tolist(),
+                "frequency": self.frequency.tolist(), "phase": self.phase.tolist()}
+
+
+class Quintic(Trajectory):
+    """A point-to-point move from ``q_start`` to ``q_end`` over ``duration`` seconds from ``t0``, with zero
+    velocity and acceleration at both ends: q = q_s + (q_e − q_s)(10s³ − 15s⁴ + 6s⁵), s = (t − t0)/T.
+    Before t0 it holds q_start, after t0 + T it holds q_end."""
+
+    name = "quintic"
+
+    def __init__(self, q_start, q_end, duration: float, t0: float = 0.0):
+        self.q_start = np.asarray(q_start, dtype=np.float64).ravel()
+        self.dof = self.q_start.size
+        self.q_start = as_vector(self.q_start, self.dof, "q_start")
+        self.q_end = as_vector(q_end, self.dof, "q_end")
+        if not (math.isfinite(duration) and duration > 0):
+            raise SoarobotError(f"quintic duration must be a finite number > 0 s, got {duration}")
+        self.duration, self.t0 = float(duration), float(t0)
+
+    def sample(self, times):
+        T = self.duration
+        s = np.clip((_times(times) - self.t0) / T, 0.0, 1.0)[:, None]
+        d = self.q_end - self.q_start
+        pos = s**3 * (10 - 15 * s + 6 * s * s)
+        vel = 30 * s * s * (1 - s) ** 2 / T
+        acc = 60 * s * (1 - s) * (1 - 2 * s) / T**2
+        return self.q_start + d * pos, d * vel, d * acc
+
+    def config(self) -> dict:
+        return {"type": self.name, "q_start": self.q_start.tolist(), "q_end": self.q_end.tolist(),
+                "duration": self.duration, "t0": self.t0}
+
+
+def _hermite5(h, s, q0, v0, a0, q1, v1, a1):
+    """Quintic Hermite interpolation on an interval of length h at fractions s (N, 1): value and the first two
+    time derivatives, matching (q, q̇, q̈) at both ends."""
+    s2, s3, s4, s5 = s * s, s**3, s**4, s**5
+    # basis polynomials and their s-derivatives
+    H = [1 - 10 * s3 + 15 * s4 - 6 * s5, s - 6 * s3 + 8 * s4 - 3 * s5, 0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5,
+         10 * s3 - 15 * s4 + 6 * s5, -4 * s3 + 7 * s4 - 3 * s5, 0.5 * s3 - s4 + 0.5 * s5]
+    dH = [-30 * s2 + 60 * s3 - 30 * s4, 1 - 18 * s2 + 32 * s3 - 15 * s4, s - 4.5 * s2 + 6 * s3 - 2.5 * s4,
+          30 * s2 - 60 * s3 + 30 * s4, -12 * s2 + 28 * s3 - 15 * s4, 1.5 * s2 - 4 * s3 + 2.5 * s4]
+    ddH = [-60 * s + 180 * s2 - 120 * s3, -36 * s + 96 * s2 - 60 * s3, 1 - 9 * s + 18 * s2 - 10 * s3,
+           60 * s - 180 * s2 + 120 * s3, -24 * s + 84 * s2 - 60 * s3, 3 * s - 12 * s2 + 10 * s3]
+    coef = [q0, h * v0, h * h * a0, q1, h * v1, h * h * a1]
+    q = sum(b * c for b, c in zip(H, coef))
+    qd = sum(b * c for b, c in zip(dH, coef)) / h
+    qdd = sum(b * c for b, c in zip(ddH, coef)) / (h * h)
+    return q, qd, qdd
+
+
+class TipEllipse(Trajectory):
+    """The tip traces an ellipse at a fixed tool orientation (thesis §6.7), turned into joint space by SOA.
+
+    p(t) = centre + a cos(ωt) u + b sin(ωt) v with ω = 2π/period, where u and v span the ellipse's plane
+    (``plane``: two orthogonal unit vectors, or "xy", "yz", "xz" for world planes) and a, b are the
+    ``semi_axes``. The tool keeps ``orientation`` (3×3, world), by default the tip's at ``q_start``. By
+    default the centre is placed so that the ellipse starts (t = 0) at the tip of ``q_start``.
+
+    On the grid t_k = k·``grid_dt`` over [0, ``duration``]: q_k by :func:`inverse_kinematics` seeded with
+    q_{k−1} (the first from ``q_start``), q̇_k = J⁺V with V = [0; ṗ] (eq. 3.26), q̈_k = J⁺(V̇ − J̇q̇) with
+    V̇ = [0; p̈] and J̇q̇ from :func:`soarobot.dynamics.tip_acceleration` at zero q̈. A grid point where the
+    tip Jacobian's smallest singular value is below ``min_singular_value`` is refused.
+    """
+
+    name = "ellipse"
+    _PLANES = {"xy": ((1, 0, 0), (0, 1, 0)), "yz": ((0, 1, 0), (0, 0, 1)), "xz": ((1, 0, 0), (0, 0, 1))}
+
+    def __init__(self, chain: SerialChain, q_start, semi_axes, period: float, duration: float, *,
+                 centre=None, plane="yz", orientation=None, grid_dt: float = 5e-3,
+                 min_singular_value: float = MIN_SINGULAR_VALUE):
+        n = chain.dof
+        self.dof = n
+        self.chain = chain
+        self.q_start = as_vector(q_start, n, "q_start")
+        self.semi_axes = as_vector(semi_axes, 2, "semi_axes")
+        if (self.semi_axes <= 0).any():
+            raise SoarobotError(f"semi_axes must both be > 0 m, got {self.semi_axes.tolist()}")
+        for name, val in (("period", period), ("duration", duration), ("grid_dt", grid_dt)):
+            if not (math.isfinite(val) and val > 0):
+                raise SoarobotError(f"ellipse {name} must be a finite number > 0 s, got {val}")
+        self.period, self.duration, self.grid_dt = float(period), float(duration), float(grid_dt)
+        self.min_singular_value = float(min_singular_value)
+        if isinstance(plane, str):
+            if plane not in self._PLANES:
+                raise SoarobotError(f"ellipse plane {plane!r} is not one of {sorted(self._PLANES)} or two vectors")
+            self.plane_name = plane
+            u, v = (np.array(x, dtype=np.float64) for x in self._PLANES[plane])
+        else:
+            P = as_matrix(plane, (2, 3), "plane")
+            u, v = P[0], P[1]
+            self.plane_name = None
+            if abs(np.linalg.norm(u) - 1) > 1e-9 or abs(np.linalg.norm(v) - 1) > 1e-9 or abs(u @ v) > 1e-9:
+                raise SoarobotError(f"ellipse plane vectors must be orthogonal unit vectors, got {P.tolist()}")
+        self.u, self.v = u, v
+        T0 = tip_pose(chain, self.q_start)
+        self.orientation = T0[:3, :3].copy() if orientation is None else as_matrix(orientation, (3, 3), "orientation")
+        a, b = self.semi_axes
+        self.centre = T0[:3, 3] - a * u if centre is None else as_vector(centre, 3, "centre")
+        self._build_grid()
+
+    # -- Cartesian path ------------------------------------------------------------------------------
+    def _cartesian(self, t):
+        w = 2.0 * np.pi / self.period
+        a, b = self.semi_axes
+        c, s = np.cos(w * t)[:, None], np.sin(w * t)[:, None]
+        p = self.centre + a * c * self.u + b * s * self.v
+        pd = w * (-a * s * self.u + b * c * self.v)
+        pdd = -w * w * (a * c * self.u + b * s * self.v)
+        return p, pd, pdd
+
+    def tip_target(self, times) -> np.ndarray:
+        p = self._cartesian(_times(times))[0]
+        T = np.tile(np.eye(4), (len(p), 1, 1))
+        T[:, :3, :3] = self.orientation
+        T[:, :3, 3] = p
+        return T
+
+    def _build_grid(self) -> None:
+        chain, n = self.chain, self.dof
+        steps = int(math.ceil(self.duration / self.grid_dt - 1e-9))
+        t = np.arange(steps + 1) * self.grid_dt
+        P, Pd, Pdd = self._cartesian(t)
+        Q, Qd, Qdd = np.empty((len(t), n)), np.empty((len(t), n)), np.empty((len(t), n))
+        T = np.eye(4)
+        T[:3, :3] = self.orientation
+        seed = self.q_start
+        zero = np.zeros(n)
+        h = self.grid_dt
+        for k in range(len(t)):
+            T[:3, 3] = P[k]
+            try:
+                q = inverse_kinematics(chain, T, q0=seed)
+            except SoarobotError as e:
+                raise SoarobotError(f"ellipse: the tip pose at t = {t[k]:.3f} s is not reachable: {e}") from None
+            U, sv, Vt = np.linalg.svd(jacobian(chain, q))
+            if sv[-1] < self.min_singular_value:
+                raise SoarobotError(f"ellipse passes too close to a singularity of {chain.name!r} at t = {t[k]:.3f} s: "
+                                    f"smallest singular value of the tip Jacobian {sv[-1]:.4f} < {self.min_singular_value}")
+            # away from singularities (checked above) the damped pseudo-inverse is the plain one
+            Jp = (Vt.T / sv) @ U.T
+            qd = Jp @ np.concatenate([np.zeros(3), Pd[k]])
+            qdd = Jp @ (np.concatenate([np.zeros(3), Pdd[k]]) - tip_acceleration(chain, q, qd, zero))
+            Q[k], Qd[k], Qdd[k] = q, qd, qdd
+            # the next IK starts from the Taylor prediction, which leaves it one Newton step or two
+            seed = q + h * qd + 0.5 * h * h * qdd
+        self._t, self._Q, self._Qd, self._Qdd = t, Q, Qd, Qdd
+
+    def sample(self, times):
+        t = _times(times)
+        if (t < -1e-12).any() or (t > self._t[-1] + 1e-9).any():
+            raise SoarobotError(f"ellipse was precomputed on [0, {self._t[-1]:.6g}] s; asked for t in "
+                                f"[{t.min():.6g}, {t.max():.6g}] s")
+        h = self.grid_dt
+        k = np.clip(np.floor(t / h + 1e-9).astype(np.int64), 0, len(self._t) - 2)
+        s = np.clip((t - self._t[k]) / h, 0.0, 1.0)[:, None]
+        return _hermite5(h, s, self._Q[k], self._Qd[k], self._Qdd[k], self._Q[k + 1], self._Qd[k + 1], self._Qdd[k + 1])
+
+    def config(self) -> dict:
+        return {"type": self.name, "q_start": self.q_start.tolist(), "semi_axes": self.semi_axes.tolist(),
+                "period": self.period, "duration": self.duration, "centre": self.centre.tolist(),
+                "plane": self.plane_name or [self.u.tolist(), self.v.tolist()],
+                "orientation": self.orientation.tolist(), "grid_dt": self.grid_dt,
+                "min_singular_value": self.min_singular_value}
+
+
+def check_trajectory(chain: SerialChain, trajectory: Trajectory, duration: float, dt: float = 1e-3) -> None:
+    """Refuse (SoarobotError) a trajectory that, sampled every ``dt`` over [0, duration], leaves a joint range
+    or exceeds a joint's maximum speed (thesis Table 6.2)."""
+    if trajectory.dof != chain.dof:
+        raise SoarobotError(f"trajectory has {trajectory.dof} joints, chain {chain.name!r} has {chain.dof}")
+    t = np.arange(int(math.floor(duration / dt + 1e-9)) + 1) * dt
+    q, qd, _ = trajectory.sample(t)
+    for k, name in enumerate(chain.joint_names):
+        lo, hi, vmax = chain.lower[k], chain.upper[k], chain.velocity_limits[k]
+        out = np.flatnonzero((q[:, k] < lo) | (q[:, k] > hi))
+        if out.size:
+            i = out[0]
+            raise SoarobotError(f"{trajectory.name} trajectory leaves the range of joint {name!r} at t = {t[i]:.3f} s: "
+                                f"q = {q[i, k]:.4f} rad, range [{lo:.4f}, {hi:.4f}] rad")
+        fast = np.flatnonzero(np.abs(qd[:, k]) > vmax)
+        if fast.size:
+            i = fast[0]
+            raise SoarobotError(f"{trajectory.name} trajectory exceeds the maximum speed of joint {name!r} at "
+                                f"t = {t[i]:.3f} s: |q̇| = {abs(qd[i, k]):.4f} rad/s > {vmax:.4f} rad/s")

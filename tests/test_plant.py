@@ -1,0 +1,125 @@
+"""The plants: MuJoCo and SOA agree closed loop, zero-order hold and rates, measurement model, divergence."""
+
+import mujoco
+import numpy as np
+import pytest
+
+import soarobot as so
+from soarobot.control import make_controller
+from soarobot.plant import MujocoPlant, PlantDiverged, SoaPlant
+from soarobot.simulation import make_trajectory, simulate
+
+
+@pytest.fixture(scope="module")
+def irb():
+    return so.load_irb6620()
+
+
+@pytest.fixture(scope="module")
+def sine(irb):
+    return make_trajectory("joint-sine", irb, 10.0)
+
+
+@pytest.mark.parametrize("controller, factor, control_dt, physics_dt", [
+    ("ctc", 2.0, 1e-3, 1e-3), ("act", 1.5, 1e-3, 1e-3), ("slotine-li", 0.5, 1e-3, 1e-3), ("act", 2.0, 4e-3, 1e-3)])
+def test_soa_plant_and_mujoco_plant_give_the_same_closed_loop(irb, sine, controller, factor, control_dt, physics_dt):
+    runs = []
+    for plant in (MujocoPlant(irb, so.irb6620_mjcf_path(), control_dt=control_dt, physics_dt=physics_dt),
+                  SoaPlant(irb, control_dt=control_dt, physics_dt=physics_dt)):
+        c = make_controller(controller, irb.scaled(factor), dt=control_dt)
+        runs.append(simulate(c, sine, plant, 4.0))
+    a, b = runs
+    assert a.metrics["rms"] > 1e-4  # a real tracking error, not a trivial run
+    assert np.abs(a.q - b.q).max() < 1e-6
+    assert np.abs(a.tau_applied - b.tau_applied).max() < 1e-6 * np.abs(a.tau_applied).max()
+    if a.phi_hat is not None:
+        assert np.abs(a.phi_hat - b.phi_hat).max() < 1e-6
+
+
+def test_mujoco_plant_reads_the_mjcf(irb):
+    p = MujocoPlant(irb, so.irb6620_mjcf_path(), control_dt=4e-3, physics_dt=1e-3)
+    assert p.substeps == 4 and p.m.opt.timestep == 1e-3
+    assert p.m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    assert np.allclose(p.limits, irb.effort_limits)
+    assert np.allclose(p.true_masses, irb.masses, rtol=1e-12)
+
+
+def test_zero_order_hold_and_integrators_agree_between_plants(irb):
+    rng = np.random.default_rng(2)
+    q0 = np.array([0.0, 0.3, -0.3, 0.0, 0.6, 0.0])
+    for integrator in ("rk4", "euler"):
+        a = MujocoPlant(irb, so.irb6620_mjcf_path(), control_dt=5e-3, physics_dt=1e-3, integrator=integrator)
+        b = SoaPlant(irb, control_dt=5e-3, physics_dt=1e-3, integrator=integrator)
+        for p in (a, b):
+            p.reset(q0, np.zeros(6))
+        for _ in range(100):
+            tau = so.gravity_torques(irb, a.q) + rng.normal(size=6) * [20.0, 50.0, 20.0, 2.0, 2.0, 0.5]
+            a.step(tau)
+            b.step(tau)
+        assert np.abs(a.q - b.q).max() < 1e-9
+        assert np.abs(a.qdd - b.qdd).max() < 1e-6
+        assert np.array_equal(a.applied, np.clip(tau, -irb.effort_limits, irb.effort_limits))
+
+
+def test_settings_are_checked(irb):
+    with pytest.raises(so.SoarobotError, match="integer multiple"):
+        SoaPlant(irb, control_dt=1e-3, physics_dt=3e-4)
+    with pytest.raises(so.SoarobotError, match="integrator"):
+        SoaPlant(irb, integrator="implicitfast")
+    with pytest.raises(so.SoarobotError, match="acceleration"):
+        SoaPlant(irb, acceleration="exact")
+    with pytest.raises(so.SoarobotError, match="noise"):
+        SoaPlant(irb, noise=(0.0, -1.0, 0.0))
+    with pytest.raises(so.SoarobotError, match="MJCF file not found"):
+        MujocoPlant(irb, "/nonexistent/robot.xml")
+    other = irb.replace(joint_names=tuple(f"j{k}" for k in range(6)))
+    with pytest.raises(so.SoarobotError, match="no joint 'j0'"):
+        MujocoPlant(other, so.irb6620_mjcf_path())
+
+
+def test_filtered_finite_differences_follow_the_true_acceleration(irb, sine):
+    p = SoaPlant(irb, acceleration="filtered", filter_cutoff=100.0)
+    c = make_controller("ctc", irb)
+    t = np.arange(2000) * 1e-3
+    Q, Qd, Qdd = sine.sample(t)
+    p.reset(Q[0], Qd[0])
+    c.reset(Q[0], Qd[0])
+    err, ref = [], []
+    for k in range(len(t)):
+        qm, qdm, qddm = p.measure(True)
+        if k > 100:
+            err.append(qddm - p.qdd)
+            ref.append(p.qdd.copy())
+        p.step(c.torque(qm, qdm, qddm, Q[k], Qd[k], Qdd[k]))
+    err, ref = np.array(err), np.array(ref)
+    # a lag of about 1/(2π·100 Hz) + half a period on the sinusoid: measured 1.6 % of the largest q̈
+    assert np.abs(err).max() < 0.03 * np.abs(ref).max()
+    assert np.abs(err).max() > 1e-5 * np.abs(ref).max()  # and it is not the true value
+
+
+def test_noise_is_seeded(irb):
+    q0 = np.array([0.0, 0.3, -0.3, 0.0, 0.6, 0.0])
+    draws = []
+    for seed in (5, 5, 6):
+        p = SoaPlant(irb, noise=(1e-3, 1e-2, 0.0), seed=seed)
+        p.reset(q0, np.zeros(6))
+        draws.append(np.array([np.concatenate(p.measure(False)[:2]) for _ in range(2000)]))
+    assert np.array_equal(draws[0], draws[1]) and not np.array_equal(draws[0], draws[2])
+    dev = draws[0] - np.concatenate([q0, np.zeros(6)])
+    assert np.allclose(dev[:, :6].std(axis=0), 1e-3, rtol=0.1) and np.allclose(dev[:, 6:].std(axis=0), 1e-2, rtol=0.1)
+
+
+def test_divergence_stops_the_run_with_the_record_so_far(irb, sine, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its warning to MUJOCO_LOG.TXT in the working folder
+    unlimited = irb.replace(effort_limits=np.full(6, np.inf))
+    model = mujoco.MjModel.from_xml_path(str(so.irb6620_mjcf_path()))
+    model.actuator_ctrllimited[:] = 0
+    # explicit gains far beyond what a 4 ms step can integrate: ω_n·dt ≈ 12
+    for plant in (MujocoPlant(unlimited, model=model, control_dt=4e-3, physics_dt=4e-3),
+                  SoaPlant(unlimited, control_dt=4e-3, physics_dt=4e-3)):
+        c = make_controller("ctc", unlimited, Kp=1e7, Kv=2e3, dt=4e-3)
+        with pytest.raises(PlantDiverged, match="diverged|unstable") as info:
+            simulate(c, sine, plant, 10.0, q0=sine.evaluate(0.0)[0] + 0.01)
+        r = info.value.result
+        assert r is not None and r.diverged and 0 < len(r.time) < 2500
+        assert np.isfinite(r.q[0]).all()
