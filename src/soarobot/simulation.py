@@ -213,7 +213,7 @@ def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, durat
     q0 = Qd[0] if q0 is None else q0
     qd0 = Qdd_d[0] if qd0 is None else qd0
     need_qdd = controller.needs_acceleration
-    plant.reset(q0, qd0, track_acceleration=need_qdd)
+    plant.reset(q0, qd0, track_acceleration=need_qdd and plant.acceleration == "ideal")
     controller.reset(plant.q.copy(), plant.qd.copy())
     rec = {k: np.full((N, n), np.nan) for k in ("q", "qd", "tau_demand", "tau", "tau_applied")}
     sat = np.zeros((N, n), dtype=bool)
