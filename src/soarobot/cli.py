@@ -20,6 +20,8 @@ COMMANDS: list[tuple[str, str, str]] = [
     ("validate", "soarobot.validate", "compare SOA, Pinocchio (URDF) and MuJoCo (MJCF) dynamics; exit 1 above 1e-8"),
     ("simulate", "soarobot.simulation", "run one closed-loop scenario (controller, trajectory, mass mismatch) on the "
                                         "MuJoCo plant and save its record and metrics"),
+    ("study", "soarobot.study.command", "run the thesis's chapter 6 on the IRB 6620: every scenario and controller, "
+                                        "figures and a comparison table"),
 ]
 
 

@@ -1,0 +1,159 @@
+"""The study's figures, one set per scenario, in the spirit of thesis figs. 6.15–6.57 (PNG, headless)."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from .scenarios import CONTROLLER_LABELS, Scenario
+
+COLORS = {"ctc": "tab:blue", "act": "tab:orange", "slotine-li": "tab:green", "pdg": "tab:gray"}
+DEG = 180.0 / np.pi
+MAX_POINTS = 800  # plotted samples per curve (the runs have up to 10^5): enough for smooth lines, fast to draw
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _every(n: int) -> slice:
+    return slice(None, None, max(1, n // MAX_POINTS))
+
+
+def _grid(plt, title: str, ylabel: str, n: int, names, sharey=False):
+    cols = 3 if n > 3 else n
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 2.8 * rows + 0.6), sharex=True, sharey=sharey,
+                             squeeze=False)
+    fig.suptitle(title, fontsize=12)
+    for k, ax in enumerate(axes.flat):
+        if k >= n:
+            ax.set_visible(False)
+            continue
+        ax.set_title(names[k], fontsize=10)
+        ax.grid(True, alpha=0.3)
+        if k % cols == 0:
+            ax.set_ylabel(ylabel)
+        if k >= n - cols:
+            ax.set_xlabel("time (s)")
+    return fig, list(axes.flat)
+
+
+def _save(fig, path):
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
+def scenario_figures(s: Scenario, folder: str) -> list[str]:
+    """Write the figures of one scenario from its run folders; returns their paths."""
+    from ..simulation import SimulationResult
+
+    plt = _pyplot()
+    runs = {c: SimulationResult.load(os.path.join(folder, c)) for c in s.controllers}
+    ref = runs["ctc"]
+    n = ref.q.shape[1]
+    joints = [f"joint {k + 1}" for k in range(n)]
+    sl = _every(len(ref.time))
+    t = ref.time[sl]
+    head = f"§{s.thesis} {s.title}" if s.thesis else s.title
+    paths = []
+
+    fig, axes = _grid(plt, f"{head}: desired joint trajectory", "q_d (deg)", n, joints)
+    for k, ax in enumerate(axes):
+        if k < n:
+            ax.plot(t, ref.q_des[sl, k] * DEG, "k")
+    paths.append(os.path.join(folder, "desired.png"))
+    _save(fig, paths[-1])
+
+    fig, axes = _grid(plt, f"{head}: tracking", "q (deg)", n, joints)
+    for k, ax in enumerate(axes):
+        if k >= n:
+            continue
+        ax.plot(t, ref.q_des[sl, k] * DEG, "k--", lw=1.2, label="desired")
+        for c, r in runs.items():
+            ax.plot(r.time[_every(len(r.time))], r.q[_every(len(r.time)), k] * DEG, color=COLORS[c], lw=1,
+                    label=CONTROLLER_LABELS[c])
+    axes[0].legend(fontsize=7, loc="best")
+    paths.append(os.path.join(folder, "tracking.png"))
+    _save(fig, paths[-1])
+
+    fig, axes = _grid(plt, f"{head}: position error q_d − q", "error (deg)", n, joints)
+    for k, ax in enumerate(axes):
+        if k >= n:
+            continue
+        for c, r in runs.items():
+            e = r.error[_every(len(r.time)), k] * DEG
+            ax.plot(r.time[_every(len(r.time))], e, color=COLORS[c], lw=1, label=CONTROLLER_LABELS[c])
+    axes[0].legend(fontsize=7, loc="best")
+    paths.append(os.path.join(folder, "errors.png"))
+    _save(fig, paths[-1])
+
+    adaptive = {c: r for c, r in runs.items() if r.phi_hat is not None}
+    if adaptive:
+        names = [f"link {k + 1}" + (" (little excited)" if s.trajectory == "joint-sine" and k < 2 else "")
+                 for k in range(n)]
+        fig, axes = _grid(plt, f"{head}: link-mass estimates (model starts at ×{s.mass_factor:g})", "mass (kg)",
+                          n, names)
+        for k, ax in enumerate(axes):
+            if k >= n:
+                continue
+            ax.axhline(ref.true_masses[k], color="k", ls="--", lw=1.2, label="true")
+            for c, r in adaptive.items():
+                ax.plot(r.time[_every(len(r.time))], r.phi_hat[_every(len(r.time)), k], color=COLORS[c], lw=1.2,
+                        label=CONTROLLER_LABELS[c])
+        axes[0].legend(fontsize=7, loc="best")
+        paths.append(os.path.join(folder, "masses.png"))
+        _save(fig, paths[-1])
+
+    if s.trajectory == "ellipse":
+        paths += _tip_figures(plt, head, runs, folder)
+    return paths
+
+
+def _tip_figures(plt, head: str, runs: dict, folder: str) -> list[str]:
+    cols = min(2, len(runs))
+    rows = int(np.ceil(len(runs) / cols))
+    fig = plt.figure(figsize=(5.0 * cols, 4.6 * rows))
+    fig.suptitle(f"{head}: tip path (desired green, actual red)", fontsize=12)
+    for i, (c, r) in enumerate(runs.items()):
+        ax = fig.add_subplot(rows, cols, i + 1, projection="3d")
+        sl = _every(len(r.time))
+        pd, pa = r.tip_des[sl, :3, 3], r.tip[sl, :3, 3]
+        ax.plot(*pd.T, color="green", lw=2.0, label="desired")
+        ax.plot(*pa.T, color="red", lw=1.0, label="actual")
+        ax.set_title(CONTROLLER_LABELS[c], fontsize=10)
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_zlabel("z (m)")
+        span = np.ptp(np.vstack([pd, pa]), axis=0).max() / 2 + 1e-3
+        mid = pd.mean(axis=0)
+        ax.set_xlim(mid[0] - span, mid[0] + span)
+        ax.set_ylim(mid[1] - span, mid[1] + span)
+        ax.set_zlim(mid[2] - span, mid[2] + span)
+        if i == 0:
+            ax.legend(fontsize=7)
+    path3d = os.path.join(folder, "tip_path.png")
+    _save(fig, path3d)
+
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    for c, r in runs.items():
+        sl = _every(len(r.time))
+        err = np.linalg.norm(r.tip_des[sl, :3, 3] - r.tip[sl, :3, 3], axis=1) * 1e3
+        ax.semilogy(r.time[sl], np.maximum(err, 1e-6), color=COLORS[c], lw=1, label=CONTROLLER_LABELS[c])
+    ax.set_title(f"{head}: tip position error", fontsize=12)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("‖p_d − p‖ (mm)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    path_err = os.path.join(folder, "tip_error.png")
+    _save(fig, path_err)
+    return [path3d, path_err]

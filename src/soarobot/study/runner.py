@@ -1,0 +1,189 @@
+"""`soarobot study`: every scenario of thesis ch. 6 with every controller, in parallel, then figures and a summary."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+
+from ..errors import SoarobotError
+from .scenarios import Scenario, StudyConfig, load_config
+
+DONE = "done.json"  # written last in a run folder: the job it holds finished
+
+
+def _job_spec(config: StudyConfig, s: Scenario, controller: str) -> dict:
+    """Everything that determines one run's result (used to resume safely)."""
+    run = {k: v for k, v in config.run.items() if k not in ("controllers", "quick_duration")}
+    return {"scenario": s.name, "controller": controller, "trajectory": s.trajectory,
+            "trajectory_params": s.trajectory_params, "mass_factor": s.mass_factor, "duration": s.duration,
+            "controller_params": s.controller_params.get(controller, {}), "run": run}
+
+
+def run_job(spec: dict, out_dir: str) -> dict:
+    """Run one (scenario, controller) pair and save its run folder; returns its metrics (in a worker process)."""
+    from ..plant import PlantDiverged
+    from ..simulation import run_scenario
+
+    run = spec["run"]
+    start = time.perf_counter()
+    kw = {k: run[k] for k in ("robot", "plant", "control_dt", "physics_dt", "integrator", "acceleration") if k in run}
+    try:
+        result = run_scenario(spec["controller"], spec["trajectory"], spec["mass_factor"], spec["duration"],
+                              controller_params=spec["controller_params"],
+                              trajectory_params=spec["trajectory_params"], **kw)
+        diverged = None
+    except PlantDiverged as e:
+        result, diverged = e.result, str(e)
+    result.save(out_dir, force=True)
+    metrics = dict(result.metrics)
+    metrics["wall_time_s"] = time.perf_counter() - start
+    if diverged:
+        metrics["diverged"] = diverged
+    tmp = os.path.join(out_dir, DONE + ".tmp")
+    with open(tmp, "w") as f:
+        json.dump({"spec": spec, "metrics": metrics}, f, indent=2)
+    os.replace(tmp, os.path.join(out_dir, DONE))
+    return metrics
+
+
+def _finished(out_dir: str, spec: dict) -> dict | None:
+    """The metrics of a finished run of exactly this job, or None."""
+    path = os.path.join(out_dir, DONE)
+    if not os.path.isfile(path):
+        return None
+    try:
+        with open(path) as f:
+            done = json.load(f)
+    except (OSError, json.JSONDecodeError):
+        return None
+    return done["metrics"] if done.get("spec") == json.loads(json.dumps(spec)) else None
+
+
+class _Progress:
+    """One line per finished scenario and a progress bar (redrawn in place on a terminal)."""
+
+    def __init__(self, total: int, quiet: bool):
+        self.total, self.done, self.quiet = total, 0, quiet
+        self.tty = sys.stderr.isatty()
+        self.start = time.perf_counter()
+
+    def bar(self, label: str) -> None:
+        if self.quiet:
+            return
+        width = 30
+        filled = int(width * self.done / max(1, self.total))
+        line = (f"[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} runs  "
+                f"{time.perf_counter() - self.start:5.1f} s  {label}")
+        if self.tty:
+            print(f"\r{line:<100}", end="", file=sys.stderr, flush=True)
+        else:
+            print(line, file=sys.stderr, flush=True)
+
+    def line(self, text: str) -> None:
+        if self.quiet:
+            return
+        if self.tty:
+            print(f"\r{' ' * 100}\r", end="", file=sys.stderr)
+        print(text, file=sys.stderr, flush=True)
+
+
+def _scenario_line(s: Scenario, metrics: dict) -> str:
+    ref = metrics["ctc"].get("rms")
+    parts = []
+    for c in s.controllers:
+        m = metrics[c]
+        if m.get("diverged"):
+            parts.append(f"{c} diverged")
+            continue
+        ratio = f" ({m['rms'] / ref:.2f}×)" if c != "ctc" and ref else ""
+        parts.append(f"{c} {m['rms']:.2e}{ratio}")
+    return f"  {s.name:<14} §{s.thesis:<6} joint RMS error (rad): " + ", ".join(parts)
+
+
+def run_study(config: StudyConfig | None = None, out_dir=None, *, jobs: int | None = None, resume: bool = False,
+              force: bool = False, figures: bool = True, quiet: bool = False) -> dict:
+    """Run every scenario of ``config`` (default: the shipped one) with each of its controllers.
+
+    Each run gets a folder ``out_dir/<scenario>/<controller>/`` (results.npz, metrics.json, config.json, done.json);
+    figures go to ``out_dir/<scenario>/``; ``summary.md`` and ``summary.json`` to ``out_dir``. Runs are spread over
+    ``jobs`` processes (default: one per core). An existing non-empty ``out_dir`` is refused unless ``resume``
+    (finished runs of the same configuration are kept, the rest redone) or ``force``. Returns the summary.
+    """
+    from .summary import build_summary, print_table, write_summary
+
+    config = config or load_config()
+    out_dir = os.fspath(out_dir or time.strftime("study-%Y%m%d-%H%M%S"))
+    if os.path.exists(out_dir) and not os.path.isdir(out_dir):
+        raise SoarobotError(f"output {out_dir} exists and is not a folder")
+    if os.path.isdir(out_dir) and os.listdir(out_dir) and not (resume or force):
+        raise SoarobotError(f"{out_dir} is not empty; pass --resume to finish an interrupted study there, "
+                            "or --force to overwrite it")
+    os.makedirs(out_dir, exist_ok=True)
+    pairs = [(s, c) for s in config.scenarios for c in s.controllers]
+    progress = _Progress(len(pairs), quiet)
+    metrics: dict[str, dict] = {s.name: {} for s in config.scenarios}
+    todo = []
+    for s, c in pairs:
+        spec = _job_spec(config, s, c)
+        folder = os.path.join(out_dir, s.name, c)
+        done = _finished(folder, spec) if resume else None
+        if done is not None:
+            metrics[s.name][c] = done
+            progress.done += 1
+        else:
+            todo.append((s, c, spec, folder))
+    if not quiet:
+        kept = len(pairs) - len(todo)
+        print(f"soarobot study: {len(config.scenarios)} scenarios × controllers = {len(pairs)} runs"
+              + (f" ({kept} already done)" if kept else "") + f", writing to {out_dir}", file=sys.stderr)
+    jobs = max(1, min(jobs or os.cpu_count() or 1, max(1, len(todo))))
+    by_name = {s.name: s for s in config.scenarios}
+
+    def finish(name: str, c: str, m: dict):
+        metrics[name][c] = m
+        progress.done += 1
+        s = by_name[name]
+        if len(metrics[name]) == len(s.controllers):
+            progress.line(_scenario_line(s, metrics[name]))
+        progress.bar(f"{name} {c}")
+
+    for s in config.scenarios:  # scenarios resumed whole
+        if len(metrics[s.name]) == len(s.controllers):
+            progress.line(_scenario_line(s, metrics[s.name]) + "  (resumed)")
+    if jobs == 1:
+        for s, c, spec, folder in todo:
+            finish(s.name, c, run_job(spec, folder))
+    elif todo:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = {pool.submit(run_job, spec, folder): (s.name, c) for s, c, spec, folder in todo}
+            for fut in as_completed(futures):
+                finish(*futures[fut], fut.result())
+    sim_time = time.perf_counter() - progress.start
+    if figures:
+        from .figures import scenario_figures
+
+        fig_start = time.perf_counter()
+        if jobs == 1:
+            for s in config.scenarios:
+                scenario_figures(s, os.path.join(out_dir, s.name))
+        else:
+            with ProcessPoolExecutor(max_workers=jobs) as pool:
+                list(pool.map(scenario_figures, config.scenarios,
+                              [os.path.join(out_dir, s.name) for s in config.scenarios]))
+        fig_time = time.perf_counter() - fig_start
+    else:
+        fig_time = 0.0
+    summary = build_summary(config, metrics)
+    summary["timing"] = {"simulation_s": sim_time, "figures_s": fig_time,
+                         "total_s": time.perf_counter() - progress.start, "jobs": jobs}
+    write_summary(summary, out_dir)
+    if not quiet:
+        progress.line("")
+        print_table(summary)
+        t = summary["timing"]
+        print(f"\ndone in {t['total_s']:.1f} s (simulation {t['simulation_s']:.1f} s, figures {t['figures_s']:.1f} s, "
+              f"{jobs} processes); results in {out_dir}/", file=sys.stderr)
+    return summary
