@@ -42,7 +42,17 @@ def _grid(plt, title: str, ylabel: str, n: int, names, sharey=False):
             ax.set_ylabel(ylabel)
         if k >= n - cols:
             ax.set_xlabel("time (s)")
-    return fig, list(axes.flat)
+    return fig, list(axes.flat)[:n]
+
+
+def _per_controller(axes, runs: dict, series) -> None:
+    """On each joint's axes, one curve per controller of ``series(result)[:, k]`` against time."""
+    for c, r in runs.items():
+        sl = _every(len(r.time))
+        y = series(r)[sl]
+        for k, ax in enumerate(axes):
+            ax.plot(r.time[sl], y[:, k], color=COLORS[c], lw=1.2 if c != "ctc" else 1.0, label=CONTROLLER_LABELS[c])
+    axes[0].legend(fontsize=7, loc="best")
 
 
 def _save(fig, path):
@@ -69,31 +79,19 @@ def scenario_figures(s: Scenario, folder: str) -> list[str]:
 
     fig, axes = _grid(plt, f"{head}: desired joint trajectory", "q_d (deg)", n, joints)
     for k, ax in enumerate(axes):
-        if k < n:
-            ax.plot(t, ref.q_des[sl, k] * DEG, "k")
+        ax.plot(t, ref.q_des[sl, k] * DEG, "k")
     paths.append(os.path.join(folder, "desired.png"))
     _save(fig, paths[-1])
 
     fig, axes = _grid(plt, f"{head}: tracking", "q (deg)", n, joints)
     for k, ax in enumerate(axes):
-        if k >= n:
-            continue
         ax.plot(t, ref.q_des[sl, k] * DEG, "k--", lw=1.2, label="desired")
-        for c, r in runs.items():
-            ax.plot(r.time[_every(len(r.time))], r.q[_every(len(r.time)), k] * DEG, color=COLORS[c], lw=1,
-                    label=CONTROLLER_LABELS[c])
-    axes[0].legend(fontsize=7, loc="best")
+    _per_controller(axes, runs, lambda r: r.q * DEG)
     paths.append(os.path.join(folder, "tracking.png"))
     _save(fig, paths[-1])
 
     fig, axes = _grid(plt, f"{head}: position error q_d − q", "error (deg)", n, joints)
-    for k, ax in enumerate(axes):
-        if k >= n:
-            continue
-        for c, r in runs.items():
-            e = r.error[_every(len(r.time)), k] * DEG
-            ax.plot(r.time[_every(len(r.time))], e, color=COLORS[c], lw=1, label=CONTROLLER_LABELS[c])
-    axes[0].legend(fontsize=7, loc="best")
+    _per_controller(axes, runs, lambda r: r.error * DEG)
     paths.append(os.path.join(folder, "errors.png"))
     _save(fig, paths[-1])
 
@@ -104,13 +102,8 @@ def scenario_figures(s: Scenario, folder: str) -> list[str]:
         fig, axes = _grid(plt, f"{head}: link-mass estimates (model starts at ×{s.mass_factor:g})", "mass (kg)",
                           n, names)
         for k, ax in enumerate(axes):
-            if k >= n:
-                continue
             ax.axhline(ref.true_masses[k], color="k", ls="--", lw=1.2, label="true")
-            for c, r in adaptive.items():
-                ax.plot(r.time[_every(len(r.time))], r.phi_hat[_every(len(r.time)), k], color=COLORS[c], lw=1.2,
-                        label=CONTROLLER_LABELS[c])
-        axes[0].legend(fontsize=7, loc="best")
+        _per_controller(axes, adaptive, lambda r: r.phi_hat)
         paths.append(os.path.join(folder, "masses.png"))
         _save(fig, paths[-1])
 

@@ -67,6 +67,17 @@ def _finite_numbers(value, what: str):
     return value
 
 
+def _named_sections(raw: dict, kind: str, known, path) -> dict:
+    """The [kind.NAME] tables, each NAME known and every number in them finite."""
+    sections = raw.get(kind, {})
+    for name, params in sections.items():
+        if name not in known:
+            raise SoarobotError(f"{path}: unknown {kind} [{kind}.{name}]; choose from {list(known)}")
+        for k, v in params.items():
+            _finite_numbers(v, f"{path}: [{kind}.{name}] {k}")
+    return sections
+
+
 def load_config(path=None, *, quick: bool = False, only=None) -> StudyConfig:
     """Read a study configuration (default: the shipped ``scenarios.toml``), check every value, and return it.
 
@@ -97,18 +108,8 @@ def load_config(path=None, *, quick: bool = False, only=None) -> StudyConfig:
     for key in ("control_dt", "physics_dt", "quick_duration"):
         if key in run:
             run[key] = _positive(run[key], f"{path}: [run] {key}")
-    controllers = raw.get("controller", {})
-    for name, params in controllers.items():
-        if name not in CONTROLLER_NAMES:
-            raise SoarobotError(f"{path}: unknown controller [controller.{name}]; choose from {list(CONTROLLER_NAMES)}")
-        for k, v in params.items():
-            _finite_numbers(v, f"{path}: [controller.{name}] {k}")
-    trajectories = raw.get("trajectory", {})
-    for name, params in trajectories.items():
-        if name not in TRAJECTORY_NAMES:
-            raise SoarobotError(f"{path}: unknown trajectory [trajectory.{name}]; choose from {list(TRAJECTORY_NAMES)}")
-        for k, v in params.items():
-            _finite_numbers(v, f"{path}: [trajectory.{name}] {k}")
+    controllers = _named_sections(raw, "controller", CONTROLLER_NAMES, path)
+    trajectories = _named_sections(raw, "trajectory", TRAJECTORY_NAMES, path)
     scenarios = []
     for i, s in enumerate(raw.get("scenario", [])):
         where = f"{path}: scenario {s.get('name', i + 1)!r}"
