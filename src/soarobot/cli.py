@@ -22,6 +22,8 @@ COMMANDS: list[tuple[str, str, str]] = [
                                         "MuJoCo plant and save its record and metrics"),
     ("study", "soarobot.study.command", "run the thesis's chapter 6 on the IRB 6620: every scenario and controller, "
                                         "figures and a comparison table"),
+    ("bench", "soarobot.bench", "time SOA against Pinocchio side by side: per call, batched, scaling with n, "
+                                "controller step, closed loop, start-up"),
 ]
 
 

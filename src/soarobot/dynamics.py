@@ -441,7 +441,8 @@ def inverse_dynamics(chain: SerialChain, q, qd, qdd, gravity=None) -> np.ndarray
     L = link_table(chain)
     n = len(L) - 1
     q, qd, qdd = _contiguous(q, dtype=_F64), _contiguous(qd, dtype=_F64), _contiguous(qdd, dtype=_F64)
-    if q.shape != (n,) or qd.shape != (n,) or qdd.shape != (n,):
+    vec = (n,)
+    if q.shape != vec or qd.shape != vec or qdd.shape != vec:
         _reject(n, (q, "q"), (qd, "qd"), (qdd, "qdd"))
     tau = np.empty(n)
     if not _rnea(L, q, qd, qdd, GRAVITY if gravity is None else _gravity(gravity), tau):
@@ -478,7 +479,8 @@ def forward_dynamics(chain: SerialChain, q, qd, tau, gravity=None) -> np.ndarray
     L = link_table(chain)
     n = len(L) - 1
     q, qd, tau = _contiguous(q, dtype=_F64), _contiguous(qd, dtype=_F64), _contiguous(tau, dtype=_F64)
-    if q.shape != (n,) or qd.shape != (n,) or tau.shape != (n,):
+    vec = (n,)
+    if q.shape != vec or qd.shape != vec or tau.shape != vec:
         _reject(n, (q, "q"), (qd, "qd"), (tau, "tau"))
     qdd = np.empty(n)
     if not _aba(L, q, qd, tau, GRAVITY if gravity is None else _gravity(gravity), qdd):
@@ -498,7 +500,8 @@ def mass_regressor(chain: SerialChain, q, qd, qdd, qd_ref=None, gravity=None) ->
     n = len(L) - 1
     q, qd, qdd = _contiguous(q, dtype=_F64), _contiguous(qd, dtype=_F64), _contiguous(qdd, dtype=_F64)
     qdr = qd if qd_ref is None else _contiguous(qd_ref, dtype=_F64)
-    if q.shape != (n,) or qd.shape != (n,) or qdd.shape != (n,) or qdr.shape != (n,):
+    vec = (n,)
+    if q.shape != vec or qd.shape != vec or qdd.shape != vec or qdr.shape != vec:
         _reject(n, (q, "q"), (qd, "qd"), (qdr, "qd_ref"), (qdd, "qdd"))
     Y = np.empty((n, n))
     if not _mass_regressor(L, q, qd, qdr, qdd, GRAVITY if gravity is None else _gravity(gravity), Y):
