@@ -3,24 +3,41 @@
 The public API is importable from here; the modules say which thesis chapter they implement.
 """
 
-from .chain import SerialChain, check_link_inertia
-from .dynamics import (GRAVITY, Operators, bias_forces, coriolis_matrix, forward_dynamics, forward_dynamics_batch,
-                       gravity_torques, inverse_dynamics, inverse_dynamics_batch, kinetic_energy, mass_matrix,
-                       mass_matrix_batch, mass_regressor, operators, tip_acceleration)
-from .errors import SoarobotError
-from .kinematics import (Kinematics, damped_pinv, forward_kinematics, inverse_kinematics, jacobian,
-                         link_velocities, tip_pose, velocity_ik)
-from .robots import (chain_from_parameters, irb6620_mjcf_path, irb6620_parameter_path, irb6620_scene_path,
-                     irb6620_urdf_path, load_irb6620, load_robot)
+from importlib import import_module as _import_module
+
+# Public names and the module that defines each. They are imported on first use (PEP 562), so that
+# `import soarobot.cli` -- every `soarobot` command line -- does not load numba, Pinocchio or MuJoCo before
+# it knows which command runs.
+_EXPORTS = {
+    "chain": ("SerialChain", "check_link_inertia"),
+    "dynamics": ("GRAVITY", "Operators", "bias_forces", "coriolis_matrix", "forward_dynamics", "gravity_torques",
+                 "inverse_dynamics", "kinetic_energy", "mass_matrix", "mass_regressor", "operators",
+                 "tip_acceleration", "inverse_dynamics_batch", "mass_matrix_batch", "forward_dynamics_batch"),
+    "errors": ("SoarobotError",),
+    "kinematics": ("Kinematics", "damped_pinv", "forward_kinematics", "inverse_kinematics", "jacobian",
+                   "link_velocities", "tip_pose", "velocity_ik"),
+    "robots": ("chain_from_parameters", "irb6620_mjcf_path", "irb6620_parameter_path", "irb6620_scene_path",
+               "irb6620_urdf_path", "load_irb6620", "load_robot"),
+    "trajectories": ("JointSine", "Quintic", "TipEllipse", "check_trajectory"),
+    "control": ("ComputedTorque", "AdaptiveComputedTorque", "SlotineLi", "PDGravity", "make_controller"),
+    "plant": ("MujocoPlant", "SoaPlant", "PlantDiverged"),
+    "simulation": ("simulate", "run_scenario", "SimulationResult"),
+}
+_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
+
+
+def __getattr__(name):
+    if name not in _WHERE:
+        raise AttributeError(f"module 'soarobot' has no attribute {name!r}")
+    value = getattr(_import_module(f".{_WHERE[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_WHERE))
+
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "GRAVITY", "Kinematics", "Operators", "SerialChain", "SoarobotError", "bias_forces", "check_link_inertia",
-    "coriolis_matrix", "damped_pinv", "forward_dynamics", "forward_kinematics", "gravity_torques",
-    "inverse_dynamics", "inverse_kinematics", "jacobian", "kinetic_energy", "link_velocities", "mass_matrix",
-    "mass_regressor", "operators", "tip_acceleration", "tip_pose", "velocity_ik",
-    "chain_from_parameters", "irb6620_mjcf_path", "irb6620_parameter_path", "irb6620_scene_path",
-    "irb6620_urdf_path", "load_irb6620", "load_robot",
-    "inverse_dynamics_batch", "mass_matrix_batch", "forward_dynamics_batch",
-]
+__all__ = sorted(_WHERE)

@@ -1,7 +1,8 @@
 """The soarobot command line: one sub-command per job, each a thin layer over the Python API.
 
-Exit codes: 0 success, 1 a check or run failed (validation above tolerance, divergence), 2 bad input
-(usage, files, configuration), 130 interrupted.
+Exit codes: 0 success, 1 a check or run failed (validation above tolerance, divergence, an internal
+error), 2 bad input (usage, files, configuration, no GL backend), 130 interrupted. Errors are one line on
+stderr; ``--debug`` shows the traceback instead.
 """
 
 from __future__ import annotations
@@ -14,58 +15,135 @@ from .errors import SoarobotError
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 # Each entry: (name, module, one-line help). The module defines ``add_arguments(parser)`` and
-# ``run(args) -> int``; it is imported only when its command runs, so `soarobot --help` stays fast.
+# ``run(args) -> int`` and optionally ``EXAMPLES`` (shown in its --help); a module serving several commands
+# names them ``add_<name>_arguments``, ``run_<name>`` and ``<NAME>_EXAMPLES``. Only the chosen command's module is
+# imported, so `soarobot --help` lists the commands from this table without loading MuJoCo or numba.
 COMMANDS: list[tuple[str, str, str]] = [
     ("export", "soarobot.export", "write a robot as URDF and MJCF (robot file + scene) from one chain"),
     ("validate", "soarobot.validate", "compare SOA, Pinocchio (URDF) and MuJoCo (MJCF) dynamics; exit 1 above 1e-8"),
     ("simulate", "soarobot.simulation", "run one closed-loop scenario (controller, trajectory, mass mismatch) on the "
                                         "MuJoCo plant and save its record and metrics"),
+    ("animate", "soarobot.render", "render a run folder's motion to an MP4 or GIF, offscreen (no display needed)"),
+    ("view", "soarobot.render", "replay a run folder in MuJoCo's interactive viewer (needs a display)"),
     ("study", "soarobot.study.command", "run the thesis's chapter 6 on the IRB 6620: every scenario and controller, "
-                                        "figures and a comparison table"),
+                                       "figures and a comparison table"),
     ("bench", "soarobot.bench", "time SOA against Pinocchio side by side: per call, batched, scaling with n, "
                                 "controller step, closed loop, start-up"),
 ]
 
+EXIT_CODES = """exit status:
+  0    success
+  1    a check or run failed (validation above tolerance, divergence, internal error)
+  2    bad input (usage, files, configuration, no GL backend for rendering)
+  130  interrupted (Ctrl-C)"""
 
-def _parser() -> argparse.ArgumentParser:
+EXAMPLES = """examples:
+  soarobot validate                                    # check the shipped IRB 6620 three ways
+  soarobot simulate --controller act --mass-factor 1.5 --out runs/act
+  soarobot animate runs/act --out act.mp4
+  soarobot --debug export --robot arm.urdf --mjcf out/arm.xml
+
+""" + EXIT_CODES
+
+
+def _global_options(p: argparse.ArgumentParser, default) -> None:
+    p.add_argument("--debug", action="store_true", default=default, help="show full tracebacks on errors")
+    p.add_argument("--quiet", "-q", action="store_true", default=default,
+                   help="print only results and errors (no progress)")
+
+
+def _parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser; only ``command``'s module is imported (the others appear by name and help)."""
+    import importlib
+
     p = argparse.ArgumentParser(
         prog="soarobot",
         description="Spatial Operator Algebra models of serial robots, validated against Pinocchio and MuJoCo, "
                     "with computed-torque and adaptive control on a MuJoCo plant.",
-        epilog="Run 'soarobot COMMAND --help' for the options and examples of each command.",
+        epilog=EXAMPLES + "\n\nRun 'soarobot COMMAND --help' for the options and examples of each command.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--debug", action="store_true", help="show full tracebacks on errors")
-    p.add_argument("--quiet", "-q", action="store_true", help="print only results and errors")
+    p.add_argument("--version", action="version", version=f"soarobot {_version()}")
+    _global_options(p, False)
+    # The same switches after the command name; SUPPRESS keeps them from resetting the top-level ones.
+    common = argparse.ArgumentParser(add_help=False)
+    _global_options(common, argparse.SUPPRESS)
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
-    import importlib
-
     for name, module, help_text in COMMANDS:
+        if name != command:
+            sub.add_parser(name, help=help_text)
+            continue
         mod = importlib.import_module(module)
-        sp = sub.add_parser(name, help=help_text, description=help_text,
-                            epilog=getattr(mod, "EXAMPLES", None), formatter_class=argparse.RawDescriptionHelpFormatter)
-        mod.add_arguments(sp)
-        sp.set_defaults(_module=module)
+        key = name.replace("-", "_")
+        epilog = getattr(mod, f"{key.upper()}_EXAMPLES", None) or getattr(mod, "EXAMPLES", "")
+        epilog = epilog if "exit status" in epilog else (epilog + "\n\n" if epilog else "") + EXIT_CODES
+        sp = sub.add_parser(name, help=help_text, description=help_text, parents=[common], epilog=epilog,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
+        (getattr(mod, f"add_{key}_arguments", None) or mod.add_arguments)(sp)
+        sp.set_defaults(_run=getattr(mod, f"run_{key}", None) or mod.run)
     return p
 
 
+def _version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("soarobot")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def _command_name(argv: list[str]) -> str | None:
+    """The command in ``argv``: the first word that is not a global switch (the global switches take no value)."""
+    names = {c[0] for c in COMMANDS}
+    for a in argv:
+        if not a.startswith("-"):
+            return a if a in names else None
+    return None
+
+
 def main(argv=None) -> int:
-    parser = _parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = _parser(_command_name(argv))
     args = parser.parse_args(argv)
     if not args.command:
         parser.print_help()
         return EXIT_BAD_INPUT
-    import importlib
-
     try:
-        return int(importlib.import_module(args._module).run(args) or 0)
-    except SoarobotError as e:
+        return int(args._run(args) or 0)
+    except (SoarobotError, OSError) as e:
         if args.debug:
             raise
-        print(f"soarobot {args.command}: error: {e}", file=sys.stderr)
+        print(f"soarobot {args.command}: error: {_one_line(e)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"soarobot {args.command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except Exception as e:  # a bug, not bad input: one line here, the traceback with --debug
+        if args.debug:
+            raise
+        print(f"soarobot {args.command}: internal error: {type(e).__name__}: {_one_line(e)} "
+              "(rerun with --debug for the traceback)", file=sys.stderr)
+        return EXIT_FAILED
+
+
+def _one_line(e: BaseException) -> str:
+    return " ".join(str(e).split()) or type(e).__name__
+
+
+def progress_printer(label: str, quiet: bool = False):
+    """A ``progress(fraction)`` callback for long commands: one line per call on stderr with the elapsed
+    time, or nothing when ``quiet``."""
+    import time
+
+    start = time.perf_counter()
+
+    def progress(fraction: float) -> None:
+        if not quiet:
+            print(f"  {label} {100 * fraction:5.1f} %  ({time.perf_counter() - start:.1f} s)",
+                  file=sys.stderr, flush=True)
+
+    return progress
 
 
 if __name__ == "__main__":

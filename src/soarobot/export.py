@@ -6,7 +6,6 @@ Numbers are written with ``repr`` (17 significant digits), so a file read back g
 from __future__ import annotations
 
 import os
-import tempfile
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -83,22 +82,12 @@ def write_urdf(chain: SerialChain, path, **kw) -> str:
 
 def write_atomic(path, text: str) -> str:
     """Write ``text`` to ``path`` through a temporary file in the same folder, so that a reader never sees
-    a half-written file and a failed write leaves the old one in place."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    try:
-        fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".tmp", dir=folder)
-    except OSError as e:
-        raise SoarobotError(f"cannot write {path}: {e.strerror}") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
-    return path
+    a half-written file and a failed write leaves the old one in place (:func:`soarobot.runs.atomic_open`)."""
+    from .runs import atomic_open
+
+    with atomic_open(path) as f:
+        f.write(text)
+    return os.fspath(path)
 
 
 # ---------------------------------------------------------------------------------------------------------

@@ -15,7 +15,6 @@ import json
 import math
 import os
 import sys
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -73,26 +72,26 @@ class SimulationResult:
             self._metrics = compute_metrics(self)
         return self._metrics
 
-    def save(self, out_dir, force: bool = False) -> None:
-        """Write ``results.npz`` (the arrays), ``metrics.json`` and ``config.json`` into ``out_dir``. An existing
-        run folder (one holding any of these files) is refused unless ``force``."""
-        out_dir = os.fspath(out_dir)
-        names = ("results.npz", "metrics.json", "config.json")
-        if os.path.exists(out_dir) and not os.path.isdir(out_dir):
-            raise SoarobotError(f"output {out_dir} exists and is not a folder")
-        existing = [n for n in names if os.path.exists(os.path.join(out_dir, n))]
-        if existing and not force:
-            raise SoarobotError(f"{out_dir} already holds a run ({', '.join(existing)}); pass --force (force=True) "
-                                "to overwrite it")
-        os.makedirs(out_dir, exist_ok=True)
+    def save(self, out_dir, force: bool = False, *, csv: bool = False, figures: bool = False, command=None) -> None:
+        """Write the run folder ``out_dir`` (see :mod:`soarobot.runs`): ``config.json`` (the resolved
+        configuration and the divergence message), ``results.npz`` (and ``results.csv`` with ``csv``),
+        ``metrics.json``, with ``figures`` ``figures/tracking.png`` (:func:`soarobot.plots.tracking_figure`),
+        and ``run.json`` (model files' SHA-256, versions, machine, status). A folder that already holds
+        anything is refused unless ``force``. Every file is written atomically."""
+        from . import runs
+
         arrays = {k: getattr(self, k) for k in RESULT_ARRAYS if getattr(self, k) is not None}
-        np.savez_compressed(os.path.join(out_dir, "results.npz"), **arrays)
-        with open(os.path.join(out_dir, "metrics.json"), "w") as f:
-            json.dump(self.metrics, f, indent=2)
-            f.write("\n")
-        with open(os.path.join(out_dir, "config.json"), "w") as f:
-            json.dump({**self.config, "diverged": self.diverged}, f, indent=2)
-            f.write("\n")
+        with runs.open_run(out_dir, kind="simulate", force=force, command=command) as run:
+            run.record_model_files(_model_files(self.config))
+            run.write_json("config.json", {**self.config, "diverged": self.diverged})
+            run.write_arrays("results.npz", arrays, csv=csv)
+            run.write_json("metrics.json", self.metrics)
+            if figures:
+                from .plots import tracking_figure
+
+                run.write_figure("figures/tracking.png", tracking_figure(self))
+            if self.diverged is not None:
+                run.status = f"diverged: {self.diverged}"
 
     @classmethod
     def load(cls, out_dir) -> "SimulationResult":
@@ -110,6 +109,18 @@ class SimulationResult:
                 config = json.load(f)
         diverged = config.pop("diverged", None)
         return cls(**arrays, config=config, diverged=diverged)
+
+
+def _model_files(config: dict) -> list:
+    """The files that define a run's robot: its parameter file or URDF, and the plant's MJCF."""
+    from .robots import irb6620_parameter_path
+
+    robot = config.get("robot")
+    files = [irb6620_parameter_path()] if robot == "irb6620" else [robot] if robot and os.path.isfile(robot) else []
+    plant = config.get("plant")
+    if isinstance(plant, dict) and plant.get("mjcf"):
+        files.append(plant["mjcf"])
+    return files
 
 
 def _rms(x, axis=0):
@@ -243,6 +254,7 @@ def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, durat
     sl = slice(0, done)
     cfg = dict(config or {})
     cfg.setdefault("duration", float(duration))
+    cfg.setdefault("joint_names", list(plant.chain.joint_names))
     cfg.setdefault("controller", controller.config())
     cfg.setdefault("trajectory", trajectory.config())
     cfg.setdefault("plant", plant.config())
@@ -323,9 +335,18 @@ EXAMPLES = """examples:
   soarobot simulate --controller act --mass-factor 0.5 --duration 60 --gamma 5e4 --out runs/act-half
   soarobot simulate --controller slotine-li --trajectory ellipse --mass-factor 1.5 --out runs/sl-ellipse
   soarobot simulate --controller act --acceleration filtered --noise 0 1e-4 0 --out runs/act-fd
+  soarobot simulate --controller act --trajectory ellipse --csv     # -> runs/simulate-act-ellipse-<date-time>/
 
-The run folder gets results.npz (time series), metrics.json and config.json (resolved configuration).
-"""
+The run folder gets config.json (resolved configuration), results.npz (time series; results.csv with
+--csv), metrics.json, figures/tracking.png and run.json (model files' SHA-256, versions, machine). Without
+--out it is a new timestamped folder under runs/; an existing non-empty folder is refused unless --force.
+Replay it with 'soarobot animate RUN_DIR --out run.mp4'.
+
+exit status:
+  0    the run completed
+  1    the plant diverged (the partial run is saved)
+  2    bad input
+  130  interrupted"""
 
 
 def add_arguments(p) -> None:
@@ -338,8 +359,11 @@ def add_arguments(p) -> None:
     p.add_argument("--mass-factor", type=float, default=1.0, metavar="K",
                    help="the controller's model has every link's mass and inertia times K (default: 1, exact)")
     p.add_argument("--duration", type=float, default=10.0, metavar="T", help="seconds (default: 10)")
-    p.add_argument("--out", required=True, metavar="DIR", help="run folder to write")
+    p.add_argument("--out", metavar="DIR", help="run folder to write (default: runs/simulate-CONTROLLER-TRAJECTORY-"
+                                                "<date>-<time>)")
     p.add_argument("--force", action="store_true", help="overwrite an existing run folder")
+    p.add_argument("--csv", action="store_true", help="also write results.csv (one row per control period)")
+    p.add_argument("--no-figures", action="store_true", help="skip figures/tracking.png")
     p.add_argument("--robot", default="irb6620", help="irb6620 (default), a .urdf or a .toml parameter file")
     p.add_argument("--plant", choices=list(PLANTS), default="mujoco",
                    help="mujoco: the MJCF in MuJoCo (default); soa: the SOA model with RK4")
@@ -390,16 +414,13 @@ def _controller_params(args) -> dict:
 
 
 def run(args) -> int:
-    out = args.out
-    names = ("results.npz", "metrics.json", "config.json")
-    if not args.force and any(os.path.exists(os.path.join(out, n)) for n in names):
-        raise SoarobotError(f"{out} already holds a run; pass --force to overwrite it")
-    quiet = getattr(args, "quiet", False)
-    start = time.perf_counter()
+    from .cli import progress_printer
+    from .runs import check_run_dir, default_run_dir
 
-    def progress(fraction):
-        if not quiet:
-            print(f"  simulate {100 * fraction:5.1f} %  ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
+    out = args.out or default_run_dir(f"simulate-{args.controller}-{args.trajectory}")
+    check_run_dir(out, args.force)  # refuse before the work, not after it
+    quiet = getattr(args, "quiet", False)
+    progress = progress_printer("simulate", quiet)
     if not quiet:
         print(f"simulating {args.controller} on {args.plant}, {args.trajectory}, masses ×{args.mass_factor:g}, "
               f"{args.duration:g} s", file=sys.stderr)
@@ -411,10 +432,10 @@ def run(args) -> int:
                               seed=args.seed, controller_params=_controller_params(args), progress=progress)
     except PlantDiverged as e:
         if e.result is not None:
-            e.result.save(out, force=args.force)
+            e.result.save(out, force=args.force, csv=args.csv, figures=not args.no_figures)
         print(f"soarobot simulate: run failed: {e} (partial run saved in {out})", file=sys.stderr)
         return 1
-    result.save(out, force=args.force)
+    result.save(out, force=args.force, csv=args.csv, figures=not args.no_figures)
     m = result.metrics
     print(f"rms error {m['rms']:.3e} rad (second half {m['rms_second_half']:.3e}), tip {m['tip_position_rms_mm']:.3f} mm "
           f"rms, saturated {100 * m['saturated_fraction']:.1f} % -> {out}")

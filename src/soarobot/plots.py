@@ -1,0 +1,71 @@
+"""Figures of one closed-loop run, for its run folder (``soarobot simulate``) and for anyone's reports.
+
+Figures are built on :class:`matplotlib.figure.Figure` directly, not through pyplot, so they need no
+display, keep no global state and can be made in worker processes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def run_label(config: dict) -> str:
+    """A one-line description of a run from its configuration, e.g. "irb6620, act, ellipse, model masses x1.5"."""
+    parts = [str(config.get(k)) for k in ("robot", "controller_name", "trajectory_name") if config.get(k)]
+    if config.get("mass_factor") is not None:
+        parts.append(f"model masses x{config['mass_factor']:g}")
+    return ", ".join(parts)
+
+
+def tracking_figure(result, title: str | None = None):
+    """A figure of a run's tracking (:class:`soarobot.simulation.SimulationResult`, or anything with its
+    arrays): joint errors e = q_d − q (eq. 4.3) in mrad; tip position error ‖p_d − p‖ in mm; commanded
+    torques as a fraction of the effort limits (when the configuration records them); and for adaptive
+    controllers the link-mass estimates φ̂ relative to the true masses. Returns the Figure."""
+    from matplotlib.figure import Figure
+
+    t = np.asarray(result.time)
+    e = np.asarray(result.q_des) - np.asarray(result.q)
+    tip_err = np.linalg.norm(np.asarray(result.tip_des)[:, :3, 3] - np.asarray(result.tip)[:, :3, 3], axis=1)
+    config = getattr(result, "config", {}) or {}
+    limits = (config.get("plant") or {}).get("effort_limits") if isinstance(config.get("plant"), dict) else None
+    phi = getattr(result, "phi_hat", None)
+    panels = 2 + (limits is not None) + (phi is not None)
+    fig = Figure(figsize=(8, 2.2 * panels + 0.6), layout="constrained")
+    axes = fig.subplots(panels, 1, sharex=True)
+    n = e.shape[1]
+    labels = [f"joint {k + 1}" for k in range(n)]
+
+    ax = axes[0]
+    for k in range(n):
+        ax.plot(t, 1e3 * e[:, k], lw=1, label=labels[k])
+    ax.set_ylabel("e = q_d − q [mrad]")
+    ax.legend(ncol=min(n, 6), fontsize=7, loc="upper right")
+    ax = axes[1]
+    ax.plot(t, 1e3 * tip_err, color="tab:red", lw=1)
+    ax.set_ylabel("tip error [mm]")
+    ax.set_ylim(bottom=0)
+    i = 2
+    if limits is not None:
+        ax = axes[i]
+        ratio = np.asarray(result.tau) / np.asarray(limits, float)
+        for k in range(n):
+            ax.plot(t, ratio[:, k], lw=1, label=labels[k])
+        ax.axhline(1, color="k", lw=0.6, ls="--")
+        ax.axhline(-1, color="k", lw=0.6, ls="--")
+        ax.set_ylabel("τ / τ_max")
+        i += 1
+    if phi is not None:
+        ax = axes[i]
+        rel = np.asarray(phi) / np.asarray(result.true_masses, float)
+        for k in range(n):
+            ax.plot(t, rel[:, k], lw=1, label=labels[k])
+        ax.axhline(1, color="k", lw=0.6, ls="--")
+        ax.set_ylabel("φ̂ / m_true")
+    axes[-1].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(True, lw=0.3)
+    title = run_label(config) if title is None else title
+    if title:
+        fig.suptitle(title)
+    return fig
