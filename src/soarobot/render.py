@@ -166,17 +166,44 @@ def _mjcf_for(run, mjcf) -> str:
     return path
 
 
-def _scene_model(mjcf: str, width: int, height: int):
-    """The robot MJCF compiled with what a picture needs: a floor and lights unless it has its own plane,
-    an offscreen buffer at least the video's size, and a headlight that keeps the shadowed side readable."""
+def _load_spec(mjcf: str):
     import mujoco
 
     try:
-        spec = mujoco.MjSpec.from_file(mjcf)
+        return mujoco.MjSpec.from_file(mjcf)
     except ValueError as e:
         raise SoarobotError(f"MJCF {mjcf} could not be loaded: {e}") from None
-    has_floor = any(g.type == mujoco.mjtGeom.mjGEOM_PLANE for g in spec.geoms)
-    if not has_floor:
+
+
+def _compile(spec, mjcf: str):
+    try:
+        return spec.compile()
+    except ValueError as e:
+        raise SoarobotError(f"MJCF {mjcf} could not be compiled: {e}") from None
+
+
+def _lowest_point(model, qpos_adr: np.ndarray, q: np.ndarray) -> float:
+    """The lowest z any geom's bounding sphere reaches over (a sample of) the motion."""
+    import mujoco
+
+    d = mujoco.MjData(model)
+    solid = model.geom_type != int(mujoco.mjtGeom.mjGEOM_PLANE)
+    low = 0.0
+    for k in np.linspace(0, len(q) - 1, min(len(q), 50)).astype(int):
+        d.qpos[qpos_adr] = q[k]
+        mujoco.mj_kinematics(model, d)
+        if solid.any():
+            low = min(low, float((d.geom_xpos[solid, 2] - model.geom_rbound[solid]).min()))
+    return low
+
+
+def _dress(spec, width: int, height: int, floor_z: float):
+    """Add what a picture needs to the robot's spec: a floor at ``floor_z`` and lights unless it has its own
+    plane, an offscreen buffer at least the video's size, and a headlight that keeps the shadowed side
+    readable."""
+    import mujoco
+
+    if not any(g.type == mujoco.mjtGeom.mjGEOM_PLANE for g in spec.geoms):
         spec.add_texture(name="soarobot_floor", type=mujoco.mjtTexture.mjTEXTURE_2D,
                          builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, mark=mujoco.mjtMark.mjMARK_EDGE,
                          width=300, height=300, rgb1=[0.82, 0.84, 0.86], rgb2=[0.72, 0.74, 0.77],
@@ -184,7 +211,7 @@ def _scene_model(mjcf: str, width: int, height: int):
         spec.add_material(name="soarobot_floor", textures=["", "soarobot_floor"], texrepeat=[1, 1],
                           texuniform=True, reflectance=0.0)
         spec.worldbody.add_geom(name="soarobot_floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
-                                material="soarobot_floor", contype=0, conaffinity=0)
+                                pos=[0, 0, floor_z], material="soarobot_floor", contype=0, conaffinity=0)
         spec.worldbody.add_light(name="soarobot_key", pos=[2.0, -2.0, 4.0], dir=[-0.4, 0.4, -1.0],
                                  diffuse=[0.6, 0.6, 0.6], castshadow=True)
         spec.worldbody.add_light(name="soarobot_fill", pos=[-2.0, 3.0, 3.0], dir=[0.4, -0.6, -0.6],
@@ -196,10 +223,7 @@ def _scene_model(mjcf: str, width: int, height: int):
     vis.headlight.diffuse = [0.45, 0.45, 0.45]
     vis.quality.shadowsize = 2048
     vis.quality.numslices, vis.quality.numstacks = 16, 8
-    try:
-        return spec.compile()
-    except ValueError as e:
-        raise SoarobotError(f"MJCF {mjcf} could not be compiled: {e}") from None
+    return spec
 
 
 def _qpos_addresses(model, joint_names, n: int, mjcf: str) -> np.ndarray:
@@ -237,9 +261,13 @@ def load_replay(run_dir, mjcf=None, width: int = 640, height: int = 480) -> Repl
         raise SoarobotError(f"{run.path}/results.npz: time and q do not describe a motion "
                             f"(shapes {time.shape}, {q.shape})")
     path = _mjcf_for(run, mjcf)
-    model = _scene_model(path, width, height)
-    names = run.config.get("joint_names")
-    adr = _qpos_addresses(model, names, q.shape[1], path)
+    spec = _load_spec(path)
+    bare = _compile(spec, path)
+    adr = _qpos_addresses(bare, run.config.get("joint_names"), q.shape[1], path)
+    # a robot that reaches below its mounting plane (the floor is not part of its model) would vanish
+    # into our floor: put the floor under the lowest point of the motion instead
+    floor_z = min(0.0, _lowest_point(bare, adr, q) - 0.05)
+    model = _compile(_dress(spec, width, height, floor_z), path)
     changed = [p for p in run.changed_model_files() if p == os.path.abspath(path)]
     return Replay(run_dir=os.fspath(run_dir), mjcf=path, model=model, qpos_adr=adr, time=time, q=q,
                   tip_des=np.asarray(a["tip_des"], float)[:, :3, 3], tip=np.asarray(a["tip"], float)[:, :3, 3],
@@ -296,11 +324,12 @@ def _camera(replay: Replay, azimuth: float | None, elevation: float | None):
     pts = np.vstack(pts)
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     lo[2] = min(lo[2], 0.0)
+    size = float(np.linalg.norm(hi - lo))
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
     cam.lookat[:] = (lo + hi) / 2
-    # body origins lie inside the links: pad by a link's thickness, then fit the box's bounding sphere
-    radius = 0.5 * float(np.linalg.norm(hi - lo)) + 0.25
+    # body origins lie inside the links: pad by about a link's thickness, then fit the box's bounding sphere
+    radius = 0.62 * size + 0.05
     cam.distance = 0.95 * radius / math.tan(math.radians(m.vis.global_.fovy) / 2)
     cam.azimuth = _default_azimuth(replay.tip_des) if azimuth is None else azimuth
     cam.elevation = -20.0 if elevation is None else elevation
