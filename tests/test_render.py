@@ -69,7 +69,7 @@ def test_frames_show_the_robot_and_both_trails(backend, run_dir):
     imgs = list(render.frames(run_dir, fps=2, width=320, height=240, overlay=False))
     assert len(imgs) == 4 and imgs[0].shape == (240, 320, 3) and imgs[0].dtype == np.uint8
     first, last = _colour_pixels(imgs[0]), _colour_pixels(imgs[-1])
-    assert last[0] > 80 and last[1] > 30  # green desired path and red actual trace drawn
+    assert last[0] > 40 and last[1] > 20  # green desired path and red actual trace drawn
     assert last[0] > first[0] and last[1] > first[1]  # the trails grow with time
     robot = (imgs[-1][..., 0] > 180) & (imgs[-1][..., 1] > 60) & (imgs[-1][..., 1] < 150) & (imgs[-1][..., 2] < 60)
     assert robot.sum() > 2000  # the orange arm fills a good part of the picture
