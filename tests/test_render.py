@@ -125,3 +125,16 @@ def test_view_without_display_says_so(run_dir, monkeypatch, capsys):
     assert main(["view", str(run_dir)]) == 2
     err = capsys.readouterr().err
     assert "no display" in err and "soarobot animate" in err
+
+
+def test_relative_mjcf_is_found_from_another_folder(tmp_path, monkeypatch):
+    from soarobot.robots import irb6620_mjcf_path
+
+    work = tmp_path / "work"
+    (work / "model").mkdir(parents=True)
+    (work / "model" / "robot.xml").write_text(irb6620_mjcf_path().read_text())
+    monkeypatch.chdir(work)
+    assert main(["-q", "simulate", "--duration", "0.1", "--mjcf", "model/robot.xml", "--out", "run",
+                 "--no-figures"]) == 0
+    monkeypatch.chdir(tmp_path)  # the run recorded "model/robot.xml" relative to work/
+    assert render.load_replay(work / "run").mjcf == str(work / "model" / "robot.xml")

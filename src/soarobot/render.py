@@ -156,7 +156,8 @@ def _mjcf_for(run, mjcf) -> str:
         plant = run.config.get("plant", {}) if isinstance(run.config.get("plant"), dict) else {}
         robot = run.config.get("robot", plant.get("robot"))
         if plant.get("mjcf"):
-            path = plant["mjcf"]
+            # recorded as given on the command line: relative to the folder the run was started in
+            path = os.path.join(run.manifest.get("cwd", ""), plant["mjcf"])
         elif robot == "irb6620":
             path = os.fspath(irb6620_mjcf_path())
         else:
