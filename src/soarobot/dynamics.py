@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import get_num_threads, njit, prange
 
 from .chain import SerialChain
 from .errors import SoarobotError, as_batch, as_vector
@@ -125,12 +125,18 @@ def _rnea(L, q, qd, qdd, g, tau):
 
     The base-to-tip pass carries V_k, a_k (as in :func:`_motion`) and V̇_k in scalars, which the compiler
     keeps in registers; at n = 6 this is a third faster than storing V and a first."""
+    n = q.shape[0]
+    return _rnea_in(L, q, qd, qdd, g, tau, np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)),
+                    np.empty((n, 6)))
+
+
+@njit(cache=True, inline='always')
+def _rnea_in(L, q, qd, qdd, g, tau, R, p, h, f):
+    """:func:`_rnea` in the caller's workspace: R (n, 3, 3), p, h (n, 3), f (n, 6)."""
     if not (_finite(q) and _finite(qd) and _finite(qdd)):
         return False
     n = q.shape[0]
-    R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
     _poses(L, q, R, p, h)
-    f = np.empty((n, 6))
     w0 = w1 = w2 = v0 = v1 = v2 = 0.0
     A0 = A1 = A2 = 0.0
     A3, A4, A5 = -g[0], -g[1], -g[2]
@@ -177,12 +183,18 @@ def _rnea(L, q, qd, qdd, g, tau):
 def _crba(L, q, Mq):
     """Mass matrix by composite rigid bodies: R_k = M_k + φ_{k+1,k}ᵀ R_{k+1} φ_{k+1,k}, then
     𝓜_{jk} = H_jᵀ φ_{k,j}ᵀ R_k H_k (eq. 3.43 evaluated tip to base). O(n²) for the n² entries."""
+    n = q.shape[0]
+    return _crba_in(L, q, Mq, np.empty((2, n, 3, 3)), np.empty((3, n, 3)))
+
+
+@njit(cache=True, inline='always')
+def _crba_in(L, q, Mq, RJ, phc):
+    """:func:`_crba` in the caller's workspace: RJ (2, n, 3, 3) for R and J, phc (3, n, 3) for p, h and c."""
     if not _finite(q):
         return False
     n = q.shape[0]
-    R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    R, J, p, h, c = RJ[0], RJ[1], phc[0], phc[1], phc[2]
     _poses(L, q, R, p, h)
-    c, J = np.empty((n, 3)), np.empty((n, 3, 3))
     _world_inertias(L, R, c, J)
     # composite body about O_k, in scalars: mass mc, first moment (c0, c1, c2), rotational inertia
     # (symmetric: J00 J01 J02 J11 J12 J22)
@@ -264,22 +276,26 @@ def _aba(L, q, qd, tau, g, qdd):
     articulated-body algorithm). Tip to base: P_k = φᵀ P⁺_{k+1} φ + M_k, D_k = H_kᵀP_kH_k, G_k = P_kH_k/D_k,
     P⁺_k = P_k − G_k D_k G_kᵀ, z_k = φᵀ z⁺_{k+1} + P_k a_k + b_k, ε_k = τ_k − H_kᵀ z_k, z⁺_k = z_k + G_k ε_k.
     Base to tip: α⁺_k = φ α_{k−1}, θ̈_k = ε_k/D_k − G_kᵀ α⁺_k, α_k = α⁺_k + H_k θ̈_k + a_k. O(n)."""
+    n = q.shape[0]
+    return _aba_in(L, q, qd, tau, g, qdd, np.empty((2, n, 3, 3)), np.empty((3, n, 3)), np.empty((4, n, 6)),
+                   np.empty(n), np.empty((2, 6, 6)), np.empty((3, 6)))
+
+
+@njit(cache=True, inline='always')
+def _aba_in(L, q, qd, tau, g, qdd, RJ, phc, VaGb, nu, PP, vec):
+    """:func:`_aba` in the caller's workspace: RJ (2, n, 3, 3) for R and J, phc (3, n, 3) for p, h and c,
+    VaGb (4, n, 6) for V, a, G and b, nu (n,), PP (2, 6, 6) for P and P⁺, vec (3, 6) for z, PH and α."""
     if not (_finite(q) and _finite(qd) and _finite(tau)):
         return False
     n = q.shape[0]
-    R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    R, J, p, h, c = RJ[0], RJ[1], phc[0], phc[1], phc[2]
+    V, a, G, b = VaGb[0], VaGb[1], VaGb[2], VaGb[3]
+    P, Pplus, z, PH, alpha = PP[0], PP[1], vec[0], vec[1], vec[2]
+    Pplus[:, :] = 0.0
+    z[:] = 0.0
     _poses(L, q, R, p, h)
-    V, a = np.empty((n, 6)), np.empty((n, 6))
     _motion(L, h, p, qd, V, a)
-    c, J = np.empty((n, 3)), np.empty((n, 3, 3))
     _world_inertias(L, R, c, J)
-    G = np.empty((n, 6))
-    nu = np.empty(n)
-    Pplus = np.zeros((6, 6))
-    P = np.empty((6, 6))
-    z = np.zeros(6)
-    b = np.empty((n, 6))
-    PH = np.empty(6)
     for k in range(n - 1, -1, -1):
         if k < n - 1:
             _shift_articulated(Pplus, p, k, P)
@@ -313,7 +329,7 @@ def _aba(L, q, qd, tau, g, qdd):
             for j in range(6):
                 Pplus[i, j] = P[i, j] - PH[i] * G[k, j]
             z[i] += G[k, i] * eps
-    alpha = np.zeros(6)
+    alpha[0] = alpha[1] = alpha[2] = 0.0
     alpha[3], alpha[4], alpha[5] = -g[0], -g[1], -g[2]
     for k in range(n):
         _from_parent(alpha, p, k)
@@ -399,25 +415,57 @@ def _mass_regressor(L, q, qd, qdr, qddr, g, Y):
     return True
 
 
-@njit(cache=True, parallel=True)
-def _rnea_batch(L, Q, QD, QDD, g, TAU):
-    """:func:`_rnea` for every row, the rows shared among the cores."""
-    for i in prange(Q.shape[0]):
-        _rnea(L, Q[i], QD[i], QDD[i], g, TAU[i])
+# The batch kernels split the rows into ``runs`` contiguous runs (a few per thread, to even out the load),
+# each with one workspace that every row is copied into: allocating per row and taking row views cost a
+# sixth of the work at n = 6. The *_in kernels are inlined into both the single and the batch kernels.
+@njit(cache=True)
+def _copy_row(X, i, x):
+    for k in range(x.shape[0]):
+        x[k] = X[i, k]
 
 
 @njit(cache=True, parallel=True)
-def _crba_batch(L, Q, M):
-    """:func:`_crba` for every row, the rows shared among the cores."""
-    for i in prange(Q.shape[0]):
-        _crba(L, Q[i], M[i])
+def _rnea_batch(L, Q, QD, QDD, g, TAU, runs):
+    """:func:`_rnea` for every row."""
+    N, n = Q.shape
+    for r in prange(runs):
+        R, p, h, f = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 6))
+        q, qd, qdd, tau = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+        for i in range(r * N // runs, (r + 1) * N // runs):
+            _copy_row(Q, i, q)
+            _copy_row(QD, i, qd)
+            _copy_row(QDD, i, qdd)
+            _rnea_in(L, q, qd, qdd, g, tau, R, p, h, f)
+            for k in range(n):
+                TAU[i, k] = tau[k]
 
 
 @njit(cache=True, parallel=True)
-def _aba_batch(L, Q, QD, TAU, g, QDD):
-    """:func:`_aba` for every row, the rows shared among the cores."""
-    for i in prange(Q.shape[0]):
-        _aba(L, Q[i], QD[i], TAU[i], g, QDD[i])
+def _crba_batch(L, Q, M, runs):
+    """:func:`_crba` for every row."""
+    N, n = Q.shape
+    for r in prange(runs):
+        RJ, phc, q = np.empty((2, n, 3, 3)), np.empty((3, n, 3)), np.empty(n)
+        for i in range(r * N // runs, (r + 1) * N // runs):
+            _copy_row(Q, i, q)
+            _crba_in(L, q, M[i], RJ, phc)
+
+
+@njit(cache=True, parallel=True)
+def _aba_batch(L, Q, QD, TAU, g, QDD, runs):
+    """:func:`_aba` for every row."""
+    N, n = Q.shape
+    for r in prange(runs):
+        RJ, phc, VaGb, nu = np.empty((2, n, 3, 3)), np.empty((3, n, 3)), np.empty((4, n, 6)), np.empty(n)
+        PP, vec = np.empty((2, 6, 6)), np.empty((3, 6))
+        q, qd, tau, qdd = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+        for i in range(r * N // runs, (r + 1) * N // runs):
+            _copy_row(Q, i, q)
+            _copy_row(QD, i, qd)
+            _copy_row(TAU, i, tau)
+            _aba_in(L, q, qd, tau, g, qdd, RJ, phc, VaGb, nu, PP, vec)
+            for k in range(n):
+                QDD[i, k] = qdd[k]
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -519,12 +567,16 @@ def _batches(chain: SerialChain, named) -> list[np.ndarray]:
     return out
 
 
+def _runs(Q: np.ndarray) -> int:
+    return max(1, min(len(Q), 4 * get_num_threads()))
+
+
 def inverse_dynamics_batch(chain: SerialChain, Q, QD, QDD, gravity=None) -> np.ndarray:
     """:func:`inverse_dynamics` for N states at once: (N, n) arrays in, (N, n) torques out, computed in
     parallel on all cores."""
     Q, QD, QDD = _batches(chain, [(Q, "Q"), (QD, "QD"), (QDD, "QDD")])
     TAU = np.empty_like(Q)
-    _rnea_batch(link_table(chain), Q, QD, QDD, GRAVITY if gravity is None else _gravity(gravity), TAU)
+    _rnea_batch(link_table(chain), Q, QD, QDD, GRAVITY if gravity is None else _gravity(gravity), TAU, _runs(Q))
     return TAU
 
 
@@ -532,7 +584,7 @@ def mass_matrix_batch(chain: SerialChain, Q) -> np.ndarray:
     """:func:`mass_matrix` for N configurations at once: (N, n) in, (N, n, n) out, in parallel."""
     (Q,) = _batches(chain, [(Q, "Q")])
     M = np.empty((Q.shape[0], chain.dof, chain.dof))
-    _crba_batch(link_table(chain), Q, M)
+    _crba_batch(link_table(chain), Q, M, _runs(Q))
     return M
 
 
@@ -541,7 +593,7 @@ def forward_dynamics_batch(chain: SerialChain, Q, QD, TAU, gravity=None) -> np.n
     parallel."""
     Q, QD, TAU = _batches(chain, [(Q, "Q"), (QD, "QD"), (TAU, "TAU")])
     QDD = np.empty_like(Q)
-    _aba_batch(link_table(chain), Q, QD, TAU, GRAVITY if gravity is None else _gravity(gravity), QDD)
+    _aba_batch(link_table(chain), Q, QD, TAU, GRAVITY if gravity is None else _gravity(gravity), QDD, _runs(Q))
     return QDD
 
 
