@@ -138,3 +138,13 @@ def test_relative_mjcf_is_found_from_another_folder(tmp_path, monkeypatch):
                  "--no-figures"]) == 0
     monkeypatch.chdir(tmp_path)  # the run recorded "model/robot.xml" relative to work/
     assert render.load_replay(work / "run").mjcf == str(work / "model" / "robot.xml")
+
+
+def test_a_backend_asked_for_is_the_only_one_tried(monkeypatch):
+    tried = []
+    monkeypatch.setattr(render, "_backend", None)
+    monkeypatch.setattr(render, "_probe", lambda b: tried.append(b) or "cannot open display")
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    with pytest.raises(SoarobotError, match="MUJOCO_GL=osmesa does not work here .cannot open display.; unset"):
+        render.gl_backend()
+    assert tried == ["osmesa"]

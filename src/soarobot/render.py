@@ -88,6 +88,9 @@ def gl_backend() -> str:
             _backend = backend
             return backend
         failures.append(f"{backend}: {why}")
+    if asked:
+        raise SoarobotError(f"offscreen rendering with MUJOCO_GL={asked} does not work here ({why}); unset "
+                            "MUJOCO_GL to let soarobot try egl, then osmesa")
     raise SoarobotError("no OpenGL backend for offscreen rendering works (" + "; ".join(failures) + "). "
                         "Install an EGL driver (e.g. Mesa's libegl1 / libgl1-mesa-dri) or OSMesa (libosmesa6)")
 
