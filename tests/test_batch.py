@@ -131,3 +131,11 @@ def test_single_calls_accept_lists_integers_and_strided_views():
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(so.bias_forces(chain, q, qd), so.inverse_dynamics(chain, q, qd, np.zeros(3)))
     np.testing.assert_array_equal(so.gravity_torques(chain, q), so.inverse_dynamics(chain, q, np.zeros(3), np.zeros(3)))
+
+
+def test_single_calls_refuse_a_scalar_for_a_one_joint_chain():
+    chain = random_chain(np.random.default_rng(13), 1)
+    with pytest.raises(so.SoarobotError, match=r"^q must have shape \(1,\), got \(\)"):
+        so.inverse_dynamics(chain, 0.5, [0.0], [0.0])
+    with pytest.raises(so.SoarobotError, match=r"^q must have shape \(1,\), got \(\)"):
+        so.mass_matrix(chain, 0.5)

@@ -319,8 +319,9 @@ def closed_loop(duration: float, repeat: int) -> list[dict]:
             t = time.perf_counter()
             run_scenario(controller, "joint-sine", 1.5, duration, plant=plant)
             best = min(best, time.perf_counter() - t)
-        rows.append({"controller": controller, "plant": plant, "duration_s": duration, "steps": int(round(duration * 1e3)),
-                     "wall_s": best, "real_time_factor": duration / best, "us_per_step": best / duration * 1e3})
+        rows.append({"controller": controller, "plant": plant, "duration_s": duration,
+                     "steps": int(round(duration * 1e3)), "wall_s": best, "real_time_factor": duration / best,
+                     "us_per_step": best / duration * 1e3})
     return rows
 
 
@@ -359,7 +360,7 @@ def scaling(ns, dense_max_n: int, repeat: int) -> dict:
                     ops = dyn.operators(chain, q, qd)
                     return ops.mass_matrix @ qdd + ops.bias
                 dense_n.append(n)
-                dense_t.append(paired({"dense": dense}, max(2, repeat // 3), target=0.05)["dense"] * 1e6)
+                dense_t.append(paired({"dense": dense}, max(3, repeat // 3), target=0.05)["dense"] * 1e6)
                 if _rel(dense(), dyn.inverse_dynamics(chain, q, qd, qdd)) > 1e-8:
                     raise AssertionError(f"dense operators and recursion disagree at n = {n}")
             print(f"  scaling: n = {n} done", file=sys.stderr, flush=True)
@@ -374,7 +375,7 @@ def scaling(ns, dense_max_n: int, repeat: int) -> dict:
 
 
 _STARTUP_SCRIPT = textwrap.dedent("""
-    import json, sys, time
+    import json, sys, time, timeit
     t0 = time.perf_counter()
     import numpy as np
     import soarobot as so
@@ -396,14 +397,16 @@ _STARTUP_SCRIPT = textwrap.dedent("""
     first, later = {}, {}
     for name, f in calls.items():
         t = time.perf_counter(); f(); first[name] = time.perf_counter() - t
-        t = time.perf_counter(); f(); later[name] = time.perf_counter() - t
-    print(json.dumps({"import_s": t_import, "first_call_s": first, "second_call_s": later}))
+    for name, f in calls.items():
+        later[name] = min(timeit.repeat(f, number=200, repeat=5)) / 200
+    print(json.dumps({"import_s": t_import, "first_call_s": first, "later_call_s": later}))
 """)
 
 
 def startup(robot: str) -> dict:
     """A fresh interpreter with an empty numba cache (what the first use after install pays), then one
-    with the cache it left behind (every later start), each timing the first and the second call."""
+    with the cache it left behind (every later start), each timing the first call of each function and
+    then its steady-state cost (best of 5 × 200 calls)."""
     def run(cache_dir):
         env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
         out = subprocess.run([sys.executable, "-c", _STARTUP_SCRIPT, robot], env=env, capture_output=True,
@@ -461,16 +464,20 @@ def _print_report(r: dict) -> None:
         print("\nclosed loop, joint-sine trajectory at 1 kHz, model masses ×1.5 (wall time, best of runs):")
         for row in r["closed_loop"]:
             print(f"  {row['controller']:11s} on {row['plant']:6s}: {row['duration_s']:.0f} s simulated in "
-                  f"{row['wall_s']:.3f} s = {row['real_time_factor']:.0f}× real time ({row['us_per_step']:.1f} µs/step)")
+                  f"{row['wall_s']:.3f} s = {row['real_time_factor']:.0f}× real time "
+                  f"({row['us_per_step']:.1f} µs/step)")
     if r.get("startup"):
         st = r["startup"]
         print("\nstart-up (fresh process; seconds):")
         print(f"  import soarobot: {st['cold_cache']['import_s']:.2f} (empty cache), "
               f"{st['warm_cache']['import_s']:.2f} (filled cache)")
-        print(f"  {'call':24s} {'1st, empty cache':>17s} {'1st, filled cache':>18s} {'2nd call':>10s}")
+        print(f"  {'call':24s} {'1st, empty cache':>17s} {'1st, filled cache':>18s} {'later calls':>12s}")
         for name, t in st["cold_cache"]["first_call_s"].items():
             print(f"  {name:24s} {t:17.2f} {st['warm_cache']['first_call_s'][name]:18.4f} "
-                  f"{st['warm_cache']['second_call_s'][name] * 1e6:8.1f}µs")
+                  f"{st['warm_cache']['later_call_s'][name] * 1e6:10.1f}µs")
+        total = sum(st["cold_cache"]["first_call_s"].values())
+        print(f"  all six first calls: {total:.1f} s with an empty cache, "
+              f"{sum(st['warm_cache']['first_call_s'].values()):.2f} s with the cache filled")
 
 
 def plot(r: dict, path: str) -> None:

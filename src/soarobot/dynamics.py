@@ -22,7 +22,7 @@ from numba import get_num_threads, njit, prange
 from .chain import SerialChain
 from .errors import SoarobotError, as_batch, as_vector
 from .kinematics import (_ARMATURE, _DAMPING, _FIRST, _INERTIA, _MASS, _TYPE, _finite, _pose_arrays,
-                         _poses, _F64, _contiguous, _motion, _reject, link_table, phi, spatial_axes)
+                         _poses, _F64, _asarray, _motion, _reject, link_table, phi, spatial_axes)
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
@@ -202,7 +202,8 @@ def _crba_in(L, q, Mq, RJ, phc):
     for k in range(n - 1, -1, -1):
         if k < n - 1:
             l0, l1, l2 = p[k + 1, 0] - p[k, 0], p[k + 1, 1] - p[k, 1], p[k + 1, 2] - p[k, 2]
-            # shift to O_k: J' = J − (ĉ l̂ + l̂ ĉ) − m l̂ l̂ = J + 2(c·l) I − c lᵀ − l cᵀ + m(l·l I − l lᵀ), c' = c + m l
+            # shift to O_k: J' = J − (ĉ l̂ + l̂ ĉ) − m l̂ l̂ = J + 2(c·l)I − c lᵀ − l cᵀ + m(l·l I − l lᵀ);
+            # c' = c + m l
             d = 2.0 * (c0 * l0 + c1 * l1 + c2 * l2) + mc * (l0 * l0 + l1 * l1 + l2 * l2)
             J00 += d - 2.0 * c0 * l0 - mc * l0 * l0
             J11 += d - 2.0 * c1 * l1 - mc * l1 * l1
@@ -488,7 +489,7 @@ def inverse_dynamics(chain: SerialChain, q, qd, qdd, gravity=None) -> np.ndarray
     Newton–Euler recursion (eqs. 3.29, 3.32, 3.35), plus armature and damping."""
     L = link_table(chain)
     n = len(L) - 1
-    q, qd, qdd = _contiguous(q, dtype=_F64), _contiguous(qd, dtype=_F64), _contiguous(qdd, dtype=_F64)
+    q, qd, qdd = _asarray(q, _F64, "C"), _asarray(qd, _F64, "C"), _asarray(qdd, _F64, "C")
     vec = (n,)
     if q.shape != vec or qd.shape != vec or qdd.shape != vec:
         _reject(n, (q, "q"), (qd, "qd"), (qdd, "qdd"))
@@ -502,7 +503,7 @@ def mass_matrix(chain: SerialChain, q) -> np.ndarray:
     """The generalized mass matrix 𝓜 = HᵀΦᵀMΦH (eq. 3.43), by composite bodies, plus diag(armature)."""
     L = link_table(chain)
     n = len(L) - 1
-    q = _contiguous(q, dtype=_F64)
+    q = _asarray(q, _F64, "C")
     if q.shape != (n,):
         _reject(n, (q, "q"))
     Mq = np.empty((n, n))
@@ -526,7 +527,7 @@ def forward_dynamics(chain: SerialChain, q, qd, tau, gravity=None) -> np.ndarray
     """Joint accelerations θ̈ = 𝓜⁻¹(τ − C) by the O(n) innovations factorization (Jain 2011)."""
     L = link_table(chain)
     n = len(L) - 1
-    q, qd, tau = _contiguous(q, dtype=_F64), _contiguous(qd, dtype=_F64), _contiguous(tau, dtype=_F64)
+    q, qd, tau = _asarray(q, _F64, "C"), _asarray(qd, _F64, "C"), _asarray(tau, _F64, "C")
     vec = (n,)
     if q.shape != vec or qd.shape != vec or tau.shape != vec:
         _reject(n, (q, "q"), (qd, "qd"), (tau, "tau"))
@@ -546,8 +547,8 @@ def mass_regressor(chain: SerialChain, q, qd, qdd, qd_ref=None, gravity=None) ->
     """
     L = link_table(chain)
     n = len(L) - 1
-    q, qd, qdd = _contiguous(q, dtype=_F64), _contiguous(qd, dtype=_F64), _contiguous(qdd, dtype=_F64)
-    qdr = qd if qd_ref is None else _contiguous(qd_ref, dtype=_F64)
+    q, qd, qdd = _asarray(q, _F64, "C"), _asarray(qd, _F64, "C"), _asarray(qdd, _F64, "C")
+    qdr = qd if qd_ref is None else _asarray(qd_ref, _F64, "C")
     vec = (n,)
     if q.shape != vec or qd.shape != vec or qdd.shape != vec or qdr.shape != vec:
         _reject(n, (q, "q"), (qd, "qd"), (qdr, "qd_ref"), (qdd, "qdd"))

@@ -177,10 +177,10 @@ class Kinematics:
 
 
 # The hot entry points validate in two halves: here, only what the compiled kernel cannot see (the shape;
-# ascontiguousarray also gives the kernels one memory layout, so no call recompiles them), and inside the
+# asarray with order "C" also gives the kernels one memory layout, so no call recompiles them), and inside the
 # kernel the finiteness, which it reports by returning False. Then _reject names the bad entry. The aliases
 # save the attribute look-ups, a visible part of a call that takes about a microsecond.
-_contiguous, _F64 = np.ascontiguousarray, np.float64
+_asarray, _F64 = np.asarray, np.float64
 
 
 def _reject(n: int, *named) -> None:
@@ -247,7 +247,7 @@ def jacobian(chain: SerialChain, q) -> np.ndarray:
     """
     L = link_table(chain)
     n = len(L) - 1
-    q = _contiguous(q, dtype=_F64)
+    q = _asarray(q, _F64, "C")
     if q.shape != (n,):
         _reject(n, (q, "q"))
     J = np.empty((6, n))
