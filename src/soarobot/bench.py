@@ -117,12 +117,22 @@ def machine() -> dict:
         except metadata.PackageNotFoundError:
             return None
 
+    def commit():
+        """The git commit of the soarobot sources, when they are a git checkout (None otherwise)."""
+        try:
+            out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=os.path.dirname(__file__),
+                                 capture_output=True, text=True, timeout=10)
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return out.stdout.strip() or None if out.returncode == 0 else None
+
     affinity = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     return {
         "cpu": _cpu_model(), "logical_cpus": os.cpu_count(), "cpus_available": affinity,
         "numba_threads": numba.config.NUMBA_NUM_THREADS, "platform": platform.platform(),
         "python": platform.python_version(),
         "versions": {d: version(d) for d in ("soarobot", "numpy", "numba", "pin", "mujoco")},
+        "soarobot_commit": commit(),
         "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
         "date": time.strftime("%Y-%m-%d %H:%M:%S %z"),
     }
@@ -425,7 +435,7 @@ def startup(robot: str) -> dict:
 def _print_report(r: dict) -> None:
     m = r["machine"]
     print(f"machine: {m['cpu']}, {m['cpus_available']} CPUs available ({m['logical_cpus']} logical), "
-          f"{m['platform']}")
+          f"{m['platform']}; soarobot {m['versions']['soarobot']} at commit {m['soarobot_commit']}")
     v = m["versions"]
     print(f"         Python {m['python']}, numpy {v['numpy']}, numba {v['numba']} ({m['numba_threads']} threads), "
           f"pinocchio {v['pin']}, mujoco {v['mujoco']}; load average {r['load_average_start']} at start, "
