@@ -118,8 +118,11 @@ def test_divergence_stops_the_run_with_the_record_so_far(irb, sine, tmp_path, mo
     for plant in (MujocoPlant(unlimited, model=model, control_dt=4e-3, physics_dt=4e-3),
                   SoaPlant(unlimited, control_dt=4e-3, physics_dt=4e-3)):
         c = make_controller("ctc", unlimited, Kp=1e7, Kv=2e3, dt=4e-3)
-        with pytest.raises(PlantDiverged, match="diverged|unstable") as info:
-            simulate(c, sine, plant, 10.0, q0=sine.evaluate(0.0)[0] + 0.01)
+        with pytest.raises(so.SoarobotError, match="clearly unstable"):  # refused unless allowed
+            simulate(c, sine, plant, 10.0)
+        with pytest.warns(so.SoarobotWarning, match="clearly unstable"), \
+                pytest.raises(PlantDiverged, match="diverged|unstable") as info:
+            simulate(c, sine, plant, 10.0, q0=sine.evaluate(0.0)[0] + 0.01, allow_unstable=True)
         r = info.value.result
         assert r is not None and r.diverged and 0 < len(r.time) < 2500
         assert np.isfinite(r.q[0]).all()

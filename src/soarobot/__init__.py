@@ -13,7 +13,7 @@ _EXPORTS = {
     "dynamics": ("GRAVITY", "Operators", "bias_forces", "coriolis_matrix", "forward_dynamics", "gravity_torques",
                  "inverse_dynamics", "kinetic_energy", "mass_matrix", "mass_regressor", "operators",
                  "tip_acceleration", "inverse_dynamics_batch", "mass_matrix_batch", "forward_dynamics_batch"),
-    "errors": ("SoarobotError",),
+    "errors": ("SoarobotError", "SoarobotWarning"),
     "kinematics": ("Kinematics", "damped_pinv", "forward_kinematics", "inverse_kinematics", "jacobian",
                    "link_velocities", "tip_pose", "velocity_ik"),
     "robots": ("chain_from_parameters", "irb6620_mjcf_path", "irb6620_parameter_path", "irb6620_scene_path",

@@ -2,15 +2,18 @@
 
 Exit codes: 0 success, 1 a check or run failed (validation above tolerance, divergence, an internal
 error), 2 bad input (usage, files, configuration, no GL backend), 130 interrupted. Errors are one line on
-stderr; ``--debug`` shows the traceback instead.
+stderr, usage errors too (the full usage is in --help); ``--debug`` shows the traceback instead. Warnings
+(:class:`soarobot.errors.SoarobotWarning`: an unstable loop, saturated torques) are one line each, even
+with --quiet.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 
-from .errors import SoarobotError
+from .errors import SoarobotError, SoarobotWarning
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -46,6 +49,13 @@ EXAMPLES = """examples:
 """ + EXIT_CODES
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line on stderr, exit 2."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {_one_line(message)} (see '{self.prog} --help')\n")
+
+
 def _global_options(p: argparse.ArgumentParser, default) -> None:
     p.add_argument("--debug", action="store_true", default=default, help="show full tracebacks on errors")
     p.add_argument("--quiet", "-q", action="store_true", default=default,
@@ -56,7 +66,7 @@ def _parser(command: str | None = None) -> argparse.ArgumentParser:
     """The argument parser; only ``command``'s module is imported (the others appear by name and help)."""
     import importlib
 
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="soarobot",
         description="Spatial Operator Algebra models of serial robots, validated against Pinocchio and MuJoCo, "
                     "with computed-torque and adaptive control on a MuJoCo plant.",
@@ -66,7 +76,7 @@ def _parser(command: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"soarobot {_version()}")
     _global_options(p, False)
     # The same switches after the command name; SUPPRESS keeps them from resetting the top-level ones.
-    common = argparse.ArgumentParser(add_help=False)
+    common = _Parser(add_help=False)
     _global_options(common, argparse.SUPPRESS)
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     for name, module, help_text in COMMANDS:
@@ -110,7 +120,10 @@ def main(argv=None) -> int:
         parser.print_help()
         return EXIT_BAD_INPUT
     try:
-        return int(args._run(args) or 0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", SoarobotWarning)
+            warnings.showwarning = _warning_printer(args.command, warnings.showwarning)
+            return int(args._run(args) or 0)
     except (SoarobotError, OSError) as e:
         if args.debug:
             raise
@@ -127,7 +140,19 @@ def main(argv=None) -> int:
         return EXIT_FAILED
 
 
-def _one_line(e: BaseException) -> str:
+def _warning_printer(command: str, fallback):
+    """``warnings.showwarning`` for a command: our warnings as one line on stderr, others as Python shows them."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, SoarobotWarning):
+            print(f"soarobot {command}: warning: {_one_line(message)}", file=sys.stderr, flush=True)
+        else:
+            fallback(message, category, filename, lineno, file, line)
+
+    return show
+
+
+def _one_line(e) -> str:
     return " ".join(str(e).split()) or type(e).__name__
 
 

@@ -225,6 +225,11 @@ class Controller:
         """The current link-mass estimates (adaptive controllers), else None."""
         return None
 
+    def error_gains(self, q0) -> tuple[np.ndarray, np.ndarray]:
+        """(K_p, K_v) per joint of the error dynamics ë + K_v ė + K_p e = 0 this controller imposes when its
+        model is exact, near q0 (see :func:`check_loop`)."""
+        raise NotImplementedError
+
     def reset(self, q0, qd0) -> None:
         self.demand[:] = 0.0
         self.tau[:] = 0.0
@@ -257,6 +262,9 @@ class ComputedTorque(Controller):
     def __init__(self, model: SerialChain, Kp=100.0, Kv=20.0, dt: float = 1e-3, gravity=None):
         super().__init__(model, dt, gravity)
         self._G[0], self._G[1] = _gain(Kp, self.n, "Kp"), _gain(Kv, self.n, "Kv")
+
+    def error_gains(self, q0):
+        return self._G[0].copy(), self._G[1].copy()
 
     def torque(self, q, qd, qdd, q_d, qd_d, qdd_d) -> np.ndarray:
         ok = _ctc_step(self._L, self.gravity, self._G, q, qd, q_d, qd_d, qdd_d, self._v, self.demand)
@@ -329,6 +337,9 @@ class AdaptiveComputedTorque(_MassAdaptive):
         self._L = self._L0.copy()
         self._Mh = np.empty((self.n, self.n))
 
+    def error_gains(self, q0):
+        return self._G[0].copy(), self._G[1].copy()
+
     def reset(self, q0, qd0) -> None:
         super().reset(q0, qd0)
         self._L[:] = self._L0
@@ -369,9 +380,19 @@ class SlotineLi(_MassAdaptive):
     def KD(self) -> np.ndarray:
         return self._G[1].copy()
 
+    def _kd(self, d: np.ndarray) -> np.ndarray:
+        return self._KD_given if self._KD_given is not None else self._G[0] * d
+
     def reset(self, q0, qd0) -> None:
         super().reset(q0, qd0)
-        self._G[1] = self._KD_given if self._KD_given is not None else self._G[0] * np.diag(mass_matrix(self.model, q0))
+        self._G[1] = self._kd(np.diag(mass_matrix(self.model, q0)))
+
+    def error_gains(self, q0):
+        """With q̈ = q̈_r + K_D s / m (joint inertia m = diag 𝓜̂(q0)), s = ė + Λe: ë + (Λ + K_D/m) ė + (Λ K_D/m) e = 0."""
+        d = np.diag(mass_matrix(self.model, q0))
+        kd = self._kd(d) / d
+        lam = self._G[0]
+        return lam * kd, lam + kd
 
     def torque(self, q, qd, qdd, q_d, qd_d, qdd_d) -> np.ndarray:
         ok = _slotine_li_step(self._L, self.gravity, self._G, self.dt, q, qd, q_d, qd_d, qdd_d, self._phi, self._W,
@@ -401,11 +422,19 @@ class PDGravity(Controller):
         self._given = (None if Kp is None else _gain(Kp, self.n, "Kp"), None if Kd is None else _gain(Kd, self.n, "Kd"))
         self._zero = np.zeros(self.n)
 
+    def _gains(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return (self._given[0] if self._given[0] is not None else self.omega**2 * d,
+                self._given[1] if self._given[1] is not None else 2 * self.omega * d)
+
     def reset(self, q0, qd0) -> None:
         super().reset(q0, qd0)
+        self._G[0], self._G[1] = self._gains(np.diag(mass_matrix(self.model, q0)))
+
+    def error_gains(self, q0):
+        """Each joint alone with its inertia m = diag 𝓜̂(q0): m ë + K_d ė + K_p e = 0."""
         d = np.diag(mass_matrix(self.model, q0))
-        self._G[0] = self._given[0] if self._given[0] is not None else self.omega**2 * d
-        self._G[1] = self._given[1] if self._given[1] is not None else 2 * self.omega * d
+        kp, kd = self._gains(d)
+        return kp / d, kd / d
 
     def torque(self, q, qd, qdd, q_d, qd_d, qdd_d) -> np.ndarray:
         ok = _pdg_step(self._L, self.gravity, self._G, q, qd, q_d, qd_d, self._zero, self.demand)
@@ -422,4 +451,68 @@ def make_controller(name: str, model: SerialChain, **params) -> Controller:
     """The controller called ``name`` (ctc, act, slotine-li, pdg) around ``model``, with keyword parameters."""
     if name not in CONTROLLERS:
         raise SoarobotError(f"unknown controller {name!r}; choose one of {sorted(CONTROLLERS)}")
+    check_parameters(CONTROLLERS[name], params, f"controller {name!r}", skip=("self", "model"))
     return CONTROLLERS[name](model, **params)
+
+
+def check_parameters(function, params: dict, what: str, skip=()) -> None:
+    """Refuse keyword ``params`` that ``function`` does not take, naming them and the ones it does."""
+    import inspect
+
+    known = [p for p in inspect.signature(function).parameters if p not in skip]
+    unknown = sorted(set(params) - set(known))
+    if unknown:
+        raise SoarobotError(f"{what} has no parameter(s) {unknown}; it takes {known}")
+
+
+# ---------------------------------------------------------------------------------------------------------
+# stability of the sampled loop
+# ---------------------------------------------------------------------------------------------------------
+# A spectral radius at or above this (the error grows by 1 % or more every period) is refused before a run
+# unless the caller insists; between 1 and this a run only warns.
+CLEARLY_UNSTABLE = 1.01
+
+
+def loop_poles(Kp, Kv, dt: float) -> np.ndarray:
+    """The two poles per joint (n, 2), complex, of the error dynamics ë + K_v ė + K_p e = 0 closed through a
+    zero-order hold at period dt.
+
+    Between samples the plant sees the constant acceleration u_k = −K_p e_k − K_v ė_k, so x = (e, ė) obeys
+    x_{k+1} = A x_k + B u_k with A = [[1, h], [0, 1]], B = [h²/2, h]. The closed-loop matrix A − B[K_p K_v]
+    has the characteristic polynomial z² − (2 − K_v h − K_p h²/2) z + (1 − K_v h + K_p h²/2).
+    """
+    Kp, Kv = np.atleast_1d(np.asarray(Kp, dtype=np.float64)), np.atleast_1d(np.asarray(Kv, dtype=np.float64))
+    h = float(dt)
+    a1 = -(2.0 - Kv * h - 0.5 * Kp * h * h)
+    a0 = 1.0 - Kv * h + 0.5 * Kp * h * h
+    root = np.sqrt((a1 * a1 - 4.0 * a0).astype(np.complex128))
+    return np.stack([(-a1 + root) / 2.0, (-a1 - root) / 2.0], axis=-1)
+
+
+def check_loop(controller: Controller, q0) -> dict:
+    """Is ``controller``'s loop stable at its control period? JSON-ready answer.
+
+    Criterion: with the model exact, each joint's error obeys ë + K_v ė + K_p e = 0 (computed torque and
+    Craig's law: their K_p, K_v; PD + gravity: K_p/m, K_d/m; Slotine–Li: Λ K_D/m, Λ + K_D/m, with m the
+    joint's inertia diag 𝓜̂(q0), a decoupled approximation). Sampled with a zero-order hold at dt, its poles
+    are :func:`loop_poles`; the loop is stable when every pole lies inside the unit circle, which by Jury's
+    conditions (|a₀| < 1, |a₁| < 1 + a₀) is 0 < K_p h²/2 < K_v h < 2. A model with masses ×k multiplies
+    the gains the plant feels by about k, so a heavy model needs more margin than this check shows.
+
+    Returns ``{"dt", "Kp", "Kv", "spectral_radius" (per joint), "max_spectral_radius", "status", "message"}``
+    with ``status`` "stable", "unstable" (radius ≥ 1) or "clearly unstable" (radius ≥ CLEARLY_UNSTABLE).
+    """
+    Kp, Kv = controller.error_gains(as_vector(q0, controller.n, "q0"))
+    rho = np.abs(loop_poles(Kp, Kv, controller.dt)).max(axis=1)
+    worst = int(np.argmax(rho))
+    r = float(rho[worst])
+    status = "stable" if r < 1.0 else "clearly unstable" if r >= CLEARLY_UNSTABLE else "unstable"
+    message = None
+    if status != "stable":
+        joint = controller.model.joint_names[worst]
+        message = (f"{controller.name} loop is {status} at control period {controller.dt:g} s: joint {joint!r} "
+                   f"with error gains Kp = {Kp[worst]:.4g}, Kv = {Kv[worst]:.4g} has discrete poles of modulus "
+                   f"{r:.4g} (≥ 1; stable needs Kp·h²/2 < Kv·h < 2, here Kp·h²/2 = "
+                   f"{0.5 * Kp[worst] * controller.dt ** 2:.4g}, Kv·h = {Kv[worst] * controller.dt:.4g})")
+    return {"dt": controller.dt, "Kp": Kp.tolist(), "Kv": Kv.tolist(), "spectral_radius": rho.tolist(),
+            "max_spectral_radius": r, "status": status, "message": message}

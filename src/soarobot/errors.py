@@ -13,9 +13,24 @@ class SoarobotError(ValueError):
     """
 
 
+class SoarobotWarning(UserWarning):
+    """Something the user should know before trusting a result that was still computed: a control loop that
+    is unstable at its sampling period, saturated torques. The command line prints each as one line on
+    stderr; runs also record them in their configuration and manifest."""
+
+
+def _floats(x, name: str) -> np.ndarray:
+    """``x`` as a float64 array, or our error naming ``name`` when it is not numbers (a string, a ragged list)."""
+    try:
+        return np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError):
+        shown = x.tolist() if isinstance(x, np.ndarray) else x
+        raise SoarobotError(f"{name} must be numbers, got {shown!r}") from None
+
+
 def as_vector(x, n: int, name: str) -> np.ndarray:
     """Return ``x`` as a finite float64 vector of length ``n``, or raise naming ``name``."""
-    a = np.asarray(x, dtype=np.float64)
+    a = _floats(x, name)
     if a.shape != (n,):
         raise SoarobotError(f"{name} must have shape ({n},), got {a.shape}")
     if not np.isfinite(a).all():
@@ -26,7 +41,7 @@ def as_vector(x, n: int, name: str) -> np.ndarray:
 
 def as_batch(x, n: int, name: str) -> np.ndarray:
     """Return ``x`` as a finite float64 array of shape (N, n), or raise naming ``name``."""
-    a = np.asarray(x, dtype=np.float64)
+    a = _floats(x, name)
     if a.ndim != 2 or a.shape[1] != n:
         raise SoarobotError(f"{name} must have shape (N, {n}), got {a.shape}")
     if not np.isfinite(a).all():
@@ -37,7 +52,7 @@ def as_batch(x, n: int, name: str) -> np.ndarray:
 
 def as_matrix(x, shape: tuple[int, ...], name: str) -> np.ndarray:
     """Return ``x`` as a finite float64 array of exactly ``shape``, or raise naming ``name``."""
-    a = np.asarray(x, dtype=np.float64)
+    a = _floats(x, name)
     if a.shape != tuple(shape):
         raise SoarobotError(f"{name} must have shape {tuple(shape)}, got {a.shape}")
     if not np.isfinite(a).all():

@@ -340,9 +340,11 @@ class MujocoPlant(Plant):
         warn = d.warning.number
         for w in self._bad:
             if warn[w]:
-                raise PlantDiverged(f"MuJoCo reported an unstable simulation at t = {d.time:.4f} s "
+                # MuJoCo resets its data (and d.time) when it meets a bad state: the run's clock tells when
+                t = self.time + self.control_dt
+                raise PlantDiverged(f"MuJoCo reported an unstable simulation at t = {t:.4f} s "
                                     f"({self._mj.mjtWarning(w).name}; physics_dt {self.physics_dt} s, integrator "
-                                    f"{self.integrator}): reduce the timestep or the gains", d.time)
+                                    f"{self.integrator}): reduce the timestep or the gains", t)
         self._read()
         self.applied[:] = d.qfrc_actuator if self._contiguous else d.qfrc_actuator[self._dadr]
         if self.track_acceleration:

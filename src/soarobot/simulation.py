@@ -15,14 +15,15 @@ import json
 import math
 import os
 import sys
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
 
 from .chain import SerialChain
-from .control import Controller, make_controller
-from .errors import SoarobotError
+from .control import Controller, check_loop, check_parameters, make_controller
+from .errors import SoarobotError, SoarobotWarning
 from .kinematics import _POS, _ROT, _poses, link_table
 from .plant import MujocoPlant, Plant, PlantDiverged, SoaPlant
 from .trajectories import JointSine, TipEllipse, Trajectory, check_trajectory
@@ -92,6 +93,7 @@ class SimulationResult:
                 run.write_figure("figures/tracking.png", tracking_figure(self))
             if self.diverged is not None:
                 run.status = f"diverged: {self.diverged}"
+            run.extra["warnings"] = list(self.config.get("warnings", []))
 
     @classmethod
     def load(cls, out_dir) -> "SimulationResult":
@@ -197,13 +199,18 @@ def _tip_poses(chain: SerialChain, Q: np.ndarray) -> np.ndarray:
 
 
 def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, duration: float, *, q0=None, qd0=None,
-             check: bool = True, progress=None, config: dict | None = None) -> SimulationResult:
+             check: bool = True, allow_unstable: bool = False, progress=None,
+             config: dict | None = None) -> SimulationResult:
     """Run ``controller`` on ``plant`` tracking ``trajectory`` for ``duration`` seconds.
 
     The robot starts at (q0, q̇0), by default on the trajectory, (q_d(0), q̇_d(0)). The controller's period
     must equal the plant's control period. With ``check`` the trajectory is first checked against the
-    plant robot's joint ranges and speeds (:func:`check_trajectory`). ``progress(fraction)`` is called about
-    every 5 %. A divergence raises :class:`PlantDiverged` with the record so far as its ``result``.
+    plant robot's joint ranges and speeds (:func:`check_trajectory`). Before the run the sampled loop's
+    stability is checked (:func:`soarobot.control.check_loop`, recorded as ``config["loop_check"]``): an
+    unstable loop is warned about, a clearly unstable one refused unless ``allow_unstable``. After it,
+    saturated torques are warned about. Warnings are :class:`SoarobotWarning` and are listed in
+    ``config["warnings"]``. ``progress(fraction)`` is called about every 5 %. A divergence raises
+    :class:`PlantDiverged` with the record so far as its ``result``.
     """
     n = plant.n
     if controller.n != n or trajectory.dof != n:
@@ -223,6 +230,14 @@ def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, durat
     Qd, Qdd_d, Qddd_d = (np.ascontiguousarray(a) for a in trajectory.sample(t))
     q0 = Qd[0] if q0 is None else q0
     qd0 = Qdd_d[0] if qd0 is None else qd0
+    loop = check_loop(controller, q0)
+    notes = []
+    if loop["status"] != "stable":
+        if loop["status"] == "clearly unstable" and not allow_unstable:
+            raise SoarobotError(loop["message"] + "; lower the gains or the control period, or allow it "
+                                "(allow_unstable=True, --allow-unstable) to watch it diverge")
+        notes.append(loop["message"])
+        warnings.warn(SoarobotWarning(loop["message"]), stacklevel=2)
     need_qdd = controller.needs_acceleration
     plant.reset(q0, qd0, track_acceleration=need_qdd and plant.acceleration == "ideal")
     controller.reset(plant.q.copy(), plant.qd.copy())
@@ -252,12 +267,20 @@ def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, durat
         diverged, done = str(e), k + 1
         err = e
     sl = slice(0, done)
+    if sat[sl].any():
+        share = sat[sl].mean(axis=0)
+        joints = ", ".join(f"{name} {100 * f:.1f} %" for name, f in zip(plant.chain.joint_names, share) if f > 0)
+        notes.append(f"torque saturated at the effort limits in {100 * sat[sl].any(axis=1).mean():.1f} % of the "
+                     f"control periods ({joints})")
+        warnings.warn(SoarobotWarning(notes[-1]), stacklevel=2)
     cfg = dict(config or {})
     cfg.setdefault("duration", float(duration))
     cfg.setdefault("joint_names", list(plant.chain.joint_names))
     cfg.setdefault("controller", controller.config())
     cfg.setdefault("trajectory", trajectory.config())
     cfg.setdefault("plant", plant.config())
+    cfg["loop_check"] = loop
+    cfg["warnings"] = notes
     target = trajectory.tip_target(t[sl])
     result = SimulationResult(
         time=t[sl], q=Rq[sl], qd=Rqd[sl], q_des=Qd[sl], qd_des=Qdd_d[sl], qdd_des=Qddd_d[sl],
@@ -288,10 +311,41 @@ PLANTS = ("mujoco", "soa")
 def make_trajectory(name: str, chain: SerialChain, duration: float, **params) -> Trajectory:
     """The trajectory ``name`` (joint-sine, ellipse) for ``chain`` with the defaults above, overridden by params."""
     if name == "joint-sine":
+        check_parameters(JointSine, params, f"trajectory {name!r}", skip=("self",))
         return JointSine(**{**SINE_DEFAULTS, **params})
     if name == "ellipse":
+        check_parameters(TipEllipse, params, f"trajectory {name!r}", skip=("self", "chain", "duration"))
         return TipEllipse(chain, duration=duration, **{**ELLIPSE_DEFAULTS, **params})
     raise SoarobotError(f"unknown trajectory {name!r}; choose one of {list(TRAJECTORIES)}")
+
+
+def model_with_mass_factor(truth: SerialChain, mass_factor) -> SerialChain:
+    """The controller's model: ``truth`` with every link's mass and inertia ×``mass_factor`` (a scalar or one
+    factor per link), each factor a finite number > 0."""
+    from .errors import as_vector
+
+    factor = np.ravel(np.asarray(mass_factor, dtype=object))
+    factor = as_vector(factor, factor.size, "mass_factor")
+    if not (factor > 0).all():
+        raise SoarobotError(f"mass_factor must be > 0 (the model's masses are the true ones times it), got "
+                            f"{np.asarray(mass_factor).tolist()}")
+    return truth.scaled(factor if np.ndim(mass_factor) else float(factor[0]))
+
+
+def make_plant(plant: str, truth: SerialChain, robot: str = "irb6620", mjcf=None, **settings) -> Plant:
+    """The plant ``plant`` ("mujoco": the robot's MJCF, the shipped one for irb6620; "soa": the SOA model)
+    for the true robot ``truth``, with the plant ``settings`` (control_dt, physics_dt, integrator, …)."""
+    from .robots import irb6620_mjcf_path
+
+    if plant == "mujoco":
+        if mjcf is None:
+            if robot != "irb6620":
+                raise SoarobotError(f"plant 'mujoco' for robot {robot!r} needs an MJCF file (mjcf=...)")
+            mjcf = irb6620_mjcf_path()
+        return MujocoPlant(truth, mjcf, **settings)
+    if plant == "soa":
+        return SoaPlant(truth, **settings)
+    raise SoarobotError(f"unknown plant {plant!r}; choose one of {list(PLANTS)}")
 
 
 def run_scenario(controller: str = "ctc", trajectory: str = "joint-sine", mass_factor=1.0,
@@ -299,32 +353,23 @@ def run_scenario(controller: str = "ctc", trajectory: str = "joint-sine", mass_f
                  control_dt: float = 1e-3, physics_dt: float = 1e-3, integrator: str = "rk4",
                  acceleration: str = "ideal", filter_cutoff: float = 100.0, noise=None, seed: int = 0,
                  controller_params: dict | None = None, trajectory_params: dict | None = None,
-                 progress=None) -> SimulationResult:
+                 allow_unstable: bool = False, progress=None) -> SimulationResult:
     """One named scenario: the true robot ``robot`` on a ``plant`` ("mujoco": its MJCF, "soa": its SOA model),
     a ``controller`` (ctc, act, slotine-li, pdg) whose model is the robot with every link's mass, first moment
     and inertia ×``mass_factor`` (a scalar or one factor per link, SerialChain.scaled), tracking
     ``trajectory`` (joint-sine, ellipse)."""
-    from .robots import irb6620_mjcf_path, load_robot
+    from .robots import load_robot
 
     truth = load_robot(robot)
-    pkw = dict(control_dt=control_dt, physics_dt=physics_dt, integrator=integrator, acceleration=acceleration,
-               filter_cutoff=filter_cutoff, noise=noise, seed=seed)
-    if plant == "mujoco":
-        if mjcf is None:
-            if robot != "irb6620":
-                raise SoarobotError(f"plant 'mujoco' for robot {robot!r} needs an MJCF file (mjcf=...)")
-            mjcf = irb6620_mjcf_path()
-        the_plant = MujocoPlant(truth, mjcf, **pkw)
-    elif plant == "soa":
-        the_plant = SoaPlant(truth, **pkw)
-    else:
-        raise SoarobotError(f"unknown plant {plant!r}; choose one of {list(PLANTS)}")
-    model = truth.scaled(mass_factor if np.ndim(mass_factor) else float(mass_factor))
+    model = model_with_mass_factor(truth, mass_factor)
+    the_plant = make_plant(plant, truth, robot, mjcf, control_dt=control_dt, physics_dt=physics_dt,
+                           integrator=integrator, acceleration=acceleration, filter_cutoff=filter_cutoff,
+                           noise=noise, seed=seed)
     ctrl = make_controller(controller, model, dt=control_dt, **(controller_params or {}))
     traj = make_trajectory(trajectory, truth, duration, **(trajectory_params or {}))
     config = {"robot": robot, "mass_factor": np.asarray(mass_factor, dtype=float).tolist(), "duration": float(duration),
               "controller_name": controller, "trajectory_name": trajectory, "plant_name": plant}
-    return simulate(ctrl, traj, the_plant, duration, progress=progress, config=config)
+    return simulate(ctrl, traj, the_plant, duration, allow_unstable=allow_unstable, progress=progress, config=config)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -377,6 +422,9 @@ def add_arguments(p) -> None:
     p.add_argument("--noise", type=float, nargs=3, metavar=("SQ", "SQD", "SQDD"),
                    help="measurement noise standard deviations on q, q̇, q̈ (rad, rad/s, rad/s²)")
     p.add_argument("--seed", type=int, default=0, help="noise seed (default: 0)")
+    p.add_argument("--allow-unstable", action="store_true",
+                   help="run even if the gains make the sampled loop clearly unstable at --control-dt "
+                        "(refused otherwise; an unstable loop is always warned about)")
     g = p.add_argument_group("controller parameters (defaults as documented per controller)")
     g.add_argument("--kp", type=float, help="ctc/act: K_p (default 100); pdg: K_p in N·m/rad")
     g.add_argument("--kv", type=float, help="ctc/act: K_v (default 20); pdg: K_d in N·m·s/rad")
@@ -429,7 +477,8 @@ def run(args) -> int:
                               plant=args.plant, mjcf=args.mjcf, control_dt=args.control_dt,
                               physics_dt=args.physics_dt, integrator=args.integrator,
                               acceleration=args.acceleration, filter_cutoff=args.filter_cutoff, noise=args.noise,
-                              seed=args.seed, controller_params=_controller_params(args), progress=progress)
+                              seed=args.seed, controller_params=_controller_params(args),
+                              allow_unstable=args.allow_unstable, progress=progress)
     except PlantDiverged as e:
         if e.result is not None:
             e.result.save(out, force=args.force, csv=args.csv, figures=not args.no_figures)

@@ -56,8 +56,11 @@ def _per_controller(axes, runs: dict, series) -> None:
 
 
 def _save(fig, path):
+    from ..runs import atomic_open
+
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    with atomic_open(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=100)
     import matplotlib.pyplot as plt
 
     plt.close(fig)

@@ -6,12 +6,18 @@ import json
 import os
 import sys
 import time
+import warnings
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from ..errors import SoarobotError
+from ..runs import write_json
 from .scenarios import Scenario, StudyConfig, load_config
 
 DONE = "done.json"  # written last in a run folder: the job it holds finished
+PLANT_KEYS = ("robot", "plant", "control_dt", "physics_dt", "integrator", "acceleration")
+# The pre-flight check builds the ellipse on this coarser grid: enough to find a target out of reach, a
+# singularity or a joint range left, at a tenth of the cost of the runs' grid.
+PREFLIGHT_GRID_DT = 0.05
 
 
 def _job_spec(config: StudyConfig, s: Scenario, controller: str) -> dict:
@@ -29,24 +35,67 @@ def run_job(spec: dict, out_dir: str) -> dict:
 
     run = spec["run"]
     start = time.perf_counter()
-    kw = {k: run[k] for k in ("robot", "plant", "control_dt", "physics_dt", "integrator", "acceleration") if k in run}
-    try:
-        result = run_scenario(spec["controller"], spec["trajectory"], spec["mass_factor"], spec["duration"],
-                              controller_params=spec["controller_params"],
-                              trajectory_params=spec["trajectory_params"], **kw)
-        diverged = None
-    except PlantDiverged as e:
-        result, diverged = e.result, str(e)
+    kw = {k: run[k] for k in PLANT_KEYS if k in run}
+    # the warnings go into the run's config.json and metrics, not into interleaved worker output
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        try:
+            result = run_scenario(spec["controller"], spec["trajectory"], spec["mass_factor"], spec["duration"],
+                                  controller_params=spec["controller_params"],
+                                  trajectory_params=spec["trajectory_params"],
+                                  allow_unstable=run.get("allow_unstable", False), **kw)
+            diverged = None
+        except PlantDiverged as e:
+            result, diverged = e.result, str(e)
     result.save(out_dir, force=True)
     metrics = dict(result.metrics)
     metrics["wall_time_s"] = time.perf_counter() - start
+    metrics["warnings"] = result.config.get("warnings", [])
     if diverged:
         metrics["diverged"] = diverged
-    tmp = os.path.join(out_dir, DONE + ".tmp")
-    with open(tmp, "w") as f:
-        json.dump({"spec": spec, "metrics": metrics}, f, indent=2)
-    os.replace(tmp, os.path.join(out_dir, DONE))
+    write_json(os.path.join(out_dir, DONE), {"spec": spec, "metrics": metrics})
     return metrics
+
+
+def preflight(config: StudyConfig) -> None:
+    """Check every scenario before anything is written: the plant settings, each trajectory against the
+    robot's joint ranges and speeds (the ellipse also for reach and singularities, on a coarse grid), each
+    controller's parameters and the stability of its sampled loop. The first problem is raised as a
+    SoarobotError naming the scenario and controller."""
+    from ..control import check_loop, make_controller
+    from ..robots import load_robot
+    from ..simulation import make_plant, make_trajectory, model_with_mass_factor
+    from ..trajectories import check_trajectory
+
+    run = config.run
+    robot = run.get("robot", "irb6620")
+    try:
+        truth = load_robot(robot)
+        plant = make_plant(run.get("plant", "mujoco"), truth, robot,
+                           **{k: run[k] for k in PLANT_KEYS[2:] if k in run})
+    except SoarobotError as e:
+        raise SoarobotError(f"{config.source}: [run]: {e}") from None
+    dt = plant.control_dt
+    for s in config.scenarios:
+        where = f"{config.source}: scenario {s.name!r}"
+        params = dict(s.trajectory_params)
+        if s.trajectory == "ellipse":
+            params["grid_dt"] = max(float(params.get("grid_dt", 0.0)), PREFLIGHT_GRID_DT)
+        try:
+            trajectory = make_trajectory(s.trajectory, truth, s.duration, **params)
+            check_trajectory(truth, trajectory, s.duration, dt)
+            model = model_with_mass_factor(truth, s.mass_factor)
+        except SoarobotError as e:
+            raise SoarobotError(f"{where}: {e}") from None
+        q0 = trajectory.evaluate(0.0)[0]
+        for c in s.controllers:
+            try:
+                loop = check_loop(make_controller(c, model, dt=dt, **s.controller_params.get(c, {})), q0)
+            except SoarobotError as e:
+                raise SoarobotError(f"{where}, controller {c!r}: {e}") from None
+            if loop["status"] == "clearly unstable" and not run.get("allow_unstable", False):
+                raise SoarobotError(f"{where}: {loop['message']}; lower the gains or the control period, or set "
+                                    "[run] allow_unstable = true")
 
 
 def _finished(out_dir: str, spec: dict) -> dict | None:
@@ -59,7 +108,9 @@ def _finished(out_dir: str, spec: dict) -> dict | None:
             done = json.load(f)
     except (OSError, json.JSONDecodeError):
         return None
-    return done["metrics"] if done.get("spec") == json.loads(json.dumps(spec)) else None
+    if not isinstance(done, dict) or done.get("spec") != json.loads(json.dumps(spec)):
+        return None
+    return done.get("metrics")
 
 
 class _Progress:
@@ -121,6 +172,7 @@ def run_study(config: StudyConfig | None = None, out_dir=None, *, jobs: int | No
     if os.path.isdir(out_dir) and os.listdir(out_dir) and not (resume or force):
         raise SoarobotError(f"{out_dir} is not empty; pass --resume to finish an interrupted study there, "
                             "or --force to overwrite it")
+    preflight(config)  # bad input is refused before the output folder is touched
     os.makedirs(out_dir, exist_ok=True)
     pairs = [(s, c) for s in config.scenarios for c in s.controllers]
     progress = _Progress(len(pairs), quiet)
@@ -157,10 +209,16 @@ def run_study(config: StudyConfig | None = None, out_dir=None, *, jobs: int | No
         for s, c, spec, folder in todo:
             finish(s.name, c, run_job(spec, folder))
     elif todo:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
+        pool = ProcessPoolExecutor(max_workers=jobs)
+        try:
             futures = {pool.submit(run_job, spec, folder): (s.name, c) for s, c, spec, folder in todo}
             for fut in as_completed(futures):
                 finish(*futures[fut], fut.result())
+        except BaseException:
+            # Ctrl-C or a failed run: start no further run (those running finish and keep their done.json)
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown()
     sim_time = time.perf_counter() - progress.start
     if figures:
         from .figures import scenario_figures

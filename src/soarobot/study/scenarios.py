@@ -21,7 +21,7 @@ CONTROLLER_LABELS = {"ctc": "computed torque", "act": "adaptive (Craig)", "sloti
                      "pdg": "PD + gravity"}
 TRAJECTORY_NAMES = ("joint-sine", "ellipse")
 RUN_KEYS = {"robot": str, "plant": str, "control_dt": float, "physics_dt": float, "integrator": str,
-            "acceleration": str, "controllers": list, "quick_duration": float}
+            "acceleration": str, "controllers": list, "quick_duration": float, "allow_unstable": bool}
 SCENARIO_KEYS = {"name", "thesis", "title", "trajectory", "mass_factor", "duration", "controllers"}
 
 

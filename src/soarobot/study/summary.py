@@ -8,6 +8,7 @@ import math
 import os
 import sys
 
+from ..runs import atomic_open
 from .scenarios import CONTROLLER_LABELS, StudyConfig
 
 DEG = 180.0 / math.pi
@@ -31,7 +32,7 @@ def _row(m: dict) -> dict:
         "joint_max_deg": m["max"] * DEG, "joint_rms_per_joint_deg": [x * DEG for x in m["joint_rms"]],
         "tip_rms_mm": m["tip_position_rms_mm"], "tip_max_mm": m["tip_position_max_mm"],
         "saturated_percent": 100.0 * m["saturated_fraction"], "diverged": m.get("diverged"),
-        "wall_time_s": m.get("wall_time_s"),
+        "wall_time_s": m.get("wall_time_s"), "warnings": m.get("warnings", []),
     }
     if "mass_error_relative" in m:
         row["mass_error_percent"] = [100.0 * x for x in m["mass_error_relative"]]
@@ -89,10 +90,8 @@ def markdown(summary: dict) -> str:
 def write_summary(summary: dict, out_dir: str) -> None:
     for name, text in (("summary.json", json.dumps(summary, indent=2, default=float) + "\n"),
                        ("summary.md", markdown(summary))):
-        tmp = os.path.join(out_dir, name + ".tmp")
-        with open(tmp, "w") as f:
+        with atomic_open(os.path.join(out_dir, name)) as f:
             f.write(text)
-        os.replace(tmp, os.path.join(out_dir, name))
 
 
 def print_table(summary: dict, file=None) -> None:
