@@ -319,7 +319,8 @@ def controller_step(chain, model, repeat: int) -> list[dict]:
 
 
 def closed_loop(duration: float, repeat: int) -> list[dict]:
-    """Wall time of a whole closed-loop scenario at 1 kHz on the IRB 6620 (masses ×1.5 in the model)."""
+    """Wall time of a whole closed-loop scenario at 1 kHz on the IRB 6620 (masses ×1.5 in the model), whatever
+    the robot of the other sections: the scenarios are defined for it."""
     from .simulation import run_scenario
 
     rows = []
@@ -341,7 +342,7 @@ def _exponent(ns, ts, from_n: int) -> float:
     return float(np.polyfit(np.log(ns[keep]), np.log(ts[keep]), 1)[0])
 
 
-def scaling(ns, dense_max_n: int, repeat: int) -> dict:
+def scaling(ns, dense_max_n: int, repeat: int, say=lambda msg: None) -> dict:
     """Cost against n for SOA and Pinocchio, and the dense operator form, with fitted exponents."""
     import pinocchio as pin
 
@@ -373,7 +374,7 @@ def scaling(ns, dense_max_n: int, repeat: int) -> dict:
                 dense_t.append(paired({"dense": dense}, max(3, repeat // 3), target=0.05)["dense"] * 1e6)
                 if _rel(dense(), dyn.inverse_dynamics(chain, q, qd, qdd)) > 1e-8:
                     raise AssertionError(f"dense operators and recursion disagree at n = {n}")
-            print(f"  scaling: n = {n} done", file=sys.stderr, flush=True)
+            say(f"scaling: n = {n} done")
     fits = {k: {"all": _exponent(ns, v, 0), f"n>={FIT_FROM_N}": _exponent(ns, v, FIT_FROM_N)}
             for k, v in times.items()}
     if len(dense_n) >= 2:
@@ -471,7 +472,8 @@ def _print_report(r: dict) -> None:
             ratio = f"{row['ratio']:6.2f}" if row["ratio"] is not None else f"{'—':>6s}"
             print(f"  {row['controller']:26s} {row['soa_us']:8.2f} {pin_us} {ratio}")
     if r.get("closed_loop"):
-        print("\nclosed loop, joint-sine trajectory at 1 kHz, model masses ×1.5 (wall time, best of runs):")
+        print("\nclosed loop on the IRB 6620, joint-sine trajectory at 1 kHz, model masses ×1.5 (wall time, best of "
+              "runs):")
         for row in r["closed_loop"]:
             print(f"  {row['controller']:11s} on {row['plant']:6s}: {row['duration_s']:.0f} s simulated in "
                   f"{row['wall_s']:.3f} s = {row['real_time_factor']:.0f}× real time "
@@ -541,7 +543,7 @@ def run_all(robot: str = "irb6620", quick: bool = False, batch: int | None = Non
     r["closed_loop"] = closed_loop(2.0 if quick else 10.0, 1 if quick else 3)
     say("scaling")
     r["scaling"] = scaling(SCALING_N_QUICK if quick else SCALING_N, DENSE_MAX_N_QUICK if quick else DENSE_MAX_N,
-                           repeat)
+                           repeat, say)
     if not quick:
         say("start-up (compiles everything in a fresh process)")
         r["startup"] = startup(robot)
