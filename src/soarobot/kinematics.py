@@ -27,7 +27,11 @@ from .spatial import log3
 # Columns: joint type, unit axis (joint frame), placement rotation (row-major) and translation (in the parent
 # link frame), mass, first moment m·c and rotational inertia about O_k (link frame), armature, damping.
 _TYPE, _AXIS, _ROT, _POS, _MASS, _FIRST, _INERTIA, _ARMATURE, _DAMPING = 0, 1, 4, 13, 16, 17, 20, 29, 30
-LINK_WIDTH = 31
+# Then, for the joint rotation (Rodrigues, eq. 2.14, applied to the placement once and for all):
+# X ŵ and X ŵ² (row-major), so that X exp(ŵθ) = X + sin θ X ŵ + (1 − cos θ) X ŵ², and X w, the axis in the
+# parent link's frame.
+_XW, _XWW, _XAXIS = 31, 40, 49
+LINK_WIDTH = 52
 
 
 def link_table(chain: SerialChain) -> np.ndarray:
@@ -48,6 +52,12 @@ def link_table(chain: SerialChain) -> np.ndarray:
         table[:n, _INERTIA:_INERTIA + 9] = Jo.reshape(n, 9)
         table[:n, _ARMATURE] = armature
         table[:n, _DAMPING] = damping
+        for k in range(n):
+            w = np.array([[0.0, -axes[k, 2], axes[k, 1]], [axes[k, 2], 0.0, -axes[k, 0]], [-axes[k, 1], axes[k, 0], 0.0]])
+            X = placements[k, :3, :3]
+            table[k, _XW:_XW + 9] = (X @ w).reshape(9)
+            table[k, _XWW:_XWW + 9] = (X @ w @ w).reshape(9)
+            table[k, _XAXIS:_XAXIS + 3] = X @ axes[k]
         chain._cache["link_table"] = table
     return table
 
@@ -71,34 +81,39 @@ def _finite(x):
 @njit(cache=True)
 def _poses(L, q, R, p, h):
     """World rotation R[k], origin p[k] and world joint axis h[k] of every link frame: T_k = T_{k−1} X_k
-    exp(ŵ_k θ_k), the joint rotation by Rodrigues (eq. 2.14), I + sin θ ŵ + (1 − cos θ) ŵ²."""
+    exp(ŵ_k θ_k), the joint rotation by Rodrigues (eq. 2.14), I + sin θ ŵ + (1 − cos θ) ŵ², folded into the
+    placement (see _XW)."""
     n = q.shape[0]
     for k in range(n):
-        # joint frame in world: T_{k−1} X_k
+        # the link frame in link k−1's: X exp(ŵθ) (revolute) or X (prismatic; it slides along h below)
+        if L[k, _TYPE] == 0:
+            s, v = math.sin(q[k]), 1.0 - math.cos(q[k])
+            m0 = L[k, _ROT] + s * L[k, _XW] + v * L[k, _XWW]
+            m1 = L[k, _ROT + 1] + s * L[k, _XW + 1] + v * L[k, _XWW + 1]
+            m2 = L[k, _ROT + 2] + s * L[k, _XW + 2] + v * L[k, _XWW + 2]
+            m3 = L[k, _ROT + 3] + s * L[k, _XW + 3] + v * L[k, _XWW + 3]
+            m4 = L[k, _ROT + 4] + s * L[k, _XW + 4] + v * L[k, _XWW + 4]
+            m5 = L[k, _ROT + 5] + s * L[k, _XW + 5] + v * L[k, _XWW + 5]
+            m6 = L[k, _ROT + 6] + s * L[k, _XW + 6] + v * L[k, _XWW + 6]
+            m7 = L[k, _ROT + 7] + s * L[k, _XW + 7] + v * L[k, _XWW + 7]
+            m8 = L[k, _ROT + 8] + s * L[k, _XW + 8] + v * L[k, _XWW + 8]
+        else:
+            m0, m1, m2 = L[k, _ROT], L[k, _ROT + 1], L[k, _ROT + 2]
+            m3, m4, m5 = L[k, _ROT + 3], L[k, _ROT + 4], L[k, _ROT + 5]
+            m6, m7, m8 = L[k, _ROT + 6], L[k, _ROT + 7], L[k, _ROT + 8]
+        t0, t1, t2 = L[k, _POS], L[k, _POS + 1], L[k, _POS + 2]
+        x0, x1, x2 = L[k, _XAXIS], L[k, _XAXIS + 1], L[k, _XAXIS + 2]
         for i in range(3):
             if k == 0:
                 a0, a1, a2, o = 1.0 * (i == 0), 1.0 * (i == 1), 1.0 * (i == 2), 0.0
             else:
                 a0, a1, a2, o = R[k - 1, i, 0], R[k - 1, i, 1], R[k - 1, i, 2], p[k - 1, i]
-            for j in range(3):
-                R[k, i, j] = a0 * L[k, _ROT + j] + a1 * L[k, _ROT + 3 + j] + a2 * L[k, _ROT + 6 + j]
-            p[k, i] = o + a0 * L[k, _POS] + a1 * L[k, _POS + 1] + a2 * L[k, _POS + 2]
-        x, y, z = L[k, _AXIS], L[k, _AXIS + 1], L[k, _AXIS + 2]
-        for i in range(3):
-            h[k, i] = R[k, i, 0] * x + R[k, i, 1] * y + R[k, i, 2] * z
-        if L[k, _TYPE] == 0:
-            s, c = math.sin(q[k]), math.cos(q[k])
-            v = 1.0 - c
-            r00, r01, r02 = c + x * x * v, x * y * v - z * s, x * z * v + y * s
-            r10, r11, r12 = y * x * v + z * s, c + y * y * v, y * z * v - x * s
-            r20, r21, r22 = z * x * v - y * s, z * y * v + x * s, c + z * z * v
-            for i in range(3):
-                a0, a1, a2 = R[k, i, 0], R[k, i, 1], R[k, i, 2]
-                R[k, i, 0] = a0 * r00 + a1 * r10 + a2 * r20
-                R[k, i, 1] = a0 * r01 + a1 * r11 + a2 * r21
-                R[k, i, 2] = a0 * r02 + a1 * r12 + a2 * r22
-        else:
-            for i in range(3):
+            R[k, i, 0] = a0 * m0 + a1 * m3 + a2 * m6
+            R[k, i, 1] = a0 * m1 + a1 * m4 + a2 * m7
+            R[k, i, 2] = a0 * m2 + a1 * m5 + a2 * m8
+            h[k, i] = a0 * x0 + a1 * x1 + a2 * x2
+            p[k, i] = o + a0 * t0 + a1 * t1 + a2 * t2
+            if L[k, _TYPE] != 0:
                 p[k, i] += h[k, i] * q[k]
 
 
