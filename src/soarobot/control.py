@@ -23,7 +23,7 @@ from numba import njit
 
 from .chain import SerialChain
 from .dynamics import GRAVITY, _crba, _mass_regressor, _rnea, mass_matrix
-from .errors import SoarobotError, as_vector
+from .errors import SoarobotError, as_per_joint, as_vector
 from .kinematics import _ARMATURE, _DAMPING, _FIRST, _INERTIA, _MASS, _finite, link_table
 
 
@@ -190,7 +190,7 @@ def _pdg_step(L, g, G, q, qd, q_d, qd_d, zero, demand):
 # controllers
 # ---------------------------------------------------------------------------------------------------------
 def _gain(x, n: int, name: str) -> np.ndarray:
-    a = as_vector(np.broadcast_to(np.asarray(x, dtype=np.float64), (n,)), n, name)
+    a = as_per_joint(x, n, name)
     if not (a > 0).all():
         k = int(np.flatnonzero(~(a > 0))[0])
         raise SoarobotError(f"{name}[{k}] is {a[k]}: it must be > 0")

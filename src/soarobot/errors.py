@@ -39,6 +39,22 @@ def as_vector(x, n: int, name: str) -> np.ndarray:
     return a
 
 
+def as_flat_vector(x, name: str) -> np.ndarray:
+    """``x`` flattened to a finite float64 vector of whatever length it has, or raise naming ``name``."""
+    flat = np.ravel(np.asarray(x, dtype=object))
+    return as_vector(flat, flat.size, name)
+
+
+def as_per_joint(x, n: int, name: str) -> np.ndarray:
+    """``x`` (one number, or ``n`` numbers) as a finite float64 vector of length ``n``, or raise naming ``name``."""
+    a = _floats(x, name)
+    if a.ndim == 0:
+        a = np.full(n, float(a))
+    elif a.shape != (n,):
+        raise SoarobotError(f"{name} must be one number or {n} numbers, got shape {a.shape}")
+    return as_vector(a, n, name)
+
+
 def as_batch(x, n: int, name: str) -> np.ndarray:
     """Return ``x`` as a finite float64 array of shape (N, n), or raise naming ``name``."""
     a = _floats(x, name)

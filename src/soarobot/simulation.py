@@ -322,10 +322,9 @@ def make_trajectory(name: str, chain: SerialChain, duration: float, **params) ->
 def model_with_mass_factor(truth: SerialChain, mass_factor) -> SerialChain:
     """The controller's model: ``truth`` with every link's mass and inertia ×``mass_factor`` (a scalar or one
     factor per link), each factor a finite number > 0."""
-    from .errors import as_vector
+    from .errors import as_flat_vector
 
-    factor = np.ravel(np.asarray(mass_factor, dtype=object))
-    factor = as_vector(factor, factor.size, "mass_factor")
+    factor = as_flat_vector(mass_factor, "mass_factor")
     if not (factor > 0).all():
         raise SoarobotError(f"mass_factor must be > 0 (the model's masses are the true ones times it), got "
                             f"{np.asarray(mass_factor).tolist()}")

@@ -18,7 +18,7 @@ import numpy as np
 
 from .chain import SerialChain
 from .dynamics import tip_acceleration
-from .errors import SoarobotError, as_matrix, as_vector
+from .errors import SoarobotError, as_flat_vector, as_matrix, as_per_joint, as_vector
 from .kinematics import inverse_kinematics, jacobian, tip_pose
 
 # A trajectory whose tip Jacobian has a smallest singular value below this is refused as too close to a
@@ -64,13 +64,11 @@ class JointSine(Trajectory):
     name = "joint-sine"
 
     def __init__(self, offset, amplitude, frequency, phase=0.0):
-        self.offset = np.asarray(offset, dtype=np.float64).ravel()
-        self.dof = self.offset.size
-        n = self.dof
-        self.offset = as_vector(self.offset, n, "offset")
-        self.amplitude = as_vector(np.broadcast_to(np.asarray(amplitude, dtype=np.float64), (n,)), n, "amplitude")
-        self.frequency = as_vector(np.broadcast_to(np.asarray(frequency, dtype=np.float64), (n,)), n, "frequency")
-        self.phase = as_vector(np.broadcast_to(np.asarray(phase, dtype=np.float64), (n,)), n, "phase")
+        self.offset = as_flat_vector(offset, "offset")
+        n = self.dof = self.offset.size
+        self.amplitude = as_per_joint(amplitude, n, "amplitude")
+        self.frequency = as_per_joint(frequency, n, "frequency")
+        self.phase = as_per_joint(phase, n, "phase")
         if (self.frequency < 0).any():
             k = int(np.flatnonzero(self.frequency < 0)[0])
             raise SoarobotError(f"frequency[{k}] is {self.frequency[k]}: frequencies must be ≥ 0 Hz")
@@ -95,9 +93,8 @@ class Quintic(Trajectory):
     name = "quintic"
 
     def __init__(self, q_start, q_end, duration: float, t0: float = 0.0):
-        self.q_start = np.asarray(q_start, dtype=np.float64).ravel()
+        self.q_start = as_flat_vector(q_start, "q_start")
         self.dof = self.q_start.size
-        self.q_start = as_vector(self.q_start, self.dof, "q_start")
         self.q_end = as_vector(q_end, self.dof, "q_end")
         if not (math.isfinite(duration) and duration > 0):
             raise SoarobotError(f"quintic duration must be a finite number > 0 s, got {duration}")

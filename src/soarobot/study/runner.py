@@ -61,7 +61,8 @@ def preflight(config: StudyConfig) -> None:
     """Check every scenario before anything is written: the plant settings, each trajectory against the
     robot's joint ranges and speeds (the ellipse also for reach and singularities, on a coarse grid), each
     controller's parameters and the stability of its sampled loop. The first problem is raised as a
-    SoarobotError naming the scenario and controller."""
+    SoarobotError naming the scenario and controller; a parameter of the wrong type (a string where a number
+    belongs: the TOML loader checks only that numbers are finite) too."""
     from ..control import check_loop, make_controller
     from ..robots import load_robot
     from ..simulation import make_plant, make_trajectory, model_with_mass_factor
@@ -82,17 +83,17 @@ def preflight(config: StudyConfig) -> None:
         if s.trajectory == "ellipse":
             params["grid_dt"] = max(float(params.get("grid_dt", 0.0)), PREFLIGHT_GRID_DT)
         try:
+            model = model_with_mass_factor(truth, s.mass_factor)
             trajectory = make_trajectory(s.trajectory, truth, s.duration, **params)
             check_trajectory(truth, trajectory, s.duration, dt)
-            model = model_with_mass_factor(truth, s.mass_factor)
-        except SoarobotError as e:
-            raise SoarobotError(f"{where}: {e}") from None
+        except (TypeError, ValueError) as e:
+            raise SoarobotError(f"{where}: {_problem(e)}") from None
         q0 = trajectory.evaluate(0.0)[0]
         for c in s.controllers:
             try:
                 loop = check_loop(make_controller(c, model, dt=dt, **s.controller_params.get(c, {})), q0)
-            except SoarobotError as e:
-                raise SoarobotError(f"{where}, controller {c!r}: {e}") from None
+            except (TypeError, ValueError) as e:
+                raise SoarobotError(f"{where}, controller {c!r}: {_problem(e)}") from None
             if loop["status"] == "clearly unstable" and not run.get("allow_unstable", False):
                 raise SoarobotError(f"{where}: {loop['message']}; lower the gains or the control period, or set "
                                     "[run] allow_unstable = true")
@@ -111,6 +112,10 @@ def _finished(out_dir: str, spec: dict) -> dict | None:
     if not isinstance(done, dict) or done.get("spec") != json.loads(json.dumps(spec)):
         return None
     return done.get("metrics")
+
+
+def _problem(e: Exception) -> str:
+    return str(e) if isinstance(e, SoarobotError) else f"a value of the wrong type ({e})"
 
 
 class _Progress:
