@@ -27,6 +27,10 @@ _TYPE_NAMES = {v: k for k, v in JOINT_TYPES.items()}
 
 # A URDF larger than this is refused before it is parsed (the largest arm URDFs are a few hundred kB).
 MAX_URDF_BYTES = 20 * 1024 * 1024
+# A moving link lighter (kg) or with a principal moment smaller (kg·m²) than this cannot be simulated: its mass
+# matrix is numerically singular and MuJoCo refuses bodies under 1e-15. Real links are far above it (the
+# smallest moment of the arms in the tests is 3e-6).
+MIN_LINK_INERTIA = 1e-12
 
 
 def _frozen(a, dtype=np.float64) -> np.ndarray:
@@ -135,7 +139,7 @@ class SerialChain:
                     raise SoarobotError(f"joint {jn!r}: {key[:-1] if key.endswith('s') else key} must be ≥ 0, got {v}")
         check_transform(self.tip, f"tip frame {self.tip_name!r}")
         for k in range(n):
-            check_link_inertia(self.link_names[k + 1], self.masses[k], self.inertias[k])
+            check_link_inertia(self.link_names[k + 1], self.masses[k], self.inertias[k], floor=MIN_LINK_INERTIA)
 
     # -- derived quantities -----------------------------------------------------------------------------
     @property
@@ -214,9 +218,10 @@ class SerialChain:
         return _chain_from_urdf(path, base_link, tip_link)
 
 
-def check_link_inertia(link: str, mass: float, inertia: np.ndarray) -> None:
+def check_link_inertia(link: str, mass: float, inertia: np.ndarray, floor: float = 0.0) -> None:
     """Raise unless the link has positive mass and a symmetric, positive-definite rotational inertia about
-    its centre of mass whose principal moments satisfy the triangle inequality (A + B ≥ C)."""
+    its centre of mass whose principal moments satisfy the triangle inequality (A + B ≥ C); with ``floor``,
+    also unless the mass and every principal moment are at least ``floor``."""
     if not (np.isfinite(mass) and mass > 0):
         raise SoarobotError(f"link {link!r}: mass must be > 0, got {mass}")
     I = np.asarray(inertia, dtype=np.float64)
@@ -230,6 +235,9 @@ def check_link_inertia(link: str, mass: float, inertia: np.ndarray) -> None:
         raise SoarobotError(f"link {link!r}: inertia is not positive definite (principal moments {eig.tolist()})")
     if eig[0] + eig[1] < eig[2] * (1 - 1e-9):
         raise SoarobotError(f"link {link!r}: principal moments {eig.tolist()} break the triangle inequality A + B ≥ C")
+    if mass < floor or eig[0] < floor:
+        raise SoarobotError(f"link {link!r}: mass {mass:g} kg or smallest principal moment {eig[0]:g} kg·m² is below "
+                            f"{floor:g}, too small to simulate")
 
 
 # ---------------------------------------------------------------------------------------------------------

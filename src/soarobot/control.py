@@ -500,10 +500,13 @@ def check_loop(controller: Controller, q0) -> dict:
     the gains the plant feels by about k, so a heavy model needs more margin than this check shows.
 
     Returns ``{"dt", "Kp", "Kv", "spectral_radius" (per joint), "max_spectral_radius", "status", "message"}``
-    with ``status`` "stable", "unstable" (radius ≥ 1) or "clearly unstable" (radius ≥ CLEARLY_UNSTABLE).
+    with ``status`` "stable", "unstable" (radius ≥ 1) or "clearly unstable" (radius ≥ CLEARLY_UNSTABLE, or
+    gains so large that the poles overflow).
     """
-    Kp, Kv = controller.error_gains(as_vector(q0, controller.n, "q0"))
-    rho = np.abs(loop_poles(Kp, Kv, controller.dt)).max(axis=1)
+    with np.errstate(all="ignore"):  # absurd gains overflow: a radius that is not finite is clearly unstable
+        Kp, Kv = controller.error_gains(as_vector(q0, controller.n, "q0"))
+        rho = np.abs(loop_poles(Kp, Kv, controller.dt)).max(axis=1)
+    rho = np.where(np.isfinite(rho), rho, np.inf)
     worst = int(np.argmax(rho))
     r = float(rho[worst])
     status = "stable" if r < 1.0 else "clearly unstable" if r >= CLEARLY_UNSTABLE else "unstable"

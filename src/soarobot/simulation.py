@@ -12,7 +12,6 @@ N samples t_0 … t_{N−1}; "second half" means t ≥ duration/2.
 from __future__ import annotations
 
 import json
-import math
 import os
 import sys
 import warnings
@@ -26,7 +25,7 @@ from .control import Controller, check_loop, check_parameters, make_controller
 from .errors import SoarobotError, SoarobotWarning
 from .kinematics import _POS, _ROT, _poses, link_table
 from .plant import MujocoPlant, Plant, PlantDiverged, SoaPlant
-from .trajectories import JointSine, TipEllipse, Trajectory, check_trajectory
+from .trajectories import JointSine, TipEllipse, Trajectory, check_trajectory, sample_count
 
 RESULT_ARRAYS = ("time", "q", "qd", "q_des", "qd_des", "qdd_des", "tau_demand", "tau", "tau_applied", "saturated",
                  "phi_hat", "tip_des", "tip", "true_masses", "initial_masses")
@@ -219,8 +218,7 @@ def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, durat
     dt = plant.control_dt
     if abs(controller.dt - dt) > 1e-12:
         raise SoarobotError(f"controller period {controller.dt} s differs from the plant's control period {dt} s")
-    if not (math.isfinite(duration) and duration > 0):
-        raise SoarobotError(f"duration must be a finite number > 0 s, got {duration}")
+    sample_count(duration, dt)
     N = int(round(duration / dt))
     if N < 1 or abs(N * dt - duration) > 1e-9 * max(1.0, duration):
         raise SoarobotError(f"duration {duration} s must be a whole number of control periods ({dt} s)")

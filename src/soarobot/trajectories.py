@@ -163,6 +163,7 @@ class TipEllipse(Trajectory):
             if not (math.isfinite(val) and val > 0):
                 raise SoarobotError(f"ellipse {name} must be a finite number > 0 s, got {val}")
         self.period, self.duration, self.grid_dt = float(period), float(duration), float(grid_dt)
+        sample_count(self.duration, self.grid_dt)
         self.min_singular_value = float(min_singular_value)
         if isinstance(plane, str):
             if plane not in self._PLANES:
@@ -247,13 +248,38 @@ class TipEllipse(Trajectory):
                 "min_singular_value": self.min_singular_value}
 
 
+# Runs are recorded in memory, about 0.75 kB per control period for six joints: this cap keeps a record
+# under about 1.5 GB (33 minutes at 1 kHz).
+MAX_SAMPLES = 2_000_000
+
+
+def sample_count(duration: float, dt: float) -> int:
+    """The number of whole periods dt in ``duration``, refused unless both are finite and > 0 and the count
+    is at most MAX_SAMPLES."""
+    for name, v in (("duration", duration), ("period", dt)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not (math.isfinite(v) and v > 0):
+            raise SoarobotError(f"{name} must be a finite number > 0 s, got {v!r}")
+    ratio = duration / dt + 1e-9
+    if not ratio < MAX_SAMPLES + 1:  # also when the ratio overflows
+        raise SoarobotError(f"duration {duration:g} s is {ratio:.3g} periods of {dt:g} s, more than the "
+                            f"{MAX_SAMPLES:.0e} a run can record; shorten it or lengthen the control period")
+    return math.floor(ratio)
+
+
 def check_trajectory(chain: SerialChain, trajectory: Trajectory, duration: float, dt: float = 1e-3) -> None:
-    """Refuse (SoarobotError) a trajectory that, sampled every ``dt`` over [0, duration], leaves a joint range
-    or exceeds a joint's maximum speed (thesis Table 6.2)."""
+    """Refuse (SoarobotError) a trajectory that, sampled every ``dt`` over [0, duration], is not finite, leaves
+    a joint range or exceeds a joint's maximum speed (thesis Table 6.2)."""
     if trajectory.dof != chain.dof:
         raise SoarobotError(f"trajectory has {trajectory.dof} joints, chain {chain.name!r} has {chain.dof}")
-    t = np.arange(int(math.floor(duration / dt + 1e-9)) + 1) * dt
-    q, qd, _ = trajectory.sample(t)
+    t = np.arange(sample_count(duration, dt) + 1) * dt
+    with np.errstate(all="ignore"):  # absurd parameters overflow; refused just below
+        q, qd, qdd = trajectory.sample(t)
+    for what, a in (("position", q), ("velocity", qd), ("acceleration", qdd)):
+        bad = np.argwhere(~np.isfinite(a))
+        if bad.size:
+            i, k = bad[0]
+            raise SoarobotError(f"{trajectory.name} trajectory's {what} of joint {chain.joint_names[k]!r} is not finite "
+                                f"at t = {t[i]:.3f} s")
     for k, name in enumerate(chain.joint_names):
         lo, hi, vmax = chain.lower[k], chain.upper[k], chain.velocity_limits[k]
         out = np.flatnonzero((q[:, k] < lo) | (q[:, k] > hi))

@@ -66,7 +66,7 @@ def preflight(config: StudyConfig) -> None:
     from ..control import check_loop, make_controller
     from ..robots import load_robot
     from ..simulation import make_plant, make_trajectory, model_with_mass_factor
-    from ..trajectories import check_trajectory
+    from ..trajectories import check_trajectory, sample_count
 
     run = config.run
     robot = run.get("robot", "irb6620")
@@ -83,6 +83,7 @@ def preflight(config: StudyConfig) -> None:
         if s.trajectory == "ellipse":
             params["grid_dt"] = max(float(params.get("grid_dt", 0.0)), PREFLIGHT_GRID_DT)
         try:
+            sample_count(s.duration, dt)
             model = model_with_mass_factor(truth, s.mass_factor)
             trajectory = make_trajectory(s.trajectory, truth, s.duration, **params)
             check_trajectory(truth, trajectory, s.duration, dt)

@@ -67,13 +67,19 @@ def _finite_numbers(value, what: str):
     return value
 
 
+def _table(value, what: str) -> dict:
+    if not isinstance(value, dict):
+        raise SoarobotError(f"{what} must be a table, got {value!r}")
+    return value
+
+
 def _named_sections(raw: dict, kind: str, known, path) -> dict:
     """The [kind.NAME] tables, each NAME known and every number in them finite."""
-    sections = raw.get(kind, {})
+    sections = _table(raw.get(kind, {}), f"{path}: [{kind}]")
     for name, params in sections.items():
         if name not in known:
             raise SoarobotError(f"{path}: unknown {kind} [{kind}.{name}]; choose from {list(known)}")
-        for k, v in params.items():
+        for k, v in _table(params, f"{path}: [{kind}.{name}]").items():
             _finite_numbers(v, f"{path}: [{kind}.{name}] {k}")
     return sections
 
@@ -95,7 +101,7 @@ def load_config(path=None, *, quick: bool = False, only=None) -> StudyConfig:
     unknown = set(raw) - {"run", "controller", "trajectory", "scenario"}
     if unknown:
         raise SoarobotError(f"{path}: unknown section(s) {sorted(unknown)}")
-    run = dict(raw.get("run", {}))
+    run = dict(_table(raw.get("run", {}), f"{path}: [run]"))
     for key, value in run.items():
         if key not in RUN_KEYS:
             raise SoarobotError(f"{path}: [run] has an unknown key {key!r}; known: {sorted(RUN_KEYS)}")
@@ -111,7 +117,11 @@ def load_config(path=None, *, quick: bool = False, only=None) -> StudyConfig:
     controllers = _named_sections(raw, "controller", CONTROLLER_NAMES, path)
     trajectories = _named_sections(raw, "trajectory", TRAJECTORY_NAMES, path)
     scenarios = []
-    for i, s in enumerate(raw.get("scenario", [])):
+    listed = raw.get("scenario", [])
+    if not isinstance(listed, list):
+        raise SoarobotError(f"{path}: scenarios are [[scenario]] tables, got scenario = {listed!r}")
+    for i, s in enumerate(listed):
+        s = _table(s, f"{path}: scenario {i + 1}")
         where = f"{path}: scenario {s.get('name', i + 1)!r}"
         unknown = set(s) - SCENARIO_KEYS
         if unknown:
@@ -125,14 +135,19 @@ def load_config(path=None, *, quick: bool = False, only=None) -> StudyConfig:
         duration = s.get("duration", tparams.pop("duration", 10.0))
         tparams.pop("duration", None)
         duration = run["quick_duration"] if quick else _positive(duration, f"{where} duration")
-        names = tuple(s.get("controllers", run["controllers"]))
+        names = s.get("controllers", run["controllers"])
+        if not isinstance(names, list) or not all(isinstance(c, str) for c in names):
+            raise SoarobotError(f"{where}: controllers must be a list of names, got {names!r}")
+        names = tuple(names)
+        if len(set(names)) != len(names):
+            raise SoarobotError(f"{where}: a controller is listed twice in {list(names)}")
         for c in names:
             if c not in CONTROLLER_NAMES:
                 raise SoarobotError(f"{where}: unknown controller {c!r}; choose from {list(CONTROLLER_NAMES)}")
         if "ctc" not in names:
             raise SoarobotError(f"{where}: the controllers must include 'ctc', the reference for the ratios")
         scenarios.append(Scenario(
-            name=s["name"], title=s.get("title", s["name"]), thesis=str(s.get("thesis", "")),
+            name=s["name"], title=str(s.get("title", s["name"])), thesis=str(s.get("thesis", "")),
             trajectory=s["trajectory"], trajectory_params=tparams,
             mass_factor=_positive(s.get("mass_factor", 1.0), f"{where} mass_factor"), duration=float(duration),
             controllers=names, controller_params={c: dict(controllers.get(c, {})) for c in names}))
