@@ -114,3 +114,11 @@ def test_velocity_ik_inverts_jacobian_and_tip_acceleration(cr):
     eps = 1e-6
     Jdot = (so.jacobian(chain, q + eps * v) - so.jacobian(chain, q - eps * v)) / (2 * eps)
     assert rel_err(so.tip_acceleration(chain, q, v, a), J @ a + Jdot @ v) < 1e-7
+    # and the O(n) pass equals the operator form: φ_t Φ (H θ̈ + a) plus the tip's centripetal term
+    ops = so.operators(chain, q, v, gravity=np.zeros(3))
+    n = chain.dof
+    Vd = (ops.Phi @ (ops.H @ a + ops.a))[6 * (n - 1):]
+    w = ops.velocities[6 * (n - 1):6 * (n - 1) + 3]
+    dense = ops.phi_t[:, 6 * (n - 1):] @ Vd
+    dense[3:] += np.cross(w, np.cross(w, ops.tip_offset))
+    assert rel_err(so.tip_acceleration(chain, q, v, a), dense) < 1e-12

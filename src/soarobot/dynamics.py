@@ -21,7 +21,7 @@ from numba import get_num_threads, njit, prange
 
 from .chain import SerialChain
 from .errors import SoarobotError, as_batch, as_vector
-from .kinematics import (_ARMATURE, _DAMPING, _FIRST, _INERTIA, _MASS, _TYPE, _finite, _pose_arrays,
+from .kinematics import (_ARMATURE, _DAMPING, _FIRST, _INERTIA, _MASS, _POS, _TYPE, _finite, _pose_arrays,
                          _poses, _F64, _asarray, _motion, _reject, link_table, phi, spatial_axes)
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -614,16 +614,55 @@ def kinetic_energy(chain: SerialChain, q, qd) -> float:
     return 0.5 * float(V @ ops.M @ V) + 0.5 * float(chain.armature @ (np.asarray(qd) ** 2))
 
 
+@njit(cache=True)
+def _tip_acceleration(L, q, qd, qdd, out):
+    """The tip's ``[ω̇_t; p̈_t]`` without gravity: V̇_k = φ_{k,k−1} V̇_{k−1} + H_k θ̈_k + a_k base to tip (eq. 3.29),
+    then ω̇_t = ω̇_n and p̈_t = v̇_n + ω̇_n × l_{n,t} + ω_n × (ω_n × l_{n,t}) (the derivative of eq. 3.15).
+    Returns False when an input has an entry that is not finite."""
+    if not (_finite(q) and _finite(qd) and _finite(qdd)):
+        return False
+    n = q.shape[0]
+    R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    _poses(L, q, R, p, h)
+    V, a = np.empty((n, 6)), np.empty((n, 6))
+    _motion(L, h, p, qd, V, a)
+    wd0 = wd1 = wd2 = vd0 = vd1 = vd2 = 0.0
+    for k in range(n):
+        if k > 0:
+            l0, l1, l2 = p[k, 0] - p[k - 1, 0], p[k, 1] - p[k - 1, 1], p[k, 2] - p[k - 1, 2]
+            vd0 += wd1 * l2 - wd2 * l1
+            vd1 += wd2 * l0 - wd0 * l2
+            vd2 += wd0 * l1 - wd1 * l0
+        x0, x1, x2 = h[k, 0] * qdd[k], h[k, 1] * qdd[k], h[k, 2] * qdd[k]
+        if L[k, _TYPE] == 0:
+            wd0, wd1, wd2 = wd0 + x0, wd1 + x1, wd2 + x2
+        else:
+            vd0, vd1, vd2 = vd0 + x0, vd1 + x1, vd2 + x2
+        wd0, wd1, wd2 = wd0 + a[k, 0], wd1 + a[k, 1], wd2 + a[k, 2]
+        vd0, vd1, vd2 = vd0 + a[k, 3], vd1 + a[k, 4], vd2 + a[k, 5]
+    t = L[n, _POS:_POS + 3]
+    l = np.empty(3)
+    for i in range(3):
+        l[i] = R[n - 1, i, 0] * t[0] + R[n - 1, i, 1] * t[1] + R[n - 1, i, 2] * t[2]
+    w0, w1, w2 = V[n - 1, 0], V[n - 1, 1], V[n - 1, 2]
+    c0, c1, c2 = w1 * l[2] - w2 * l[1], w2 * l[0] - w0 * l[2], w0 * l[1] - w1 * l[0]
+    out[0], out[1], out[2] = wd0, wd1, wd2
+    out[3] = vd0 + wd1 * l[2] - wd2 * l[1] + w1 * c2 - w2 * c1
+    out[4] = vd1 + wd2 * l[0] - wd0 * l[2] + w2 * c0 - w0 * c2
+    out[5] = vd2 + wd0 * l[1] - wd1 * l[0] + w0 * c1 - w1 * c0
+    return True
+
+
 def tip_acceleration(chain: SerialChain, q, qd, qdd) -> np.ndarray:
-    """The tip's spatial acceleration ``[ω̇; p̈_t] = J θ̈ + J̇ θ̇`` in world axes, without gravity."""
-    ops = operators(chain, q, qd, gravity=np.zeros(3))
-    Vd = ops.Phi @ (ops.H @ as_vector(qdd, chain.dof, "qdd") + ops.a)
-    n = chain.dof
-    Vn = (ops.Phi @ ops.H @ ops.qd)[6 * (n - 1):]
-    w = Vn[:3]
-    l = ops.tip_offset
-    out = ops.phi_t[:, 6 * (n - 1):] @ Vd[6 * (n - 1):]
-    out[3:] += np.cross(w, np.cross(w, l))
+    """The tip's spatial acceleration ``[ω̇; p̈_t] = J θ̈ + J̇ θ̇`` in world axes, without gravity, by one O(n)
+    base-to-tip pass (eq. 3.29 and the derivative of eq. 3.15)."""
+    L = link_table(chain)
+    n = len(L) - 1
+    q, qd, qdd = _asarray(q, _F64, "C"), _asarray(qd, _F64, "C"), _asarray(qdd, _F64, "C")
+    vec = (n,)
+    out = np.empty(6)
+    if q.shape != vec or qd.shape != vec or qdd.shape != vec or not _tip_acceleration(L, q, qd, qdd, out):
+        _reject(n, (q, "q"), (qd, "qd"), (qdd, "qdd"))
     return out
 
 
