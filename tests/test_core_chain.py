@@ -194,3 +194,27 @@ def test_mesh_paths_must_stay_in_the_model_folder(tmp_path, filename, ok):
     else:
         with pytest.raises(so.SoarobotError, match="link 'a' mesh .* outside the model folder|URI scheme"):
             so.SerialChain.from_urdf(path)
+
+
+@pytest.mark.parametrize("edit,match", [
+    (('<limit lower="-2"', '<limit lower="abc"'), "could not be read: ValueError: .*'abc'"),
+    (('effort="50"', 'effort="lots"'), "could not be read: ValueError: .*'lots'"),
+    (("</joint>", '<dynamics damping="abc" friction="0"/></joint>'), "joint 'j1' damping is not a number"),
+    (('<mass value="2.0"/>', '<mass value="two"/>'), "could not be read: ValueError: .*'two'"),
+    (("</joint>", '<dynamics damping="0" friction="x"/></joint>'), "joint 'j1' friction is not a number"),
+])
+def test_attributes_that_are_not_numbers_are_named(tmp_path, edit, match):
+    body = '<link name="base"/>' + link("a") + joint("j1", "base", "a")
+    body = body.replace(*edit)
+    with pytest.raises(so.SoarobotError, match=match):
+        so.SerialChain.from_urdf(write(tmp_path, body))
+
+
+def test_absurd_magnitudes_are_refused():
+    base = random_chain(np.random.default_rng(0), 3)
+    with pytest.raises(so.SoarobotError, match="link 'l2': mass 1e\\+300 kg is beyond"):
+        base.replace(masses=[1.0, 1e300, 1.0])
+    P = base.placements.copy()
+    P[1, 0, 3] = 1e200
+    with pytest.raises(so.SoarobotError, match="placement offset of 'l2' .* beyond the 10000 m"):
+        base.replace(placements=P)

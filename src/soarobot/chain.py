@@ -31,6 +31,11 @@ MAX_URDF_BYTES = 20 * 1024 * 1024
 # matrix is numerically singular and MuJoCo refuses bodies under 1e-15. Real links are far above it (the
 # smallest moment of the arms in the tests is 3e-6).
 MIN_LINK_INERTIA = 1e-12
+# Above these a model is no robot and its dynamics would overflow: lengths (link offsets, centres of mass) in m,
+# link masses in kg, rotational inertias in kg·m². The largest industrial arms are a few metres and tonnes.
+MAX_LENGTH = 1e4
+MAX_MASS = 1e8
+MAX_INERTIA = MAX_MASS * MAX_LENGTH**2
 
 
 def _frozen(a, dtype=np.float64) -> np.ndarray:
@@ -138,6 +143,13 @@ class SerialChain:
                 if not v >= 0:
                     raise SoarobotError(f"joint {jn!r}: {key[:-1] if key.endswith('s') else key} must be ≥ 0, got {v}")
         check_transform(self.tip, f"tip frame {self.tip_name!r}")
+        for key, values in (("placement offset", self.placements[:, :3, 3]), ("centre of mass", self.coms),
+                            ("tip offset", self.tip[None, :3, 3])):
+            far = np.abs(values).max(axis=1)
+            if far.max() > MAX_LENGTH:
+                k = int(np.argmax(far))
+                name = self.tip_name if key == "tip offset" else self.link_names[k + 1]
+                raise SoarobotError(f"{key} of {name!r} is {values[k].tolist()} m, beyond the {MAX_LENGTH:g} m a robot can have")
         for k in range(n):
             check_link_inertia(self.link_names[k + 1], self.masses[k], self.inertias[k], floor=MIN_LINK_INERTIA)
 
@@ -224,9 +236,13 @@ def check_link_inertia(link: str, mass: float, inertia: np.ndarray, floor: float
     also unless the mass and every principal moment are at least ``floor``."""
     if not (np.isfinite(mass) and mass > 0):
         raise SoarobotError(f"link {link!r}: mass must be > 0, got {mass}")
+    if mass > MAX_MASS:
+        raise SoarobotError(f"link {link!r}: mass {mass} kg is beyond the {MAX_MASS:g} kg a robot link can have")
     I = np.asarray(inertia, dtype=np.float64)
     if I.shape != (3, 3) or not np.isfinite(I).all():
         raise SoarobotError(f"link {link!r}: inertia must be a finite 3×3 matrix, got {I.tolist()}")
+    if np.abs(I).max() > MAX_INERTIA:
+        raise SoarobotError(f"link {link!r}: inertia {I.tolist()} is beyond the {MAX_INERTIA:g} kg·m² a robot link can have")
     scale = max(np.abs(I).max(), 1e-300)
     if np.abs(I - I.T).max() > 1e-9 * scale:
         raise SoarobotError(f"link {link!r}: inertia is not symmetric: {I.tolist()}")
@@ -261,10 +277,6 @@ class _Body:
             return m * (d @ d * np.eye(3) - np.outer(d, d))
         self.inertia = self.inertia + shift(self.mass, self.com) + inertia + shift(mass, com)
         self.mass, self.com = total, c
-
-
-def _origin(o) -> np.ndarray:
-    return np.eye(4) if o is None else np.array(o, dtype=np.float64)
 
 
 def read_urdf_safely(path) -> bytes:
@@ -382,17 +394,31 @@ def _chain_from_urdf(path, base_link, tip_link) -> SerialChain:
                                 "(revolute, continuous, prismatic and fixed only)")
     on_path = {j.name for j in path_joints}
 
+    def number(value, what: str, shape=()):
+        """A URDF attribute as float(s): yourdfpy passes through text it could not read as a number."""
+        try:
+            a = np.array(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise SoarobotError(f"URDF {path}: {what} is not a number: {value!r}") from None
+        if a.shape != shape:
+            raise SoarobotError(f"URDF {path}: {what} must have shape {shape}, got {value!r}")
+        return a if shape else float(a)
+
+    def origin(o, what: str) -> np.ndarray:
+        return np.eye(4) if o is None else number(o, f"{what} origin", (4, 4))
+
     def inertial_of(link_name):
         inert = links[link_name].inertial
-        if inert is None or inert.mass is None or inert.mass == 0:
+        mass = 0.0 if inert is None or inert.mass is None else number(inert.mass, f"link {link_name!r} mass")
+        if mass == 0:
             return 0.0, np.zeros(3), np.zeros((3, 3))  # a massless frame link
-        T = _origin(inert.origin)
-        I = np.array(inert.inertia, dtype=np.float64) if inert.inertia is not None else np.zeros((3, 3))
+        T = origin(inert.origin, f"link {link_name!r} inertial")
+        I = number(inert.inertia, f"link {link_name!r} inertia", (3, 3)) if inert.inertia is not None else np.zeros((3, 3))
         try:
-            check_link_inertia(link_name, float(inert.mass), I)
+            check_link_inertia(link_name, mass, I)
         except SoarobotError as e:
             raise SoarobotError(f"URDF {path}: {e}") from None
-        return float(inert.mass), T[:3, 3], T[:3, :3] @ I @ T[:3, :3].T
+        return mass, T[:3, 3], T[:3, :3] @ I @ T[:3, :3].T
 
     welded: list[str] = []
 
@@ -405,7 +431,7 @@ def _chain_from_urdf(path, base_link, tip_link) -> SerialChain:
                 continue
             if movable(j):
                 welded.append(j.name)
-            absorb(body, j.child, T @ _origin(j.origin), skip)
+            absorb(body, j.child, T @ origin(j.origin, f"joint {j.name!r}"), skip)
 
     # Group the path into moving bodies: each movable joint starts a body; fixed joints extend it.
     movers = [j for j in path_joints if movable(j)]
@@ -417,7 +443,7 @@ def _chain_from_urdf(path, base_link, tip_link) -> SerialChain:
     T_acc = np.eye(4)  # placement of the next joint relative to the current body frame
     body_frame_link = base_link
     for j in path_joints:
-        T_acc = T_acc @ _origin(j.origin)
+        T_acc = T_acc @ origin(j.origin, f"joint {j.name!r}")
         if not movable(j):
             continue
         placements.append(T_acc)
@@ -425,7 +451,7 @@ def _chain_from_urdf(path, base_link, tip_link) -> SerialChain:
         names.append(j.name)
         link_names.append(j.child)
         types.append(PRISMATIC if j.type == "prismatic" else REVOLUTE)
-        axis = np.array(j.axis if j.axis is not None else [1.0, 0.0, 0.0], dtype=np.float64)
+        axis = number(j.axis if j.axis is not None else [1.0, 0.0, 0.0], f"joint {j.name!r} axis", (3,))
         nrm = np.linalg.norm(axis)
         if not nrm > 0:
             raise SoarobotError(f"URDF {path}: joint {j.name!r} has a zero axis")
@@ -436,14 +462,17 @@ def _chain_from_urdf(path, base_link, tip_link) -> SerialChain:
         if j.type == "continuous" or lim is None or lim.lower is None or lim.upper is None:
             lo, hi = -np.inf, np.inf
         else:
-            lo, hi = float(lim.lower), float(lim.upper)
+            lo, hi = number(lim.lower, f"joint {j.name!r} lower limit"), number(lim.upper, f"joint {j.name!r} upper limit")
         lower.append(lo)
         upper.append(hi)
-        vel.append(float(lim.velocity) if lim is not None and lim.velocity else np.inf)
-        eff.append(float(lim.effort) if lim is not None and lim.effort else np.inf)
+        # URDF has no "no limit": 0 (or an absent attribute) stands for it
+        velocity = number(lim.velocity, f"joint {j.name!r} velocity limit") if lim is not None and lim.velocity is not None else 0.0
+        effort = number(lim.effort, f"joint {j.name!r} effort limit") if lim is not None and lim.effort is not None else 0.0
+        vel.append(velocity if velocity else np.inf)
+        eff.append(effort if effort else np.inf)
         dyn = j.dynamics
-        damping.append(float(dyn.damping) if dyn is not None and dyn.damping else 0.0)
-        friction.append(float(dyn.friction) if dyn is not None and dyn.friction else 0.0)
+        damping.append(number(dyn.damping, f"joint {j.name!r} damping") if dyn is not None and dyn.damping is not None else 0.0)
+        friction.append(number(dyn.friction, f"joint {j.name!r} friction") if dyn is not None and dyn.friction is not None else 0.0)
         bodies.append(j.child)
     # Tip frame: the fixed joints after the last movable one.
     tip = T_acc
@@ -464,7 +493,7 @@ def _chain_from_urdf(path, base_link, tip_link) -> SerialChain:
         absorb(body, body_link, np.eye(4), on_path)
         T = np.eye(4)
         for fj in path_fixed_after[body_link]:
-            T = T @ _origin(fj.origin)
+            T = T @ origin(fj.origin, f"joint {fj.name!r}")
             absorb(body, fj.child, T, on_path)
         if body.mass <= 0:
             raise SoarobotError(f"URDF {path}: link {body_link!r} has no mass (missing <inertial>, and nothing "
