@@ -7,10 +7,10 @@ from importlib import metadata
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 import soarobot as so
 from soarobot.export import write_urdf
+from soarobot.validate import pinocchio_model
 
 
 def erd_dir() -> Path:
@@ -41,14 +41,9 @@ def erd_path(rel: str) -> str:
 
 
 def pin_model(urdf_path: str, chain: so.SerialChain):
-    """Pinocchio model of the URDF (no root joint), reduced to the chain's joints (others locked at 0),
-    with the chain's armature, and the frame id of the chain's tip."""
-    model = pin.buildModelFromUrdf(urdf_path)
-    lock = [model.getJointId(n) for n in model.names[1:] if n not in chain.joint_names]
-    if lock:
-        model = pin.buildReducedModel(model, lock, pin.neutral(model))
-    assert list(model.names[1:]) == list(chain.joint_names)
-    model.armature = np.array(chain.armature)
+    """Pinocchio model of the URDF reduced to the chain's joints (validate.pinocchio_model), and the frame id
+    of the chain's tip."""
+    model, _ = pinocchio_model(urdf_path, chain)
     return model, model.getFrameId(chain.tip_name)
 
 

@@ -97,19 +97,11 @@ def _rel(a, b) -> float:
 # ---------------------------------------------------------------------------------------------------------
 # the machine
 # ---------------------------------------------------------------------------------------------------------
-def _cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def machine() -> dict:
+    """The run's machine for the benchmark record: the run-folder description plus threads, versions, load."""
     import numba
+
+    from .runs import machine as runs_machine
 
     def version(dist):
         try:
@@ -128,7 +120,7 @@ def machine() -> dict:
 
     affinity = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     return {
-        "cpu": _cpu_model(), "logical_cpus": os.cpu_count(), "cpus_available": affinity,
+        "cpu": runs_machine()["cpu"] or platform.machine(), "logical_cpus": os.cpu_count(), "cpus_available": affinity,
         "numba_threads": numba.config.NUMBA_NUM_THREADS, "platform": platform.platform(),
         "python": platform.python_version(),
         "versions": {d: version(d) for d in ("soarobot", "numpy", "numba", "pin", "mujoco")},
@@ -143,18 +135,14 @@ def machine() -> dict:
 # ---------------------------------------------------------------------------------------------------------
 def pinocchio_model(chain, tmp_dir: str):
     """Pinocchio's model of the chain, read from the URDF we write for it (the same numbers on both sides)."""
-    import pinocchio as pin
-
     from .errors import SoarobotError
     from .export import write_urdf
+    from .validate import pinocchio_model as from_urdf
 
-    path = write_urdf(chain, os.path.join(tmp_dir, f"{chain.name}.urdf"))
-    model = pin.buildModelFromUrdf(path)
-    if model.nq != chain.dof or list(model.names[1:]) != list(chain.joint_names):
-        raise SoarobotError(f"Pinocchio reads {chain.name!r} with nq = {model.nq} and joints "
-                            f"{list(model.names[1:])}; the benchmark needs the chain's {chain.dof} joints, one "
-                            "coordinate each (give continuous joints position limits)")
-    model.armature = np.array(chain.armature)
+    model, _ = from_urdf(write_urdf(chain, os.path.join(tmp_dir, f"{chain.name}.urdf")), chain)
+    if model.nq != chain.dof:
+        raise SoarobotError(f"Pinocchio reads {chain.name!r} with nq = {model.nq}; the benchmark needs one coordinate "
+                            "per joint (give continuous joints position limits)")
     return model
 
 
