@@ -130,6 +130,9 @@ def main(argv=None) -> int:
         print(f"soarobot {args.command}: error: {_one_line(e)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
+        # Objects left half-built by the interrupt (numba compiling a kernel, say) complain from their
+        # destructors at exit; that is noise after a deliberate Ctrl-C, not news for the user.
+        sys.unraisablehook = lambda unraisable: None
         print(f"soarobot {args.command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as e:  # a bug, not bad input: one line here, the traceback with --debug
