@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import sys
 import time
 import warnings
@@ -26,6 +27,11 @@ def _job_spec(config: StudyConfig, s: Scenario, controller: str) -> dict:
     return {"scenario": s.name, "controller": controller, "trajectory": s.trajectory,
             "trajectory_params": s.trajectory_params, "mass_factor": s.mass_factor, "duration": s.duration,
             "controller_params": s.controller_params.get(controller, {}), "run": run}
+
+
+def _ignore_interrupts() -> None:
+    """In a worker: leave Ctrl-C to the main process, which cancels the pending runs; the running ones finish."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def run_job(spec: dict, out_dir: str) -> dict:
@@ -215,7 +221,7 @@ def run_study(config: StudyConfig | None = None, out_dir=None, *, jobs: int | No
         for s, c, spec, folder in todo:
             finish(s.name, c, run_job(spec, folder))
     elif todo:
-        pool = ProcessPoolExecutor(max_workers=jobs)
+        pool = ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_interrupts)
         try:
             futures = {pool.submit(run_job, spec, folder): (s.name, c) for s, c, spec, folder in todo}
             for fut in as_completed(futures):
