@@ -17,6 +17,7 @@ the link masses only (eq. 5.1).
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 
 import numpy as np
 from numba import njit
@@ -197,7 +198,7 @@ def _gain(x, n: int, name: str) -> np.ndarray:
     return a
 
 
-class Controller:
+class Controller(ABC):
     """Base class: the model the controller believes in, its effort limits and the last saturation."""
 
     name = "controller"
@@ -225,10 +226,10 @@ class Controller:
         """The current link-mass estimates (adaptive controllers), else None."""
         return None
 
+    @abstractmethod
     def error_gains(self, q0) -> tuple[np.ndarray, np.ndarray]:
         """(K_p, K_v) per joint of the error dynamics ë + K_v ė + K_p e = 0 this controller imposes when its
         model is exact, near q0 (see :func:`check_loop`)."""
-        raise NotImplementedError
 
     def reset(self, q0, qd0) -> None:
         self.demand[:] = 0.0

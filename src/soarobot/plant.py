@@ -16,6 +16,7 @@ A divergence (a state that is not finite, or a MuJoCo instability warning) raise
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 import os
 
 import numpy as np
@@ -100,7 +101,7 @@ def _steps(control_dt: float, physics_dt: float) -> int:
     return steps
 
 
-class Plant:
+class Plant(ABC):
     """Common parts: the true chain, the time steps, the measurement model and the applied-torque record."""
 
     kind = "plant"
@@ -190,12 +191,13 @@ class Plant:
                                 self.time + self.control_dt)
         self.time += self.control_dt
 
+    @abstractmethod
     def _reset_physics(self) -> None:
-        raise NotImplementedError
+        """Bring the physics to the plant's (q, q̇) and compute q̈ there."""
 
+    @abstractmethod
     def _advance(self) -> bool:
         """One control period; False if the state stopped being finite."""
-        raise NotImplementedError
 
 
 class SoaPlant(Plant):

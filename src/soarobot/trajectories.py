@@ -13,6 +13,7 @@ Hermite polynomials, which match q, q̇ and q̈ at both ends.
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 
 import numpy as np
 
@@ -34,15 +35,15 @@ def _times(times) -> np.ndarray:
     return t
 
 
-class Trajectory:
+class Trajectory(ABC):
     """A desired joint trajectory for ``dof`` joints. Subclasses implement :meth:`sample`."""
 
     dof: int
     name: str = "trajectory"
 
+    @abstractmethod
     def sample(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q_d, q̇_d, q̈_d), each of shape (len(times), dof)."""
-        raise NotImplementedError
 
     def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q_d, q̇_d, q̈_d) at one time."""
@@ -53,9 +54,9 @@ class Trajectory:
         """The desired tip poses (N, 4, 4) if the trajectory is defined in operational space, else None."""
         return None
 
+    @abstractmethod
     def config(self) -> dict:
         """The parameters that rebuild this trajectory, as JSON-ready values."""
-        raise NotImplementedError
 
 
 class JointSine(Trajectory):
