@@ -434,14 +434,11 @@ def _chain_from_urdf(path, base_link, tip_link) -> SerialChain:
             absorb(body, j.child, T @ origin(j.origin, f"joint {j.name!r}"), skip)
 
     # Group the path into moving bodies: each movable joint starts a body; fixed joints extend it.
-    movers = [j for j in path_joints if movable(j)]
-    if not movers:
+    if not any(movable(j) for j in path_joints):
         raise SoarobotError(f"URDF {path}: no movable joint between {base_link!r} and {tip_link!r}")
     placements, names, link_names, types, axes = [], [], [base_link], [], []
     lower, upper, vel, eff, damping, friction = [], [], [], [], [], []
-    bodies = []
     T_acc = np.eye(4)  # placement of the next joint relative to the current body frame
-    body_frame_link = base_link
     for j in path_joints:
         T_acc = T_acc @ origin(j.origin, f"joint {j.name!r}")
         if not movable(j):
@@ -473,22 +470,19 @@ def _chain_from_urdf(path, base_link, tip_link) -> SerialChain:
         dyn = j.dynamics
         damping.append(number(dyn.damping, f"joint {j.name!r} damping") if dyn is not None and dyn.damping is not None else 0.0)
         friction.append(number(dyn.friction, f"joint {j.name!r} friction") if dyn is not None and dyn.friction is not None else 0.0)
-        bodies.append(j.child)
     # Tip frame: the fixed joints after the last movable one.
     tip = T_acc
     # Inertia of each moving body: its link, its fixed descendants on the path up to the next movable joint,
     # and every branch off the path.
     masses, coms, inertias = [], [], []
-    path_fixed_after = {}
-    for idx, j in enumerate(path_joints):
+    path_fixed_after, current = {}, None  # fixed joints before the first movable one belong to the base
+    for j in path_joints:
         if movable(j):
             current = j.child
             path_fixed_after[current] = []
-        else:
-            if movers[0] in path_joints[idx:]:
-                continue  # fixed joint before the first movable joint: part of the base
+        elif current is not None:
             path_fixed_after[current].append(j)
-    for body_link in bodies:
+    for body_link in link_names[1:]:
         body = _Body()
         absorb(body, body_link, np.eye(4), on_path)
         T = np.eye(4)

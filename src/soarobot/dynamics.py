@@ -13,7 +13,6 @@ the torque; both are zero unless set. Coulomb ``friction`` is not part of these 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

@@ -34,7 +34,7 @@ def urdf_string(chain: SerialChain, *, extra_links: str = "") -> str:
     """The chain as a URDF document. Link frames are the joint frames; each inertial sits at the centre
     of mass with the inertia in the link's axes (rpy 0); the tip is a massless link on a fixed joint.
     ``extra_links`` is inserted verbatim inside <robot> (visual geometry, for instance)."""
-    out = [f'<?xml version="1.0"?>', f"<robot name={quoteattr(chain.name)}>",
+    out = ['<?xml version="1.0"?>', f"<robot name={quoteattr(chain.name)}>",
            f"  <link name={quoteattr(chain.link_names[0])}/>"]
     for k in range(chain.dof):
         I = chain.inertias[k]

@@ -63,13 +63,6 @@ def link_table(chain: SerialChain) -> np.ndarray:
 
 
 @njit(cache=True)
-def _cross(a, b, out):
-    out[0] = a[1] * b[2] - a[2] * b[1]
-    out[1] = a[2] * b[0] - a[0] * b[2]
-    out[2] = a[0] * b[1] - a[1] * b[0]
-
-
-@njit(cache=True)
 def _finite(x):
     """Whether every entry of the vector x is finite (checked inside the kernels, where it costs nothing)."""
     for i in range(x.shape[0]):
@@ -269,13 +262,6 @@ def jacobian(chain: SerialChain, q) -> np.ndarray:
     if not _jacobian(L, q, J):
         _reject(n, (q, "q"))
     return J
-
-
-def jacobian_derivative_times_qd(chain: SerialChain, q, qd) -> np.ndarray:
-    """``J̇(q, q̇) q̇``, the tip's spatial bias acceleration ``[ω̇; p̈_t]`` at zero joint acceleration."""
-    from .dynamics import tip_acceleration
-
-    return tip_acceleration(chain, q, qd, np.zeros(chain.dof))
 
 
 # Damped least squares: no damping while the smallest singular value is above SIGMA_MIN; below it the
