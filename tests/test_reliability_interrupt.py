@@ -56,3 +56,32 @@ def test_sigint_mid_study_then_resume(tmp_path, jobs, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert [s["name"] for s in summary["scenarios"]] == [f"s{k}" for k in range(SCENARIOS)]
     assert summary["diverged"] == []
+
+
+def test_an_interrupt_swallowed_by_a_destructor_still_stops_the_study(tmp_path, monkeypatch):
+    """Ctrl-C that lands inside a destructor (numba compiling) is swallowed by Python; the command line has
+    recorded it, and the study stops at the next finished run: exit 130, finished runs kept."""
+    import soarobot.study.runner as runner
+    from soarobot import runs
+
+    toml = tmp_path / "study.toml"
+    toml.write_text(CONFIG)
+    out = tmp_path / "out"
+    real = runner.run_job
+    calls = []
+
+    def job_swallowing_an_interrupt(spec, folder):
+        calls.append(folder)
+        if len(calls) == 2:
+            try:
+                runs.on_interrupt(signal.SIGINT, None)  # what the handler does on Ctrl-C ...
+            except KeyboardInterrupt:
+                pass  # ... and what a destructor does with it
+        return real(spec, folder)
+
+    monkeypatch.setattr(runner, "run_job", job_swallowing_an_interrupt)
+    argv = ["--quiet", "study", "--config", str(toml), "--out", str(out), "--jobs", "1", "--no-figures"]
+    assert main(argv) == 130
+    assert len(calls) == 2 and len(done_files(out)) == 2
+    assert main(argv[:-1] + ["--no-figures", "--resume"]) == 0  # the recorded interrupt was forgotten
+    assert len(done_files(out)) == 2 * SCENARIOS

@@ -10,7 +10,9 @@ with --quiet.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import warnings
 
 from .errors import SoarobotError, SoarobotWarning
@@ -119,6 +121,9 @@ def main(argv=None) -> int:
     if not args.command:
         parser.print_help()
         return EXIT_BAD_INPUT
+    from .runs import clear_interrupt, on_interrupt
+
+    previous = signal.signal(signal.SIGINT, on_interrupt) if threading.current_thread() is threading.main_thread() else None
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always", SoarobotWarning)
@@ -141,6 +146,10 @@ def main(argv=None) -> int:
         print(f"soarobot {args.command}: internal error: {type(e).__name__}: {_one_line(e)} "
               "(rerun with --debug for the traceback)", file=sys.stderr)
         return EXIT_FAILED
+    finally:
+        clear_interrupt()
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
 
 
 def _warning_printer(command: str, fallback):
@@ -164,9 +173,12 @@ def progress_printer(label: str, quiet: bool = False):
     time, or nothing when ``quiet``."""
     import time
 
+    from .runs import raise_if_interrupted
+
     start = time.perf_counter()
 
     def progress(fraction: float) -> None:
+        raise_if_interrupted()
         if not quiet:
             print(f"  {label} {100 * fraction:5.1f} %  ({time.perf_counter() - start:.1f} s)",
                   file=sys.stderr, flush=True)

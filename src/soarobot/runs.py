@@ -52,6 +52,29 @@ PACKAGES = ("soarobot", "numpy", "numba", "llvmlite", "pin", "mujoco", "matplotl
 # ---------------------------------------------------------------------------------------------------------
 # atomic writes
 # ---------------------------------------------------------------------------------------------------------
+# Ctrl-C raises KeyboardInterrupt wherever the interpreter is, also inside a destructor, which swallows it
+# ("Exception ignored in ...": seen when it lands while numba compiles). The command line therefore records
+# the interrupt too, and long jobs call raise_if_interrupted between their steps, so none is lost.
+_interrupted = [False]
+
+
+def on_interrupt(signum, frame) -> None:
+    """SIGINT handler of the command line: remember the interrupt, then raise it as usual."""
+    _interrupted[0] = True
+    raise KeyboardInterrupt
+
+
+def clear_interrupt() -> None:
+    """Forget a recorded interrupt (when the command that saw it has ended)."""
+    _interrupted[0] = False
+
+
+def raise_if_interrupted() -> None:
+    """Raise KeyboardInterrupt if an interrupt arrived that something swallowed."""
+    if _interrupted[0]:
+        raise KeyboardInterrupt
+
+
 @contextlib.contextmanager
 def atomic_open(path, mode: str = "w"):
     """Open a temporary file next to ``path`` for writing; on a clean exit it is flushed to disk and renamed

@@ -11,7 +11,7 @@ import warnings
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from ..errors import SoarobotError
-from ..runs import write_json
+from ..runs import raise_if_interrupted, write_json
 from .scenarios import Scenario, StudyConfig, load_config
 
 DONE = "done.json"  # written last in a run folder: the job it holds finished
@@ -207,6 +207,7 @@ def run_study(config: StudyConfig | None = None, out_dir=None, *, jobs: int | No
     by_name = {s.name: s for s in config.scenarios}
 
     def finish(name: str, c: str, m: dict):
+        raise_if_interrupted()
         metrics[name][c] = m
         progress.done += 1
         s = by_name[name]
