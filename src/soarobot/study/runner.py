@@ -223,13 +223,18 @@ def run_study(config: StudyConfig | None = None, out_dir=None, *, jobs: int | No
             finish(s.name, c, run_job(spec, folder))
     elif todo:
         pool = ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_interrupts)
+        futures = {}
         try:
-            futures = {pool.submit(run_job, spec, folder): (s.name, c) for s, c, spec, folder in todo}
+            for s, c, spec, folder in todo:
+                futures[pool.submit(run_job, spec, folder)] = (s.name, c)
             for fut in as_completed(futures):
                 finish(*futures[fut], fut.result())
         except BaseException:
-            # Ctrl-C or a failed run: start no further run (those running finish and keep their done.json)
-            pool.shutdown(wait=False, cancel_futures=True)
+            # Ctrl-C or a failed run: start no further run; those running (the workers ignore Ctrl-C) finish
+            # and keep their done.json before the process exits
+            for fut in futures:
+                fut.cancel()
+            pool.shutdown(wait=True)
             raise
         pool.shutdown()
     sim_time = time.perf_counter() - progress.start
