@@ -1,10 +1,25 @@
-"""Shared pytest settings. Under CI (CI=true) hypothesis runs derandomized, so that a property test explores the
-same examples on every CI run and a landing is never decided by a new random draw; locally it keeps exploring."""
+"""Shared pytest settings and fixtures. Under CI (CI=true) hypothesis runs derandomized, so that a property test
+explores the same examples on every CI run and a landing is never decided by a new random draw; locally it keeps
+exploring. Fixtures: ``irb``, the shipped IRB 6620, and ``sine``, the default joint sinusoid on it (10 s)."""
 
 import os
 
+import pytest
 from hypothesis import settings
+
+import soarobot as so
+from soarobot.simulation import make_trajectory
 
 settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")
+
+
+@pytest.fixture(scope="module")
+def irb():
+    return so.load_irb6620()
+
+
+@pytest.fixture(scope="module")
+def sine(irb):
+    return make_trajectory("joint-sine", irb, 10.0)

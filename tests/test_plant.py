@@ -7,17 +7,7 @@ import pytest
 import soarobot as so
 from soarobot.control import make_controller
 from soarobot.plant import MujocoPlant, PlantDiverged, SoaPlant
-from soarobot.simulation import make_trajectory, simulate
-
-
-@pytest.fixture(scope="module")
-def irb():
-    return so.load_irb6620()
-
-
-@pytest.fixture(scope="module")
-def sine(irb):
-    return make_trajectory("joint-sine", irb, 10.0)
+from soarobot.simulation import simulate
 
 
 @pytest.mark.parametrize("controller, factor, control_dt, physics_dt", [
@@ -126,3 +116,16 @@ def test_divergence_stops_the_run_with_the_record_so_far(irb, sine, tmp_path, mo
         r = info.value.result
         assert r is not None and r.diverged and 0 < len(r.time) < 2500
         assert np.isfinite(r.q[0]).all()
+
+
+def test_contact_detection_is_off_only_when_no_geoms_can_collide(irb, tmp_path):
+    p = MujocoPlant(irb, so.irb6620_mjcf_path())
+    assert p.contacts is False and p.config()["contacts"] is False
+    assert p.m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    # one geom that could collide (a floor with the default contype and conaffinity): contacts stay on
+    text = so.irb6620_mjcf_path().read_text()
+    text = text.replace("<worldbody>", '<worldbody>\n    <geom name="floor" type="plane" size="5 5 0.1" pos="0 0 -1"/>', 1)
+    path = tmp_path / "with_floor.xml"
+    path.write_text(text)
+    q = MujocoPlant(irb, path)
+    assert q.contacts is True and not q.m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_CONTACT)

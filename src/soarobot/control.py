@@ -187,6 +187,23 @@ def _pdg_step(L, g, G, q, qd, q_d, qd_d, zero, demand):
     return True
 
 
+LAW_CTC, LAW_CRAIG, LAW_SLOTINE_LI, LAW_PDG = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def _law(kind, state, q, qd, qdd, q_d, qd_d, qdd_d, demand):
+    """One period of the built-in law ``kind`` (LAW_*) on the controller's arrays ``state`` (see
+    :meth:`Controller.law_state`): the same step its ``torque`` takes, for the compiled closed loop."""
+    L0, L, g, G, c, phi, W, Mh, v, work, zero = state
+    if kind == LAW_CTC:
+        return _ctc_step(L, g, G, q, qd, q_d, qd_d, qdd_d, v, demand)
+    if kind == LAW_CRAIG:
+        return _craig_step(L0, L, g, G, c, q, qd, qdd, q_d, qd_d, qdd_d, phi, W, Mh, v, demand)
+    if kind == LAW_SLOTINE_LI:
+        return _slotine_li_step(L, g, G, c[2], q, qd, q_d, qd_d, qdd_d, phi, W, work, demand)
+    return _pdg_step(L, g, G, q, qd, q_d, qd_d, zero, demand)
+
+
 # ---------------------------------------------------------------------------------------------------------
 # controllers
 # ---------------------------------------------------------------------------------------------------------
@@ -203,6 +220,7 @@ class Controller(ABC):
 
     name = "controller"
     needs_acceleration = False
+    law = None  # LAW_* of the built-in controllers, whose step the compiled closed loop can take
 
     def __init__(self, model: SerialChain, dt: float = 1e-3, gravity=None):
         if not isinstance(model, SerialChain):
@@ -217,9 +235,19 @@ class Controller(ABC):
         self.demand = np.zeros(n)
         self.tau = np.zeros(n)
         self.saturated = np.zeros(n, dtype=np.bool_)
-        self._L = link_table(model)
-        self._v = np.empty(n)
+        # the arrays of every built-in law (see law_state); each uses its own
+        self._L0 = self._L = link_table(model)
         self._G = np.zeros((5, n))
+        self._c = np.array([0.0, 0.0, self.dt, 0.0])
+        self._phi = np.array(model.masses, dtype=np.float64)
+        self._W, self._Mh = np.empty((n, n)), np.empty((n, n))
+        self._v, self._work, self._zero = np.empty(n), np.empty((3, n)), np.zeros(n)
+
+    def law_state(self) -> tuple:
+        """The arrays the compiled law :func:`_law` works on, this controller's own (not copies):
+        (L₀, L, g, G, c, φ̂, W, M̂, v, work, zero)."""
+        return (self._L0, self._L, self.gravity, self._G, self._c, self._phi, self._W, self._Mh, self._v,
+                self._work, self._zero)
 
     @property
     def phi_hat(self) -> np.ndarray | None:
@@ -259,6 +287,7 @@ class ComputedTorque(Controller):
     """
 
     name = "ctc"
+    law = LAW_CTC
 
     def __init__(self, model: SerialChain, Kp=100.0, Kv=20.0, dt: float = 1e-3, gravity=None):
         super().__init__(model, dt, gravity)
@@ -289,8 +318,6 @@ class _MassAdaptive(Controller):
             k = int(bad[0])
             raise SoarobotError(f"link {model.link_names[k + 1]!r}: m_min {self._G[3, k]} must be below m_max "
                                 f"{self._G[4, k]}")
-        self._phi = np.array(m0, dtype=np.float64)
-        self._W = np.empty((self.n, self.n))
 
     @property
     def phi_hat(self) -> np.ndarray:
@@ -323,6 +350,7 @@ class AdaptiveComputedTorque(_MassAdaptive):
 
     name = "act"
     needs_acceleration = True
+    law = LAW_CRAIG
 
     def __init__(self, model: SerialChain, Kp=100.0, Kv=20.0, gamma=500.0, *, regressor: str = "soa",
                  m_min=None, m_max=None, dt: float = 1e-3, gravity=None):
@@ -334,9 +362,7 @@ class AdaptiveComputedTorque(_MassAdaptive):
         # eq. 5.29: P = ¼ [[(2k_p + k_v) I, I], [I, 2 I]]; only Bᵀ P = [P₂ I, P₃ I] enters the law
         self.P2, self.P3 = 0.25, 0.5
         self._c = np.array([self.P2, self.P3, self.dt, 1.0 if regressor == "thesis" else 0.0])
-        self._L0 = self._L
         self._L = self._L0.copy()
-        self._Mh = np.empty((self.n, self.n))
 
     def error_gains(self, q0):
         return self._G[0].copy(), self._G[1].copy()
@@ -369,13 +395,13 @@ class SlotineLi(_MassAdaptive):
     """
 
     name = "slotine-li"
+    law = LAW_SLOTINE_LI
 
     def __init__(self, model: SerialChain, lam=10.0, KD=None, gamma=500.0, *, m_min=None, m_max=None,
                  dt: float = 1e-3, gravity=None):
         super().__init__(model, gamma, m_min, m_max, dt, gravity)
         self._G[0] = _gain(lam, self.n, "lam")
         self._KD_given = None if KD is None else _gain(KD, self.n, "KD")
-        self._work = np.empty((3, self.n))
 
     @property
     def KD(self) -> np.ndarray:
@@ -414,6 +440,7 @@ class PDGravity(Controller):
     """
 
     name = "pdg"
+    law = LAW_PDG
 
     def __init__(self, model: SerialChain, Kp=None, Kd=None, omega: float = 10.0, dt: float = 1e-3, gravity=None):
         super().__init__(model, dt, gravity)
@@ -421,7 +448,6 @@ class PDGravity(Controller):
             raise SoarobotError(f"omega must be a finite number > 0 rad/s, got {omega}")
         self.omega = float(omega)
         self._given = (None if Kp is None else _gain(Kp, self.n, "Kp"), None if Kd is None else _gain(Kd, self.n, "Kd"))
-        self._zero = np.zeros(self.n)
 
     def _gains(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return (self._given[0] if self._given[0] is not None else self.omega**2 * d,

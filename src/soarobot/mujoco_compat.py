@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+from numba import types
+from numba.experimental.function_type import WrapperAddressProtocol
 
 
 def mujoco_version() -> tuple[int, ...]:
@@ -27,3 +29,72 @@ def dense_mass_matrix(model, data) -> np.ndarray:
     else:
         mujoco.mj_fullM(model, dst, data.qM)
     return dst
+
+
+# ---------------------------------------------------------------------------------------------------------
+# MuJoCo's C functions for compiled code
+# ---------------------------------------------------------------------------------------------------------
+# The compiled closed loop (soarobot.loop) calls mj_step and mj_forward itself, on the model and data the
+# Python bindings allocated: their ``_address`` is the mjModel*/mjData* pointer. The functions come from
+# the library the bindings load (shipped inside the mujoco package), so both act on the same structs. They
+# reach numba as first-class functions whose address is an argument, not a constant of the machine code,
+# so the compiled loop can be cached. Pointers travel as int64, which the 64-bit calling conventions pass
+# exactly like pointers.
+class MjFunction(WrapperAddressProtocol):
+    """A C function of libmujoco as a numba first-class function ``void f(const mjModel*, mjData*)``."""
+
+    def __init__(self, address: int, name: str):
+        self._address, self.name = address, name
+
+    def __wrapper_address__(self) -> int:
+        return self._address
+
+    def signature(self):
+        return types.void(types.int64, types.int64)
+
+    def __repr__(self) -> str:
+        return f"MjFunction({self.name})"
+
+
+def _library_path() -> str | None:
+    import glob
+    import os
+
+    here = os.path.dirname(mujoco.__file__)
+    for pattern in ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll"):
+        found = sorted(glob.glob(os.path.join(here, pattern)))
+        if found:
+            return found[0]
+    return None
+
+
+_C_FUNCTIONS: tuple | None = None
+_C_FUNCTIONS_WHY: str | None = None
+
+
+def c_functions():
+    """(mj_step, mj_forward) for compiled code, or None when they cannot be had here (see
+    :func:`c_functions_unavailable`)."""
+    global _C_FUNCTIONS, _C_FUNCTIONS_WHY
+    if _C_FUNCTIONS is None and _C_FUNCTIONS_WHY is None:
+        import ctypes
+
+        path = _library_path()
+        if ctypes.sizeof(ctypes.c_void_p) != 8:
+            _C_FUNCTIONS_WHY = "not a 64-bit Python"
+        elif path is None:
+            _C_FUNCTIONS_WHY = f"no MuJoCo library found next to {mujoco.__file__}"
+        else:
+            try:
+                lib = ctypes.CDLL(path)
+                _C_FUNCTIONS = tuple(MjFunction(ctypes.cast(getattr(lib, name), ctypes.c_void_p).value, name)
+                                     for name in ("mj_step", "mj_forward"))
+            except (OSError, AttributeError) as e:
+                _C_FUNCTIONS_WHY = f"MuJoCo library {path} could not be used: {e}"
+    return _C_FUNCTIONS
+
+
+def c_functions_unavailable() -> str | None:
+    """Why :func:`c_functions` gives None, or None if it does not."""
+    c_functions()
+    return _C_FUNCTIONS_WHY

@@ -83,6 +83,25 @@ def _soa_advance(L, g, q, qd, tau, h, steps, rk4, qdd, want_qdd):
     return _finite(q) and _finite(qd)
 
 
+MEASURE_NO_QDD, MEASURE_IDEAL, MEASURE_FILTERED = 0, 1, 2
+
+
+@njit(cache=True)
+def _measure(q, qd, qdd, z, sigma, mode, alpha, dt, qm, qdm, qddm, qd_prev):
+    """The measurement model: qm = q + σ_q z₀ and qdm = q̇ + σ_q̇ z₁ (a term only where σ > 0); q̈ by ``mode``:
+    MEASURE_IDEAL, the plant's q̈ + σ_q̈ z₂; MEASURE_FILTERED, q̈_m += α((qdm − qdm_prev)/dt − q̈_m), a
+    first-order low-pass (α = 1 − exp(−2π f_c dt)) of one-period finite differences; MEASURE_NO_QDD, none.
+    z holds the period's standard normal draws, one row per quantity."""
+    for i in range(q.shape[0]):
+        qm[i] = q[i] + sigma[0] * z[0, i] if sigma[0] > 0 else q[i]
+        qdm[i] = qd[i] + sigma[1] * z[1, i] if sigma[1] > 0 else qd[i]
+        if mode == MEASURE_IDEAL:
+            qddm[i] = qdd[i] + sigma[2] * z[2, i] if sigma[2] > 0 else qdd[i]
+        elif mode == MEASURE_FILTERED:
+            qddm[i] += alpha * ((qdm[i] - qd_prev[i]) / dt - qddm[i])
+            qd_prev[i] = qdm[i]
+
+
 @njit(cache=True)
 def _clip(tau, limit, out):
     for i in range(tau.shape[0]):
@@ -134,6 +153,7 @@ class Plant(ABC):
         self.q, self.qd, self.qdd = np.zeros(n), np.zeros(n), np.zeros(n)
         self.applied = np.zeros(n)
         self._qm, self._qdm, self._qddm, self._qd_prev = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+        self._z = np.zeros((3, n))
         self.time = 0.0
 
     def config(self) -> dict:
@@ -163,33 +183,39 @@ class Plant(ABC):
 
     def measure(self, need_acceleration: bool):
         """What the controller sees now: (q, q̇, q̈) buffers, q̈ only filled if ``need_acceleration``."""
-        qm, qdm = self._qm, self._qdm
-        qm[:] = self.q
-        qdm[:] = self.qd
+        mode = self.measure_mode(need_acceleration)
+        z = self._z
+        for row, active in enumerate(self.noise_rows(mode)):
+            if active:
+                z[row] = self._rng.standard_normal(self.n)
+        _measure(self.q, self.qd, self.qdd, z, self.noise, mode, self._alpha, self.control_dt,
+                 self._qm, self._qdm, self._qddm, self._qd_prev)
+        return self._qm, self._qdm, self._qddm
+
+    def measure_mode(self, need_acceleration: bool) -> int:
+        """How :func:`_measure` fills q̈: ``MEASURE_NO_QDD``, ``MEASURE_IDEAL`` or ``MEASURE_FILTERED``."""
+        if not need_acceleration:
+            return MEASURE_NO_QDD
+        return MEASURE_IDEAL if self.acceleration == "ideal" else MEASURE_FILTERED
+
+    def noise_rows(self, mode: int) -> tuple[bool, bool, bool]:
+        """Which of q, q̇, q̈ get a noise draw of n standard normals each period, in the order they are drawn."""
         sq, sqd, sqdd = self.noise
-        if sq > 0:
-            qm += sq * self._rng.standard_normal(self.n)
-        if sqd > 0:
-            qdm += sqd * self._rng.standard_normal(self.n)
-        if need_acceleration:
-            if self.acceleration == "ideal":
-                self._qddm[:] = self.qdd
-                if sqdd > 0:
-                    self._qddm += sqdd * self._rng.standard_normal(self.n)
-            else:
-                self._qddm += self._alpha * ((qdm - self._qd_prev) / self.control_dt - self._qddm)
-                self._qd_prev[:] = qdm
-        return qm, qdm, self._qddm
+        return sq > 0, sqd > 0, mode == MEASURE_IDEAL and sqdd > 0
 
     def step(self, tau) -> None:
         """Hold ``tau`` (clipped at the actuator limits) for one control period; ``applied`` is then the torque
         the actuators exerted."""
         _clip(tau, self.limits, self.applied)
         if not self._advance():
-            raise PlantDiverged(f"{self.kind} plant diverged at t = {self.time + self.control_dt:.4f} s: the state "
-                                f"is not finite (physics_dt {self.physics_dt} s, integrator {self.integrator})",
-                                self.time + self.control_dt)
+            raise self.not_finite()
         self.time += self.control_dt
+
+    def not_finite(self) -> PlantDiverged:
+        """The error for a state that stopped being finite during the period that ends at time + control_dt."""
+        t = self.time + self.control_dt
+        return PlantDiverged(f"{self.kind} plant diverged at t = {t:.4f} s: the state is not finite (physics_dt "
+                             f"{self.physics_dt} s, integrator {self.integrator})", t)
 
     @abstractmethod
     def _reset_physics(self) -> None:
@@ -218,15 +244,21 @@ class SoaPlant(Plant):
 
     def _advance(self) -> bool:
         return _soa_advance(self._L, self.gravity, self.q, self.qd, self.applied, self.physics_dt, self.substeps,
-                     self.integrator == "rk4", self.qdd, self.track_acceleration)
+                            self.integrator == "rk4", self.qdd, self.track_acceleration)
+
+    def compiled_physics(self) -> tuple:
+        """What the compiled closed loop (:mod:`soarobot.loop`) needs to take :meth:`_advance` itself."""
+        return (self._L, self.gravity, self.physics_dt, self.substeps, self.integrator == "rk4",
+                self.track_acceleration)
 
 
 class MujocoPlant(Plant):
     """The MJCF robot in MuJoCo, the true robot. ``chain`` is the SOA description of the same robot: its joint
     names pick the MuJoCo joints and motors (one motor per joint acting on it), and it scores tip poses.
 
-    The physics timestep and integrator are set on the loaded model; the motors' force limits are the
-    MJCF's ``ctrlrange`` (or ``forcerange``). The MJCF's own joint damping, armature and friction loss are
+    The physics timestep and integrator are set on the loaded model, and contact detection is switched off
+    when no two geoms can collide (``contacts`` False); the motors' force limits are the MJCF's
+    ``ctrlrange`` (or ``forcerange``). The MJCF's own joint damping, armature and friction loss are
     part of the plant.
     """
 
@@ -254,6 +286,13 @@ class MujocoPlant(Plant):
         m.opt.integrator = {"rk4": mujoco.mjtIntegrator.mjINT_RK4, "euler": mujoco.mjtIntegrator.mjINT_EULER,
                             "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
                             "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}[self.integrator]
+        # When no pair of geoms can touch (no explicit pairs, and no geom with a contype, or none with a
+        # conaffinity, as in the shipped MJCF whose geoms are visual only), contact detection finds nothing
+        # and only costs time: about 2 µs of a 1 ms RK4 step of the IRB 6620. It is then switched off.
+        self.contacts = bool(m.npair > 0 or getattr(m, "nflex", 0) > 0
+                             or (m.geom_contype.any() and m.geom_conaffinity.any()))
+        if not self.contacts:
+            m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         self.d = mujoco.MjData(m)
         self._mj = mujoco
         qadr, dadr, act = [], [], []
@@ -291,7 +330,7 @@ class MujocoPlant(Plant):
         self._ctrl = np.zeros(m.nu)
 
     def config(self) -> dict:
-        return {**super().config(), "mjcf": self.mjcf}
+        return {**super().config(), "mjcf": self.mjcf, "contacts": self.contacts}
 
     @property
     def true_masses(self) -> np.ndarray:
@@ -309,6 +348,27 @@ class MujocoPlant(Plant):
             if owner[b] >= 0:
                 out[owner[b]] += m.body_mass[b]
         return out
+
+    def unstable(self) -> PlantDiverged | None:
+        """The error for MuJoCo's instability warnings during the period that ends at time + control_dt, if any."""
+        warn = self.d.warning.number
+        for w in self._bad:
+            if warn[w]:
+                # MuJoCo resets its data (and d.time) when it meets a bad state: the run's clock tells when
+                t = self.time + self.control_dt
+                return PlantDiverged(f"MuJoCo reported an unstable simulation at t = {t:.4f} s "
+                                     f"({self._mj.mjtWarning(w).name}; physics_dt {self.physics_dt} s, integrator "
+                                     f"{self.integrator}): reduce the timestep or the gains", t)
+        return None
+
+    def compiled_physics(self) -> tuple:
+        """What the compiled closed loop (:mod:`soarobot.loop`) needs to take :meth:`_advance` itself: the
+        mjModel and mjData addresses, views of the mjData arrays it reads and writes, the index maps."""
+        d = self.d
+        return (self.m._address, d._address, d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_actuator, d.warning.number,
+                np.array(self._bad, dtype=np.int64), self._qadr.astype(np.int64), self._dadr.astype(np.int64),
+                self._act.astype(np.int64), np.ascontiguousarray(self.gear, dtype=np.float64), self.substeps,
+                self.track_acceleration)
 
     def _read(self) -> None:
         d = self.d
@@ -339,14 +399,9 @@ class MujocoPlant(Plant):
             self._ctrl[self._act] = self.applied / self.gear
             d.ctrl[:] = self._ctrl
         self._mj.mj_step(self.m, d, self.substeps)
-        warn = d.warning.number
-        for w in self._bad:
-            if warn[w]:
-                # MuJoCo resets its data (and d.time) when it meets a bad state: the run's clock tells when
-                t = self.time + self.control_dt
-                raise PlantDiverged(f"MuJoCo reported an unstable simulation at t = {t:.4f} s "
-                                    f"({self._mj.mjtWarning(w).name}; physics_dt {self.physics_dt} s, integrator "
-                                    f"{self.integrator}): reduce the timestep or the gains", t)
+        unstable = self.unstable()
+        if unstable is not None:
+            raise unstable
         self._read()
         self.applied[:] = d.qfrc_actuator if self._contiguous else d.qfrc_actuator[self._dadr]
         if self.track_acceleration:

@@ -24,6 +24,8 @@ from .chain import SerialChain
 from .control import Controller, check_loop, check_parameters, make_controller
 from .errors import SoarobotError, SoarobotWarning
 from .kinematics import _POS, _ROT, _poses, link_table
+from .loop import CompiledLoop
+from .loop import unavailable as loop_unavailable
 from .plant import MujocoPlant, Plant, PlantDiverged, SoaPlant
 from .trajectories import JointSine, TipEllipse, Trajectory, check_trajectory, sample_count
 
@@ -198,8 +200,8 @@ def _tip_poses(chain: SerialChain, Q: np.ndarray) -> np.ndarray:
 
 
 def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, duration: float, *, q0=None, qd0=None,
-             check: bool = True, allow_unstable: bool = False, progress=None,
-             config: dict | None = None) -> SimulationResult:
+             check: bool = True, allow_unstable: bool = False, progress=None, config: dict | None = None,
+             loop: str = "auto") -> SimulationResult:
     """Run ``controller`` on ``plant`` tracking ``trajectory`` for ``duration`` seconds.
 
     The robot starts at (q0, q̇0), by default on the trajectory, (q_d(0), q̇_d(0)). The controller's period
@@ -210,6 +212,11 @@ def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, durat
     saturated torques are warned about. Warnings are :class:`SoarobotWarning` and are listed in
     ``config["warnings"]``. ``progress(fraction)`` is called about every 5 %. A divergence raises
     :class:`PlantDiverged` with the record so far as its ``result``.
+
+    ``loop``: "compiled" runs the periods in :mod:`soarobot.loop` (built-in controllers and plants only,
+    refused otherwise), "python" in a Python loop calling ``plant.measure``, ``controller.torque`` and
+    ``plant.step``; both give the same record to the last bit. "auto" (default) takes the compiled loop
+    when it can. ``config["loop"]`` says which ran, and why not the compiled one.
     """
     n = plant.n
     if controller.n != n or trajectory.dof != n:
@@ -219,6 +226,12 @@ def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, durat
     if abs(controller.dt - dt) > 1e-12:
         raise SoarobotError(f"controller period {controller.dt} s differs from the plant's control period {dt} s")
     sample_count(duration, dt)
+    if loop not in LOOPS:
+        raise SoarobotError(f"loop must be one of {list(LOOPS)}, got {loop!r}")
+    why_not = loop_unavailable(controller, plant)
+    if loop == "compiled" and why_not is not None:
+        raise SoarobotError(f"the compiled closed loop cannot run this: {why_not}; use loop='python'")
+    compiled = loop != "python" and why_not is None
     N = int(round(duration / dt))
     if N < 1 or abs(N * dt - duration) > 1e-9 * max(1.0, duration):
         raise SoarobotError(f"duration {duration} s must be a whole number of control periods ({dt} s)")
@@ -228,14 +241,14 @@ def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, durat
     Qd, Qdd_d, Qddd_d = (np.ascontiguousarray(a) for a in trajectory.sample(t))
     q0 = Qd[0] if q0 is None else q0
     qd0 = Qdd_d[0] if qd0 is None else qd0
-    loop = check_loop(controller, q0)
+    loop_check = check_loop(controller, q0)
     notes = []
-    if loop["status"] != "stable":
-        if loop["status"] == "clearly unstable" and not allow_unstable:
-            raise SoarobotError(loop["message"] + "; lower the gains or the control period, or allow it "
+    if loop_check["status"] != "stable":
+        if loop_check["status"] == "clearly unstable" and not allow_unstable:
+            raise SoarobotError(loop_check["message"] + "; lower the gains or the control period, or allow it "
                                 "(allow_unstable=True, --allow-unstable) to watch it diverge")
-        notes.append(loop["message"])
-        warnings.warn(SoarobotWarning(loop["message"]), stacklevel=2)
+        notes.append(loop_check["message"])
+        warnings.warn(SoarobotWarning(loop_check["message"]), stacklevel=2)
     need_qdd = controller.needs_acceleration
     plant.reset(q0, qd0, track_acceleration=need_qdd and plant.acceleration == "ideal")
     controller.reset(plant.q.copy(), plant.qd.copy())
@@ -246,8 +259,18 @@ def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, durat
     Rq, Rqd, Rdem, Rtau, Rapp = rec["q"], rec["qd"], rec["tau_demand"], rec["tau"], rec["tau_applied"]
     every = max(1, N // 20)
     diverged, done = None, N
+    k = 0
     try:
-        for k in range(N):
+        if compiled:  # stretches of `every` periods, with the same progress calls as the loop below
+            fast = CompiledLoop(controller, plant, Qd, Qdd_d, Qddd_d, {
+                "q": Rq, "qd": Rqd, "tau_demand": Rdem, "tau": Rtau, "tau_applied": Rapp, "saturated": sat,
+                "phi_hat": phi})
+            for k0 in range(0, N, every):
+                k1 = min(k0 + every, N)
+                fast.run(k0, k1)
+                if progress is not None and k1 % every == 0:
+                    progress(k1 / N)
+        for k in range(N if compiled else 0, N):
             qm, qdm, qddm = plant.measure(need_qdd)
             tau = controller.torque(qm, qdm, qddm, Qd[k], Qdd_d[k], Qddd_d[k])
             Rq[k] = plant.q
@@ -262,6 +285,7 @@ def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, durat
             if progress is not None and (k + 1) % every == 0:
                 progress((k + 1) / N)
     except PlantDiverged as e:
+        k = getattr(e, "period", k)  # the compiled loop names the period that failed
         diverged, done = str(e), k + 1
         err = e
     sl = slice(0, done)
@@ -277,7 +301,8 @@ def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, durat
     cfg.setdefault("controller", controller.config())
     cfg.setdefault("trajectory", trajectory.config())
     cfg.setdefault("plant", plant.config())
-    cfg["loop_check"] = loop
+    cfg["loop_check"] = loop_check
+    cfg["loop"] = "compiled" if compiled else "python" if loop == "python" else f"python ({why_not})"
     cfg["warnings"] = notes
     target = trajectory.tip_target(t[sl])
     result = SimulationResult(
@@ -303,6 +328,7 @@ SINE_DEFAULTS = {"offset": [0.0, 0.3, -0.3, 0.0, 0.6, 0.0], "amplitude": [0.5, 0
 ELLIPSE_DEFAULTS = {"q_start": [0.0, 0.3, -0.3, 0.0, 0.6, 0.0], "semi_axes": [0.3, 0.2], "period": 4.0,
                     "plane": "yz"}
 TRAJECTORIES = ("joint-sine", "ellipse")
+LOOPS = ("auto", "compiled", "python")
 PLANTS = ("mujoco", "soa")
 
 
@@ -350,11 +376,11 @@ def run_scenario(controller: str = "ctc", trajectory: str = "joint-sine", mass_f
                  control_dt: float = 1e-3, physics_dt: float = 1e-3, integrator: str = "rk4",
                  acceleration: str = "ideal", filter_cutoff: float = 100.0, noise=None, seed: int = 0,
                  controller_params: dict | None = None, trajectory_params: dict | None = None,
-                 allow_unstable: bool = False, progress=None) -> SimulationResult:
+                 allow_unstable: bool = False, progress=None, loop: str = "auto") -> SimulationResult:
     """One named scenario: the true robot ``robot`` on a ``plant`` ("mujoco": its MJCF, "soa": its SOA model),
     a ``controller`` (ctc, act, slotine-li, pdg) whose model is the robot with every link's mass, first moment
     and inertia ×``mass_factor`` (a scalar or one factor per link, SerialChain.scaled), tracking
-    ``trajectory`` (joint-sine, ellipse)."""
+    ``trajectory`` (joint-sine, ellipse). ``loop`` as for :func:`simulate`."""
     from .robots import load_robot
 
     truth = load_robot(robot)
@@ -366,7 +392,8 @@ def run_scenario(controller: str = "ctc", trajectory: str = "joint-sine", mass_f
     traj = make_trajectory(trajectory, truth, duration, **(trajectory_params or {}))
     config = {"robot": robot, "mass_factor": np.asarray(mass_factor, dtype=float).tolist(), "duration": float(duration),
               "controller_name": controller, "trajectory_name": trajectory, "plant_name": plant}
-    return simulate(ctrl, traj, the_plant, duration, allow_unstable=allow_unstable, progress=progress, config=config)
+    return simulate(ctrl, traj, the_plant, duration, allow_unstable=allow_unstable, progress=progress, config=config,
+                    loop=loop)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -422,6 +449,9 @@ def add_arguments(p) -> None:
     p.add_argument("--allow-unstable", action="store_true",
                    help="run even if the gains make the sampled loop clearly unstable at --control-dt "
                         "(refused otherwise; an unstable loop is always warned about)")
+    p.add_argument("--loop", choices=list(LOOPS), default="auto",
+                   help="run the control periods in compiled code (the built-in controllers and plants) or in "
+                        "Python; both give the same record (default: auto, compiled when possible)")
     g = p.add_argument_group("controller parameters (defaults as documented per controller)")
     g.add_argument("--kp", type=float, help="ctc/act: K_p (default 100); pdg: K_p in N·m/rad")
     g.add_argument("--kv", type=float, help="ctc/act: K_v (default 20); pdg: K_d in N·m·s/rad")
@@ -475,7 +505,7 @@ def run(args) -> int:
                               physics_dt=args.physics_dt, integrator=args.integrator,
                               acceleration=args.acceleration, filter_cutoff=args.filter_cutoff, noise=args.noise,
                               seed=args.seed, controller_params=_controller_params(args),
-                              allow_unstable=args.allow_unstable, progress=progress)
+                              allow_unstable=args.allow_unstable, progress=progress, loop=args.loop)
     except PlantDiverged as e:
         if e.result is not None:
             e.result.save(out, force=args.force, csv=args.csv, figures=not args.no_figures)

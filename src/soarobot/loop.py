@@ -1,0 +1,177 @@
+"""The closed loop compiled: many control periods of a built-in controller on a built-in plant in one call.
+
+:func:`soarobot.simulation.simulate` runs its periods here when it can (``loop="auto"``, the default) and
+records which loop ran as ``config["loop"]``. A period here takes the same steps as one pass of the Python
+loop in ``simulate``, in the same order and through the same compiled functions, so both loops give
+bit-identical records (``tests/test_loop.py``); what is saved is the Python interpreter between them, about
+half of a period's time when the physics is cheap.
+
+One period k:
+
+1. measure: :func:`soarobot.plant._measure`, with the period's noise draws taken beforehand from the
+   plant's generator in the order ``Plant.measure`` draws them;
+2. the law, :func:`soarobot.control._law`, and saturation at the controller's limits;
+3. the record of q, q̇, the demand, the torque, the saturation flags and φ̂;
+4. the plant: the torque clipped at the actuators' limits, then one control period of physics: the SOA
+   model (:func:`soarobot.plant._soa_advance`), or MuJoCo's own ``mj_step``, called from here on the
+   bindings' mjModel and mjData (:func:`soarobot.mujoco_compat.c_functions`); then the applied torque.
+
+Controllers and plants of other classes, subclasses included, run in the Python loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .control import CONTROLLERS, Controller, _law, _saturate
+from .errors import SoarobotError
+from .plant import MujocoPlant, Plant, SoaPlant, _clip, _measure, _soa_advance
+
+LAW_FAILED, NOT_FINITE, MUJOCO_UNSTABLE = 1, 2, 3
+
+
+@njit(cache=True)
+def _control_period(k, z, law, cstate, climits, demand, tau, flags, Qd, Qdd_d, Qddd_d, meas, plant_state, rec,
+                    adaptive):
+    """Steps 1–3 of a period; False if the law refused its inputs."""
+    sigma, mode, alpha, dt, qm, qdm, qddm, qd_prev = meas
+    q, qd, qdd, applied, plimits, clock = plant_state
+    Rq, Rqd, Rdem, Rtau, Rsat, Rphi, Rapp = rec
+    _measure(q, qd, qdd, z, sigma, mode, alpha, dt, qm, qdm, qddm, qd_prev)
+    if not _law(law, cstate, qm, qdm, qddm, Qd[k], Qdd_d[k], Qddd_d[k], demand):
+        return False
+    _saturate(demand, climits, tau, flags)
+    phi = cstate[5]
+    for i in range(q.shape[0]):
+        Rq[k, i], Rqd[k, i], Rdem[k, i], Rtau[k, i], Rsat[k, i] = q[i], qd[i], demand[i], tau[i], flags[i]
+        if adaptive:
+            Rphi[k, i] = phi[i]
+    _clip(tau, plimits, applied)
+    return True
+
+
+@njit(cache=True)
+def _finish_period(k, plant_state, rec, dt):
+    applied, clock, Rapp = plant_state[3], plant_state[5], rec[6]
+    for i in range(applied.shape[0]):
+        Rapp[k, i] = applied[i]
+    clock[0] += dt
+
+
+@njit(cache=True)
+def _run_soa(k0, k1, Z, noisy, law, cstate, climits, demand, tau, flags, Qd, Qdd_d, Qddd_d, meas, plant_state,
+             rec, adaptive, physics):
+    """Periods k0 … k1−1 on the SOA plant. Returns (k, status): status 0 when all ran, else the period k that
+    stopped and why (LAW_FAILED, NOT_FINITE)."""
+    L, g, h, steps, rk4, track = physics
+    q, qd, qdd, applied = plant_state[0], plant_state[1], plant_state[2], plant_state[3]
+    for k in range(k0, k1):
+        if not _control_period(k, Z[k - k0] if noisy else Z[0], law, cstate, climits, demand, tau, flags, Qd,
+                               Qdd_d, Qddd_d, meas, plant_state, rec, adaptive):
+            return k, LAW_FAILED
+        if not _soa_advance(L, g, q, qd, applied, h, steps, rk4, qdd, track):
+            return k, NOT_FINITE
+        _finish_period(k, plant_state, rec, meas[3])
+    return k1, 0
+
+
+@njit(cache=True)
+def _run_mujoco(k0, k1, Z, noisy, law, cstate, climits, demand, tau, flags, Qd, Qdd_d, Qddd_d, meas, plant_state,
+                rec, adaptive, mj_step, mj_forward, physics):
+    """Periods k0 … k1−1 on the MuJoCo plant. Returns (k, status) as :func:`_run_soa`, with MUJOCO_UNSTABLE
+    when MuJoCo raised one of its instability warnings."""
+    model, data, qpos, qvel, qacc, ctrl, qfrc, warnings, bad, qadr, dadr, act, gear, steps, track = physics
+    q, qd, qdd, applied = plant_state[0], plant_state[1], plant_state[2], plant_state[3]
+    n = q.shape[0]
+    for k in range(k0, k1):
+        if not _control_period(k, Z[k - k0] if noisy else Z[0], law, cstate, climits, demand, tau, flags, Qd,
+                               Qdd_d, Qddd_d, meas, plant_state, rec, adaptive):
+            return k, LAW_FAILED
+        for i in range(n):
+            ctrl[act[i]] = applied[i] / gear[i]
+        for _ in range(steps):
+            mj_step(model, data)
+        for w in bad:
+            if warnings[w] != 0:
+                return k, MUJOCO_UNSTABLE
+        for i in range(n):
+            q[i], qd[i], applied[i] = qpos[qadr[i]], qvel[dadr[i]], qfrc[dadr[i]]
+        if track:
+            mj_forward(model, data)
+            for i in range(n):
+                qdd[i] = qacc[dadr[i]]
+        _finish_period(k, plant_state, rec, meas[3])
+    return k1, 0
+
+
+def unavailable(controller: Controller, plant: Plant) -> str | None:
+    """Why the compiled loop cannot run ``controller`` on ``plant``, or None if it can."""
+    if type(controller) not in CONTROLLERS.values():
+        return f"controller class {type(controller).__name__} is not one of the built-in ones"
+    if type(plant) not in (SoaPlant, MujocoPlant):
+        return f"plant class {type(plant).__name__} is not one of the built-in ones"
+    if type(plant) is MujocoPlant:
+        from .mujoco_compat import c_functions, c_functions_unavailable
+
+        if c_functions() is None:
+            return f"MuJoCo's C functions are not reachable: {c_functions_unavailable()}"
+    return None
+
+
+class CompiledLoop:
+    """The compiled loop over one run's arrays, set up after ``plant.reset`` and ``controller.reset``; each
+    :meth:`run` call takes a stretch of periods. ``records`` are the record arrays of ``simulate``:
+    q, q̇, demand, torque, applied torque (N×n float), saturation flags (N×n bool), φ̂ (N×n, or None)."""
+
+    def __init__(self, controller: Controller, plant: Plant, Qd, Qdd_d, Qddd_d, records: dict):
+        why = unavailable(controller, plant)
+        if why is not None:
+            raise SoarobotError(f"the compiled closed loop cannot run this: {why}")
+        self.controller, self.plant = controller, plant
+        n = plant.n
+        self.Q = (Qd, Qdd_d, Qddd_d)
+        self.mode = plant.measure_mode(controller.needs_acceleration)
+        self.rows = np.flatnonzero(plant.noise_rows(self.mode))
+        self.meas = (plant.noise, self.mode, plant._alpha, plant.control_dt, plant._qm, plant._qdm, plant._qddm,
+                     plant._qd_prev)
+        self.clock = np.array([plant.time])
+        self.plant_state = (plant.q, plant.qd, plant.qdd, plant.applied, plant.limits, self.clock)
+        self.adaptive = records["phi_hat"] is not None
+        phi = records["phi_hat"] if self.adaptive else np.zeros((0, n))
+        self.rec = (records["q"], records["qd"], records["tau_demand"], records["tau"], records["saturated"], phi,
+                    records["tau_applied"])
+        self.physics = plant.compiled_physics()
+        self.zeros = np.zeros((1, 3, n))
+
+    def run(self, k0: int, k1: int) -> None:
+        """Periods k0 … k1−1. A plant that diverges raises :class:`soarobot.plant.PlantDiverged` carrying the
+        period that failed as ``period``; a law that refuses its inputs raises its own error."""
+        c, p = self.controller, self.plant
+        if len(self.rows):
+            Z = np.zeros((k1 - k0, 3, p.n))
+            Z[:, self.rows] = p._rng.standard_normal((k1 - k0, len(self.rows), p.n))
+        else:
+            Z = self.zeros
+        common = (k0, k1, Z, len(self.rows) > 0, c.law, c.law_state(), c.limits, c.demand, c.tau, c.saturated,
+                  *self.Q, self.meas, self.plant_state, self.rec, self.adaptive)
+        if type(p) is SoaPlant:
+            k, status = _run_soa(*common, self.physics)
+        else:
+            from .mujoco_compat import c_functions
+
+            k, status = _run_mujoco(*common, *c_functions(), self.physics)
+        p.time = float(self.clock[0])
+        if status == LAW_FAILED:
+            Qd, Qdd_d, Qddd_d = self.Q
+            # the law's own error message, from the same step on the same (refused) inputs
+            c.torque(p._qm, p._qdm, p._qddm, Qd[k], Qdd_d[k], Qddd_d[k])
+            raise SoarobotError(f"{c.name} controller refused its inputs at period {k}")
+        if status == NOT_FINITE:
+            err = p.not_finite()
+        elif status == MUJOCO_UNSTABLE:
+            err = p.unstable()
+        else:
+            return
+        err.period = k
+        raise err

@@ -1,0 +1,148 @@
+"""The compiled closed loop (soarobot.loop) against the Python loop of simulate: the same record to the last bit."""
+
+import re
+
+import mujoco
+import numpy as np
+import pytest
+
+import soarobot as so
+from soarobot.control import ComputedTorque, make_controller
+from soarobot.plant import MujocoPlant, PlantDiverged, SoaPlant
+from soarobot.simulation import RESULT_ARRAYS, simulate
+from soarobot.trajectories import JointSine
+
+
+def _plant(kind, chain, **kw):
+    return MujocoPlant(chain, so.irb6620_mjcf_path(), **kw) if kind == "mujoco" else SoaPlant(chain, **kw)
+
+
+def _both(make_controller_, make_plant, trajectory, duration, **kw):
+    """Run the same setup in both loops; return the two results and the two (plant, controller) pairs."""
+    out = []
+    for loop in ("python", "compiled"):
+        c, p = make_controller_(), make_plant()
+        out.append((simulate(c, trajectory, p, duration, loop=loop, **kw), p, c))
+    return out
+
+
+def _assert_same(a, b):
+    for k in RESULT_ARRAYS:
+        x, y = getattr(a, k), getattr(b, k)
+        assert (x is None and y is None) or np.array_equal(x, y, equal_nan=True), k
+
+
+MEASUREMENTS = {"ideal": {}, "noisy": {"noise": (1e-5, 1e-4, 1e-2), "seed": 4},
+                "filtered": {"acceleration": "filtered", "noise": (2e-6, 3e-5, 0.0), "seed": 1}}
+
+
+@pytest.mark.parametrize("plant", ["soa", "mujoco"])
+@pytest.mark.parametrize("controller", ["ctc", "act", "slotine-li", "pdg"])
+@pytest.mark.parametrize("measurement", list(MEASUREMENTS))
+def test_compiled_loop_gives_the_python_loops_record(irb, sine, plant, controller, measurement):
+    (a, pa, ca), (b, pb, cb) = _both(lambda: make_controller(controller, irb.scaled(1.5)),
+                                     lambda: _plant(plant, irb, **MEASUREMENTS[measurement]), sine, 1.0)
+    assert a.config["loop"] == "python" and b.config["loop"] == "compiled"
+    assert a.metrics["rms"] > 1e-5  # the model is wrong: a real error to track
+    _assert_same(a, b)
+    # the plant and the controller are left in the same state too
+    assert pa.time == pb.time and np.array_equal(pa.q, pb.q) and np.array_equal(pa.qdd, pb.qdd)
+    assert pa._rng.standard_normal() == pb._rng.standard_normal()
+    assert np.array_equal(ca.demand, cb.demand) and np.array_equal(ca.law_state()[5], cb.law_state()[5])
+
+
+def test_compiled_loop_with_substeps_euler_and_the_thesis_regressor(irb, sine):
+    for plant in ("soa", "mujoco"):
+        (a, *_), (b, *_) = _both(lambda: make_controller("act", irb.scaled(2.0), dt=4e-3, regressor="thesis"),
+                                 lambda: _plant(plant, irb, control_dt=4e-3, physics_dt=1e-3, integrator="euler"),
+                                 sine, 2.0)
+        assert len(a.time) == 500
+        _assert_same(a, b)
+
+
+def test_compiled_loop_maps_joints_and_gears_of_a_reordered_mjcf(irb, sine, tmp_path):
+    """An MJCF whose first joint and motor are not the robot's, and whose motors have gear 2: the index maps
+    and the gear division of the MuJoCo plant are taken by the compiled loop as by the Python one."""
+    text = so.irb6620_mjcf_path().read_text()
+    text = text.replace("<worldbody>", '<worldbody>\n    <body name="cart" pos="3 0 0"><joint name="cart" type="slide" '
+                        'axis="1 0 0"/><inertial pos="0 0 0" mass="5" diaginertia="1 1 1"/></body>', 1)
+    text = text.replace("<actuator>", '<actuator>\n    <motor name="cart" joint="cart" gear="1" ctrlrange="-1 1"/>', 1)
+    for lo, hi in re.findall(r'gear="1" ctrlrange="(-[\d.]+) ([\d.]+)"', text):
+        text = text.replace(f'gear="1" ctrlrange="{lo} {hi}"', f'gear="2" ctrlrange="{float(lo) / 2} {float(hi) / 2}"')
+    path = tmp_path / "irb6620_cart.xml"
+    path.write_text(text)
+    make = lambda: MujocoPlant(irb, path)  # noqa: E731
+    p = make()
+    assert not p._contiguous and np.array_equal(p.gear, np.full(6, 2.0)) and np.allclose(p.limits, irb.effort_limits)
+    (a, *_), (b, *_) = _both(lambda: make_controller("slotine-li", irb.scaled(0.5)), make, sine, 1.0)
+    _assert_same(a, b)
+    ref = simulate(make_controller("slotine-li", irb.scaled(0.5)), sine, SoaPlant(irb), 1.0)
+    assert np.abs(b.q - ref.q).max() < 1e-9  # and it is still the same robot
+
+
+def test_compiled_loop_stops_a_diverging_run_where_the_python_loop_does(irb, sine, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its warning to MUJOCO_LOG.TXT in the working folder
+    unlimited = irb.replace(effort_limits=np.full(6, np.inf))
+
+    def mujoco_plant():
+        model = mujoco.MjModel.from_xml_path(str(so.irb6620_mjcf_path()))
+        model.actuator_ctrllimited[:] = 0
+        return MujocoPlant(unlimited, model=model, control_dt=4e-3, physics_dt=4e-3)
+
+    for make_plant in (mujoco_plant, lambda: SoaPlant(unlimited, control_dt=4e-3, physics_dt=4e-3)):
+        errors = []
+        for loop in ("python", "compiled"):
+            c = make_controller("ctc", unlimited, Kp=1e7, Kv=2e3, dt=4e-3)
+            with pytest.warns(so.SoarobotWarning), pytest.raises(PlantDiverged) as info:
+                simulate(c, sine, make_plant(), 10.0, q0=sine.evaluate(0.0)[0] + 0.01, allow_unstable=True, loop=loop)
+            errors.append(info.value)
+        a, b = errors
+        assert str(a) == str(b) and a.time == b.time
+        assert 0 < len(a.result.time) < 2500
+        _assert_same(a.result, b.result)
+
+
+class _NanAfter(JointSine):
+    """A sinusoid whose reference stops being finite after t = 0.3 s."""
+
+    def sample(self, times):
+        q, qd, qdd = super().sample(times)
+        qdd[np.asarray(times) > 0.3] = np.nan
+        return q, qd, qdd
+
+
+def test_compiled_loop_raises_the_laws_own_error(irb, sine):
+    bad = _NanAfter(sine.offset, sine.amplitude, sine.frequency)
+    messages = []
+    for loop in ("python", "compiled"):
+        with pytest.raises(so.SoarobotError) as info:
+            simulate(make_controller("ctc", irb), bad, SoaPlant(irb), 1.0, check=False, loop=loop)
+        messages.append(str(info.value))
+    assert messages[0] == messages[1] and "not finite" in messages[0]
+
+
+class _MyComputedTorque(ComputedTorque):
+    """A user's subclass: its own torque must be what runs."""
+
+    def torque(self, q, qd, qdd, q_d, qd_d, qdd_d):
+        return 0.5 * super().torque(q, qd, qdd, q_d, qd_d, qdd_d)
+
+
+def test_subclasses_run_in_the_python_loop(irb, sine):
+    c = _MyComputedTorque(irb)
+    with pytest.raises(so.SoarobotError, match="_MyComputedTorque is not one of the built-in"):
+        simulate(c, sine, SoaPlant(irb), 0.1, loop="compiled")
+    r = simulate(c, sine, SoaPlant(irb), 0.5)
+    assert r.config["loop"].startswith("python (controller class _MyComputedTorque")
+    plain = simulate(ComputedTorque(irb), sine, SoaPlant(irb), 0.5)
+    assert np.abs(r.tau[1:] - plain.tau[1:]).max() > 1.0  # the halved torque did run
+    with pytest.raises(so.SoarobotError, match="loop must be one of"):
+        simulate(ComputedTorque(irb), sine, SoaPlant(irb), 0.1, loop="fast")
+
+
+def test_progress_is_reported_alike(irb, sine):
+    calls = {}
+    for loop in ("python", "compiled"):
+        seen = calls[loop] = []
+        simulate(make_controller("ctc", irb), sine, SoaPlant(irb), 0.503, progress=seen.append, loop=loop)
+    assert calls["python"] == calls["compiled"] and len(calls["python"]) == 20 and calls["python"][-1] < 1.0
