@@ -256,13 +256,15 @@ class RunWriter:
         return p
 
     def write_arrays(self, rel, arrays: dict, csv: bool = False) -> Path:
-        """``arrays`` (name -> array, first axis = sample) as compressed ``.npz``; with ``csv`` also a CSV of
-        the same name with one row per sample (see :func:`arrays_to_csv`)."""
+        """``arrays`` (name -> array, first axis = sample) as ``.npz``; with ``csv`` also a CSV of the same name
+        with one row per sample (see :func:`arrays_to_csv`). Uncompressed: a run's time series are doubles
+        that deflate by only a quarter, at ten times the cost of writing them (0.17 s against 0.016 s for
+        10 s at 1 kHz)."""
         import numpy as np
 
         p = self.file(rel)
         with atomic_open(p, "wb") as f:
-            np.savez_compressed(f, **arrays)
+            np.savez(f, **arrays)
         if csv:
             self.write_text(Path(rel).with_suffix(".csv"), arrays_to_csv(arrays))
         return p
