@@ -34,3 +34,13 @@ def test_scaling_chain_matches_pinocchio_and_fit(tmp_path):
     ns = np.array([6, 12, 25, 50, 100, 200])
     assert abs(bench._exponent(ns, 3.0 * ns**1.5, 0) - 1.5) < 1e-12
     assert abs(bench._exponent(ns, 2.0 + ns, bench.FIT_FROM_N) - 1.0) < 0.05
+
+
+def test_closed_loop_bench_puts_the_physics_under_the_whole_period():
+    rows = bench.closed_loop(0.2, 1, cases=(("ctc", "soa", "rk4", "compiled"), ("act", "mujoco", "rk4", "compiled"),
+                                            ("ctc", "mujoco", "euler", "python")))
+    for row in rows:
+        assert row["steps"] == 200
+        assert 0 < row["physics_us_per_step"] < row["us_per_step"]
+    # RK4 evaluates the dynamics four times per step, Euler once
+    assert rows[1]["physics_us_per_step"] > 2 * rows[2]["physics_us_per_step"]

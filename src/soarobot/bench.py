@@ -11,7 +11,9 @@ Sections (each prints both sides and the ratio SOA/Pinocchio; below 1 SOA is fas
   the dense operator form of the thesis (:func:`soarobot.dynamics.operators`) beside the recursions;
 - controller step: one control period of computed torque and Craig's adaptive computed torque
   (:mod:`soarobot.control`) against the same laws written with Pinocchio calls, and Slotine–Li;
-- closed loop: the wall time of a whole scenario at 1 kHz (:func:`soarobot.simulation.run_scenario`);
+- closed loop: the wall time of a whole scenario at 1 kHz (:func:`soarobot.simulation.run_scenario`), the
+  loop compiled or in Python, on the MuJoCo plant (RK4, Euler, implicitfast) and the SOA plant, beside the
+  plant's physics alone;
 - start-up: a fresh process with an empty numba cache (compilation), one with the cache filled, and the
   steady-state cost of the same calls.
 
@@ -34,6 +36,9 @@ import timeit
 from importlib import metadata
 
 import numpy as np
+from numba import njit
+
+from .plant import _soa_advance
 
 EXAMPLES = """examples:
   soarobot bench --quick                       # about 15 s
@@ -306,21 +311,75 @@ def controller_step(chain, model, repeat: int) -> list[dict]:
     return rows
 
 
-def closed_loop(duration: float, repeat: int) -> list[dict]:
-    """Wall time of a whole closed-loop scenario at 1 kHz on the IRB 6620 (masses ×1.5 in the model), whatever
-    the robot of the other sections: the scenarios are defined for it."""
-    from .simulation import run_scenario
+CLOSED_LOOP_CASES = (  # (controller, plant, integrator, loop)
+    ("ctc", "mujoco", "rk4", "compiled"), ("ctc", "mujoco", "rk4", "python"), ("act", "mujoco", "rk4", "compiled"),
+    ("slotine-li", "mujoco", "rk4", "compiled"), ("ctc", "mujoco", "euler", "compiled"),
+    ("ctc", "mujoco", "implicitfast", "compiled"), ("act", "mujoco", "implicitfast", "compiled"),
+    ("ctc", "soa", "rk4", "compiled"), ("ctc", "soa", "rk4", "python"), ("act", "soa", "rk4", "compiled"),
+    ("slotine-li", "soa", "rk4", "compiled"))
 
+
+@njit(cache=True)
+def _mujoco_physics_loop(mj_step, model, data, Q, QD, TAU, qpos, qvel, ctrl):
+    for k in range(Q.shape[0]):
+        for i in range(Q.shape[1]):
+            qpos[i], qvel[i], ctrl[i] = Q[k, i], QD[k, i], TAU[k, i]
+        mj_step(model, data)
+
+
+@njit(cache=True)
+def _soa_physics_loop(L, g, Q, QD, TAU, h, rk4, q, qd, qdd):
+    for k in range(Q.shape[0]):
+        for i in range(Q.shape[1]):
+            q[i], qd[i] = Q[k, i], QD[k, i]
+        _soa_advance(L, g, q, qd, TAU[k], h, 1, rk4, qdd, False)
+
+
+def physics_alone(result, plant) -> float:
+    """Seconds per period of the plant's physics alone (MuJoCo's mj_step, or the SOA plant's integration),
+    replayed at the states and torques the run recorded, in a compiled loop: the floor under a period."""
+    Q, QD, TAU = (np.ascontiguousarray(a) for a in (result.q, result.qd, result.tau_applied))
+
+    def replay():
+        if plant.kind == "mujoco":
+            from .mujoco_compat import c_functions
+
+            d = plant.d
+            _mujoco_physics_loop(c_functions()[0], plant.m._address, d._address, Q, QD, TAU, d.qpos, d.qvel,
+                                       d.ctrl)
+        else:
+            n = plant.n
+            _soa_physics_loop(plant._L, plant.gravity, Q, QD, TAU, plant.physics_dt,
+                                    plant.integrator == "rk4", np.empty(n), np.empty(n), np.empty(n))
+
+    replay()
+    return min(timeit.repeat(replay, number=1, repeat=3)) / len(Q)
+
+
+def closed_loop(duration: float, repeat: int, cases=CLOSED_LOOP_CASES) -> list[dict]:
+    """Wall time of whole closed-loop scenarios at 1 kHz on the IRB 6620 (joint sine, model masses ×1.5),
+    whatever the robot of the other sections: the scenarios are defined for it. Each case is a
+    :func:`soarobot.simulation.run_scenario` call from the robot's files to the record, the loop compiled or
+    in Python; beside it the plant's physics alone (:func:`physics_alone`)."""
+    from .robots import load_robot
+    from .simulation import make_plant, run_scenario
+
+    truth = load_robot("irb6620")
     rows = []
-    for controller, plant in (("ctc", "mujoco"), ("act", "mujoco"), ("slotine-li", "mujoco"), ("ctc", "soa")):
-        best = float("inf")
+    for controller, plant, integrator, loop in cases:
+        # a short run first loads (or compiles) the compiled code, which the timed runs should not pay
+        run_scenario(controller, "joint-sine", 1.5, 0.05, plant=plant, integrator=integrator, loop=loop)
+        best, result = float("inf"), None
         for _ in range(repeat):
             t = time.perf_counter()
-            run_scenario(controller, "joint-sine", 1.5, duration, plant=plant)
+            result = run_scenario(controller, "joint-sine", 1.5, duration, plant=plant, integrator=integrator,
+                                  loop=loop)
             best = min(best, time.perf_counter() - t)
-        rows.append({"controller": controller, "plant": plant, "duration_s": duration,
-                     "steps": int(round(duration * 1e3)), "wall_s": best, "real_time_factor": duration / best,
-                     "us_per_step": best / duration * 1e3})
+        physics = physics_alone(result, make_plant(plant, truth, integrator=integrator))
+        steps = len(result.time)
+        rows.append({"controller": controller, "plant": plant, "integrator": integrator, "loop": loop,
+                     "duration_s": duration, "steps": steps, "wall_s": best, "real_time_factor": duration / best,
+                     "us_per_step": best / steps * 1e6, "physics_us_per_step": physics * 1e6})
     return rows
 
 
@@ -398,7 +457,12 @@ _STARTUP_SCRIPT = textwrap.dedent("""
         t = time.perf_counter(); f(); first[name] = time.perf_counter() - t
     for name, f in calls.items():
         later[name] = min(timeit.repeat(f, number=200, repeat=5)) / 200
-    print(json.dumps({"import_s": t_import, "first_call_s": first, "later_call_s": later}))
+    from soarobot.simulation import run_scenario
+    runs = {}
+    for plant in ("soa", "mujoco"):  # the compiled closed loop, on the IRB 6620 as in the closed-loop section
+        t = time.perf_counter(); run_scenario("ctc", duration=0.1, plant=plant); t1 = time.perf_counter() - t
+        t = time.perf_counter(); run_scenario("ctc", duration=0.1, plant=plant); runs[plant] = [t1, time.perf_counter() - t]
+    print(json.dumps({"import_s": t_import, "first_call_s": first, "later_call_s": later, "closed_loop_s": runs}))
 """)
 
 
@@ -460,12 +524,14 @@ def _print_report(r: dict) -> None:
             ratio = f"{row['ratio']:6.2f}" if row["ratio"] is not None else f"{'—':>6s}"
             print(f"  {row['controller']:26s} {row['soa_us']:8.2f} {pin_us} {ratio}")
     if r.get("closed_loop"):
-        print("\nclosed loop on the IRB 6620, joint-sine trajectory at 1 kHz, model masses ×1.5 (wall time, best of "
-              "runs):")
+        print("\nclosed loop on the IRB 6620, joint-sine trajectory at 1 kHz, model masses ×1.5: wall time of the "
+              "whole run, best of runs; physics: the plant's own steps alone:")
+        print(f"  {'controller':11s} {'plant':7s} {'integrator':12s} {'loop':9s} {'wall s':>7s} {'× real time':>11s} "
+              f"{'µs/step':>8s} {'physics µs':>10s}")
         for row in r["closed_loop"]:
-            print(f"  {row['controller']:11s} on {row['plant']:6s}: {row['duration_s']:.0f} s simulated in "
-                  f"{row['wall_s']:.3f} s = {row['real_time_factor']:.0f}× real time "
-                  f"({row['us_per_step']:.1f} µs/step)")
+            print(f"  {row['controller']:11s} {row['plant']:7s} {row['integrator']:12s} {row['loop']:9s} "
+                  f"{row['wall_s']:7.3f} {row['real_time_factor']:10.0f}× {row['us_per_step']:8.1f} "
+                  f"{row['physics_us_per_step']:10.1f}")
     if r.get("startup"):
         st = r["startup"]
         print("\nstart-up (fresh process; seconds):")
@@ -478,6 +544,10 @@ def _print_report(r: dict) -> None:
         total = sum(st["cold_cache"]["first_call_s"].values())
         print(f"  all six first calls: {total:.1f} s with an empty cache, "
               f"{sum(st['warm_cache']['first_call_s'].values()):.2f} s with the cache filled")
+        for plant, label in (("soa", "SOA"), ("mujoco", "MuJoCo")):
+            cold, warm = st["cold_cache"]["closed_loop_s"][plant], st["warm_cache"]["closed_loop_s"][plant]
+            print(f"  first 0.1 s closed-loop run (ctc, {label} plant): {cold[0]:.2f} s with an empty cache, "
+                  f"{warm[0]:.2f} s with the cache filled; the second run {warm[1] * 1e3:.1f} ms")
 
 
 def plot(r: dict, path: str) -> None:
