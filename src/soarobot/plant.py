@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from .chain import SerialChain
-from .dynamics import GRAVITY, _aba, _aba_in
+from .dynamics import GRAVITY, _aba
 from .errors import SoarobotError, as_vector
 from .kinematics import _finite, link_table
 
@@ -46,42 +46,40 @@ class PlantDiverged(SoarobotError):
 def _soa_advance(L, g, q, qd, tau, h, steps, rk4, qdd, want_qdd):
     """``steps`` physics steps of length h with constant τ: classical RK4 on (q, q̇), or semi-implicit Euler
     (q̇ += h q̈, then q += h q̇, as MuJoCo's Euler). With ``want_qdd``, q̈ at the final state. False when the
-    state stops being finite. One forward-dynamics workspace serves every evaluation."""
+    state stops being finite."""
     n = q.shape[0]
     k1, k2, k3, k4 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     qa, v2, v3, v4 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    RJ, phc, VaGb, nu = np.empty((2, n, 3, 3)), np.empty((3, n, 3)), np.empty((4, n, 6)), np.empty(n)
-    PP, vec = np.empty((2, 6, 6)), np.empty((3, 6))
     for _ in range(steps):
         if rk4:
-            if not _aba_in(L, q, qd, tau, g, k1, RJ, phc, VaGb, nu, PP, vec):
+            if not _aba(L, q, qd, tau, g, k1):
                 return False
             for i in range(n):
                 qa[i] = q[i] + 0.5 * h * qd[i]
                 v2[i] = qd[i] + 0.5 * h * k1[i]
-            if not _aba_in(L, qa, v2, tau, g, k2, RJ, phc, VaGb, nu, PP, vec):
+            if not _aba(L, qa, v2, tau, g, k2):
                 return False
             for i in range(n):
                 qa[i] = q[i] + 0.5 * h * v2[i]
                 v3[i] = qd[i] + 0.5 * h * k2[i]
-            if not _aba_in(L, qa, v3, tau, g, k3, RJ, phc, VaGb, nu, PP, vec):
+            if not _aba(L, qa, v3, tau, g, k3):
                 return False
             for i in range(n):
                 qa[i] = q[i] + h * v3[i]
                 v4[i] = qd[i] + h * k3[i]
-            if not _aba_in(L, qa, v4, tau, g, k4, RJ, phc, VaGb, nu, PP, vec):
+            if not _aba(L, qa, v4, tau, g, k4):
                 return False
             for i in range(n):
                 q[i] += h / 6.0 * (qd[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
                 qd[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         else:
-            if not _aba_in(L, q, qd, tau, g, k1, RJ, phc, VaGb, nu, PP, vec):
+            if not _aba(L, q, qd, tau, g, k1):
                 return False
             for i in range(n):
                 qd[i] += h * k1[i]
                 q[i] += h * qd[i]
     if want_qdd:
-        return _aba_in(L, q, qd, tau, g, qdd, RJ, phc, VaGb, nu, PP, vec)
+        return _aba(L, q, qd, tau, g, qdd)
     return _finite(q) and _finite(qd)
 
 
