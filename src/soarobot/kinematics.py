@@ -16,7 +16,7 @@ from numba import njit
 
 from .chain import SerialChain
 from .errors import SoarobotError, as_vector
-from .spatial import log3
+from .spatial import _log3, check_rotation, log3
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -165,6 +165,170 @@ def _jacobian(L, q, J):
     return True
 
 
+@njit(cache=True)
+def _tip_pose(L, R, p, Rt, pt):
+    """The tip frame's world rotation Rt and origin pt from the link poses of :func:`_poses`: the last link's
+    pose times the tip frame (the table's last row)."""
+    n = L.shape[0] - 1
+    for i in range(3):
+        for j in range(3):
+            Rt[i, j] = R[n - 1, i, 0] * L[n, _ROT + j] + R[n - 1, i, 1] * L[n, _ROT + 3 + j] \
+                + R[n - 1, i, 2] * L[n, _ROT + 6 + j]
+        pt[i] = p[n - 1, i] + R[n - 1, i, 0] * L[n, _POS] + R[n - 1, i, 1] * L[n, _POS + 1] \
+            + R[n - 1, i, 2] * L[n, _POS + 2]
+
+
+@njit(cache=True)
+def _symmetric_eigen(A, m, U, lam):
+    """Eigen-decomposition of the symmetric m×m block of A (overwritten) by cyclic Jacobi rotations:
+    A = U diag(lam) Uᵀ. Each rotation zeroes one off-diagonal pair; the sweeps stop when the off-diagonal
+    part is below 1e-15 of the whole (Frobenius norms), which for the small Gram matrices of the damped
+    least squares (m ≤ 6) takes four to six sweeps."""
+    for i in range(m):
+        for j in range(m):
+            U[i, j] = 1.0 if i == j else 0.0
+    for _ in range(30):
+        off, total = 0.0, 0.0
+        for i in range(m):
+            for j in range(m):
+                total += A[i, j] * A[i, j]
+                if i != j:
+                    off += A[i, j] * A[i, j]
+        if off <= 1e-30 * total:
+            break
+        for a in range(m - 1):
+            for b in range(a + 1, m):
+                if A[a, b] == 0.0:
+                    continue
+                theta = (A[b, b] - A[a, a]) / (2.0 * A[a, b])
+                t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(m):
+                    x, y = A[k, a], A[k, b]
+                    A[k, a], A[k, b] = c * x - s * y, s * x + c * y
+                for k in range(m):
+                    x, y = A[a, k], A[b, k]
+                    A[a, k], A[b, k] = c * x - s * y, s * x + c * y
+                A[a, b] = A[b, a] = 0.0
+                for k in range(m):
+                    x, y = U[k, a], U[k, b]
+                    U[k, a], U[k, b] = c * x - s * y, s * x + c * y
+    for i in range(m):
+        lam[i] = A[i, i]
+
+
+@njit(cache=True)
+def _smallest_singular_value(J):
+    """σ_min of J, from the eigenvalues of its smaller Gram matrix."""
+    m, n = J.shape
+    k = min(m, n)
+    A, U, lam = np.empty((k, k)), np.empty((k, k)), np.empty(k)
+    for i in range(k):
+        for j in range(k):
+            x = 0.0
+            if m <= n:
+                for l in range(n):
+                    x += J[i, l] * J[j, l]
+            else:
+                for l in range(m):
+                    x += J[l, i] * J[l, j]
+            A[i, j] = x
+    _symmetric_eigen(A, k, U, lam)
+    return math.sqrt(max(lam.min(), 0.0))
+
+
+@njit(cache=True)
+def _damped_solve(J, r0, e, sigma_min, damping_max, dq):
+    """dq = J⁺ e for the rows r0… of J and e, with J⁺ the damped pseudo-inverse of :func:`damped_pinv`,
+    from the eigen-decomposition of the smaller Gram matrix (J Jᵀ or JᵀJ): its eigenvalues are the squared
+    singular values σᵢ², and J⁺ = Jᵀ U diag(1/(σᵢ² + λ²)) Uᵀ = V diag(1/(σᵢ² + λ²)) Vᵀ Jᵀ."""
+    m, n = J.shape[0] - r0, J.shape[1]
+    k = min(m, n)
+    A, U, lam, c = np.empty((k, k)), np.empty((k, k)), np.empty(k), np.empty(k)
+    rows = m <= n  # Gram matrix of the rows (m×m) or of the columns (n×n)
+    for i in range(k):
+        for j in range(k):
+            x = 0.0
+            if rows:
+                for l in range(n):
+                    x += J[r0 + i, l] * J[r0 + j, l]
+            else:
+                for l in range(m):
+                    x += J[r0 + l, i] * J[r0 + l, j]
+            A[i, j] = x
+    _symmetric_eigen(A, k, U, lam)
+    smallest = max(lam.min(), 0.0)
+    s2min = sigma_min * sigma_min
+    lam2 = 0.0 if smallest >= s2min else (1.0 - smallest / s2min) * damping_max * damping_max
+    # b = e (rows) or Jᵀ e (columns); c = diag(1/(σ² + λ²)) Uᵀ b
+    for i in range(k):
+        x = 0.0
+        for l in range(k):
+            if rows:
+                b = e[r0 + l]
+            else:
+                b = 0.0
+                for r in range(m):
+                    b += J[r0 + r, l] * e[r0 + r]
+            x += U[l, i] * b
+        d = max(lam[i], 0.0) + lam2
+        c[i] = x / d if d > 0.0 else 0.0
+    for j in range(n):
+        dq[j] = 0.0
+    if rows:
+        for i in range(m):
+            y = 0.0
+            for l in range(k):
+                y += U[i, l] * c[l]
+            for j in range(n):
+                dq[j] += J[r0 + i, j] * y
+    else:
+        for j in range(n):
+            y = 0.0
+            for l in range(k):
+                y += U[j, l] * c[l]
+            dq[j] = y
+
+
+@njit(cache=True)
+def _ik(L, Rd, pd, q, lo, hi, position_only, tol, max_iter, sigma_min, damping_max, err):
+    """The Newton iteration of :func:`inverse_kinematics` on q (in place); True when the largest entry of
+    the pose error fell below tol, which is left in err[0] (the last one computed either way)."""
+    n = q.shape[0]
+    R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    Rt, pt, E, w = np.empty((3, 3)), np.empty(3), np.empty((3, 3)), np.empty(3)
+    J, e, dq = np.empty((6, n)), np.zeros(6), np.empty(n)
+    r0 = 3 if position_only else 0
+    err[0] = np.inf
+    for _ in range(max_iter):
+        _poses(L, q, R, p, h)
+        _tip_pose(L, R, p, Rt, pt)
+        if not position_only:  # e = [log(R_d Rᵀ); p_d − p] (:func:`pose_error`)
+            for i in range(3):
+                for j in range(3):
+                    E[i, j] = Rd[i, 0] * Rt[j, 0] + Rd[i, 1] * Rt[j, 1] + Rd[i, 2] * Rt[j, 2]
+            _log3(E, w)
+            e[0], e[1], e[2] = w[0], w[1], w[2]
+        big = 0.0
+        for i in range(3):
+            e[3 + i] = pd[i] - pt[i]
+        for i in range(r0, 6):
+            big = max(big, abs(e[i]))
+        err[0] = big
+        if big < tol:
+            return True
+        _jacobian(L, q, J)
+        _damped_solve(J, r0, e, sigma_min, damping_max, dq)
+        # limit the step so that the linearisation stays good far from the target
+        scale = 1.0
+        for j in range(n):
+            scale = max(scale, abs(dq[j]) / 0.5)
+        for j in range(n):
+            q[j] = min(max(q[j] + dq[j] / scale, lo[j]), hi[j])
+    return False
+
+
 # ---------------------------------------------------------------------------------------------------------
 # public API
 # ---------------------------------------------------------------------------------------------------------
@@ -294,8 +458,17 @@ def pose_error(T_current: np.ndarray, T_target: np.ndarray) -> np.ndarray:
     return np.concatenate([log3(T_target[:3, :3] @ T_current[:3, :3].T), T_target[:3, 3] - T_current[:3, 3]])
 
 
+IK_TOL, IK_MAX_ITER = 1e-10, 200
+
+
+def ik_failure(chain: SerialChain, residual: float, max_iter: int) -> SoarobotError:
+    """The error of an inverse kinematics that did not converge."""
+    return SoarobotError(f"inverse kinematics: no solution within the joint limits of {chain.name!r} (residual "
+                         f"{residual:.3e} after {max_iter} iterations): the target is unreachable from this start")
+
+
 def inverse_kinematics(chain: SerialChain, T_target, q0=None, *, position_only: bool = False,
-                       tol: float = 1e-10, max_iter: int = 200) -> np.ndarray:
+                       tol: float = IK_TOL, max_iter: int = IK_MAX_ITER) -> np.ndarray:
     """Joint positions that put the tip at ``T_target`` (4×4, world), within the joint limits.
 
     Damped Newton steps ``Δq = J⁺ e`` on the pose error e (:func:`pose_error`), each clipped to the joint
@@ -306,22 +479,17 @@ def inverse_kinematics(chain: SerialChain, T_target, q0=None, *, position_only: 
     T_target = np.asarray(T_target, dtype=np.float64)
     if T_target.shape != (4, 4) or not np.isfinite(T_target).all():
         raise SoarobotError(f"T_target must be a finite 4×4 transform, got shape {T_target.shape}")
+    if not position_only:
+        check_rotation(T_target[:3, :3], "T_target[:3, :3]")
     lo, hi = chain.lower, chain.upper
     if q0 is None:
         q = np.where(np.isfinite(lo) & np.isfinite(hi), (lo + hi) / 2, 0.0)
     else:
         q = np.clip(as_vector(q0, chain.dof, "q0"), lo, hi)
-    rows = slice(3, 6) if position_only else slice(0, 6)
-    err = np.inf
-    for _ in range(max_iter):
-        e = pose_error(tip_pose(chain, q), T_target)[rows]
-        err = float(np.abs(e).max())
-        if err < tol:
-            return q
-        J = jacobian(chain, q)[rows]
-        # Limit the step so that the linearisation stays good far from the target.
-        dq = damped_pinv(J) @ e
-        scale = max(1.0, np.abs(dq).max() / 0.5)
-        q = np.clip(q + dq / scale, lo, hi)
-    raise SoarobotError(f"inverse kinematics: no solution within the joint limits of {chain.name!r} "
-                        f"(residual {err:.3e} after {max_iter} iterations): the target is unreachable from this start")
+    q = np.ascontiguousarray(q, dtype=np.float64)
+    err = np.empty(1)
+    if _ik(link_table(chain), np.ascontiguousarray(T_target[:3, :3]), np.ascontiguousarray(T_target[:3, 3]), q,
+           np.ascontiguousarray(lo, dtype=np.float64), np.ascontiguousarray(hi, dtype=np.float64),
+           bool(position_only), float(tol), int(max_iter), SIGMA_MIN, DAMPING_MAX, err):
+        return q
+    raise ik_failure(chain, float(err[0]), max_iter)

@@ -23,7 +23,7 @@ from numba import njit
 from .chain import SerialChain
 from .control import Controller, check_loop, check_parameters, make_controller
 from .errors import SoarobotError, SoarobotWarning
-from .kinematics import _POS, _ROT, _poses, link_table
+from .kinematics import _poses, _tip_pose, link_table
 from .loop import CompiledLoop
 from .loop import unavailable as loop_unavailable
 from .plant import MujocoPlant, Plant, PlantDiverged, SoaPlant
@@ -178,17 +178,16 @@ def compute_metrics(r: SimulationResult) -> dict:
 
 @njit(cache=True)
 def _tip_batch(L, Q, out):
-    """World tip pose (4×4) for every row of Q: the last link's pose times the tip frame (the table's last row)."""
+    """World tip pose (4×4) for every row of Q."""
     N, n = Q.shape
-    R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    R, p, h, Rt, pt = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((3, 3)), np.empty(3)
     for s in range(N):
         _poses(L, Q[s], R, p, h)
+        _tip_pose(L, R, p, Rt, pt)
         for i in range(3):
             for j in range(3):
-                out[s, i, j] = R[n - 1, i, 0] * L[n, _ROT + j] + R[n - 1, i, 1] * L[n, _ROT + 3 + j] \
-                    + R[n - 1, i, 2] * L[n, _ROT + 6 + j]
-            out[s, i, 3] = p[n - 1, i] + R[n - 1, i, 0] * L[n, _POS] + R[n - 1, i, 1] * L[n, _POS + 1] \
-                + R[n - 1, i, 2] * L[n, _POS + 2]
+                out[s, i, j] = Rt[i, j]
+            out[s, i, 3] = pt[i]
             out[s, 3, i] = 0.0
         out[s, 3, 3] = 1.0
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from .errors import SoarobotError, as_matrix, as_vector
 
@@ -76,29 +77,44 @@ def exp3(w) -> np.ndarray:
 
 
 def log3(R) -> np.ndarray:
-    """The rotation vector ``ω θ`` with ``exp3(ω θ) = R``, θ ∈ [0, π] (eqs. 2.16–2.17).
+    """The rotation vector ``ω θ`` with ``exp3(ω θ) = R``, θ ∈ [0, π] (eqs. 2.16–2.17); see :func:`_log3`."""
+    R = as_matrix(R, (3, 3), "R")
+    check_rotation(R, "R")
+    out = np.empty(3)
+    _log3(np.ascontiguousarray(R), out)
+    return out
+
+
+@njit(cache=True)
+def _log3(R, out):
+    """``out`` = log(R) as a rotation vector, for a rotation R (not checked here).
 
     Eq. 2.17 divides by sin θ, which vanishes at both ends. Near θ = 0 the series of θ/(2 sin θ) is used;
     near θ = π the axis is read from the symmetric part ``R + Rᵀ = 2(cos θ I + (1 − cos θ) ω ωᵀ)``, with its
     sign fixed by the skew part.
     """
-    R = as_matrix(R, (3, 3), "R")
-    check_rotation(R, "R")
-    cos_t = min(1.0, max(-1.0, (np.trace(R) - 1.0) / 2.0))
-    skew = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])  # = 2 sin θ ω
+    cos_t = min(1.0, max(-1.0, (R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0))
+    s0, s1, s2 = R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]  # = 2 sin θ ω
     # atan2 of sin θ = |skew|/2 and cos θ is accurate over the whole range, where acos of eq. 2.16 is not near 0 and π.
-    theta = math.atan2(np.linalg.norm(skew) / 2.0, cos_t)
-    if theta < _SMALL:
-        return (0.5 + theta * theta / 12.0) * skew
-    if math.pi - theta > 1e-3:
-        return theta / (2.0 * math.sin(theta)) * skew
-    # Near π: ω ωᵀ = (R + Rᵀ − 2 cos θ I) / (2 (1 − cos θ)); take the largest column for accuracy.
-    B = (R + R.T - 2.0 * cos_t * np.eye(3)) / (2.0 * (1.0 - cos_t))
-    k = int(np.argmax(np.diag(B)))
-    axis = B[:, k] / math.sqrt(B[k, k])
-    if axis @ skew < 0.0:
-        axis = -axis
-    return theta * axis
+    theta = math.atan2(math.sqrt(s0 * s0 + s1 * s1 + s2 * s2) / 2.0, cos_t)
+    if theta < _SMALL or math.pi - theta > 1e-3:
+        f = 0.5 + theta * theta / 12.0 if theta < _SMALL else theta / (2.0 * math.sin(theta))
+        out[0], out[1], out[2] = f * s0, f * s1, f * s2
+        return
+    # Near π: ω ωᵀ = B = (R + Rᵀ − 2 cos θ I) / (2 (1 − cos θ)); take its largest column for accuracy.
+    d = 2.0 * (1.0 - cos_t)
+    k = 0
+    for i in range(1, 3):
+        if R[i, i] > R[k, k]:
+            k = i
+    bkk = (2.0 * R[k, k] - 2.0 * cos_t) / d
+    dot = 0.0
+    for i in range(3):
+        out[i] = ((R[i, k] + R[k, i] - (2.0 * cos_t if i == k else 0.0)) / d) / math.sqrt(bkk)
+        dot += out[i] * (s0 if i == 0 else s1 if i == 1 else s2)
+    sign = -theta if dot < 0.0 else theta
+    for i in range(3):
+        out[i] *= sign
 
 
 def left_jacobian3(w) -> np.ndarray:

@@ -16,16 +16,59 @@ import math
 from abc import ABC, abstractmethod
 
 import numpy as np
+from numba import njit
 
 from .chain import SerialChain
-from .dynamics import tip_acceleration
+from .dynamics import _tip_acceleration
 from .errors import SoarobotError, as_flat_vector, as_matrix, as_per_joint, as_vector
-from .kinematics import inverse_kinematics, jacobian, tip_pose
+from .kinematics import (DAMPING_MAX, IK_MAX_ITER, IK_TOL, SIGMA_MIN, _damped_solve, _ik, _jacobian,
+                         _smallest_singular_value, ik_failure, link_table, tip_pose)
 
 # A trajectory whose tip Jacobian has a smallest singular value below this is refused as too close to a
 # singularity (rows are [ω; v], so the value mixes rad and m; 0.05 keeps the pseudo-inverse's gain
 # below 20 and well away from the damped region of :func:`soarobot.kinematics.damped_pinv`).
 MIN_SINGULAR_VALUE = 0.05
+
+
+GRID_UNREACHABLE, GRID_SINGULAR = 1, 2
+
+
+@njit(cache=True)
+def _ellipse_grid(L, Rd, P, Pd, Pdd, q_start, lo, hi, h, min_sv, Q, Qd, Qdd, info):
+    """Joint positions, velocities and accelerations on the grid of a tip path with fixed orientation Rd and
+    positions P (velocities Pd, accelerations Pdd): q_k by :func:`soarobot.kinematics.inverse_kinematics`'s
+    iteration seeded with the Taylor prediction from q_{k−1} (the first from q_start), which leaves it one
+    Newton step or two; q̇_k = J⁺[0; ṗ] (eq. 3.26) and q̈_k = J⁺([0; p̈] − J̇q̇), J̇q̇ the tip acceleration at
+    q̈ = 0, with the plain pseudo-inverse (the point is refused first if σ_min(J) < min_sv). Returns
+    (status, k): 0, or GRID_UNREACHABLE or GRID_SINGULAR at grid point k with the IK residual or σ_min in
+    info[0]."""
+    N, n = Q.shape
+    q, qd, qdd, zero = np.empty(n), np.empty(n), np.empty(n), np.zeros(n)
+    J, v, acc, err = np.empty((6, n)), np.zeros(6), np.empty(6), np.empty(1)
+    for i in range(n):
+        q[i] = q_start[i]
+    for k in range(N):
+        for i in range(n):
+            q[i] = min(max(q[i], lo[i]), hi[i])
+        if not _ik(L, Rd, P[k], q, lo, hi, False, IK_TOL, IK_MAX_ITER, SIGMA_MIN, DAMPING_MAX, err):
+            info[0] = err[0]
+            return GRID_UNREACHABLE, k
+        _jacobian(L, q, J)
+        sv = _smallest_singular_value(J)
+        if sv < min_sv:
+            info[0] = sv
+            return GRID_SINGULAR, k
+        for i in range(3):
+            v[i], v[3 + i] = 0.0, Pd[k, i]
+        _damped_solve(J, 0, v, 0.0, 0.0, qd)  # no damping: the plain pseudo-inverse
+        _tip_acceleration(L, q, qd, zero, acc)
+        for i in range(3):
+            v[i], v[3 + i] = -acc[i], Pdd[k, i] - acc[3 + i]
+        _damped_solve(J, 0, v, 0.0, 0.0, qdd)
+        for i in range(n):
+            Q[k, i], Qd[k, i], Qdd[k, i] = q[i], qd[i], qdd[i]
+            q[i] += h * qd[i] + 0.5 * h * h * qdd[i]
+    return 0, 0
 
 
 def _times(times) -> np.ndarray:
@@ -205,30 +248,18 @@ class TipEllipse(Trajectory):
         chain, n = self.chain, self.dof
         steps = int(math.ceil(self.duration / self.grid_dt - 1e-9))
         t = np.arange(steps + 1) * self.grid_dt
-        P, Pd, Pdd = self._cartesian(t)
+        P, Pd, Pdd = (np.ascontiguousarray(a) for a in self._cartesian(t))
         Q, Qd, Qdd = np.empty((len(t), n)), np.empty((len(t), n)), np.empty((len(t), n))
-        T = np.eye(4)
-        T[:3, :3] = self.orientation
-        seed = self.q_start
-        zero = np.zeros(n)
-        h = self.grid_dt
-        for k in range(len(t)):
-            T[:3, 3] = P[k]
-            try:
-                q = inverse_kinematics(chain, T, q0=seed)
-            except SoarobotError as e:
-                raise SoarobotError(f"ellipse: the tip pose at t = {t[k]:.3f} s is not reachable: {e}") from None
-            U, sv, Vt = np.linalg.svd(jacobian(chain, q))
-            if sv[-1] < self.min_singular_value:
-                raise SoarobotError(f"ellipse passes too close to a singularity of {chain.name!r} at t = {t[k]:.3f} s: "
-                                    f"smallest singular value of the tip Jacobian {sv[-1]:.4f} < {self.min_singular_value}")
-            # away from singularities (checked above) the damped pseudo-inverse is the plain one
-            Jp = (Vt.T / sv) @ U.T
-            qd = Jp @ np.concatenate([np.zeros(3), Pd[k]])
-            qdd = Jp @ (np.concatenate([np.zeros(3), Pdd[k]]) - tip_acceleration(chain, q, qd, zero))
-            Q[k], Qd[k], Qdd[k] = q, qd, qdd
-            # the next IK starts from the Taylor prediction, which leaves it one Newton step or two
-            seed = q + h * qd + 0.5 * h * h * qdd
+        lo, hi = (np.ascontiguousarray(a, dtype=np.float64) for a in (chain.lower, chain.upper))
+        info = np.empty(1)
+        status, k = _ellipse_grid(link_table(chain), np.ascontiguousarray(self.orientation), P, Pd, Pdd,
+                                  self.q_start, lo, hi, self.grid_dt, self.min_singular_value, Q, Qd, Qdd, info)
+        if status == GRID_UNREACHABLE:
+            raise SoarobotError(f"ellipse: the tip pose at t = {t[k]:.3f} s is not reachable: "
+                                f"{ik_failure(chain, info[0], IK_MAX_ITER)}")
+        if status == GRID_SINGULAR:
+            raise SoarobotError(f"ellipse passes too close to a singularity of {chain.name!r} at t = {t[k]:.3f} s: "
+                                f"smallest singular value of the tip Jacobian {info[0]:.4f} < {self.min_singular_value}")
         self._t, self._Q, self._Qd, self._Qdd = t, Q, Qd, Qdd
 
     def sample(self, times):
