@@ -145,3 +145,24 @@ def test_bad_inputs_are_refused(model, state):
         SlotineLi(model, m_min=model.masses, m_max=model.masses)
     with pytest.raises(so.SoarobotError, match="regressor"):
         AdaptiveComputedTorque(model, regressor="dh")
+
+
+@pytest.mark.parametrize("name", ["ctc", "act", "slotine-li", "pdg"])
+def test_torque_inputs_of_the_wrong_shape_are_refused_and_lists_accepted(model, state, name):
+    """The compiled steps read n entries of each input without bounds checks: a shorter vector must be refused,
+    not read past its end."""
+    q, qd, qdd, q_d, qd_d, qdd_d = state
+    c = make_controller(name, model)
+    c.reset(q, qd)
+    ref = c.torque(q, qd, qdd, q_d, qd_d, qdd_d).copy()
+    c.reset(q, qd)
+    assert np.array_equal(c.torque(list(q), list(qd), list(qdd), list(q_d), list(qd_d), list(qdd_d)), ref)
+    args = [q, qd, qdd, q_d, qd_d, qdd_d]
+    names = ["measured q", "measured qd", "measured qdd", "q_d", "qd_d", "qdd_d"]
+    for i, label in enumerate(names):
+        if i == 2 and not c.needs_acceleration:
+            continue  # q̈ is not an input of this law
+        short = list(args)
+        short[i] = args[i][:5]
+        with pytest.raises(so.SoarobotError, match=rf"{label} must have shape \(6,\), got \(5,\)"):
+            c.torque(*short)

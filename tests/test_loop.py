@@ -146,3 +146,18 @@ def test_progress_is_reported_alike(irb, sine):
         seen = calls[loop] = []
         simulate(make_controller("ctc", irb), sine, SoaPlant(irb), 0.503, progress=seen.append, loop=loop)
     assert calls["python"] == calls["compiled"] and len(calls["python"]) == 20 and calls["python"][-1] < 1.0
+
+
+class _WrongShape(JointSine):
+    """A trajectory whose sample() drops the last joint of q̈_d."""
+
+    def sample(self, times):
+        q, qd, qdd = super().sample(times)
+        return q, qd, qdd[:, :-1]
+
+
+def test_trajectory_samples_of_the_wrong_shape_are_refused(irb, sine):
+    bad = _WrongShape(sine.offset, sine.amplitude, sine.frequency)
+    for loop in ("python", "compiled"):
+        with pytest.raises(so.SoarobotError, match=r"qdd_d of shape \(100, 5\) for 100 times, expected \(100, 6\)"):
+            simulate(make_controller("ctc", irb), bad, SoaPlant(irb), 0.1, check=False, loop=loop)

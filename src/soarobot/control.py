@@ -25,7 +25,7 @@ from numba import njit
 from .chain import SerialChain
 from .dynamics import GRAVITY, _crba, _mass_regressor, _rnea, mass_matrix
 from .errors import SoarobotError, as_per_joint, as_vector
-from .kinematics import _ARMATURE, _DAMPING, _FIRST, _INERTIA, _MASS, _finite, link_table
+from .kinematics import _ARMATURE, _DAMPING, _F64, _FIRST, _INERTIA, _MASS, _asarray, _finite, link_table
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -231,6 +231,7 @@ class Controller(ABC):
         self.dt = float(dt)
         self.gravity = np.array(GRAVITY if gravity is None else as_vector(gravity, 3, "gravity"))
         n = self.n = model.dof
+        self._shape = (n,)
         self.limits = np.array(model.effort_limits, dtype=np.float64)
         self.demand = np.zeros(n)
         self.tau = np.zeros(n)
@@ -263,6 +264,18 @@ class Controller(ABC):
         self.demand[:] = 0.0
         self.tau[:] = 0.0
         self.saturated[:] = False
+
+    def _vectors(self, q, qd, q_d, qd_d, qdd_d) -> tuple:
+        """The inputs of :meth:`torque` as float64 arrays; a SoarobotError names the first that is not a vector
+        of n entries. Their finiteness is checked inside the compiled step, where it costs nothing. (Written
+        out: this runs every control period, and a loop over the arguments costs 0.3 µs more.)"""
+        a, b, c, d, e = (_asarray(q, _F64, "C"), _asarray(qd, _F64, "C"), _asarray(q_d, _F64, "C"),
+                         _asarray(qd_d, _F64, "C"), _asarray(qdd_d, _F64, "C"))
+        s = self._shape
+        if a.shape != s or b.shape != s or c.shape != s or d.shape != s or e.shape != s:
+            for x, name in zip((q, qd, q_d, qd_d, qdd_d), ("measured q", "measured qd", "q_d", "qd_d", "qdd_d")):
+                as_vector(x, self.n, name)
+        return a, b, c, d, e
 
     def _finish(self, ok: bool, q, qd, qdd=None) -> np.ndarray:
         if not ok:
@@ -297,6 +310,7 @@ class ComputedTorque(Controller):
         return self._G[0].copy(), self._G[1].copy()
 
     def torque(self, q, qd, qdd, q_d, qd_d, qdd_d) -> np.ndarray:
+        q, qd, q_d, qd_d, qdd_d = self._vectors(q, qd, q_d, qd_d, qdd_d)
         ok = _ctc_step(self._L, self.gravity, self._G, q, qd, q_d, qd_d, qdd_d, self._v, self.demand)
         return self._finish(ok, q, qd)
 
@@ -373,6 +387,10 @@ class AdaptiveComputedTorque(_MassAdaptive):
         _set_masses(self._L0, self._phi, self._L)
 
     def torque(self, q, qd, qdd, q_d, qd_d, qdd_d) -> np.ndarray:
+        q, qd, q_d, qd_d, qdd_d = self._vectors(q, qd, q_d, qd_d, qdd_d)
+        qdd = _asarray(qdd, _F64, "C")
+        if qdd.shape != self._shape:
+            as_vector(qdd, self.n, "measured qdd")
         ok = _craig_step(self._L0, self._L, self.gravity, self._G, self._c, q, qd, qdd, q_d, qd_d, qdd_d,
                          self._phi, self._W, self._Mh, self._v, self.demand)
         return self._finish(ok, q, qd, qdd)
@@ -422,6 +440,7 @@ class SlotineLi(_MassAdaptive):
         return lam * kd, lam + kd
 
     def torque(self, q, qd, qdd, q_d, qd_d, qdd_d) -> np.ndarray:
+        q, qd, q_d, qd_d, qdd_d = self._vectors(q, qd, q_d, qd_d, qdd_d)
         ok = _slotine_li_step(self._L, self.gravity, self._G, self.dt, q, qd, q_d, qd_d, qdd_d, self._phi, self._W,
                               self._work, self.demand)
         return self._finish(ok, q, qd)
@@ -464,6 +483,7 @@ class PDGravity(Controller):
         return kp / d, kd / d
 
     def torque(self, q, qd, qdd, q_d, qd_d, qdd_d) -> np.ndarray:
+        q, qd, q_d, qd_d, qdd_d = self._vectors(q, qd, q_d, qd_d, qdd_d)
         ok = _pdg_step(self._L, self.gravity, self._G, q, qd, q_d, qd_d, self._zero, self.demand)
         return self._finish(ok, q, qd)
 

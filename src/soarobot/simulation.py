@@ -237,7 +237,11 @@ def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, durat
     if check:
         check_trajectory(plant.chain, trajectory, duration, dt)
     t = np.arange(N) * dt
-    Qd, Qdd_d, Qddd_d = (np.ascontiguousarray(a) for a in trajectory.sample(t))
+    Qd, Qdd_d, Qddd_d = (np.ascontiguousarray(a, dtype=np.float64) for a in trajectory.sample(t))
+    for name, a in (("q_d", Qd), ("qd_d", Qdd_d), ("qdd_d", Qddd_d)):
+        if a.shape != (N, n):  # the compiled loop reads these rows unchecked
+            raise SoarobotError(f"{trajectory.name} trajectory's sample() gave {name} of shape {a.shape} for {N} "
+                                f"times, expected {(N, n)}")
     q0 = Qd[0] if q0 is None else q0
     qd0 = Qdd_d[0] if qd0 is None else qd0
     loop_check = check_loop(controller, q0)
