@@ -129,3 +129,14 @@ def test_contact_detection_is_off_only_when_no_geoms_can_collide(irb, tmp_path):
     path.write_text(text)
     q = MujocoPlant(irb, path)
     assert q.contacts is True and not q.m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+
+
+def test_step_refuses_a_torque_of_the_wrong_shape(irb):
+    for plant in (SoaPlant(irb), MujocoPlant(irb, so.irb6620_mjcf_path())):
+        plant.reset(np.zeros(6), np.zeros(6))
+        with pytest.raises(so.SoarobotError, match=r"tau must have shape \(6,\), got \(7,\)"):
+            plant.step(np.zeros(7))
+        with pytest.raises(so.SoarobotError, match=r"tau\[1\]"):
+            plant.step([0.0, np.nan, 0, 0, 0, 0])
+        plant.step([0.0] * 6)
+        assert plant.time == plant.control_dt

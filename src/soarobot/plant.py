@@ -206,6 +206,9 @@ class Plant(ABC):
     def step(self, tau) -> None:
         """Hold ``tau`` (clipped at the actuator limits) for one control period; ``applied`` is then the torque
         the actuators exerted."""
+        tau = np.asarray(tau, dtype=np.float64)
+        if tau.shape != self.applied.shape or not np.isfinite(tau).all():  # the compiled clip reads n entries
+            as_vector(tau, self.n, "tau")
         _clip(tau, self.limits, self.applied)
         if not self._advance():
             raise self.not_finite()
