@@ -59,6 +59,9 @@ def _save(fig, path):
     from ..runs import atomic_open
 
     fig.tight_layout()
+    # tight_layout leaves a placeholder layout engine on the figure, and savefig does a whole extra draw
+    # (without rasterising) for any figure that has an engine; with none the figure is drawn only once
+    fig.set_layout_engine(None)
     with atomic_open(path, "wb") as f:
         fig.savefig(f, format="png", dpi=100)
     import matplotlib.pyplot as plt
