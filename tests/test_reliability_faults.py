@@ -39,7 +39,8 @@ def test_divergence_stops_the_run_saves_it_and_marks_it(tmp_path, monkeypatch, c
     assert read(run, "config.json")["loop_check"]["status"] == "clearly unstable"
 
 
-def test_a_diverging_study_run_is_kept_and_marked(tmp_path, capsys):
+def test_a_diverging_study_run_is_kept_and_marked(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its own MUJOCO_LOG.TXT in the working folder
     toml = tmp_path / "s.toml"
     toml.write_text('[run]\ncontrol_dt = 0.2\nphysics_dt = 0.2\nallow_unstable = true\ncontrollers = ["ctc"]\n'
                     '[[scenario]]\nname = "coarse"\ntrajectory = "joint-sine"\nduration = 4.0\n')
