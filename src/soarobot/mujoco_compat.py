@@ -1,7 +1,11 @@
-"""The one place that absorbs MuJoCo API changes across the versions soarobot supports (see pyproject.toml).
+"""The one place that absorbs MuJoCo API changes across the versions soarobot supports, and reaches MuJoCo's
+C functions for compiled code.
 
-Changes handled: MuJoCo 3.10 changed ``mj_fullM`` from ``(model, dst, qM)`` to ``(model, data, dst)``,
-and 4.x removed ``MjData.qM`` from the Python bindings.
+Supported: MuJoCo 3.14 to 4.x (pyproject.toml). The full test suite passes on 3.14.0, 3.15.0, 3.16.0, 3.17.0
+and 4.0.1. Before 3.14 (measured on 3.2.7, 3.3.7, 3.6.0, 3.10.0 and 3.13.0) MuJoCo compiles an MJCF's full
+inertia matrices to a relative error of 2e-7 to 6e-7 (the IRB 6620, Panda, Z1), where 3.14 and later agree
+with the SOA model to 1e-15; the three-way validation's tolerance is 1e-8. MuJoCo 3.10 changed ``mj_fullM``
+to ``(model, data, dst)``, and 4.x removed ``MjData.qM`` from the Python bindings.
 """
 
 from __future__ import annotations
@@ -12,22 +16,11 @@ from numba import types
 from numba.experimental.function_type import WrapperAddressProtocol
 
 
-def mujoco_version() -> tuple[int, ...]:
-    """The installed MuJoCo version as integers, e.g. (4, 0, 1)."""
-    return tuple(int("".join(ch for ch in part if ch.isdigit()) or 0) for part in mujoco.__version__.split(".")[:3])
-
-
-_FULLM_TAKES_DATA = mujoco_version() >= (3, 10)
-
-
 def dense_mass_matrix(model, data) -> np.ndarray:
     """The joint-space mass matrix M(q) (nv×nv, armature included) at the state last computed in ``data``
     (call ``mj_forward`` or at least ``mj_crb`` first)."""
     dst = np.zeros((model.nv, model.nv))
-    if _FULLM_TAKES_DATA:
-        mujoco.mj_fullM(model, data, dst)
-    else:
-        mujoco.mj_fullM(model, dst, data.qM)
+    mujoco.mj_fullM(model, data, dst)
     return dst
 
 
