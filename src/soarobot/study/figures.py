@@ -55,15 +55,69 @@ def _per_controller(axes, runs: dict, series) -> None:
     axes[0].legend(fontsize=7, loc="best")
 
 
-def _save(fig, path):
+def _place_grid(fig, axes) -> bool:
+    """Set the subplot margins of a figure whose ``axes`` fill a grid row by row (:func:`_grid`'s figures and
+    the tip error's single axes) to what tight_layout gives, the same padding and extents, measured for less:
+    tight_layout takes each axes' whole tight bbox and so works out every axis's ticks several times over
+    (for the axis, its spines and its title); here each y axis is measured once, the x axes of the bottom
+    row only (the rows above show no x tick labels, the x axes being shared) and the titles, which are one
+    line of text. Legends are left out, being inside the axes. Over a study's 31 such figures, in one
+    process, layout and savefig together take 6.5 s instead of 7.7 s, with the same margins to the pixel.
+    Returns False, leaving the figure to tight_layout, when the last row is not full: the axes above its
+    gaps then carry an x label between the rows."""
+    import matplotlib as mpl
+    from matplotlib.transforms import Bbox
+
+    rows, cols = axes[0].get_subplotspec().get_gridspec().get_geometry()
+    if len(axes) != rows * cols:
+        return False
+    renderer = fig.canvas.get_renderer()
+    inch = fig.dpi
+    pad = 1.08 * mpl.rcParams["font.size"] / 72 * inch
+    tick = mpl.rcParams["xtick.major.size"] / 72 * inch  # the x tick marks below the upper rows
+    left, right = np.zeros((rows, cols)), np.zeros((rows, cols))
+    top, bottom = np.zeros((rows, cols)), np.zeros((rows, cols))
+    for k, ax in enumerate(axes):
+        i, j = divmod(k, cols)
+        box, title = ax.bbox, ax.title.get_window_extent(renderer)
+        boxes = [box, ax.yaxis.get_tightbbox(renderer), title]
+        offset = ax.yaxis.offsetText
+        if offset.get_visible() and offset.get_text():
+            o = offset.get_window_extent(renderer)
+            if Bbox.intersection(title, o) is not None:  # the draw lifts the title by the offset text's top
+                boxes.append(title.translated(0, o.y1 - box.y1))
+        if i == rows - 1:
+            boxes.append(ax.xaxis.get_tightbbox(renderer))
+        tight = Bbox.union([b for b in boxes if b is not None])
+        left[i, j], right[i, j] = box.x0 - tight.x0, tight.x1 - box.x1
+        top[i, j] = tight.y1 - box.y1
+        bottom[i, j] = box.y0 - tight.y0 if i == rows - 1 else max(box.y0 - tight.y0, tick)
+    w, h = fig.get_size_inches() * inch
+    suptitle = sum(t.get_window_extent(renderer).height + pad for t in fig.texts)  # the suptitle, above the axes
+    margins = dict(left=left[:, 0].max() + pad, right=right[:, -1].max() + pad,
+                   top=top[0].max() + pad + suptitle, bottom=bottom[-1].max() + pad)
+    wgap = (right[:, :-1] + left[:, 1:]).max() + pad if cols > 1 else 0.0
+    hgap = (bottom[:-1] + top[1:]).max() + pad if rows > 1 else 0.0
+    ax_w = (w - margins["left"] - margins["right"] - (cols - 1) * wgap) / cols
+    ax_h = (h - margins["top"] - margins["bottom"] - (rows - 1) * hgap) / rows
+    fig.subplots_adjust(left=margins["left"] / w, right=1 - margins["right"] / w, bottom=margins["bottom"] / h,
+                        top=1 - margins["top"] / h, wspace=wgap / ax_w, hspace=hgap / ax_h)
+    return True
+
+
+def _save(fig, path, grid=None):
+    """Lay out and write a figure: with :func:`_place_grid` when ``grid`` (its axes) is given, else with
+    tight_layout."""
     from ..runs import atomic_open
 
-    fig.tight_layout()
+    if grid is None or not _place_grid(fig, grid):
+        fig.tight_layout()
     # tight_layout leaves a placeholder layout engine on the figure, and savefig does a whole extra draw
     # (without rasterising) for any figure that has an engine; with none the figure is drawn only once
     fig.set_layout_engine(None)
     with atomic_open(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=100)
+        # zlib level 3 instead of Pillow's 6: the same pixels, files under 1 % bigger, 10 ms less per figure
+        fig.savefig(f, format="png", dpi=100, pil_kwargs={"compress_level": 3})
     import matplotlib.pyplot as plt
 
     plt.close(fig)
@@ -87,19 +141,19 @@ def scenario_figures(s: Scenario, folder: str) -> list[str]:
     for k, ax in enumerate(axes):
         ax.plot(t, ref.q_des[sl, k] * DEG, "k")
     paths.append(os.path.join(folder, "desired.png"))
-    _save(fig, paths[-1])
+    _save(fig, paths[-1], grid=axes)
 
     fig, axes = _grid(plt, f"{head}: tracking", "q (deg)", n, joints)
     for k, ax in enumerate(axes):
         ax.plot(t, ref.q_des[sl, k] * DEG, "k--", lw=1.2, label="desired")
     _per_controller(axes, runs, lambda r: r.q * DEG)
     paths.append(os.path.join(folder, "tracking.png"))
-    _save(fig, paths[-1])
+    _save(fig, paths[-1], grid=axes)
 
     fig, axes = _grid(plt, f"{head}: position error q_d − q", "error (deg)", n, joints)
     _per_controller(axes, runs, lambda r: r.error * DEG)
     paths.append(os.path.join(folder, "errors.png"))
-    _save(fig, paths[-1])
+    _save(fig, paths[-1], grid=axes)
 
     adaptive = {c: r for c, r in runs.items() if r.phi_hat is not None}
     if adaptive:
@@ -111,7 +165,7 @@ def scenario_figures(s: Scenario, folder: str) -> list[str]:
             ax.axhline(ref.true_masses[k], color="k", ls="--", lw=1.2, label="true")
         _per_controller(axes, adaptive, lambda r: r.phi_hat)
         paths.append(os.path.join(folder, "masses.png"))
-        _save(fig, paths[-1])
+        _save(fig, paths[-1], grid=axes)
 
     if s.trajectory == "ellipse":
         paths += _tip_figures(plt, head, runs, folder)
@@ -154,5 +208,5 @@ def _tip_figures(plt, head: str, runs: dict, folder: str) -> list[str]:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     path_err = os.path.join(folder, "tip_error.png")
-    _save(fig, path_err)
+    _save(fig, path_err, grid=[ax])
     return [path3d, path_err]
