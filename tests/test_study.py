@@ -96,3 +96,33 @@ def test_config_errors_name_the_item(tmp_path):
     with pytest.raises(SoarobotError, match="no scenario 'nope'"):
         load_config(only=["nope"])
     assert main(["study", "--config", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "x")]) == 2
+
+
+@pytest.mark.parametrize("n, scale", [(6, 1.0), (3, 1e-6), (6, 1e5), (2, 2.3408e2), (1, 1.0)])
+def test_grid_margins_are_tight_layouts(n, scale):
+    """The study lays its grid figures out by measuring them once (figures._place_grid); the margins must be
+    the ones tight_layout computes, so that nothing is clipped, whatever the size of the tick labels (an
+    offset text such as +2.3408e2 included)."""
+    import numpy as np
+
+    from soarobot.study import figures
+
+    plt = figures._pyplot()
+    layouts = []
+    for place in (True, False):
+        fig, axes = figures._grid(plt, "a title: tracking", "q (deg)", n, [f"joint_{k + 1}" for k in range(n)])
+        t = np.linspace(0.0, 10.0, 200)
+        for k, ax in enumerate(axes):
+            ax.plot(t, scale * (1.0 + 0.001 * np.sin(t + k)) if scale == 2.3408e2 else scale * np.sin(t + k))
+        axes[0].legend(["x"], fontsize=7)
+        fig.canvas.draw()
+        if place:
+            assert figures._place_grid(fig, axes)
+        else:
+            fig.tight_layout()
+        rows, cols = axes[0].get_subplotspec().get_gridspec().get_geometry()
+        p = fig.subplotpars  # the spacing between rows (columns) only matters when there are two or more
+        layouts.append(np.array([p.left, p.right, p.bottom, p.top, p.wspace if cols > 1 else 0.0,
+                                 p.hspace if rows > 1 else 0.0]))
+        plt.close(fig)
+    assert np.abs(layouts[0] - layouts[1]).max() < 2e-3
