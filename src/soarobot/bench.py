@@ -41,7 +41,7 @@ from numba import njit
 from .plant import _soa_advance
 
 EXAMPLES = """examples:
-  soarobot bench --quick                       # about 15 s
+  soarobot bench --quick                       # about 10 s
   soarobot bench --output benchmarks/results.json --plot benchmarks/scaling.png
   soarobot bench --json                        # the results as JSON on stdout
 """
@@ -60,7 +60,7 @@ def add_arguments(p) -> None:
                    help="robot for the per-call and batched sections: 'irb6620', a URDF or a .toml parameter file")
     p.add_argument("--quick", action="store_true",
                    help="fewer repeats, fewer chain lengths, a smaller batch, a 2 s closed loop, no start-up "
-                        "section (about 15 s)")
+                        "section (about 10 s)")
     p.add_argument("--json", action="store_true", help="print the results as JSON instead of tables")
     p.add_argument("--output", metavar="JSON", help="also write the results to this JSON file")
     p.add_argument("--plot", metavar="PNG", help="write a plot of cost against n (SOA and Pinocchio) to this file")
