@@ -219,34 +219,14 @@ def _symmetric_eigen(A, m, U, lam):
 
 
 @njit(cache=True)
-def _smallest_singular_value(J):
-    """σ_min of J, from the eigenvalues of its smaller Gram matrix."""
-    m, n = J.shape
-    k = min(m, n)
-    A, U, lam = np.empty((k, k)), np.empty((k, k)), np.empty(k)
-    for i in range(k):
-        for j in range(k):
-            x = 0.0
-            if m <= n:
-                for l in range(n):
-                    x += J[i, l] * J[j, l]
-            else:
-                for l in range(m):
-                    x += J[l, i] * J[l, j]
-            A[i, j] = x
-    _symmetric_eigen(A, k, U, lam)
-    return math.sqrt(max(lam.min(), 0.0))
-
-
-@njit(cache=True)
-def _damped_solve(J, r0, e, sigma_min, damping_max, dq):
-    """dq = J⁺ e for the rows r0… of J and e, with J⁺ the damped pseudo-inverse of :func:`damped_pinv`,
-    from the eigen-decomposition of the smaller Gram matrix (J Jᵀ or JᵀJ): its eigenvalues are the squared
-    singular values σᵢ², and J⁺ = Jᵀ U diag(1/(σᵢ² + λ²)) Uᵀ = V diag(1/(σᵢ² + λ²)) Vᵀ Jᵀ."""
+def _gram_eigen(J, r0, U, lam):
+    """U diag(lam) Uᵀ, the eigen-decomposition of the smaller Gram matrix of the rows r0… of J: J Jᵀ when they
+    are no more than the columns, else JᵀJ. Its eigenvalues are the squared singular values of those rows.
+    Returns whether it is J Jᵀ."""
     m, n = J.shape[0] - r0, J.shape[1]
     k = min(m, n)
-    A, U, lam, c = np.empty((k, k)), np.empty((k, k)), np.empty(k), np.empty(k)
-    rows = m <= n  # Gram matrix of the rows (m×m) or of the columns (n×n)
+    rows = m <= n
+    A = np.empty((k, k))
     for i in range(k):
         for j in range(k):
             x = 0.0
@@ -258,20 +238,43 @@ def _damped_solve(J, r0, e, sigma_min, damping_max, dq):
                     x += J[r0 + l, i] * J[r0 + l, j]
             A[i, j] = x
     _symmetric_eigen(A, k, U, lam)
+    return rows
+
+
+@njit(cache=True)
+def _smallest_singular_value(J):
+    """σ_min of J, from the eigenvalues of its smaller Gram matrix."""
+    k = min(J.shape[0], J.shape[1])
+    U, lam = np.empty((k, k)), np.empty(k)
+    _gram_eigen(J, 0, U, lam)
+    return math.sqrt(max(lam.min(), 0.0))
+
+
+@njit(cache=True)
+def _damped_solve(J, r0, e, sigma_min, damping_max, dq):
+    """dq = J⁺ e for the rows r0… of J and e, with J⁺ the damped pseudo-inverse of :func:`damped_pinv`,
+    from the eigen-decomposition of the smaller Gram matrix (:func:`_gram_eigen`): its eigenvalues are the
+    squared singular values σᵢ², and J⁺ = Jᵀ U diag(1/(σᵢ² + λ²)) Uᵀ = V diag(1/(σᵢ² + λ²)) Vᵀ Jᵀ."""
+    m, n = J.shape[0] - r0, J.shape[1]
+    k = min(m, n)
+    U, lam, b, c = np.empty((k, k)), np.empty(k), np.empty(k), np.empty(k)
+    rows = _gram_eigen(J, r0, U, lam)
     smallest = max(lam.min(), 0.0)
     s2min = sigma_min * sigma_min
     lam2 = 0.0 if smallest >= s2min else (1.0 - smallest / s2min) * damping_max * damping_max
     # b = e (rows) or Jᵀ e (columns); c = diag(1/(σ² + λ²)) Uᵀ b
+    for l in range(k):
+        if rows:
+            b[l] = e[r0 + l]
+        else:
+            x = 0.0
+            for r in range(m):
+                x += J[r0 + r, l] * e[r0 + r]
+            b[l] = x
     for i in range(k):
         x = 0.0
         for l in range(k):
-            if rows:
-                b = e[r0 + l]
-            else:
-                b = 0.0
-                for r in range(m):
-                    b += J[r0 + r, l] * e[r0 + r]
-            x += U[l, i] * b
+            x += U[l, i] * b[l]
         d = max(lam[i], 0.0) + lam2
         c[i] = x / d if d > 0.0 else 0.0
     for j in range(n):
