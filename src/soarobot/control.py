@@ -193,7 +193,9 @@ LAW_CTC, LAW_CRAIG, LAW_SLOTINE_LI, LAW_PDG = 0, 1, 2, 3
 @njit(cache=True)
 def _law(kind, state, q, qd, qdd, q_d, qd_d, qdd_d, demand):
     """One period of the built-in law ``kind`` (LAW_*) on the controller's arrays ``state`` (see
-    :meth:`Controller.law_state`): the same step its ``torque`` takes, for the compiled closed loop."""
+    :meth:`Controller.law_state`): the same step its ``torque`` takes, for the compiled closed loop. The
+    ``torque`` methods call their step directly: from Python, the dispatcher would type this tuple of eleven
+    arrays on every call, most of a period's cost."""
     L0, L, g, G, c, phi, W, Mh, v, work, zero = state
     if kind == LAW_CTC:
         return _ctc_step(L, g, G, q, qd, q_d, qd_d, qdd_d, v, demand)
