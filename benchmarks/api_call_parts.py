@@ -52,7 +52,7 @@ def _with_reshape_views(L, q, w, M, N):
     n = q.shape[0]
     for _ in range(N):
         d = CrbaData(w[:9 * n].reshape((n, 3, 3)), w[9 * n:12 * n].reshape((n, 3)), w[12 * n:15 * n].reshape((n, 3)),
-                     w[15 * n:18 * n].reshape((n, 3)), w[18 * n:27 * n].reshape((n, 3, 3)))
+                     w[15 * n:21 * n].reshape((n, 6)))
         _crba_in(L, d, q, M)
 
 
@@ -60,8 +60,7 @@ def _with_reshape_views(L, q, w, M, N):
 def _with_intrinsic_views(L, q, w, M, N):
     n = q.shape[0]
     for _ in range(N):
-        d = CrbaData(_view(w, 0, (n, 3, 3)), _view(w, 9 * n, (n, 3)), _view(w, 12 * n, (n, 3)),
-                     _view(w, 15 * n, (n, 3)), _view(w, 18 * n, (n, 3, 3)))
+        d = CrbaData(_view(w, 0, (n, 3, 3)), _view(w, 9 * n, (n, 3)), _view(w, 12 * n, (n, 3)), _view(w, 15 * n, (n, 6)))
         _crba_in(L, d, q, M)
 
 

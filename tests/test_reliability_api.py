@@ -126,6 +126,30 @@ def test_per_call_functions_take_every_real_array_and_out(irb, call):
         assert "\n" not in str(e.value)
 
 
+@pytest.mark.parametrize("call", HOT)
+def test_per_call_functions_on_arrays_of_eight_byte_items_that_are_not_float64_vectors(irb, call):
+    """Arrays that a compiled entry point would read as a float64 vector, since it checks only the item size
+    (kinematics._lazy_entry): int64, uint64 and float64 with metadata give the float64 answer, a reversed or
+    misaligned view that of its copy, and float64 arrays of another shape are refused naming the argument."""
+    fn, names = HOT[call]
+    args = _hot_args(call, -1, None)
+    want = fn(irb, args)
+    ints = np.arange(N)
+    as_float = fn(irb, [ints.astype(float)] + args[1:])
+    for q in (ints, ints.astype(np.uint64), ints.astype(np.dtype(np.float64, metadata={"unit": "rad"}))):
+        np.testing.assert_array_equal(fn(irb, [q] + args[1:]), as_float)
+    reversed_ = np.ascontiguousarray(args[0][::-1])[::-1]
+    raw = np.zeros(8 * N + 1, np.uint8)
+    misaligned = np.frombuffer(raw.data, np.float64, N, offset=1)
+    misaligned[:] = args[0]
+    assert not misaligned.flags.aligned
+    for q in (reversed_, misaligned):
+        np.testing.assert_array_equal(fn(irb, [q] + args[1:]), want)
+    for q in (args[0][None], args[0][:, None], np.zeros(()), np.zeros((N, N))):
+        with pytest.raises(SoarobotError, match=rf"^{names[0]} must have shape \({N},\)"):
+            fn(irb, [q] + args[1:])
+
+
 def test_a_velocity_beyond_the_bound_is_refused_by_the_per_call_functions(irb):
     """qd = 1e200 gave NaN torques: the per-call functions refuse it, naming the entry."""
     z, huge = np.zeros(N), np.full(N, 1e200)

@@ -21,11 +21,11 @@ from numba import get_num_threads, njit, prange
 
 from .chain import SerialChain
 from .errors import SoarobotError, as_batch, as_vector
-from .kinematics import (GRAVITY, _F64, _F64_1D, _F64_2D, _api_kernel, _api_model, _api_parts, _apart, _armature, _asarray,
-                         _base_acceleration, _bias_acceleration, _block, _block3, _checked_call, _damping, _empty,
-                         _finite, _first_moment, _first_moments, _fits, _inertia, _inertia_times, _mass, _motion, _nd,
-                         _pose_arrays, _pose_work, _poses, _reject, _revolute, _tip_offsets, compiled_model, phi,
-                         spatial_axes)
+from .kinematics import (GRAVITY, _F64, _F64_1D, _F64_2D, _F64_DTYPE, _api_kernel, _api_model, _api_parts, _apart,
+                         _armature, _asarray, _base_acceleration, _bias_acceleration, _block, _block3, _checked_call,
+                         _damping, _empty, _finite, _first_moment, _first_moments, _fits, _inertia, _inertia_times,
+                         _lazy_entry, _mass, _motion, _nd, _pose_arrays, _pose_work, _poses, _reject, _revolute,
+                         _tip_offsets, compiled_model, phi, spatial_axes)
 from .spatial import (add, cross, dot, force_to_parent, load6, matvec, motion_from_parent, offset, rotate,
                       rotate_back, row, scale, store6)
 
@@ -50,8 +50,7 @@ class CrbaData(NamedTuple):
     R: np.ndarray  # (n, 3, 3), p, h: the link poses, as in RneaData
     p: np.ndarray
     h: np.ndarray
-    c: np.ndarray  # (n, 3) first moment m_k l_c, world axes
-    J: np.ndarray  # (n, 3, 3) rotational inertia about O_k, world axes
+    F: np.ndarray  # (n, 6) φ_{k,1}ᵀ R_k H_k: the composite body's force for a unit θ̈_k, about O_1
 
 
 class AbaData(NamedTuple):
@@ -82,8 +81,8 @@ def _rnea_data(n):
 # about 30 ns, and fifteen separate arrays made forward dynamics at n = 6 about 12 % slower than five blocks.
 @njit(cache=True, inline="always")
 def _crba_data(n):
-    RJ, phc = np.empty((2, n, 3, 3)), np.empty((3, n, 3))
-    return CrbaData(RJ[0], phc[0], phc[1], phc[2], RJ[1])
+    ph = np.empty((2, n, 3))
+    return CrbaData(np.empty((n, 3, 3)), ph[0], ph[1], np.empty((n, 6)))
 
 
 @njit(cache=True, inline="always")
@@ -105,7 +104,7 @@ def _rnea_work(w, n):
 @njit(cache=True, inline="always")
 def _crba_work(w, n):
     R, p, h = _pose_work(w, n)
-    return CrbaData(R, p, h, _block(w, 15 * n, n, 3), _block3(w, 18 * n, n))
+    return CrbaData(R, p, h, _block(w, 15 * n, n, 6))
 
 
 @njit(cache=True, inline="always")
@@ -242,6 +241,16 @@ def _shift_composite(m, c, J, l):
     return add(c, scale(l, m)), J
 
 
+@njit(cache=True, inline="always")
+def _world_inertia(L, R, k):
+    """Link k's first moment c = R m·l_c and rotational inertia about O_k, J = R J_o Rᵀ (entries J00 J01 J02
+    J11 J12 J22: J is symmetric), in world axes: with r_i the rows of R, J_ij = r_i · (J_o r_j)."""
+    r0, r1, r2 = row(R[k], 0), row(R[k], 1), row(R[k], 2)
+    t0, t1, t2 = _inertia_times(L, k, r0), _inertia_times(L, k, r1), _inertia_times(L, k, r2)
+    return (rotate(R, k, _first_moments(L, k)),
+            (dot(r0, t0), dot(r0, t1), dot(r0, t2), dot(r1, t1), dot(r1, t2), dot(r2, t2)))
+
+
 @njit(cache=True)
 def _crba(L, q, Mq):
     """The mass matrix by composite rigid bodies (:func:`_crba_in`) in a workspace of its own."""
@@ -252,33 +261,43 @@ def _crba(L, q, Mq):
 def _crba_in(L, d, q, Mq):
     """Mass matrix by composite rigid bodies, in the workspace d (:class:`CrbaData`): R_k = M_k +
     φ_{k+1,k}ᵀ R_{k+1} φ_{k+1,k}, then 𝓜_jk = H_jᵀ φ_{k,j}ᵀ R_k H_k (eq. 3.43 evaluated tip to base). O(n²)
-    for the n² entries. The composite body travels in registers: mass m, first moment c, inertia J."""
+    for the n² entries. The composite body travels in registers (mass m, first moment c, inertia J about O_k),
+    and each link's inertia is turned to world axes where it joins it.
+
+    φ_{k,j} = φ_{k,1} φ_{1,j} (eq. 3.6 composed), so 𝓜_jk = S_jᵀ F_k with F_k = φ_{k,1}ᵀ R_k H_k, the force
+    moved once to O_1 (the first joint's origin), and S_j = φ_{1,j} H_j, the joint axis seen from O_1:
+    [h_j; (O_j − O_1) × h_j] (revolute) or [0; h_j] (prismatic). Row j of 𝓜 right of the diagonal is then
+    S_j against the F_k already found beyond it: one dot product per entry, independent of each other."""
     if not _finite(q):
         return False
     n = q.shape[0]
-    R, p, h, c_link, J_link = d
+    R, p, h, F = d
     _poses(L, q, R, p, h)
-    _world_inertias(L, R, c_link, J_link)
+    o1 = row(p, 0)
     m, c, J = 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     for k in range(n - 1, -1, -1):
         if k < n - 1:
             c, J = _shift_composite(m, c, J, offset(p, k + 1))
+        c_k, J_k = _world_inertia(L, R, k)
         m += _mass(L, k)
-        c = add(c, row(c_link, k))
-        J = (J[0] + J_link[k, 0, 0], J[1] + J_link[k, 0, 1], J[2] + J_link[k, 0, 2], J[3] + J_link[k, 1, 1],
-             J[4] + J_link[k, 1, 2], J[5] + J_link[k, 2, 2])
-        # F = R_k H_k, then φ_{k,j}ᵀ F for j = k−1 … 0
-        h_k = row(h, k)
+        c = add(c, c_k)
+        J = (J[0] + J_k[0], J[1] + J_k[1], J[2] + J_k[2], J[3] + J_k[3], J[4] + J_k[4], J[5] + J_k[5])
+        # R_k H_k about O_k, 𝓜_kk = H_kᵀ R_k H_k, and S_k
+        h_k, o = row(h, k), (p[k, 0] - o1[0], p[k, 1] - o1[1], p[k, 2] - o1[2])
         if _revolute(L, k):
-            F_ang = (J[0] * h_k[0] + J[1] * h_k[1] + J[2] * h_k[2], J[1] * h_k[0] + J[3] * h_k[1] + J[4] * h_k[2],
+            f_ang = (J[0] * h_k[0] + J[1] * h_k[1] + J[2] * h_k[2], J[1] * h_k[0] + J[3] * h_k[1] + J[4] * h_k[2],
                      J[2] * h_k[0] + J[4] * h_k[1] + J[5] * h_k[2])
-            F_lin = cross(h_k, c)
+            f_lin = cross(h_k, c)
+            Mq[k, k] = dot(h_k, f_ang) + _armature(L, k)
+            s_ang, s_lin = h_k, cross(o, h_k)
         else:
-            F_ang, F_lin = cross(c, h_k), scale(h_k, m)
-        Mq[k, k] = _project(L, h, k, F_ang, F_lin) + _armature(L, k)
-        for j in range(k - 1, -1, -1):
-            F_ang, F_lin = force_to_parent(F_ang, F_lin, offset(p, j + 1))
-            Mq[j, k] = Mq[k, j] = _project(L, h, j, F_ang, F_lin)
+            f_ang, f_lin = cross(c, h_k), scale(h_k, m)
+            Mq[k, k] = dot(h_k, f_lin) + _armature(L, k)
+            s_ang, s_lin = (0.0, 0.0, 0.0), h_k
+        store6(F, k, add(f_ang, cross(o, f_lin)), f_lin)  # F_k: [n + (O_k − O_1) × f; f]
+        for j in range(k + 1, n):
+            Mq[k, j] = Mq[j, k] = (s_ang[0] * F[j, 0] + s_ang[1] * F[j, 1] + s_ang[2] * F[j, 2]
+                                   + s_lin[0] * F[j, 3] + s_lin[1] * F[j, 4] + s_lin[2] * F[j, 5])
     return True
 
 
@@ -538,6 +557,9 @@ def _crba_api(A, q, Mq):
     return _crba_in(L, _crba_work(w, n), q, Mq)
 
 
+_crba_entry = _lazy_entry(_crba_api, globals(), "_crba_entry")
+
+
 @_api_kernel(_F64_2D, _F64_1D, _F64_1D, _F64_1D, _F64_1D)
 def _aba_api(A, q, qd, tau, qdd):
     L, w, n = _api_parts(A)
@@ -628,13 +650,18 @@ def mass_matrix(chain: SerialChain, q, *, out=None) -> np.ndarray:
         A, n, _ = chain._cache["api"]
     except KeyError:
         A, n, _ = _api_model(chain)
-    Mq = _empty((n, n)) if out is None else out
-    if type(q) is _nd and (out is None or type(out) is _nd):
-        try:
-            if _crba_api(A, q, Mq):
-                return Mq
-        except TypeError:
-            pass
+    if type(q) is _nd:
+        if out is None:
+            if q.ndim == 1 and q.dtype is _F64_DTYPE:  # the types _crba_entry may be given (kinematics._lazy_entry)
+                Mq = _empty((n, n))
+                if _crba_entry(A, q, Mq):
+                    return Mq
+        elif type(out) is _nd:
+            try:
+                if _crba_api(A, q, out):
+                    return out
+            except TypeError:
+                pass
     return _checked_call(_crba_api, A, ((q, "q"),), out, (n, n))
 
 

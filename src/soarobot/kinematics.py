@@ -508,6 +508,28 @@ def _prime(kernel) -> None:
             kernel._can_compile = False
 
 
+# numba's compiled entry point of a kernel (``overloads[signature].entry_point``) skips the dispatcher's typing of
+# the arguments (about 35 ns an array), but its unboxing checks only that an array is an ndarray with the right
+# itemsize: an array of another ndim would overrun its record, another dtype of 8 bytes would be read as float64.
+# So a public function calls it only with arrays whose exact type it has established: its own new output array,
+# the api model, and an input that is exactly an ndarray of ndim 1 and the dtype float64 (_F64_DTYPE, the one
+# native descriptor; `is` is the cheap test, and anything else takes the checked path). The kernel checks the
+# rest of an input's type itself (_fits: contiguous, aligned); it never writes its inputs, so a read-only one is
+# as good as any. An ``out=`` array is never passed this way: whether it is writable is a flag only Python sees.
+_F64_DTYPE = np.dtype(np.float64)
+
+
+def _lazy_entry(kernel, namespace: dict, name: str):
+    """A stand-in for the entry point of ``kernel`` (an :func:`_api_kernel`), bound to ``name`` in ``namespace``
+    (a module's globals): its first call compiles the kernel (or loads it from the cache) and binds the entry
+    point itself to ``name`` in its place, so that the public function looks it up as one global."""
+    def first_call(*args):
+        _prime(kernel)
+        entry = namespace[name] = kernel.overloads[kernel.signatures[0]].entry_point
+        return entry(*args)
+    return first_call
+
+
 @njit(cache=True)
 def _api_rows(n):
     """Rows of the api model for n joints: the compiled model's n + 1, then room for the workspace (52n + 90
@@ -581,8 +603,10 @@ def _bounded(x):
 
 @njit(cache=True)
 def _fits(x, n):
-    """Whether the vector x has length n and no entry beyond checks.MAX_ABS."""
-    return x.shape[0] == n and _bounded(x)
+    """Whether the vector x has length n, no entry beyond checks.MAX_ABS, and the layout its type says:
+    contiguous and aligned (always so through the dispatcher; through an entry point, see _lazy_entry, only
+    this check ensures it)."""
+    return x.shape[0] == n and x.strides[0] == 8 and x.ctypes.data % 8 == 0 and _bounded(x)
 
 
 @njit(cache=True)
@@ -599,6 +623,9 @@ def _jacobian_api(A, q, J):
         return False
     R, p, h = _pose_work(w, n)
     return _jacobian_in(L, q, R, p, h, J)
+
+
+_jacobian_entry = _lazy_entry(_jacobian_api, globals(), "_jacobian_entry")
 
 
 def _api_model(chain: SerialChain, gravity=None) -> tuple:
@@ -710,13 +737,18 @@ def jacobian(chain: SerialChain, q, *, out=None) -> np.ndarray:
         A, n, _ = chain._cache["api"]
     except KeyError:
         A, n, _ = _api_model(chain)
-    J = _empty((6, n)) if out is None else out
-    if type(q) is _nd and (out is None or type(out) is _nd):
-        try:
-            if _jacobian_api(A, q, J):
-                return J
-        except TypeError:
-            pass
+    if type(q) is _nd:
+        if out is None:
+            if q.ndim == 1 and q.dtype is _F64_DTYPE:  # the types _jacobian_entry may be given (see _lazy_entry)
+                J = _empty((6, n))
+                if _jacobian_entry(A, q, J):
+                    return J
+        elif type(out) is _nd:
+            try:
+                if _jacobian_api(A, q, out):
+                    return out
+            except TypeError:
+                pass
     return _checked_call(_jacobian_api, A, ((q, "q"),), out, (6, n))
 
 
