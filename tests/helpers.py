@@ -69,14 +69,18 @@ def random_state(chain: so.SerialChain, rng: np.random.Generator):
     return q, rng.normal(size=chain.dof), rng.normal(size=chain.dof)
 
 
-def random_chain(rng: np.random.Generator, n: int, prismatic_share: float = 0.3) -> so.SerialChain:
-    """A random serial chain: random joint types, axes and placements, full inertias with products of inertia."""
+def random_chain(rng: np.random.Generator, n: int, prismatic_share: float = 0.3,
+                 coordinate_axes: bool = False) -> so.SerialChain:
+    """A random serial chain: random joint types, axes and placements, full inertias with products of inertia.
+    With ``coordinate_axes`` each axis is ±x, ±y or ±z of its joint frame, at random."""
     from soarobot.spatial import exp3
 
     types, axes, placements, masses, coms, inertias = [], [], [], [], [], []
     for k in range(n):
         types.append("prismatic" if rng.random() < prismatic_share else "revolute")
         a = rng.normal(size=3)
+        if coordinate_axes:
+            a = np.where(np.arange(3) == rng.integers(3), rng.choice([-1.0, 1.0]), 0.0)
         axes.append(a / np.linalg.norm(a))
         T = np.eye(4)
         T[:3, :3] = exp3(rng.normal(size=3))

@@ -80,6 +80,39 @@ def test_random_chain_matches_pinocchio(seed, n, tmp_path):
     assert not bad, f"joints {''.join('RP'[t] for t in chain.joint_types)}: {bad}"
 
 
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 9))
+def test_random_chain_about_coordinate_axes_matches_pinocchio(seed, n, tmp_path):
+    """Joints about ±x, ±y, ±z of their frames, which the link poses turn by two columns (kinematics._KIND)."""
+    rng = np.random.default_rng(seed)
+    chain = random_chain(rng, n, coordinate_axes=True)
+    model, fid = chain_and_pin(chain, tmp_path)
+    worst = compare_with_pinocchio(chain, model, fid, rng, samples=1)
+    bad = {k: v for k, v in worst.items() if v > TOL}
+    assert not bad, f"joints {''.join('RP'[t] for t in chain.joint_types)}, axes {chain.axes.tolist()}: {bad}"
+
+
+def test_link_poses_about_coordinate_axes_equal_the_general_formula():
+    """_poses on joints about ±e_a (two columns turned) against the same model marked general (Rodrigues
+    folded into the placement), every sign and axis, prismatic joints between."""
+    from soarobot.kinematics import _KIND, _poses, compiled_model
+
+    rng = np.random.default_rng(11)
+    chain = random_chain(rng, 9, prismatic_share=0.25, coordinate_axes=True)
+    L = compiled_model(chain)
+    assert {int(k) for k in L[:-1, _KIND]} - {-1} and (L[:-1, _KIND] >= 3).any()
+    general = L.copy()
+    general[:, _KIND] = -1.0
+    for _ in range(50):
+        q = rng.uniform(-4.0, 4.0, chain.dof)
+        got = [np.empty((9, 3, 3)), np.empty((9, 3)), np.empty((9, 3))]
+        want = [np.empty((9, 3, 3)), np.empty((9, 3)), np.empty((9, 3))]
+        _poses(L, q, *got)
+        _poses(general, q, *want)
+        for a, b in zip(got, want):
+            assert np.abs(a - b).max() < 1e-14
+
+
 def test_armature_matches_pinocchio(tmp_path):
     rng = np.random.default_rng(7)
     chain = random_chain(rng, 6).replace(armature=rng.uniform(0.1, 2.0, 6))

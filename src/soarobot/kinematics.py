@@ -38,8 +38,10 @@ _TYPE, _AXIS, _ROT, _POS, _MASS, _FIRST, _INERTIA, _ARMATURE, _DAMPING = 0, 1, 4
 # Then, for the joint rotation (Rodrigues, eq. 2.14, applied to the placement once and for all):
 # X ŵ and X ŵ² (row-major), so that X exp(ŵθ) = X + sin θ X ŵ + (1 − cos θ) X ŵ², and X w, the axis in the
 # parent link's frame. On the last row only: gravity g (world), which enters as the base acceleration −g.
-_XW, _XWW, _XAXIS, _GRAVITY = 31, 40, 49, 52
-LINK_WIDTH = 55
+# Last, the axis kind of a revolute joint whose axis is ±e_a of its frame exactly (most URDFs): a for +e_a,
+# 3 + a for −e_a; −1 for any other axis and for a prismatic joint (_poses turns such a joint more cheaply).
+_XW, _XWW, _XAXIS, _GRAVITY, _KIND = 31, 40, 49, 52, 55
+LINK_WIDTH = 56
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
@@ -81,8 +83,19 @@ def _build_model(chain: SerialChain, gravity: np.ndarray) -> np.ndarray:
         table[k, _XW:_XW + 9] = (X @ w).reshape(9)
         table[k, _XWW:_XWW + 9] = (X @ w @ w).reshape(9)
         table[k, _XAXIS:_XAXIS + 3] = X @ axes[k]
+        table[k, _KIND] = _axis_kind(types[k], axes[k])
     table[n, _GRAVITY:_GRAVITY + 3] = gravity
     return table
+
+
+def _axis_kind(joint_type, axis: np.ndarray) -> float:
+    """The _KIND column of a joint: a (0, 1, 2) for a revolute joint about +e_a, 3 + a about −e_a, else −1."""
+    if joint_type == 0:
+        for a in range(3):
+            for sign, kind in ((1.0, a), (-1.0, 3 + a)):
+                if axis[a] == sign and axis[(a + 1) % 3] == 0.0 and axis[(a + 2) % 3] == 0.0:
+                    return float(kind)
+    return -1.0
 
 
 def model_gravity(L: np.ndarray) -> np.ndarray:
@@ -175,38 +188,73 @@ def _finite(x):
 
 
 @njit(cache=True)
+def _turned(a, c, s, b0, b1, b2):
+    """The row (b0, b1, b2) of a rotation B times the turn by θ (c = cos θ, s = sin θ) about e_a, and b_a:
+    two of its entries mixed, [c b₁ + s b₂, c b₂ − s b₁] for a = 0 and the same cyclically for a = 1, 2."""
+    if a == 0:
+        return b0, c * b1 + s * b2, c * b2 - s * b1, b0
+    if a == 1:
+        return c * b0 - s * b2, b1, c * b2 + s * b0, b1
+    return c * b0 + s * b1, c * b1 - s * b0, b2, b2
+
+
+@njit(cache=True)
 def _poses(L, q, R, p, h):
     """World rotation R[k], origin p[k] and world joint axis h[k] of every link frame: T_k = T_{k−1} X_k
-    exp(ŵ_k θ_k), the joint rotation by Rodrigues (eq. 2.14), I + sin θ ŵ + (1 − cos θ) ŵ², folded into the
-    placement (see _XW). The parent's pose travels in registers (a for its rotation, row-major, o for its
-    origin; the world frame for the base), so that each link waits on no memory."""
+    exp(ŵ_k θ_k). For a joint about ±e_a of its frame (_KIND) R_k = (R_{k−1} X) exp(ŵθ) turns two columns of
+    R_{k−1} X and h_k = ±its column a; for any other axis the joint rotation by Rodrigues (eq. 2.14),
+    I + sin θ ŵ + (1 − cos θ) ŵ², is folded into the placement first (see _XW). The parent's pose travels in
+    registers (a for its rotation, row-major, o for its origin; the world frame for the base), so that each
+    link waits on no memory."""
     a00, a01, a02, a10, a11, a12, a20, a21, a22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
     o0 = o1 = o2 = 0.0
     for k in range(q.shape[0]):
-        # the link frame in link k−1's: X exp(ŵθ) (revolute) or X (prismatic; it slides along h below)
+        kind = int(L[k, _KIND])
         revolute = L[k, _TYPE] == 0
-        if revolute:
-            s, v = math.sin(q[k]), 1.0 - math.cos(q[k])
-            m0 = L[k, _ROT] + s * L[k, _XW] + v * L[k, _XWW]
-            m1 = L[k, _ROT + 1] + s * L[k, _XW + 1] + v * L[k, _XWW + 1]
-            m2 = L[k, _ROT + 2] + s * L[k, _XW + 2] + v * L[k, _XWW + 2]
-            m3 = L[k, _ROT + 3] + s * L[k, _XW + 3] + v * L[k, _XWW + 3]
-            m4 = L[k, _ROT + 4] + s * L[k, _XW + 4] + v * L[k, _XWW + 4]
-            m5 = L[k, _ROT + 5] + s * L[k, _XW + 5] + v * L[k, _XWW + 5]
-            m6 = L[k, _ROT + 6] + s * L[k, _XW + 6] + v * L[k, _XWW + 6]
-            m7 = L[k, _ROT + 7] + s * L[k, _XW + 7] + v * L[k, _XWW + 7]
-            m8 = L[k, _ROT + 8] + s * L[k, _XW + 8] + v * L[k, _XWW + 8]
-        else:
+        t0, t1, t2 = L[k, _POS], L[k, _POS + 1], L[k, _POS + 2]
+        if kind >= 0:
+            s, c = math.sin(q[k]), math.cos(q[k])
+            if kind >= 3:  # about −e_a: the turn by −θ about e_a
+                s = -s
             m0, m1, m2 = L[k, _ROT], L[k, _ROT + 1], L[k, _ROT + 2]
             m3, m4, m5 = L[k, _ROT + 3], L[k, _ROT + 4], L[k, _ROT + 5]
             m6, m7, m8 = L[k, _ROT + 6], L[k, _ROT + 7], L[k, _ROT + 8]
-        t0, t1, t2 = L[k, _POS], L[k, _POS + 1], L[k, _POS + 2]
-        x0, x1, x2 = L[k, _XAXIS], L[k, _XAXIS + 1], L[k, _XAXIS + 2]
-        # R_k = R_{k−1} M, h_k = R_{k−1} X w, O_k = O_{k−1} + R_{k−1} t, row by row
-        r00, r01, r02 = a00 * m0 + a01 * m3 + a02 * m6, a00 * m1 + a01 * m4 + a02 * m7, a00 * m2 + a01 * m5 + a02 * m8
-        r10, r11, r12 = a10 * m0 + a11 * m3 + a12 * m6, a10 * m1 + a11 * m4 + a12 * m7, a10 * m2 + a11 * m5 + a12 * m8
-        r20, r21, r22 = a20 * m0 + a21 * m3 + a22 * m6, a20 * m1 + a21 * m4 + a22 * m7, a20 * m2 + a21 * m5 + a22 * m8
-        h0, h1, h2 = a00 * x0 + a01 * x1 + a02 * x2, a10 * x0 + a11 * x1 + a12 * x2, a20 * x0 + a21 * x1 + a22 * x2
+            # the rows of R_{k−1} X, each turned
+            r00, r01, r02, h0 = _turned(kind % 3, c, s, a00 * m0 + a01 * m3 + a02 * m6, a00 * m1 + a01 * m4 + a02 * m7,
+                                        a00 * m2 + a01 * m5 + a02 * m8)
+            r10, r11, r12, h1 = _turned(kind % 3, c, s, a10 * m0 + a11 * m3 + a12 * m6, a10 * m1 + a11 * m4 + a12 * m7,
+                                        a10 * m2 + a11 * m5 + a12 * m8)
+            r20, r21, r22, h2 = _turned(kind % 3, c, s, a20 * m0 + a21 * m3 + a22 * m6, a20 * m1 + a21 * m4 + a22 * m7,
+                                        a20 * m2 + a21 * m5 + a22 * m8)
+            if kind >= 3:
+                h0, h1, h2 = -h0, -h1, -h2
+        else:
+            # the link frame in link k−1's: X exp(ŵθ) (revolute) or X (prismatic; it slides along h below)
+            if revolute:
+                s, v = math.sin(q[k]), 1.0 - math.cos(q[k])
+                m0 = L[k, _ROT] + s * L[k, _XW] + v * L[k, _XWW]
+                m1 = L[k, _ROT + 1] + s * L[k, _XW + 1] + v * L[k, _XWW + 1]
+                m2 = L[k, _ROT + 2] + s * L[k, _XW + 2] + v * L[k, _XWW + 2]
+                m3 = L[k, _ROT + 3] + s * L[k, _XW + 3] + v * L[k, _XWW + 3]
+                m4 = L[k, _ROT + 4] + s * L[k, _XW + 4] + v * L[k, _XWW + 4]
+                m5 = L[k, _ROT + 5] + s * L[k, _XW + 5] + v * L[k, _XWW + 5]
+                m6 = L[k, _ROT + 6] + s * L[k, _XW + 6] + v * L[k, _XWW + 6]
+                m7 = L[k, _ROT + 7] + s * L[k, _XW + 7] + v * L[k, _XWW + 7]
+                m8 = L[k, _ROT + 8] + s * L[k, _XW + 8] + v * L[k, _XWW + 8]
+            else:
+                m0, m1, m2 = L[k, _ROT], L[k, _ROT + 1], L[k, _ROT + 2]
+                m3, m4, m5 = L[k, _ROT + 3], L[k, _ROT + 4], L[k, _ROT + 5]
+                m6, m7, m8 = L[k, _ROT + 6], L[k, _ROT + 7], L[k, _ROT + 8]
+            x0, x1, x2 = L[k, _XAXIS], L[k, _XAXIS + 1], L[k, _XAXIS + 2]
+            # R_k = R_{k−1} M, h_k = R_{k−1} X w, row by row
+            r00, r01, r02 = a00 * m0 + a01 * m3 + a02 * m6, a00 * m1 + a01 * m4 + a02 * m7, \
+                a00 * m2 + a01 * m5 + a02 * m8
+            r10, r11, r12 = a10 * m0 + a11 * m3 + a12 * m6, a10 * m1 + a11 * m4 + a12 * m7, \
+                a10 * m2 + a11 * m5 + a12 * m8
+            r20, r21, r22 = a20 * m0 + a21 * m3 + a22 * m6, a20 * m1 + a21 * m4 + a22 * m7, \
+                a20 * m2 + a21 * m5 + a22 * m8
+            h0, h1, h2 = a00 * x0 + a01 * x1 + a02 * x2, a10 * x0 + a11 * x1 + a12 * x2, a20 * x0 + a21 * x1 + a22 * x2
+        # O_k = O_{k−1} + R_{k−1} t (+ h_k θ_k for a prismatic joint)
         o0, o1, o2 = o0 + a00 * t0 + a01 * t1 + a02 * t2, o1 + a10 * t0 + a11 * t1 + a12 * t2, \
             o2 + a20 * t0 + a21 * t1 + a22 * t2
         if not revolute:
