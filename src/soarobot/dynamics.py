@@ -244,11 +244,19 @@ def _shift_composite(m, c, J, l):
 @njit(cache=True, inline="always")
 def _world_inertia(L, R, k):
     """Link k's first moment c = R m·l_c and rotational inertia about O_k, J = R J_o Rᵀ (entries J00 J01 J02
-    J11 J12 J22: J is symmetric), in world axes: with r_i the rows of R, J_ij = r_i · (J_o r_j)."""
+    J11 J12 J22: J is symmetric), in world axes. Since R I Rᵀ = I, J = R S Rᵀ + J_zz I with S = J_o − J_zz I,
+    whose zz entry is zero; with r_i the rows of R and u_i = S r_i, J_ij = u_i · r_j (+ J_zz on the diagonal),
+    and J22 follows from the trace, which turning keeps: tr S − (J00 − J_zz) − (J11 − J_zz). 31
+    multiplications, where forming R J_o Rᵀ takes 45."""
+    zz = _inertia(L, k, 2, 2)
+    sxx, sxy, sxz = _inertia(L, k, 0, 0) - zz, _inertia(L, k, 0, 1), _inertia(L, k, 0, 2)
+    syy, syz = _inertia(L, k, 1, 1) - zz, _inertia(L, k, 1, 2)
     r0, r1, r2 = row(R[k], 0), row(R[k], 1), row(R[k], 2)
-    t0, t1, t2 = _inertia_times(L, k, r0), _inertia_times(L, k, r1), _inertia_times(L, k, r2)
+    u0 = (r0[0] * sxx + r0[1] * sxy + r0[2] * sxz, r0[0] * sxy + r0[1] * syy + r0[2] * syz, r0[0] * sxz + r0[1] * syz)
+    u1 = (r1[0] * sxx + r1[1] * sxy + r1[2] * sxz, r1[0] * sxy + r1[1] * syy + r1[2] * syz, r1[0] * sxz + r1[1] * syz)
+    s00, s11 = dot(u0, r0), dot(u1, r1)
     return (rotate(R, k, _first_moments(L, k)),
-            (dot(r0, t0), dot(r0, t1), dot(r0, t2), dot(r1, t1), dot(r1, t2), dot(r2, t2)))
+            (s00 + zz, dot(u0, r1), dot(u0, r2), s11 + zz, dot(u1, r2), ((sxx + syy) - s00 - s11) + zz))
 
 
 @njit(cache=True)
