@@ -72,7 +72,8 @@ def random_state(chain: so.SerialChain, rng: np.random.Generator):
 def random_chain(rng: np.random.Generator, n: int, prismatic_share: float = 0.3,
                  coordinate_axes: bool = False) -> so.SerialChain:
     """A random serial chain: random joint types, axes and placements, full inertias with products of inertia.
-    With ``coordinate_axes`` each axis is ±x, ±y or ±z of its joint frame, at random."""
+    With ``coordinate_axes`` each axis is ±x, ±y or ±z of its joint frame, at random, and about half the
+    placements have no rotation."""
     from soarobot.spatial import exp3
 
     types, axes, placements, masses, coms, inertias = [], [], [], [], [], []
@@ -84,6 +85,8 @@ def random_chain(rng: np.random.Generator, n: int, prismatic_share: float = 0.3,
         axes.append(a / np.linalg.norm(a))
         T = np.eye(4)
         T[:3, :3] = exp3(rng.normal(size=3))
+        if coordinate_axes and rng.random() < 0.5:
+            T[:3, :3] = np.eye(3)
         T[:3, 3] = rng.normal(scale=0.3, size=3)
         placements.append(T)
         masses.append(rng.uniform(0.2, 5.0))

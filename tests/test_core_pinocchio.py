@@ -83,7 +83,8 @@ def test_random_chain_matches_pinocchio(seed, n, tmp_path):
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 9))
 def test_random_chain_about_coordinate_axes_matches_pinocchio(seed, n, tmp_path):
-    """Joints about ±x, ±y, ±z of their frames, which the link poses turn by two columns (kinematics._KIND)."""
+    """Joints about ±x, ±y, ±z of their frames, which the link poses turn by two columns (kinematics._KIND),
+    with and without a rotation in their placement."""
     rng = np.random.default_rng(seed)
     chain = random_chain(rng, n, coordinate_axes=True)
     model, fid = chain_and_pin(chain, tmp_path)
@@ -94,13 +95,15 @@ def test_random_chain_about_coordinate_axes_matches_pinocchio(seed, n, tmp_path)
 
 def test_link_poses_about_coordinate_axes_equal_the_general_formula():
     """_poses on joints about ±e_a (two columns turned) against the same model marked general (Rodrigues
-    folded into the placement), every sign and axis, prismatic joints between."""
+    folded into the placement): both signs, placements with and without a rotation, prismatic joints between."""
     from soarobot.kinematics import _KIND, _poses, compiled_model
 
     rng = np.random.default_rng(11)
     chain = random_chain(rng, 9, prismatic_share=0.25, coordinate_axes=True)
     L = compiled_model(chain)
-    assert {int(k) for k in L[:-1, _KIND]} - {-1} and (L[:-1, _KIND] >= 3).any()
+    kinds = L[:-1, _KIND]
+    assert (kinds % 6 >= 3).any() and ((kinds >= 0) & (kinds % 6 < 3)).any() and (kinds >= 6).any() \
+        and ((kinds >= 0) & (kinds < 6)).any()
     general = L.copy()
     general[:, _KIND] = -1.0
     for _ in range(50):

@@ -38,8 +38,9 @@ _TYPE, _AXIS, _ROT, _POS, _MASS, _FIRST, _INERTIA, _ARMATURE, _DAMPING = 0, 1, 4
 # Then, for the joint rotation (Rodrigues, eq. 2.14, applied to the placement once and for all):
 # X ŵ and X ŵ² (row-major), so that X exp(ŵθ) = X + sin θ X ŵ + (1 − cos θ) X ŵ², and X w, the axis in the
 # parent link's frame. On the last row only: gravity g (world), which enters as the base acceleration −g.
-# Last, the axis kind of a revolute joint whose axis is ±e_a of its frame exactly (most URDFs): a for +e_a,
-# 3 + a for −e_a; −1 for any other axis and for a prismatic joint (_poses turns such a joint more cheaply).
+# Last, the kind of a revolute joint whose axis is ±e_a of its frame exactly (most URDFs): a for +e_a, 3 + a for
+# −e_a, and 6 more when its placement's rotation X is the identity exactly; −1 for any other axis and for a
+# prismatic joint (_poses turns a joint of a kind more cheaply).
 _XW, _XWW, _XAXIS, _GRAVITY, _KIND = 31, 40, 49, 52, 55
 LINK_WIDTH = 56
 
@@ -83,18 +84,19 @@ def _build_model(chain: SerialChain, gravity: np.ndarray) -> np.ndarray:
         table[k, _XW:_XW + 9] = (X @ w).reshape(9)
         table[k, _XWW:_XWW + 9] = (X @ w @ w).reshape(9)
         table[k, _XAXIS:_XAXIS + 3] = X @ axes[k]
-        table[k, _KIND] = _axis_kind(types[k], axes[k])
+        table[k, _KIND] = _joint_kind(types[k], axes[k], X)
     table[n, _GRAVITY:_GRAVITY + 3] = gravity
     return table
 
 
-def _axis_kind(joint_type, axis: np.ndarray) -> float:
-    """The _KIND column of a joint: a (0, 1, 2) for a revolute joint about +e_a, 3 + a about −e_a, else −1."""
+def _joint_kind(joint_type, axis: np.ndarray, X: np.ndarray) -> float:
+    """The _KIND column of a joint: a (0, 1, 2) for a revolute joint about +e_a, 3 + a about −e_a, each 6 more
+    if its placement's rotation X is the identity; else −1."""
     if joint_type == 0:
         for a in range(3):
             for sign, kind in ((1.0, a), (-1.0, 3 + a)):
                 if axis[a] == sign and axis[(a + 1) % 3] == 0.0 and axis[(a + 2) % 3] == 0.0:
-                    return float(kind)
+                    return float(kind + (6 if np.array_equal(X, np.eye(3)) else 0))
     return -1.0
 
 
@@ -188,6 +190,23 @@ def _finite(x):
 
 
 @njit(cache=True)
+def _matrix(L, k, col):
+    """The 3×3 matrix in entries col … col + 8 of row k of the model, as a row-major 9-tuple."""
+    return (L[k, col], L[k, col + 1], L[k, col + 2], L[k, col + 3], L[k, col + 4], L[k, col + 5], L[k, col + 6],
+            L[k, col + 7], L[k, col + 8])
+
+
+@njit(cache=True)
+def _times(a, m):
+    """The product a m of two 3×3 matrices given as row-major 9-tuples."""
+    return (a[0] * m[0] + a[1] * m[3] + a[2] * m[6], a[0] * m[1] + a[1] * m[4] + a[2] * m[7],
+            a[0] * m[2] + a[1] * m[5] + a[2] * m[8], a[3] * m[0] + a[4] * m[3] + a[5] * m[6],
+            a[3] * m[1] + a[4] * m[4] + a[5] * m[7], a[3] * m[2] + a[4] * m[5] + a[5] * m[8],
+            a[6] * m[0] + a[7] * m[3] + a[8] * m[6], a[6] * m[1] + a[7] * m[4] + a[8] * m[7],
+            a[6] * m[2] + a[7] * m[5] + a[8] * m[8])
+
+
+@njit(cache=True)
 def _turned(a, c, s, b0, b1, b2):
     """The row (b0, b1, b2) of a rotation B times the turn by θ (c = cos θ, s = sin θ) about e_a, and b_a:
     two of its entries mixed, [c b₁ + s b₂, c b₂ − s b₁] for a = 0 and the same cyclically for a = 1, 2."""
@@ -199,72 +218,61 @@ def _turned(a, c, s, b0, b1, b2):
 
 
 @njit(cache=True)
+def _folded(L, k, s, v):
+    """X exp(ŵθ) = X + sin θ X ŵ + (1 − cos θ) X ŵ² for joint k (s = sin θ, v = 1 − cos θ), a 9-tuple."""
+    X, XW, XWW = _matrix(L, k, _ROT), _matrix(L, k, _XW), _matrix(L, k, _XWW)
+    return (X[0] + s * XW[0] + v * XWW[0], X[1] + s * XW[1] + v * XWW[1], X[2] + s * XW[2] + v * XWW[2],
+            X[3] + s * XW[3] + v * XWW[3], X[4] + s * XW[4] + v * XWW[4], X[5] + s * XW[5] + v * XWW[5],
+            X[6] + s * XW[6] + v * XWW[6], X[7] + s * XW[7] + v * XWW[7], X[8] + s * XW[8] + v * XWW[8])
+
+
+@njit(cache=True)
 def _poses(L, q, R, p, h):
     """World rotation R[k], origin p[k] and world joint axis h[k] of every link frame: T_k = T_{k−1} X_k
-    exp(ŵ_k θ_k). For a joint about ±e_a of its frame (_KIND) R_k = (R_{k−1} X) exp(ŵθ) turns two columns of
-    R_{k−1} X and h_k = ±its column a; for any other axis the joint rotation by Rodrigues (eq. 2.14),
-    I + sin θ ŵ + (1 − cos θ) ŵ², is folded into the placement first (see _XW). The parent's pose travels in
-    registers (a for its rotation, row-major, o for its origin; the world frame for the base), so that each
-    link waits on no memory."""
-    a00, a01, a02, a10, a11, a12, a20, a21, a22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    exp(ŵ_k θ_k). For a joint about ±e_a of its frame (_KIND), R_k = (R_{k−1} X) exp(ŵθ) turns two columns of
+    R_{k−1} X (R_{k−1} itself when X = I), and h_k is ± its column a. For any other axis the joint rotation by
+    Rodrigues (eq. 2.14), I + sin θ ŵ + (1 − cos θ) ŵ², is folded into the placement first (see _XW). The
+    parent's pose travels in registers (A its rotation, row-major, o its origin; the world frame for the base),
+    so that each link waits on no memory."""
+    A = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
     o0 = o1 = o2 = 0.0
     for k in range(q.shape[0]):
         kind = int(L[k, _KIND])
         revolute = L[k, _TYPE] == 0
-        t0, t1, t2 = L[k, _POS], L[k, _POS + 1], L[k, _POS + 2]
         if kind >= 0:
             s, c = math.sin(q[k]), math.cos(q[k])
-            if kind >= 3:  # about −e_a: the turn by −θ about e_a
+            negative = kind % 6 >= 3
+            if negative:  # about −e_a: the turn by −θ about e_a
                 s = -s
-            m0, m1, m2 = L[k, _ROT], L[k, _ROT + 1], L[k, _ROT + 2]
-            m3, m4, m5 = L[k, _ROT + 3], L[k, _ROT + 4], L[k, _ROT + 5]
-            m6, m7, m8 = L[k, _ROT + 6], L[k, _ROT + 7], L[k, _ROT + 8]
-            # the rows of R_{k−1} X, each turned
-            r00, r01, r02, h0 = _turned(kind % 3, c, s, a00 * m0 + a01 * m3 + a02 * m6, a00 * m1 + a01 * m4 + a02 * m7,
-                                        a00 * m2 + a01 * m5 + a02 * m8)
-            r10, r11, r12, h1 = _turned(kind % 3, c, s, a10 * m0 + a11 * m3 + a12 * m6, a10 * m1 + a11 * m4 + a12 * m7,
-                                        a10 * m2 + a11 * m5 + a12 * m8)
-            r20, r21, r22, h2 = _turned(kind % 3, c, s, a20 * m0 + a21 * m3 + a22 * m6, a20 * m1 + a21 * m4 + a22 * m7,
-                                        a20 * m2 + a21 * m5 + a22 * m8)
-            if kind >= 3:
+            B = A if kind >= 6 else _times(A, _matrix(L, k, _ROT))
+            r0, r1, r2, h0 = _turned(kind % 3, c, s, B[0], B[1], B[2])
+            r3, r4, r5, h1 = _turned(kind % 3, c, s, B[3], B[4], B[5])
+            r6, r7, r8, h2 = _turned(kind % 3, c, s, B[6], B[7], B[8])
+            if negative:
                 h0, h1, h2 = -h0, -h1, -h2
+            Rk = (r0, r1, r2, r3, r4, r5, r6, r7, r8)
         else:
             # the link frame in link k−1's: X exp(ŵθ) (revolute) or X (prismatic; it slides along h below)
             if revolute:
-                s, v = math.sin(q[k]), 1.0 - math.cos(q[k])
-                m0 = L[k, _ROT] + s * L[k, _XW] + v * L[k, _XWW]
-                m1 = L[k, _ROT + 1] + s * L[k, _XW + 1] + v * L[k, _XWW + 1]
-                m2 = L[k, _ROT + 2] + s * L[k, _XW + 2] + v * L[k, _XWW + 2]
-                m3 = L[k, _ROT + 3] + s * L[k, _XW + 3] + v * L[k, _XWW + 3]
-                m4 = L[k, _ROT + 4] + s * L[k, _XW + 4] + v * L[k, _XWW + 4]
-                m5 = L[k, _ROT + 5] + s * L[k, _XW + 5] + v * L[k, _XWW + 5]
-                m6 = L[k, _ROT + 6] + s * L[k, _XW + 6] + v * L[k, _XWW + 6]
-                m7 = L[k, _ROT + 7] + s * L[k, _XW + 7] + v * L[k, _XWW + 7]
-                m8 = L[k, _ROT + 8] + s * L[k, _XW + 8] + v * L[k, _XWW + 8]
+                Rk = _times(A, _folded(L, k, math.sin(q[k]), 1.0 - math.cos(q[k])))
             else:
-                m0, m1, m2 = L[k, _ROT], L[k, _ROT + 1], L[k, _ROT + 2]
-                m3, m4, m5 = L[k, _ROT + 3], L[k, _ROT + 4], L[k, _ROT + 5]
-                m6, m7, m8 = L[k, _ROT + 6], L[k, _ROT + 7], L[k, _ROT + 8]
+                Rk = _times(A, _matrix(L, k, _ROT))
+            # h_k = R_{k−1} X w
             x0, x1, x2 = L[k, _XAXIS], L[k, _XAXIS + 1], L[k, _XAXIS + 2]
-            # R_k = R_{k−1} M, h_k = R_{k−1} X w, row by row
-            r00, r01, r02 = a00 * m0 + a01 * m3 + a02 * m6, a00 * m1 + a01 * m4 + a02 * m7, \
-                a00 * m2 + a01 * m5 + a02 * m8
-            r10, r11, r12 = a10 * m0 + a11 * m3 + a12 * m6, a10 * m1 + a11 * m4 + a12 * m7, \
-                a10 * m2 + a11 * m5 + a12 * m8
-            r20, r21, r22 = a20 * m0 + a21 * m3 + a22 * m6, a20 * m1 + a21 * m4 + a22 * m7, \
-                a20 * m2 + a21 * m5 + a22 * m8
-            h0, h1, h2 = a00 * x0 + a01 * x1 + a02 * x2, a10 * x0 + a11 * x1 + a12 * x2, a20 * x0 + a21 * x1 + a22 * x2
+            h0, h1, h2 = A[0] * x0 + A[1] * x1 + A[2] * x2, A[3] * x0 + A[4] * x1 + A[5] * x2, \
+                A[6] * x0 + A[7] * x1 + A[8] * x2
         # O_k = O_{k−1} + R_{k−1} t (+ h_k θ_k for a prismatic joint)
-        o0, o1, o2 = o0 + a00 * t0 + a01 * t1 + a02 * t2, o1 + a10 * t0 + a11 * t1 + a12 * t2, \
-            o2 + a20 * t0 + a21 * t1 + a22 * t2
+        t0, t1, t2 = L[k, _POS], L[k, _POS + 1], L[k, _POS + 2]
+        o0, o1, o2 = o0 + A[0] * t0 + A[1] * t1 + A[2] * t2, o1 + A[3] * t0 + A[4] * t1 + A[5] * t2, \
+            o2 + A[6] * t0 + A[7] * t1 + A[8] * t2
         if not revolute:
             o0, o1, o2 = o0 + h0 * q[k], o1 + h1 * q[k], o2 + h2 * q[k]
-        R[k, 0, 0], R[k, 0, 1], R[k, 0, 2] = r00, r01, r02
-        R[k, 1, 0], R[k, 1, 1], R[k, 1, 2] = r10, r11, r12
-        R[k, 2, 0], R[k, 2, 1], R[k, 2, 2] = r20, r21, r22
+        R[k, 0, 0], R[k, 0, 1], R[k, 0, 2] = Rk[0], Rk[1], Rk[2]
+        R[k, 1, 0], R[k, 1, 1], R[k, 1, 2] = Rk[3], Rk[4], Rk[5]
+        R[k, 2, 0], R[k, 2, 1], R[k, 2, 2] = Rk[6], Rk[7], Rk[8]
         h[k, 0], h[k, 1], h[k, 2] = h0, h1, h2
         p[k, 0], p[k, 1], p[k, 2] = o0, o1, o2
-        a00, a01, a02, a10, a11, a12, a20, a21, a22 = r00, r01, r02, r10, r11, r12, r20, r21, r22
+        A = Rk
 
 
 @njit(cache=True, inline="always")
