@@ -638,9 +638,9 @@ def inverse_dynamics(chain: SerialChain, q, qd, qdd, gravity=None, *, out=None) 
     Newton–Euler recursion (eqs. 3.29, 3.32, 3.35), plus armature and damping. ``out``: an (n,) float64 array
     to write τ into (and return) instead of a new one."""
     try:  # the model kept with the chain: a KeyError only on the first call
-        A, n, _ = chain._cache["api"] if gravity is None else _api_model(chain, gravity)
+        A, n, _, _, _ = chain._cache["api"] if gravity is None else _api_model(chain, gravity)
     except KeyError:
-        A, n, _ = _api_model(chain)
+        A, n, _, _, _ = _api_model(chain)
     tau = _empty(n) if out is None else out
     if type(q) is _nd and type(qd) is _nd and type(qdd) is _nd and (out is None or type(out) is _nd):
         try:
@@ -655,13 +655,13 @@ def mass_matrix(chain: SerialChain, q, *, out=None) -> np.ndarray:
     """The generalized mass matrix 𝓜 = HᵀΦᵀMΦH (eq. 3.43), by composite bodies, plus diag(armature).
     ``out``: an (n, n) float64 array to write 𝓜 into."""
     try:
-        A, n, _ = chain._cache["api"]
+        A, _, _, shape, _ = chain._cache["api"]
     except KeyError:
-        A, n, _ = _api_model(chain)
+        A, _, _, shape, _ = _api_model(chain)
     if type(q) is _nd:
         if out is None:
             if q.ndim == 1 and q.dtype is _F64_DTYPE:  # the types _crba_entry may be given (kinematics._lazy_entry)
-                Mq = _empty((n, n))
+                Mq = _empty(shape)
                 if _crba_entry(A, q, Mq):
                     return Mq
         elif type(out) is _nd:
@@ -670,15 +670,15 @@ def mass_matrix(chain: SerialChain, q, *, out=None) -> np.ndarray:
                     return out
             except TypeError:
                 pass
-    return _checked_call(_crba_api, A, ((q, "q"),), out, (n, n))
+    return _checked_call(_crba_api, A, ((q, "q"),), out, shape)
 
 
 def bias_forces(chain: SerialChain, q, qd, gravity=None, *, out=None) -> np.ndarray:
     """C = HᵀΦᵀ(MΦa + b) (eq. 3.44): Coriolis, centrifugal and gravity torques (plus damping ⊙ θ̇)."""
     try:  # the model kept with the chain: a KeyError only on the first call
-        A, n, z = chain._cache["api"] if gravity is None else _api_model(chain, gravity)
+        A, n, z, _, _ = chain._cache["api"] if gravity is None else _api_model(chain, gravity)
     except KeyError:
-        A, n, z = _api_model(chain)
+        A, n, z, _, _ = _api_model(chain)
     tau = _empty(n) if out is None else out
     if type(q) is _nd and type(qd) is _nd and (out is None or type(out) is _nd):
         try:
@@ -693,9 +693,9 @@ def gravity_torques(chain: SerialChain, q, gravity=None, *, out=None) -> np.ndar
     """The torques that hold the chain still at q against gravity (eq. 3.44 at θ̇ = 0), by one tip-to-base
     sum of the link masses and first moments."""
     try:  # the model kept with the chain: a KeyError only on the first call
-        A, n, _ = chain._cache["api"] if gravity is None else _api_model(chain, gravity)
+        A, n, _, _, _ = chain._cache["api"] if gravity is None else _api_model(chain, gravity)
     except KeyError:
-        A, n, _ = _api_model(chain)
+        A, n, _, _, _ = _api_model(chain)
     tau = _empty(n) if out is None else out
     if type(q) is _nd and (out is None or type(out) is _nd):
         try:
@@ -711,9 +711,9 @@ def forward_dynamics(chain: SerialChain, q, qd, tau, gravity=None, *, out=None) 
     (n,) float64 array to write θ̈ into. Refused, naming the joint, for a chain whose mass matrix is singular
     (a moving joint that carries no mass)."""
     try:  # kept only once the chain passed the singularity check
-        A, n, _ = chain._cache["api_fd"] if gravity is None else _fd_model(chain, gravity)
+        A, n, _, _, _ = chain._cache["api_fd"] if gravity is None else _fd_model(chain, gravity)
     except KeyError:
-        A, n, _ = _fd_model(chain)
+        A, n, _, _, _ = _fd_model(chain)
     qdd = _empty(n) if out is None else out
     if type(q) is _nd and type(qd) is _nd and type(tau) is _nd and (out is None or type(out) is _nd):
         try:
@@ -734,10 +734,10 @@ def mass_regressor(chain: SerialChain, q, qd, qdd, qd_ref=None, gravity=None, *,
     array to write it into.
     """
     try:  # the model kept with the chain: a KeyError only on the first call
-        A, n, _ = chain._cache["api"] if gravity is None else _api_model(chain, gravity)
+        A, _, _, shape, _ = chain._cache["api"] if gravity is None else _api_model(chain, gravity)
     except KeyError:
-        A, n, _ = _api_model(chain)
-    Y = _empty((n, n)) if out is None else out
+        A, _, _, shape, _ = _api_model(chain)
+    Y = _empty(shape) if out is None else out
     qdr = qd if qd_ref is None else qd_ref
     if (type(q) is _nd and type(qd) is _nd and type(qdd) is _nd and type(qdr) is _nd
             and (out is None or type(out) is _nd)):
@@ -747,7 +747,7 @@ def mass_regressor(chain: SerialChain, q, qd, qdd, qd_ref=None, gravity=None, *,
         except TypeError:
             pass
     named = ((q, "q"), (qd, "qd"), (qdr, "qd" if qd_ref is None else "qd_ref"), (qdd, "qdd"))
-    return _checked_call(_mass_regressor_api, A, named, out, (n, n))
+    return _checked_call(_mass_regressor_api, A, named, out, shape)
 
 
 def _batches(chain: SerialChain, named) -> list[np.ndarray]:

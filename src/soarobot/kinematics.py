@@ -685,8 +685,9 @@ _jacobian_entry = _lazy_entry(_jacobian_api, globals(), "_jacobian_entry")
 
 
 def _api_model(chain: SerialChain, gravity=None) -> tuple:
-    """(api model, n, a zero vector) for the chain, kept with it (``gravity`` None: the default). The api model
-    is the compiled model's rows, then those of the _api kernels' workspace, its last entry n (_api_parts)."""
+    """(api model, n, a zero vector, (n, n), (6, n)) for the chain, kept with it (``gravity`` None: the default).
+    The api model is the compiled model's rows, then those of the _api kernels' workspace, its last entry n
+    (_api_parts). The shapes are for np.empty, which takes a tuple made once 25 ns faster than a new one."""
     key = "api" if gravity is None else ("api", *map(float, as_vector(gravity, 3, "gravity")))
     entry = chain._cache.get(key)
     if entry is None:
@@ -694,7 +695,7 @@ def _api_model(chain: SerialChain, gravity=None) -> tuple:
         A = np.zeros((_api_rows(n), LINK_WIDTH))
         A[:n + 1] = compiled_model(chain, gravity)
         A[-1, -1] = n
-        entry = chain._cache[key] = (A, n, np.zeros(n))
+        entry = chain._cache[key] = (A, n, np.zeros(n), (n, n), (6, n))
     return entry
 
 
@@ -790,13 +791,13 @@ def jacobian(chain: SerialChain, q, *, out=None) -> np.ndarray:
     joint ``[0; h_k]``. ``out``: a (6, n) float64 array to write J into.
     """
     try:
-        A, n, _ = chain._cache["api"]
+        A, _, _, _, shape = chain._cache["api"]
     except KeyError:
-        A, n, _ = _api_model(chain)
+        A, _, _, _, shape = _api_model(chain)
     if type(q) is _nd:
         if out is None:
             if q.ndim == 1 and q.dtype is _F64_DTYPE:  # the types _jacobian_entry may be given (see _lazy_entry)
-                J = _empty((6, n))
+                J = _empty(shape)
                 if _jacobian_entry(A, q, J):
                     return J
         elif type(out) is _nd:
@@ -805,7 +806,7 @@ def jacobian(chain: SerialChain, q, *, out=None) -> np.ndarray:
                     return out
             except TypeError:
                 pass
-    return _checked_call(_jacobian_api, A, ((q, "q"),), out, (6, n))
+    return _checked_call(_jacobian_api, A, ((q, "q"),), out, shape)
 
 
 # Damped least squares: no damping while the smallest singular value is above SIGMA_MIN; below it the
