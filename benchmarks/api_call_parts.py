@@ -1,7 +1,9 @@
 """Where the time of one per-call function goes (docs/performance.md, "Per call from Python, round 2"): the parts
-of ``mass_matrix`` on the IRB 6620, the cost of numba's NRT for a kernel's array arguments, and three ways to
-give the mass-matrix kernel its work arrays. Every part is timed in one process, the parts taking turns (thread
-CPU time, best of 25 rounds of 20 000 calls). Run: ``python benchmarks/api_call_parts.py``.
+of ``mass_matrix`` and ``jacobian`` on the IRB 6620 (the recursion, its link poses, the kernel through numba's
+dispatcher and through its compiled entry point, np.empty), the cost of numba's NRT for a kernel's array
+arguments, and three ways to give the mass-matrix kernel its work arrays. Every part is timed in one process,
+the parts taking turns (thread CPU time, best of 25 rounds of 20 000 calls). Run:
+``python benchmarks/api_call_parts.py``.
 """
 
 import os
@@ -15,8 +17,9 @@ from numba import njit
 import soarobot as so
 from soarobot import bench
 from soarobot import dynamics as D
+from soarobot import kinematics as K
 from soarobot.dynamics import _crba_api, _crba_data, _crba_in, CrbaData
-from soarobot.kinematics import _view, compiled_model
+from soarobot.kinematics import _jacobian_api, _poses, _view, compiled_model
 
 N = 20000
 
@@ -48,6 +51,12 @@ def _with_own_arrays(L, q, M, N):
 
 
 @njit
+def _poses_loop(L, q, R, p, h, N):
+    for _ in range(N):
+        _poses(L, q, R, p, h)
+
+
+@njit
 def _with_reshape_views(L, q, w, M, N):
     n = q.shape[0]
     for _ in range(N):
@@ -73,15 +82,25 @@ def main():
     one = bench.scaling_chain(1)
     model1 = bench.pinocchio_model(one, tempfile.mkdtemp())
     data1, q1 = model1.createData(), np.zeros(1)
+    fid = model.getFrameId(chain.tip_name)
     D.mass_matrix(chain, q)
+    K.jacobian(chain, q)
     A = chain._cache["api"][0]
-    L, M, w = compiled_model(chain), np.empty((n, n)), np.empty(27 * n)
-    compiled = njit(_crba_api.py_func)
+    L, M, J, w = compiled_model(chain), np.empty((n, n)), np.empty((6, n)), np.empty(21 * n)
+    crba_entry, jacobian_entry = D._crba_entry, K._jacobian_entry
+    compiled, compiled_jacobian = njit(_crba_api.py_func), njit(_jacobian_api.py_func)
+    shape = (n, n)
+    poses = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
 
     @njit
     def kernel_loop(A, q, M, N):
         for _ in range(N):
             compiled(A, q, M)
+
+    @njit
+    def jacobian_loop(A, q, J, N):
+        for _ in range(N):
+            compiled_jacobian(A, q, J)
 
     def nothing(chain, q, *, out=None):
         return None
@@ -100,12 +119,21 @@ def main():
     parts = best_of({
         "mass_matrix(chain, q)": repeat(lambda: D.mass_matrix(chain, q)),
         "mass_matrix(chain, q, out=M)": repeat(lambda: D.mass_matrix(chain, q, out=M)),
-        "its kernel through the dispatcher": repeat(lambda: _crba_api(A, q, M)),
-        "its kernel in a compiled loop": lambda: kernel_loop(A, q, M, N),
-        "a Python function doing nothing": repeat(lambda: nothing(chain, q)),
-        "np.empty((6, 6))": repeat(lambda: np.empty((n, n))),
+        "  _crba_api through the dispatcher": repeat(lambda: _crba_api(A, q, M)),
+        "  _crba_api through its entry point": repeat(lambda: crba_entry(A, q, M)),
+        "  _crba_api in a compiled loop": lambda: kernel_loop(A, q, M, N),
+        "    of which the link poses": lambda: _poses_loop(L, q, *poses, N),
         "pin.crba": repeat(lambda: pin.crba(model, data, q)),
         "pin.crba, a 1-joint model": repeat(lambda: pin.crba(model1, data1, q1)),
+        "jacobian(chain, q)": repeat(lambda: K.jacobian(chain, q)),
+        "jacobian(chain, q, out=J)": repeat(lambda: K.jacobian(chain, q, out=J)),
+        "  _jacobian_api through its entry point": repeat(lambda: jacobian_entry(A, q, J)),
+        "  _jacobian_api in a compiled loop": lambda: jacobian_loop(A, q, J, N),
+        "pin.computeFrameJacobian": repeat(lambda: pin.computeFrameJacobian(model, data, q, fid,
+                                                                            pin.LOCAL_WORLD_ALIGNED)),
+        "a Python function doing nothing": repeat(lambda: nothing(chain, q)),
+        "np.empty((6, 6))": repeat(lambda: np.empty((n, n))),
+        "np.empty(shape), the shape made once": repeat(lambda: np.empty(shape)),
         "an empty kernel, 1 array": repeat(lambda: empty1(x)),
         "an empty kernel, 3 arrays": repeat(lambda: empty3(A, x, M)),
         "an empty kernel, 5 arrays, NRT": repeat(lambda: nrt(A, x, x, x, x)),

@@ -537,7 +537,8 @@ class Kinematics:
 # types each argument on every call (≈ 25 ns an array). One call at a time uses the workspace: the GIL is held
 # for the whole of a compiled call.
 # What the public functions check in Python is only that every array is exactly an ndarray: the dispatcher
-# takes a subclass as the plain array it holds (a masked array too, once it has seen a plain one of that dtype).
+# takes a subclass as the plain array it holds (a masked array too, once it has seen a plain one of that dtype);
+# and, where they call a kernel's entry point instead (mass_matrix, jacobian; _lazy_entry), its ndim and dtype.
 _F64_1D, _F64_2D = "float64[::1]", "float64[:, ::1]"
 
 
