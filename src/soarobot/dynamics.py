@@ -231,14 +231,15 @@ def _rnea_in(L, d, q, qd, qdd, tau):
 def _shift_composite(m, c, J, l):
     """The first moment c and rotational inertia J (entries J00 J01 J02 J11 J12 J22) of a body of mass m,
     moved from its point to one at −l from it: J' = J − (ĉ l̂ + l̂ ĉ) − m l̂ l̂
-    = J + 2(c·l)I − c lᵀ − l cᵀ + m(l·l I − l lᵀ), c' = c + m l."""
-    d = 2.0 * dot(c, l) + m * dot(l, l)
+    = J + 2(c·l)I − c lᵀ − l cᵀ + m(l·l I − l lᵀ), c' = c + m l. With u = c + m l / 2 this is
+    J' = J + 2(u·l)I − u lᵀ − l uᵀ, c' = u + m l / 2: 37 flops where the first form takes 61."""
+    half = 0.5 * m
+    u0, u1, u2 = c[0] + half * l[0], c[1] + half * l[1], c[2] + half * l[2]
     l0, l1, l2 = l
-    c0, c1, c2 = c
-    J = (J[0] + (d - 2.0 * c0 * l0 - m * l0 * l0), J[1] - (c0 * l1 + l0 * c1 + m * l0 * l1),
-         J[2] - (c0 * l2 + l0 * c2 + m * l0 * l2), J[3] + (d - 2.0 * c1 * l1 - m * l1 * l1),
-         J[4] - (c1 * l2 + l1 * c2 + m * l1 * l2), J[5] + (d - 2.0 * c2 * l2 - m * l2 * l2))
-    return add(c, scale(l, m)), J
+    p0, p1, p2 = u0 * l0, u1 * l1, u2 * l2  # J'_ii = J_ii + 2(u·l − u_i l_i)
+    J = (J[0] + 2.0 * (p1 + p2), J[1] - (u0 * l1 + l0 * u1), J[2] - (u0 * l2 + l0 * u2),
+         J[3] + 2.0 * (p0 + p2), J[4] - (u1 * l2 + l1 * u2), J[5] + 2.0 * (p0 + p1))
+    return (u0 + half * l0, u1 + half * l1, u2 + half * l2), J
 
 
 @njit(cache=True, inline="always")
