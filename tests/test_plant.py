@@ -199,3 +199,74 @@ def test_each_plant_has_its_own_model_and_an_edited_mjcf_is_compiled_again(irb, 
     robot.unlink()
     with pytest.raises(so.SoarobotError, match=f"MJCF file not found: {robot}"):
         MujocoPlant(irb, robot)
+
+
+def _collision_mjcf(folder):
+    """The shipped MJCF with a ball on the tool that hits a wall standing in its path during the sine."""
+    text = so.irb6620_mjcf_path().read_text()
+    text = text.replace('<site name="tool0"', '<geom name="ball" type="sphere" size="0.08" pos="0.1 0 0" contype="1" '
+                        'conaffinity="1" mass="0"/>\n<site name="tool0"', 1)
+    text = text.replace("<worldbody>", '<worldbody>\n<geom name="wall" type="box" size="0.05 0.6 0.6" pos="1.62 0 1.6" '
+                        'contype="1" conaffinity="1"/>', 1)
+    path = folder / "collide.xml"
+    path.write_text(text)
+    return path
+
+
+def _records(law, chain, trajectory, mjcf, duration, **kw):
+    plant = MujocoPlant(chain, mjcf, **kw)
+    return plant, simulate(make_controller(law, chain.scaled(1.5)), trajectory, plant, duration, check=False)
+
+
+def test_the_plant_simulates_the_mjcf_without_its_visual_geoms_to_the_same_bit(irb, sine, tmp_path, monkeypatch):
+    """The MJCF without its visual geoms gives the records of the full MJCF to the last bit: the shipped one, with
+    a joint at its range's stop, on RK4 and Euler; one whose tool ball hits a wall (contacts on); the Panda's
+    exported with its meshes."""
+    import soarobot.plant as plant_mod
+    from soarobot.simulation import RESULT_ARRAYS, export_plant_model, make_trajectory
+    from soarobot.trajectories import JointSine
+
+    from helpers import erd_path
+
+    panda = so.SerialChain.from_urdf(erd_path("panda_description/urdf/panda.urdf"), tip_link="panda_hand_tcp")
+    past_the_stop = JointSine([0.0, 2.3, -0.3, 0.0, 0.6, 0.0], [0.5, 0.4, 0.4, 0.8, 0.6, 1.0], 0.25)  # joint 2 > 2.443
+    runs = [("ctc", irb, past_the_stop, so.irb6620_mjcf_path(), 13, {"integrator": "rk4"}),
+            ("act", irb, sine, so.irb6620_mjcf_path(), 13, {"integrator": "euler"}),
+            ("pdg", irb, sine, _collision_mjcf(tmp_path), 13, {}),
+            ("slotine-li", panda, make_trajectory("joint-sine", panda, 0.6),
+             export_plant_model(panda, tmp_path / "panda"), 11, {})]
+    for law, chain, trajectory, mjcf, visual, kw in runs:
+        full = mujoco.MjModel.from_xml_path(str(mjcf))
+        plant, fast = _records(law, chain, trajectory, mjcf, 0.6, **kw)
+        assert plant.m.ngeom == full.ngeom - visual and f"without its {visual} visual geoms" in plant.physics_model
+        assert plant.config()["physics_model"] == plant.physics_model and plant.config()["mjcf"] == str(mjcf)
+        with monkeypatch.context() as m:
+            m.setattr(plant_mod, "_physics_model", lambda path, model: (model, "full"))
+            m.setattr(plant_mod, "_COMPILED", {})
+            plant, slow = _records(law, chain, trajectory, mjcf, 0.6, **kw)
+        assert plant.m.ngeom == full.ngeom
+        if chain is irb and trajectory is past_the_stop:
+            assert slow.q[:, 1].max() > irb.upper[1]
+        if "collide" in str(mjcf):
+            assert plant.contacts
+        for k in RESULT_ARRAYS:
+            a, b = getattr(fast, k), getattr(slow, k)
+            assert (a is None and b is None) or np.array_equal(a, b, equal_nan=True), (law, str(mjcf), k)
+
+
+def test_the_full_mjcf_is_simulated_when_its_visual_geoms_could_matter(irb, tmp_path):
+    """A rangefinder (which sees every geom) or a geom a tendon wraps around (kept, so that the ids after the
+    discarded ones would move) keeps the full model, and the note says why."""
+    text = so.irb6620_mjcf_path().read_text()
+    ranged = tmp_path / "ranged.xml"
+    ranged.write_text(text.replace("<actuator>", '<sensor><rangefinder site="tool0"/></sensor>\n<actuator>', 1))
+    i = text.rindex('<geom class="visual" type="cylinder"')
+    wrapped = text[:i] + '<geom name="wrap" ' + text[i + len("<geom "):]
+    wrapped = wrapped.replace('<site name="tool0"', '<site name="s5" pos="0 0.2 0"/>\n<site name="tool0"', 1)
+    wrapped = wrapped.replace("<actuator>", '<tendon><spatial name="t"><site site="s5"/><geom geom="wrap"/>'
+                              '<site site="tool0"/></spatial></tendon>\n<actuator>', 1)
+    (tmp_path / "wrapped.xml").write_text(wrapped)
+    for name, why in (("ranged.xml", "rangefinder"), ("wrapped.xml", "wrap_objid would differ")):
+        plant = MujocoPlant(irb, tmp_path / name)
+        assert plant.m.ngeom == 13 and "visual geoms included" in plant.physics_model
+        assert why in plant.physics_model

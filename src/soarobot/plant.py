@@ -317,16 +317,17 @@ class SoaPlant(Plant):
                           self.track_acceleration)
 
 
-# The MJCF models compiled in this process: resolved path -> (the file's bytes, the mjModel), for files that name
-# no other file (no include, mesh, texture, …), so that their bytes are all the model is made of.
+# The MJCF models compiled in this process: resolved path -> (the file's bytes, the physics model, its note), for
+# files that name no other file (no include, mesh, texture, …), so that their bytes are all the model is made of.
 _COMPILED: dict = {}
 _NAMES_A_FILE = re.compile(rb"\bfile\s*=")
 
 
 def _load_mjcf(path: str):
-    """A new mjModel of the MJCF file ``path``, of the caller's own (a plant sets its timestep, integrator and
-    flags on it). The file is read on every call; a file that names no other file and has the bytes it had
-    when compiled before is copied from that compiled model (mj_copyModel) instead of compiled again."""
+    """(model, note): a new mjModel of the MJCF file ``path`` for the plant to simulate, of the caller's own (a
+    plant sets its timestep, integrator and flags on it), and the one line :func:`_physics_model` says of it.
+    The file is read on every call; a file that names no other file and has the bytes it had when compiled
+    before is copied from that compiled model (mj_copyModel) instead of compiled again."""
     import mujoco
 
     if not os.path.isfile(path):
@@ -335,14 +336,58 @@ def _load_mjcf(path: str):
     key = os.path.realpath(path)
     known = _COMPILED.get(key)
     if data is not None and known is not None and known[0] == data:
-        return copy.copy(known[1])
+        return copy.copy(known[1]), known[2]
     try:
-        model = mujoco.MjModel.from_xml_path(path)
+        full = mujoco.MjModel.from_xml_path(path)
     except ValueError as e:
         raise SoarobotError(f"MJCF {path} could not be loaded: {e}") from None
+    model, note = _physics_model(path, full)
     if data is not None and _NAMES_A_FILE.search(data) is None and _read_bytes(path) == data:  # unchanged meanwhile
-        _COMPILED[key] = (data, copy.copy(model))
-    return model
+        _COMPILED[key] = (data, copy.copy(model), note)
+    return model, note
+
+
+# What MuJoCo's discardvisual may change in a compiled model besides the geoms, meshes, materials and textures it
+# leaves out: their arrays and names, the bodies' geom and bounding-volume ranges (collision only), and the
+# size statistics (stat, dof_length, from the bodies' geoms), which are copied from the full model.
+_VISUAL_ARRAYS = ("geom_", "mesh_", "bvh_", "oct_", "mat_", "tex_", "hfield_", "name_", "names", "paths", "_sizes",
+                  "body_geomadr", "body_geomnum", "body_bvhadr", "body_bvhnum", "dof_length")
+
+
+def _physics_model(path: str, full):
+    """(model, note): the model MuJoCo simulates for the MJCF ``path``, whose full compiled model is ``full``.
+
+    Each of MuJoCo's four RK4 stages computes the pose of every geom, and a visual geom (contype = conaffinity
+    = 0: it collides with nothing) only costs time there: the shipped IRB 6620's 13 take about 6 % of a step.
+    The plant therefore simulates the MJCF compiled with MuJoCo's own ``discardvisual``, which leaves out the
+    visual geoms that nothing in the MJCF names, and the meshes, materials and textures only they use (a body
+    whose inertia came from a discarded geom gets it as an explicit inertial). It is taken only when every
+    other array of the compiled model equals the full model's (the bodies' masses, inertias and frames, the
+    joints, dofs, actuators, sensors, tendons, equalities, …), and not when a rangefinder (which would not see
+    the discarded geoms), a geom plugin or fluid forces on geoms could tell the two apart; else the full
+    model is simulated. Renderers load the MJCF themselves and show every geom. The note says which model."""
+    import mujoco
+
+    if not ((full.geom_contype == 0) & (full.geom_conaffinity == 0)).any():
+        return full, "the MJCF as compiled (no visual geoms)"
+    if (full.geom_plugin >= 0).any() or (full.geom_fluid[:, 0] != 0).any() or \
+            (full.sensor_type == int(mujoco.mjtSensor.mjSENS_RANGEFINDER)).any():
+        return full, "the MJCF as compiled, visual geoms included (it has a rangefinder, a geom plugin or fluid forces on geoms)"
+    try:
+        spec = mujoco.MjSpec.from_file(path)
+        spec.compiler.discardvisual = True
+        model = spec.compile()
+    except (ValueError, AttributeError) as e:
+        return full, f"the MJCF as compiled, visual geoms included (MuJoCo could not compile it without them: {e})"
+    model.dof_length[:] = full.dof_length
+    for name in ("center", "extent", "meaninertia", "meanmass", "meansize"):
+        setattr(model.stat, name, getattr(full.stat, name))
+    differ = [name for name in dir(full) if not name.startswith(_VISUAL_ARRAYS)
+              and isinstance(getattr(full, name, None), np.ndarray)
+              and not np.array_equal(getattr(full, name), getattr(model, name, None), equal_nan=True)]
+    if differ:
+        return full, f"the MJCF as compiled, visual geoms included (without them {', '.join(differ[:4])} would differ)"
+    return model, f"the MJCF without its {full.ngeom - model.ngeom} visual geoms (contype = conaffinity = 0), same physics"
 
 
 def _read_bytes(path: str) -> bytes | None:
@@ -360,7 +405,9 @@ class MujocoPlant(Plant):
     The physics timestep and integrator are set on the loaded model, and contact detection is switched off
     when no two geoms can collide (``contacts`` False); the motors' force limits are the MJCF's
     ``ctrlrange`` (or ``forcerange``). The MJCF's own joint damping, armature and friction loss are
-    part of the plant.
+    part of the plant. An MJCF is simulated without its visual geoms when that leaves its physics as it is
+    (:func:`_physics_model`; ``physics_model`` and the config say which model runs); ``m`` is the model
+    simulated.
     """
 
     kind = "mujoco"
@@ -373,10 +420,10 @@ class MujocoPlant(Plant):
             if mjcf is None:
                 raise SoarobotError("MujocoPlant needs an MJCF path or a loaded mujoco.MjModel")
             path = os.fspath(mjcf)
-            model = _load_mjcf(path)
+            model, self.physics_model = _load_mjcf(path)
             self.mjcf = path
         else:
-            self.mjcf = None
+            self.mjcf, self.physics_model = None, "the mjModel given, as it is"
         m = self.m = model
         m.opt.timestep = self.physics_dt
         m.opt.integrator = {"rk4": mujoco.mjtIntegrator.mjINT_RK4, "euler": mujoco.mjtIntegrator.mjINT_EULER,
@@ -426,7 +473,7 @@ class MujocoPlant(Plant):
         self._ctrl = np.zeros(m.nu)
 
     def config(self) -> dict:
-        return {**super().config(), "mjcf": self.mjcf, "contacts": self.contacts}
+        return {**super().config(), "mjcf": self.mjcf, "contacts": self.contacts, "physics_model": self.physics_model}
 
     @property
     def true_masses(self) -> np.ndarray:
