@@ -236,3 +236,39 @@ def test_run_label_names_a_robot_file_and_per_link_factors():
                       "mass_factor": [1.3, 0.7, 1.0]}) == "panda.urdf, act, ellipse, model masses x(1.3, 0.7, 1)"
     assert run_label({"robot": "irb6620", "controller_name": "ctc", "mass_factor": 1.5}) == \
         "irb6620, ctc, model masses x1.5"
+
+
+def test_a_trajectory_sampled_before_is_reused_and_each_result_owns_its_arrays(irb, sine):
+    """simulate keeps a run's desired samples and tip poses by everything they depend on: the next run of the same
+    trajectory gets the same numbers as a fresh sample, in arrays of its own; another robot, duration or check, a
+    subclass, or a trajectory the robot refuses is not served from them."""
+    from soarobot import simulation as sim
+    from soarobot.control import make_controller
+    from soarobot.plant import SoaPlant
+    from soarobot.trajectories import JointSine
+
+    sim._DESIRED.clear()
+    a = sim.simulate(make_controller("ctc", irb), sine, SoaPlant(irb), 0.5)
+    assert len(sim._DESIRED) == 1
+    a.q_des[:], a.qdd_des[:], a.tip_des[:] = 0.0, 0.0, 0.0  # the first result's arrays are its own
+    again = JointSine(sine.offset, sine.amplitude, sine.frequency, sine.phase)
+    b = sim.simulate(make_controller("pdg", irb), again, SoaPlant(irb), 0.5)
+    assert len(sim._DESIRED) == 1
+    q, qd, qdd = sine.sample(b.time)
+    assert np.array_equal(b.q_des, q) and np.array_equal(b.qd_des, qd) and np.array_equal(b.qdd_des, qdd)
+    assert np.array_equal(b.tip_des, sim._tip_poses(irb, q)) and b.q_des.flags.writeable
+
+    class Slower(JointSine):
+        pass
+
+    heavier = irb.scaled(2.0)
+    sim.simulate(make_controller("ctc", heavier), sine, SoaPlant(heavier), 0.5)
+    sim.simulate(make_controller("ctc", irb), sine, SoaPlant(irb), 0.6)
+    sim.simulate(make_controller("ctc", irb), sine, SoaPlant(irb), 0.5, check=False)
+    sim.simulate(make_controller("ctc", irb), Slower(sine.offset, sine.amplitude, sine.frequency), SoaPlant(irb), 0.5)
+    assert len(sim._DESIRED) == 4  # the subclass has no sample_key
+    too_far = JointSine(sine.offset, sine.amplitude * 8.0, sine.frequency)
+    for _ in range(2):
+        with pytest.raises(so.SoarobotError, match="joint-sine trajectory exceeds the maximum speed"):
+            sim.simulate(make_controller("ctc", irb), too_far, SoaPlant(irb), 0.5)
+    assert len(sim._DESIRED) == 4

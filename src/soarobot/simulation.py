@@ -194,6 +194,51 @@ def _tip_poses(chain: SerialChain, Q: np.ndarray) -> np.ndarray:
     return out
 
 
+# The desired runs sampled in this process, by everything they depend on (the trajectory's sample_key, the
+# run's N and dt, the chain's compiled model and, when checked, its limits): (Q, Q̇, Q̈, tip poses), read-only.
+# A study runs every controller of a scenario on the same trajectory; a 10 s run's samples, their check and
+# their tip poses take about 4 ms of its 100 ms, a copy of them 0.4 ms. A hit is copied, so that every result
+# owns its arrays. Up to _DESIRED_KEPT runs of at most _DESIRED_BYTES each are kept.
+_DESIRED: dict = {}
+_DESIRED_KEPT = 8
+_DESIRED_BYTES = 16 << 20
+# The most periods of one compiled-loop call when no progress is reported: its noise draws are (periods, 3, n).
+MAX_STRETCH = 1 << 16
+
+
+def _desired(chain: SerialChain, trajectory: Trajectory, duration: float, dt: float, t: np.ndarray, check: bool):
+    """(Q_des, QD_des, QDD_des, tip_des): ``trajectory`` sampled at the run's times t = k·dt, k = 0 … N−1 (with
+    ``check`` checked against the chain, :func:`checked_samples`), and the tip poses of Q_des if the trajectory
+    has a :meth:`~soarobot.trajectories.Trajectory.sample_key` (else None, computed after the run). Samples
+    not of shape (N, dof) are refused naming the trajectory."""
+    from .trajectories import _grid_key
+
+    parts, key = trajectory.sample_key(), None
+    if parts is not None:
+        limits = (chain.lower, chain.upper, chain.velocity_limits) if check else ()
+        key = (type(trajectory), check, _grid_key(*parts, compiled_model(chain), *limits, [len(t), dt]))
+        known = _DESIRED.get(key)
+        if known is not None:
+            return tuple(a.copy() for a in known)
+    samples = checked_samples(chain, trajectory, duration, dt, t) if check else trajectory.sample(t)
+    desired = [np.ascontiguousarray(a, dtype=np.float64) for a in samples]
+    for name, a in zip(("q_des", "qd_des", "qdd_des"), desired):
+        if a.shape != (len(t), chain.dof):  # the compiled loop reads these rows unchecked
+            raise SoarobotError(f"{trajectory.name} trajectory's sample() gave {name} of shape {a.shape} for "
+                                f"{len(t)} times, expected {(len(t), chain.dof)}")
+    if key is None:
+        return (*desired, None)
+    desired.append(_tip_poses(chain, desired[0]))
+    if sum(a.nbytes for a in desired) <= _DESIRED_BYTES:
+        if len(_DESIRED) >= _DESIRED_KEPT:
+            _DESIRED.pop(next(iter(_DESIRED)))
+        kept = tuple(a.copy() for a in desired)
+        for a in kept:
+            a.flags.writeable = False
+        _DESIRED[key] = kept
+    return tuple(desired)
+
+
 def _python_loop(controller: Controller, plant: Plant, desired: Desired, rec: Records, adaptive: bool, N: int,
                  every: int, progress) -> None:
     """The reference closed loop: periods 0 … N−1 through the public interfaces alone (``plant.measure``,
@@ -255,12 +300,7 @@ def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, durat
     if N < 1 or abs(N * dt - duration) > 1e-9 * max(1.0, duration):
         raise SoarobotError(f"duration {duration} s must be a whole number of control periods ({dt} s)")
     t = np.arange(N) * dt
-    samples = checked_samples(plant.chain, trajectory, duration, dt, t) if check else trajectory.sample(t)
-    Q_des, QD_des, QDD_des = (np.ascontiguousarray(a, dtype=np.float64) for a in samples)
-    for name, a in (("q_des", Q_des), ("qd_des", QD_des), ("qdd_des", QDD_des)):
-        if a.shape != (N, n):  # the compiled loop reads these rows unchecked
-            raise SoarobotError(f"{trajectory.name} trajectory's sample() gave {name} of shape {a.shape} for {N} "
-                                f"times, expected {(N, n)}")
+    Q_des, QD_des, QDD_des, tip_des = _desired(plant.chain, trajectory, duration, dt, t, check)
     q0 = Q_des[0] if q0 is None else q0
     qd0 = QD_des[0] if qd0 is None else qd0
     loop_check = check_loop(controller, q0)
@@ -282,10 +322,12 @@ def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, durat
     every = max(1, N // 20)
     diverged, done = None, N
     try:
-        if compiled:  # stretches of `every` periods, with the same progress calls as the Python loop
+        if compiled:  # stretches of `every` periods, with the same progress calls as the Python loop; without
+            # progress calls as few stretches as the noise draws of one stretch allow (each call costs ~40 µs)
             fast = CompiledLoop(controller, plant, desired, rec, adaptive)
-            for k0 in range(0, N, every):
-                k1 = min(k0 + every, N)
+            stretch = every if progress is not None else min(N, MAX_STRETCH)
+            for k0 in range(0, N, stretch):
+                k1 = min(k0 + stretch, N)
                 fast.run(k0, k1)
                 if progress is not None and k1 % every == 0:
                     progress(k1 / N)
@@ -315,7 +357,8 @@ def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, durat
         time=t[sl], q=rec.q[sl], qd=rec.qd[sl], q_des=Q_des[sl], qd_des=QD_des[sl], qdd_des=QDD_des[sl],
         tau_demand=rec.tau_demand[sl], tau=rec.tau[sl], tau_applied=rec.tau_applied[sl], saturated=sat[sl],
         phi_hat=rec.m_hat[sl] if adaptive else None,
-        tip_des=_tip_poses(plant.chain, Q_des[sl]) if target is None else target,
+        tip_des=target if target is not None else tip_des[sl] if tip_des is not None else
+        _tip_poses(plant.chain, Q_des[sl]),
         tip=_tip_poses(plant.chain, rec.q[sl]), true_masses=plant.true_masses,
         initial_masses=np.array(controller.model.masses), config=cfg, diverged=diverged)
     if diverged is not None:

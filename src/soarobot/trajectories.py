@@ -125,6 +125,11 @@ class Trajectory(ABC):
     def config(self) -> dict:
         """The parameters that rebuild this trajectory, as JSON-ready values."""
 
+    def sample_key(self) -> tuple | None:
+        """The arrays that decide :meth:`sample` entirely, by which ``simulate`` keeps a run's samples for the
+        next run of the same trajectory; None (here, and in any class that does not say) when not known."""
+        return None
+
 
 class JointSine(Trajectory):
     """q_d,i(t) = offset_i + amplitude_i · sin(2π frequency_i t + phase_i), for every joint (thesis §6.6)."""
@@ -151,6 +156,9 @@ class JointSine(Trajectory):
     def config(self) -> dict:
         return {"type": self.name, "offset": self.offset.tolist(), "amplitude": self.amplitude.tolist(),
                 "frequency": self.frequency.tolist(), "phase": self.phase.tolist()}
+
+    def sample_key(self) -> tuple | None:
+        return (self.offset, self.amplitude, self.frequency, self.phase) if type(self) is JointSine else None
 
 
 class Quintic(Trajectory):
@@ -182,6 +190,9 @@ class Quintic(Trajectory):
     def config(self) -> dict:
         return {"type": self.name, "q_start": self.q_start.tolist(), "q_end": self.q_end.tolist(),
                 "duration": self.duration, "t0": self.t0}
+
+    def sample_key(self) -> tuple | None:
+        return (self.q_start, self.q_end, [self.duration, self.t0]) if type(self) is Quintic else None
 
 
 def _hermite5(h, s, q0, v0, a0, q1, v1, a1):
