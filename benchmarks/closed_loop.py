@@ -10,7 +10,8 @@ taking turns; the minimum over the rounds is kept. Per control period, side by s
 - run: the whole run_scenario (set-up, trajectory, loop, tip poses of the record);
 - loop: the compiled loop alone (``CompiledLoop.run`` over all periods);
 - MuJoCo: MuJoCo's own work, replayed in compiled code at the run's recorded states and torques on the run's
-  mjModel/mjData: ``mj_step`` (and for Craig's law, which reads the plant's q̈, the ``mj_forward`` after it);
+  mjModel/mjData: ``mj_step`` (for Craig's law, which reads the plant's q̈, the ``mj_forward`` after it, and
+  the step after that without the position and velocity stages it computed, as the loop takes it);
 - ours: loop − MuJoCo (the measurement, the law, saturation, the record and the glue around ``mj_step``);
 - law: the law's compiled step alone, replayed at the recorded states.
 
@@ -66,17 +67,19 @@ def _capture():
 
 
 @njit(cache=False)
-def _mujoco_replay(mj, mj_step, mj_forward, Q, QD, U, call):
-    """Set joint state and motor controls from the record, then (if ``call``) mj_step, steps times, and
-    mj_forward when the plant tracks q̈, as the compiled loop calls them."""
+def _mujoco_replay(mj, mj_step, mj_forward, step_parts, Q, QD, U, call):
+    """Set joint state and motor controls from the record, then (if ``call``) MuJoCo's period as the compiled
+    loop takes it: ``loop._mujoco_steps`` (the first step in its parts when the plant tracks q̈), and
+    mj_forward when the plant tracks q̈."""
     n = Q.shape[1]
+    skip_first = mj.track and step_parts[0] != 0
     for k in range(Q.shape[0]):
         for i in range(n):
             mj.qpos[mj.qadr[i]], mj.qvel[mj.dadr[i]] = Q[k, i], QD[k, i]
             mj.ctrl[mj.act[i]] = U[k, i] / mj.gear[i]
         if call:
-            for _ in range(mj.steps):
-                mj_call(mj_step, mj.model, mj.data)
+            loop_mod._mujoco_steps(mj.model, mj.data, mj.steps, skip_first, mj.bad, mj.warnings, mj_step, mj_forward,
+                                   step_parts)
             if mj.track:
                 mj_call(mj_forward, mj.model, mj.data)
 
@@ -151,8 +154,8 @@ def _replays(law, r, cl, mj_step, mj_forward):
     QDD = np.ascontiguousarray(np.gradient(r.qd, r.time, axis=0))
     D, DD, DDD = (np.ascontiguousarray(a) for a in (r.q_des, r.qd_des, r.qdd_des))
     s = cl.controller.law_state()
-    parts = {"mujoco": (_mujoco_replay, (mj, mj_step, mj_forward, Q, QD, U, True)),
-             "mujoco glue": (_mujoco_replay, (mj, mj_step, mj_forward, Q, QD, U, False)),
+    parts = {"mujoco": (_mujoco_replay, (mj, mj_step, mj_forward, cl.step_parts, Q, QD, U, True)),
+             "mujoco glue": (_mujoco_replay, (mj, mj_step, mj_forward, cl.step_parts, Q, QD, U, False)),
              "law": (_law_replay, (cl.controller.law, s, Q, QD, QDD, D, DD, DDD))}
     if law == "act":
         for part in range(5):

@@ -60,6 +60,21 @@ def test_compiled_loop_with_substeps_euler_and_the_thesis_regressor(irb, sine):
         _assert_same(a, b)
 
 
+@pytest.mark.parametrize("integrator", ["rk4", "euler"])
+def test_craigs_loop_steps_mujoco_in_parts_to_the_same_bit_with_a_joint_at_its_stop(irb, integrator):
+    """Craig's law reads q̈, so each MuJoCo period ends with mj_forward and the next step skips the position and
+    velocity stages it computed (loop._mujoco_steps): the same record as the Python loop's mj_step, also while
+    joint 2 presses on its range's stop (a constraint) and with four physics steps a period."""
+    past_the_stop = JointSine([0.0, 2.3, -0.3, 0.0, 0.6, 0.0], [0.5, 0.4, 0.4, 0.8, 0.6, 1.0], 0.25)
+    for control_dt in (1e-3, 4e-3):
+        (a, pa, _), (b, pb, _) = _both(lambda: make_controller("act", irb.scaled(1.5), dt=control_dt),
+                                       lambda: _plant("mujoco", irb, integrator=integrator, control_dt=control_dt),
+                                       past_the_stop, 1.0, check=False)
+        assert pb.track_acceleration and a.q[:, 1].max() > irb.upper[1]
+        _assert_same(a, b)
+        assert np.array_equal(pa.qdd, pb.qdd)
+
+
 def test_compiled_loop_maps_joints_and_gears_of_a_reordered_mjcf(irb, sine, tmp_path):
     """An MJCF whose first joint and motor are not the robot's, and whose motors have gear 2: the index maps
     and the gear division of the MuJoCo plant are taken by the compiled loop as by the Python one."""

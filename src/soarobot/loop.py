@@ -14,7 +14,8 @@ One period k:
 3. the record of q, q̇, the demand, the torque, the saturation flags and m̂;
 4. the plant: the torque clipped at the actuators' limits, then one control period of physics: the SOA
    model (:func:`soarobot.plant._soa_advance`), or MuJoCo's own ``mj_step``, called from here on the
-   bindings' mjModel and mjData (:func:`soarobot.mujoco_compat.c_functions`); then the applied torque.
+   bindings' mjModel and mjData (:func:`soarobot.mujoco_compat.c_functions`; when the plant tracks q̈, the
+   period's first step in its parts, :func:`_mujoco_steps`); then the applied torque.
 
 Controllers and plants of other classes, subclasses included, run in the Python loop.
 """
@@ -30,7 +31,7 @@ from .control import (BUILT_IN, LAW_CRAIG, LAW_CTC, LAW_PDG, LAW_SLOTINE_LI, Con
                       _pdg_step_in, _slotine_li_step_in)
 from .dynamics import _crba_data, _rnea_data
 from .errors import SoarobotError
-from .mujoco_compat import mj_call
+from .mujoco_compat import mj_call, mj_call_int, mj_call_int2
 from .plant import Measurement, MujocoPlant, Plant, PlantState, SoaPlant, _clip, _measure, _soa_advance
 from .warmup import announce, compiled_for, laws_together
 
@@ -65,8 +66,36 @@ class Records(NamedTuple):
 
 
 @njit(cache=True)
+def _mujoco_steps(model, data, steps, skip_first, bad, warnings, mj_step, mj_forward, step_parts):
+    """One control period of MuJoCo: ``steps`` mj_step calls on the mjModel/mjData addresses, the first taken in
+    its parts (:func:`soarobot.mujoco_compat.c_step_parts`) with the forward pass's position and velocity
+    stages skipped when ``skip_first``: the mj_forward that ended the period before computed them at this very
+    state, and only ``ctrl`` has changed since, so mj_forwardSkip gives the same bits. After a bad state
+    (MuJoCo resets its data in mj_checkPos/mj_checkVel, counted in ``warnings``) the full mj_forward runs."""
+    check_pos, check_vel, check_acc, forward_skip, stage_vel, integrate, rk4_stages = step_parts
+    for step in range(steps):
+        if step == 0 and skip_first:
+            mj_call(check_pos, model, data)
+            mj_call(check_vel, model, data)
+            reset = False
+            for w in bad:
+                reset |= warnings[w] != 0
+            if reset:
+                mj_call(mj_forward, model, data)
+            else:
+                mj_call_int2(forward_skip, model, data, stage_vel, 0)
+            mj_call(check_acc, model, data)
+            if rk4_stages:
+                mj_call_int(integrate, model, data, rk4_stages)
+            else:
+                mj_call(integrate, model, data)
+        else:
+            mj_call(mj_step, model, data)
+
+
+@njit(cache=True)
 def _run(k0, k1, Z, noisy, ctc, craig, slotine_li, pdg, state, desired, meas, plant, rec, adaptive, soa, mj, mj_step,
-         mj_forward):
+         mj_forward, step_parts):
     """Periods k0 … k1−1 of the law whose slot (``ctc``, ``craig``, ``slotine_li``, ``pdg``) is True, on the
     SOA plant (``soa``, with ``mj`` None) or on MuJoCo (``mj``, with ``soa`` None). numba drops the branches of
     the arguments that are None before it types the loop: with the other laws' slots None it compiles a loop
@@ -74,6 +103,10 @@ def _run(k0, k1, Z, noisy, ctc, craig, slotine_li, pdg, state, desired, meas, pl
     the law it runs; with every slot a bool, one loop with all four, the law chosen at run time (see
     :func:`law_slots`). Returns (k, status): status 0 when all ran, else the period k that stopped and why
     (LAW_FAILED, NOT_FINITE, MUJOCO_UNSTABLE).
+
+    On MuJoCo, a plant that tracks q̈ ends each period with mj_forward at the new state under the torque just
+    held; the period after changes only ``ctrl`` before its first step, which therefore skips the position and
+    velocity stages of its forward pass (:func:`_mujoco_steps`).
 
     Every array is taken out of its tuple once, before the periods: reading a tuple's array member costs a
     reference count taken and dropped, a few tenths of a microsecond a period over the fifty arrays a period
@@ -89,6 +122,7 @@ def _run(k0, k1, Z, noisy, ctc, craig, slotine_li, pdg, state, desired, meas, pl
     if mj is not None:
         ctrl, act, gear, qpos, qvel, qacc, qfrc = mj.ctrl, mj.act, mj.gear, mj.qpos, mj.qvel, mj.qacc, mj.qfrc
         qadr, dadr, bad, warnings = mj.qadr, mj.dadr, mj.bad, mj.warnings
+        skip_first = mj.track and step_parts[0] != 0
     if soa is not None:
         soa_model = soa.model
     z0 = Z[0]
@@ -127,8 +161,7 @@ def _run(k0, k1, Z, noisy, ctc, craig, slotine_li, pdg, state, desired, meas, pl
         if mj is not None:
             for i in range(n):
                 ctrl[act[i]] = applied[i] / gear[i]
-            for _ in range(mj.steps):
-                mj_call(mj_step, mj.model, mj.data)
+            _mujoco_steps(mj.model, mj.data, mj.steps, skip_first, bad, warnings, mj_step, mj_forward, step_parts)
             for w in bad:
                 if warnings[w] != 0:
                     return k, MUJOCO_UNSTABLE
@@ -189,6 +222,15 @@ class CompiledLoop:
         self.clock = np.array([plant.time])
         self.plant_state = PlantState(plant.q, plant.qd, plant.qdd, plant.applied, plant.limits, self.clock)
         self.physics = plant.compiled_physics()
+        self.step_parts = None
+        if type(plant) is MujocoPlant:
+            import mujoco
+
+            from .mujoco_compat import c_step_parts
+
+            # mj_step in parts only where it is exactly mj_step's sequence (no forward/inverse comparison)
+            fwdinv = plant.m.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_FWDINV)
+            self.step_parts = (0,) * 7 if fwdinv else c_step_parts(plant.integrator)
         self.zeros = np.zeros((1, 3, plant.n))
 
     def run(self, k0: int, k1: int) -> None:
@@ -203,11 +245,11 @@ class CompiledLoop:
         common = (k0, k1, Z, len(self.rows) > 0, *law_slots(c.law), c.law_state(), self.desired, self.meas,
                   self.plant_state, self.rec, self.adaptive)
         if type(p) is SoaPlant:
-            args = (*common, self.physics, None, 0, 0)
+            args = (*common, self.physics, None, 0, 0, None)
         else:
             from .mujoco_compat import c_functions
 
-            args = (*common, None, self.physics, *c_functions())
+            args = (*common, None, self.physics, *c_functions(), self.step_parts)
         key = (c.law, type(p), laws_together())
         if key not in _CHECKED:  # once a process: say so before numba compiles this law's loop
             _CHECKED.add(key)
