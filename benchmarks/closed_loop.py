@@ -1,6 +1,7 @@
 """The closed loop on the MuJoCo RK4 plant (the study's default), per controller, and the first run's compile.
 
     python benchmarks/closed_loop.py [--repeat 5] > benchmarks/closed-loop.txt
+    python benchmarks/closed_loop.py --against OTHER/src [--repeat 7]
     python benchmarks/closed_loop.py --cold [--against OTHER/src] [--study]
 
 Profile (default). ``run_scenario(law, "joint-sine", 1.5, 10.0)``, thread CPU time: in each of ``--repeat``
@@ -18,6 +19,10 @@ taking turns; the minimum over the rounds is kept. Per control period, side by s
 For Craig's law, the terms its period needs besides the ones computed torque has, each replayed alone: the
 mass regressor W, 𝓜̂ (composite rigid bodies), its Cholesky factorisation and solve, and m̂ into the model;
 its floor is MuJoCo + those + one Newton–Euler pass.
+
+Against (``--against`` alone): the whole run's thread CPU time and its x real time, for this source tree and
+another (e.g. main's ``src``), each in a worker process of its own that stays warm; the trees and the laws
+take turns, one run at a time, and the minimum over ``--repeat`` rounds is kept.
 
 Cold (``--cold``): ``soarobot simulate --controller LAW`` (default scenario, with its figures) per law, each
 in a fresh process with an empty numba cache (a new ``NUMBA_CACHE_DIR``), then again warm from that cache; and
@@ -209,9 +214,65 @@ def profile(repeat: int) -> None:
         print(f"#   {name:22s} {us(('act', part)):6.2f}")
     mujoco = us(("act", "mujoco")) - us(("act", "mujoco glue"))
     floor = mujoco + sum(us(("act", part)) for part in (0, 2, 3, 4))
-    print(f"#   floor: MuJoCo (mj_step + mj_forward) + W + M^ and its solve + m^ into the model + Newton-Euler = "
+    print(f"#   floor: MuJoCo (mj_forward + the next mj_step without the stages it computed) + W + M^ and its solve + "
+          f"m^ into the model + Newton-Euler = "
           f"{floor:.2f} us a period, {1e3 / floor:.1f}x real time at most (measured: "
           f"{DURATION / best[('act', 'run')]:.1f}x)")
+
+
+_WORKER = """
+import sys, time, warnings
+warnings.simplefilter("ignore")
+from soarobot.simulation import run_scenario
+for line in sys.stdin:
+    law, duration = line.split()
+    t = time.thread_time()
+    r = run_scenario(law, "joint-sine", 1.5, float(duration))
+    t = time.thread_time() - t
+    assert r.config["loop"] == "compiled", r.config["loop"]
+    print(t, flush=True)
+"""
+
+
+def against(trees, repeat: int) -> None:
+    """Whole runs side by side: each tree's warm worker process runs one run at a time, trees and laws taking
+    turns; the minimum thread CPU time over the rounds."""
+    workers = []
+    for label, src in trees:
+        env = dict(os.environ, PYTHONPATH=str(src), MPLBACKEND="Agg")
+        workers.append((label, subprocess.Popen([sys.executable, "-c", _WORKER], env=env, stdin=subprocess.PIPE,
+                                                stdout=subprocess.PIPE, text=True)))
+
+    def run(worker, law, duration) -> float:
+        worker.stdin.write(f"{law} {duration}\n")
+        worker.stdin.flush()
+        return float(worker.stdout.readline())
+
+    best = {}
+    try:
+        for _, w in workers:  # warm-up: cached kernels loaded, caches filled
+            for law in LAWS:
+                run(w, law, 1.0)
+        load0 = os.getloadavg()
+        for _ in range(repeat):
+            for law in LAWS:
+                for label, w in workers:
+                    best[(label, law)] = min(best.get((label, law), np.inf), run(w, law, DURATION))
+        load1 = os.getloadavg()
+    finally:
+        for _, w in workers:
+            w.stdin.close()
+            w.wait()
+    print(f"# python benchmarks/closed_loop.py --against {trees[1][1]} --repeat {repeat}; load average (1 min) "
+          f"before {load0[0]:.2f}, after {load1[0]:.2f}")
+    print(f"# run_scenario(law, 'joint-sine', 1.5, {DURATION:g}) on the MuJoCo RK4 plant, whole run, thread CPU time, "
+          f"min over {repeat} rounds (trees and laws taking turns, each tree in its own warm process)")
+    print(f"{'law':12s} " + " ".join(f"{label + ' x real time':>20s} {label + ' ms':>10s}" for label, _ in trees)
+          + f" {'ratio':>7s}")
+    for law in LAWS:
+        cells = [best[(label, law)] for label, _ in trees]
+        print(f"{law:12s} " + " ".join(f"{DURATION / c:20.1f} {c * 1e3:10.1f}" for c in cells)
+              + f" {cells[1] / cells[0]:7.3f}")
 
 
 def _timed(cmd, env) -> float:
@@ -249,13 +310,17 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--cold", action="store_true", help="the first runs' compile: cold and warm wall times")
-    ap.add_argument("--against", help="with --cold: a second source tree to measure in the same turns")
+    ap.add_argument("--against", help="a second source tree to measure in the same turns (whole runs, or with "
+                    "--cold the first runs)")
     ap.add_argument("--study", action="store_true", help="with --cold: also a fresh-install soarobot study")
     args = ap.parse_args()
     if args.cold:
         here = Path(loop_mod.__file__).resolve().parents[1]
         trees = [("this", here)] + ([("against", Path(args.against).resolve())] if args.against else [])
         cold(trees, args.study)
+    elif args.against:
+        against([("this", Path(loop_mod.__file__).resolve().parents[1]), ("against", Path(args.against).resolve())],
+                args.repeat)
     else:
         profile(args.repeat)
 
