@@ -213,6 +213,23 @@ def _collision_mjcf(folder):
     return path
 
 
+def _decorated_mjcf(folder):
+    """The shipped MJCF with materials (one textured), a light, a camera, a site drawn with a material, and two
+    sensors."""
+    text = so.irb6620_mjcf_path().read_text()
+    text = text.replace("<worldbody>", '<asset><material name="red" rgba="1 0 0 1"/><texture name="grid" type="2d" '
+                        'builtin="checker" width="64" height="64" rgb1="0 0 0" rgb2="1 1 1"/><material name="g" '
+                        'texture="grid"/></asset>\n<worldbody>\n<light pos="0 0 3"/><camera name="c" pos="3 0 1" '
+                        'mode="targetbody" target="link_3"/>', 1)
+    text = text.replace('<site name="tool0"', '<site name="s" material="red" size="0.02"/><site name="tool0"', 1)
+    text = text.replace('rgba="0.93 0.45 0.1 1"', 'material="g"', 2)
+    text = text.replace("<actuator>", '<sensor><framepos objtype="site" objname="tool0"/><jointpos joint="joint_2"/>'
+                        '</sensor>\n<actuator>', 1)
+    path = folder / "decorated.xml"
+    path.write_text(text)
+    return path
+
+
 def _records(law, chain, trajectory, mjcf, duration, **kw):
     plant = MujocoPlant(chain, mjcf, **kw)
     return plant, simulate(make_controller(law, chain.scaled(1.5)), trajectory, plant, duration, check=False)
@@ -220,8 +237,9 @@ def _records(law, chain, trajectory, mjcf, duration, **kw):
 
 def test_the_plant_simulates_the_mjcf_without_its_visual_geoms_to_the_same_bit(irb, sine, tmp_path, monkeypatch):
     """The MJCF without its visual geoms gives the records of the full MJCF to the last bit: the shipped one, with
-    a joint at its range's stop, on RK4 and Euler; one whose tool ball hits a wall (contacts on); the Panda's
-    exported with its meshes."""
+    a joint at its range's stop, on RK4 and Euler; one whose tool ball hits a wall (contacts on); one with
+    materials, a texture, a light, a camera, sites and sensors (whose readings agree too); the Panda's exported
+    with its meshes."""
     import soarobot.plant as plant_mod
     from soarobot.simulation import RESULT_ARRAYS, export_plant_model, make_trajectory
     from soarobot.trajectories import JointSine
@@ -233,18 +251,20 @@ def test_the_plant_simulates_the_mjcf_without_its_visual_geoms_to_the_same_bit(i
     runs = [("ctc", irb, past_the_stop, so.irb6620_mjcf_path(), 13, {"integrator": "rk4"}),
             ("act", irb, sine, so.irb6620_mjcf_path(), 13, {"integrator": "euler"}),
             ("pdg", irb, sine, _collision_mjcf(tmp_path), 13, {}),
+            ("act", irb, sine, _decorated_mjcf(tmp_path), 13, {}),
             ("slotine-li", panda, make_trajectory("joint-sine", panda, 0.6),
              export_plant_model(panda, tmp_path / "panda"), 11, {})]
     for law, chain, trajectory, mjcf, visual, kw in runs:
         full = mujoco.MjModel.from_xml_path(str(mjcf))
         plant, fast = _records(law, chain, trajectory, mjcf, 0.6, **kw)
+        sensed = plant.d.sensordata.copy()
         assert plant.m.ngeom == full.ngeom - visual and f"without its {visual} visual geoms" in plant.physics_model
         assert plant.config()["physics_model"] == plant.physics_model and plant.config()["mjcf"] == str(mjcf)
         with monkeypatch.context() as m:
             m.setattr(plant_mod, "_physics_model", lambda path, model: (model, "full"))
             m.setattr(plant_mod, "_COMPILED", {})
             plant, slow = _records(law, chain, trajectory, mjcf, 0.6, **kw)
-        assert plant.m.ngeom == full.ngeom
+        assert plant.m.ngeom == full.ngeom and np.array_equal(plant.d.sensordata, sensed)
         if chain is irb and trajectory is past_the_stop:
             assert slow.q[:, 1].max() > irb.upper[1]
         if "collide" in str(mjcf):

@@ -348,10 +348,12 @@ def _load_mjcf(path: str):
 
 
 # What MuJoCo's discardvisual may change in a compiled model besides the geoms, meshes, materials and textures it
-# leaves out: their arrays and names, the bodies' geom and bounding-volume ranges (collision only), and the
-# size statistics (stat, dof_length, from the bodies' geoms), which are copied from the full model.
+# leaves out: their arrays and names, the bodies' geom and bounding-volume ranges (collision only), the material
+# other elements are drawn with (site_matid, tendon_matid, …), and the size statistics (stat, dof_length, from
+# the bodies' geoms), which are copied from the full model.
 _VISUAL_ARRAYS = ("geom_", "mesh_", "bvh_", "oct_", "mat_", "tex_", "hfield_", "name_", "names", "paths", "_sizes",
                   "body_geomadr", "body_geomnum", "body_bvhadr", "body_bvhnum", "dof_length")
+_VISUAL_SUFFIXES = ("_matid",)
 
 
 def _physics_model(path: str, full):
@@ -382,7 +384,7 @@ def _physics_model(path: str, full):
     model.dof_length[:] = full.dof_length
     for name in ("center", "extent", "meaninertia", "meanmass", "meansize"):
         setattr(model.stat, name, getattr(full.stat, name))
-    differ = [name for name in dir(full) if not name.startswith(_VISUAL_ARRAYS)
+    differ = [name for name in dir(full) if not name.startswith(_VISUAL_ARRAYS) and not name.endswith(_VISUAL_SUFFIXES)
               and isinstance(getattr(full, name, None), np.ndarray)
               and not np.array_equal(getattr(full, name), getattr(model, name, None), equal_nan=True)]
     if differ:
