@@ -60,7 +60,7 @@ def test_compiled_loop_with_substeps_euler_and_the_thesis_regressor(irb, sine):
         _assert_same(a, b)
 
 
-@pytest.mark.parametrize("integrator", ["rk4", "euler"])
+@pytest.mark.parametrize("integrator", ["rk4", "euler", "implicit", "implicitfast"])
 def test_craigs_loop_steps_mujoco_in_parts_to_the_same_bit_with_a_joint_at_its_stop(irb, integrator):
     """Craig's law reads q̈, so each MuJoCo period ends with mj_forward and the next step skips the position and
     velocity stages it computed (loop._mujoco_steps): the same record as the Python loop's mj_step, also while
