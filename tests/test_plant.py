@@ -290,3 +290,33 @@ def test_the_full_mjcf_is_simulated_when_its_visual_geoms_could_matter(irb, tmp_
         plant = MujocoPlant(irb, tmp_path / name)
         assert plant.m.ngeom == 13 and "visual geoms included" in plant.physics_model
         assert why in plant.physics_model
+
+
+def test_an_mjcf_with_meshes_is_compiled_once_per_content_wherever_it_lies(tmp_path, monkeypatch):
+    """The same exported robot in two folders is compiled once (a run exports to a folder of its own); a mesh
+    whose bytes change, here its STL header, is compiled again; a folder without its meshes is refused by MuJoCo
+    as before."""
+    import shutil
+
+    import soarobot.plant as plant_mod
+    from soarobot.simulation import export_plant_model
+
+    from helpers import erd_path
+
+    panda = so.SerialChain.from_urdf(erd_path("panda_description/urdf/panda.urdf"), tip_link="panda_hand_tcp")
+    a, b = export_plant_model(panda, tmp_path / "a"), export_plant_model(panda, tmp_path / "b")
+    compiled = []
+    load = mujoco.MjModel.from_xml_path
+    monkeypatch.setattr(plant_mod, "_COMPILED", {})
+    monkeypatch.setattr(mujoco.MjModel, "from_xml_path", lambda path: compiled.append(path) or load(path))
+    first, second = MujocoPlant(panda, a), MujocoPlant(panda, b)
+    assert compiled == [a] and first.m is not second.m and np.array_equal(first.m.body_mass, second.m.body_mass)
+    stl = sorted((tmp_path / "b" / "panda_meshes").iterdir())[0]
+    data = bytearray(stl.read_bytes())
+    data[:5] = b"other"
+    stl.write_bytes(bytes(data))
+    MujocoPlant(panda, b)
+    assert compiled == [a, b]
+    shutil.rmtree(tmp_path / "a" / "panda_meshes")
+    with pytest.raises(so.SoarobotError, match="could not be loaded"):
+        MujocoPlant(panda, a)

@@ -317,34 +317,76 @@ class SoaPlant(Plant):
                           self.track_acceleration)
 
 
-# The MJCF models compiled in this process: resolved path -> (the file's bytes, the physics model, its note), for
-# files that name no other file (no include, mesh, texture, …), so that their bytes are all the model is made of.
+# The MJCF models compiled in this process, by everything each is made of (:func:`_inputs`): (the physics model,
+# its note). A robot exported from its URDF is written to a new folder for every run, so the key is the content,
+# not the path: compiling the Panda's MJCF with its meshes takes about 60-240 ms, reading and hashing the file
+# and its 6.5 MB of meshes about 10 ms. Up to _COMPILED_KEPT models are kept.
 _COMPILED: dict = {}
+_COMPILED_KEPT = 16
 _NAMES_A_FILE = re.compile(rb"\bfile\s*=")
+_INCLUDE = re.compile(rb"<\s*include\b")
 
 
 def _load_mjcf(path: str):
     """(model, note): a new mjModel of the MJCF file ``path`` for the plant to simulate, of the caller's own (a
     plant sets its timestep, integrator and flags on it), and the one line :func:`_physics_model` says of it.
-    The file is read on every call; a file that names no other file and has the bytes it had when compiled
+    The file (and every file it names) is read on every call; an MJCF made of the same bytes as one compiled
     before is copied from that compiled model (mj_copyModel) instead of compiled again."""
     import mujoco
 
     if not os.path.isfile(path):
         raise SoarobotError(f"MJCF file not found: {path}")
-    data = _read_bytes(path)
-    key = os.path.realpath(path)
-    known = _COMPILED.get(key)
-    if data is not None and known is not None and known[0] == data:
-        return copy.copy(known[1]), known[2]
+    key = _inputs(path)
+    known = _COMPILED.get(key) if key is not None else None
+    if known is not None:
+        return copy.copy(known[0]), known[1]
     try:
         full = mujoco.MjModel.from_xml_path(path)
     except ValueError as e:
         raise SoarobotError(f"MJCF {path} could not be loaded: {e}") from None
     model, note = _physics_model(path, full)
-    if data is not None and _NAMES_A_FILE.search(data) is None and _read_bytes(path) == data:  # unchanged meanwhile
-        _COMPILED[key] = (data, copy.copy(model), note)
+    if key is not None and _inputs(path) == key:  # nothing changed meanwhile
+        if len(_COMPILED) >= _COMPILED_KEPT:
+            _COMPILED.pop(next(iter(_COMPILED)))
+        _COMPILED[key] = (copy.copy(model), note)
     return model, note
+
+
+def _inputs(path: str) -> bytes | None:
+    """A digest of everything the MJCF ``path`` compiles from: its bytes, and the name and bytes of every mesh
+    and texture file it names. None (not to be kept) when that cannot be told: a file that cannot be read, an
+    include, or a ``file`` attribute that is not a mesh's or a texture's (a height field, a skin, a model to
+    attach), cube-map texture files, or ``strippath``."""
+    import hashlib
+
+    data = _read_bytes(path)
+    if data is None:
+        return None
+    digest = hashlib.blake2b(data, digest_size=32)
+    named = len(_NAMES_A_FILE.findall(data))
+    if named:
+        import mujoco
+
+        if _INCLUDE.search(data):
+            return None
+        try:
+            spec = mujoco.MjSpec.from_file(path)
+        except ValueError:
+            return None
+        if spec.strippath or any(h.file for h in spec.hfields) or any(k.file for k in spec.skins) \
+                or any(any(getattr(t, "cubefiles", ())) for t in spec.textures):
+            return None
+        files = [os.path.join(spec.modelfiledir, spec.meshdir, m.file) for m in spec.meshes if m.file] + \
+            [os.path.join(spec.modelfiledir, spec.texturedir, t.file) for t in spec.textures if t.file]
+        if len(files) != named:
+            return None
+        for f in files:
+            content = _read_bytes(f)
+            if content is None:
+                return None
+            digest.update(f"\0{len(content)}\0{os.path.basename(f)}\0".encode())
+            digest.update(content)
+    return digest.digest()
 
 
 # What MuJoCo's discardvisual may change in a compiled model besides the geoms, meshes, materials and textures it
