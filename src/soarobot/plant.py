@@ -416,7 +416,8 @@ def _physics_model(path: str, full):
         return full, "the MJCF as compiled (no visual geoms)"
     if (full.geom_plugin >= 0).any() or (full.geom_fluid[:, 0] != 0).any() or \
             (full.sensor_type == int(mujoco.mjtSensor.mjSENS_RANGEFINDER)).any():
-        return full, "the MJCF as compiled, visual geoms included (it has a rangefinder, a geom plugin or fluid forces on geoms)"
+        return full, ("the MJCF as compiled, visual geoms included (it has a rangefinder, a geom plugin or fluid "
+                      "forces on geoms)")
     try:
         spec = mujoco.MjSpec.from_file(path)
         spec.compiler.discardvisual = True
@@ -431,7 +432,8 @@ def _physics_model(path: str, full):
               and not np.array_equal(getattr(full, name), getattr(model, name, None), equal_nan=True)]
     if differ:
         return full, f"the MJCF as compiled, visual geoms included (without them {', '.join(differ[:4])} would differ)"
-    return model, f"the MJCF without its {full.ngeom - model.ngeom} visual geoms (contype = conaffinity = 0), same physics"
+    return model, (f"the MJCF without its {full.ngeom - model.ngeom} visual geoms (contype = conaffinity = 0), "
+                   "same physics")
 
 
 def _read_bytes(path: str) -> bytes | None:

@@ -213,7 +213,8 @@ def _desired(chain: SerialChain, trajectory: Trajectory, duration: float, dt: fl
     not of shape (N, dof) are refused naming the trajectory."""
     from .trajectories import _grid_key
 
-    parts, key = trajectory.sample_key(), None
+    sample_key = getattr(trajectory, "sample_key", None)  # a trajectory need not derive from Trajectory
+    parts, key = (sample_key() if sample_key is not None else None), None
     if parts is not None:
         limits = (chain.lower, chain.upper, chain.velocity_limits) if check else ()
         key = (type(trajectory), check, _grid_key(*parts, compiled_model(chain), *limits, [len(t), dt]))
