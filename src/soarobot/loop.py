@@ -224,13 +224,11 @@ class CompiledLoop:
         self.physics = plant.compiled_physics()
         self.step_parts = None
         if type(plant) is MujocoPlant:
-            import mujoco
-
             from .mujoco_compat import c_step_parts
 
-            # mj_step in parts only where it is exactly mj_step's sequence (no forward/inverse comparison)
-            fwdinv = plant.m.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_FWDINV)
-            self.step_parts = (0,) * 7 if fwdinv else c_step_parts(plant.integrator)
+            # mj_step in parts only where it is exactly mj_step's sequence: with no enable flag set (MuJoCo's
+            # optional extras, such as the forward/inverse comparison or sleeping, add to mj_step)
+            self.step_parts = c_step_parts(plant.integrator) if plant.m.opt.enableflags == 0 else (0,) * 7
         self.zeros = np.zeros((1, 3, plant.n))
 
     def run(self, k0: int, k1: int) -> None:
