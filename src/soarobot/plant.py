@@ -485,6 +485,7 @@ class MujocoPlant(Plant):
         self.d = mujoco.MjData(m)
         self._mj = mujoco
         qadr, dadr, act = [], [], []
+        trntype, trnid = np.array(m.actuator_trntype), np.array(m.actuator_trnid[:, 0])  # each read makes a view
         for name in chain.joint_names:
             j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
             if j < 0:
@@ -493,8 +494,7 @@ class MujocoPlant(Plant):
                 raise SoarobotError(f"MJCF joint {name!r} is not a hinge or slide joint")
             qadr.append(int(m.jnt_qposadr[j]))
             dadr.append(int(m.jnt_dofadr[j]))
-            motors = [a for a in range(m.nu) if int(m.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)
-                      and m.actuator_trnid[a, 0] == j]
+            motors = np.flatnonzero((trntype == int(mujoco.mjtTrn.mjTRN_JOINT)) & (trnid == j)).tolist()
             if len(motors) != 1:
                 raise SoarobotError(f"MJCF joint {name!r} needs exactly one motor acting on it, found {len(motors)}")
             act.append(motors[0])
