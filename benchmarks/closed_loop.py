@@ -1,6 +1,7 @@
 """The closed loop on the MuJoCo RK4 plant (the study's default), per controller, and the first run's compile.
 
     python benchmarks/closed_loop.py [--repeat 5] > benchmarks/closed-loop.txt
+    python benchmarks/closed_loop.py --against OTHER/src [--repeat 7]
     python benchmarks/closed_loop.py --cold [--against OTHER/src] [--study]
 
 Profile (default). ``run_scenario(law, "joint-sine", 1.5, 10.0)``, thread CPU time: in each of ``--repeat``
@@ -10,13 +11,18 @@ taking turns; the minimum over the rounds is kept. Per control period, side by s
 - run: the whole run_scenario (set-up, trajectory, loop, tip poses of the record);
 - loop: the compiled loop alone (``CompiledLoop.run`` over all periods);
 - MuJoCo: MuJoCo's own work, replayed in compiled code at the run's recorded states and torques on the run's
-  mjModel/mjData: ``mj_step`` (and for Craig's law, which reads the plant's q̈, the ``mj_forward`` after it);
+  mjModel/mjData: ``mj_step`` (for Craig's law, which reads the plant's q̈, the ``mj_forward`` after it, and
+  the step after that without the position and velocity stages it computed, as the loop takes it);
 - ours: loop − MuJoCo (the measurement, the law, saturation, the record and the glue around ``mj_step``);
 - law: the law's compiled step alone, replayed at the recorded states.
 
 For Craig's law, the terms its period needs besides the ones computed torque has, each replayed alone: the
 mass regressor W, 𝓜̂ (composite rigid bodies), its Cholesky factorisation and solve, and m̂ into the model;
 its floor is MuJoCo + those + one Newton–Euler pass.
+
+Against (``--against`` alone): the whole run's thread CPU time and its x real time, for this source tree and
+another (e.g. main's ``src``), each in a worker process of its own that stays warm; the trees and the laws
+take turns, one run at a time, and the minimum over ``--repeat`` rounds is kept.
 
 Cold (``--cold``): ``soarobot simulate --controller LAW`` (default scenario, with its figures) per law, each
 in a fresh process with an empty numba cache (a new ``NUMBA_CACHE_DIR``), then again warm from that cache; and
@@ -66,17 +72,19 @@ def _capture():
 
 
 @njit(cache=False)
-def _mujoco_replay(mj, mj_step, mj_forward, Q, QD, U, call):
-    """Set joint state and motor controls from the record, then (if ``call``) mj_step, steps times, and
-    mj_forward when the plant tracks q̈, as the compiled loop calls them."""
+def _mujoco_replay(mj, mj_step, mj_forward, step_parts, Q, QD, U, call):
+    """Set joint state and motor controls from the record, then (if ``call``) MuJoCo's period as the compiled
+    loop takes it: ``loop._mujoco_steps`` (the first step in its parts when the plant tracks q̈), and
+    mj_forward when the plant tracks q̈."""
     n = Q.shape[1]
+    skip_first = mj.track and step_parts[0] != 0
     for k in range(Q.shape[0]):
         for i in range(n):
             mj.qpos[mj.qadr[i]], mj.qvel[mj.dadr[i]] = Q[k, i], QD[k, i]
             mj.ctrl[mj.act[i]] = U[k, i] / mj.gear[i]
         if call:
-            for _ in range(mj.steps):
-                mj_call(mj_step, mj.model, mj.data)
+            loop_mod._mujoco_steps(mj.model, mj.data, mj.steps, skip_first, mj.bad, mj.warnings, mj_step, mj_forward,
+                                   step_parts)
             if mj.track:
                 mj_call(mj_forward, mj.model, mj.data)
 
@@ -151,8 +159,8 @@ def _replays(law, r, cl, mj_step, mj_forward):
     QDD = np.ascontiguousarray(np.gradient(r.qd, r.time, axis=0))
     D, DD, DDD = (np.ascontiguousarray(a) for a in (r.q_des, r.qd_des, r.qdd_des))
     s = cl.controller.law_state()
-    parts = {"mujoco": (_mujoco_replay, (mj, mj_step, mj_forward, Q, QD, U, True)),
-             "mujoco glue": (_mujoco_replay, (mj, mj_step, mj_forward, Q, QD, U, False)),
+    parts = {"mujoco": (_mujoco_replay, (mj, mj_step, mj_forward, cl.step_parts, Q, QD, U, True)),
+             "mujoco glue": (_mujoco_replay, (mj, mj_step, mj_forward, cl.step_parts, Q, QD, U, False)),
              "law": (_law_replay, (cl.controller.law, s, Q, QD, QDD, D, DD, DDD))}
     if law == "act":
         for part in range(5):
@@ -206,9 +214,65 @@ def profile(repeat: int) -> None:
         print(f"#   {name:22s} {us(('act', part)):6.2f}")
     mujoco = us(("act", "mujoco")) - us(("act", "mujoco glue"))
     floor = mujoco + sum(us(("act", part)) for part in (0, 2, 3, 4))
-    print(f"#   floor: MuJoCo (mj_step + mj_forward) + W + M^ and its solve + m^ into the model + Newton-Euler = "
+    print(f"#   floor: MuJoCo (mj_forward + the next mj_step without the stages it computed) + W + M^ and its solve + "
+          f"m^ into the model + Newton-Euler = "
           f"{floor:.2f} us a period, {1e3 / floor:.1f}x real time at most (measured: "
           f"{DURATION / best[('act', 'run')]:.1f}x)")
+
+
+_WORKER = """
+import sys, time, warnings
+warnings.simplefilter("ignore")
+from soarobot.simulation import run_scenario
+for line in sys.stdin:
+    law, duration = line.split()
+    t = time.thread_time()
+    r = run_scenario(law, "joint-sine", 1.5, float(duration))
+    t = time.thread_time() - t
+    assert r.config["loop"] == "compiled", r.config["loop"]
+    print(t, flush=True)
+"""
+
+
+def against(trees, repeat: int) -> None:
+    """Whole runs side by side: each tree's warm worker process runs one run at a time, trees and laws taking
+    turns; the minimum thread CPU time over the rounds."""
+    workers = []
+    for label, src in trees:
+        env = dict(os.environ, PYTHONPATH=str(src), MPLBACKEND="Agg")
+        workers.append((label, subprocess.Popen([sys.executable, "-c", _WORKER], env=env, stdin=subprocess.PIPE,
+                                                stdout=subprocess.PIPE, text=True)))
+
+    def run(worker, law, duration) -> float:
+        worker.stdin.write(f"{law} {duration}\n")
+        worker.stdin.flush()
+        return float(worker.stdout.readline())
+
+    best = {}
+    try:
+        for _, w in workers:  # warm-up: cached kernels loaded, caches filled
+            for law in LAWS:
+                run(w, law, 1.0)
+        load0 = os.getloadavg()
+        for _ in range(repeat):
+            for law in LAWS:
+                for label, w in workers:
+                    best[(label, law)] = min(best.get((label, law), np.inf), run(w, law, DURATION))
+        load1 = os.getloadavg()
+    finally:
+        for _, w in workers:
+            w.stdin.close()
+            w.wait()
+    print(f"# python benchmarks/closed_loop.py --against {trees[1][1]} --repeat {repeat}; load average (1 min) "
+          f"before {load0[0]:.2f}, after {load1[0]:.2f}")
+    print(f"# run_scenario(law, 'joint-sine', 1.5, {DURATION:g}) on the MuJoCo RK4 plant, whole run, thread CPU time, "
+          f"min over {repeat} rounds (trees and laws taking turns, each tree in its own warm process)")
+    print(f"{'law':12s} " + " ".join(f"{label + ' x real time':>20s} {label + ' ms':>10s}" for label, _ in trees)
+          + f" {'ratio':>7s}")
+    for law in LAWS:
+        cells = [best[(label, law)] for label, _ in trees]
+        print(f"{law:12s} " + " ".join(f"{DURATION / c:20.1f} {c * 1e3:10.1f}" for c in cells)
+              + f" {cells[1] / cells[0]:7.3f}")
 
 
 def _timed(cmd, env) -> float:
@@ -246,13 +310,17 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--cold", action="store_true", help="the first runs' compile: cold and warm wall times")
-    ap.add_argument("--against", help="with --cold: a second source tree to measure in the same turns")
+    ap.add_argument("--against", help="a second source tree to measure in the same turns (whole runs, or with "
+                    "--cold the first runs)")
     ap.add_argument("--study", action="store_true", help="with --cold: also a fresh-install soarobot study")
     args = ap.parse_args()
     if args.cold:
         here = Path(loop_mod.__file__).resolve().parents[1]
         trees = [("this", here)] + ([("against", Path(args.against).resolve())] if args.against else [])
         cold(trees, args.study)
+    elif args.against:
+        against([("this", Path(loop_mod.__file__).resolve().parents[1]), ("against", Path(args.against).resolve())],
+                args.repeat)
     else:
         profile(args.repeat)
 

@@ -199,3 +199,124 @@ def test_each_plant_has_its_own_model_and_an_edited_mjcf_is_compiled_again(irb, 
     robot.unlink()
     with pytest.raises(so.SoarobotError, match=f"MJCF file not found: {robot}"):
         MujocoPlant(irb, robot)
+
+
+def _collision_mjcf(folder):
+    """The shipped MJCF with a ball on the tool that hits a wall standing in its path during the sine."""
+    text = so.irb6620_mjcf_path().read_text()
+    text = text.replace('<site name="tool0"', '<geom name="ball" type="sphere" size="0.08" pos="0.1 0 0" contype="1" '
+                        'conaffinity="1" mass="0"/>\n<site name="tool0"', 1)
+    text = text.replace("<worldbody>", '<worldbody>\n<geom name="wall" type="box" size="0.05 0.6 0.6" pos="1.62 0 1.6" '
+                        'contype="1" conaffinity="1"/>', 1)
+    path = folder / "collide.xml"
+    path.write_text(text)
+    return path
+
+
+def _decorated_mjcf(folder):
+    """The shipped MJCF with materials (one textured), a light, a camera, a site drawn with a material, and two
+    sensors."""
+    text = so.irb6620_mjcf_path().read_text()
+    text = text.replace("<worldbody>", '<asset><material name="red" rgba="1 0 0 1"/><texture name="grid" type="2d" '
+                        'builtin="checker" width="64" height="64" rgb1="0 0 0" rgb2="1 1 1"/><material name="g" '
+                        'texture="grid"/></asset>\n<worldbody>\n<light pos="0 0 3"/><camera name="c" pos="3 0 1" '
+                        'mode="targetbody" target="link_3"/>', 1)
+    text = text.replace('<site name="tool0"', '<site name="s" material="red" size="0.02"/><site name="tool0"', 1)
+    text = text.replace('rgba="0.93 0.45 0.1 1"', 'material="g"', 2)
+    text = text.replace("<actuator>", '<sensor><framepos objtype="site" objname="tool0"/><jointpos joint="joint_2"/>'
+                        '</sensor>\n<actuator>', 1)
+    path = folder / "decorated.xml"
+    path.write_text(text)
+    return path
+
+
+def _records(law, chain, trajectory, mjcf, duration, **kw):
+    plant = MujocoPlant(chain, mjcf, **kw)
+    return plant, simulate(make_controller(law, chain.scaled(1.5)), trajectory, plant, duration, check=False)
+
+
+def test_the_plant_simulates_the_mjcf_without_its_visual_geoms_to_the_same_bit(irb, sine, tmp_path, monkeypatch):
+    """The MJCF without its visual geoms gives the records of the full MJCF to the last bit: the shipped one, with
+    a joint at its range's stop, on RK4 and Euler; one whose tool ball hits a wall (contacts on); one with
+    materials, a texture, a light, a camera, sites and sensors (whose readings agree too); the Panda's exported
+    with its meshes."""
+    import soarobot.plant as plant_mod
+    from soarobot.simulation import RESULT_ARRAYS, export_plant_model, make_trajectory
+    from soarobot.trajectories import JointSine
+
+    from helpers import erd_path
+
+    panda = so.SerialChain.from_urdf(erd_path("panda_description/urdf/panda.urdf"), tip_link="panda_hand_tcp")
+    past_the_stop = JointSine([0.0, 2.3, -0.3, 0.0, 0.6, 0.0], [0.5, 0.4, 0.4, 0.8, 0.6, 1.0], 0.25)  # joint 2 > 2.443
+    runs = [("ctc", irb, past_the_stop, so.irb6620_mjcf_path(), 13, {"integrator": "rk4"}),
+            ("act", irb, sine, so.irb6620_mjcf_path(), 13, {"integrator": "euler"}),
+            ("pdg", irb, sine, _collision_mjcf(tmp_path), 13, {}),
+            ("act", irb, sine, _decorated_mjcf(tmp_path), 13, {}),
+            ("slotine-li", panda, make_trajectory("joint-sine", panda, 0.6),
+             export_plant_model(panda, tmp_path / "panda"), 11, {})]
+    for law, chain, trajectory, mjcf, visual, kw in runs:
+        full = mujoco.MjModel.from_xml_path(str(mjcf))
+        plant, fast = _records(law, chain, trajectory, mjcf, 0.6, **kw)
+        sensed = plant.d.sensordata.copy()
+        assert plant.m.ngeom == full.ngeom - visual and f"without its {visual} visual geoms" in plant.physics_model
+        assert plant.config()["physics_model"] == plant.physics_model and plant.config()["mjcf"] == str(mjcf)
+        with monkeypatch.context() as m:
+            m.setattr(plant_mod, "_physics_model", lambda path, model: (model, "full"))
+            m.setattr(plant_mod, "_COMPILED", {})
+            plant, slow = _records(law, chain, trajectory, mjcf, 0.6, **kw)
+        assert plant.m.ngeom == full.ngeom and np.array_equal(plant.d.sensordata, sensed)
+        if chain is irb and trajectory is past_the_stop:
+            assert slow.q[:, 1].max() > irb.upper[1]
+        if "collide" in str(mjcf):
+            assert plant.contacts
+        for k in RESULT_ARRAYS:
+            a, b = getattr(fast, k), getattr(slow, k)
+            assert (a is None and b is None) or np.array_equal(a, b, equal_nan=True), (law, str(mjcf), k)
+
+
+def test_the_full_mjcf_is_simulated_when_its_visual_geoms_could_matter(irb, tmp_path):
+    """A rangefinder (which sees every geom) or a geom a tendon wraps around (kept, so that the ids after the
+    discarded ones would move) keeps the full model, and the note says why."""
+    text = so.irb6620_mjcf_path().read_text()
+    ranged = tmp_path / "ranged.xml"
+    ranged.write_text(text.replace("<actuator>", '<sensor><rangefinder site="tool0"/></sensor>\n<actuator>', 1))
+    i = text.rindex('<geom class="visual" type="cylinder"')
+    wrapped = text[:i] + '<geom name="wrap" ' + text[i + len("<geom "):]
+    wrapped = wrapped.replace('<site name="tool0"', '<site name="s5" pos="0 0.2 0"/>\n<site name="tool0"', 1)
+    wrapped = wrapped.replace("<actuator>", '<tendon><spatial name="t"><site site="s5"/><geom geom="wrap"/>'
+                              '<site site="tool0"/></spatial></tendon>\n<actuator>', 1)
+    (tmp_path / "wrapped.xml").write_text(wrapped)
+    for name, why in (("ranged.xml", "rangefinder"), ("wrapped.xml", "wrap_objid would differ")):
+        plant = MujocoPlant(irb, tmp_path / name)
+        assert plant.m.ngeom == 13 and "visual geoms included" in plant.physics_model
+        assert why in plant.physics_model
+
+
+def test_an_mjcf_with_meshes_is_compiled_once_per_content_wherever_it_lies(tmp_path, monkeypatch):
+    """The same exported robot in two folders is compiled once (a run exports to a folder of its own); a mesh
+    whose bytes change, here its STL header, is compiled again; a folder without its meshes is refused by MuJoCo
+    as before."""
+    import shutil
+
+    import soarobot.plant as plant_mod
+    from soarobot.simulation import export_plant_model
+
+    from helpers import erd_path
+
+    panda = so.SerialChain.from_urdf(erd_path("panda_description/urdf/panda.urdf"), tip_link="panda_hand_tcp")
+    a, b = export_plant_model(panda, tmp_path / "a"), export_plant_model(panda, tmp_path / "b")
+    compiled = []
+    load = mujoco.MjModel.from_xml_path
+    monkeypatch.setattr(plant_mod, "_COMPILED", {})
+    monkeypatch.setattr(mujoco.MjModel, "from_xml_path", lambda path: compiled.append(path) or load(path))
+    first, second = MujocoPlant(panda, a), MujocoPlant(panda, b)
+    assert compiled == [a] and first.m is not second.m and np.array_equal(first.m.body_mass, second.m.body_mass)
+    stl = sorted((tmp_path / "b" / "panda_meshes").iterdir())[0]
+    data = bytearray(stl.read_bytes())
+    data[:5] = b"other"
+    stl.write_bytes(bytes(data))
+    MujocoPlant(panda, b)
+    assert compiled == [a, b]
+    shutil.rmtree(tmp_path / "a" / "panda_meshes")
+    with pytest.raises(so.SoarobotError, match="could not be loaded"):
+        MujocoPlant(panda, a)
