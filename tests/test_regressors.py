@@ -144,8 +144,8 @@ def test_body_parameters_round_trip_and_pseudo_inertia():
 
 def test_bad_input_is_refused_naming_it():
     chain = random_chain(np.random.default_rng(5), 3)
-    with pytest.raises(so.SoarobotError, match="qd has a value that is not finite"):
-        rg.regressor(chain, np.zeros(3), np.array([0, np.nan, 0]), np.zeros(3))  # found by the kernel
+    with pytest.raises(so.SoarobotError, match=r"qd\[1\] is nan: every entry must be finite"):
+        rg.regressor(chain, np.zeros(3), np.array([0, np.nan, 0]), np.zeros(3))  # refused by the kernel, named
     with pytest.raises(so.SoarobotError, match=r"qd\[1\] is nan"):
         rg.regressor(chain, np.zeros(3), [0, np.nan, 0], np.zeros(3))  # a list: converted and checked first
     for bad, what in ((["0", "1", "2"], "strings"), (np.zeros(3) + 0j, "complex"),
@@ -154,7 +154,7 @@ def test_bad_input_is_refused_naming_it():
             rg.regressor(chain, bad, np.zeros(3), np.zeros(3))
     with pytest.raises(so.SoarobotError, match=r"q must have shape \(3,\)"):
         rg.regressor(chain, np.zeros(4), np.zeros(3), np.zeros(3))
-    with pytest.raises(so.SoarobotError, match="QDD row 1"):  # found by the kernel
+    with pytest.raises(so.SoarobotError, match=r"QDD\[1, 1\] is inf"):
         rg.regressor_batch(chain, np.zeros((2, 3)), np.zeros((2, 3)), np.array([[0, 0, 0], [0, np.inf, 0]]))
     with pytest.raises(so.SoarobotError, match=r"QDD\[1, 1\] is inf"):  # a list: converted and checked first
         rg.regressor_batch(chain, np.zeros((2, 3)), np.zeros((2, 3)), [[0, 0, 0], [0, np.inf, 0]])
@@ -163,7 +163,7 @@ def test_bad_input_is_refused_naming_it():
 def test_regressor_gives_the_float64_answer_for_every_real_array():
     """Lists, float32, read-only, strided and byte-swapped arrays in every position, and a float64 array with an
     entry beyond checks.MAX_ABS (which the compiled fast path declines), give what the checked path gives: the
-    answer of the contiguous float64 arrays to the last bit, or its error."""
+    answer of the contiguous float64 arrays to the last bit, or its error (for the entry beyond MAX_ABS)."""
     rng = np.random.default_rng(11)
     chain = random_chain(rng, 4)
     args = [rng.normal(size=4) for _ in range(4)] + [np.array([0.1, -0.2, -9.7])]
@@ -183,9 +183,46 @@ def test_regressor_gives_the_float64_answer_for_every_real_array():
                                       call([single.astype(np.float64) if k == at else a for k, a in enumerate(args)]))
     np.testing.assert_array_equal(rg.regressor(chain, *args[:3]), rg.regressor(chain, *map(list, args[:3])))
     huge = args[0].copy()
-    huge[1] = 1e200  # a float64 array goes to the kernel as it is, as before; a list is refused by checks
-    assert rg.regressor(chain, huge, args[1], args[2]).shape == (4, 40)
-    with pytest.raises(so.SoarobotError, match=r"q\[1\] is 1e\+200"):
-        rg.regressor(chain, list(huge), args[1], args[2])
+    huge[1] = 1e200  # refused alike, as a float64 array and as a list
+    for variant in (huge, list(huge)):
+        with pytest.raises(so.SoarobotError, match=r"q\[1\] is 1e\+200"):
+            rg.regressor(chain, variant, args[1], args[2])
     with pytest.raises(so.SoarobotError, match="smooth"):
         rg.regressor(chain, *args[:3], friction=True, smooth=-1.0)
+
+
+def test_regressor_refuses_what_every_other_call_refuses_with_the_same_error():
+    """Plain float64 arrays too: an entry beyond checks.MAX_ABS (1e100) in any state argument, and a gravity
+    that is not finite or beyond it, are refused as inverse dynamics refuses them, naming the argument (the
+    compiled fast path refuses them; the checked path then names them rather than computing with them)."""
+    from soarobot import dynamics as dyn
+
+    chain = random_chain(np.random.default_rng(6), 3)
+    z = np.zeros(3)
+    big, nan = np.array([0.0, 1e150, 0.0]), np.array([0.0, 0.0, np.nan])
+
+    def error(call):
+        with pytest.raises(so.SoarobotError) as info:
+            call()
+        return str(info.value)
+
+    for args, same in (((big, z, z), (big, z, z)), ((z, big, z), (z, big, z)), ((z, z, big), (z, z, big)),
+                       ((z, nan, z), (z, nan, z))):
+        assert error(lambda: rg.regressor(chain, *args)) == error(lambda: dyn.inverse_dynamics(chain, *same))
+    assert error(lambda: rg.regressor(chain, z, z, z, qd_ref=big)) == \
+        "qd_ref[1] is 1e+150: every entry must be at most 1e+100 in magnitude"
+    for g in (nan, np.array([0.0, 0.0, 1e150]), [0.0, 0.0, np.inf]):
+        expected = error(lambda: dyn.inverse_dynamics(chain, z, z, z, gravity=g))
+        assert expected.startswith("gravity[2] is ")
+        assert error(lambda: rg.regressor(chain, z, z, z, gravity=g)) == expected
+        assert error(lambda: rg.regressor(chain, z, z, z, payload=True, friction=True, gravity=g)) == expected
+        assert error(lambda: rg.regressor_batch(chain, z[None], z[None], z[None], gravity=g)) == expected
+    Z, B = np.zeros((2, 3)), np.zeros((2, 3))
+    B[1, 2] = -1e150
+    for args in ((B, Z, Z), (Z, B, Z), (Z, Z, B)):
+        assert error(lambda: rg.regressor_batch(chain, *args)) == error(lambda: dyn.inverse_dynamics_batch(chain, *args))
+    assert error(lambda: rg.regressor_batch(chain, Z, Z, Z, QD_ref=B)) == \
+        "QD_ref[1, 2] is -1e+150: every entry must be at most 1e+100 in magnitude"
+    # at the limit itself nothing is refused, and the fast path's answer is the checked path's
+    edge = np.array([0.0, 1e100, 0.0])
+    assert np.array_equal(rg.regressor(chain, z, z, edge), rg.regressor(chain, z, z, list(edge)))

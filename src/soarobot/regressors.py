@@ -53,7 +53,6 @@ INERTIAL_NAMES = ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz
 # Columns of the joint table: type (0 revolute, 1 prismatic, −1 for the tip row), axis (joint frame), placement
 # rotation (row-major) and translation in the parent link's frame.
 _T_TYPE, _T_AXIS, _T_ROT, _T_POS, _T_WIDTH = 0, 1, 4, 13, 16
-_F64 = np.dtype(np.float64)
 _nd = np.ndarray
 
 
@@ -482,22 +481,6 @@ def _full_batch(T, Q, QD, QDR, QDDR, g, flags, smooth, Y, ok):
 # ---------------------------------------------------------------------------------------------------------
 # Python entry points
 # ---------------------------------------------------------------------------------------------------------
-def _vec(x, n, name):
-    """A float64 vector of n entries as it is (the kernel then checks it is finite); anything else through
-    :func:`soarobot.checks.as_vector`, which refuses strings, complex, masked and object input naming it."""
-    if type(x) is np.ndarray and x.dtype == _F64 and x.shape == (n,):  # the common case, checked cheaply
-        return x
-    return as_vector(x, n, name)
-
-
-def _not_finite(named) -> SoarobotError:
-    for a, name in named:
-        bad = np.flatnonzero(~np.isfinite(np.asarray(a, dtype=np.float64).reshape(-1)))
-        if bad.size:
-            return SoarobotError(f"{name} has a value that is not finite at index {int(bad[0])}")
-    return SoarobotError("an input is not finite")
-
-
 def _smooth(smooth) -> float:
     if smooth is None:
         return 0.0
@@ -538,42 +521,36 @@ def regressor(chain: SerialChain, q, qd, qdd, *, qd_ref=None, payload: bool = Fa
             return Y
     except (TypeError, ValueError, OverflowError, MemoryError):
         pass
-    q, qd, qdd = _vec(q, n, "q"), _vec(qd, n, "qd"), _vec(qdd, n, "qdd")
-    qdr = qd if qd_ref is None else _vec(qd_ref, n, "qd_ref")
-    g = GRAVITY if gravity is None else _vec(gravity, 3, "gravity")
+    # the checked path: every input converted and checked as every other call's (soarobot.checks), so that what
+    # the fast path refused is named: a value not finite or beyond checks.MAX_ABS, a wrong shape or type
+    q, qd, qdd = as_vector(q, n, "q"), as_vector(qd, n, "qd"), as_vector(qdd, n, "qdd")
+    qdr = qd if qd_ref is None else as_vector(qd_ref, n, "qd_ref")
+    g = GRAVITY if gravity is None else as_vector(gravity, 3, "gravity")
     if payload or friction or armature:
         Y = np.empty((n, 10 * n + 10 * payload + 2 * n * friction + n * armature))
         flags = payload * _PAYLOAD | friction * _FRICTION | armature * _ARMATURE
     else:
         Y, flags = np.empty((n, 10 * n)), 0
     if not _full(T, q, qd, qdr, qdd, g, flags, 0.0 if smooth is None else _smooth(smooth), Y):
-        raise _not_finite([(q, "q"), (qd, "qd"), (qdr, "qd_ref"), (qdd, "qdd")])
+        raise AssertionError("the regressor's kernel refused inputs that soarobot.checks accepts")
     return Y
-
-
-def _batch(x, n, name):
-    if type(x) is np.ndarray and x.dtype == _F64 and x.ndim == 2 and x.shape[1] == n and x.flags.c_contiguous:
-        return x  # the kernel checks the rows are finite
-    return as_batch(x, n, name)
 
 
 def regressor_batch(chain: SerialChain, Q, QD, QDD, *, QD_ref=None, payload: bool = False,
                     friction: bool = False, armature: bool = False, smooth=None, gravity=None) -> np.ndarray:
     """:func:`regressor` for N states at once: (N, n) arrays in, (N, n, P) out, in parallel on all cores."""
     n = chain.dof
-    Q, QD, QDD = _batch(Q, n, "Q"), _batch(QD, n, "QD"), _batch(QDD, n, "QDD")
-    QDR = QD if QD_ref is None else _batch(QD_ref, n, "QD_ref")
+    Q, QD, QDD = as_batch(Q, n, "Q"), as_batch(QD, n, "QD"), as_batch(QDD, n, "QDD")
+    QDR = QD if QD_ref is None else as_batch(QD_ref, n, "QD_ref")
     if not (len(Q) == len(QD) == len(QDD) == len(QDR)):
         raise SoarobotError(f"the batches must have the same number of rows, got Q {len(Q)}, QD {len(QD)}, "
                             f"QDD {len(QDD)}, QD_ref {len(QDR)}")
-    g = GRAVITY if gravity is None else _vec(gravity, 3, "gravity")
+    g = GRAVITY if gravity is None else as_vector(gravity, 3, "gravity")
     width = 10 * n + 10 * payload + 2 * n * friction + n * armature
     Y = np.empty((len(Q), n, width))
     ok = np.empty(len(Q), dtype=np.bool_)
     flags = payload * _PAYLOAD | friction * _FRICTION | armature * _ARMATURE
     _full_batch(_joint_table(chain), Q, QD, QDR, QDD, g, flags, _smooth(smooth), Y, ok)
     if not ok.all():
-        i = int(np.flatnonzero(~ok)[0])
-        raise _not_finite([(Q[i], f"Q row {i}"), (QD[i], f"QD row {i}"), (QDR[i], f"QD_ref row {i}"),
-                           (QDD[i], f"QDD row {i}")])
+        raise AssertionError("the regressor's kernel refused inputs that soarobot.checks accepts")
     return Y
