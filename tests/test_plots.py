@@ -36,3 +36,30 @@ def test_envelope_of_a_constant_and_of_a_ramp():
     assert flat[0] == 0 and flat[-1] == 999 and flat.size <= 12
     ramp = envelope(np.arange(1000.0), 10)
     assert np.array_equal(ramp, np.unique(np.r_[np.arange(0, 1000, 100), np.arange(99, 1000, 100)]))
+
+
+def test_the_tracking_figure_draws_each_curve_through_its_envelope_keeping_the_peaks():
+    """soarobot.plots.tracking_figure: each curve has at most two points a pixel column of the figure (not
+    every one of a long run's samples), and a one-sample spike of any curve is still drawn at its height."""
+    from types import SimpleNamespace
+
+    from soarobot.plots import tracking_figure
+
+    N, n = 40001, 3
+    rng = np.random.default_rng(3)
+    t = np.linspace(0.0, 40.0, N)
+    q_des = 0.01 * np.sin(t)[:, None] * np.ones(n) + 1e-4 * rng.standard_normal((N, n))
+    q = np.zeros((N, n))
+    q[12345, 1] = -0.5  # a one-sample peak in joint 2's error, which a stride would skip
+    tip_des, tip = np.tile(np.eye(4), (N, 1, 1)), np.tile(np.eye(4), (N, 1, 1))
+    tip[23456, 0, 3] = 0.2  # and in the tip error
+    result = SimpleNamespace(time=t, q_des=q_des, q=q, tip_des=tip_des, tip=tip, tau=np.zeros((N, n)),
+                             config={"plant": {"effort_limits": [1.0] * n}})
+    fig = tracking_figure(result, title="")
+    columns = int(np.ceil(fig.bbox.width))
+    lines = [line for ax in fig.axes for line in ax.lines if len(line.get_xdata()) > 2]  # not the ±1 guides
+    assert len(lines) == 2 * n + 1 and all(len(line.get_xdata()) <= 2 * columns + 2 for line in lines)
+    joint2, tip_line = fig.axes[0].lines[1], fig.axes[1].lines[0]
+    assert np.max(joint2.get_ydata()) == np.degrees(0.5 + q_des[12345, 1])
+    assert np.max(tip_line.get_ydata()) == 200.0
+    assert np.min(joint2.get_ydata()) == np.degrees((q_des - q)[:, 1]).min()

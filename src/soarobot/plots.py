@@ -40,6 +40,14 @@ def envelope(y, buckets: int) -> np.ndarray:
     return np.unique(np.minimum(picks, n - 1))  # sorted: in time order
 
 
+def plot_envelope(ax, t, y, buckets: int | None = None, **style):
+    """``ax.plot(t, y)`` of the samples that :func:`envelope` keeps at ``buckets`` runs of samples (default:
+    one run a pixel column of the axes as they are laid out now): the pixels the whole data would cover,
+    peaks included, for a fraction of the points. Returns the line."""
+    idx = envelope(y, int(np.ceil(ax.bbox.width)) if buckets is None else buckets)
+    return ax.plot(t[idx], y[idx], **style)[0]
+
+
 def run_label(config: dict) -> str:
     """A one-line description of a run from its configuration, e.g. "irb6620, act, ellipse, model masses x1.5";
     a robot given as a file is named by its file name, per-link mass factors are listed."""
@@ -60,7 +68,10 @@ def tracking_figure(result, title: str | None = None):
     """A figure of a run's tracking (:class:`soarobot.simulation.SimulationResult`, or anything with its
     arrays): joint errors e = q_d − q (eq. 4.3) in degrees; tip position error ‖p_d − p‖ in mm; commanded
     torques as a fraction of the effort limits (when the configuration records them); and for adaptive
-    controllers the link-mass estimates φ̂ relative to the true masses. Returns the Figure."""
+    controllers the link-mass estimates φ̂ relative to the true masses. Each curve is drawn through its
+    :func:`envelope` at one run of samples a pixel column of the figure's width at its 120 dpi (the
+    resolution a run folder saves it at; the axes are narrower), so a run's 10^4 and more samples become at
+    most about two thousand points a curve and no peak is lost. Returns the Figure."""
     from matplotlib.figure import Figure
 
     t = np.asarray(result.time)
@@ -70,18 +81,19 @@ def tracking_figure(result, title: str | None = None):
     limits = (config.get("plant") or {}).get("effort_limits") if isinstance(config.get("plant"), dict) else None
     phi = getattr(result, "phi_hat", None)
     panels = 2 + (limits is not None) + (phi is not None)
-    fig = Figure(figsize=(8, 2.2 * panels + 0.6), layout="constrained")
+    fig = Figure(figsize=(8, 2.2 * panels + 0.6), dpi=120, layout="constrained")
     axes = fig.subplots(panels, 1, sharex=True)
+    columns = int(np.ceil(fig.bbox.width))  # the axes' own width is known only once the layout is drawn
     n = e.shape[1]
     labels = [f"joint {k + 1}" for k in range(n)]
 
     ax = axes[0]
     for k in range(n):
-        ax.plot(t, np.degrees(e[:, k]), lw=1, label=labels[k])
+        plot_envelope(ax, t, np.degrees(e[:, k]), columns, lw=1, label=labels[k])
     ax.set_ylabel("e = q_d − q [deg]")
     ax.legend(ncol=min(n, 6), fontsize=7, loc="upper right")
     ax = axes[1]
-    ax.plot(t, 1e3 * tip_err, color="tab:red", lw=1)
+    plot_envelope(ax, t, 1e3 * tip_err, columns, color="tab:red", lw=1)
     ax.set_ylabel("tip error [mm]")
     ax.set_ylim(bottom=0)
     i = 2
@@ -89,7 +101,7 @@ def tracking_figure(result, title: str | None = None):
         ax = axes[i]
         ratio = np.asarray(result.tau) / np.asarray(limits, float)
         for k in range(n):
-            ax.plot(t, ratio[:, k], lw=1, label=labels[k])
+            plot_envelope(ax, t, ratio[:, k], columns, lw=1, label=labels[k])
         ax.axhline(1, color="k", lw=0.6, ls="--")
         ax.axhline(-1, color="k", lw=0.6, ls="--")
         ax.set_ylabel("τ / τ_max")
@@ -98,7 +110,7 @@ def tracking_figure(result, title: str | None = None):
         ax = axes[i]
         rel = np.asarray(phi) / np.asarray(result.true_masses, float)
         for k in range(n):
-            ax.plot(t, rel[:, k], lw=1, label=labels[k])
+            plot_envelope(ax, t, rel[:, k], columns, lw=1, label=labels[k])
         ax.axhline(1, color="k", lw=0.6, ls="--")
         ax.set_ylabel("φ̂ / m_true")
     axes[-1].set_xlabel("time [s]")

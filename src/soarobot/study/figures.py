@@ -6,7 +6,7 @@ import os
 
 import numpy as np
 
-from ..plots import envelope
+from ..plots import plot_envelope as _plot  # one run of samples a pixel column of the axes: about 300 of 10^4
 from ..plots import pyplot as _pyplot
 from .scenarios import Scenario
 from .summary import factor_text
@@ -21,14 +21,6 @@ MAX_POINTS = 800  # plotted samples of a 3D tip path (the runs have up to 10^5):
 
 def _every(n: int) -> slice:
     return slice(None, None, max(1, n // MAX_POINTS))
-
-
-def _plot(ax, t, y, **style):
-    """``ax.plot(t, y)`` of the samples that :func:`soarobot.plots.envelope` keeps at one run of samples a
-    pixel column of the axes (about 300 of the 10^4 a run has): the same pixels covered, peaks included, for
-    a tenth of the points."""
-    idx = envelope(y, int(np.ceil(ax.bbox.width)))
-    return ax.plot(t[idx], y[idx], **style)[0]
 
 
 _FIGURES: dict = {}  # this process's figures, by shape, drawn anew for each scenario (see _reused)
