@@ -60,3 +60,52 @@ def test_compiled_for_reads_the_signature_from_the_cache_and_announce_prints_onl
     finally:
         warmup.listen(None)
     assert out.getvalue() == "soarobot x: compiling y\n"
+
+
+def test_the_loop_of_all_laws_is_found_in_the_cache_by_its_law_and_plant_slots(tmp_path):
+    """warmup.together_cached tells the loop of all four laws (a bool in every law slot) on one plant (its
+    slot not None) from a loop of one law, by the cache index alone."""
+    src = tmp_path / "loop_like.py"
+    src.write_text("from numba import njit\n\n\n@njit(cache=True)\ndef run(k, ctc, craig, slotine_li, pdg, soa, mj):\n"
+                   "    return k + (1 if ctc is not None and ctc else 0) + (0 if soa is None else 2)\n")
+
+    def fresh():  # another interpreter's view: only the cache index
+        spec = importlib.util.spec_from_file_location("loop_like", src)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod.run
+
+    run = fresh()
+    assert not warmup.together_cached(run, "mujoco") and not warmup.together_cached(run, "soa")
+    assert run(0, True, None, None, None, None, 1.5) == 1  # one law's loop on MuJoCo: not the one of all laws
+    assert not warmup.together_cached(fresh(), "mujoco")
+    assert run(0, True, False, False, False, None, 1.5) == 1  # every law, on MuJoCo
+    assert warmup.together_cached(fresh(), "mujoco") and not warmup.together_cached(fresh(), "soa")
+    assert run(0, False, False, True, False, 0.5, None) == 2  # every law, on the SOA plant
+    assert warmup.together_cached(fresh(), "soa")
+
+
+def test_a_kernel_compiled_beside_is_waited_for_then_found_and_the_block_ends_its_process(tmp_path):
+    """compiled_beside: the second process holds its lock while it compiles, compiled_for waits for it and then
+    finds the kernel in the cache (without the wait it would not: the process sleeps before it compiles); at
+    the end of the block the variable is gone and the process has ended, also one that is still working."""
+    import os
+    import time
+
+    mod = _module(tmp_path, "kernels_beside")
+
+    def compile_late():
+        time.sleep(1.0)
+        mod.twice(2.0)
+
+    with warmup.compiled_beside(compile_late) as child:
+        assert child.is_alive() and os.environ.get(warmup.COMPILING_BESIDE)
+        assert warmup.compiled_for(_module(tmp_path, "kernels_beside").twice, (3.0,))  # waited, then cached
+        child.join(5.0)  # the lock is released as the process exits, a moment before it can be reaped
+        assert child.exitcode == 0
+    assert warmup.COMPILING_BESIDE not in os.environ
+    assert not warmup.compiled_for(mod.twice, (3,))  # no process beside: nothing to wait for, not compiled
+    t = time.perf_counter()
+    with warmup.compiled_beside(time.sleep, 60.0) as child:
+        assert child.is_alive()
+    assert not child.is_alive() and time.perf_counter() - t < 10.0  # stopped, not waited for

@@ -13,14 +13,26 @@ says which law it compiles through :func:`announce`, which prints only once a co
 :func:`listen` (library use stays silent). A command that runs several laws, each once or more (the study),
 runs within :func:`compile_laws_together`: then one loop with all four laws is compiled, once, rather than
 one per law, each of which would compile the kernels the laws share again.
+
+That loop is the longest compile of a first study (about half of it). :func:`loop_compiled_beside` has a second
+process compile it while the study's own process does its pre-flight check, which compiles kernels of its own
+(the regressors, the ellipse's inverse kinematics): on two cores the two compiles overlap instead of following
+each other. A process that reaches the loop meanwhile (a worker of the study's pool) waits for that compile in
+:func:`compiled_for` and then loads the loop from numba's cache, rather than compile it a second time. numba's
+cache is one index and data file per function, each written to a temporary file and renamed, so processes
+that compile different kernels, or the same one, at once leave it whole.
 """
 
 from __future__ import annotations
 
 import contextlib
 import importlib
+import inspect
+import multiprocessing
 import os
+import signal
 import sys
+import tempfile
 
 # The modules whose kernels each command compiles on every first run (a command adds those it needs only
 # sometimes: "trajectories" for the ellipse). simulate's closed loop, with the kinematics, dynamics, control
@@ -104,10 +116,16 @@ def compiled_for(kernel, args) -> bool:
     """Whether the numba dispatcher ``kernel`` has code for the arguments ``args``: compiled in this process,
     or in a fresh entry of numba's cache for this CPU (the index is keyed by the argument types, as numba
     types them at the call). True when the cache cannot be read (another numba's layout): nothing is
-    announced rather than something wrong."""
+    announced rather than something wrong.
+
+    If a second process is compiling the closed loop (:func:`compiled_beside`) and the code is not cached yet,
+    this first waits for that process to end, so that the caller loads what it compiled."""
     try:
         sig = tuple(kernel.typeof_pyval(a) for a in args)
-        return sig in kernel.overloads or _is_cached(kernel, kernel.targetctx.codegen().magic_tuple(), sig)
+        if sig in kernel.overloads:
+            return True
+        magic = kernel.targetctx.codegen().magic_tuple()
+        return _is_cached(kernel, magic, sig) or (_wait_for_beside() and _is_cached(kernel, magic, sig))
     except (AttributeError, OSError, EOFError, ValueError, TypeError):
         return True
 
@@ -134,3 +152,118 @@ def compile_laws_together():
 def laws_together() -> bool:
     """Whether the compiled closed loop is the one of all four laws (:func:`compile_laws_together`)."""
     return os.environ.get(LAWS_TOGETHER) == "together"
+
+
+COMPILING_BESIDE = "SOAROBOT_COMPILING_BESIDE"  # the lock file a second process holds while it compiles (an
+# environment variable, so that the workers a command forks or spawns wait for it too)
+LAW_SLOTS = ("ctc", "craig", "slotine_li", "pdg")  # the law slots of soarobot.loop._run
+PHYSICS_SLOTS = {"soa": "soa", "mujoco": "mj"}     # its plant slot, by plant
+
+
+@contextlib.contextmanager
+def compiled_beside(compile, *args):
+    """Within the block, ``compile(*args)`` runs in a second process (forked when the block starts), holding a
+    lock that :func:`compiled_for` waits on; yields that process. At the end of the block the process is
+    stopped if it is still running. It ignores Ctrl-C (the command's own process stops it) and says nothing:
+    if its compile fails, the command's process meets the same failure where it runs the kernel, and reports
+    it there. Where processes cannot be forked or files locked (Windows), nothing starts and None is yielded:
+    the command compiles as before."""
+    try:
+        import fcntl
+        context = multiprocessing.get_context("fork")
+    except (ImportError, ValueError):
+        yield None
+        return
+    fd, path = tempfile.mkstemp(prefix="soarobot-compiling-", suffix=".lock")
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)  # held by the open file, which the forked process shares
+        child = context.Process(target=_beside, args=(compile, args), daemon=True)
+        child.start()
+    except BaseException:
+        os.unlink(path)
+        raise
+    finally:
+        os.close(fd)  # from here the lock is the second process's alone: it ends when that process does
+    before = os.environ.get(COMPILING_BESIDE)
+    os.environ[COMPILING_BESIDE] = path
+    try:
+        yield child
+    finally:
+        if before is None:
+            os.environ.pop(COMPILING_BESIDE, None)
+        else:
+            os.environ[COMPILING_BESIDE] = before
+        if child.is_alive():
+            child.terminate()
+            child.join(5.0)
+        if child.is_alive():
+            child.kill()
+        child.join()
+        os.unlink(path)
+
+
+def _beside(compile, args) -> None:
+    """The second process of :func:`compiled_beside`."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    os.environ.pop(COMPILING_BESIDE, None)  # it must not wait for itself
+    try:
+        compile(*args)
+    except Exception:  # noqa: BLE001 -- reported by the command's own process, which compiles it then
+        os._exit(1)
+
+
+def _wait_for_beside() -> bool:
+    """Wait for the second process of :func:`compiled_beside` to end, if one is compiling; whether one was."""
+    path = os.environ.get(COMPILING_BESIDE)
+    if not path:
+        return False
+    import fcntl
+
+    try:
+        with open(path, "rb") as f:
+            fcntl.flock(f, fcntl.LOCK_SH)  # granted once the compiling process has ended
+    except OSError:  # the block has ended and removed the file
+        return False
+    return True
+
+
+def together_cached(kernel, plant: str) -> bool:
+    """Whether numba's cache holds, for this CPU, ``kernel`` (:func:`soarobot.loop._run`) compiled as the one
+    loop of all four laws (a bool in every law slot, :func:`compile_laws_together`) on ``plant`` ("mujoco",
+    "soa": its slot not None). True when that cannot be read: then nothing is compiled beside."""
+    from numba.core import types
+
+    try:
+        names = list(inspect.signature(kernel.py_func).parameters)
+        laws, physics = [names.index(s) for s in LAW_SLOTS], names.index(PHYSICS_SLOTS[plant])
+        magic = kernel.targetctx.codegen().magic_tuple()
+        index = kernel._cache._cache_file._load_index()
+    except (AttributeError, KeyError, OSError, EOFError, ValueError, TypeError):
+        return True
+    return any(isinstance(key, tuple) and len(key) > 1 and key[1] == magic and isinstance(key[0], tuple)
+               and all(key[0][i] == types.boolean for i in laws) and key[0][physics] != types.none
+               for key in index)
+
+
+def _compile_loop(plant: str) -> None:
+    """Compile the one loop of all four laws on ``plant``, with the argument types every run gives it: by
+    running two periods of computed torque on the shipped IRB 6620 (the types do not depend on the robot)."""
+    from .simulation import run_scenario
+
+    os.environ[LAWS_TOGETHER] = "together"
+    run_scenario("ctc", "joint-sine", 1.0, 0.002, plant=plant)
+
+
+@contextlib.contextmanager
+def loop_compiled_beside(plant):
+    """Within a :func:`compile_laws_together` block: if the loop of all four laws on ``plant`` ("mujoco",
+    "soa"; None: none) is not in numba's cache, compile it in a second process (:func:`compiled_beside`)
+    while the block's own work begins. Yields that process, or None."""
+    from . import loop
+
+    if plant is None or not laws_together() or together_cached(loop._run, plant):
+        yield None
+        return
+    with compiled_beside(_compile_loop, plant) as child:
+        yield child
