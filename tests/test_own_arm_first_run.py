@@ -109,3 +109,15 @@ def test_a_kernel_compiled_beside_is_waited_for_then_found_and_the_block_ends_it
     with warmup.compiled_beside(time.sleep, 60.0) as child:
         assert child.is_alive()
     assert not child.is_alive() and time.perf_counter() - t < 10.0  # stopped, not waited for
+
+
+def test_the_slots_together_cached_reads_are_the_loops_own():
+    """warmup.together_cached finds the loop's law and plant slots by name (else it cannot tell, and nothing is
+    compiled beside): they must be soarobot.loop._run's parameters."""
+    import inspect
+
+    from soarobot import loop
+
+    names = list(inspect.signature(loop._run.py_func).parameters)
+    assert set(warmup.LAW_SLOTS) <= set(names) and set(warmup.PHYSICS_SLOTS.values()) <= set(names)
+    assert len(warmup.LAW_SLOTS) == len(loop.law_slots(0))
