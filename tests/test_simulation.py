@@ -223,6 +223,10 @@ def test_simulate_command(tmp_path, capsys):
     assert "already holds a run" in capsys.readouterr().err
     assert main(["--quiet", *argv, "--force", "--plant", "soa"]) == 0
     assert capsys.readouterr().err == ""
+    from soarobot.warmup import announce
+
+    announce("a loop compiles")  # what a first compile of a loop prints: silent after a quiet run, loud before it
+    assert capsys.readouterr().err == ""
     assert json.loads((out / "config.json").read_text())["plant"]["type"] == "soa"
     assert main(["simulate", "--controller", "ctc", "--lam", "5", "--out", str(tmp_path / "x")]) == 2
     assert "do not apply" in capsys.readouterr().err
