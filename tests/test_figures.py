@@ -72,3 +72,24 @@ def test_titles_stay_where_matplotlib_puts_them(scale):
         assert (min(gaps) > 15) if scale != 1.0 else (max(gaps) < 6)  # lifted over the offset text, or not
     assert np.allclose(titles[0], titles[1], atol=1e-9)
     figures._FIGURES.clear()
+
+
+def test_write_png_writes_what_savefig_writes(tmp_path):
+    """plots.write_png, the study's PNG writer: the pixels, mode, size and metadata of savefig's PNG."""
+    from PIL import Image
+
+    from soarobot.plots import write_png
+
+    plt = figures._pyplot()
+    fig, ax = plt.subplots(figsize=(3.1, 2.3), dpi=figures.DPI)
+    t = np.linspace(0.0, 1.0, 200)
+    ax.plot(t, np.sin(9 * t), color="tab:red", alpha=0.6)
+    ax.set_title("a title, ‖p_d − p‖ (mm)")
+    fig.savefig(tmp_path / "savefig.png", format="png", dpi=figures.DPI)
+    with open(tmp_path / "ours.png", "wb") as f:
+        write_png(fig, f)
+    plt.close(fig)
+    theirs, ours = Image.open(tmp_path / "savefig.png"), Image.open(tmp_path / "ours.png")
+    assert (ours.mode, ours.size, ours.info) == (theirs.mode, theirs.size, theirs.info)
+    assert np.array_equal(np.asarray(ours), np.asarray(theirs))
+    assert len(np.unique(np.asarray(ours).reshape(-1, 4), axis=0)) > 10  # a real picture, antialiased

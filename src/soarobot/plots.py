@@ -20,6 +20,35 @@ def pyplot():
     return plt
 
 
+def write_png(fig, file, compress_level: int = 2) -> None:
+    """Draw ``fig`` on its Agg canvas at its own dpi and write it to the binary file object ``file`` as the PNG
+    that ``fig.savefig(file, format="png", dpi=fig.dpi)`` writes: the same RGBA pixels, the same metadata
+    (matplotlib's Software text, the dpi) and the same chunks, in about half the time. Pillow, behind
+    savefig, tries every PNG row filter on every row to pick one, which costs more than the compression; here
+    every row is left unfiltered (filter type 0) and zlib compresses at ``compress_level``: on the study's
+    figures, mostly flat white, the files come out about 5 % bigger than Pillow's at level 3."""
+    import struct
+    import zlib
+
+    import matplotlib as mpl
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    fig.canvas.draw()
+    rgba = np.asarray(fig.canvas.buffer_rgba())
+    h, w = rgba.shape[:2]
+    rows = np.zeros((h, 1 + 4 * w), np.uint8)  # each row: its filter type (0, none), then its bytes
+    rows[:, 1:] = rgba.reshape(h, 4 * w)
+    per_metre = round(fig.dpi / 0.0254)
+    file.write(b"\x89PNG\r\n\x1a\n"
+               + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0))  # 8-bit RGBA, not interlaced
+               + chunk(b"tEXt", f"Software\0Matplotlib version{mpl.__version__}, https://matplotlib.org/".encode(
+                   "latin-1"))
+               + chunk(b"pHYs", struct.pack(">IIB", per_metre, per_metre, 1))  # pixels per metre
+               + chunk(b"IDAT", zlib.compress(rows, compress_level)) + chunk(b"IEND", b""))
+
+
 def envelope(y, buckets: int) -> np.ndarray:
     """The indices of the samples of ``y`` (1-D) to draw at a resolution of ``buckets`` columns: ``y`` cut into
     ``buckets`` runs of consecutive samples (the last one shorter) and, of each run, the sample of its minimum

@@ -6,7 +6,7 @@ import os
 
 import numpy as np
 
-from ..plots import envelope
+from ..plots import envelope, write_png
 from ..plots import pyplot as _pyplot
 from .scenarios import Scenario
 from .summary import factor_text
@@ -16,6 +16,7 @@ STYLES = ("-", "--", "-.", ":")
 DEG = 180.0 / np.pi
 # the figures of a scenario, as scenario_figures(only=...) names them ("tip": tip_path.png and tip_error.png)
 FIGURES = ("desired", "errors", "torques", "masses", "tip")
+DPI = 100  # every figure is made and written at this resolution
 MAX_POINTS = 800  # plotted samples of a 3D tip path (the runs have up to 10^5): a smooth line, fast to draw
 
 
@@ -65,7 +66,7 @@ def _grid(plt, title: str, ylabel: str, n: int, names, sharey=False):
     cols = 3 if n > 3 else n
     rows = int(np.ceil(n / cols))
     fig, axes = _reused(("grid", n, sharey), lambda: plt.subplots(
-        rows, cols, figsize=(4.2 * cols, 2.8 * rows + 0.6), sharex=True, sharey=sharey, squeeze=False))
+        rows, cols, figsize=(4.2 * cols, 2.8 * rows + 0.6), dpi=DPI, sharex=True, sharey=sharey, squeeze=False))
     fig.suptitle(title, fontsize=12)
     for k, ax in enumerate(axes.flat):
         if k >= n:
@@ -180,8 +181,7 @@ def _save(fig, path, grid=None):
     # (without rasterising) for any figure that has an engine; with none the figure is drawn only once
     fig.set_layout_engine(None)
     with atomic_open(path, "wb") as f:
-        # zlib level 3, not Pillow's default 6: the same pixels in files under 1 % bigger, compressed faster
-        fig.savefig(f, format="png", dpi=100, pil_kwargs={"compress_level": 3})
+        write_png(fig, f)  # what savefig writes, for half the time of its PNG encoding
 
 
 def scenario_figures(s: Scenario, folder: str, only=None) -> list[str]:
@@ -265,7 +265,7 @@ def _masses(plt, head: str, s: Scenario, adaptive: dict, ref, folder: str) -> st
 def _tip_figures(plt, head: str, s: Scenario, runs: dict, folder: str) -> list[str]:
     cols = min(2, len(runs))
     rows = int(np.ceil(len(runs) / cols))
-    fig = plt.figure(figsize=(5.0 * cols, 4.6 * rows))
+    fig = plt.figure(figsize=(5.0 * cols, 4.6 * rows), dpi=DPI)
     fig.suptitle(f"{head}: tip path (desired green, actual red)", fontsize=12)
     for i, (c, r) in enumerate(runs.items()):
         ax = fig.add_subplot(rows, cols, i + 1, projection="3d")
@@ -291,7 +291,7 @@ def _tip_figures(plt, head: str, s: Scenario, runs: dict, folder: str) -> list[s
     _save(fig, path3d)
     plt.close(fig)  # not reused: a 3D axes does not come out the same when drawn again
 
-    fig, ax = _reused("tip error", lambda: plt.subplots(figsize=(8, 3.6)))
+    fig, ax = _reused("tip error", lambda: plt.subplots(figsize=(8, 3.6), dpi=DPI))
     err = {c: np.linalg.norm(r.tip_des[:, :3, 3] - r.tip[:, :3, 3], axis=1)[:, None] * 1e3 for c, r in runs.items()}
     lines = {}
     for z, c in enumerate(sorted(err, key=lambda c: -float(err[c].max()))):  # largest first, later ones thinner

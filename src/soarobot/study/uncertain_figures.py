@@ -21,7 +21,7 @@ def payload_figure(s: Scenario, folder: str) -> str | None:
         return None
     from ..regressors import parameter_layout
     from ..uncertainty import payload_parameters
-    from .figures import _save, _style
+    from .figures import DPI, _save, _style
 
     runs = {}
     for c in s.controllers:
@@ -33,7 +33,7 @@ def payload_figure(s: Scenario, folder: str) -> str | None:
     if not runs:
         return None
     plt = _pyplot()
-    fig, axes = plt.subplots(1, 4, figsize=(15, 3.6))
+    fig, axes = plt.subplots(1, 4, figsize=(15, 3.6), dpi=DPI)
     p = payload_parameters(s.payload)
     m0, c0 = p[0], p[1:4] / p[0]
     for c, (t, H) in runs.items():
