@@ -122,6 +122,24 @@ def test_payload_unknown_figures_and_resume(payload_unknown):
     assert os.path.isfile(out / "model" / "payload-unknown" / "scene.xml")
 
 
+def test_payload_masses_figure_scores_the_bare_links(payload_unknown):
+    """masses.png compares the link-mass estimates with the bare links, as the summary's tables do: the plant's
+    tip body also carries the 150 kg payload, which is no link's mass."""
+    from soarobot.simulation import SimulationResult
+    from soarobot.study import figures
+    from soarobot.uncertainty import payload_parameters
+
+    out, _ = payload_unknown
+    s = load_config(quick=True, only=["payload-unknown"]).scenarios[0]
+    folder = out / "payload-unknown"
+    ref = SimulationResult.load(folder / "ctc")
+    bare = figures.true_link_masses(s, ref, str(folder))
+    extra = np.zeros(len(bare))
+    extra[-1] = payload_parameters(s.payload)[0]
+    assert np.allclose(ref.true_masses - bare, extra, rtol=0, atol=1e-9)
+    assert (folder / "masses.png").is_file()
+
+
 def test_rated_load_gains_per_law():
     """gains = "rated-load" (study/uncertain.rated_load): computed torque's acceleration gains scaled by
     m_rated/m̂ (its 𝓜̂ stays payload-free), Slotine–Li's torque gain K_D = ω m_rated, Craig's ω², 2ω (its 𝓜̂

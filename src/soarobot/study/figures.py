@@ -238,24 +238,59 @@ def _torques(plt, head: str, s: Scenario, runs: dict, joints: list, folder: str)
     return path
 
 
+# The ticks of the masses' log axes (φ̂ / true mass, kept within 0.1×–10×): the coarsest of these ladders that puts
+# at least three ticks on an axis. Every axis spans at least 0.8–1.25, where the finest one has five.
+RATIO_TICKS = ((0.1, 0.2, 0.5, 1, 2, 5, 10),
+               (0.1, 0.2, 0.3, 0.5, 0.7, 1, 1.5, 2, 3, 5, 7, 10),
+               (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1, 1.1, 1.2, 1.5, 2, 3, 4, 5, 7, 10))
+
+
+def ratio_ticks(lo: float, hi: float) -> list:
+    """The ticks of a mass-ratio axis from ``lo`` to ``hi``: of :data:`RATIO_TICKS`, the first ladder with three
+    or more ticks in the range (the last one's otherwise)."""
+    for ladder in RATIO_TICKS:
+        ticks = [t for t in ladder if lo <= t <= hi]
+        if len(ticks) >= 3:
+            break
+    return ticks
+
+
+def true_link_masses(s: Scenario, ref, folder: str) -> np.ndarray:
+    """The link masses the estimates are scored against: the plant's bodies (``ref.true_masses``); in a scenario
+    whose plant differs from the model beyond the masses (an uncertainty scenario), its true robot's bare links,
+    as the summary's tables score them (the plant's tip body also carries a payload there)."""
+    if not s.truth:
+        return np.asarray(ref.true_masses, float)
+    from ..robots import load_robot
+    from ..runs import read_json
+    from .runner import DONE
+    from .uncertain import true_robot
+
+    run = read_json(os.path.join(folder, "ctc", DONE))["spec"]["run"]  # the run settings of the study
+    nominal = load_robot(run.get("robot", "irb6620"), tip_link=run.get("tip_link"))
+    return np.asarray(true_robot(nominal, s.truth).masses, float)
+
+
 def _masses(plt, head: str, s: Scenario, adaptive: dict, ref, folder: str) -> str:
     n = ref.q.shape[1]
     sine = (s.trajectory_type or s.trajectory) == "joint-sine"
-    names = [f"link {k + 1}, {ref.true_masses[k]:.3g} kg" + (" (little excited)" if sine and k < 2 else "")
+    true = true_link_masses(s, ref, folder)
+    names = [f"link {k + 1}, {true[k]:.3g} kg" + (" (little excited)" if sine and k < 2 else "")
              for k in range(n)]
     title = f"{head}: link-mass estimates (model starts at {factor_text(s.mass_factor)})"
     fig, axes = _grid(plt, title, "φ̂ / true mass", n, names)
     for ax in axes:
         ax.axhline(1.0, color="k", ls="--", lw=1.2, label="true", zorder=1)
-    _per_controller(axes, s, adaptive, lambda r: r.phi_hat / r.true_masses)
+    _per_controller(axes, s, adaptive, lambda r: r.phi_hat / true)
     # a log axis: the estimates are kept within 0.1×–10× the model's masses (§5.3.4), never near 0
     for ax in axes:
         ax.set_yscale("log")
         lo, hi = ax.get_ylim()
         lo, hi = min(lo, 0.8), max(hi, 1.25)
         ax.set_ylim(lo, hi)
-        ax.set_yticks([t for t in (0.1, 0.2, 0.5, 1, 2, 5, 10) if lo <= t <= hi])
-        ax.set_yticklabels([f"{t:g}" for t in (0.1, 0.2, 0.5, 1, 2, 5, 10) if lo <= t <= hi])
+        ticks = ratio_ticks(lo, hi)
+        ax.set_yticks(ticks)
+        ax.set_yticklabels([f"{t:g}" for t in ticks])
         ax.minorticks_off()
     path = os.path.join(folder, "masses.png")
     _save(fig, path, grid=axes)
