@@ -47,6 +47,20 @@ def test_config_errors_name_the_item(tmp_path):
     assert main(["study", "--config", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "x")]) == 2
 
 
+def test_a_refused_study_stops_the_pool_it_started(tmp_path):
+    """The workers start before the pre-flight check (they get ready meanwhile); when the check refuses the
+    scenarios they are stopped, and nothing is written."""
+    import multiprocessing
+
+    text = DEFAULT_CONFIG.read_text().replace("Kv = 20.0", "Kv = 1e9", 1)  # computed torque's loop unstable
+    p = tmp_path / "unstable.toml"
+    p.write_text(text)
+    with pytest.raises(SoarobotError, match="clearly unstable"):
+        run_study(load_config(p, quick=True, only=["sine-x2"]), tmp_path / "out", jobs=2, quiet=True)
+    assert multiprocessing.active_children() == []
+    assert not (tmp_path / "out").exists()
+
+
 @pytest.mark.parametrize("n, scale", [(6, 1.0), (3, 1e-6), (6, 1e5), (2, 2.3408e2), (1, 1.0)])
 def test_grid_margins_are_tight_layouts(n, scale):
     """The study lays its grid figures out by measuring them once (figures._place_grid); the margins must be

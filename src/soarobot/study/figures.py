@@ -20,6 +20,16 @@ DPI = 100  # every figure is made and written at this resolution
 MAX_POINTS = 800  # plotted samples of a 3D tip path (the runs have up to 10^5): a smooth line, fast to draw
 
 
+def warm_up() -> None:
+    """Get this process ready to draw: pyplot imported and the font of the figures' text loaded and laid out
+    once (a study's worker does this while the main process checks the scenarios)."""
+    plt = _pyplot()
+    fig = plt.figure(figsize=(1.0, 1.0), dpi=DPI)
+    fig.text(0.5, 0.5, "joint 1 (deg) 0.5", fontsize=10)
+    fig.canvas.draw()
+    plt.close(fig)
+
+
 def _every(n: int) -> slice:
     return slice(None, None, max(1, n // MAX_POINTS))
 

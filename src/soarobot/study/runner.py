@@ -106,17 +106,43 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
         pool.shutdown(wait=False)
 
 
+def _start_pool(workers: int, figures: bool) -> ProcessPoolExecutor:
+    """A pool of ``workers`` processes, started now, before the pre-flight check, so that the workers get ready
+    on the other cores while this process checks the scenarios: numba's own registries are loaded here first
+    (the first kernel any process loads from the cache loads them: over half a second, SciPy's BLAS
+    included), so that the workers, forked from this process, do not each load them again; then, with
+    ``figures``, each worker imports matplotlib and loads its fonts (:func:`soarobot.study.figures.warm_up`)."""
+    from numba.core.registry import cpu_target
+
+    cpu_target.target_context.refresh()
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
+    if figures:
+        from .figures import warm_up
+
+        for _ in range(workers):  # one each, as a rule: an idle worker takes the next task
+            pool.submit(_in_worker, warm_up)
+    return pool
+
+
+def _kernels_cached() -> bool:
+    """Whether numba's cache holds the kernels of the study's modules (:func:`soarobot.warmup.cold_modules`)."""
+    from ..warmup import COMMAND_MODULES, cold_modules
+
+    return not cold_modules(COMMAND_MODULES["study"])
+
+
 def _runs_and_figures(config, out_dir: str, todo: list, jobs: int, finish, metrics: dict, figures: bool,
-                      times: dict) -> None:
+                      times: dict, pool: ProcessPoolExecutor | None = None) -> None:
     """The runs of ``todo`` and, with ``figures``, each scenario's figures, in one pool of ``jobs`` workers (no
     second pool starts its workers and imports matplotlib anew). The pool is handed two tasks a worker at a
     time, so that a scenario's figures, due as soon as its last run is in, start after at most one more run
     ahead of the runs still waiting: they are drawn beside the remaining runs. A scenario whose last run is in
     when no run is left to start is drawn one figure a task, over all the workers. ``times["runs_done"]`` is
-    when the last run finished and ``times["figures"]`` the wall time from then to the last figure."""
+    when the last run finished and ``times["figures"]`` the wall time from then to the last figure. ``pool``: one
+    of ``jobs`` workers already started (:func:`_start_pool`), else one is started here."""
     from collections import deque
 
-    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init)
+    pool = pool or ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init)
     futures = {}
     runs, drawings = deque(todo), deque()  # the tasks still to hand out; figures first
 
@@ -411,15 +437,27 @@ def run_study(config: StudyConfig | None = None, out_dir=None, *, jobs: int | No
                             "or --force to overwrite it")
     rules = {(s.name, c) for s in config.scenarios for c in s.controllers
              if s.controller_params.get(c, {}).get("gamma") == "rule"}
-    config = preflight(config)  # bad input is refused before the output folder is touched
-    if not named:  # study-<date>-<time>, made now, so studies started in the same second do not share it
-        out_dir = os.fspath(new_run_dir("study", parent="."))
+    # Without resume every run is to do, so the pool's size is known now: its workers get ready while the
+    # scenarios are checked. With resume it is started once the runs left are known; and when numba has kernels
+    # to compile, after the check, so that the workers inherit those it compiles rather than compile them again.
+    runs = sum(len(s.controllers) for s in config.scenarios)
+    workers = 0 if resume else min(jobs or os.cpu_count() or 1, runs)
+    pool = _start_pool(workers, figures) if workers > 1 and _kernels_cached() else None
     try:
-        os.makedirs(out_dir, exist_ok=True)
-    except OSError as e:
-        raise SoarobotError(f"cannot create {out_dir}: {e.strerror}") from None
-    with folder_lock(out_dir, "soarobot study"):
-        return _study(config, out_dir, rules, jobs=jobs, resume=resume, figures=figures, quiet=quiet)
+        config = preflight(config)  # bad input is refused before the output folder is touched
+        if not named:  # study-<date>-<time>, made now, so studies started in the same second do not share it
+            out_dir = os.fspath(new_run_dir("study", parent="."))
+        try:
+            os.makedirs(out_dir, exist_ok=True)
+        except OSError as e:
+            raise SoarobotError(f"cannot create {out_dir}: {e.strerror}") from None
+        with folder_lock(out_dir, "soarobot study"):
+            return _study(config, out_dir, rules, jobs=jobs, resume=resume, figures=figures, quiet=quiet,
+                          pool=pool)
+    except BaseException:
+        if pool is not None:  # stopped, if _study has not already (stopping twice is harmless)
+            _stop_pool(pool)
+        raise
 
 
 def _excitation(config: StudyConfig) -> dict:
@@ -439,9 +477,11 @@ def _excitation(config: StudyConfig) -> dict:
     return out
 
 
-def _study(config: StudyConfig, out_dir: str, rules: set, *, jobs, resume: bool, figures: bool, quiet: bool) -> dict:
+def _study(config: StudyConfig, out_dir: str, rules: set, *, jobs, resume: bool, figures: bool, quiet: bool,
+           pool: ProcessPoolExecutor | None = None) -> dict:
     """:func:`run_study` once its output folder is checked and locked; ``rules`` names the (scenario,
-    controller) pairs whose Γ comes from the study's rule."""
+    controller) pairs whose Γ comes from the study's rule; ``pool`` is the pool :func:`run_study` started (of
+    as many workers as ``jobs`` comes to here), or None."""
     from .summary import build_summary, print_table, write_summary
 
     config = _with_plant_model(config, out_dir)
@@ -493,7 +533,7 @@ def _study(config: StudyConfig, out_dir: str, rules: set, *, jobs, resume: bool,
                 scenario_figures(s, os.path.join(out_dir, s.name))
                 times["figures"] += time.perf_counter() - t0
     elif todo or figures:
-        _runs_and_figures(config, out_dir, todo, jobs, finish, metrics, figures, times)
+        _runs_and_figures(config, out_dir, todo, jobs, finish, metrics, figures, times, pool)
     sim_time = times["runs_done"] - progress.start
     fig_time = times["figures"]
     raise_if_interrupted()  # an interrupt swallowed during the figures still stops the study here
