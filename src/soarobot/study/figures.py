@@ -194,6 +194,24 @@ def _save(fig, path, grid=None):
         write_png(fig, f)  # what savefig writes, for half the time of its PNG encoding
 
 
+_LOADED: dict = {}  # this process's runs of the last scenario drawn: {run folder: (its files' stamp, the run)}
+
+
+def _load(result_class, run_folder: str):
+    """``result_class.load(run_folder)``, kept for later calls on the same scenario (the study's last scenario is
+    drawn one figure a task, a worker drawing several); read again when a file of the folder has changed
+    (name, size or modification time), and only the last scenario's runs are kept."""
+    stamp = sorted((e.name, e.stat().st_size, e.stat().st_mtime_ns) for e in os.scandir(run_folder) if e.is_file())
+    kept = _LOADED.get(run_folder)
+    if kept is not None and kept[0] == stamp:
+        return kept[1]
+    scenario = os.path.dirname(run_folder)
+    for key in [k for k in _LOADED if os.path.dirname(k) != scenario]:
+        del _LOADED[key]
+    _LOADED[run_folder] = (stamp, result_class.load(run_folder))
+    return _LOADED[run_folder][1]
+
+
 def scenario_figures(s: Scenario, folder: str, only=None) -> list[str]:
     """Write the figures of one scenario from its run folders, or ``only`` those of :data:`FIGURES` named
     there; returns their paths."""
@@ -201,7 +219,7 @@ def scenario_figures(s: Scenario, folder: str, only=None) -> list[str]:
 
     want = set(FIGURES if only is None else only)
     plt = _pyplot()
-    runs = {c: SimulationResult.load(os.path.join(folder, c))
+    runs = {c: _load(SimulationResult, os.path.join(folder, c))
             for c in (("ctc",) if want == {"desired"} else s.controllers)}
     ref = runs["ctc"]
     n = ref.q.shape[1]
