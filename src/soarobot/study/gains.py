@@ -78,12 +78,13 @@ def excitation(controller, trajectory, duration: float) -> np.ndarray:
     phi0 = np.asarray(model.masses, float)
     if isinstance(controller, AdaptiveComputedTorque):
         kp, _ = controller.error_gains(Q[0])
-        for q, qd, qdd in zip(Q, QD, QDD):
-            W = mass_regressor(model, q, qd, qdd)
-            if controller.regressor == "thesis":
-                W = np.outer(W @ phi0, phi0) / (phi0 @ phi0)  # eq. 5.27 at the model's masses
-            X = np.linalg.solve(mass_matrix(model, q), W)  # M̂⁻¹ W
-            R += controller.P2 * X.T @ (X / kp[:, None])
+        W = np.array([mass_regressor(model, q, qd, qdd) for q, qd, qdd in zip(Q, QD, QDD)])
+        if controller.regressor == "thesis":
+            W = np.array([np.outer(w @ phi0, phi0) / (phi0 @ phi0) for w in W])  # eq. 5.27 at the model's masses
+        # M̂⁻¹ W at every sample in one call (LAPACK's solve for each, as one at a time)
+        X = np.linalg.solve(np.array([mass_matrix(model, q) for q in Q]), W)
+        for x in X:
+            R += controller.P2 * x.T @ (x / kp[:, None])
     elif isinstance(controller, SlotineLi):
         kd = controller.KD
         for q, qd, qdd in zip(Q, QD, QDD):
