@@ -212,6 +212,12 @@ def _load(result_class, run_folder: str):
     return _LOADED[run_folder][1]
 
 
+def has_figure(s: Scenario, name: str) -> bool:
+    """Whether scenario ``s`` has the figure ``name`` of :data:`FIGURES`: the tip's only on the ellipse (the masses'
+    only with an adaptive controller, which the runs tell)."""
+    return name != "tip" or s.trajectory == "ellipse"
+
+
 def scenario_figures(s: Scenario, folder: str, only=None) -> list[str]:
     """Write the figures of one scenario from its run folders, or ``only`` those of :data:`FIGURES` named
     there; returns their paths."""
@@ -239,7 +245,7 @@ def scenario_figures(s: Scenario, folder: str, only=None) -> list[str]:
     adaptive = {c: r for c, r in runs.items() if r.phi_hat is not None}
     if "masses" in want and adaptive:
         paths.append(_masses(plt, head, s, adaptive, ref, folder))
-    if "tip" in want and s.trajectory == "ellipse":
+    if "tip" in want and has_figure(s, "tip"):
         paths += _tip_figures(plt, head, s, runs, folder)
     return paths
 

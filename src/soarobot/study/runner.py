@@ -196,11 +196,11 @@ def _runs_and_figures(config, out_dir: str, todo: list, jobs: int, finish, metri
 
 
 def figure_names(s: Scenario) -> tuple:
-    """The names of scenario ``s``'s figures: :data:`soarobot.study.figures.FIGURES`, and "payload" with a
-    payload."""
-    from .figures import FIGURES
+    """The names of scenario ``s``'s figures: those of :data:`soarobot.study.figures.FIGURES` it has
+    (:func:`soarobot.study.figures.has_figure`), and "payload" with a payload."""
+    from .figures import FIGURES, has_figure
 
-    return FIGURES + (("payload",) if s.payload is not None else ())
+    return tuple(name for name in FIGURES if has_figure(s, name)) + (("payload",) if s.payload is not None else ())
 
 
 def scenario_figures(s: Scenario, folder: str, only=None) -> list[str]:
