@@ -7,6 +7,7 @@ import os
 import numpy as np
 
 from ..plots import plot_envelope as _plot  # one run of samples a pixel column of the axes: about 300 of 10^4
+from ..plots import write_png
 from ..plots import pyplot as _pyplot
 from .scenarios import Scenario
 from .summary import factor_text
@@ -16,7 +17,18 @@ STYLES = ("-", "--", "-.", ":")
 DEG = 180.0 / np.pi
 # the figures of a scenario, as scenario_figures(only=...) names them ("tip": tip_path.png and tip_error.png)
 FIGURES = ("desired", "errors", "torques", "masses", "tip")
+DPI = 100  # every figure is made and written at this resolution
 MAX_POINTS = 800  # plotted samples of a 3D tip path (the runs have up to 10^5): a smooth line, fast to draw
+
+
+def warm_up() -> None:
+    """Get this process ready to draw: pyplot imported and the font of the figures' text loaded and laid out
+    once (a study's worker does this while the main process checks the scenarios)."""
+    plt = _pyplot()
+    fig = plt.figure(figsize=(1.0, 1.0), dpi=DPI)
+    fig.text(0.5, 0.5, "joint 1 (deg) 0.5", fontsize=10)
+    fig.canvas.draw()
+    plt.close(fig)
 
 
 def _every(n: int) -> slice:
@@ -57,7 +69,7 @@ def _grid(plt, title: str, ylabel: str, n: int, names, sharey=False):
     cols = 3 if n > 3 else n
     rows = int(np.ceil(n / cols))
     fig, axes = _reused(("grid", n, sharey), lambda: plt.subplots(
-        rows, cols, figsize=(4.2 * cols, 2.8 * rows + 0.6), sharex=True, sharey=sharey, squeeze=False))
+        rows, cols, figsize=(4.2 * cols, 2.8 * rows + 0.6), dpi=DPI, sharex=True, sharey=sharey, squeeze=False))
     fig.suptitle(title, fontsize=12)
     for k, ax in enumerate(axes.flat):
         if k >= n:
@@ -172,8 +184,31 @@ def _save(fig, path, grid=None):
     # (without rasterising) for any figure that has an engine; with none the figure is drawn only once
     fig.set_layout_engine(None)
     with atomic_open(path, "wb") as f:
-        # zlib level 3, not Pillow's default 6: the same pixels in files under 1 % bigger, compressed faster
-        fig.savefig(f, format="png", dpi=100, pil_kwargs={"compress_level": 3})
+        write_png(fig, f)  # what savefig writes, for half the time of its PNG encoding
+
+
+_LOADED: dict = {}  # this process's runs of the last scenario drawn: {run folder: (its files' stamp, the run)}
+
+
+def _load(result_class, run_folder: str):
+    """``result_class.load(run_folder)``, kept for later calls on the same scenario (the study's last scenario is
+    drawn one figure a task, a worker drawing several); read again when a file of the folder has changed
+    (name, size or modification time), and only the last scenario's runs are kept."""
+    stamp = sorted((e.name, e.stat().st_size, e.stat().st_mtime_ns) for e in os.scandir(run_folder) if e.is_file())
+    kept = _LOADED.get(run_folder)
+    if kept is not None and kept[0] == stamp:
+        return kept[1]
+    scenario = os.path.dirname(run_folder)
+    for key in [k for k in _LOADED if os.path.dirname(k) != scenario]:
+        del _LOADED[key]
+    _LOADED[run_folder] = (stamp, result_class.load(run_folder))
+    return _LOADED[run_folder][1]
+
+
+def has_figure(s: Scenario, name: str) -> bool:
+    """Whether scenario ``s`` has the figure ``name`` of :data:`FIGURES`: the tip's only on the ellipse (the masses'
+    only with an adaptive controller, which the runs tell)."""
+    return name != "tip" or s.trajectory == "ellipse"
 
 
 def scenario_figures(s: Scenario, folder: str, only=None) -> list[str]:
@@ -183,7 +218,7 @@ def scenario_figures(s: Scenario, folder: str, only=None) -> list[str]:
 
     want = set(FIGURES if only is None else only)
     plt = _pyplot()
-    runs = {c: SimulationResult.load(os.path.join(folder, c))
+    runs = {c: _load(SimulationResult, os.path.join(folder, c))
             for c in (("ctc",) if want == {"desired"} else s.controllers)}
     ref = runs["ctc"]
     n = ref.q.shape[1]
@@ -203,7 +238,7 @@ def scenario_figures(s: Scenario, folder: str, only=None) -> list[str]:
     adaptive = {c: r for c, r in runs.items() if r.phi_hat is not None}
     if "masses" in want and adaptive:
         paths.append(_masses(plt, head, s, adaptive, ref, folder))
-    if "tip" in want and s.trajectory == "ellipse":
+    if "tip" in want and has_figure(s, "tip"):
         paths += _tip_figures(plt, head, s, runs, folder)
     return paths
 
@@ -230,24 +265,59 @@ def _torques(plt, head: str, s: Scenario, runs: dict, joints: list, folder: str)
     return path
 
 
+# The ticks of the masses' log axes (φ̂ / true mass, kept within 0.1×–10×): the coarsest of these ladders that puts
+# at least three ticks on an axis. Every axis spans at least 0.8–1.25, where the finest one has five.
+RATIO_TICKS = ((0.1, 0.2, 0.5, 1, 2, 5, 10),
+               (0.1, 0.2, 0.3, 0.5, 0.7, 1, 1.5, 2, 3, 5, 7, 10),
+               (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1, 1.1, 1.2, 1.5, 2, 3, 4, 5, 7, 10))
+
+
+def ratio_ticks(lo: float, hi: float) -> list:
+    """The ticks of a mass-ratio axis from ``lo`` to ``hi``: of :data:`RATIO_TICKS`, the first ladder with three
+    or more ticks in the range (the last one's otherwise)."""
+    for ladder in RATIO_TICKS:
+        ticks = [t for t in ladder if lo <= t <= hi]
+        if len(ticks) >= 3:
+            break
+    return ticks
+
+
+def true_link_masses(s: Scenario, ref, folder: str) -> np.ndarray:
+    """The link masses the estimates are scored against: the plant's bodies (``ref.true_masses``); in a scenario
+    whose plant differs from the model beyond the masses (an uncertainty scenario), its true robot's bare links,
+    as the summary's tables score them (the plant's tip body also carries a payload there)."""
+    if not s.truth:
+        return np.asarray(ref.true_masses, float)
+    from ..robots import load_robot
+    from ..runs import read_json
+    from .runner import DONE
+    from .uncertain import true_robot
+
+    run = read_json(os.path.join(folder, "ctc", DONE))["spec"]["run"]  # the run settings of the study
+    nominal = load_robot(run.get("robot", "irb6620"), tip_link=run.get("tip_link"))
+    return np.asarray(true_robot(nominal, s.truth).masses, float)
+
+
 def _masses(plt, head: str, s: Scenario, adaptive: dict, ref, folder: str) -> str:
     n = ref.q.shape[1]
     sine = (s.trajectory_type or s.trajectory) == "joint-sine"
-    names = [f"link {k + 1}, {ref.true_masses[k]:.3g} kg" + (" (little excited)" if sine and k < 2 else "")
+    true = true_link_masses(s, ref, folder)
+    names = [f"link {k + 1}, {true[k]:.3g} kg" + (" (little excited)" if sine and k < 2 else "")
              for k in range(n)]
     title = f"{head}: link-mass estimates (model starts at {factor_text(s.mass_factor)})"
     fig, axes = _grid(plt, title, "φ̂ / true mass", n, names)
     for ax in axes:
         ax.axhline(1.0, color="k", ls="--", lw=1.2, label="true", zorder=1)
-    _per_controller(axes, s, adaptive, lambda r: r.phi_hat / r.true_masses)
+    _per_controller(axes, s, adaptive, lambda r: r.phi_hat / true)
     # a log axis: the estimates are kept within 0.1×–10× the model's masses (§5.3.4), never near 0
     for ax in axes:
         ax.set_yscale("log")
         lo, hi = ax.get_ylim()
         lo, hi = min(lo, 0.8), max(hi, 1.25)
         ax.set_ylim(lo, hi)
-        ax.set_yticks([t for t in (0.1, 0.2, 0.5, 1, 2, 5, 10) if lo <= t <= hi])
-        ax.set_yticklabels([f"{t:g}" for t in (0.1, 0.2, 0.5, 1, 2, 5, 10) if lo <= t <= hi])
+        ticks = ratio_ticks(lo, hi)
+        ax.set_yticks(ticks)
+        ax.set_yticklabels([f"{t:g}" for t in ticks])
         ax.minorticks_off()
     path = os.path.join(folder, "masses.png")
     _save(fig, path, grid=axes)
@@ -257,7 +327,7 @@ def _masses(plt, head: str, s: Scenario, adaptive: dict, ref, folder: str) -> st
 def _tip_figures(plt, head: str, s: Scenario, runs: dict, folder: str) -> list[str]:
     cols = min(2, len(runs))
     rows = int(np.ceil(len(runs) / cols))
-    fig = plt.figure(figsize=(5.0 * cols, 4.6 * rows))
+    fig = plt.figure(figsize=(5.0 * cols, 4.6 * rows), dpi=DPI)
     fig.suptitle(f"{head}: tip path (desired green, actual red)", fontsize=12)
     for i, (c, r) in enumerate(runs.items()):
         ax = fig.add_subplot(rows, cols, i + 1, projection="3d")
@@ -283,7 +353,7 @@ def _tip_figures(plt, head: str, s: Scenario, runs: dict, folder: str) -> list[s
     _save(fig, path3d)
     plt.close(fig)  # not reused: a 3D axes does not come out the same when drawn again
 
-    fig, ax = _reused("tip error", lambda: plt.subplots(figsize=(8, 3.6)))
+    fig, ax = _reused("tip error", lambda: plt.subplots(figsize=(8, 3.6), dpi=DPI))
     err = {c: np.linalg.norm(r.tip_des[:, :3, 3] - r.tip[:, :3, 3], axis=1)[:, None] * 1e3 for c, r in runs.items()}
     lines = {}
     for z, c in enumerate(sorted(err, key=lambda c: -float(err[c].max()))):  # largest first, later ones thinner
