@@ -55,7 +55,7 @@ MUTATIONS = [
              ("tests/test_core_pinocchio.py::test_example_robot_data_arm_matches_pinocchio",
               "tests/test_core_identities.py::test_operator_form_equals_recursions")),
     Mutation("mass-matrix-armature", "armature dropped from 𝓜 (composite bodies)",
-             "src/soarobot/dynamics.py", r"(Mq\[k, k\] = [^\n]*?) \+ _armature\(L, k\)", r"\1", 1,
+             "src/soarobot/dynamics.py", r"(Mq\[k, k\] = dot\(h_k, f_ang\)) \+ _armature\(L, k\)", r"\1", 1,
              ("tests/test_core_pinocchio.py::test_armature_matches_pinocchio",
               "tests/test_core_identities.py::test_operator_form_equals_recursions")),
     Mutation("ctc-kv-10", "computed torque's default K_v 20 → 10",
