@@ -158,3 +158,18 @@ def test_rated_load_gains_per_law():
     assert min(ctc["Kp"]) > 100.0 and len(sl["KD"]) == 6
     assert np.abs(loop_poles(ctc["Kp"], ctc["Kv"], 1e-3)).max(axis=1)[4:].min() > 1.0  # wrist unstable as they are
     assert np.abs(loop_poles(craig["Kp"], craig["Kv"], 1e-3)).max() < 1.0
+
+
+def test_the_payload_figure_leaves_no_figure_open(payload_unknown, tmp_path):
+    """payload.png is drawn on a figure of its own: drawing it again (as a worker does for each payload scenario)
+    writes the same file and leaves pyplot holding no more figures than before."""
+    import matplotlib.pyplot as plt
+
+    from soarobot.study.uncertain_figures import payload_figure
+
+    out, _ = payload_unknown
+    s = load_config(quick=True, only=["payload-unknown"]).scenarios[0]
+    before = set(plt.get_fignums())
+    path = payload_figure(s, str(out / "payload-unknown"))
+    assert path is not None and os.path.getsize(path) > 10_000
+    assert set(plt.get_fignums()) == before

@@ -58,5 +58,8 @@ def payload_figure(s: Scenario, folder: str) -> str | None:
     axes[0].legend(fontsize=7)
     fig.suptitle(f"{s.name}: {s.title}: payload estimates against the truth (dashed)", fontsize=11)
     path = os.path.join(folder, FIGURE)
-    _save(fig, path)
+    try:
+        _save(fig, path)
+    finally:
+        plt.close(fig)  # made afresh for each scenario (not one of figures._reused's): pyplot would keep it
     return path
