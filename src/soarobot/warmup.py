@@ -55,12 +55,18 @@ def _cached_kernels(module) -> list:
             and not isinstance(v._cache, NullCache)]
 
 
+def _cached_signatures(kernel, magic) -> list:
+    """The signatures (tuples of numba types) that ``kernel``'s fresh cache index holds compiled for this CPU
+    (``magic``)."""
+    index = kernel._cache._cache_file._load_index()  # {} when missing, stale or from another numba
+    return [key[0] for key in index if isinstance(key, tuple) and len(key) > 1 and key[1] == magic]
+
+
 def _is_cached(kernel, magic, sig=None) -> bool:
     """Whether ``kernel`` has a fresh cache index with an entry compiled for this CPU (``magic``), and with
     ``sig`` (a tuple of numba types) for that signature alone."""
-    index = kernel._cache._cache_file._load_index()  # {} when missing, stale or from another numba
-    return any(isinstance(key, tuple) and len(key) > 1 and key[1] == magic and (sig is None or key[0] == sig)
-               for key in index)
+    signatures = _cached_signatures(kernel, magic)
+    return bool(signatures) if sig is None else sig in signatures
 
 
 def cold_modules(modules) -> list[str]:
@@ -237,13 +243,11 @@ def together_cached(kernel, plant: str) -> bool:
     try:
         names = list(inspect.signature(kernel.py_func).parameters)
         laws, physics = [names.index(s) for s in LAW_SLOTS], names.index(PHYSICS_SLOTS[plant])
-        magic = kernel.targetctx.codegen().magic_tuple()
-        index = kernel._cache._cache_file._load_index()
+        signatures = _cached_signatures(kernel, kernel.targetctx.codegen().magic_tuple())
     except (AttributeError, KeyError, OSError, EOFError, ValueError, TypeError):
         return True
-    return any(isinstance(key, tuple) and len(key) > 1 and key[1] == magic and isinstance(key[0], tuple)
-               and all(key[0][i] == types.boolean for i in laws) and key[0][physics] != types.none
-               for key in index)
+    return any(isinstance(sig, tuple) and all(sig[i] == types.boolean for i in laws) and sig[physics] != types.none
+               for sig in signatures)
 
 
 def _compile_loop(plant: str) -> None:
