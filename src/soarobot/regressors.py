@@ -505,17 +505,18 @@ def regressor(chain: SerialChain, q, qd, qdd, *, qd_ref=None, payload: bool = Fa
         n = len(T) - 1
         T, w, n = chain._cache["regressor_api"] = T, np.empty(_work_entries(n)), n
         _prime(_regressor_api)
+    if payload or friction or armature:
+        Y = np.empty((n, 10 * n + 10 * payload + 2 * n * friction + n * armature))
+        flags = payload * _PAYLOAD | friction * _FRICTION | armature * _ARMATURE
+    else:
+        Y, flags = np.empty((n, 10 * n)), 0
     # Exact ndarrays as they are, for the dispatcher and the kernel to judge (kinematics._api_kernel). Whatever
-    # they refuse, and any error on the way, goes to the checked path below, which decides as it always did.
+    # they refuse, and any error on the way, goes to the checked path below, which decides as it always did;
+    # a kernel that refuses writes nothing, so Y is the checked path's too.
     try:
         if not (type(q) is _nd and type(qd) is _nd and type(qdd) is _nd and (qd_ref is None or type(qd_ref) is _nd)
                 and (gravity is None or type(gravity) is _nd)):
             raise TypeError
-        if payload or friction or armature:
-            Y = np.empty((n, 10 * n + 10 * payload + 2 * n * friction + n * armature))
-            flags = payload * _PAYLOAD | friction * _FRICTION | armature * _ARMATURE
-        else:
-            Y, flags = np.empty((n, 10 * n)), 0
         if _regressor_api(T, w, q, qd, qd if qd_ref is None else qd_ref, qdd, GRAVITY if gravity is None else gravity,
                           flags, 0.0 if smooth is None else _smooth(smooth), Y):
             return Y
@@ -526,11 +527,6 @@ def regressor(chain: SerialChain, q, qd, qdd, *, qd_ref=None, payload: bool = Fa
     q, qd, qdd = as_vector(q, n, "q"), as_vector(qd, n, "qd"), as_vector(qdd, n, "qdd")
     qdr = qd if qd_ref is None else as_vector(qd_ref, n, "qd_ref")
     g = GRAVITY if gravity is None else as_vector(gravity, 3, "gravity")
-    if payload or friction or armature:
-        Y = np.empty((n, 10 * n + 10 * payload + 2 * n * friction + n * armature))
-        flags = payload * _PAYLOAD | friction * _FRICTION | armature * _ARMATURE
-    else:
-        Y, flags = np.empty((n, 10 * n)), 0
     if not _full(T, q, qd, qdr, qdd, g, flags, 0.0 if smooth is None else _smooth(smooth), Y):
         raise AssertionError("the regressor's kernel refused inputs that soarobot.checks accepts")
     return Y
