@@ -466,10 +466,11 @@ def _excitation(config: StudyConfig) -> dict:
     from ..simulation import make_trajectory
     from .uncertain import excitation
 
-    out = {}
+    out, robot = {}, None
     for s in config.scenarios:
         if s.group == "uncertainty":
-            robot = load_robot(config.run.get("robot", "irb6620"), tip_link=config.run.get("tip_link"))
+            if robot is None:  # the study's one robot, loaded once
+                robot = load_robot(config.run.get("robot", "irb6620"), tip_link=config.run.get("tip_link"))
             traj = make_trajectory(s.trajectory_type or s.trajectory, robot, s.duration, **s.trajectory_params)
             gains = next(({k: v for k, v in s.controller_params[c].items() if k in ("KD", "lam")}
                           for c in s.controllers if s.law(c) == "slotine-li-full"), {})
