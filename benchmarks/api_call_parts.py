@@ -15,16 +15,16 @@ import pinocchio as pin
 from numba import njit
 
 import soarobot as so
-from soarobot import bench
-from soarobot import dynamics as D
-from soarobot import kinematics as K
-from soarobot.dynamics import _crba_api, CrbaData
-from soarobot.dynamics import crba_data as _crba_data
-from soarobot.dynamics import crba_in as _crba_in
-from soarobot._numba import view as _view
-from soarobot.kinematics import compiled_model
-from soarobot.kinematics import jacobian_api as _jacobian_api
-from soarobot.kinematics import poses as _poses
+from soarobot.bench import suite as bench
+from soarobot.recursions import dynamics as D
+from soarobot.recursions import kinematics as K
+from soarobot.recursions.dynamics import _crba_api, CrbaData
+from soarobot.recursions.dynamics import crba_data as _crba_data
+from soarobot.recursions.dynamics import crba_in as _crba_in
+from soarobot.foundation._numba import view as _view
+from soarobot.recursions.kinematics import compiled_model
+from soarobot.recursions.kinematics import jacobian_api as _jacobian_api
+from soarobot.recursions.kinematics import poses as _poses
 
 N = 20000
 

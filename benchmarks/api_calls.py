@@ -19,10 +19,10 @@ import numpy as np
 import pinocchio as pin
 
 import soarobot as so
-from soarobot import bench
-from soarobot import dynamics as D
-from soarobot import kinematics as K
-from soarobot import regressors as R
+from soarobot.bench import suite as bench
+from soarobot.recursions import dynamics as D
+from soarobot.recursions import kinematics as K
+from soarobot.recursions import regressors as R
 
 
 def cpu_us(fns, number=5000, repeat=21):

@@ -49,16 +49,16 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from soarobot import loop as loop_mod
+from soarobot.simulation import loop as loop_mod
 from soarobot.control.base import cholesky_solve as _cholesky_solve
 from soarobot.control.registry import law_step, law_work
-from soarobot.dynamics import crba_data as _crba_data
-from soarobot.dynamics import crba_in as _crba_in
-from soarobot.dynamics import mass_regressor_kernel as _mass_regressor
-from soarobot.dynamics import rnea_data as _rnea_data
-from soarobot.dynamics import rnea_in as _rnea_in
-from soarobot.kinematics import with_masses as _with_masses
-from soarobot.mujoco_compat import c_functions, mj_call
+from soarobot.recursions.dynamics import crba_data as _crba_data
+from soarobot.recursions.dynamics import crba_in as _crba_in
+from soarobot.recursions.dynamics import mass_regressor_kernel as _mass_regressor
+from soarobot.recursions.dynamics import rnea_data as _rnea_data
+from soarobot.recursions.dynamics import rnea_in as _rnea_in
+from soarobot.recursions.kinematics import with_masses as _with_masses
+from soarobot.foundation.mujoco_compat import c_functions, mj_call
 from soarobot import run_scenario
 
 LAWS = ("ctc", "slotine-li", "pdg", "act")

@@ -9,11 +9,11 @@ import sys
 import time
 
 from soarobot.control import make_controller
-from soarobot.realistic import with_known_motors
-from soarobot.scenario import plant_from_preset
-from soarobot.robots import load_robot
-from soarobot.scenario import make_trajectory
-from soarobot.simulation import simulate
+from soarobot.plant.realistic import with_known_motors
+from soarobot.simulation.scenario import plant_from_preset
+from soarobot.model.robots import load_robot
+from soarobot.simulation.scenario import make_trajectory
+from soarobot.simulation.simulator import simulate
 
 
 def per_period(preset: str, overrides: dict, duration: float, repeats: int) -> tuple[float, str]:

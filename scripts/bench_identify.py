@@ -9,12 +9,12 @@ import time
 import numpy as np
 
 import soarobot as so
-from soarobot.bench import machine
+from soarobot.bench.suite import machine
 from soarobot.identification import pipeline as pl
 from soarobot.identification.base import base_parameters
 from soarobot.identification.data import Record, prepare
 from soarobot.identification.excitation import optimise_excitation
-from soarobot.regressors import parameter_vector
+from soarobot.recursions.regressors import parameter_vector
 
 def irb6620_bench():
     chain = so.load_irb6620()

@@ -1,6 +1,6 @@
-"""Time the full regressor (soarobot.regressors) beside Pinocchio's computeJointTorqueRegressor on the IRB 6620,
+"""Time the full regressor (soarobot.recursions.regressors) beside Pinocchio's computeJointTorqueRegressor on the IRB 6620,
 from Python, per call and batched; SOA and Pinocchio take turns and the best of the repeats counts
-(soarobot.bench.paired). Run: python scripts/bench_regressors.py > scripts/bench_regressors.txt"""
+(soarobot.bench.suite.paired). Run: python scripts/bench_regressors.py > scripts/bench_regressors.txt"""
 import os
 import tempfile
 
@@ -8,10 +8,10 @@ import numpy as np
 import pinocchio as pin
 
 import soarobot as so
-from soarobot.bench import machine, paired
-from soarobot.export import write_urdf
-from soarobot.regressors import regressor, regressor_batch
-from soarobot.validate import pinocchio_model
+from soarobot.bench.suite import machine, paired
+from soarobot.recursions.export import write_urdf
+from soarobot.recursions.regressors import regressor, regressor_batch
+from soarobot.recursions.validate import pinocchio_model
 
 chain = so.load_irb6620()
 path = os.path.join(tempfile.mkdtemp(), "irb6620.urdf")

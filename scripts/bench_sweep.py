@@ -44,7 +44,7 @@ def child(path: str, part: int, parts: int, start_at: float) -> None:
     """One of the independent loops: warm, wait for the common start, run every parts-th run, print JSON."""
     import psutil
 
-    from soarobot.scenario import run_scenario
+    from soarobot.simulation.scenario import run_scenario
     from soarobot.sweep import load_sweep
     from soarobot.sweep.execute import scenario_kwargs, warm
 
@@ -88,7 +88,7 @@ def overhead(path: str) -> dict:
     """In this process: plain loop vs run_batch over the same batches, alternated; then the files."""
     import warnings
 
-    from soarobot.scenario import run_scenario
+    from soarobot.simulation.scenario import run_scenario
     from soarobot.sweep import load_sweep
     from soarobot.sweep.execute import _write_batch, auto_batch_size, run_batch, scenario_kwargs, warm
     from soarobot.sweep.table import read_batches, write_results

@@ -4,7 +4,7 @@ tracking error, and the bound scales with ‖ω‖.
 With the exact model the error obeys ë + K_v ė + K_p e = ω per joint (eq. 4.10 closed by the PD of eq. 4.13);
 at K_p = 100, K_v = 20 the loop is critically damped, its impulse response h(t) = t e^{−10t} is ≥ 0 and
 ∫h = 1/K_p, so |e_i(t)| ≤ sup|ω_i| / K_p from a zero start. The script runs the study's sinusoid on the MuJoCo
-plant with the bounded random load torque of ``soarobot.disturbances`` at several amplitudes, computes ω along
+plant with the bounded random load torque of ``soarobot.plant.disturbances`` at several amplitudes, computes ω along
 each run from the recorded q, and plots the measured max |e_i| against sup|ω_i| / K_p (masses known), beside the
 same runs with the model's masses ×2, where no such bound holds but the error still grows with ‖ω‖.
 
@@ -19,7 +19,7 @@ import json
 import numpy as np
 
 import soarobot as so
-from soarobot.disturbances import from_config
+from soarobot.plant.disturbances import from_config
 
 BASE = [300.0, 450.0, 70.0, 1.5, 0.25, 0.01]  # N·m: about diag 𝓜(q₀) × 1 rad/s² (study/scenarios.toml)
 SCALES = (0.25, 0.5, 1.0, 2.0, 4.0)

@@ -13,7 +13,7 @@ entries' residuals are ≤ 1e-14 rad), so each frame rotation is snapped to its 
 
 import numpy as np
 
-from soarobot.spatial import rpy_to_matrix
+from soarobot.model.spatial import rpy_to_matrix
 
 
 # S2 joints at zero pose: (xyz, rpy) of each child frame in its parent frame.

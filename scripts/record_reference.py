@@ -21,13 +21,17 @@ import warnings
 import numpy as np
 
 import soarobot as so
-from soarobot.simulation import RESULT_ARRAYS, simulate
-
-try:
-    from soarobot.scenario import make_plant, make_trajectory
-except ImportError:  # a tree from before simulation.py was split (to record the reference from it)
-    from soarobot.simulation import make_plant, make_trajectory  # type: ignore[no-redef]
-from soarobot.trajectories import JointSine
+try:  # the tree by layer packages
+    from soarobot.control.trajectories import JointSine
+    from soarobot.simulation.scenario import make_plant, make_trajectory
+    from soarobot.simulation.simulator import RESULT_ARRAYS, simulate
+except ImportError:  # a flat tree from before (to record the reference from it)
+    from soarobot.simulation import RESULT_ARRAYS, simulate  # type: ignore[no-redef]
+    from soarobot.trajectories import JointSine  # type: ignore[no-redef]
+    try:
+        from soarobot.scenario import make_plant, make_trajectory  # type: ignore[no-redef]
+    except ImportError:  # before simulation.py was split
+        from soarobot.simulation import make_plant, make_trajectory  # type: ignore[no-redef]
 
 DURATION = 0.3
 LAWS = {"ctc": {}, "act": {}, "act-thesis": {"regressor": "thesis"}, "slotine-li": {}, "pdg": {}}

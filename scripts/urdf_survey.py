@@ -36,9 +36,9 @@ def check_file(path: str) -> list[dict]:
     from test_urdf_erd import check_path, leaves_with_paths
 
     import soarobot as so
-    from soarobot.chain import parse_urdf
-    from soarobot.export import mjcf_for_chain, mujoco_ready
-    from soarobot.mujoco_compat import dense_mass_matrix
+    from soarobot.model.chain import parse_urdf
+    from soarobot.recursions.export import mjcf_for_chain, mujoco_ready
+    from soarobot.foundation.mujoco_compat import dense_mass_matrix
 
     try:
         tree = parse_urdf(path)
@@ -211,7 +211,7 @@ def main() -> int:
     from test_urdf_erd import leaves_with_paths
 
     import soarobot as so
-    from soarobot.chain import parse_urdf
+    from soarobot.model.chain import parse_urdf
 
     rows = []
     for root in args.folders:

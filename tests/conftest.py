@@ -12,7 +12,7 @@ import pytest
 from hypothesis import settings
 
 import soarobot as so
-from soarobot.scenario import make_trajectory
+from soarobot.simulation.scenario import make_trajectory
 
 settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
 if os.environ.get("CI"):

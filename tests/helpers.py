@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 
 import soarobot as so
-from soarobot.export import write_urdf
-from soarobot.validate import pinocchio_model
+from soarobot.recursions.export import write_urdf
+from soarobot.recursions.validate import pinocchio_model
 
 
 def erd_dir() -> Path:
@@ -74,7 +74,7 @@ def random_chain(rng: np.random.Generator, n: int, prismatic_share: float = 0.3,
     """A random serial chain: random joint types, axes and placements, full inertias with products of inertia.
     With ``coordinate_axes`` each axis is ±x, ±y or ±z of its joint frame, at random, and about half the
     placements have no rotation."""
-    from soarobot.spatial import exp3
+    from soarobot.model.spatial import exp3
 
     types, axes, placements, masses, coms, inertias = [], [], [], [], [], []
     for k in range(n):

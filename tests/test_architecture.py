@@ -15,13 +15,12 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 
 # The layer of every module, lowest first: a module imports only from its own layer and the ones below. The one
 # place this is written; docs/architecture.md draws the same layers. A package's name covers its modules.
-LAYERS = {
-    "foundation": ("errors", "checks", "runs", "jointcsv", "plots", "mujoco_compat", "warmup", "_numba"),
-    "model": ("spatial", "bodies", "meshes", "chain", "mjcf_reader", "robots"),
-    "recursions": ("kinematics", "ik", "dynamics", "regressors", "export", "validate", "model_report"),
-    "control and plant": ("control", "adaptive", "gains", "plant", "uncertainty", "trajectories", "sensing",
-                          "actuation", "elastic", "realistic", "disturbances", "feedforward"),
-    "loop": ("loop", "simulation", "scenario"),
+LAYERS = {  # a package of src/soarobot -> its layer, lowest first
+    "foundation": ("foundation",),
+    "model": ("model",),
+    "recursions": ("recursions",),
+    "control and plant": ("control", "plant"),
+    "simulation": ("simulation",),
     "study and sweep": ("study", "sweep", "identification", "render", "bench"),
     "cli": ("cli",),
 }
@@ -128,8 +127,8 @@ def test_the_package_imports_nothing_eagerly():
 
 
 @pytest.mark.parametrize("where, line, kind", [
-    ("soarobot/errors.py", "\ndef _cycle():\n    from . import checks\n", "cycle"),
-    ("soarobot/mujoco_compat.py", "\ndef _up():\n    from .render import backend\n", "upward"),
+    ("soarobot/foundation/errors.py", "\ndef _cycle():\n    from . import checks\n", "cycle"),
+    ("soarobot/foundation/mujoco_compat.py", "\ndef _up():\n    from ..render import backend\n", "upward"),
 ])
 def test_a_cycle_or_an_upward_import_is_caught(tmp_path, where, line, kind):
     """The checks above fail when an import inside a function brings a cycle or an upward import back."""
@@ -142,7 +141,7 @@ def test_a_cycle_or_an_upward_import_is_caught(tmp_path, where, line, kind):
     if kind == "cycle":
         assert cycles(graph) != []
     else:
-        assert cycles(graph) == [] and upward(graph) == ["soarobot.mujoco_compat -> soarobot.render.backend"]
+        assert cycles(graph) == [] and upward(graph) == ["soarobot.foundation.mujoco_compat -> soarobot.render.backend"]
 
 
 def test_the_compiled_loop_knows_laws_only_through_the_registry():
@@ -151,9 +150,9 @@ def test_the_compiled_loop_knows_laws_only_through_the_registry():
     parameters, and the registry is what make_controller and the command line list."""
     from soarobot import control
     from soarobot.control import registry
-    from soarobot.scenario import CONTROLLERS as SCENARIO_CONTROLLERS
+    from soarobot.simulation.scenario import CONTROLLERS as SCENARIO_CONTROLLERS
 
-    tree = ast.parse((SRC / "soarobot" / "loop.py").read_text(encoding="utf-8"))
+    tree = ast.parse((SRC / "soarobot" / "simulation" / "loop.py").read_text(encoding="utf-8"))
     identifiers = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)} | \
         {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)} | \
         {a.name.rsplit(".", 1)[-1] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) for a in n.names} | \

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import soarobot as so
-from soarobot.dynamics import forward_dynamics_batch, inverse_dynamics_batch, mass_matrix_batch
+from soarobot.recursions.dynamics import forward_dynamics_batch, inverse_dynamics_batch, mass_matrix_batch
 from helpers import random_chain, random_state
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 import soarobot as so
-from soarobot import bench
+from soarobot.bench import suite as bench
 
 
 def test_pinocchio_counterparts_agree(tmp_path):

@@ -10,7 +10,7 @@ import pytest
 
 from soarobot import cli
 from soarobot.cli import COMMANDS, EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, main
-from soarobot.errors import SoarobotError
+from soarobot.foundation.errors import SoarobotError
 
 
 def test_top_level_help_lists_every_command_and_the_exit_codes(capsys):
@@ -27,7 +27,7 @@ def test_top_level_help_lists_every_command_and_the_exit_codes(capsys):
 
 def test_top_level_help_imports_no_command_module():
     code = ("import sys\nfrom soarobot.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
-            "print(sorted(m for m in ('numba', 'mujoco', 'pinocchio', 'matplotlib', 'soarobot.chain') if m in sys.modules))")
+            "print(sorted(m for m in ('numba', 'mujoco', 'pinocchio', 'matplotlib', 'soarobot.model.chain') if m in sys.modules))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert r.stdout.strip().splitlines()[-1] == "[]"
 

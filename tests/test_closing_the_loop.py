@@ -13,11 +13,11 @@ import pytest
 import soarobot as so
 from soarobot.cli import main
 from soarobot.control import ComputedTorque
-from soarobot.errors import SoarobotError
-from soarobot.feedforward import FrictionFeedForward, controller_with_friction
+from soarobot.foundation.errors import SoarobotError
+from soarobot.control.feedforward import FrictionFeedForward, controller_with_friction
 from soarobot.identification.run import true_robot
-from soarobot.regressors import parameter_vector
-from soarobot.scenario import run_scenario
+from soarobot.recursions.regressors import parameter_vector
+from soarobot.simulation.scenario import run_scenario
 
 
 @pytest.fixture(scope="module")
@@ -191,8 +191,8 @@ def test_a_record_like_a_robots_from_the_realistic_sensing_chain():
     nothing else (the motion is the same run)."""
     from soarobot.identification import pipeline as pl
     from soarobot.identification.excitation import FourierExcitation
-    from soarobot.realistic import plant_parts
-    from soarobot.sensing import quantisation_step
+    from soarobot.plant.realistic import plant_parts
+    from soarobot.plant.sensing import quantisation_step
 
     cad = so.load_irb6620()
     truth = true_robot(cad, 0)

@@ -133,7 +133,7 @@ def test_passivity_law_tracks_the_irb6620(plant):
     worse than five times computed torque and twice Slotine–Li. With the model 1.5x too heavy its error stays
     bounded (SOA: rms 0.12 rad, below 1 rad everywhere) but, with nothing to adapt and no cancellation, it is
     far above computed torque's (rms 13 mrad) and Slotine–Li's (10 mrad): adaptation is what keeps it small."""
-    from soarobot.scenario import run_scenario
+    from soarobot.simulation.scenario import run_scenario
 
     runs = {(law, k): run_scenario(law, "joint-sine", k, 4.0, plant=plant)
             for law in ("passivity", "slotine-li", "ctc") for k in (1.0, 1.5)}

@@ -7,6 +7,7 @@ import pinocchio as pin
 import pytest
 
 import soarobot as so
+import soarobot.recursions.export  # noqa: F401 (for so.recursions.export)
 from helpers import erd_path, pin_model, random_chain, rel_err
 
 LINK = """<link name="{name}"><inertial><origin xyz="{c}" rpy="{rpy}"/><mass value="{m}"/>
@@ -57,7 +58,7 @@ def test_fixed_joints_are_merged_with_rotations(tmp_path):
 def test_default_tip_is_last_moving_link_and_urdf_round_trip(tmp_path):
     chain = random_chain(np.random.default_rng(4), 5)
     path = tmp_path / "r.urdf"
-    so.export.write_urdf(chain, path)
+    so.recursions.export.write_urdf(chain, path)
     back = so.SerialChain.from_urdf(path, tip_link="tip")
     for key in ("axes", "placements", "masses", "coms", "inertias", "lower", "upper", "tip"):
         np.testing.assert_allclose(getattr(back, key), getattr(chain, key), atol=1e-14, err_msg=key)

@@ -5,10 +5,12 @@ import numpy as np
 import pytest
 
 import soarobot as so
-from soarobot.dynamics import tip_acceleration
-from soarobot.ik import DAMPING_MAX, SIGMA_MIN, damped_pinv
-from soarobot.ik import damped_solve as _damped_solve
-from soarobot.ik import smallest_singular_value as _smallest_singular_value
+import soarobot.recursions.ik  # noqa: F401 (for so.recursions.ik)
+import soarobot.simulation.scenario  # noqa: F401 (for so.simulation.scenario)
+from soarobot.recursions.dynamics import tip_acceleration
+from soarobot.recursions.ik import DAMPING_MAX, SIGMA_MIN, damped_pinv
+from soarobot.recursions.ik import damped_solve as _damped_solve
+from soarobot.recursions.ik import smallest_singular_value as _smallest_singular_value
 
 from helpers import ERD_ARMS, erd_path
 
@@ -56,7 +58,7 @@ def test_ik_reaches_poses_of_real_arms(name, rel, tip):
         reached += 1
         T = so.tip_pose(chain, q_goal)
         q = so.inverse_kinematics(chain, T, q0=np.clip(q_goal + rng.uniform(-0.15, 0.15, chain.dof), lo, hi))
-        assert np.abs(so.ik.pose_error(so.tip_pose(chain, q), T)).max() < 1e-10
+        assert np.abs(so.recursions.ik.pose_error(so.tip_pose(chain, q), T)).max() < 1e-10
         assert np.all(q >= chain.lower) and np.all(q <= chain.upper)
         p_only = so.inverse_kinematics(chain, T, q0=np.clip(q_goal + 0.1, lo, hi), position_only=True)
         assert np.abs(so.tip_pose(chain, p_only)[:3, 3] - T[:3, 3]).max() < 1e-10
@@ -74,7 +76,7 @@ def test_ik_refuses_a_target_that_is_not_a_transform(irb):
 def test_ellipse_grid_matches_numpy(irb):
     """Every grid point: the IK solution's tip on the path, q̇ = J⁺[0; ṗ] and q̈ = J⁺([0; p̈] − J̇q̇) with numpy's
     SVD pseudo-inverse and the public tip acceleration."""
-    e = so.scenario.make_trajectory("ellipse", irb, 4.0)
+    e = so.simulation.scenario.make_trajectory("ellipse", irb, 4.0)
     P, Pd, Pdd = e._cartesian(e._t)
     for k in range(0, len(e._t), 7):
         q, qd, qdd = e._Q[k], e._Qd[k], e._Qdd[k]

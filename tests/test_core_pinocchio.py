@@ -11,6 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import soarobot as so
+import soarobot.model.spatial  # noqa: F401 (for so.model.spatial)
 from helpers import ERD_ARMS, chain_and_pin, erd_arm, erd_path, pin_model, pin_q, random_chain, random_state, rel_err
 
 TOL = 1e-9
@@ -41,7 +42,7 @@ def compare_with_pinocchio(chain, model, tip_frame, rng, samples=4):
         pin.computeJointJacobians(model, data, qp)
         pin.framesForwardKinematics(model, data, qp)
         Jp = pin.getFrameJacobian(model, data, tip_frame, pin.LOCAL_WORLD_ALIGNED).reshape(6, -1)
-        record("jacobian", so.jacobian(chain, q), so.spatial.from_pinocchio_order(Jp))
+        record("jacobian", so.jacobian(chain, q), so.model.spatial.from_pinocchio_order(Jp))
         kin = so.forward_kinematics(chain, q)
         record("tip_pose", kin.tip, data.oMf[tip_frame].homogeneous)
         for k in range(chain.dof):
@@ -51,11 +52,11 @@ def compare_with_pinocchio(chain, model, tip_frame, rng, samples=4):
         V = so.link_velocities(chain, q, v)
         for k in range(chain.dof):
             vp = pin.getVelocity(model, data, k + 1, pin.LOCAL_WORLD_ALIGNED).vector
-            record("link_velocities", V[k], so.spatial.from_pinocchio_order(vp))
+            record("link_velocities", V[k], so.model.spatial.from_pinocchio_order(vp))
         ops = so.operators(chain, q, v)
         record("operator_mass_matrix", ops.mass_matrix, Mp)
         record("operator_bias", ops.bias, pin.nonLinearEffects(model, data, qp, v) + damp)
-        record("operator_jacobian", ops.jacobian, so.spatial.from_pinocchio_order(Jp))
+        record("operator_jacobian", ops.jacobian, so.model.spatial.from_pinocchio_order(Jp))
         record("operator_velocities", ops.velocities.reshape(-1, 6), V)
     return worst
 
@@ -96,8 +97,8 @@ def test_random_chain_about_coordinate_axes_matches_pinocchio(seed, n, tmp_path)
 def test_link_poses_about_coordinate_axes_equal_the_general_formula():
     """_poses on joints about ±e_a (two columns turned) against the same model marked general (Rodrigues
     folded into the placement): both signs, placements with and without a rotation, prismatic joints between."""
-    from soarobot.kinematics import _KIND, compiled_model
-    from soarobot.kinematics import poses as _poses
+    from soarobot.recursions.kinematics import _KIND, compiled_model
+    from soarobot.recursions.kinematics import poses as _poses
 
     rng = np.random.default_rng(11)
     chain = random_chain(rng, 9, prismatic_share=0.25, coordinate_axes=True)

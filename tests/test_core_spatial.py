@@ -9,7 +9,7 @@ import pinocchio as pin
 import pytest
 
 from soarobot import SoarobotError
-from soarobot import spatial as sp
+from soarobot.model import spatial as sp
 
 
 def random_axis(rng):

@@ -1,4 +1,4 @@
-"""Disturbances (soarobot.disturbances): their profiles and bounds, their config round trip, and their
+"""Disturbances (soarobot.plant.disturbances): their profiles and bounds, their config round trip, and their
 application in the MuJoCo and SOA plants (eqs. 3.42 and 4.1)."""
 
 import json
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import soarobot as so
-from soarobot.disturbances import Disturbance, Term, from_config
+from soarobot.plant.disturbances import Disturbance, Term, from_config
 from soarobot.plant import MujocoPlant, SoaPlant
 
 Q0 = np.array([0.3, -0.4, 0.5, 0.2, -0.6, 0.1])

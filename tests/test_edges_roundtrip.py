@@ -8,11 +8,11 @@ import pytest
 
 import soarobot as so
 from helpers import random_chain
-from soarobot.export import mjcf_for_chain, urdf_string, write_urdf
+from soarobot.recursions.export import mjcf_for_chain, urdf_string, write_urdf
 from soarobot.identification.output import parameter_toml
 from soarobot.identification.pipeline import chain_from_full
-from soarobot.regressors import parameter_layout, parameter_vector
-from soarobot.robots import chain_from_parameters
+from soarobot.recursions.regressors import parameter_layout, parameter_vector
+from soarobot.model.robots import chain_from_parameters
 
 # per joint (viscous, Coulomb): Coulomb only on the first and on the last joint, viscous only, neither, both
 EDGES = [(0.0, 7.5), (3.25, 0.0), (0.0, 0.0), (1.5, 2.5), (0.0, 0.0), (0.0, 0.125)]

@@ -14,8 +14,8 @@ from test_urdf_loading import SOUND, inertial_link
 
 import soarobot as so
 from soarobot.cli import main
-from soarobot.export import mjcf_for_chain, mjcf_string, mujoco_ready, write_mjcf
-from soarobot.mujoco_compat import dense_mass_matrix
+from soarobot.recursions.export import mjcf_for_chain, mjcf_string, mujoco_ready, write_mjcf
+from soarobot.foundation.mujoco_compat import dense_mass_matrix
 
 
 def arm(tmp_path, b_link, extra="", vis_a=""):
@@ -49,7 +49,7 @@ def test_mujoco_adjustments_are_explicit_commented_and_exact(tmp_path, b_link, e
         mujoco.mj_forward(m, d)
         assert rel_err(dense_mass_matrix(m, d), so.mass_matrix(plant, q)) < 1e-12
     # validate prints the change and the model-vs-plant difference it causes; it fails where that is above 1e-8
-    from soarobot.validate import validate
+    from soarobot.recursions.validate import validate
 
     report = validate(chain)
     assert report.adjustments == (notes[0],)
@@ -178,7 +178,7 @@ def test_export_refuses_to_overwrite_and_same_paths(tmp_path, capsys):
 
 def test_export_writes_all_or_nothing(tmp_path, monkeypatch, capsys):
     """A failure while the files are written (here the last rename) leaves no file and no temporary behind."""
-    import soarobot.export as ex
+    import soarobot.recursions.export as ex
 
     real, calls = os.replace, []
 

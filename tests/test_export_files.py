@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import soarobot as so
-from soarobot.export import mjcf_string, scene_string, urdf_string
+from soarobot.recursions.export import mjcf_string, scene_string, urdf_string
 
 
 @pytest.mark.parametrize("path, make", [

@@ -14,9 +14,10 @@ from packaging.specifiers import SpecifierSet
 from packaging.version import Version
 
 import soarobot as so
+import soarobot.model.spatial  # noqa: F401 (for so.model.spatial)
 from soarobot.cli import main
-from soarobot.export import mjcf_string, rotation_to_quat, write_mjcf
-from soarobot.mujoco_compat import dense_mass_matrix
+from soarobot.recursions.export import mjcf_string, rotation_to_quat, write_mjcf
+from soarobot.foundation.mujoco_compat import dense_mass_matrix
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -46,8 +47,8 @@ def test_dense_mass_matrix_against_mj_mulM():
 
 def test_rotation_to_quat_round_trip():
     rng = np.random.default_rng(0)
-    Rs = [so.spatial.exp3(rng.normal(size=3) * 2) for _ in range(50)]
-    Rs += [so.spatial.exp3(np.pi * np.eye(3)[i]) for i in range(3)] + [np.eye(3), np.diag([1.0, -1, -1])]
+    Rs = [so.model.spatial.exp3(rng.normal(size=3) * 2) for _ in range(50)]
+    Rs += [so.model.spatial.exp3(np.pi * np.eye(3)[i]) for i in range(3)] + [np.eye(3), np.diag([1.0, -1, -1])]
     for R in Rs:
         q = rotation_to_quat(R)
         back = np.zeros(9)
@@ -133,7 +134,7 @@ def test_cli_export_bad_input(tmp_path, capsys):
 def test_write_mjcf_failure_keeps_old_file(tmp_path, monkeypatch):
     path = tmp_path / "robot.xml"
     path.write_text("old")
-    import soarobot.export as ex
+    import soarobot.recursions.export as ex
 
     def boom(*a, **k):
         raise RuntimeError("disk full")

@@ -78,7 +78,7 @@ def test_write_png_writes_what_savefig_writes(tmp_path):
     """plots.write_png, the study's PNG writer: the pixels, mode, size and metadata of savefig's PNG."""
     from PIL import Image
 
-    from soarobot.plots import write_png
+    from soarobot.foundation.plots import write_png
 
     plt = figures._pyplot()
     fig, ax = plt.subplots(figsize=(3.1, 2.3), dpi=figures.DPI)

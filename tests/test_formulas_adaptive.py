@@ -1,4 +1,4 @@
-"""Issue 33, item 1: every update law and gain rule of soarobot.adaptive and soarobot.study.gains checked against
+"""Issue 33, item 1: every update law and gain rule of soarobot.control.adaptive and soarobot.study.gains checked against
 an independent statement of its formula: the log-det metric against a finite-difference Hessian of −log det J,
 one period of each law against the update written out by hand (friction columns q̇ ⊙ s and tanh(q̇/ε) ⊙ s, the
 body step through that finite-difference metric, the halving rule with numpy's eigenvalues), the torques against
@@ -11,14 +11,16 @@ import numpy as np
 import pytest
 
 import soarobot as so
-from soarobot.adaptive import (KAPPA, MIN_SHARE, PAYLOAD0, ConsistentCraig, ConsistentSlotineLi, _E, barrier_step,
-                               logdet_metric, rated_load_gains, rule_gamma)
+from soarobot.control.adaptive import (
+    KAPPA, MIN_SHARE, PAYLOAD0, ConsistentCraig, ConsistentSlotineLi, _E, barrier_step, logdet_metric,
+    rated_load_gains, rule_gamma,
+)
 from soarobot.control import AdaptiveComputedTorque, SlotineLi
-from soarobot.dynamics import inverse_dynamics, mass_matrix
-from soarobot.regressors import pseudo_inertia, regressor, with_payload
-from soarobot.scenario import make_trajectory
-from soarobot import gains
-from soarobot.uncertainty import assumed_friction, payload_parameters, with_friction
+from soarobot.recursions.dynamics import inverse_dynamics, mass_matrix
+from soarobot.recursions.regressors import pseudo_inertia, regressor, with_payload
+from soarobot.simulation.scenario import make_trajectory
+from soarobot.control import gains
+from soarobot.plant.uncertainty import assumed_friction, payload_parameters, with_friction
 
 Q = np.array([0.3, -0.4, 0.5, 0.2, -0.6, 0.7])
 QD = np.array([0.4, -0.3, 0.25, -0.5, 0.6, -0.01])  # joint 6 inside the tanh's width (ε = 0.02 rad/s)

@@ -17,8 +17,8 @@ import soarobot as so
 from soarobot.identification.base import random_regressor
 from soarobot.identification.data import DEFAULT_CUTOFF, Record, prepare, read_csv, write_csv
 from soarobot.identification.run import TRUTH_FILES, VALIDATION_SHARE, run_identification, true_robot
-from soarobot.regressors import parameter_vector, regressor_batch
-from soarobot.robots import chain_from_parameters
+from soarobot.recursions.regressors import parameter_vector, regressor_batch
+from soarobot.model.robots import chain_from_parameters
 
 
 @pytest.fixture(scope="module")
@@ -284,7 +284,7 @@ def test_payload_command_reports_against_the_rated_payload(irb, tmp_path):
     mass and centre of mass, their errors against the rated 150 kg and the summary line follow from it."""
     from soarobot.cli import main
     from soarobot.identification import pipeline as pl
-    from soarobot.regressors import body_from_parameters, parameter_layout
+    from soarobot.recursions.regressors import body_from_parameters, parameter_layout
 
     out = tmp_path / "payload"
     assert main(["--quiet", "identify", "--payload", "--quick", "--out", str(out)]) == 0

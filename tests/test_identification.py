@@ -11,11 +11,11 @@ import soarobot as so
 from helpers import ERD_ARMS, erd_path
 from soarobot.identification import pipeline as pl
 from soarobot.identification.base import base_parameters, random_regressor
-from soarobot.jointcsv import Joints
+from soarobot.foundation.jointcsv import Joints
 from soarobot.identification.data import Record, filtfilt, prepare, read_csv, write_csv
 from soarobot.identification.estimate import consistent, min_pseudo_eigenvalues, stack
 from soarobot.identification.excitation import FourierExcitation, optimise_excitation
-from soarobot.regressors import parameter_layout, parameter_vector, regressor_batch, with_payload
+from soarobot.recursions.regressors import parameter_layout, parameter_vector, regressor_batch, with_payload
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""The one joint CSV format (soarobot.jointcsv, issue 29 item 4): written and read back to the bit; what
+"""The one joint CSV format (soarobot.foundation.jointcsv, issue 29 item 4): written and read back to the bit; what
 `simulate --csv` writes is read by `identify --from-csv` and by `--trajectory csv`; a simulate run folder is read
 by `identify --from-run`; older headers read with a one-line notice; bad input refused in one line (exit 2)
 naming the file, row and column."""
@@ -13,12 +13,12 @@ import pytest
 
 import soarobot as so
 from helpers import erd_path
-from soarobot import jointcsv
+from soarobot.foundation import jointcsv
 from soarobot.cli import main
-from soarobot.errors import SoarobotError, SoarobotWarning
+from soarobot.foundation.errors import SoarobotError, SoarobotWarning
 from soarobot.identification.data import read_csv, record_from_run
-from soarobot.runs import arrays_to_csv
-from soarobot.trajectories import read_csv_table
+from soarobot.foundation.runs import arrays_to_csv
+from soarobot.control.trajectories import read_csv_table
 
 IRB = so.load_irb6620()
 

@@ -1,4 +1,4 @@
-"""The compiled closed loop (soarobot.loop) against the Python loop of simulate: the same record to the last bit."""
+"""The compiled closed loop (soarobot.simulation.loop) against the Python loop of simulate: the same record to the last bit."""
 
 import re
 
@@ -9,8 +9,8 @@ import pytest
 import soarobot as so
 from soarobot.control import ComputedTorque, make_controller
 from soarobot.plant import MujocoPlant, PlantDiverged, SoaPlant
-from soarobot.simulation import RESULT_ARRAYS, simulate
-from soarobot.trajectories import JointSine
+from soarobot.simulation.simulator import RESULT_ARRAYS, simulate
+from soarobot.control.trajectories import JointSine
 
 
 def _plant(kind, chain, **kw):
@@ -199,8 +199,8 @@ def test_each_law_has_a_compiled_loop_of_its_own_and_its_first_run_says_so(irb, 
     """One compiled loop per law and plant: the loop is typed by the law's state alone, so numba never types (nor
     compiles) the other laws' kernels; the first run of a law's loop in a process announces it unless it is
     compiled or cached already."""
-    from soarobot import loop as loop_mod
-    from soarobot import warmup
+    from soarobot.simulation import loop as loop_mod
+    from soarobot.foundation import warmup
 
     monkeypatch.setattr(loop_mod, "_CHECKED", set())
     real, calls, said = loop_mod._run, [], []
@@ -229,7 +229,7 @@ def test_a_command_running_several_laws_gets_the_one_loop_of_all_laws(irb, sine)
     """Within compile_laws_together a law runs in the loop of all laws (a Together state: its own, and one of
     every other law, never stepped), with the record of its own loop to the last bit."""
     from soarobot.control.registry import BUILT_IN, Together, state_for
-    from soarobot.warmup import compile_laws_together, laws_together
+    from soarobot.foundation.warmup import compile_laws_together, laws_together
 
     c = make_controller("pdg", irb)
     assert state_for(c, laws_together()) is c.state and not laws_together()

@@ -13,8 +13,8 @@ import pytest
 from helpers import mjcf_arms
 
 import soarobot as so
-from soarobot.export import urdf_string
-from soarobot.validate import pinocchio_model
+from soarobot.recursions.export import urdf_string
+from soarobot.recursions.validate import pinocchio_model
 
 ARMS = mjcf_arms()
 TOL = 1e-9

@@ -81,7 +81,7 @@ def test_what_does_not_change_the_chain_is_a_warning(tmp_path, edit, match):
 
 
 def test_the_plant_of_an_mjcf_robot_is_that_file(tmp_path):
-    from soarobot.scenario import make_plant
+    from soarobot.simulation.scenario import make_plant
 
     path = write(tmp_path)
     plant = make_plant("mujoco", so.load_robot(path), path)

@@ -9,8 +9,8 @@ import pytest
 
 import soarobot as so
 from soarobot.cli import main
-from soarobot.export import urdf_string
-from soarobot.scenario import run_scenario
+from soarobot.recursions.export import urdf_string
+from soarobot.simulation.scenario import run_scenario
 
 
 def test_a_model_file_is_the_controllers_model(tmp_path):

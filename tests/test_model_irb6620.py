@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import soarobot as so
-from soarobot.bodies import check_link_inertia
+from soarobot.model.bodies import check_link_inertia
 
 ROOT = Path(__file__).resolve().parents[1]
 TABLE_6_2 = {  # thesis Table 6.2 = ABB datasheet: range (deg), max speed (deg/s), torque (N·m)

@@ -5,7 +5,7 @@ import pytest
 
 import soarobot as so
 from soarobot import SoarobotError
-from soarobot.export import urdf_string
+from soarobot.recursions.export import urdf_string
 
 
 @pytest.fixture
@@ -88,7 +88,7 @@ def test_a_file_read_again_is_parsed_again_when_its_bytes_change(tmp_path, text)
 def test_a_chain_read_again_is_the_callers_own(tmp_path, text):
     """Each load of an unchanged file is a chain object of its own: the same (read-only) fields, a cache of its
     own, so one caller's kernel tables and scratch arrays are never another's."""
-    from soarobot.kinematics import compiled_model
+    from soarobot.recursions.kinematics import compiled_model
 
     p = tmp_path / "robot.toml"
     p.write_text(text)

@@ -11,8 +11,8 @@ from helpers import erd_path
 
 import soarobot as so
 from soarobot.cli import main
-from soarobot.scenario import Scenario, run_scenario
-from soarobot.trajectories import home_pose
+from soarobot.simulation.scenario import Scenario, run_scenario
+from soarobot.control.trajectories import home_pose
 
 PANDA = erd_path("panda_description/urdf/panda.urdf")
 ARM = ["--robot", PANDA, "--tip-link", "panda_hand_tcp"]
@@ -174,7 +174,7 @@ def test_scenario_is_checked_and_run_scenario_takes_it_or_its_fields():
 
 
 def test_a_study_takes_an_mjcf_of_its_own(tmp_path):
-    from soarobot.scenario import export_plant_model
+    from soarobot.simulation.scenario import export_plant_model
     from soarobot.study import load_config, run_study
 
     mjcf = export_plant_model(so.load_robot(PANDA, tip_link="panda_hand_tcp"), tmp_path / "mine")

@@ -1,4 +1,4 @@
-"""The first run says it is compiling: soarobot.warmup reads numba's cache index without compiling anything."""
+"""The first run says it is compiling: soarobot.foundation.warmup reads numba's cache index without compiling anything."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import importlib.util
 import io
 import sys
 
-from soarobot import warmup
+from soarobot.foundation import warmup
 
 
 def _module(tmp_path, name):
@@ -118,10 +118,10 @@ def test_a_kernel_compiled_beside_is_waited_for_then_found_and_the_block_ends_it
 
 def test_the_slots_together_cached_reads_are_the_loops_own():
     """warmup.together_cached finds the loop's law and plant slots by name (else it cannot tell, and nothing is
-    compiled beside): they must be soarobot.loop._run's parameters."""
+    compiled beside): they must be soarobot.simulation.loop._run's parameters."""
     import inspect
 
-    from soarobot import loop
+    from soarobot.simulation import loop
 
     names = list(inspect.signature(loop._run.py_func).parameters)
     assert warmup.LAW_ARGUMENT in names and set(warmup.PHYSICS_SLOTS.values()) <= set(names)

@@ -7,7 +7,7 @@ import pytest
 import soarobot as so
 from soarobot.control import make_controller
 from soarobot.plant import MujocoPlant, PlantDiverged, SoaPlant
-from soarobot.simulation import simulate
+from soarobot.simulation.simulator import simulate
 
 
 @pytest.mark.parametrize("controller, factor, control_dt, physics_dt", [
@@ -240,10 +240,10 @@ def test_the_plant_simulates_the_mjcf_without_its_visual_geoms_to_the_same_bit(i
     a joint at its range's stop, on RK4 and Euler; one whose tool ball hits a wall (contacts on); one with
     materials, a texture, a light, a camera, sites and sensors (whose readings agree too); the Panda's exported
     with its meshes."""
-    import soarobot.plant as plant_mod
-    from soarobot.simulation import RESULT_ARRAYS
-    from soarobot.scenario import export_plant_model, make_trajectory
-    from soarobot.trajectories import JointSine
+    import soarobot.plant.mujoco as plant_mod
+    from soarobot.simulation.simulator import RESULT_ARRAYS
+    from soarobot.simulation.scenario import export_plant_model, make_trajectory
+    from soarobot.control.trajectories import JointSine
 
     from helpers import erd_path
 
@@ -299,8 +299,8 @@ def test_an_mjcf_with_meshes_is_compiled_once_per_content_wherever_it_lies(tmp_p
     as before."""
     import shutil
 
-    import soarobot.plant as plant_mod
-    from soarobot.scenario import export_plant_model
+    import soarobot.plant.mujoco as plant_mod
+    from soarobot.simulation.scenario import export_plant_model
 
     from helpers import erd_path
 

@@ -1,4 +1,4 @@
-"""The realistic plant (soarobot.realistic, actuation, elastic): delay and hold, the torque lag, the elastic joint's
+"""The realistic plant (soarobot.plant.realistic, actuation, elastic): delay and hold, the torque lag, the elastic joint's
 natural frequency, Stribeck friction, the presets, and closed-loop tracking on the IRB 6620."""
 
 import math
@@ -7,18 +7,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from soarobot.actuation import (
-    actuation_reset,
-    actuation_state,
-    lag_coefficients,
-    torque_over_step,
-)
-from soarobot.elastic import realistic_model, stribeck_excess, stribeck_friction
-from soarobot.errors import SoarobotError
-from soarobot.realistic import plant_parts
-from soarobot.scenario import plant_from_preset
-from soarobot.robots import load_robot
-from soarobot.scenario import Scenario, run_scenario
+from soarobot.plant.actuation import actuation_reset, actuation_state, lag_coefficients, torque_over_step
+from soarobot.plant.elastic import realistic_model, stribeck_excess, stribeck_friction
+from soarobot.foundation.errors import SoarobotError
+from soarobot.plant.realistic import plant_parts
+from soarobot.simulation.scenario import plant_from_preset
+from soarobot.model.robots import load_robot
+from soarobot.simulation.scenario import Scenario, run_scenario
 
 ONE_LINK = """<mujoco><option gravity="0 0 0" timestep="{h}" integrator="RK4"/>
 <worldbody><body name="base"><body name="link" pos="0 0 0">
@@ -248,9 +243,9 @@ def test_simulate_command_takes_the_preset_and_parts(tmp_path, capsys):
 
 def test_an_elastic_model_given_as_it_is_reports_the_rotor_torque(irb):
     from soarobot.control import make_controller
-    from soarobot.loop import unavailable
+    from soarobot.simulation.loop import unavailable
     from soarobot.plant import MujocoPlant
-    from soarobot.robots import irb6620_mjcf_path
+    from soarobot.model.robots import irb6620_mjcf_path
 
     model, _ = realistic_model(irb6620_mjcf_path(), irb.joint_names, stiffness=[1e6] * 6, damping=[1e3] * 6,
                                rotor_inertia=[10.0] * 6)

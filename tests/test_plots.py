@@ -1,10 +1,10 @@
-"""soarobot.plots.envelope: the samples a figure draws keep, in every run of samples, the data's minimum and
+"""soarobot.foundation.plots.envelope: the samples a figure draws keep, in every run of samples, the data's minimum and
 maximum (so no peak is lost), in time order, with the first and last sample."""
 
 import numpy as np
 import pytest
 
-from soarobot.plots import envelope
+from soarobot.foundation.plots import envelope
 
 
 @pytest.mark.parametrize("n, buckets", [(10001, 331), (10001, 400), (15001, 7), (1000, 499), (12, 3), (5, 1)])
@@ -39,11 +39,11 @@ def test_envelope_of_a_constant_and_of_a_ramp():
 
 
 def test_the_tracking_figure_draws_each_curve_through_its_envelope_keeping_the_peaks():
-    """soarobot.plots.tracking_figure: each curve has at most two points a pixel column of the figure (not
+    """soarobot.foundation.plots.tracking_figure: each curve has at most two points a pixel column of the figure (not
     every one of a long run's samples), and a one-sample spike of any curve is still drawn at its height."""
     from types import SimpleNamespace
 
-    from soarobot.plots import tracking_figure
+    from soarobot.foundation.plots import tracking_figure
 
     N, n = 40001, 3
     rng = np.random.default_rng(3)

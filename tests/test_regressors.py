@@ -1,4 +1,4 @@
-"""The full regressors (soarobot.regressors) against Pinocchio's computeJointTorqueRegressor, against our own
+"""The full regressors (soarobot.recursions.regressors) against Pinocchio's computeJointTorqueRegressor, against our own
 inverse dynamics on random chains (τ = Y π with friction and armature), the Slotine–Li identity, and the payload
 columns against a chain with the payload merged into its last link. Tolerance: 1e-9 relative."""
 
@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 import soarobot as so
 from helpers import ERD_ARMS, chain_and_pin, erd_arm, pin_q, random_chain, random_state, rel_err
-from soarobot import regressors as rg
+from soarobot.recursions import regressors as rg
 
 TOL = 1e-9
 
@@ -195,7 +195,7 @@ def test_regressor_refuses_what_every_other_call_refuses_with_the_same_error():
     """Plain float64 arrays too: an entry beyond checks.MAX_ABS (1e100) in any state argument, and a gravity
     that is not finite or beyond it, are refused as inverse dynamics refuses them, naming the argument (the
     compiled fast path refuses them; the checked path then names them rather than computing with them)."""
-    from soarobot import dynamics as dyn
+    from soarobot.recursions import dynamics as dyn
 
     chain = random_chain(np.random.default_rng(6), 3)
     z = np.zeros(3)

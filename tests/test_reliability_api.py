@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import soarobot as so
-from soarobot.checks import MAX_ABS, as_batch, as_matrix, as_pose, as_vector, positive_number
+from soarobot.foundation.checks import MAX_ABS, as_batch, as_matrix, as_pose, as_vector, positive_number
 from soarobot.cli import main
-from soarobot.errors import SoarobotError
+from soarobot.foundation.errors import SoarobotError
 
 N = 6
 BAD = {
@@ -33,14 +33,14 @@ BAD = {
 }
 
 
-# The entry points that check their arrays with soarobot.checks (the per-call functions, below, take float64
+# The entry points that check their arrays with soarobot.foundation.checks (the per-call functions, below, take float64
 # arrays on their fast path and everything else through the same checks).
 CALLS = {
     "forward_kinematics": lambda irb, x: so.forward_kinematics(irb, x),
     "link_velocities": lambda irb, x: so.link_velocities(irb, np.zeros(N), x),
     "operators": lambda irb, x: so.operators(irb, x, np.zeros(N)),
     "controller-gain": lambda irb, x: so.make_controller("ctc", irb, dt=1e-3, Kp=x),
-    "mass-factor": lambda irb, x: __import__("soarobot.scenario").scenario.model_with_mass_factor(irb, x),
+    "mass-factor": lambda irb, x: __import__("soarobot.simulation.scenario").simulation.scenario.model_with_mass_factor(irb, x),
 }
 NAMES = {"forward_kinematics": "q", "link_velocities": "qd", "operators": "q", "controller-gain": "Kp",
          "mass-factor": "mass_factor"}
@@ -259,7 +259,7 @@ def test_view_on_a_display_that_cannot_be_opened_exits_2(tmp_path, monkeypatch, 
 
 def test_a_negative_seed_is_refused_through_the_api():
     """The command line refuses --seed -1; run_scenario (a Scenario) does too, in our words, not numpy's."""
-    from soarobot.scenario import run_scenario
+    from soarobot.simulation.scenario import run_scenario
 
     with pytest.raises(so.SoarobotError, match="seed must be a whole number ≥ 0"):
         run_scenario("ctc", "joint-sine", 1.0, 0.2, seed=-1)

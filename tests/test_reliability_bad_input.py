@@ -14,15 +14,16 @@ import numpy as np
 import pytest
 
 import soarobot as so
+import soarobot.model.chain  # noqa: F401 (for so.model.chain)
 from helpers import erd_path
 from soarobot.cli import main
 from soarobot.control import check_loop, loop_poles, make_controller
 from soarobot.plant import SoaPlant
-from soarobot.simulation import simulate
-from soarobot.scenario import make_trajectory, model_with_mass_factor, run_scenario
+from soarobot.simulation.simulator import simulate
+from soarobot.simulation.scenario import make_trajectory, model_with_mass_factor, run_scenario
 from soarobot.study.runner import preflight
 from soarobot.study.scenarios import load_config
-from soarobot.trajectories import JointSine, check_trajectory
+from soarobot.control.trajectories import JointSine, check_trajectory
 from test_core_chain import joint, link
 
 IRB = so.load_irb6620()
@@ -79,7 +80,7 @@ def urdf_file(tmp_path, name: str) -> str:
     path = folder / f"{name}.urdf"
     if text is None:  # sparse: larger than the cap without writing it
         with open(path, "wb") as f:
-            f.truncate(so.chain.MAX_URDF_BYTES + 1)
+            f.truncate(so.model.chain.MAX_URDF_BYTES + 1)
     else:
         path.write_text(text)
     return str(path)

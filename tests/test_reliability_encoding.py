@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import pytest
 
-from soarobot.checks import read_text_file
+from soarobot.foundation.checks import read_text_file
 from soarobot.cli import main
-from soarobot.errors import SoarobotError
+from soarobot.foundation.errors import SoarobotError
 from soarobot.study import load_config
 
 TEXT = '[run]\ncontrollers = ["ctc"]\n[[scenario]]\nname = "a"\ntrajectory = "joint-sine"\nduration = 0.5\n'

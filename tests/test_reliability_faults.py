@@ -9,7 +9,7 @@ import pytest
 
 import soarobot as so
 from soarobot.cli import main
-from soarobot.scenario import run_scenario
+from soarobot.simulation.scenario import run_scenario
 
 NOISY = dict(plant="soa", acceleration="filtered", noise=(1e-5, 1e-3, 0.0), seed=3)
 

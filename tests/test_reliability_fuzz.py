@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 
 import soarobot as so
 from helpers import assert_both_outcomes, random_chain
-from soarobot.export import mjcf_string, mujoco_ready, urdf_string
-from soarobot.mujoco_compat import dense_mass_matrix
+from soarobot.recursions.export import mjcf_string, mujoco_ready, urdf_string
+from soarobot.foundation.mujoco_compat import dense_mass_matrix
 from soarobot.study.runner import preflight
 from soarobot.study.scenarios import DEFAULT_CONFIG, load_config
 
@@ -108,7 +108,7 @@ def load_and_run(tmp_path, text) -> str:
         preflight(config)
     except so.SoarobotError:
         return "refused"
-    from soarobot.scenario import run_scenario
+    from soarobot.simulation.scenario import run_scenario
 
     s = config.scenarios[0]
     r = run_scenario("ctc", s.trajectory, s.mass_factor, 0.01, plant=config.run.get("plant", "mujoco"),

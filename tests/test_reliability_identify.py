@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 
 import soarobot.identification.run as ident_run
-from soarobot import jointcsv
+from soarobot.foundation import jointcsv
 from soarobot.cli import main
-from soarobot.errors import SoarobotError
+from soarobot.foundation.errors import SoarobotError
 from soarobot.identification import data as ident_data
 from soarobot.identification.output import parameter_toml
-from soarobot.robots import chain_from_parameters, load_irb6620
+from soarobot.model.robots import chain_from_parameters, load_irb6620
 
 IRB = load_irb6620()
 N = 3000  # samples at 1 kHz: a quarter (validation) is still enough for the 10 Hz cutoff (200 trimmed at each end)
@@ -127,7 +127,7 @@ def test_a_cutoff_beyond_the_csv_nyquist_is_refused_before_anything(tmp_path, ca
 
 HOLD_LOCK = """
 import sys
-from soarobot import runs
+from soarobot.foundation import runs
 with runs.folder_lock(sys.argv[1]):
     print("locked", flush=True)
     sys.stdin.read()

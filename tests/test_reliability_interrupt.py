@@ -62,7 +62,7 @@ def test_an_interrupt_swallowed_by_a_destructor_still_stops_the_study(tmp_path, 
     """Ctrl-C that lands inside a destructor (numba compiling) is swallowed by Python; the command line has
     recorded it, and the study stops at the next finished run: exit 130, finished runs kept."""
     import soarobot.study.runner as runner
-    from soarobot import runs
+    from soarobot.foundation import runs
 
     toml = tmp_path / "study.toml"
     toml.write_text(CONFIG)

@@ -11,9 +11,9 @@ import json
 import numpy as np
 import pytest
 
-from soarobot.checks import check_file_name, unique_file_names
+from soarobot.foundation.checks import check_file_name, unique_file_names
 from soarobot.cli import main
-from soarobot.errors import SoarobotError
+from soarobot.foundation.errors import SoarobotError
 from soarobot.study import load_config, run_study
 
 
@@ -121,7 +121,7 @@ def test_every_warning_is_one_line(monkeypatch, capsys):
     import warnings
 
     import soarobot.cli.export as command
-    from soarobot.errors import SoarobotWarning
+    from soarobot.foundation.errors import SoarobotWarning
 
     def run(args):
         with np.errstate(all="warn"):

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from soarobot.cli import main
-from soarobot.errors import SoarobotError
-from soarobot.regressors import with_payload
-from soarobot.robots import load_irb6620
+from soarobot.foundation.errors import SoarobotError
+from soarobot.recursions.regressors import with_payload
+from soarobot.model.robots import load_irb6620
 
 
 def test_a_study_payload_that_is_a_table_is_one_line(tmp_path, capsys):
@@ -81,7 +81,7 @@ def test_animate_on_a_config_whose_controller_is_a_list_is_no_internal_error(run
 
 
 def test_a_study_finds_its_robot_file_beside_it_as_a_sweep_does(tmp_path, monkeypatch):
-    from soarobot.robots import irb6620_parameter_path
+    from soarobot.model.robots import irb6620_parameter_path
     from soarobot.study import load_config
 
     folder, elsewhere = tmp_path / "study", tmp_path / "elsewhere"
@@ -98,7 +98,7 @@ def test_a_study_finds_its_robot_file_beside_it_as_a_sweep_does(tmp_path, monkey
 
 
 def test_a_trajectory_table_has_a_size_limit_and_may_start_with_a_byte_order_mark(tmp_path, monkeypatch):
-    import soarobot.trajectories as tr
+    import soarobot.control.trajectories as tr
 
     chain = load_irb6620()
     rows = "".join(f"{t},0,0,0,0,0,0\n" for t in (0.0, 1.0))

@@ -17,13 +17,13 @@ import zipfile
 import numpy as np
 import pytest
 
-from soarobot import runs
+from soarobot.foundation import runs
 from soarobot.cli import main
-from soarobot.errors import SoarobotError
+from soarobot.foundation.errors import SoarobotError
 from soarobot.render.replay import read_record
-from soarobot.robots import irb6620_parameter_path
-from soarobot.simulation import SimulationResult
-from soarobot.scenario import run_scenario
+from soarobot.model.robots import irb6620_parameter_path
+from soarobot.simulation.simulator import SimulationResult
+from soarobot.simulation.scenario import run_scenario
 
 
 
@@ -261,7 +261,7 @@ def test_resume_removes_stale_temporary_files_and_keeps_verified_runs(study, tmp
 # ---------------------------------------------------------------------------------------------------------
 HOLD_LOCK = """
 import sys, time
-from soarobot import runs
+from soarobot.foundation import runs
 with runs.folder_lock(sys.argv[1]):
     print("locked", flush=True)
     sys.stdin.read()

@@ -113,7 +113,7 @@ def test_two_sigints_in_the_figure_phase_end_in_130_without_worker_tracebacks(tm
 
 WORKER_STOPPED_TWICE = """
 import os, signal, sys
-from soarobot.runs import atomic_open
+from soarobot.foundation.runs import atomic_open
 from soarobot.study import runner
 
 real_unlink = os.unlink

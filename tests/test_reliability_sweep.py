@@ -21,7 +21,7 @@ import time
 import pytest
 
 from soarobot.cli import main
-from soarobot.robots import irb6620_parameter_path
+from soarobot.model.robots import irb6620_parameter_path
 from soarobot.sweep import scheduler as dask_link
 
 TINY = """
@@ -95,7 +95,7 @@ def test_local_cluster_is_on_loopback_and_one_ctrl_c_is_one_line(tmp_path):
 # ---------------------------------------------------------------------------------------------------------
 HOLD_LOCK = """
 import sys
-from soarobot import runs
+from soarobot.foundation import runs
 with runs.folder_lock(sys.argv[1]):
     print("locked", flush=True)
     sys.stdin.read()

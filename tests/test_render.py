@@ -10,7 +10,7 @@ import pytest
 
 from soarobot import render
 from soarobot.cli import main
-from soarobot.errors import SoarobotError
+from soarobot.foundation.errors import SoarobotError
 
 
 def missing(reason: str):
@@ -43,7 +43,7 @@ def backend():
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
-    from soarobot.scenario import run_scenario
+    from soarobot.simulation.scenario import run_scenario
 
     out = tmp_path_factory.mktemp("render") / "run"
     # half the tip ellipse with a model 1.5x too heavy: the actual tip leaves the desired path visibly
@@ -98,7 +98,7 @@ def test_frames_show_the_robot_and_both_trails(backend, run_dir):
 def test_changed_model_is_reported(run_dir, tmp_path):
     import shutil
 
-    from soarobot.robots import irb6620_mjcf_path
+    from soarobot.model.robots import irb6620_mjcf_path
 
     copy = tmp_path / "run"
     shutil.copytree(run_dir, copy)
@@ -146,7 +146,7 @@ def test_view_without_display_says_so(run_dir, monkeypatch, capsys):
 
 
 def test_relative_mjcf_is_found_from_another_folder(tmp_path, monkeypatch):
-    from soarobot.robots import irb6620_mjcf_path
+    from soarobot.model.robots import irb6620_mjcf_path
 
     work = tmp_path / "work"
     (work / "model").mkdir(parents=True)

@@ -10,7 +10,7 @@ import pytest
 from test_core_chain import joint, link
 
 import soarobot as so
-from soarobot.export import mjcf_for_chain
+from soarobot.recursions.export import mjcf_for_chain
 from soarobot.render.video import _camera
 
 

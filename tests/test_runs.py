@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import soarobot as so
-from soarobot import runs
+from soarobot.foundation import runs
 from soarobot.cli import main
 
 

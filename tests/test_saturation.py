@@ -11,12 +11,12 @@ import pytest
 from soarobot.cli import EXIT_BAD_INPUT, main
 from soarobot.control import make_controller
 from soarobot.control.base import SATURATION, gradient_step, projected_step
-from soarobot.errors import SoarobotError
-from soarobot.gains import rule_gamma
+from soarobot.foundation.errors import SoarobotError
+from soarobot.control.gains import rule_gamma
 from soarobot.plant import SoaPlant
-from soarobot.simulation import RESULT_ARRAYS, simulate
+from soarobot.simulation.simulator import RESULT_ARRAYS, simulate
 from soarobot.study.summary import saturation_metrics
-from soarobot.trajectories import JointSine
+from soarobot.control.trajectories import JointSine
 
 # the study's joint-sine-fast (scenarios.toml): 1.2 Hz, every joint under 98 % of its Table 6.2 speed
 FAST = JointSine([0.0, 0.3, -0.3, 0.0, 0.6, 0.0], [0.22, 0.2, 0.2, 0.34, 0.27, 0.43], 1.2, 0.0)
@@ -124,7 +124,7 @@ def test_projected_step_keeps_every_clipped_demand_from_rising(rng):
 
 
 def test_the_policy_is_checked_and_said(irb):
-    import soarobot.adaptive  # noqa: F401 - registers the full-vector laws
+    import soarobot.control.adaptive  # noqa: F401 - registers the full-vector laws
 
     with pytest.raises(SoarobotError, match=r"saturation must be one of \['none', 'freeze', 'project'\].*'clamp'"):
         make_controller("act", irb, saturation="clamp")

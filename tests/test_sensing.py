@@ -1,4 +1,4 @@
-"""The realistic plant's sensing chain (soarobot.sensing): encoder step and error bound, the difference filters'
+"""The realistic plant's sensing chain (soarobot.plant.sensing): encoder step and error bound, the difference filters'
 step and frequency responses and group delay against their formulas (scipy.signal)."""
 
 import math
@@ -7,14 +7,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from soarobot.sensing import (
-    group_delay,
-    lowpass_alpha,
-    quantisation_step,
-    quantise,
-    sense,
-    sensing_reset,
-    sensing_state,
+from soarobot.plant.sensing import (
+    group_delay, lowpass_alpha, quantisation_step, quantise, sense, sensing_reset, sensing_state,
 )
 
 DT = 1e-3

@@ -117,7 +117,7 @@ def test_shipped_sweep_quick_draw_columns_come_from_its_runs(path):
     """The sweep file under --quick: its draws, its pre-flight, and one draw (with noise, for the noise sweep)
     run as a batch; the table's per-joint columns METRIC_1 … METRIC_6 hold the joints' values of the same runs
     redone here, by name, and ratio_METRIC is the run's over computed torque's."""
-    from soarobot.scenario import run_scenario
+    from soarobot.simulation.scenario import run_scenario
     from soarobot.sweep import load_sweep
     from soarobot.sweep.execute import run_batch, scenario_kwargs
     from soarobot.sweep.spec import preflight as sweep_preflight

@@ -12,8 +12,8 @@ import pytest
 
 import soarobot as so
 from soarobot.cli import main
-from soarobot.simulation import SimulationResult
-from soarobot.scenario import run_scenario
+from soarobot.simulation.simulator import SimulationResult
+from soarobot.simulation.scenario import run_scenario
 
 FACTORS = (1.5, 2.0, 0.5)
 TUNED_GAMMA = 5e4  # Craig's law, 60 s: see test_craig_with_tuned_gain
@@ -89,7 +89,7 @@ def test_computed_torque_error_obeys_the_documented_gains(irb, sine):
     K_v = 19 or 21 would leave 2.3 %, K_v = 10 33 %."""
     from soarobot.control import make_controller
     from soarobot.plant import MujocoPlant
-    from soarobot.simulation import simulate
+    from soarobot.simulation.simulator import simulate
 
     e0 = 0.05 * np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
     plant = MujocoPlant(irb, so.irb6620_mjcf_path())
@@ -181,7 +181,7 @@ def test_metrics_are_consistent_with_the_record(runs):
     assert np.isclose(m["tip_position_max_mm"], 1e3 * dp.max())
     assert np.allclose(m["mass_error_relative"], (r.phi_hat[-1] - r.true_masses) / r.true_masses)
     assert np.allclose(r.tip[0], so.tip_pose(so.load_irb6620(), r.q[0]))
-    from soarobot.spatial import log3
+    from soarobot.model.spatial import log3
 
     angles = [np.linalg.norm(log3(Rd @ R.T)) for Rd, R in zip(r.tip_des[:, :3, :3], r.tip[:, :3, :3])]
     assert np.isclose(m["tip_orientation_max_rad"], max(angles), rtol=1e-9) and max(angles) > 1e-3
@@ -224,7 +224,7 @@ def test_simulate_command(tmp_path, capsys):
     assert "already holds a run" in capsys.readouterr().err
     assert main(["--quiet", *argv, "--force", "--plant", "soa"]) == 0
     assert capsys.readouterr().err == ""
-    from soarobot.warmup import announce
+    from soarobot.foundation.warmup import announce
 
     announce("a loop compiles")  # what a first compile of a loop prints: silent after a quiet run, loud before it
     assert capsys.readouterr().err == ""
@@ -235,7 +235,7 @@ def test_simulate_command(tmp_path, capsys):
 
 def test_run_label_names_a_robot_file_and_per_link_factors():
     """The title of a run's figure and video: a robot file by its name, one mass factor or one per link."""
-    from soarobot.plots import run_label
+    from soarobot.foundation.plots import run_label
 
     assert run_label({"robot": "/some/where/panda.urdf", "controller_name": "act", "trajectory_name": "ellipse",
                       "mass_factor": [1.3, 0.7, 1.0]}) == "panda.urdf, act, ellipse, model masses x(1.3, 0.7, 1)"
@@ -247,10 +247,10 @@ def test_a_trajectory_sampled_before_is_reused_and_each_result_owns_its_arrays(i
     """simulate keeps a run's desired samples and tip poses by everything they depend on: the next run of the same
     trajectory gets the same numbers as a fresh sample, in arrays of its own; another robot, duration or check, a
     subclass, or a trajectory the robot refuses is not served from them."""
-    from soarobot import simulation as sim
+    from soarobot.simulation import simulator as sim
     from soarobot.control import make_controller
     from soarobot.plant import SoaPlant
-    from soarobot.trajectories import JointSine
+    from soarobot.control.trajectories import JointSine
 
     sim._DESIRED.clear()
     a = sim.simulate(make_controller("ctc", irb), sine, SoaPlant(irb), 0.5)

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from soarobot.errors import SoarobotError
+from soarobot.foundation.errors import SoarobotError
 from soarobot.study.runner import _job_spec, figure_names, job_scenario
 from soarobot.study.scenarios import load_config
 from soarobot.study.summary import mean_interval, seed_spreads
@@ -73,9 +73,9 @@ def test_seed_spreads_summarise_every_ratio():
 
 
 def test_friction_unknown_scales_the_wrist_friction_so_every_joint_moves():
-    from soarobot.robots import load_robot
+    from soarobot.model.robots import load_robot
     from soarobot.study.uncertain import true_robot
-    from soarobot.uncertainty import assumed_friction
+    from soarobot.plant.uncertainty import assumed_friction
 
     s = load_config(only=["friction-unknown"]).scenarios[0]
     robot = true_robot(load_robot("irb6620"), s.truth)

@@ -12,10 +12,10 @@ import pytest
 from soarobot import SoarobotError
 from soarobot.cli import main
 from soarobot.control import make_controller
-from soarobot.robots import load_robot
-from soarobot.scenario import make_trajectory, model_with_mass_factor
+from soarobot.model.robots import load_robot
+from soarobot.simulation.scenario import make_trajectory, model_with_mass_factor
 from soarobot.study import DEFAULT_CONFIG, load_config
-from soarobot.gains import rule_gamma
+from soarobot.control.gains import rule_gamma
 
 THESIS = ("6.6.2", "6.6.3", "6.6.4", "6.7.2", "6.7.3")  # the thesis's scenarios with a wrong model
 

@@ -126,9 +126,9 @@ def test_payload_unknown_figures_and_resume(payload_unknown):
 def test_payload_masses_figure_scores_the_bare_links(payload_unknown):
     """masses.png compares the link-mass estimates with the bare links, as the summary's tables do: the plant's
     tip body also carries the 150 kg payload, which is no link's mass."""
-    from soarobot.simulation import SimulationResult
+    from soarobot.simulation.simulator import SimulationResult
     from soarobot.study import figures
-    from soarobot.uncertainty import payload_parameters
+    from soarobot.plant.uncertainty import payload_parameters
 
     out, _ = payload_unknown
     s = load_config(quick=True, only=["payload-unknown"]).scenarios[0]

@@ -238,7 +238,7 @@ def test_bad_sweep_file_is_refused_in_one_line_before_any_run(tmp_path, capsys, 
 
 
 def test_diverged_and_failed_runs_are_rows(tmp_path, monkeypatch):
-    import soarobot.scenario as simulation
+    import soarobot.simulation.scenario as simulation
     from soarobot.plant import PlantDiverged
 
     real = simulation.run_scenario

@@ -10,6 +10,7 @@ import pinocchio as pin
 import pytest
 
 import soarobot as so
+import soarobot.model.spatial  # noqa: F401 (for so.model.spatial)
 from helpers import ERD_ARMS, erd_arm, pin_model, pin_q, random_state, rel_err
 
 TOL = 1e-12
@@ -24,7 +25,7 @@ def pinocchio_fext(model, data, qp, fid, f_tip):
     n_j = n_env + np.cross(p_t - oMj.translation, f_env)  # the moment moved from the tip to the joint origin
     local = np.concatenate([oMj.rotation.T @ n_j, oMj.rotation.T @ f_env])
     fext = [pin.Force.Zero() for _ in range(model.njoints)]
-    fext[j] = pin.Force(so.spatial.to_pinocchio_order(local))
+    fext[j] = pin.Force(so.model.spatial.to_pinocchio_order(local))
     return fext
 
 
@@ -76,7 +77,7 @@ def test_forward_dynamics_inverts_inverse_dynamics_with_the_same_tip_force():
 
 
 def test_regressors_with_tip_force_add_up_to_inverse_dynamics():
-    from soarobot.regressors import parameter_vector, regressor
+    from soarobot.recursions.regressors import parameter_vector, regressor
     chain = so.load_irb6620()
     rng = np.random.default_rng(3)
     q, v, a = random_state(chain, rng)

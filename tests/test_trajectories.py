@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import soarobot as so
-from soarobot.trajectories import JointSine, Quintic, TipEllipse, _hermite5, check_trajectory
+from soarobot.control.trajectories import JointSine, Quintic, TipEllipse, _hermite5, check_trajectory
 
 Q0 = [0.0, 0.3, -0.3, 0.0, 0.6, 0.0]
 
@@ -101,7 +101,7 @@ def test_check_accepts_the_reference_sine_and_refuses_range_and_speed(irb):
 def test_the_runs_checked_samples_are_its_samples_and_checked_to_the_end(irb, ellipse):
     """checked_samples gives the run's samples as sample() does and refuses what check_trajectory refuses,
     with the same message, down to the last point t = N·dt, which the run does not sample."""
-    from soarobot.trajectories import checked_samples
+    from soarobot.control.trajectories import checked_samples
 
     t = np.arange(2000) * 1e-3
     for ok in (JointSine(Q0, [0.5, 0.4, 0.4, 0.8, 0.6, 1.0], 0.25), ellipse):
@@ -137,7 +137,7 @@ def test_ellipse_refuses_singular_and_unreachable_paths(irb):
 
 
 def test_an_ellipse_solved_again_is_the_same_grid_and_another_robot_or_path_is_solved_anew(irb):
-    from soarobot import trajectories as T
+    from soarobot.control import trajectories as T
 
     T._GRIDS.clear()
     first = TipEllipse(irb, Q0, [0.3, 0.2], period=4.0, duration=2.0)
@@ -163,8 +163,8 @@ def test_an_ellipse_solved_again_is_the_same_grid_and_another_robot_or_path_is_s
 # ---------------------------------------------------------------------------------------------------------
 from helpers import ERD_ARMS, erd_path  # noqa: E402
 
-from soarobot.scenario import SINE_DEFAULTS, make_trajectory  # noqa: E402
-from soarobot.trajectories import TableTrajectory, home_pose, pose_quality  # noqa: E402
+from soarobot.simulation.scenario import SINE_DEFAULTS, make_trajectory  # noqa: E402
+from soarobot.control.trajectories import TableTrajectory, home_pose, pose_quality  # noqa: E402
 
 
 @pytest.fixture(scope="module")

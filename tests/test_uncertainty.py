@@ -1,5 +1,5 @@
 """Issue 16: the uncertain plant (payload, friction, per-parameter perturbation) and the consistent full-vector
-Slotine–Li law (soarobot.uncertainty, soarobot.adaptive)."""
+Slotine–Li law (soarobot.plant.uncertainty, soarobot.control.adaptive)."""
 
 import warnings
 
@@ -7,16 +7,16 @@ import numpy as np
 import pytest
 
 import soarobot as so
-from soarobot.adaptive import ConsistentSlotineLi, consistency_margins, parameter_set, rule_gamma
-from soarobot.dynamics import inverse_dynamics
-from soarobot.errors import SoarobotError
-from soarobot.export import mjcf_for_chain
+from soarobot.control.adaptive import ConsistentSlotineLi, consistency_margins, parameter_set, rule_gamma
+from soarobot.recursions.dynamics import inverse_dynamics
+from soarobot.foundation.errors import SoarobotError
+from soarobot.recursions.export import mjcf_for_chain
 from soarobot.plant import MujocoPlant, SoaPlant
-from soarobot.regressors import parameter_vector, pseudo_inertia, regressor, with_payload
-from soarobot.simulation import simulate
-from soarobot.scenario import make_trajectory
+from soarobot.recursions.regressors import parameter_vector, pseudo_inertia, regressor, with_payload
+from soarobot.simulation.simulator import simulate
+from soarobot.simulation.scenario import make_trajectory
 from soarobot.plant import PayloadPlant
-from soarobot.uncertainty import payload_parameters, perturb_inertial, with_friction
+from soarobot.plant.uncertainty import payload_parameters, perturb_inertial, with_friction
 
 
 @pytest.fixture(scope="module")
@@ -119,9 +119,9 @@ def rated_payload_runs(irb, tmp_path_factory):
     """20 s of the joint sinusoid on the MuJoCo IRB 6620 carrying the rated 150 kg, unknown to every controller;
     gains by adaptive.rated_load_gains; error = rms over the second half (after the estimates settle)."""
     from soarobot.control import make_controller
-    from soarobot.gains import rule_gamma as mass_rule
+    from soarobot.control.gains import rule_gamma as mass_rule
 
-    from soarobot.adaptive import rated_load_gains
+    from soarobot.control.adaptive import rated_load_gains
 
     D, T = 20.0, 0.1
     traj = make_trajectory("joint-sine", irb, D)
@@ -163,7 +163,7 @@ def test_craig_on_the_full_regressor_beats_computed_torque_under_cad_uncertainty
     """10 s on the SOA plant (5 ms period, noisy q and q̇), links perturbed by ±30 % per parameter. Measured when
     built: Craig on the inertial set / computed torque = 0.048 (5.13e-3 vs 1.07e-1 rad over the second half);
     the test asks for ≤ 0.1, with every estimate consistent after every period."""
-    from soarobot.adaptive import ConsistentCraig
+    from soarobot.control.adaptive import ConsistentCraig
     from soarobot.control import make_controller
 
     D, dt = 10.0, 0.005

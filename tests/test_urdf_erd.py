@@ -14,9 +14,9 @@ import pytest
 from helpers import erd_dir, erd_path, rel_err
 
 import soarobot as so
-from soarobot.chain import build_chain, merge_fixed_links, parse_urdf, select_path
-from soarobot.export import mjcf_string, mujoco_ready
-from soarobot.mujoco_compat import dense_mass_matrix
+from soarobot.model.chain import build_chain, merge_fixed_links, parse_urdf, select_path
+from soarobot.recursions.export import mjcf_string, mujoco_ready
+from soarobot.foundation.mujoco_compat import dense_mass_matrix
 
 STATES = 2  # per path: a few random states, one Pinocchio model per file
 # Paths that cannot be checked, per file: (reason, number of paths). "*" marks a file refused as a whole.

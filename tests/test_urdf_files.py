@@ -9,9 +9,9 @@ import pytest
 from test_core_chain import joint, link, write
 
 import soarobot as so
-from soarobot.chain import MAX_DEPTH, MAX_LINKS, MAX_URDF_BYTES
+from soarobot.model.chain import MAX_DEPTH, MAX_LINKS, MAX_URDF_BYTES
 from soarobot.cli import main
-from soarobot.export import mjcf_string
+from soarobot.recursions.export import mjcf_string
 
 ARM = '<link name="base"/>' + link("a") + link("b") + joint("j1", "base", "a") + joint("j2", "a", "b", axis="1 0 0")
 ENTITY = '<?xml version="1.0"?><!DOCTYPE robot [<!ENTITY x "evil">]><robot name="&x;">' + ARM + "</robot>"
@@ -127,7 +127,7 @@ def test_robot_names_never_become_paths(tmp_path, monkeypatch, capsys, name):
     robot name with slashes writes nothing anywhere."""
     import tempfile
 
-    from soarobot.bench import pinocchio_model
+    from soarobot.bench.suite import pinocchio_model
 
     work, private_tmp = tmp_path / "cwd", tmp_path / "tmp"
     work.mkdir()

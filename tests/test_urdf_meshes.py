@@ -15,8 +15,8 @@ from test_export_adjust_meshes import stl as _stl
 from test_urdf_public_quirks import urdf, with_mesh
 
 import soarobot as so
-from soarobot.export import mjcf_for_chain
-from soarobot.meshes import MAX_INFLATED_BYTES, MAX_MESH_BYTES
+from soarobot.recursions.export import mjcf_for_chain
+from soarobot.model.meshes import MAX_INFLATED_BYTES, MAX_MESH_BYTES
 
 
 def stl(path):
@@ -80,7 +80,7 @@ def test_nothing_outside_the_roots_is_opened(tmp_path):
     path = urdf(pkg / "urdf" / "arm.urdf", body)
     out = tmp_path / "out"
     out.mkdir()
-    script = ("import warnings, soarobot as so; from soarobot.export import mjcf_for_chain; "
+    script = ("import warnings, soarobot as so; from soarobot.recursions.export import mjcf_for_chain; "
               "warnings.simplefilter('ignore'); "
               f"mjcf_for_chain(so.SerialChain.from_urdf({path!r}), {str(out)!r})")
     log = tmp_path / "trace"

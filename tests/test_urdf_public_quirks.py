@@ -12,7 +12,7 @@ from test_core_chain import joint, link
 from test_export_adjust_meshes import stl
 
 import soarobot as so
-from soarobot.export import mjcf_for_chain
+from soarobot.recursions.export import mjcf_for_chain
 
 ARM = '<link name="base"/>' + link("a") + link("b") + joint("j1", "base", "a") + joint("j2", "a", "b", axis="1 0 0")
 
@@ -153,7 +153,7 @@ def test_collada_meshes_are_scaled_by_their_unit(tmp_path, unit, size):
 
 def test_inspect_names_a_damping_time_constant_near_the_control_period(tmp_path):
     # pybullet_data's iiwa: damping 0.5 N·m·s/rad on a wrist of about 1e-3 kg·m², a 2 ms time constant
-    from soarobot.model_report import damping_time_constant, describe
+    from soarobot.recursions.model_report import damping_time_constant, describe
 
     light = link("b", m=0.05, ixx=1e-4, iyy=1e-4, izz=1e-4).replace('ixy="0.01" ixz="-0.02"', 'ixy="0" ixz="0"') \
         .replace('iyz="0.015"', 'iyz="0"')

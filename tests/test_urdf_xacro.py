@@ -80,7 +80,7 @@ def test_a_real_xacro_robosuite_panda():
 
 @pytest.mark.parametrize("name", ["big.urdf.xacro", "big.toml"])
 def test_model_files_have_a_size_limit(tmp_path, name):
-    from soarobot.chain import MAX_URDF_BYTES
+    from soarobot.model.chain import MAX_URDF_BYTES
 
     path = tmp_path / name
     with open(path, "wb") as f:

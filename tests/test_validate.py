@@ -9,9 +9,10 @@ import pytest
 from helpers import ERD_ARMS, erd_path
 
 import soarobot as so
+import soarobot.model.spatial  # noqa: F401 (for so.model.spatial)
 from soarobot.cli import main
-from soarobot.export import write_mjcf
-from soarobot.validate import ENGINES, QUANTITIES, TOLERANCE, validate
+from soarobot.recursions.export import write_mjcf
+from soarobot.recursions.validate import ENGINES, QUANTITIES, TOLERANCE, validate
 
 ARMS = [a for a in ERD_ARMS if a[0] in ("ur5", "panda", "kinova", "z1")]
 
@@ -98,7 +99,7 @@ def test_rotated_inertial_survives_urdf_to_mjcf(tmp_path):
     urdf = tmp_path / "rotated.urdf"
     urdf.write_text(ROTATED_URDF)
     chain = so.SerialChain.from_urdf(urdf)
-    Rz = so.spatial.rpy_to_matrix([0.3, -0.4, np.pi / 2])
+    Rz = so.model.spatial.rpy_to_matrix([0.3, -0.4, np.pi / 2])
     expected = Rz @ np.diag([1.0, 2.0, 2.5]) @ Rz.T
     assert np.allclose(chain.inertias[0], expected, atol=1e-15)
     assert np.abs(expected - np.diag([1.0, 2.0, 2.5])).max() > 0.5  # the rotation matters (the #3559 case)

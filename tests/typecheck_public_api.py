@@ -6,16 +6,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from soarobot.chain import SerialChain
+from soarobot.model.chain import SerialChain
 from soarobot.control import Controller, make_controller
-from soarobot.dynamics import forward_dynamics, inverse_dynamics, mass_matrix
-from soarobot.ik import inverse_kinematics
-from soarobot.kinematics import jacobian, tip_pose
+from soarobot.recursions.dynamics import forward_dynamics, inverse_dynamics, mass_matrix
+from soarobot.recursions.ik import inverse_kinematics
+from soarobot.recursions.kinematics import jacobian, tip_pose
 from soarobot.plant import MujocoPlant
-from soarobot.robots import irb6620_mjcf_path, load_robot
-from soarobot.scenario import Scenario, run_scenario
-from soarobot.simulation import SimulationResult, simulate
-from soarobot.trajectories import JointSine
+from soarobot.model.robots import irb6620_mjcf_path, load_robot
+from soarobot.simulation.scenario import Scenario, run_scenario
+from soarobot.simulation.simulator import SimulationResult, simulate
+from soarobot.control.trajectories import JointSine
 
 
 def uses() -> None:

@@ -9,20 +9,20 @@ from importlib import import_module as _import_module
 # `import soarobot.cli` -- every `soarobot` command line -- does not load numba, Pinocchio or MuJoCo before
 # it knows which command runs.
 _EXPORTS = {
-    "chain": ("SerialChain", "check_link_inertia"),
-    "dynamics": ("GRAVITY", "Operators", "bias_forces", "coriolis_matrix", "forward_dynamics", "gravity_torques",
+    "model.chain": ("SerialChain", "check_link_inertia"),
+    "recursions.dynamics": ("GRAVITY", "Operators", "bias_forces", "coriolis_matrix", "forward_dynamics", "gravity_torques",
                  "inverse_dynamics", "kinetic_energy", "mass_matrix", "mass_regressor", "operators",
                  "tip_acceleration", "tip_force_torques", "inverse_dynamics_batch", "mass_matrix_batch", "forward_dynamics_batch"),
-    "errors": ("SoarobotError", "SoarobotWarning"),
-    "kinematics": ("Kinematics", "forward_kinematics", "jacobian", "link_velocities", "tip_pose"),
-    "ik": ("damped_pinv", "inverse_kinematics", "velocity_ik"),
-    "robots": ("chain_from_parameters", "irb6620_mjcf_path", "irb6620_parameter_path", "irb6620_scene_path",
+    "foundation.errors": ("SoarobotError", "SoarobotWarning"),
+    "recursions.kinematics": ("Kinematics", "forward_kinematics", "jacobian", "link_velocities", "tip_pose"),
+    "recursions.ik": ("damped_pinv", "inverse_kinematics", "velocity_ik"),
+    "model.robots": ("chain_from_parameters", "irb6620_mjcf_path", "irb6620_parameter_path", "irb6620_scene_path",
                "irb6620_urdf_path", "load_irb6620", "load_robot"),
-    "trajectories": ("JointSine", "Quintic", "TipEllipse", "TableTrajectory", "check_trajectory"),
+    "control.trajectories": ("JointSine", "Quintic", "TipEllipse", "TableTrajectory", "check_trajectory"),
     "control": ("ComputedTorque", "AdaptiveComputedTorque", "SlotineLi", "PDGravity", "Passivity", "make_controller"),
     "plant": ("MujocoPlant", "SoaPlant", "PlantDiverged"),
-    "simulation": ("simulate", "SimulationResult"),
-    "scenario": ("run_scenario", "Scenario"),
+    "simulation.simulator": ("simulate", "SimulationResult"),
+    "simulation.scenario": ("run_scenario", "Scenario"),
 }
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 

@@ -1,11 +1,11 @@
 """The soarobot command line: one sub-command per job, each a module of this package that is a thin layer
-over a library function (``cli/export.py`` over :mod:`soarobot.export`, …). This module holds the table of
+over a library function (``cli/export.py`` over :mod:`soarobot.recursions.export`, …). This module holds the table of
 commands, the argument parser and what every command shares: one-line errors, exit codes, Ctrl-C.
 
 Exit codes: 0 success, 1 a check or run failed (validation above tolerance, divergence, an internal
 error), 2 bad input (usage, files, configuration, no GL backend), 130 interrupted. Errors are one line on
 stderr, usage errors too (the full usage is in --help); ``--debug`` shows the traceback instead. Warnings
-(:class:`soarobot.errors.SoarobotWarning`: an unstable loop, saturated torques) are one line each, even
+(:class:`soarobot.foundation.errors.SoarobotWarning`: an unstable loop, saturated torques) are one line each, even
 with --quiet.
 """
 
@@ -16,7 +16,7 @@ import os
 import sys
 import warnings
 
-from ..errors import SoarobotError, SoarobotWarning, one_line
+from ..foundation.errors import SoarobotError, SoarobotWarning, one_line
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -130,8 +130,9 @@ def main(argv=None) -> int:
     if not args.command:
         parser.print_help()
         return EXIT_BAD_INPUT
-    from ..runs import (clear_interrupt, ignore_interrupts, install_interrupt_handlers, interrupted,
-                       restore_interrupt_handlers)
+    from ..foundation.runs import (
+        clear_interrupt, ignore_interrupts, install_interrupt_handlers, interrupted, restore_interrupt_handlers,
+    )
 
     previous = install_interrupt_handlers()  # Ctrl-C and SIGTERM alike
     restore_mujoco = _route_mujoco_warnings(args.command, args.quiet) if args.command in STEPS_MUJOCO else None
@@ -218,7 +219,7 @@ def progress_printer(label: str, quiet: bool = False):
     time, or nothing when ``quiet``."""
     import time
 
-    from ..runs import raise_if_interrupted
+    from ..foundation.runs import raise_if_interrupted
 
     start = time.perf_counter()
 

@@ -1,11 +1,11 @@
-"""`soarobot bench`: SOA timed against Pinocchio, over :func:`soarobot.bench.run_all`."""
+"""`soarobot bench`: SOA timed against Pinocchio, over :func:`soarobot.bench.suite.run_all`."""
 
 from __future__ import annotations
 
 import json
 import sys
 
-from ..errors import SoarobotError
+from ..foundation.errors import SoarobotError
 
 EXAMPLES = """examples:
   soarobot bench --quick                       # about 10 s
@@ -28,19 +28,19 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from ..bench import print_report, plot, run_all
+    from ..bench.suite import print_report, plot, run_all
 
     if args.batch is not None and args.batch < 1:
         raise SoarobotError(f"--batch must be ≥ 1, got {args.batch}")
     progress = None if args.quiet else (lambda msg: print(f"bench: {msg} …", file=sys.stderr, flush=True))
-    from ..warmup import announce_compilation, compile_laws_together
+    from ..foundation.warmup import announce_compilation, compile_laws_together
 
     if not args.quiet:
         announce_compilation("bench")
     with compile_laws_together():  # bench runs three laws on both plants: one compiled loop for all
         r = run_all(args.robot, args.quick, args.batch, progress)
     if args.output:
-        from ..runs import write_atomic
+        from ..foundation.runs import write_atomic
 
         write_atomic(args.output, json.dumps(r, indent=1) + "\n")
     if args.plot:

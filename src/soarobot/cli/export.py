@@ -1,12 +1,12 @@
 """`soarobot export`: a robot written as URDF and MJCF (robot file + scene, meshes) from one chain, over
-:func:`soarobot.export.mjcf_files`, :func:`soarobot.export.urdf_string` and :func:`soarobot.export.write_files`."""
+:func:`soarobot.recursions.export.mjcf_files`, :func:`soarobot.recursions.export.urdf_string` and :func:`soarobot.recursions.export.write_files`."""
 
 from __future__ import annotations
 
 import contextlib
 import os
 
-from ..errors import SoarobotError
+from ..foundation.errors import SoarobotError
 
 EXAMPLES = """examples:
   soarobot export --robot irb6620 --urdf irb6620.urdf --mjcf irb6620.xml   # also writes scene.xml
@@ -36,7 +36,7 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from ..export import mjcf_files, urdf_string, write_files
+    from ..recursions.export import mjcf_files, urdf_string, write_files
     from .robot_args import load_from_args
 
     if args.urdf is None and args.mjcf is None:

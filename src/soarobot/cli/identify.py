@@ -38,7 +38,7 @@ def add_arguments(p) -> None:
                    help="then track on the measured robot with the CAD model, the identified model and the identified "
                         "model with its friction fed forward, under computed torque and Slotine-Li (comparison.json)")
     p.add_argument("--plant-preset", choices=["ideal", "industrial"], default=None,
-                   help="measure as a robot's controller would, on this realistic plant (soarobot.realistic): q from "
+                   help="measure as a robot's controller would, on this realistic plant (soarobot.plant.realistic): q from "
                         "its sensing chain, τ from the drives' currents; the drives' inertia is identified too")
     p.add_argument("--torque-constant-error", type=float, default=0.0, metavar="E",
                    help="with --plant-preset: each drive's torque constant off by a seeded factor in [1-E, 1+E] (0)")
@@ -49,8 +49,8 @@ def run(args) -> int:
     import os
 
     from ..identification.run import check_options, run_identification
-    from ..robots import load_robot
-    from ..runs import LOCK, folder_lock
+    from ..model.robots import load_robot
+    from ..foundation.runs import LOCK, folder_lock
 
     check_options(seed=args.seed, noise=args.noise, torque_noise=args.torque_noise, periods=args.periods,
                   cutoff=args.cutoff)
@@ -79,8 +79,8 @@ def run(args) -> int:
 def _check_out(out: str) -> None:
     import os
 
-    from ..errors import SoarobotError
-    from ..runs import LOCK
+    from ..foundation.errors import SoarobotError
+    from ..foundation.runs import LOCK
 
     if os.path.exists(out) and not os.path.isdir(out):
         raise SoarobotError(f"output {out} exists and is not a folder")

@@ -1,5 +1,5 @@
 """`soarobot inspect`: a robot file (URDF, xacro, MJCF) as soarobot reads it, over
-:func:`soarobot.model_report.describe`."""
+:func:`soarobot.recursions.model_report.describe`."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from ..model_report import describe, load_with_warnings
+    from ..recursions.model_report import describe, load_with_warnings
     from .robot_args import robot_options
 
     chain, seen = load_with_warnings(args.path, args.tip_link, strict=args.strict, **robot_options(args))

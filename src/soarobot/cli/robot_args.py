@@ -1,6 +1,6 @@
 """The robot options every command that reads a robot shares: ``--robot`` (or a positional path), ``--tip-link``,
 ``--xacro-arg NAME:=VALUE``, ``--package-path DIR`` and ``--lenient``, and loading the robot they name
-(:func:`soarobot.robots.load_robot`)."""
+(:func:`soarobot.model.robots.load_robot`)."""
 
 from __future__ import annotations
 
@@ -40,7 +40,7 @@ def robot_spec(args) -> str:
 
 
 def robot_options(args) -> dict:
-    """The options of :func:`soarobot.robots.load_robot` the command line set (none of them by default)."""
+    """The options of :func:`soarobot.model.robots.load_robot` the command line set (none of them by default)."""
     out = {}
     if args.lenient:
         out["lenient"] = True
@@ -54,6 +54,6 @@ def robot_options(args) -> dict:
 def load_from_args(args, xacro_out=None):
     """The chain the robot options name; a .xacro robot is expanded into ``xacro_out`` (default: a private
     temporary folder)."""
-    from ..robots import load_robot
+    from ..model.robots import load_robot
 
     return load_robot(robot_spec(args), args.tip_link, xacro_out=xacro_out, **robot_options(args))

@@ -1,5 +1,5 @@
 """`soarobot simulate`: one closed-loop scenario saved as a run folder, over
-:func:`soarobot.scenario.run_scenario` and :meth:`soarobot.simulation.SimulationResult.save`."""
+:func:`soarobot.simulation.scenario.run_scenario` and :meth:`soarobot.simulation.simulator.SimulationResult.save`."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ import contextlib
 import os
 import sys
 
-from ..errors import SoarobotError
+from ..foundation.errors import SoarobotError
 from ..control.base import SATURATION
-from ..simulation import LOOPS
-from ..scenario import CONTROLLERS, PLANTS, TRAJECTORIES
+from ..simulation.simulator import LOOPS
+from ..simulation.scenario import CONTROLLERS, PLANTS, TRAJECTORIES
 
 EXAMPLES = """examples:
   soarobot simulate --controller ctc --trajectory joint-sine --mass-factor 2 --out runs/ctc-x2
@@ -99,6 +99,12 @@ def add_arguments(p) -> None:
     p.add_argument("--loop", choices=list(LOOPS), default="auto",
                    help="run the control periods in compiled code (the built-in controllers and plants) or in "
                         "Python; both give the same record (default: auto, compiled when possible)")
+    _trajectory_arguments(p)
+    _controller_arguments(p)
+
+
+def _trajectory_arguments(p) -> None:
+    """The trajectory's parameters (a group of their own in --help)."""
     t = p.add_argument_group(
         "trajectory parameters (one number for every joint or one per joint; poses one per joint; defaults: the "
         "IRB 6620's thesis numbers, for another robot derived from its joint ranges, speed limits and reach)")
@@ -127,6 +133,10 @@ def add_arguments(p) -> None:
                    help="csv: time (s) and one position per joint on each row, interpolated by a C² cubic spline")
     t.add_argument("--boundary", choices=["rest", "natural"],
                    help="csv: the spline starts and ends at rest (default) or with zero acceleration")
+
+
+def _controller_arguments(p) -> None:
+    """The controllers' gains and policies (a group of their own in --help)."""
     g = p.add_argument_group("controller parameters (defaults as documented per controller)")
     g.add_argument("--kp", type=float, help="ctc/act: K_p (default 100); pdg: K_p in N·m/rad")
     g.add_argument("--kv", type=float, help="ctc/act: K_v (default 20); pdg: K_d in N·m·s/rad")
@@ -213,8 +223,8 @@ def _trajectory_params(args) -> dict:
 
 
 def scenario_from_args(args, model_dir=None):
-    """The :class:`soarobot.scenario.Scenario` that ``soarobot simulate``'s options describe."""
-    from ..scenario import Scenario
+    """The :class:`soarobot.simulation.scenario.Scenario` that ``soarobot simulate``'s options describe."""
+    from ..simulation.scenario import Scenario
 
     from .robot_args import robot_options
 
@@ -231,7 +241,7 @@ def scenario_from_args(args, model_dir=None):
 
 
 def _plant_set(items) -> dict:
-    """--plant-set PART=VALUE options as a dict (the values read by soarobot.realistic.plant_parts)."""
+    """--plant-set PART=VALUE options as a dict (the values read by soarobot.plant.realistic.plant_parts)."""
     out = {}
     for item in items:
         key, eq, value = item.partition("=")
@@ -242,7 +252,7 @@ def _plant_set(items) -> dict:
 
 
 def run(args) -> int:
-    from ..runs import check_run_dir, new_run_dir
+    from ..foundation.runs import check_run_dir, new_run_dir
 
     if args.out is not None:
         check_run_dir(args.out, args.force)  # refuse before the work, not after it
@@ -250,7 +260,7 @@ def run(args) -> int:
     else:
         out = new_run_dir(f"simulate-{args.controller}-{args.trajectory}")  # made now: no other run can take it
     try:
-        from ..robots import expand_xacro, robot_kind
+        from ..model.robots import expand_xacro, robot_kind
 
         kind = robot_kind(args.robot)
         if kind == "xacro":  # the expanded URDF is kept in the run folder, and the run names it
@@ -291,9 +301,9 @@ def _removed_unless_saved(out, model_dir):
 
 def _run(args, scenario, out, force: bool) -> int:
     """Run ``scenario`` and save it into ``out``, printing what soarobot simulate prints."""
-    from ..plant import PlantDiverged
-    from ..scenario import run_scenario
-    from ..warmup import announce_compilation, listen
+    from ..plant.base import PlantDiverged
+    from ..simulation.scenario import run_scenario
+    from ..foundation.warmup import announce_compilation, listen
     from . import progress_printer
 
     quiet = getattr(args, "quiet", False)

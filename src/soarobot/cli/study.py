@@ -4,7 +4,7 @@ payload, per-parameter inertias, friction); ``--group all`` both; ``--only NAME 
 
 from __future__ import annotations
 
-from ..errors import SoarobotError
+from ..foundation.errors import SoarobotError
 
 EXAMPLES = """examples:
   soarobot study                              # all of chapter 6 (group thesis), into study-<date-time>/
@@ -49,11 +49,11 @@ def run(args) -> int:
     if only and args.group:
         raise SoarobotError("--only selects scenarios by name from every group; leave out --group")
     config = load_config(args.config, quick=args.quick, only=only, group=args.group or "thesis")
-    from ..warmup import announce_compilation, compile_laws_together
+    from ..foundation.warmup import announce_compilation, compile_laws_together
 
     if not args.quiet:
         announce_compilation("study")
-    from ..scenario import loop_compiled_beside  # after the announcement: it loads numba
+    from ..simulation.scenario import loop_compiled_beside  # after the announcement: it loads numba
     compiled = any(not runner._uncertain(s) for s in config.scenarios)  # the uncertainty runs are Python loops
     # the study runs several laws: one compiled loop for all, not one each, compiled beside the pre-flight check
     with compile_laws_together(), loop_compiled_beside(config.run.get("plant", "mujoco") if compiled else None):

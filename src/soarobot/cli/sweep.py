@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..errors import SoarobotError
+from ..foundation.errors import SoarobotError
 
 MAX_WORKERS_PER_CORE = 4  # more worker processes than this only share the cores and the memory
 

@@ -1,4 +1,4 @@
-"""`soarobot validate`: SOA against Pinocchio and MuJoCo, over :func:`soarobot.validate.validate`."""
+"""`soarobot validate`: SOA against Pinocchio and MuJoCo, over :func:`soarobot.recursions.validate.validate`."""
 
 from __future__ import annotations
 
@@ -22,8 +22,8 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     import json
 
-    from ..validate import validate
-    from ..robots import irb6620_mjcf_path, irb6620_urdf_path
+    from ..recursions.validate import validate
+    from ..model.robots import irb6620_mjcf_path, irb6620_urdf_path
     from .robot_args import load_from_args
 
     chain = load_from_args(args)
@@ -33,7 +33,7 @@ def run(args) -> int:
     elif chain.source.endswith(".urdf"):
         urdf = chain.source  # or, if Pinocchio cannot read it, the chain written as URDF
     if not args.quiet:
-        from ..warmup import announce_compilation
+        from ..foundation.warmup import announce_compilation
 
         announce_compilation("validate")
     report = validate(chain, urdf_path=urdf, mjcf_path=mjcf, samples=args.samples, seed=args.seed,

@@ -16,8 +16,8 @@ listed in :mod:`soarobot.control.registry`, through which the compiled closed lo
 
 from __future__ import annotations
 
-from ..checks import check_parameters
-from ..errors import SoarobotError
+from ..foundation.checks import check_parameters
+from ..foundation.errors import SoarobotError
 from .base import CLEARLY_UNSTABLE, Controller, check_loop, loop_poles
 from .craig import AdaptiveComputedTorque
 from .ctc import ComputedTorque

@@ -16,16 +16,16 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from .._numba import F64 as _F64
-from .._numba import asarray as _asarray
-from .._numba import nd as _nd
-from ..chain import SerialChain
-from ..checks import as_per_joint, as_vector
-from ..dynamics import mass_matrix
-from ..errors import SoarobotError
-from ..kinematics import armature as _armature
-from ..kinematics import compiled_model, model_gravity
-from ..kinematics import damping as _damping
+from ..foundation._numba import F64 as _F64
+from ..foundation._numba import asarray as _asarray
+from ..foundation._numba import nd as _nd
+from ..model.chain import SerialChain
+from ..foundation.checks import as_per_joint, as_vector
+from ..recursions.dynamics import mass_matrix
+from ..foundation.errors import SoarobotError
+from ..recursions.kinematics import armature as _armature
+from ..recursions.kinematics import compiled_model, model_gravity
+from ..recursions.kinematics import damping as _damping
 
 _F8 = np.dtype(np.float64)
 
@@ -259,9 +259,9 @@ class Controller(ABC):
     :meth:`torque` and :meth:`_finish` saturates the demand. docs/writing-a-controller.md has a worked example.
 
     The built-in laws (one module each in this package, listed in :mod:`soarobot.control.registry`) also keep
-    their arrays in ``state``, the law's named tuple, which the compiled closed loop (:mod:`soarobot.loop`)
+    their arrays in ``state``, the law's named tuple, which the compiled closed loop (:mod:`soarobot.simulation.loop`)
     hands to the law's compiled step; any other controller, a subclass of a built-in one included, runs in the
-    Python loop of :func:`soarobot.simulation.simulate`.
+    Python loop of :func:`soarobot.simulation.simulator.simulate`.
     """
 
     name = "controller"
@@ -324,7 +324,7 @@ class Controller(ABC):
                     return a, b, c, d, e
         except AttributeError:  # not arrays
             pass
-        # soarobot.checks converts them (lists, other dtypes, strided), and refuses what is not n real numbers
+        # soarobot.foundation.checks converts them (lists, other dtypes, strided), and refuses what is not n real numbers
         # (strings, complex, masked arrays), naming it
         return tuple(np.array(as_vector(x, self.n, name)) for x, name in zip(
             (q, qd, q_des, qd_des, qdd_des), ("measured q", "measured qd", "q_des", "qd_des", "qdd_des")))

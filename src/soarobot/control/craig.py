@@ -8,17 +8,17 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .._numba import finite as _finite
-from ..chain import SerialChain
-from ..checks import as_vector
-from ..dynamics import CrbaData, RneaData
-from ..dynamics import crba_data as _crba_data
-from ..dynamics import crba_in as _crba_in
-from ..dynamics import mass_regressor_kernel as _mass_regressor
-from ..dynamics import rnea_data as _rnea_data
-from ..dynamics import rnea_in as _rnea_in
-from ..errors import SoarobotError
-from ..kinematics import with_masses as _with_masses
+from ..foundation._numba import finite as _finite
+from ..model.chain import SerialChain
+from ..foundation.checks import as_vector
+from ..recursions.dynamics import CrbaData, RneaData
+from ..recursions.dynamics import crba_data as _crba_data
+from ..recursions.dynamics import crba_in as _crba_in
+from ..recursions.dynamics import mass_regressor_kernel as _mass_regressor
+from ..recursions.dynamics import rnea_data as _rnea_data
+from ..recursions.dynamics import rnea_in as _rnea_in
+from ..foundation.errors import SoarobotError
+from ..recursions.kinematics import with_masses as _with_masses
 from .base import (FREEZE, PROJECT, MassAdaptive, cholesky_solve, clipped, gain, gradient_step, outer_loop,
                    project_masses, projected_step, saturate)
 
@@ -158,7 +158,7 @@ class AdaptiveComputedTorque(MassAdaptive):
 
     name = "act"
     needs_acceleration = True
-    compile_seconds = 25  # the first run's compile of its loop with an empty cache (soarobot.loop)
+    compile_seconds = 25  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
 
     def __init__(self, model: SerialChain, Kp=100.0, Kv=20.0, gamma=500.0, *, regressor: str = "soa",
                  m_min=None, m_max=None, saturation: str = "none", dt: float = 1e-3, gravity=None):

@@ -7,10 +7,10 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..chain import SerialChain
-from ..dynamics import RneaData
-from ..dynamics import rnea_data as _rnea_data
-from ..dynamics import rnea_in as _rnea_in
+from ..model.chain import SerialChain
+from ..recursions.dynamics import RneaData
+from ..recursions.dynamics import rnea_data as _rnea_data
+from ..recursions.dynamics import rnea_in as _rnea_in
 from .base import Controller, gain, outer_loop, saturate
 
 
@@ -63,7 +63,7 @@ class ComputedTorque(Controller):
     """
 
     name = "ctc"
-    compile_seconds = 15  # the first run's compile of its loop with an empty cache (soarobot.loop)
+    compile_seconds = 15  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
 
     def __init__(self, model: SerialChain, Kp=100.0, Kv=20.0, dt: float = 1e-3, gravity=None):
         super().__init__(model, dt, gravity)

@@ -13,8 +13,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..chain import SerialChain
-from ..dynamics import mass_regressor_kernel as _mass_regressor
+from ..model.chain import SerialChain
+from ..recursions.dynamics import mass_regressor_kernel as _mass_regressor
 from .base import Controller, SlidingGains, gain, saturate, sliding, sliding_torque
 from .slotine_li import Work, work  # noqa: F401 - the same work arrays (q̇_r, q̈_r, s; Y), made by the same function
 
@@ -57,7 +57,7 @@ class Passivity(SlidingGains, Controller):
     """
 
     name = "passivity"
-    compile_seconds = 15  # the first run's compile of its loop with an empty cache (soarobot.loop)
+    compile_seconds = 15  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
 
     def __init__(self, model: SerialChain, lam=10.0, KD=None, dt: float = 1e-3, gravity=None):
         super().__init__(model, dt, gravity)

@@ -8,12 +8,12 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .._numba import finite as _finite
-from ..chain import SerialChain
-from ..dynamics import RneaData, mass_matrix
-from ..dynamics import rnea_data as _rnea_data
-from ..dynamics import rnea_in as _rnea_in
-from ..errors import SoarobotError
+from ..foundation._numba import finite as _finite
+from ..model.chain import SerialChain
+from ..recursions.dynamics import RneaData, mass_matrix
+from ..recursions.dynamics import rnea_data as _rnea_data
+from ..recursions.dynamics import rnea_in as _rnea_in
+from ..foundation.errors import SoarobotError
 from .base import Controller, gain, saturate
 
 
@@ -68,7 +68,7 @@ class PDGravity(Controller):
     """
 
     name = "pdg"
-    compile_seconds = 15  # the first run's compile of its loop with an empty cache (soarobot.loop)
+    compile_seconds = 15  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
 
     def __init__(self, model: SerialChain, Kp=None, Kd=None, omega: float = 10.0, dt: float = 1e-3, gravity=None):
         super().__init__(model, dt, gravity)

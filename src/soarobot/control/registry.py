@@ -6,11 +6,11 @@ per stretch of the loop), ``step(state, work, q, qd, qdd, q_des, qd_des, qdd_des
 saturation included; False when an input or the torque is not finite) and ``CONTROLLER``, its
 :class:`~soarobot.control.base.Controller` subclass, whose instances hold their ``state``.
 
-The loop (:mod:`soarobot.loop`) calls :func:`law_work`, :func:`law_step` and :func:`law_outputs`, which numba
+The loop (:mod:`soarobot.simulation.loop`) calls :func:`law_work`, :func:`law_step` and :func:`law_outputs`, which numba
 resolves by the state's type (``numba.extending.overload``): the loop is compiled once per law, with that law's
 kernels alone. A :class:`Together` state (its law by number, and one state of every law) gives the one loop
 of all laws, the law chosen at run time, which a command that runs several laws compiles once
-(:func:`soarobot.warmup.compile_laws_together`).
+(:func:`soarobot.foundation.warmup.compile_laws_together`).
 """
 
 from __future__ import annotations

@@ -7,8 +7,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..chain import SerialChain
-from ..dynamics import mass_regressor_kernel as _mass_regressor
+from ..model.chain import SerialChain
+from ..recursions.dynamics import mass_regressor_kernel as _mass_regressor
 from .base import (NONE, PROJECT, MassAdaptive, SlidingGains, clipped, gain, gradient_step, project_masses,
                    projected_step, saturate, sliding, sliding_torque)
 
@@ -95,7 +95,7 @@ class SlotineLi(SlidingGains, MassAdaptive):
     """
 
     name = "slotine-li"
-    compile_seconds = 15  # the first run's compile of its loop with an empty cache (soarobot.loop)
+    compile_seconds = 15  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
 
     def __init__(self, model: SerialChain, lam=10.0, KD=None, gamma=500.0, *, m_min=None, m_max=None,
                  saturation: str = "none", dt: float = 1e-3, gravity=None):

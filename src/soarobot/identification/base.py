@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..chain import SerialChain
-from ..errors import SoarobotError
-from ..regressors import ParameterLayout, parameter_layout, regressor_batch
+from ..model.chain import SerialChain
+from ..foundation.errors import SoarobotError
+from ..recursions.regressors import ParameterLayout, parameter_layout, regressor_batch
 
 RANK_TOL = 1e-9
 BASE_SAMPLES = 150  # random states stacked; each gives n rows
@@ -84,7 +84,7 @@ class BaseMap:
 def random_regressor(chain: SerialChain, samples: int, seed: int, **groups) -> np.ndarray:
     """The full regressor stacked at ``samples`` random states ((samples·n) × P): q uniform in the joint ranges
     (±π where open), q̇ and q̈ standard normal."""
-    from ..validate import random_states
+    from ..recursions.validate import random_states
 
     Q, QD, QDD = random_states(chain, samples, seed)
     return regressor_batch(chain, Q, QD, QDD, **groups).reshape(-1, parameter_layout(chain.dof, **groups).size)

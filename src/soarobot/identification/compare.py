@@ -26,11 +26,11 @@ import tempfile
 
 import numpy as np
 
-from ..chain import SerialChain
+from ..model.chain import SerialChain
 
 DURATION = 10.0  # s
 CONTROLLERS = ("ctc", "slotine-li")
-# model name -> (which chain, friction mode of soarobot.feedforward.controller_with_friction)
+# model name -> (which chain, friction mode of soarobot.control.feedforward.controller_with_friction)
 MODELS = {"CAD": ("nominal", "viscous"), "identified": ("identified", "none"),
           "identified + friction": ("identified", "full"), "measured robot": ("measured", "full")}
 
@@ -39,11 +39,11 @@ def tracking_comparison(nominal: SerialChain, identified: SerialChain, measured:
                         duration: float = DURATION, controllers=CONTROLLERS, progress=None) -> dict:
     """Every (controller, model) run of the module docstring on the MuJoCo plant of ``measured``: RMS joint error
     (pooled and per joint) and the margin over CAD."""
-    from ..export import mjcf_for_chain
-    from ..feedforward import controller_with_friction
-    from ..plant import MujocoPlant
-    from ..scenario import make_trajectory
-    from ..simulation import simulate
+    from ..recursions.export import mjcf_for_chain
+    from ..control.feedforward import controller_with_friction
+    from ..plant.mujoco import MujocoPlant
+    from ..simulation.scenario import make_trajectory
+    from ..simulation.simulator import simulate
 
     say = progress or (lambda m: None)
     chains = {"nominal": nominal, "identified": identified, "measured": measured}

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..errors import SoarobotError
+from ..foundation.errors import SoarobotError
 
 DEFAULT_CUTOFF = 10.0  # Hz
 MIN_SAMPLES = 200
@@ -94,8 +94,8 @@ def prepare(rec: Record, cutoff: float = DEFAULT_CUTOFF, trim: int | None = None
 
 
 def write_csv(rec: Record, path, chain) -> str:
-    """The record as a joint CSV (:mod:`soarobot.jointcsv`): time, q, and q̇, q̈ where the record has them, τ."""
-    from ..jointcsv import write
+    """The record as a joint CSV (:mod:`soarobot.foundation.jointcsv`): time, q, and q̇, q̈ where the record has them, τ."""
+    from ..foundation.jointcsv import write
 
     return write(path, chain, rec.time, rec.q, rec.qd, rec.qdd, rec.tau)
 
@@ -119,12 +119,12 @@ MIN_DT = 1e-6  # s, the shortest sample period
 
 
 def read_csv(path, chain) -> Record:
-    """A joint CSV (:mod:`soarobot.jointcsv`, or an older header with a one-line warning) with time, q and τ of
+    """A joint CSV (:mod:`soarobot.foundation.jointcsv`, or an older header with a one-line warning) with time, q and τ of
     every joint of ``chain``; q̇ and q̈ columns, if any, are not used (they come from q by the zero-phase filter,
-    as for a plant run). Refused in one line naming the file, row and column: what :func:`soarobot.jointcsv.read`
+    as for a plant run). Refused in one line naming the file, row and column: what :func:`soarobot.foundation.jointcsv.read`
     refuses, time unevenly spaced or steps shorter than MIN_DT, a torque that is zero throughout, fewer than
     MIN_SAMPLES samples."""
-    from ..jointcsv import read
+    from ..foundation.jointcsv import read
 
     table = read(path, chain, need=("q", "tau"), what="CSV")
     where = f"CSV {os.fspath(path)}"
@@ -139,10 +139,10 @@ def read_csv(path, chain) -> Record:
 
 def record_from_run(folder, chain) -> Record:
     """The record of a ``soarobot simulate`` run folder (its results.npz, every file checked first): time, the
-    plant's q, and the torque it applied at the sample instants (:func:`soarobot.jointcsv.torque_at_samples`).
+    plant's q, and the torque it applied at the sample instants (:func:`soarobot.foundation.jointcsv.torque_at_samples`).
     The run's joints must be ``chain``'s."""
-    from ..jointcsv import torque_at_samples
-    from ..simulation import SimulationResult
+    from ..foundation.jointcsv import torque_at_samples
+    from ..simulation.simulator import SimulationResult
 
     where = f"run folder {os.fspath(folder)}"
     res = SimulationResult.load(folder)

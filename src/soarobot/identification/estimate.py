@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import SoarobotError
-from ..regressors import ParameterLayout, pseudo_inertia
+from ..foundation.errors import SoarobotError
+from ..recursions.regressors import ParameterLayout, pseudo_inertia
 
 
 @dataclass

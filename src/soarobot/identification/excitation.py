@@ -15,11 +15,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..chain import SerialChain
-from ..dynamics import inverse_dynamics_batch
-from ..errors import SoarobotError
-from ..regressors import regressor_batch
-from ..trajectories import Trajectory, home_pose
+from ..model.chain import SerialChain
+from ..recursions.dynamics import inverse_dynamics_batch
+from ..foundation.errors import SoarobotError
+from ..recursions.regressors import regressor_batch
+from ..control.trajectories import Trajectory, home_pose
 
 RANGE_MARGIN = 0.1  # of each joint's range kept free at both ends
 SPEED_FRACTION = 0.8  # of the speed limit
@@ -117,7 +117,7 @@ def optimise_excitation(chain: SerialChain, base, *, joints=None, harmonics: int
                         groups=None, progress=None) -> tuple[FourierExcitation, float]:
     """A seeded Fourier excitation with a small base-regressor condition number (module docstring); returns it
     and that condition number (from ``points`` samples over one period). ``joints``: indices that move (default
-    all; the others hold ``centre``, default :func:`soarobot.trajectories.home_pose`)."""
+    all; the others hold ``centre``, default :func:`soarobot.control.trajectories.home_pose`)."""
     n = chain.dof
     groups = groups or {}
     rng = np.random.default_rng(seed)

@@ -1,12 +1,12 @@
 """Writing an identified model: a parameter TOML in the format of models/irb6620/irb6620.toml (read back by
-:func:`soarobot.robots.chain_from_parameters`) and a URDF (:func:`soarobot.export.urdf_string`)."""
+:func:`soarobot.model.robots.chain_from_parameters`) and a URDF (:func:`soarobot.recursions.export.urdf_string`)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..chain import SerialChain
-from ..spatial import matrix_to_rpy
+from ..model.chain import SerialChain
+from ..model.spatial import matrix_to_rpy
 
 
 def _num(x: float) -> str:

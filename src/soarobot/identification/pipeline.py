@@ -18,9 +18,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..chain import SerialChain
-from ..errors import SoarobotError
-from ..regressors import body_from_parameters, parameter_layout, parameter_vector, regressor_batch
+from ..model.chain import SerialChain
+from ..foundation.errors import SoarobotError
+from ..recursions.regressors import body_from_parameters, parameter_layout, parameter_vector, regressor_batch
 from .base import BaseMap
 from .data import Record
 from .estimate import Fit, consistent, ols, stack, wls
@@ -41,22 +41,22 @@ def record_on_plant(truth: SerialChain, model: SerialChain, traj, periods: int, 
     """Run ``traj`` for one settling period plus ``periods`` periods (module docstring) and return the record of
     the last ``periods``.
 
-    With a realistic ``preset`` (soarobot.realistic, ``plant_set`` its overrides) the record is what a robot's
+    With a realistic ``preset`` (soarobot.plant.realistic, ``plant_set`` its overrides) the record is what a robot's
     controller logs instead (ours, issue 29 item 3): q as its sensing chain measures it (the encoder, on the
     rotor where the joints are elastic), and the torque from the motor currents: the output of the drives'
     current loop at each sample instant (the delayed command through the torque lag; the ripple and the torque
     noise the motors exert are in no current), clipped at the effort limits and scaled by a torque constant
     off by a seeded factor 1 + ε_j, ε_j uniform in ±``torque_constant_error``, plus ``torque_noise``."""
     from ..control import ComputedTorque
-    from ..export import mjcf_for_chain
-    from ..jointcsv import torque_at_samples
-    from ..plant import MujocoPlant
-    from ..simulation import simulate
+    from ..recursions.export import mjcf_for_chain
+    from ..foundation.jointcsv import torque_at_samples
+    from ..plant.mujoco import MujocoPlant
+    from ..simulation.simulator import simulate
 
     def build(path):
         if preset is None:
             return MujocoPlant(truth, path, control_dt=dt, noise=noise, seed=seed)
-        from ..scenario import plant_from_preset
+        from ..simulation.scenario import plant_from_preset
 
         return plant_from_preset(preset, truth, plant_set, mjcf=path, robot=truth.name, control_dt=dt, noise=noise,
                                  seed=seed)

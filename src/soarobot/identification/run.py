@@ -25,12 +25,12 @@ import os
 
 import numpy as np
 
-from ..chain import SerialChain
-from ..regressors import parameter_vector, regressor_batch, with_payload
+from ..model.chain import SerialChain
+from ..recursions.regressors import parameter_vector, regressor_batch, with_payload
 from . import pipeline as pl
 from .base import base_parameters
-from ..errors import SoarobotError
-from ..runs import atomic_open, atomic_path
+from ..foundation.errors import SoarobotError
+from ..foundation.runs import atomic_open, atomic_path
 from .data import DEFAULT_CUTOFF, Record, check_cutoff, prepare, read_csv, record_from_run, write_csv
 from .excitation import optimise_excitation
 from .output import parameter_toml
@@ -95,7 +95,7 @@ def run_identification(nominal: SerialChain, out: str, *, from_csv=None, from_ru
         raise SoarobotError("--from-csv and --from-run both give the data; choose one")
     sensing = None
     if plant_preset is not None or torque_constant_error:
-        from ..realistic import PRESETS
+        from ..plant.realistic import PRESETS
 
         if plant_preset not in PRESETS:
             raise SoarobotError(f"--plant-preset must be one of {list(PRESETS)} (--torque-constant-error needs one), "
@@ -184,7 +184,7 @@ def _full(nominal, csv_record, seed, noise, torque_noise, periods, opt, cut, say
                                        frequency=FREQUENCY, candidates=5, refinements=0)
         vrec = pl.record_on_plant(truth, nominal, vtraj, 1, seed=seed + 1, **record)
         if sensing is not None:  # the robot measured: its drives' rotor inertia is in every current
-            from ..realistic import plant_parts, with_known_motors
+            from ..plant.realistic import plant_parts, with_known_motors
 
             truth = with_known_motors(truth, plant_parts(sensing["preset"], SENSING_PLANT_SET))
     else:
@@ -207,7 +207,7 @@ def _full(nominal, csv_record, seed, noise, torque_noise, periods, opt, cut, say
                                                                       nominal.joint_names)
     report = _report(base, fits, val, truth, nominal, res, vdata, armature)
     model = pl.chain_from_full(nominal, res.consistent.full, armature=armature)
-    from ..export import urdf_string
+    from ..recursions.export import urdf_string
 
     files["estimates.json"] = _json(_estimates(base, res))
     files["validation.json"] = _json(report)

@@ -7,7 +7,7 @@ import os
 import subprocess
 import sys
 
-from ..errors import SoarobotError
+from ..foundation.errors import SoarobotError
 
 BACKENDS = ("egl", "osmesa")
 

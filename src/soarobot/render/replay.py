@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SoarobotError
+from ..foundation.errors import SoarobotError
 
 
 @dataclass
@@ -48,7 +48,7 @@ class Replay:
 def _mjcf_for(run, mjcf) -> str:
     """The MJCF to show: ``mjcf`` if given, else the one the run's MuJoCo plant used, else the shipped IRB 6620
     if the run was of it."""
-    from ..robots import irb6620_mjcf_path
+    from ..model.robots import irb6620_mjcf_path
 
     if mjcf is not None:
         path = os.fspath(mjcf)
@@ -149,9 +149,9 @@ def _qpos_addresses(model, joint_names, n: int, mjcf: str) -> np.ndarray:
 
 
 def read_record(run_dir):
-    """The run folder (:class:`soarobot.runs.RunFolder`) and its arrays, every file checked, the motion
+    """The run folder (:class:`soarobot.foundation.runs.RunFolder`) and its arrays, every file checked, the motion
     finite. Needs no MuJoCo, so a bad folder is refused before an OpenGL backend or a display is sought."""
-    from ..runs import read_run
+    from ..foundation.runs import read_run
 
     run = read_run(run_dir)
     a = run.arrays(required=("time", "q", "tip_des", "tip"))  # shapes checked

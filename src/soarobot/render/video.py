@@ -8,8 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SoarobotError
-from ..runs import atomic_path
+from ..foundation.errors import SoarobotError
+from ..foundation.runs import atomic_path
 from .backend import gl_context, gl_backend
 from .replay import Replay, load_replay, read_record
 
@@ -195,7 +195,7 @@ def frames(run_dir, *, fps: float = 25, width: int = 640, height: int = 480, spe
     replay = load_replay(run_dir, mjcf, width, height) if replay is None else replay
     import mujoco
 
-    from ..plots import run_label
+    from ..foundation.plots import run_label
 
     drawing = Scene(replay, fps, speed, azimuth, elevation, width / height)
     ctx = gl_context(backend, width, height)

@@ -6,7 +6,7 @@ import math
 import os
 import sys
 
-from ..errors import SoarobotError
+from ..foundation.errors import SoarobotError
 from .backend import BACKENDS
 from .replay import load_replay, read_record
 from .video import Scene

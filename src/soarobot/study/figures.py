@@ -6,9 +6,9 @@ import os
 
 import numpy as np
 
-from ..plots import plot_envelope as _plot  # one run of samples a pixel column of the axes: about 300 of 10^4
-from ..plots import write_png
-from ..plots import pyplot as _pyplot
+from ..foundation.plots import plot_envelope as _plot  # one run of samples a pixel column of the axes: about 300 of 10^4
+from ..foundation.plots import write_png
+from ..foundation.plots import pyplot as _pyplot
 from .scenarios import DONE, Scenario
 from .summary import factor_text
 
@@ -176,7 +176,7 @@ def _place_grid(fig, axes) -> bool:
 def _save(fig, path, grid=None):
     """Lay out and write a figure: with :func:`_place_grid` when ``grid`` (its axes) is given, else with
     tight_layout."""
-    from ..runs import atomic_open
+    from ..foundation.runs import atomic_open
 
     if grid is None or not _place_grid(fig, grid):
         fig.tight_layout()
@@ -214,7 +214,7 @@ def has_figure(s: Scenario, name: str) -> bool:
 def scenario_figures(s: Scenario, folder: str, only=None) -> list[str]:
     """Write the figures of one scenario from its run folders, or ``only`` those of :data:`FIGURES` named
     there; returns their paths."""
-    from ..simulation import SimulationResult
+    from ..simulation.simulator import SimulationResult
 
     want = set(FIGURES if only is None else only)
     plt = _pyplot()
@@ -303,8 +303,8 @@ def true_link_masses(s: Scenario, ref, folder: str) -> np.ndarray:
     as the summary's tables score them (the plant's tip body also carries a payload there)."""
     if not s.truth:
         return np.asarray(ref.true_masses, float)
-    from ..robots import load_robot
-    from ..runs import read_json
+    from ..model.robots import load_robot
+    from ..foundation.runs import read_json
     from .uncertain import true_robot
 
     run = read_json(os.path.join(folder, "ctc", DONE))["spec"]["run"]  # the run settings of the study

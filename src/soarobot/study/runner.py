@@ -10,10 +10,12 @@ import time
 import warnings
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-from ..checks import positive_number, unique_file_names, whole_periods
-from ..errors import SoarobotError
-from ..runs import (LOCK, folder_lock, interrupts_deferred, new_run_dir, raise_if_interrupted, read_json,
-                    read_run, remove_temporary_files, seal)
+from ..foundation.checks import positive_number, unique_file_names, whole_periods
+from ..foundation.errors import SoarobotError
+from ..foundation.runs import (
+    LOCK, folder_lock, interrupts_deferred, new_run_dir, raise_if_interrupted, read_json, read_run,
+    remove_temporary_files, seal,
+)
 from .scenarios import DONE, Scenario, StudyConfig, load_config
 from .summary import saturation_metrics
 from .summary import scenario_line as _scenario_line
@@ -45,7 +47,7 @@ def _job_spec(config: StudyConfig, s: Scenario, controller: str) -> dict:
 
 def _uncertain(s: Scenario) -> bool:
     """Whether ``s`` runs through :mod:`soarobot.study.uncertain` (a true robot beyond the mass factor, the
-    rated-load gains or a full-vector law) rather than :func:`soarobot.scenario.run_scenario`."""
+    rated-load gains or a full-vector law) rather than :func:`soarobot.simulation.scenario.run_scenario`."""
     from .scenarios import FULL_VECTOR_LAWS
 
     return bool(s.truth) or s.gains != "as-given" or any(s.law(c) in FULL_VECTOR_LAWS for c in s.controllers)
@@ -132,8 +134,8 @@ def _start_pool(workers: int, figures: bool) -> ProcessPoolExecutor:
 
 
 def _kernels_cached() -> bool:
-    """Whether numba's cache holds the kernels of the study's modules (:func:`soarobot.warmup.cold_modules`)."""
-    from ..warmup import COMMAND_MODULES, cold_modules
+    """Whether numba's cache holds the kernels of the study's modules (:func:`soarobot.foundation.warmup.cold_modules`)."""
+    from ..foundation.warmup import COMMAND_MODULES, cold_modules
 
     return not cold_modules(COMMAND_MODULES["study"])
 
@@ -227,8 +229,8 @@ def scenario_figures(s: Scenario, folder: str, only=None) -> list[str]:
 
 
 def job_scenario(spec: dict):
-    """The :class:`soarobot.scenario.Scenario` of one job."""
-    from ..scenario import Scenario
+    """The :class:`soarobot.simulation.scenario.Scenario` of one job."""
+    from ..simulation.scenario import Scenario
 
     run = spec["run"]
     return Scenario(spec.get("law", spec["controller"]), spec["trajectory"], spec["mass_factor"], spec["duration"],
@@ -241,8 +243,8 @@ def job_scenario(spec: dict):
 
 def run_job(spec: dict, out_dir: str) -> dict:
     """Run one (scenario, controller) pair and save its run folder; returns its metrics (in a worker process)."""
-    from ..plant import PlantDiverged
-    from ..scenario import run_scenario
+    from ..plant.base import PlantDiverged
+    from ..simulation.scenario import run_scenario
 
     start = time.perf_counter()
     if os.path.isfile(os.path.join(out_dir, DONE)):  # a run being redone is not finished until it is
@@ -283,32 +285,18 @@ def preflight(config: StudyConfig) -> StudyConfig:
     controller's parameters and the stability of its sampled loop. The first problem is raised as a
     SoarobotError naming the scenario and controller; a parameter of the wrong type (a string where a number
     belongs: the TOML loader checks only that numbers are finite) too. Returns the configuration with every
-    ``gamma = "rule"`` replaced by the gains of the study's rule (:mod:`soarobot.gains`)."""
+    ``gamma = "rule"`` replaced by the gains of the study's rule (:mod:`soarobot.control.gains`)."""
     from dataclasses import replace
 
-    from ..control import check_loop, make_controller
-    from ..robots import load_robot
-    from ..scenario import controller_model, make_plant, make_trajectory
-    from ..trajectories import check_trajectory, sample_count
-    from . import uncertain as un
-    from ..gains import RULE, rule_gamma
+    from ..control.trajectories import check_trajectory, sample_count
+    from ..simulation.scenario import controller_model, make_trajectory
 
     # the gains of the rule go into copies of the controllers' parameters
     config = replace(config, scenarios=tuple(replace(s, controller_params={c: dict(p) for c, p in
                                                                          s.controller_params.items()})
                                              for s in config.scenarios))
     run = config.run
-    robot = run.get("robot", "irb6620")
-    try:
-        truth = load_robot(robot, tip_link=run.get("tip_link"))
-        if run.get("plant_model"):
-            from ..scenario import plant_model
-
-            plant_model(truth, run["plant_model"], run.get("tip_link"))  # the same joints, or refused
-        plant = make_plant(run.get("plant", "mujoco"), truth, robot, run.get("mjcf"),
-                           **{k: run[k] for k in PLANT_KEYS[4:8] if k in run})  # the ideal plant: checks the paths
-    except SoarobotError as e:
-        raise SoarobotError(f"{config.source}: [run]: {e}") from None
+    truth, plant = _preflight_run(config)
     dt = plant.control_dt
     for s in config.scenarios:
         where = f"{config.source}: scenario {s.name!r}"
@@ -334,31 +322,62 @@ def preflight(config: StudyConfig) -> StudyConfig:
                                 f"{run['plant']!r}")
         T = run.get("adaptation_time", 0.1)
         for c in s.controllers:
-            cparams = s.controller_params.setdefault(c, {})
-            law = s.law(c)
-            try:
-                if s.gains == "rated-load":  # before the rule: Γ follows the gains
-                    cparams.update(un.rated_load(law, cparams, model, q0))
-                if cparams.get("gamma") == RULE and law in un.FULL_VECTOR_LAWS:
-                    cparams.update(un.full_vector_rule(law, model, cparams, trajectory, s.duration, T, dt))
-                elif cparams.get("gamma") == RULE:
-                    probe = make_controller(law, model, dt=dt, **{**cparams, "gamma": 1.0})
-                    cparams["gamma"] = rule_gamma(probe, trajectory, s.duration, T)
-                if uncertain:
-                    controller = un.make_law(law, model, cparams, dt)
-                else:
-                    job_scenario(_job_spec(config, s, c))  # the run's configuration, as run_job will build it
-                    controller = make_controller(law, model, dt=dt, **cparams)
-                loop = check_loop(controller, q0)
-            except (TypeError, ValueError) as e:
-                raise SoarobotError(f"{where}, controller {c!r}: {_problem(e)}") from None
-            # the rated-load gains are checked against the payload-free model, which calls them unstable; with
-            # the payload carried they are not (soarobot.adaptive.rated_load_gains)
-            if (loop["status"] == "clearly unstable" and not run.get("allow_unstable", False)
-                    and s.gains != "rated-load"):
-                raise SoarobotError(f"{where}: {loop['message']}; lower the gains or the control period, or set "
-                                    "[run] allow_unstable = true")
+            _preflight_controller(config, s, c, model, trajectory, q0, T, dt)
     return config
+
+
+def _preflight_run(config: StudyConfig) -> tuple:
+    """(the true robot, the ideal plant) of the study's [run], the plant model and paths checked."""
+    from ..model.robots import load_robot
+    from ..simulation.scenario import make_plant
+
+    run = config.run
+    robot = run.get("robot", "irb6620")
+    try:
+        truth = load_robot(robot, tip_link=run.get("tip_link"))
+        if run.get("plant_model"):
+            from ..simulation.scenario import plant_model
+
+            plant_model(truth, run["plant_model"], run.get("tip_link"))  # the same joints, or refused
+        plant = make_plant(run.get("plant", "mujoco"), truth, robot, run.get("mjcf"),
+                           **{k: run[k] for k in PLANT_KEYS[4:8] if k in run})  # the ideal plant: checks the paths
+    except SoarobotError as e:
+        raise SoarobotError(f"{config.source}: [run]: {e}") from None
+    return truth, plant
+
+
+def _preflight_controller(config: StudyConfig, s, c: str, model, trajectory, q0, T: float, dt: float) -> None:
+    """Check controller ``c`` of scenario ``s``: its parameters, ``gamma = "rule"`` replaced by the rule's gains
+    (in ``s.controller_params``), and the stability of its sampled loop at ``q0``."""
+    from ..control import check_loop, make_controller
+    from ..control.gains import RULE, rule_gamma
+    from . import uncertain as un
+
+    run, where, uncertain = config.run, f"{config.source}: scenario {s.name!r}", _uncertain(s)
+    cparams = s.controller_params.setdefault(c, {})
+    law = s.law(c)
+    try:
+        if s.gains == "rated-load":  # before the rule: Γ follows the gains
+            cparams.update(un.rated_load(law, cparams, model, q0))
+        if cparams.get("gamma") == RULE and law in un.FULL_VECTOR_LAWS:
+            cparams.update(un.full_vector_rule(law, model, cparams, trajectory, s.duration, T, dt))
+        elif cparams.get("gamma") == RULE:
+            probe = make_controller(law, model, dt=dt, **{**cparams, "gamma": 1.0})
+            cparams["gamma"] = rule_gamma(probe, trajectory, s.duration, T)
+        if uncertain:
+            controller = un.make_law(law, model, cparams, dt)
+        else:
+            job_scenario(_job_spec(config, s, c))  # the run's configuration, as run_job will build it
+            controller = make_controller(law, model, dt=dt, **cparams)
+        loop = check_loop(controller, q0)
+    except (TypeError, ValueError) as e:
+        raise SoarobotError(f"{where}, controller {c!r}: {_problem(e)}") from None
+    # the rated-load gains are checked against the payload-free model, which calls them unstable; with
+    # the payload carried they are not (soarobot.control.adaptive.rated_load_gains)
+    if (loop["status"] == "clearly unstable" and not run.get("allow_unstable", False)
+            and s.gains != "rated-load"):
+        raise SoarobotError(f"{where}: {loop['message']}; lower the gains or the control period, or set "
+                            "[run] allow_unstable = true")
 
 
 def _with_plant_model(config: StudyConfig, out_dir: str) -> StudyConfig:
@@ -370,8 +389,8 @@ def _with_plant_model(config: StudyConfig, out_dir: str) -> StudyConfig:
     if (run.get("plant", "mujoco") != "mujoco" or run.get("mjcf") or run.get("robot", "irb6620") == "irb6620"
             or run.get("plant_model")):  # a plant model: each run exports its MJCF (Scenario.plant_model)
         return config
-    from ..robots import load_robot
-    from ..scenario import export_plant_model
+    from ..model.robots import load_robot
+    from ..simulation.scenario import export_plant_model
 
     mjcf = export_plant_model(load_robot(run["robot"], tip_link=run.get("tip_link")), os.path.join(out_dir, "model"))
     return replace(config, run={**run, "mjcf": os.path.abspath(mjcf)})
@@ -379,7 +398,7 @@ def _with_plant_model(config: StudyConfig, out_dir: str) -> StudyConfig:
 
 def _finished(out_dir: str, spec: dict) -> tuple[dict | None, str | None]:
     """(metrics, None) for a verified finished run of exactly this job; (None, why) for a run folder that
-    cannot be trusted (see :meth:`soarobot.runs.RunFolder.problem`) or holds another job; (None, None) when
+    cannot be trusted (see :meth:`soarobot.foundation.runs.RunFolder.problem`) or holds another job; (None, None) when
     there is nothing there."""
     path = os.path.join(out_dir, DONE)
     if not os.path.isdir(out_dir) or not os.listdir(out_dir):
@@ -457,8 +476,8 @@ def run_study(config: StudyConfig | None = None, out_dir=None, *, jobs: int | No
     ``jobs`` processes (default: one per core). An existing non-empty ``out_dir`` is refused unless ``resume``
     (finished runs of the same configuration are kept, the rest redone) or ``force``. Returns the summary.
 
-    Scenario names become folder names, so they must pass :func:`soarobot.checks.check_file_name` and differ
-    ignoring case; the folder is locked (:func:`soarobot.runs.folder_lock`) while the study writes it. With
+    Scenario names become folder names, so they must pass :func:`soarobot.foundation.checks.check_file_name` and differ
+    ignoring case; the folder is locked (:func:`soarobot.foundation.runs.folder_lock`) while the study writes it. With
     ``resume`` each finished run is verified (its manifest, the SHA-256 of its files, its model files)
     before it is kept; one that fails is redone, and the reason printed. Leftover temporary files are removed.
     """
@@ -501,8 +520,8 @@ def run_study(config: StudyConfig | None = None, out_dir=None, *, jobs: int | No
 
 def _excitation(config: StudyConfig) -> dict:
     """What each uncertainty scenario's trajectory excites (:func:`soarobot.study.uncertain.excitation`)."""
-    from ..robots import load_robot
-    from ..scenario import make_trajectory
+    from ..model.robots import load_robot
+    from ..simulation.scenario import make_trajectory
     from .uncertain import excitation
 
     out, robot = {}, None

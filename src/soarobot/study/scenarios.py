@@ -1,6 +1,6 @@
 """The study's configuration: the TOML file of scenarios, read and checked before anything runs. The shipped file
 has two groups: ``thesis`` (chapter 6: the model's masses wrong by a factor) and ``uncertainty`` (issue 16: a true
-robot with an unknown payload, per-parameter inertia errors or friction, :mod:`soarobot.uncertainty`)."""
+robot with an unknown payload, per-parameter inertia errors or friction, :mod:`soarobot.plant.uncertainty`)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..checks import positive_number, read_text_file
-from ..errors import SoarobotError
+from ..foundation.checks import positive_number, read_text_file
+from ..foundation.errors import SoarobotError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -19,7 +19,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 DEFAULT_CONFIG = Path(__file__).with_name("scenarios.toml")
-# the controllers a [controller.NAME] can run: soarobot.control's, and soarobot.adaptive's full-vector laws
+# the controllers a [controller.NAME] can run: soarobot.control's, and soarobot.control.adaptive's full-vector laws
 # (act-full: Craig, slotine-li-full: Slotine–Li, on the parameter set `params`)
 LAWS = ("ctc", "act", "slotine-li", "pdg", "act-full", "slotine-li-full")
 FULL_VECTOR_LAWS = ("act-full", "slotine-li-full")
@@ -34,18 +34,18 @@ TRAJECTORY_NAMES = ("joint-sine", "ellipse", "point-to-point", "csv")  # the typ
 # file (default: the shipped one, or one exported from the robot into the study folder). Relative paths are
 # relative to the study file's folder, as in a sweep file. plant_model: a parameter file or URDF the plant runs
 # instead of the robot (e.g. identify's measured_robot.toml); friction_feedforward: none, viscous (default) or full
-# (soarobot.scenario.FRICTION_FEEDFORWARD).
+# (soarobot.simulation.scenario.FRICTION_FEEDFORWARD).
 RUN_KEYS = {"robot": str, "tip_link": str, "model": str, "plant": str, "mjcf": str, "control_dt": float, "physics_dt": float,
             "integrator": str, "acceleration": str, "controllers": list, "quick_duration": float,
             "allow_unstable": bool, "adaptation_time": float, "plant_preset": str, "plant_set": dict,
             "plant_model": str, "friction_feedforward": str}
-# the true robot of an uncertainty scenario: `payload` (a preset of soarobot.uncertainty, carried from
+# the true robot of an uncertainty scenario: `payload` (a preset of soarobot.plant.uncertainty, carried from
 # `pickup_time` s on), every link's 10 parameters perturbed by `inertia_spread` with `inertia_seed`, and
-# `friction` ("assumed": soarobot.uncertainty.assumed_friction); `gains` as GAINS
+# `friction` ("assumed": soarobot.plant.uncertainty.assumed_friction); `gains` as GAINS
 TRUTH_KEYS = ("payload", "pickup_time", "inertia_spread", "inertia_seed", "friction", "friction_scale")
 # a scenario's own plant settings, beside [run]'s: measurement noise (σ of q, q̇, q̈), the q̈ the laws get, its
-# filter, a disturbance (soarobot.disturbances: a list of term tables), and the realistic plant's preset and
-# per-part overrides (soarobot.realistic: plant_preset, plant_set); `seeds` = N runs it over the noise
+# filter, a disturbance (soarobot.plant.disturbances: a list of term tables), and the realistic plant's preset and
+# per-part overrides (soarobot.plant.realistic: plant_preset, plant_set); `seeds` = N runs it over the noise
 # seeds 0 … N − 1 (scenarios NAME-s0 … NAME-sN−1, summarised as means with 95 % intervals)
 PLANT_SETTINGS = ("noise", "acceleration", "filter_cutoff", "disturbance", "plant_preset", "plant_set")
 SCENARIO_KEYS = {"name", "group", "thesis", "title", "trajectory", "mass_factor", "duration", "controllers", "gains",
@@ -78,7 +78,7 @@ class Scenario:
     pickup_time: float = 0.0
     inertia_spread: float = 0.0  # 0: the links as the model has them
     inertia_seed: int = 0
-    friction: str | None = None  # "assumed": the joints have soarobot.uncertainty.assumed_friction
+    friction: str | None = None  # "assumed": the joints have soarobot.plant.uncertainty.assumed_friction
     friction_scale: float | tuple | None = None  # × that friction, per joint or for all
     gains: str = "as-given"
     plant_settings: dict = field(default_factory=dict)  # PLANT_SETTINGS given, and "seed" for a seeded copy
@@ -216,7 +216,7 @@ def _truth(s: dict, where: str, duration: float, quick: bool) -> dict:
     if out["gains"] not in GAINS:
         raise SoarobotError(f"{where}: gains must be one of {list(GAINS)}, got {out['gains']!r}")
     if "payload" in s:
-        from ..uncertainty import PAYLOADS
+        from ..plant.uncertainty import PAYLOADS
 
         if not isinstance(s["payload"], str) or s["payload"] not in PAYLOADS:
             raise SoarobotError(f"{where}: payload must be one of the presets {list(PAYLOADS)}, got {s['payload']!r}")
@@ -240,7 +240,7 @@ def _truth(s: dict, where: str, duration: float, quick: bool) -> dict:
         raise SoarobotError(f"{where}: inertia_seed needs an inertia_spread")
     if "friction" in s:
         if s["friction"] != "assumed":
-            raise SoarobotError(f"{where}: friction must be \"assumed\" (soarobot.uncertainty.assumed_friction), "
+            raise SoarobotError(f"{where}: friction must be \"assumed\" (soarobot.plant.uncertainty.assumed_friction), "
                                 f"got {s['friction']!r}")
         out["friction"] = "assumed"
         if "friction_scale" in s:  # per joint (or one for all), on both the viscous and the Coulomb coefficient
@@ -252,8 +252,8 @@ def _truth(s: dict, where: str, duration: float, quick: bool) -> dict:
 
 def _checked_plant_set(table: dict, run: dict, where: str) -> dict:
     """``table``'s plant_set checked against its plant_preset, each falling back to [run]'s, on [run]'s plant
-    (soarobot.realistic.check_scenario_parts); the error names ``where``."""
-    from ..realistic import check_scenario_parts
+    (soarobot.plant.realistic.check_scenario_parts); the error names ``where``."""
+    from ..plant.realistic import check_scenario_parts
 
     try:
         return check_scenario_parts(table.get("plant_preset", run.get("plant_preset", "ideal")),
@@ -263,12 +263,12 @@ def _checked_plant_set(table: dict, run: dict, where: str) -> dict:
 
 
 def _plant_settings(s: dict, run: dict, where: str, time_scale: float = 1.0) -> dict:
-    """A scenario's PLANT_SETTINGS, checked as the plant and soarobot.disturbances check them (a plant_set against
+    """A scenario's PLANT_SETTINGS, checked as the plant and soarobot.plant.disturbances check them (a plant_set against
     the scenario's preset, else [run]'s); every time of a disturbance ×``time_scale`` (under --quick:
     quick_duration / duration)."""
     out = {k: s[k] for k in PLANT_SETTINGS if k in s}
     if "disturbance" in out:
-        from ..disturbances import terms_from_config
+        from ..plant.disturbances import terms_from_config
 
         try:
             terms = [t.config() for t in terms_from_config(out["disturbance"])]
@@ -285,7 +285,7 @@ def _plant_settings(s: dict, run: dict, where: str, time_scale: float = 1.0) -> 
                                                             and math.isfinite(x) and x >= 0 for x in v)):
             raise SoarobotError(f"{where}: noise must be three standard deviations ≥ 0 (q, q̇, q̈), got {v!r}")
         out["noise"] = [float(x) for x in v]
-    if "plant_preset" in out or "plant_set" in out:  # soarobot.realistic's parts
+    if "plant_preset" in out or "plant_set" in out:  # soarobot.plant.realistic's parts
         out["plant_set"] = _checked_plant_set(out, run, where)
     if "filter_cutoff" in out:
         out["filter_cutoff"] = positive_number(out["filter_cutoff"], f"{where} filter_cutoff")

@@ -15,7 +15,7 @@ import sys
 
 import numpy as np
 
-from ..runs import atomic_open
+from ..foundation.runs import atomic_open
 from .scenarios import StudyConfig
 
 DEG = 180.0 / math.pi

@@ -1,18 +1,18 @@
 """The uncertainty group's runs (issue 16, item 4), for :mod:`soarobot.study.runner`: a scenario of
 ``scenarios.toml`` with ``group = "uncertainty"`` names a true robot that differs from the controller's nominal
-model (:mod:`soarobot.uncertainty`: the rated payload carried from the start or picked up mid-run, every link's 10
+model (:mod:`soarobot.plant.uncertainty`: the rated payload carried from the start or picked up mid-run, every link's 10
 parameters perturbed, assumed friction), and is run with computed torque, Craig and Slotine–Li on link masses,
-and Craig and Slotine–Li on named sets of the full parameter vector (:mod:`soarobot.adaptive`).
+and Craig and Slotine–Li on named sets of the full parameter vector (:mod:`soarobot.control.adaptive`).
 
 This module builds such a run from the runner's job spec (the true robot, the payload plant, the controller),
-resolves the scenario's gains (``gains = "rated-load"``: :func:`soarobot.adaptive.rated_load_gains`) and the
-full-vector laws' ``gamma = "rule"`` (:func:`soarobot.adaptive.rule_gamma`, friction with its own factor), scores
+resolves the scenario's gains (``gains = "rated-load"``: :func:`soarobot.control.adaptive.rated_load_gains`) and the
+full-vector laws' ``gamma = "rule"`` (:func:`soarobot.control.adaptive.rule_gamma`, friction with its own factor), scores
 the final estimates per parameter group against the truth, keeps each run's estimate history (``estimates.npz``
 in its run folder, for the payload figures of :mod:`soarobot.study.uncertain_figures`), and says in numbers what
 the trajectory excites.
 
-The runs go through the reference Python loop: :class:`soarobot.plant.PayloadPlant` and the full-vector laws
-are not among the compiled loop's built-in classes (:func:`soarobot.loop.unavailable`).
+The runs go through the reference Python loop: :class:`soarobot.plant.payload.PayloadPlant` and the full-vector laws
+are not among the compiled loop's built-in classes (:func:`soarobot.simulation.loop.unavailable`).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import os
 
 import numpy as np
 
-from ..errors import SoarobotError
+from ..foundation.errors import SoarobotError
 from .scenarios import FULL_VECTOR_LAWS
 
 ESTIMATES = "estimates.npz"  # in a run folder: the full-vector estimate π̂ every ESTIMATE_EVERY periods
@@ -34,7 +34,7 @@ PARAMETER_NAMES = ("m", "m·cx", "m·cy", "m·cz", "Ixx", "Ixy", "Iyy", "Ixz", "
 def true_robot(nominal, truth: dict):
     """The plant's robot of a scenario's ``truth`` (scenarios.Scenario.truth) without its payload: the links
     perturbed (``inertia_spread``, ``inertia_seed``) and the joints given the assumed friction."""
-    from ..uncertainty import assumed_friction, perturb_inertial, with_friction
+    from ..plant.uncertainty import assumed_friction, perturb_inertial, with_friction
 
     robot = nominal
     if truth.get("inertia_spread"):
@@ -49,19 +49,19 @@ def true_robot(nominal, truth: dict):
 def plant_for(robot, truth: dict, folder: str, run: dict):
     """The MuJoCo plant of ``robot`` with ``truth``'s payload (carried from t = 0, or picked up at
     ``pickup_time``); its MJCF is exported into ``folder``."""
-    from ..plant import PayloadPlant
+    from ..plant.payload import PayloadPlant
 
     if run.get("plant", "mujoco") != "mujoco":
         raise SoarobotError(f"an uncertainty scenario runs on the MuJoCo plant (the payload is a MuJoCo body), "
                             f"not [run] plant = {run['plant']!r}")
     payload, pick = truth.get("payload"), float(truth.get("pickup_time", 0.0))
-    from ..disturbances import from_config
+    from ..plant.disturbances import from_config
 
     kw = {k: run[k] for k in ("control_dt", "physics_dt", "integrator", "acceleration", "filter_cutoff", "noise",
                               "seed") if k in run}
     kw["disturbance"] = from_config(run.get("disturbance"), robot.dof)
-    if run.get("plant_preset", "ideal") != "ideal" or run.get("plant_set"):  # the realistic parts (soarobot.realistic)
-        from ..realistic import plant_parts, realistic_physics_dt
+    if run.get("plant_preset", "ideal") != "ideal" or run.get("plant_set"):  # the realistic parts (soarobot.plant.realistic)
+        from ..plant.realistic import plant_parts, realistic_physics_dt
 
         kw["realism"] = plant_parts(run.get("plant_preset", "ideal"), run.get("plant_set"))
         kw["preset"] = run.get("plant_preset", "ideal")
@@ -73,8 +73,8 @@ def plant_for(robot, truth: dict, folder: str, run: dict):
 def make_law(law: str, model, params: dict, dt: float):
     """The controller of ``law`` around ``model`` with ``params`` (``friction_factor``, which the full-vector
     rule sets, is an attribute rather than a constructor argument)."""
-    from ..adaptive import ConsistentCraig, ConsistentSlotineLi
-    from ..checks import check_parameters
+    from ..control.adaptive import ConsistentCraig, ConsistentSlotineLi
+    from ..foundation.checks import check_parameters
     from ..control import make_controller
 
     params = dict(params)
@@ -91,7 +91,7 @@ def make_law(law: str, model, params: dict, dt: float):
 
 
 def rated_load(law: str, params: dict, model, q0) -> dict:
-    """``params`` with the feedback gains designed for the rated load (:func:`soarobot.adaptive.rated_load_gains`):
+    """``params`` with the feedback gains designed for the rated load (:func:`soarobot.control.adaptive.rated_load_gains`):
     per joint the stiffness ω² m_j and damping 2ω m_j of a double pole at −ω, m_j = diag 𝓜(q0) with the rated
     payload.
 
@@ -102,7 +102,7 @@ def rated_load(law: str, params: dict, model, q0) -> dict:
     stiffness by m_j / m̂_j a second time as soon as 𝓜̂ learns the payload (323× at joint 6; measured: with the
     payload known to 𝓜̂ from the start the 1 ms loop's spectral radius is 5.46 and every period saturates,
     docs/uncertainty.md)."""
-    from ..adaptive import rated_load_gains
+    from ..control.adaptive import rated_load_gains
 
     if law not in GAIN_KEYS:
         raise SoarobotError(f"gains = \"rated-load\" has no gains for law {law!r}")
@@ -118,9 +118,9 @@ def rated_load(law: str, params: dict, model, q0) -> dict:
 
 def full_vector_rule(law: str, model, params: dict, trajectory, duration: float, time_constant: float,
                      dt: float) -> dict:
-    """``params`` with γ (and the friction block's factor) by :func:`soarobot.adaptive.rule_gamma` with
+    """``params`` with γ (and the friction block's factor) by :func:`soarobot.control.adaptive.rule_gamma` with
     ``per_group``: the fastest mode of the bodies and, on its own, of friction decays with ``time_constant``."""
-    from ..adaptive import rule_gamma
+    from ..control.adaptive import rule_gamma
 
     probe = make_law(law, model, {**params, "gamma": 1.0}, dt)
     gamma = rule_gamma(probe, trajectory, duration, time_constant, per_group=True)
@@ -131,10 +131,10 @@ def simulate_job(spec: dict, out_dir: str):
     """Run one job of an uncertainty scenario; returns (result, diverged message or None, estimate scores, the
     controller's estimate history every ESTIMATE_EVERY periods or None). ``out_dir`` is the run's folder; the
     plant's MJCF goes to ``model/<scenario>/`` in the study's folder (one file for all of a scenario's runs)."""
-    from ..plant import PlantDiverged
-    from ..robots import load_robot
-    from ..simulation import simulate
-    from ..scenario import controller_model, make_trajectory
+    from ..plant.base import PlantDiverged
+    from ..model.robots import load_robot
+    from ..simulation.simulator import simulate
+    from ..simulation.scenario import controller_model, make_trajectory
 
     run, truth = spec["run"], spec["truth"]
     nominal = load_robot(run.get("robot", "irb6620"), tip_link=run.get("tip_link"))
@@ -142,8 +142,8 @@ def simulate_job(spec: dict, out_dir: str):
     study = os.path.dirname(os.path.dirname(os.path.abspath(out_dir)))
     plant = plant_for(robot, truth, os.path.join(study, "model", spec["scenario"]), run)
     model = controller_model(nominal, spec["mass_factor"], run.get("model"), run.get("tip_link"))
-    if plant.realism is not None:  # the motors' inertia is known to the controller (soarobot.realistic)
-        from ..realistic import with_known_motors
+    if plant.realism is not None:  # the motors' inertia is known to the controller (soarobot.plant.realistic)
+        from ..plant.realistic import with_known_motors
 
         model = with_known_motors(model, plant.realism.parts)
     c = make_law(spec["law"], model, spec["controller_params"], plant.control_dt)
@@ -178,8 +178,8 @@ def estimate_errors(c, plant, robot) -> dict:
     - ``friction``: viscous and Coulomb estimates per joint and their relative errors (the truth is 0 when the
       scenario has no friction: then the estimates alone).
     """
-    from ..adaptive import ConsistentSlotineLi
-    from ..regressors import body_from_parameters
+    from ..control.adaptive import ConsistentSlotineLi
+    from ..recursions.regressors import body_from_parameters
 
     if not hasattr(c, "phi_hat") or c.phi_hat is None:
         return {}
@@ -220,7 +220,7 @@ def estimate_errors(c, plant, robot) -> dict:
 
 def save_estimates(folder: str, history, dt: float) -> None:
     """The estimate history into ``folder``/estimates.npz (time and π̂ every ESTIMATE_EVERY periods)."""
-    from ..runs import atomic_open
+    from ..foundation.runs import atomic_open
 
     if history is None or not len(history):
         return
@@ -230,11 +230,11 @@ def save_estimates(folder: str, history, dt: float) -> None:
 
 def excitation(model, trajectory, duration: float, dt: float, **gains) -> dict:
     """What the trajectory excites, for every group of the full vector: the diagonal of S^½ R S^½ of the
-    adaptation-gain rule (:func:`soarobot.adaptive.excitation_matrix`) for Slotine–Li on the full vector with
+    adaptation-gain rule (:func:`soarobot.control.adaptive.excitation_matrix`) for Slotine–Li on the full vector with
     ``gains`` (its KD, lam; default the chapter-6 rule), each entry ÷ the largest of its group; and how many independent directions of each group's block have an eigenvalue of at
     least 1 % of the block's largest. Returns {group: {"relative": [...], "names": [...], "directions": k,
     "of": r}}."""
-    from ..adaptive import ConsistentSlotineLi, excitation_matrix
+    from ..control.adaptive import ConsistentSlotineLi, excitation_matrix
 
     A = excitation_matrix(ConsistentSlotineLi(model, "full", dt=dt, **gains), trajectory, duration)
     n = model.dof

@@ -8,7 +8,7 @@ import os
 
 import numpy as np
 
-from ..plots import pyplot as _pyplot
+from ..foundation.plots import pyplot as _pyplot
 from .scenarios import Scenario
 
 FIGURE = "payload.png"
@@ -19,8 +19,8 @@ def payload_figure(s: Scenario, folder: str) -> str | None:
     payload or no controller of it estimates one."""
     if s.payload is None:
         return None
-    from ..regressors import parameter_layout
-    from ..uncertainty import payload_parameters
+    from ..recursions.regressors import parameter_layout
+    from ..plant.uncertainty import payload_parameters
     from .figures import DPI, _save, _style
 
     runs = {}

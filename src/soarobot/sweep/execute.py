@@ -18,8 +18,8 @@ import sys
 import time
 import warnings
 
-from ..errors import SoarobotError
-from ..runs import atomic_open, raise_if_interrupted, read_json, write_json
+from ..foundation.errors import SoarobotError
+from ..foundation.runs import atomic_open, raise_if_interrupted, read_json, write_json
 from . import folder, scheduler as dask_link
 from .spec import Sweep, scenario_kwargs
 from .table import batch_table, read_batches, sweep_runs, write_results
@@ -52,8 +52,8 @@ def auto_batch_size(sweep: Sweep) -> int:
 def run_one(sweep: Sweep, spec: dict) -> dict:
     """One run of the sweep as a row: its index, draw, controller, the seed, the status (ok, diverged,
     refused, error), its message and the metrics (None unless ok)."""
-    from ..plant import PlantDiverged
-    from ..scenario import run_scenario
+    from ..plant.base import PlantDiverged
+    from ..simulation.scenario import run_scenario
 
     row = {"run": spec["run"], "draw": spec["draw"], "controller": spec["controller"], "status": "ok",
            "message": None, "metrics": None}
@@ -84,7 +84,7 @@ def warm(sweep: Sweep) -> dict:
     """Compile (or load from numba's cache) the kernels the sweep's runs use: a 10 ms run of every controller
     on the first draw of each grid point with another trajectory, plant integrator, acceleration or noise.
     Returns this process's versions, to compare with the client's."""
-    from ..scenario import run_scenario
+    from ..simulation.scenario import run_scenario
 
     start = time.perf_counter()
     kinds = set()

@@ -8,8 +8,8 @@ from __future__ import annotations
 import contextlib
 import os
 
-from ..errors import SoarobotError, one_line
-from ..runs import LOCK, file_sha256, folder_lock
+from ..foundation.errors import SoarobotError, one_line
+from ..foundation.runs import LOCK, file_sha256, folder_lock
 
 MAX_BATCH_BYTES = 64 << 20  # 64 MiB: a batch of a few hundred rows is tens of kB
 BATCH_KEY = b"sweep"  # the batch file's schema metadata: the fingerprint of the sweep that wrote it
@@ -17,7 +17,7 @@ BATCH_KEY = b"sweep"  # the batch file's schema metadata: the fingerprint of the
 
 def input_files(sweep) -> dict:
     """{absolute path: SHA-256} of every file that decides the sweep's runs."""
-    from ..robots import irb6620_parameter_path, load_robot
+    from ..model.robots import irb6620_parameter_path, load_robot
 
     paths = [sweep.source]
     paths.append(irb6620_parameter_path() if sweep.robot == "irb6620" else sweep.robot)

@@ -10,8 +10,8 @@ import os
 
 import numpy as np
 
-from ..plots import pyplot as _pyplot
-from ..runs import atomic_open
+from ..foundation.plots import pyplot as _pyplot
+from ..foundation.runs import atomic_open
 from .spec import REFERENCE, SHARED_GAINS, Sweep
 
 LABELS = {"ctc": "computed torque", "act": "adaptive (Craig)", "slotine-li": "adaptive (Slotine–Li)",

@@ -18,7 +18,7 @@ import struct
 import tempfile
 import threading
 
-from ..errors import SoarobotError
+from ..foundation.errors import SoarobotError
 
 LOOPBACK = "127.0.0.1"
 # A Dask scheduler sends its handshake as soon as a client connects; a port that sends nothing for this long,

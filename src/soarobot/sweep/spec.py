@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import SoarobotError
+from ..foundation.errors import SoarobotError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -54,10 +54,10 @@ STATUSES = ("ok", "diverged", "refused", "error")
 SWEEP_KEYS = {"robot", "plant", "mjcf", "controllers", "metrics", "ratios", "batch_size", "quick_duration",
               "quick_draws", "title", "model", "plant_model", "friction_feedforward"}
 # model: the controllers' model file instead of the robot; plant_model: the plant's (e.g. identify's
-# measured_robot.toml); friction_feedforward: soarobot.scenario.FRICTION_FEEDFORWARD (Scenario's fields)
+# measured_robot.toml); friction_feedforward: soarobot.simulation.scenario.FRICTION_FEEDFORWARD (Scenario's fields)
 FRICTION_MODES = ("none", "viscous", "full")
 RANDOM_KINDS = ("uniform", "log_uniform", "integers", "choice")
-# Metrics of soarobot.simulation.compute_metrics: one number per run, or one per joint (link for the masses)
+# Metrics of soarobot.simulation.simulator.compute_metrics: one number per run, or one per joint (link for the masses)
 SCALAR_METRICS = ("rms", "max", "rms_second_half", "max_second_half", "tip_position_rms_mm",
                   "tip_position_max_mm", "tip_position_rms_mm_second_half", "tip_position_max_mm_second_half",
                   "tip_orientation_rms_rad", "tip_orientation_max_rad", "saturated_fraction",
@@ -136,7 +136,7 @@ def _controller_parameters(name: str) -> list[str]:
 
 
 def _trajectory_parameters(name: str) -> list[str]:
-    from ..trajectories import JointSine, TipEllipse
+    from ..control.trajectories import JointSine, TipEllipse
 
     cls, skip = (JointSine, ("self",)) if name == "joint-sine" else (TipEllipse, ("self", "chain", "duration"))
     return [p for p in inspect.signature(cls).parameters if p not in skip]
@@ -321,7 +321,7 @@ def load_sweep(path=None, *, quick: bool = False, progress=None) -> Sweep:
     ``[sweep] quick_duration`` (2 s) and the random sample to ``quick_draws`` (10) draws. A sweep of more
     than MAX_RUNS runs is refused before any run is built; ``progress(text)`` hears how the check of a
     large grid goes."""
-    from ..checks import read_text_file
+    from ..foundation.checks import read_text_file
 
     path = os.fspath(path) if path is not None else str(EXAMPLE)
     if not os.path.isfile(path):
@@ -339,8 +339,31 @@ def load_sweep(path=None, *, quick: bool = False, progress=None) -> Sweep:
 
 def _checked(path: str, raw: dict, quick: bool) -> Sweep:
     """The sweep of a parsed file, every setting checked (:func:`load_sweep`)."""
-    from ..robots import load_robot
+    tables = _checked_tables(path, raw)
+    head = tables["sweep"]
+    h = _checked_head(path, head)
+    robot, plant, mjcf, n_links, controllers = h["robot"], h["plant"], h["mjcf"], h["n_links"], h["controllers"]
+    fixed, grid, random, float_keys, draws, seed = _checked_settings(path, tables, n_links)
+    if quick:
+        fixed = {k: v for k, v in fixed.items() if k != "duration"}
+        grid = {k: v for k, v in grid.items() if k != "duration"}
+        random = {k: v for k, v in random.items() if k != "duration"}
+        fixed["duration"] = float(head.get("quick_duration", 2.0))
+        float_keys.add("duration")
+        draws = min(draws, int(head.get("quick_draws", 10)))
+    sweep = Sweep(source=path, title=str(head.get("title", Path(path).stem)), robot=robot, plant=plant, mjcf=mjcf,
+                  n_links=n_links, controllers=tuple(controllers), metrics=h["metrics"], ratios=tuple(h["ratios"]),
+                  fixed=fixed, grid=grid, random=random, draws=draws, seed=seed, batch_size=h["batch_size"],
+                  float_keys=frozenset(float_keys), model=h["model"], plant_model=h["plant_model"],
+                  friction_feedforward=h["friction"])
+    if sweep.n_runs > MAX_RUNS:
+        raise SoarobotError(f"{path}: {sweep.n_draws} draws × {len(controllers)} controller(s) = {sweep.n_runs} "
+                            f"runs, more than the {MAX_RUNS} a sweep may have; split it into several sweeps")
+    return sweep
 
+
+def _checked_tables(path: str, raw: dict) -> dict:
+    """The file's four tables, [fixed], [grid] and [random] flattened (dotted keys)."""
     unknown = set(raw) - {"sweep", "fixed", "grid", "random"}
     if unknown:
         raise SoarobotError(f"{path}: unknown table(s) {sorted(unknown)}; a sweep file has [sweep], [fixed], [grid], "
@@ -352,7 +375,14 @@ def _checked(path: str, raw: dict, quick: bool) -> Sweep:
             raise SoarobotError(f"{path}: [{name}] must be a table, got {tables[name]!r}")
         if name != "sweep":  # joint-sine.frequency = … unquoted is a TOML table: the same setting
             tables[name] = _flatten(tables[name], name == "random")
-    head = tables["sweep"]
+    return tables
+
+
+def _checked_head(path: str, head: dict) -> dict:
+    """The checked settings of [sweep]: robot, plant and model files (relative to the sweep file), its number of
+    links, controllers, metrics and ratios, batch size and friction feed-forward."""
+    from ..model.robots import load_robot
+
     unknown = set(head) - SWEEP_KEYS
     if unknown:
         raise SoarobotError(f"{path}: [sweep] has unknown key(s) {sorted(unknown)}; known: {sorted(SWEEP_KEYS)}")
@@ -404,6 +434,13 @@ def _checked(path: str, raw: dict, quick: bool) -> Sweep:
         if key in head and _positive(head[key]) is not None:
             raise _bad(path, "[sweep]", key, head[key], "a finite number > 0")
 
+    return {"robot": robot, "plant": plant, "mjcf": mjcf, "n_links": n_links, "controllers": controllers,
+            "metrics": metrics, "ratios": ratios, "batch_size": batch_size, "friction": friction,
+            "model": files["model"], "plant_model": files["plant_model"]}
+
+
+def _checked_settings(path: str, tables: dict, n_links: int) -> tuple:
+    """(fixed, grid, random, the float keys, draws, seed) of [fixed], [grid] and [random], each setting given once."""
     float_keys, seen = set(), {}
     fixed = {}
     for key, value in tables["fixed"].items():
@@ -451,22 +488,7 @@ def _checked(path: str, raw: dict, quick: bool) -> Sweep:
         if key in random and random[key].kind not in ("choice", "integers"):
             raise SoarobotError(f"{path}: [random] {key} must be drawn by choice = [...] (or integers): a "
                                 "continuous draw is almost never a whole number of control periods")
-    if quick:
-        fixed = {k: v for k, v in fixed.items() if k != "duration"}
-        grid = {k: v for k, v in grid.items() if k != "duration"}
-        random = {k: v for k, v in random.items() if k != "duration"}
-        fixed["duration"] = float(head.get("quick_duration", 2.0))
-        float_keys.add("duration")
-        draws = min(draws, int(head.get("quick_draws", 10)))
-    sweep = Sweep(source=path, title=str(head.get("title", Path(path).stem)), robot=robot, plant=plant, mjcf=mjcf,
-                  n_links=n_links, controllers=tuple(controllers), metrics=metrics, ratios=tuple(ratios), fixed=fixed,
-                  grid=grid, random=random, draws=draws, seed=seed, batch_size=batch_size,
-                  float_keys=frozenset(float_keys), model=files["model"], plant_model=files["plant_model"],
-                  friction_feedforward=friction)
-    if sweep.n_runs > MAX_RUNS:
-        raise SoarobotError(f"{path}: {sweep.n_draws} draws × {len(controllers)} controller(s) = {sweep.n_runs} "
-                            f"runs, more than the {MAX_RUNS} a sweep may have; split it into several sweeps")
-    return sweep
+    return fixed, grid, random, float_keys, draws, seed
 
 
 def preflight(sweep: Sweep, progress=None) -> None:
@@ -474,16 +496,16 @@ def preflight(sweep: Sweep, progress=None) -> None:
     running them), so that a setting the objects refuse (a wrong plane name, a control period that is no
     multiple of the physics step, a wrong per-joint list) stops the sweep before any run. A run that is
     refused only for its drawn values (an unstable gain, a trajectory too fast for the joints) is a row."""
-    from ..robots import load_robot
+    from ..model.robots import load_robot
 
     truth = load_robot(sweep.robot)
     try:
         if sweep.plant_model is not None:  # the same joints as the robot, or refused
-            from ..scenario import plant_model
+            from ..simulation.scenario import plant_model
 
             plant_model(truth, sweep.plant_model)
         if sweep.model is not None:
-            from ..scenario import controller_model
+            from ..simulation.scenario import controller_model
 
             controller_model(truth, 1.0, sweep.model)
     except SoarobotError as e:
@@ -506,7 +528,7 @@ def preflight(sweep: Sweep, progress=None) -> None:
 
 
 def scenario_kwargs(sweep: Sweep, controller: str, s: dict) -> dict:
-    """The keyword arguments of :func:`soarobot.scenario.run_scenario` for ``controller`` on settings ``s``."""
+    """The keyword arguments of :func:`soarobot.simulation.scenario.run_scenario` for ``controller`` on settings ``s``."""
     n = sweep.n_links
     base = s.get("mass_factor", 1.0)
     links = [f"mass_factor_link{k + 1}" for k in range(n)]
@@ -527,10 +549,10 @@ def scenario_kwargs(sweep: Sweep, controller: str, s: dict) -> dict:
 def build_run(sweep: Sweep, controller: str, settings: dict, *, truth, plant: bool, trajectory: bool,
               check: bool = True) -> None:
     """Build (and drop) the objects of one run without running it: the pre-flight check of the sweep file."""
-    from ..checks import whole_periods
+    from ..foundation.checks import whole_periods
     from ..control import make_controller
-    from ..scenario import make_plant, make_trajectory, model_with_mass_factor
-    from ..trajectories import sample_count
+    from ..simulation.scenario import make_plant, make_trajectory, model_with_mass_factor
+    from ..control.trajectories import sample_count
 
     kw = scenario_kwargs(sweep, controller, settings)
     dt = kw.get("control_dt", 1e-3)

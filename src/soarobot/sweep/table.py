@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 
-from ..runs import atomic_open
+from ..foundation.runs import atomic_open
 from .spec import REFERENCE, VECTOR_METRICS, Sweep
 
 

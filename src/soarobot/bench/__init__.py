@@ -1,0 +1,1 @@
+"""Timing soarobot against Pinocchio and MuJoCo side by side (``soarobot bench``)."""
