@@ -93,7 +93,7 @@ def _times(times) -> np.ndarray:
 # Joint-space grids of ellipses solved in this process, by everything the solution depends on: the compiled
 # model's bytes (geometry, inertias, gravity), the orientation, the sampled Cartesian path, the start, the
 # limits and the two settings. A study builds the same ellipse for every controller of a scenario; solving it
-# takes about 40 ms, the key 0.1 ms. The arrays are read-only, shared by the trajectories of one key.
+# costs hundreds of times its key (docs/performance.md, "Caches kept in a process"). The arrays are read-only, shared by the trajectories of one key.
 _GRIDS: dict = {}
 _GRIDS_KEPT = 16
 

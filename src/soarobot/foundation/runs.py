@@ -231,8 +231,8 @@ def package_versions(names=PACKAGES) -> dict:
 
 @functools.lru_cache(maxsize=None)
 def _versions(names: tuple) -> tuple:
-    """:func:`package_versions`, read once per process: reading the installed metadata takes ~4 ms a package,
-    ~35 ms for each run folder a study worker writes, and the installed versions do not change under it."""
+    """:func:`package_versions`, read once per process: reading the installed metadata is slow
+    (docs/performance.md, "Caches kept in a process") and the installed versions do not change under it."""
     out = {"python": platform.python_version()}
     for name in names:
         try:

@@ -17,8 +17,8 @@ from .base import INTEGRATORS_MUJOCO, MujocoPhysics, Plant, PlantDiverged
 
 # The MJCF models compiled in this process, by everything each is made of (:func:`_inputs`): (the physics model,
 # its note). A robot exported from its URDF is written to a new folder for every run, so the key is the content,
-# not the path: compiling the Panda's MJCF with its meshes takes about 60-240 ms, reading and hashing the file
-# and its 6.5 MB of meshes about 10 ms. Up to _COMPILED_KEPT models are kept.
+# not the path: compiling an MJCF with meshes costs far more than reading and hashing its files
+# (docs/performance.md, "Caches kept in a process"). Up to _COMPILED_KEPT models are kept.
 _COMPILED: dict = {}
 _COMPILED_KEPT = 16
 _NAMES_A_FILE = re.compile(rb"\bfile\s*=")
@@ -195,7 +195,7 @@ class MujocoPlant(Plant):
                             "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}[self.integrator]
         # When no pair of geoms can touch (no explicit pairs, and no geom with a contype, or none with a
         # conaffinity, as in the shipped MJCF whose geoms are visual only), contact detection finds nothing
-        # and only costs time: about 2 µs of a 1 ms RK4 step of the IRB 6620. It is then switched off.
+        # and only costs time (docs/performance.md, "Caches kept in a process"). It is then switched off.
         self.contacts = bool(m.npair > 0 or getattr(m, "nflex", 0) > 0
                              or (m.geom_contype.any() and m.geom_conaffinity.any()))
         if not self.contacts:

@@ -213,8 +213,8 @@ def _tip_poses(chain: SerialChain, Q: np.ndarray) -> np.ndarray:
 
 # The desired runs sampled in this process, by everything they depend on (the trajectory's sample_key, the
 # run's N and dt, the chain's compiled model and, when checked, its limits): (Q, Q̇, Q̈, tip poses), read-only.
-# A study runs every controller of a scenario on the same trajectory; a 10 s run's samples, their check and
-# their tip poses take about 4 ms of its 100 ms, a copy of them 0.4 ms. A hit is copied, so that every result
+# A study runs every controller of a scenario on the same trajectory, and sampling, checking and posing it costs
+# ten times a copy (docs/performance.md, "Caches kept in a process"). A hit is copied, so that every result
 # owns its arrays. Up to _DESIRED_KEPT runs of at most _DESIRED_BYTES each are kept.
 _DESIRED: dict = {}
 _DESIRED_KEPT = 8
@@ -312,7 +312,7 @@ def _run_periods(controller, plant, desired: Desired, rec: Records, adaptive: bo
         _python_loop(controller, plant, desired, rec, adaptive, N, every, progress)
         return
     # stretches of `every` periods, with the same progress calls as the Python loop; without progress calls as
-    # few stretches as the noise draws of one stretch allow (each call costs ~40 µs)
+    # few stretches as the noise draws of one stretch allow (each call has a fixed cost)
     fast = CompiledLoop(controller, plant, desired, rec, adaptive)
     stretch = every if progress is not None else min(N, MAX_STRETCH)
     for k0 in range(0, N, stretch):
