@@ -31,7 +31,8 @@ COMMANDS: list[tuple[str, str, str]] = [
     ("validate", "soarobot.cli.validate", "compare SOA, Pinocchio (URDF) and MuJoCo (MJCF) dynamics; exit 1 above 1e-8"),
     ("simulate", "soarobot.cli.simulate", "run one closed-loop scenario (controller, trajectory, mass mismatch) on the "
                                           "MuJoCo plant and save its record and metrics"),
-    ("animate", "soarobot.cli.animate", "render a run folder's motion to an MP4 or GIF, offscreen (no display needed)"),
+    ("animate", "soarobot.cli.animate", "render a run folder's motion to an MP4 or GIF, offscreen (no display needed), "
+                                        "or a run's or a study's to one self-contained HTML page (--html)"),
     ("view", "soarobot.cli.animate", "replay a run folder in MuJoCo's interactive viewer (needs a display)"),
     ("study", "soarobot.cli.study", "run the study's scenarios on the IRB 6620 (chapter 6 by default; "
                                     "--group uncertainty|all, --only NAME): runs, figures and comparison tables"),
