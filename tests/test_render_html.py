@@ -224,3 +224,63 @@ def test_page_data_and_refusals(run_dir, tmp_path, capsys):
     assert usage.value.code == 2
     assert "not allowed with argument" in capsys.readouterr().err
     assert not (tmp_path / "q.html").exists()
+
+
+def test_meshes_and_capsules_for_bare_links(browser, run_dir, tmp_path):
+    """A model whose link_6 is a mesh (an STL, blue) and whose other links have no visual geom: the mesh goes into
+    the page as MuJoCo compiled it and is drawn; each other link becomes a grey capsule from its origin to its
+    child's (link_3: to link_4's), and nothing else of the robot is drawn."""
+    import struct
+
+    import mujoco
+
+    from soarobot.model.robots import irb6620_mjcf_path
+
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], np.float32) * 0.15
+    with open(tmp_path / "tool.stl", "wb") as f:  # a binary STL tetrahedron
+        f.write(b"\0" * 80 + struct.pack("<I", 4))
+        for a, b, c in [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]:
+            f.write(struct.pack("<12fH", 0, 0, 0, *v[a], *v[b], *v[c], 0))
+    xml = irb6620_mjcf_path().read_text()
+    xml = re.sub(r'(<body name="link_6".*?)<geom class="visual"[^>]*/>',
+                 r'\1<geom class="visual" type="mesh" mesh="tool" rgba="0.1 0.3 0.95 1"/>', xml, flags=re.S)
+    xml = re.sub(r'\s*<geom class="visual" type="(cylinder|capsule)"[^>]*/>', "", xml)
+    xml = xml.replace("<worldbody>", '<asset><mesh name="tool" file="tool.stl"/></asset>\n  <worldbody>')
+    mjcf = tmp_path / "irb6620-mesh.xml"
+    mjcf.write_text(xml)
+    model = mujoco.MjModel.from_xml_path(str(mjcf))
+    assert model.nmesh == 1
+
+    out = tmp_path / "mesh.html"
+    render.write_html(run_dir, out, mjcf=mjcf, fps=5)
+    data = json.loads(re.search(r'id="soarobot-data">(.*?)</script>', out.read_text(), re.S).group(1)
+                      .replace("<\\/", "</"))
+    scene = data["scenes"][0]
+    import base64
+
+    (mesh,) = scene["meshes"]
+    verts = np.frombuffer(base64.b64decode(mesh["vert"]), np.float32).reshape(-1, 3)
+    faces = np.frombuffer(base64.b64decode(mesh["face"]), np.uint32).reshape(-1, 3)
+    assert np.array_equal(verts, model.mesh_vert) and np.array_equal(faces, model.mesh_face) and len(faces) == 4
+    link3 = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "link_3")
+    assert [ln for ln in scene["links"] if ln["body"] == link3] == [
+        {"body": link3, "to": [0.0, 0.0, 0.2], "radius": pytest.approx(0.03 * np.linalg.norm(model.body_pos[1:],
+                                                                                            axis=1).sum())}]
+    assert [(g["body"], g["kind"]) for g in scene["geoms"]] == [(model.nbody - 1, "mesh")]
+    assert sorted(ln["body"] for ln in scene["links"]) == list(range(1, model.nbody - 1))
+
+    page, _, errors = _open(browser, out)
+    page.screenshot(path=str(tmp_path / "mesh.png"))
+    img = _view(page)
+    blue = (img[..., 2] > 150) & (img[..., 2] > img[..., 0] + 60) & (img[..., 2] > img[..., 1] + 40)
+    assert blue.sum() > 100  # the mesh is drawn
+    rows, cols = _bbox(page, pad=40)
+    assert blue[rows, cols].sum() > 0.95 * blue.sum()  # where the last body is
+    # the capsules: neither background nor floor grid nor blue, inside the robot's box; no orange anywhere
+    robot = (np.abs(img - BACKGROUND).max(axis=2) > 40) & ~blue & (img.max(axis=2) < 200)
+    robot[-40:, :300] = False  # the legend's text
+    assert robot[rows, cols].sum() > 2000 and robot[rows, cols].sum() > 0.9 * robot.sum()
+    orange = (img[..., 0] > 180) & (img[..., 1] > 60) & (img[..., 1] < 150) & (img[..., 2] < 60)
+    assert orange.sum() == 0
+    assert errors == []
+    page.close()
