@@ -183,40 +183,58 @@ function setTime(s) {
 
 // ---- plots: uPlot, a vertical line at the replay time; a click or drag sets the time ----
 function placeCursor(p) {
-  const x = p.u.valToPos(run.t0 + t, 'x');
+  const now = run.t0 + t, x = p.u.valToPos(now, 'x');
   p.cursor.style.left = `${x}px`;
   p.cursor.style.display = Number.isFinite(x) ? '' : 'none';
+  // the legend shows the values at the replay time (the sample at or just before it)
+  const T = p.u.data[0];
+  let lo = 0, hi = T.length - 1;
+  while (lo < hi) { const mid = (lo + hi + 1) >> 1; if (T[mid] <= now) lo = mid; else hi = mid - 1; }
+  if (!p.hovering) p.u.setLegend({ idx: lo });
 }
 
 function plotWidth() { return Math.max(200, document.getElementById('plots').clientWidth - 20); }
+// the plots share the panel's height, less their titles and legends, 110 px each at least
+function fitPlots() {
+  if (!plots.length) return;
+  const width = plotWidth();
+  for (const p of plots) if (p.u.width !== width) p.u.setSize({ width, height: p.u.height });
+  let extra = 0;
+  for (const p of plots) extra += p.el.offsetHeight - p.u.height;
+  const height = Math.max(110, Math.floor((document.getElementById('plots').clientHeight - 12 - extra) / plots.length));
+  for (const p of plots) { if (p.u.height !== height) p.u.setSize({ width, height }); placeCursor(p); }
+}
 
 function buildPlots() {
   for (const p of plots) p.u.destroy();
   plots = [];
   const box = document.getElementById('plots');
   box.replaceChildren();
-  for (const pd of run.plots) {
+  for (const [k, pd] of run.plots.entries()) {
     const el = document.createElement('div');
     el.className = 'plot';
     box.appendChild(el);
     const data = [f64(pd.t), ...pd.series.map((s) => f32(s.y))];
     const series = [{ label: 't [s]', value: (u, v) => (v == null ? '' : v.toFixed(3)) },
       ...pd.series.map((s, k) => ({ label: s.label, stroke: COLOURS[k % COLOURS.length], width: 1,
-        value: (u, v) => (v == null ? '' : v.toPrecision(4)) }))];
-    const u = new uPlot({ title: pd.title, width: plotWidth(), height: 190, scales: { x: { time: false } },
-      series, axes: [{ label: 'time [s]' }, { size: 64 }], cursor: { drag: { x: false, y: false } } }, data, el);
+        value: (u, v) => (v == null ? '' : Math.abs(v) >= 1000 ? v.toFixed(0) : v.toPrecision(3)) }))];
+    const u = new uPlot({ title: pd.title, width: plotWidth(), height: 150, scales: { x: { time: false } },
+      series, axes: [k === run.plots.length - 1 ? { label: 'time [s]' } : {}, { size: 64 }], cursor: { drag: { x: false, y: false } } }, data, el);
     const cursor = document.createElement('div');
     cursor.className = 'cursor';
     u.over.appendChild(cursor);
     let down = false;
     const seek = (e) => { pause(); setTime(u.posToVal(e.offsetX, 'x') - run.t0); };
+    const p = { u, el, cursor, hovering: false };
     u.over.addEventListener('mousedown', (e) => { down = true; seek(e); });
     u.over.addEventListener('mousemove', (e) => { if (down) seek(e); });
+    u.over.addEventListener('mouseenter', () => { p.hovering = true; });
+    u.over.addEventListener('mouseleave', () => { p.hovering = false; placeCursor(p); });
     window.addEventListener('mouseup', () => { down = false; });
-    const p = { u, cursor };
     plots.push(p);
     placeCursor(p);
   }
+  fitPlots();
 }
 
 // ---- controls and the loop ----
@@ -238,10 +256,12 @@ function resize() {
     camera.aspect = w / Math.max(1, h);
     camera.updateProjectionMatrix();
   }
-  for (const p of plots) { p.u.setSize({ width: plotWidth(), height: 190 }); placeCursor(p); }
+  fitPlots();
   needsDraw = true;
 }
-new ResizeObserver(resize).observe(viewport);
+const observer = new ResizeObserver(resize);
+observer.observe(viewport);
+observer.observe(document.getElementById('plots'));
 
 if (![...speedPick.options].some((o) => Number(o.value) === DATA.speed)) {
   speedPick.add(new Option(`${DATA.speed}×`, String(DATA.speed)));
