@@ -20,7 +20,7 @@ Renders offscreen with MUJOCO_GL=egl, else osmesa (no display needed); needs ima
 --html FILE writes one self-contained page instead (opens offline from the file, no server, no OpenGL
 here): the robot in 3D (three.js; drag to turn, scroll to zoom), play/pause, speed and a time scrubber,
 and the run's joint errors, tip error and torques plotted beside it on the same time cursor (click or drag
-a plot to move the replay). RUN_DIR may be a study's or a sweep's folder: the page then holds every run
+a plot to move the replay). RUN_DIR may be a study's folder (any folder of run folders): the page then holds every run
 under it, with a run selector. --fps is the page's frames per second of run time (default: 50).
 
 exit status:
@@ -43,7 +43,7 @@ exit status:
 
 def _common_arguments(p, study: bool = False) -> None:
     p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder written by 'soarobot simulate'"
-                   + (" (with --html also a study's or a sweep's folder)" if study else ""))
+                   + (" (with --html also a study's folder)" if study else ""))
     p.add_argument("--mjcf", help="MJCF to show the run on (default: the run's own, or the shipped IRB 6620)")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed, 1 = real time (default: 1)")
 

@@ -219,7 +219,7 @@ def _run_entry(run_dir, mjcf, fps: float, label: str, azimuth, elevation) -> tup
 
 
 def _runs_in(folder: Path) -> list[Path]:
-    """A run folder itself, or every run folder (a folder holding results.npz) under a study's or a sweep's."""
+    """A run folder itself, or every run folder (a folder holding results.npz) under a study's (any folder holding run folders)."""
     if (folder / "results.npz").is_file():
         return [folder]
     return sorted(p.parent for p in folder.rglob("results.npz"))
@@ -265,7 +265,7 @@ def page_html(entries: list[dict], scenes: list[dict], title: str, speed: float 
 def write_html(path, out, *, fps: float = HTML_FPS, mjcf=None, speed: float = 1.0, azimuth: float | None = None,
                elevation: float | None = None, force: bool = False, progress=None) -> HtmlPage:
     """Write ``out``, one self-contained HTML page replaying the run folder ``path``, or every run folder under
-    ``path`` (a study's or a sweep's folder), with a run selector. Each run is shown on its own MJCF (or
+    ``path`` (a study's folder, or any folder holding run folders), with a run selector. Each run is shown on its own MJCF (or
     ``mjcf`` for all); ``fps`` is the replay's frames per second of run time; ``speed`` the playback speed
     the page starts with; ``azimuth``/``elevation`` (degrees) turn the starting camera as in
     :func:`soarobot.render.video.frames` (the page's camera can be turned with the mouse). Refuses an existing ``out``
