@@ -166,6 +166,43 @@ OPTION_TESTS: dict[tuple[str, str], tuple[str, ...]] = {
 }
 
 
+# Every shipped study group and sweep file (issue 33 item 2): the tests that run it in quick form and assert its
+# outputs; the groups come from soarobot.study.scenarios.GROUPS, the sweep files from src/soarobot/sweep/*.toml.
+SHIPPED_TESTS: dict[str, tuple[str, ...]] = {
+    "group thesis": ("test_study_thesis.py::test_summary_numbers_come_from_the_runs",  # all 11, --quick (4 s)
+                     "test_study_thesis.py::test_ratio_columns_are_recomputed_from_the_records"),
+    "group uncertainty": ("test_shipped_files.py::test_tiny_study_metrics_and_summary_come_from_the_records",
+                          "test_shipped_files.py::test_tiny_study_runs_what_each_group_says"),
+    "group disturbance": ("test_shipped_files.py::test_tiny_study_metrics_and_summary_come_from_the_records",
+                          "test_shipped_files.py::test_tiny_study_runs_what_each_group_says",
+                          "test_study_group_runs_that_group_only"),
+    "group realistic": ("test_study_realistic_quick.py::test_realistic_scenario_quick",),  # all 9, seeds 0 and 1
+    "sweep irb6620-noise.toml": ("test_shipped_files.py::test_shipped_sweep_quick_draw_columns_come_from_its_runs",),
+    "sweep irb6620-uncertainty.toml": (
+        "test_shipped_files.py::test_shipped_sweep_quick_draw_columns_come_from_its_runs",),
+}
+
+
+def test_every_shipped_group_and_sweep_file_has_a_quick_test():
+    from soarobot.study.scenarios import GROUPS
+
+    sweeps = sorted(TESTS.parent.joinpath("src", "soarobot", "sweep").glob("*.toml"))
+    shipped = {f"group {g}" for g in GROUPS} | {f"sweep {p.name}" for p in sweeps}
+    assert set(SHIPPED_TESTS) == shipped, sorted(shipped ^ set(SHIPPED_TESTS))
+    for what, refs in SHIPPED_TESTS.items():
+        for ref in refs:
+            path, name = _resolve(ref)
+            source = _source_of_test(path, name) if path.is_file() else None
+            assert source is not None, f"{what}: no test {ref}"
+            if what.startswith("sweep"):
+                assert "SWEEPS" in source or what.split()[1] in source, (what, ref)
+            elif what != "group thesis":  # the thesis group is what `soarobot study` runs by default
+                group = what.split()[1]
+                assert group in source or "BASES" in source, (what, ref)
+            else:
+                assert '"study", "--quick"' in source, (what, ref)
+
+
 def parser_options() -> dict[tuple[str, str], argparse.Action]:
     """Every option of the top-level parser and of each command's parser, keyed (command, first option string)
     (a positional argument by its name); --help is left out."""
