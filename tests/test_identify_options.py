@@ -178,30 +178,27 @@ def test_identify_on_the_industrial_plant(identify):
     assert not any(n.startswith("Ia") for n in plain_names)
 
 
-def test_identify_quick_shortens_the_excitation_search(tmp_path, monkeypatch):
-    """--quick searches 10 candidate excitations refined 10 times; without it the search's own defaults (more)."""
+def test_identify_quick_shortens_the_excitation_search(tmp_path, monkeypatch, capsys):
+    """--quick searches 10 candidate excitations refined 10 times; without it the search's own defaults (40 and
+    60). The search is stopped at its first call here (a refusal: nothing is written)."""
+    import inspect
+
+    from soarobot.errors import SoarobotError
     from soarobot.identification import excitation, run as ident_run
 
     seen = []
-    real = ident_run.optimise_excitation
 
     def recorded(*args, **kw):
         seen.append({k: kw.get(k) for k in ("candidates", "refinements")})
-        return real(*args, **{**kw, "candidates": 2, "refinements": 0})  # cut here, whatever was asked
+        raise SoarobotError("stopped by the test")
 
     monkeypatch.setattr(ident_run, "optimise_excitation", recorded)
     for name, extra in (("quick", ["--quick"]), ("full", [])):
-        seen.clear()
-        assert main(["-q", "identify", *extra, "--out", str(tmp_path / name)]) == 0
-        first = seen[0]  # the identification's excitation (the second is the held-out run's)
-        if extra:
-            assert first == {"candidates": 10, "refinements": 10}
-        else:
-            import inspect
-
-            defaults = inspect.signature(excitation.optimise_excitation).parameters
-            assert first == {"candidates": None, "refinements": None}  # the search's defaults:
-            assert defaults["candidates"].default > 10 and defaults["refinements"].default > 10
+        assert main(["-q", "identify", *extra, "--out", str(tmp_path / name)]) == 2
+        assert "stopped by the test" in capsys.readouterr().err and not (tmp_path / name).exists()
+    defaults = inspect.signature(excitation.optimise_excitation).parameters
+    assert seen == [{"candidates": 10, "refinements": 10}, {"candidates": None, "refinements": None}]
+    assert defaults["candidates"].default > 10 and defaults["refinements"].default > 10
 
 
 @pytest.mark.xfail(strict=True, reason="found by this file (issue 33): on the shipped IRB 6620 the payload excitation "
