@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import functools
 import importlib
 import json
 import os
@@ -234,11 +235,21 @@ def _resolve(ref: str) -> tuple[Path, str]:
     return (TESTS / file if file else Path(__file__)), name
 
 
+@functools.lru_cache(maxsize=None)
+def _parsed(path: Path) -> tuple[list[str], ast.Module]:
+    src = path.read_text(encoding="utf-8")
+    return src.splitlines(), ast.parse(src)
+
+
+def _segment(lines: list[str], node) -> str:
+    return "\n".join(lines[node.lineno - 1:node.end_lineno])
+
+
+@functools.lru_cache(maxsize=None)
 def _source_of_test(path: Path, name: str) -> str | None:
     """The test's source with its decorators, the fixtures it takes and the module-level names it refers to
     (tables, helpers, fixtures), two levels deep; None if the module has no such test."""
-    src = path.read_text(encoding="utf-8")
-    tree = ast.parse(src)
+    lines, tree = _parsed(path)
     top = {}
     for node in tree.body:
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
@@ -253,9 +264,9 @@ def _source_of_test(path: Path, name: str) -> str | None:
     seen, parts, todo = {name}, [], [(node, 0)]
     while todo:
         n, depth = todo.pop()
-        parts.append(ast.get_source_segment(src, n) or "")
+        parts.append(_segment(lines, n))
         if isinstance(n, ast.FunctionDef):
-            parts += [ast.get_source_segment(src, d) or "" for d in n.decorator_list]
+            parts += [_segment(lines, d) for d in n.decorator_list]
             names = {a.arg for a in n.args.args}
         else:
             names = set()
