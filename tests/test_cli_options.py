@@ -23,7 +23,6 @@ import os
 import pkgutil
 import re
 import struct
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -537,7 +536,7 @@ def short_run(tmp_path_factory):
 def fake_view(monkeypatch):
     """soarobot.render.view replaced by a recorder (no display here)."""
     calls = []
-    render = importlib.import_module("soarobot.render")
+    render = _library_module("view", "render")
     monkeypatch.setattr(render, "view", lambda run_dir, **kw: calls.append((str(run_dir), kw)))
     return calls
 
@@ -571,7 +570,7 @@ def _quiet_case(command: str, tmp: Path, short_run: Path, sweep_file: str) -> tu
                 lambda out, err, q: "PASS" in out and (("SOA vs Pinocchio" in out) != q))
     if command == "simulate":
         return (lambda: ["simulate", "--duration", "0.02", "--no-figures", "--out", fresh("run")],
-                lambda out, err, q: "rms error" in out and (("simulate" in err and "%" in err) != q))
+                lambda out, err, q: "rms error" in out and (("simulating ctc on mujoco" in err and "100.0 %" in err) != q))
     if command == "animate":
         return (lambda: ["animate", str(short_run), "--out", fresh("v") + ".gif", "--fps", "10", "--width", "32",
                          "--height", "32"],
@@ -793,7 +792,7 @@ def _need_rendering():
     try:
         import imageio  # noqa: F401
         import imageio_ffmpeg  # noqa: F401
-        importlib.import_module("soarobot.render").gl_backend()
+        _library_module("gl_backend", "render").gl_backend()
     except (ImportError, so.SoarobotError) as e:
         if os.environ.get("CI", "").lower() == "true":
             pytest.fail(f"CI=true but rendering is not available: {e}")

@@ -183,7 +183,7 @@ def test_identify_quick_shortens_the_excitation_search(tmp_path, monkeypatch, ca
     60). The search is stopped at its first call here (a refusal: nothing is written)."""
     import inspect
 
-    from soarobot.errors import SoarobotError
+    from soarobot import SoarobotError
     from soarobot.identification import excitation, run as ident_run
 
     seen = []
