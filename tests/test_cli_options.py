@@ -105,6 +105,8 @@ OPTION_TESTS: dict[tuple[str, str], tuple[str, ...]] = {
     ("animate", "--speed"): ("test_animate_mjcf_speed_and_camera",),
     ("animate", "--azimuth"): ("test_animate_mjcf_speed_and_camera",),
     ("animate", "--elevation"): ("test_animate_mjcf_speed_and_camera",),
+    ("animate", "--html"): ("test_render_html.py::test_page_draws_the_robot_and_the_scrubber_moves_it",
+                           "test_render_html.py::test_page_data_and_refusals"),
     **{("view", o): t for o, t in GLOBAL_SWITCH_TESTS.items()},
     ("view", "run_dir"): ("test_render.py::test_view_without_display_says_so", "test_view_passes_its_options"),
     ("view", "--mjcf"): ("test_view_passes_its_options",),
@@ -580,8 +582,8 @@ def _quiet_case(command: str, tmp: Path, short_run: Path, sweep_file: str) -> tu
     if command == "study":
         return (lambda: ["study", "--config", STUDY_FILE(tmp), "--quick", "--no-figures", "--jobs", "1",
                          "--group", "disturbance", "--out", fresh("study")],
-                # --quiet prints nothing at all (not even the summary table; summary.md has it)
-                lambda out, err, q: (out == err == "") if q else ("1 scenarios" in err and "dist-mini" in out))
+                # --quiet keeps the results table (stdout) and drops the banner and progress (stderr)
+                lambda out, err, q: "dist-mini" in out and ((err == "") if q else "1 scenarios" in err))
     if command == "sweep":
         return (lambda: ["sweep", sweep_file, "--workers", "0", "--no-figures", "--out", fresh("sweep")],
                 lambda out, err, q: out.startswith("3 runs: 3 ok") and (("3 draws" in err) != q))
@@ -977,7 +979,7 @@ def test_sweep_dashboard_is_checked_naming_the_value(tmp_path, capsys):
 def fast_bench(monkeypatch):
     """bench's timed loops cut to one call each and its scaling section to two short chains (no time is
     judged here, only what is measured and written)."""
-    bench = _library_module("run_all", "bench")
+    from soarobot.bench import suite as bench
     monkeypatch.setattr(bench, "_loops", lambda fn, target: (fn(), 1)[1])
     monkeypatch.setattr(bench, "SCALING_N_QUICK", (6, 25, 26))
     monkeypatch.setattr(bench, "DENSE_MAX_N_QUICK", 6)

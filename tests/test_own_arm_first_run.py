@@ -43,6 +43,16 @@ def test_every_command_module_has_cached_kernels():
             assert warmup._cached_kernels(importlib.import_module(f"soarobot.{name}")), (command, name)
 
 
+def test_a_module_name_that_does_not_exist_is_an_error_not_a_cold_cache():
+    """cold_modules reads numba's cache of the modules it is given; a name of no module (as after a module
+    moved) raises instead of announcing nothing. simulate's extra module for the ellipse is one that exists."""
+    import pytest
+
+    with pytest.raises(ModuleNotFoundError):
+        warmup.cold_modules(["trajectories"])
+    assert warmup._cached_kernels(__import__("soarobot.control.trajectories", fromlist=["x"]))
+
+
 def test_compiled_for_reads_the_signature_from_the_cache_and_announce_prints_only_when_listened_to(tmp_path):
     mod = _module(tmp_path, "kernels_per_signature")
     assert not warmup.compiled_for(mod.twice, (2.0,))

@@ -311,7 +311,7 @@ def _run(args, scenario, out, force: bool) -> int:
     if not quiet:
         print(f"simulating {args.controller} on {args.plant}, {args.trajectory}, masses ×{args.mass_factor:g}, "
               f"{args.duration:g} s", file=sys.stderr)
-        announce_compilation("simulate", extra=("trajectories",) if args.trajectory == "ellipse" else ())
+        announce_compilation("simulate", extra=("control.trajectories",) if args.trajectory == "ellipse" else ())
     # the compiled loop says when it compiles a law's loop for the first time (never with --quiet: a quiet run
     # after a loud one in the same process, as in the tests, must not inherit its listener)
     listen(None if quiet else "soarobot simulate")

@@ -78,10 +78,11 @@ def cold_modules(modules) -> list[str]:
     numba's cache for this CPU: the ones that will compile on first use. Empty if the cache cannot be read
     (another numba's layout): then nothing is announced rather than something wrong."""
     cold = []
+    # a name that is no module is a mistake of the caller's, not an unreadable cache: it raises
+    loaded = [(name, importlib.import_module(f"soarobot.{name}") if isinstance(name, str) else name) for name in modules]
     try:
         magic = None
-        for name in modules:
-            module = importlib.import_module(f"soarobot.{name}") if isinstance(name, str) else name
+        for name, module in loaded:
             kernels = _cached_kernels(module)
             if not kernels:
                 continue

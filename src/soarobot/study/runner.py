@@ -602,7 +602,8 @@ def _study(config: StudyConfig, out_dir: str, rules: set, *, jobs, resume: bool,
     write_summary(summary, out_dir)
     if not quiet:
         progress.line("")
-        print_table(summary)
+    print_table(summary)  # the results, printed under --quiet too
+    if not quiet:
         t = summary["timing"]
         print(f"\ndone in {t['total_s']:.1f} s (simulation {t['simulation_s']:.1f} s, figures {t['figures_s']:.1f} s, "
               f"{jobs} processes); results in {out_dir}/", file=sys.stderr)
