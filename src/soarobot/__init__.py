@@ -15,6 +15,8 @@ _EXPORTS = {
                  "tip_acceleration", "tip_force_torques", "inverse_dynamics_batch", "mass_matrix_batch", "forward_dynamics_batch"),
     "foundation.errors": ("SoarobotError", "SoarobotWarning"),
     "recursions.kinematics": ("Kinematics", "forward_kinematics", "jacobian", "link_velocities", "tip_pose"),
+    "recursions.frames": ("frame_pose", "frame_jacobian"),
+    "model.tree": ("KinematicTree",),
     "recursions.ik": ("damped_pinv", "inverse_kinematics", "velocity_ik"),
     "model.robots": ("chain_from_parameters", "irb6620_mjcf_path", "irb6620_parameter_path", "irb6620_scene_path",
                "irb6620_urdf_path", "load_irb6620", "load_robot"),

@@ -80,13 +80,16 @@ class SerialChain:
     # visual meshes (:class:`Visual`) the MJCF writer draws.
     merged: tuple[tuple[str, ...], ...] = ()
     visuals: tuple = ()
+    # From a URDF: every URDF link carried by the chain as (name, body, 4×4 pose in the body frame), body 0 the
+    # base and k the child of joint k (recursions/frames.py reads it: the frames of any link).
+    frames: tuple = ()
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
     def build(cls, *, name, joint_names, link_names, joint_types, axes, placements, masses, coms, inertias,
               lower=None, upper=None, velocity_limits=None, effort_limits=None, armature=None, damping=None,
               friction=None, tip=None, tip_name="tip", welded=(), source="", merged=(),
-              visuals=()) -> "SerialChain":
+              visuals=(), frames=()) -> "SerialChain":
         """Construct and validate a chain; optional per-joint arrays default to no limit and zero."""
         n = len(joint_names)
         inf = np.full(n, np.inf)
@@ -108,6 +111,7 @@ class SerialChain:
             friction=_frozen(opt(friction, np.zeros(n))), tip=_frozen(np.eye(4) if tip is None else tip),
             tip_name=str(tip_name), welded=tuple(welded), source=str(source),
             merged=tuple(tuple(m) for m in merged), visuals=tuple(visuals),
+            frames=tuple((str(f), int(b), _frozen(T)) for f, b, T in frames),
         )
 
     def __post_init__(self):
@@ -748,6 +752,7 @@ def merge_fixed_links(tree: UrdfTree, base_link: str, path_joints: list) -> dict
     merged: list[list[str]] = [[] for _ in range(n + 1)]
     meshes: list[list] = [[] for _ in range(n + 1)]
     welded: list[str] = []
+    frames: list = []
     # Depth-first from the path links into everything hanging off them, with an explicit stack. Absurd
     # magnitudes (1e308) overflow here; the merged bodies are then refused as not finite in build_chain.
     stack = [(link, b, T) for link, (b, T) in owner.items()]
@@ -759,6 +764,7 @@ def merge_fixed_links(tree: UrdfTree, base_link: str, path_joints: list) -> dict
             R = T[:3, :3]
             bodies[b].add(link.mass, R @ link.com + T[:3, 3], R @ link.inertia @ R.T)
             merged[b].append(link_name)
+            frames.append((link_name, b, T))
             meshes[b].extend((kind, uri, T @ pose, scale, rgba, link_name) for kind, uri, pose, scale, rgba in link.meshes)
             for j in tree.children[link_name]:
                 if j.name in on_path:
@@ -766,7 +772,7 @@ def merge_fixed_links(tree: UrdfTree, base_link: str, path_joints: list) -> dict
                 if _movable(j):
                     welded.append(j.name)
                 stack.append((j.child, b, T @ j.origin))
-    return {"bodies": bodies, "merged": merged, "meshes": meshes, "welded": welded, "tip": tip}
+    return {"bodies": bodies, "merged": merged, "meshes": meshes, "welded": welded, "tip": tip, "frames": frames}
 
 
 def _chain_from_urdf(path, base_link, tip_link, *, strict: bool = False, lenient: bool = False,
@@ -877,4 +883,4 @@ def build_chain(tree: UrdfTree, base_link: str, tip_link: str, path_joints: list
         effort_limits=[j.effort if j.effort else np.inf for j in movable],
         damping=[j.damping for j in movable], friction=[j.friction for j in movable], tip=groups["tip"],
         tip_name=tip_link, welded=groups["welded"], source=os.path.abspath(path),
-        merged=groups["merged"], visuals=visuals)
+        merged=groups["merged"], visuals=visuals, frames=groups.get("frames", ()))

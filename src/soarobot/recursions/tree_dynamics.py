@@ -1,0 +1,517 @@
+"""SOA recursions over a kinematic tree (thesis ch. 3 generalised by the parent array; Jain's tree form).
+
+The operators of ch. 3 stay block-triangular when the chain branches, once "k − 1" reads "the parent of k",
+``℘(k)`` (the tree's parent array, :class:`~soarobot.model.tree.KinematicTree`):
+
+* φ_{k,℘(k)} = [[I, 0], [−l̂, I]] with l = O_k − O_℘(k) (eq. 3.6), and Φ's block (i, j) is φ_{i,j} when body j
+  is on the path from body i to the base (j ⪯ i), zero otherwise (eq. 3.13 over a tree);
+* V_k = φ_{k,℘(k)} V_℘(k) + H_k θ̇_k (eq. 3.9), V̇_k = φ_{k,℘(k)} V̇_℘(k) + H_k θ̈_k + a_k (eq. 3.29);
+* F_k = Σ_{c: ℘(c) = k} φ_{c,k}ᵀ F_c + M_k V̇_k + b_k (eq. 3.32 summed over the children), τ_k = H_kᵀ F_k (eq. 3.35);
+* 𝓜 = Hᵀ Φᵀ M Φ H (eq. 3.43) and C = Hᵀ Φᵀ (M Φ a + b) (eq. 3.44) with that Φ: 𝓜_jk = 0 unless one of j, k
+  supports the other.
+
+Every quantity is in world-frame components about the body origin O_k, as in
+:mod:`soarobot.recursions.dynamics` (the serial chain's kernels, which this module does not change): spatial
+vectors are ``[ω; v]``, forces ``[n; f]``, H_k = [h_k; 0] (revolute, eq. 3.7) or [0; h_k] (prismatic, eq. 3.8),
+link k's spatial inertia about O_k is eq. 3.38, gravity enters as the base acceleration V̇_0 = [0; −g].
+
+The compiled tree is one float table, a row per joint and a last row for gravity; its columns are private to
+this module. Joints are numbered parents first (``parent[k] < k``), so every base-to-tip pass is a loop up
+over k and every tip-to-base pass a loop down, each body's children being done before it is reached.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from ..foundation.checks import as_vector
+from ..foundation.errors import SoarobotError
+from ..foundation._numba import finite as _finite
+from ..model.spatial import add, cross, dot, row, scale, store6, load6
+from ..model.tree import KinematicTree
+from .kinematics import GRAVITY, bias_acceleration, phi
+
+# Columns of the compiled tree: joint type, parent joint (−1 the base), unit axis (joint frame), placement
+# rotation (row-major) and translation (parent body frame), mass, first moment m·c and rotational inertia about
+# O_k (body frame, row-major), armature, damping. Last row: gravity (world) in its first three entries.
+_TYPE, _PARENT, _AXIS, _ROT, _POS, _MASS, _FIRST, _INERTIA, _ARMATURE, _DAMPING = 0, 1, 2, 5, 14, 17, 18, 21, 30, 31
+TREE_WIDTH = 32
+
+
+def compiled_tree(tree: KinematicTree, gravity=None) -> np.ndarray:
+    """The kernels' table of ``tree`` for ``gravity`` (default :data:`GRAVITY`), built once and kept with it."""
+    g = GRAVITY if gravity is None else as_vector(gravity, 3, "gravity")
+    key = ("table", *map(float, g))
+    table = tree._cache.get(key)
+    if table is None:
+        n = tree.dof
+        table = np.zeros((n + 1, TREE_WIDTH))
+        for k in range(n):
+            m, c, Ic = tree.masses[k], tree.coms[k], tree.inertias[k]
+            Jo = Ic + m * (c @ c * np.eye(3) - np.outer(c, c))
+            table[k, _TYPE] = tree.joint_types[k]
+            table[k, _PARENT] = tree.parent[k]
+            table[k, _AXIS:_AXIS + 3] = tree.axes[k]
+            table[k, _ROT:_ROT + 9] = tree.placements[k][:3, :3].reshape(-1)
+            table[k, _POS:_POS + 3] = tree.placements[k][:3, 3]
+            table[k, _MASS] = m
+            table[k, _FIRST:_FIRST + 3] = m * c
+            table[k, _INERTIA:_INERTIA + 9] = Jo.reshape(-1)
+            table[k, _ARMATURE] = tree.armature[k]
+            table[k, _DAMPING] = tree.damping[k]
+        table[n, :3] = g
+        table.setflags(write=False)
+        tree._cache[key] = table
+    return table
+
+
+# ---------------------------------------------------------------------------------------------------------
+# compiled kernels
+# ---------------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def tree_poses(T, q, R, p, h):
+    """World rotation R[k], origin p[k] = O_k and joint axis h[k] of every body: T_k = T_℘(k) X_k exp(ŵ_k θ_k)
+    (revolute; Rodrigues, eq. 2.14) or T_℘(k) X_k with O_k slid by h_k θ_k (prismatic); the base is the world
+    frame."""
+    A, E = np.empty((3, 3)), np.empty((3, 3))
+    for k in range(q.shape[0]):
+        par = int(T[k, _PARENT])
+        # A = R_℘(k) X_k, O_k = O_℘(k) + R_℘(k) t_k
+        for i in range(3):
+            for j in range(3):
+                if par < 0:
+                    A[i, j] = T[k, _ROT + 3 * i + j]
+                else:
+                    A[i, j] = R[par, i, 0] * T[k, _ROT + j] + R[par, i, 1] * T[k, _ROT + 3 + j] \
+                        + R[par, i, 2] * T[k, _ROT + 6 + j]
+        for i in range(3):
+            if par < 0:
+                p[k, i] = T[k, _POS + i]
+            else:
+                p[k, i] = p[par, i] + R[par, i, 0] * T[k, _POS] + R[par, i, 1] * T[k, _POS + 1] \
+                    + R[par, i, 2] * T[k, _POS + 2]
+        w0, w1, w2 = T[k, _AXIS], T[k, _AXIS + 1], T[k, _AXIS + 2]
+        for i in range(3):
+            h[k, i] = A[i, 0] * w0 + A[i, 1] * w1 + A[i, 2] * w2
+        if T[k, _TYPE] == 0:
+            s, v = math.sin(q[k]), 1.0 - math.cos(q[k])
+            # E = I + s ŵ + v ŵ² (ŵ² = w wᵀ − I for a unit w), R_k = A E
+            E[0, 0], E[0, 1], E[0, 2] = 1.0 + v * (w0 * w0 - 1.0), -s * w2 + v * w0 * w1, s * w1 + v * w0 * w2
+            E[1, 0], E[1, 1], E[1, 2] = s * w2 + v * w1 * w0, 1.0 + v * (w1 * w1 - 1.0), -s * w0 + v * w1 * w2
+            E[2, 0], E[2, 1], E[2, 2] = -s * w1 + v * w2 * w0, s * w0 + v * w2 * w1, 1.0 + v * (w2 * w2 - 1.0)
+            for i in range(3):
+                for j in range(3):
+                    R[k, i, j] = A[i, 0] * E[0, j] + A[i, 1] * E[1, j] + A[i, 2] * E[2, j]
+        else:
+            for i in range(3):
+                for j in range(3):
+                    R[k, i, j] = A[i, j]
+                p[k, i] += h[k, i] * q[k]
+
+
+@njit(cache=True)
+def _l(p, k, par):
+    """l_{℘(k),k} = O_k − O_℘(k) (the base's origin is the world's)."""
+    if par < 0:
+        return p[k, 0], p[k, 1], p[k, 2]
+    return p[k, 0] - p[par, 0], p[k, 1] - p[par, 1], p[k, 2] - p[par, 2]
+
+
+@njit(cache=True)
+def tree_motion(T, p, h, qd, V, a):
+    """V_k = φ_{k,℘(k)} V_℘(k) + H_k θ̇_k (eq. 3.9) and the bias accelerations a_k (eq. 3.30) of every body."""
+    for k in range(qd.shape[0]):
+        par = int(T[k, _PARENT])
+        if par < 0:
+            w = v = (0.0, 0.0, 0.0)
+        else:
+            w, v = load6(V, par)
+        l, x = _l(p, k, par), scale(row(h, k), qd[k])
+        a_ang, a_lin = bias_acceleration(w, l, x, T[k, _TYPE] == 0)
+        v = add(v, cross(w, l))
+        if T[k, _TYPE] == 0:
+            w = add(w, x)
+        else:
+            v = add(v, x)
+        store6(a, k, a_ang, a_lin)
+        store6(V, k, w, v)
+
+
+@njit(cache=True)
+def _world_body(T, R, k):
+    """Body k's first moment c = R m·l_c and rotational inertia about O_k, J = R J_o Rᵀ, in world axes."""
+    c = np.empty(3)
+    J = np.empty((3, 3))
+    for i in range(3):
+        c[i] = R[k, i, 0] * T[k, _FIRST] + R[k, i, 1] * T[k, _FIRST + 1] + R[k, i, 2] * T[k, _FIRST + 2]
+    RJ = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            RJ[i, j] = R[k, i, 0] * T[k, _INERTIA + j] + R[k, i, 1] * T[k, _INERTIA + 3 + j] \
+                + R[k, i, 2] * T[k, _INERTIA + 6 + j]
+    for i in range(3):
+        for j in range(3):
+            J[i, j] = RJ[i, 0] * R[k, j, 0] + RJ[i, 1] * R[k, j, 1] + RJ[i, 2] * R[k, j, 2]
+    return c, J
+
+
+@njit(cache=True)
+def _spatial_inertia(T, R, k, M):
+    """M_k about O_k in world axes (eq. 3.38): [[J, ĉ], [−ĉ, m I]] with c = R m·l_c."""
+    c, J = _world_body(T, R, k)
+    m = T[k, _MASS]
+    for i in range(6):
+        for j in range(6):
+            M[i, j] = 0.0
+    for i in range(3):
+        for j in range(3):
+            M[i, j] = J[i, j]
+        M[3 + i, 3 + i] = m
+    M[0, 4], M[0, 5], M[1, 3], M[1, 5], M[2, 3], M[2, 4] = -c[2], c[1], c[2], -c[0], -c[1], c[0]
+    for i in range(3):
+        for j in range(3):
+            M[3 + i, j] = -M[i, 3 + j]
+
+
+@njit(cache=True)
+def _link_force(T, R, k, w, A_ang, A_lin):
+    """M_k A + b_k (eqs. 3.32, 3.38, 3.40) for body k turning at ω = w with A = [ω̇; v̇]:
+    [J ω̇ + c × v̇ + ω × Jω; m v̇ + ω̇ × c + ω × (ω × c)], world axes."""
+    c3, J = _world_body(T, R, k)
+    c = (c3[0], c3[1], c3[2])
+    Jw = (J[0, 0] * w[0] + J[0, 1] * w[1] + J[0, 2] * w[2], J[1, 0] * w[0] + J[1, 1] * w[1] + J[1, 2] * w[2],
+          J[2, 0] * w[0] + J[2, 1] * w[1] + J[2, 2] * w[2])
+    Ja = (J[0, 0] * A_ang[0] + J[0, 1] * A_ang[1] + J[0, 2] * A_ang[2],
+          J[1, 0] * A_ang[0] + J[1, 1] * A_ang[1] + J[1, 2] * A_ang[2],
+          J[2, 0] * A_ang[0] + J[2, 1] * A_ang[1] + J[2, 2] * A_ang[2])
+    f_ang = add(Ja, add(cross(c, A_lin), cross(w, Jw)))
+    f_lin = add(add(scale(A_lin, T[k, _MASS]), cross(A_ang, c)), cross(w, cross(w, c)))
+    return f_ang, f_lin
+
+
+@njit(cache=True)
+def _project(T, h, k, F):
+    """H_kᵀ F: h_k · n (revolute) or h_k · f (prismatic)."""
+    off = 0 if T[k, _TYPE] == 0 else 3
+    return h[k, 0] * F[off] + h[k, 1] * F[off + 1] + h[k, 2] * F[off + 2]
+
+
+@njit(cache=True)
+def _force_up(F, l, out):
+    """out += φ_{k,℘(k)}ᵀ F = [n + l × f; f] for l = O_k − O_℘(k): a force moved from O_k to its parent's origin."""
+    out[0] += F[0] + (l[1] * F[5] - l[2] * F[4])
+    out[1] += F[1] + (l[2] * F[3] - l[0] * F[5])
+    out[2] += F[2] + (l[0] * F[4] - l[1] * F[3])
+    out[3] += F[3]
+    out[4] += F[4]
+    out[5] += F[5]
+
+
+@njit(cache=True)
+def _inertia_up(P, l, out):
+    """out += φᵀ P φ for a 6×6 P at O_k and φ = φ_{k,℘(k)} = [[I, 0], [−l̂, I]]: the inertia moved to O_℘(k)."""
+    Phi = np.eye(6)
+    Phi[3, 1], Phi[3, 2] = l[2], -l[1]
+    Phi[4, 0], Phi[4, 2] = -l[2], l[0]
+    Phi[5, 0], Phi[5, 1] = l[1], -l[0]
+    X = P @ Phi
+    out += Phi.T @ X
+
+
+@njit(cache=True)
+def tree_rnea(T, q, qd, qdd, tau):
+    """Newton–Euler inverse dynamics over the tree. O(n).
+
+    Base to tip (k up): V_k = φ_{k,℘(k)} V_℘(k) + H_k θ̇_k (eq. 3.9), V̇_k = φ_{k,℘(k)} V̇_℘(k) + H_k θ̈_k + a_k
+    (eq. 3.29) from V̇_0 = [0; −g], f_k = M_k V̇_k + b_k. Tip to base (k down): F_k = f_k + Σ_children
+    φ_{c,k}ᵀ F_c (eq. 3.32), τ_k = H_kᵀ F_k (eq. 3.35) plus armature θ̈ and damping θ̇. Returns False when an
+    input is not finite."""
+    if not (_finite(q) and _finite(qd) and _finite(qdd)):
+        return False
+    n = q.shape[0]
+    R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    V, A, F = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6))
+    tree_poses(T, q, R, p, h)
+    g = (T[n, 0], T[n, 1], T[n, 2])
+    for k in range(n):
+        par = int(T[k, _PARENT])
+        if par < 0:
+            w = v = A_ang = (0.0, 0.0, 0.0)
+            A_lin = (-g[0], -g[1], -g[2])
+        else:
+            w, v = load6(V, par)
+            A_ang, A_lin = load6(A, par)
+        l, h_k = _l(p, k, par), row(h, k)
+        x, y = scale(h_k, qd[k]), scale(h_k, qdd[k])
+        a_ang, a_lin = bias_acceleration(w, l, x, T[k, _TYPE] == 0)
+        v = add(v, cross(w, l))
+        A_lin = add(A_lin, cross(A_ang, l))
+        if T[k, _TYPE] == 0:
+            w = add(w, x)
+            A_ang, A_lin = add(add(A_ang, y), a_ang), add(A_lin, a_lin)
+        else:
+            v = add(v, x)
+            A_lin = add(add(A_lin, y), a_lin)
+        store6(V, k, w, v)
+        store6(A, k, A_ang, A_lin)
+        f_ang, f_lin = _link_force(T, R, k, w, A_ang, A_lin)
+        store6(F, k, f_ang, f_lin)
+    for k in range(n - 1, -1, -1):
+        tau[k] = _project(T, h, k, F[k]) + T[k, _ARMATURE] * qdd[k] + T[k, _DAMPING] * qd[k]
+        par = int(T[k, _PARENT])
+        if par >= 0:
+            _force_up(F[k], _l(p, k, par), F[par])
+    return True
+
+
+@njit(cache=True)
+def tree_crba(T, q, Mq):
+    """Mass matrix by composite bodies over the tree. Tip to base: R_k = M_k + Σ_children φ_{c,k}ᵀ R_c φ_{c,k}
+    (the composite body of k's subtree about O_k); column k: F = R_k H_k, 𝓜_kk = H_kᵀ F + armature, then up the
+    support, F ← φ_{j,℘(j)}ᵀ F and 𝓜_{℘(j),k} = H_℘(j)ᵀ F (eq. 3.43, 𝓜_jk = H_jᵀ φ_{k,j}ᵀ R_k H_k for j ⪯ k;
+    zero off the support). O(n · depth). Returns False when q is not finite."""
+    if not _finite(q):
+        return False
+    n = q.shape[0]
+    R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    tree_poses(T, q, R, p, h)
+    Ic = np.zeros((n, 6, 6))
+    Mk = np.empty((6, 6))
+    F = np.empty(6)
+    G = np.empty(6)
+    for i in range(n):
+        for j in range(n):
+            Mq[i, j] = 0.0
+    for k in range(n):
+        _spatial_inertia(T, R, k, Mk)
+        Ic[k] += Mk
+    for k in range(n - 1, -1, -1):
+        off = 0 if T[k, _TYPE] == 0 else 3
+        for i in range(6):
+            F[i] = Ic[k, i, off] * h[k, 0] + Ic[k, i, off + 1] * h[k, 1] + Ic[k, i, off + 2] * h[k, 2]
+        Mq[k, k] = _project(T, h, k, F) + T[k, _ARMATURE]
+        j = k
+        while int(T[j, _PARENT]) >= 0:
+            par = int(T[j, _PARENT])
+            G[:] = 0.0
+            _force_up(F, _l(p, j, par), G)
+            F[:] = G
+            j = par
+            Mq[j, k] = Mq[k, j] = _project(T, h, j, F)
+        par = int(T[k, _PARENT])
+        if par >= 0:
+            _inertia_up(Ic[k], _l(p, k, par), Ic[par])
+    return True
+
+
+@njit(cache=True)
+def tree_aba(T, q, qd, tau, qdd):
+    """Forward dynamics by the articulated-body recursion over the tree (Jain's innovations factorization of
+    𝓜 with the parent array), O(n).
+
+    Tip to base (k down): P_k = M_k + Σ_children φᵀ P⁺_c φ, D_k = H_kᵀ P_k H_k + armature, G_k = P_k H_k / D_k,
+    P⁺_k = P_k − G_k D_k G_kᵀ, z_k = Σ_children φᵀ z⁺_c + P_k a_k + b_k, ε_k = τ_k − damping θ̇_k − H_kᵀ z_k,
+    z⁺_k = z_k + G_k ε_k. Base to tip (k up): α⁺_k = φ_{k,℘(k)} α_℘(k) (α_0 = [0; −g]),
+    θ̈_k = ε_k / D_k − G_kᵀ α⁺_k, α_k = α⁺_k + H_k θ̈_k + a_k. Returns False when an input is not finite."""
+    if not (_finite(q) and _finite(qd) and _finite(tau)):
+        return False
+    n = q.shape[0]
+    R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    V, a = np.empty((n, 6)), np.empty((n, 6))
+    tree_poses(T, q, R, p, h)
+    tree_motion(T, p, h, qd, V, a)
+    P = np.zeros((n, 6, 6))
+    z = np.zeros((n, 6))
+    G = np.empty((n, 6))
+    nu = np.empty(n)
+    Mk = np.empty((6, 6))
+    PH = np.empty(6)
+    for k in range(n - 1, -1, -1):
+        _spatial_inertia(T, R, k, Mk)
+        P[k] += Mk
+        w, _ = load6(V, k)
+        b_ang, b_lin = _link_force(T, R, k, w, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        b = (b_ang[0], b_ang[1], b_ang[2], b_lin[0], b_lin[1], b_lin[2])
+        off = 0 if T[k, _TYPE] == 0 else 3
+        for i in range(6):
+            s = b[i]
+            for j in range(6):
+                s += P[k, i, j] * a[k, j]
+            z[k, i] += s
+            PH[i] = P[k, i, off] * h[k, 0] + P[k, i, off + 1] * h[k, 1] + P[k, i, off + 2] * h[k, 2]
+        D = _project(T, h, k, PH) + T[k, _ARMATURE]
+        eps = tau[k] - T[k, _DAMPING] * qd[k] - _project(T, h, k, z[k])
+        nu[k] = eps / D
+        for i in range(6):
+            G[k, i] = PH[i] / D
+        par = int(T[k, _PARENT])
+        if par >= 0:
+            Pp = np.empty((6, 6))
+            zp = np.empty(6)
+            for i in range(6):
+                for j in range(6):
+                    Pp[i, j] = P[k, i, j] - PH[i] * G[k, j]
+                zp[i] = z[k, i] + G[k, i] * eps
+            l = _l(p, k, par)
+            _inertia_up(Pp, l, P[par])
+            _force_up(zp, l, z[par])
+    alpha = np.empty((n, 6))
+    g = (T[n, 0], T[n, 1], T[n, 2])
+    for k in range(n):
+        par = int(T[k, _PARENT])
+        if par < 0:
+            A_ang, A_lin = (0.0, 0.0, 0.0), (-g[0], -g[1], -g[2])
+        else:
+            A_ang, A_lin = load6(alpha, par)
+        A_lin = add(A_lin, cross(A_ang, _l(p, k, par)))
+        s = nu[k] - (G[k, 0] * A_ang[0] + G[k, 1] * A_ang[1] + G[k, 2] * A_ang[2]
+                     + G[k, 3] * A_lin[0] + G[k, 4] * A_lin[1] + G[k, 5] * A_lin[2])
+        qdd[k] = s
+        x = scale(row(h, k), s)
+        if T[k, _TYPE] == 0:
+            A_ang = add(A_ang, x)
+        else:
+            A_lin = add(A_lin, x)
+        store6(alpha, k, add(A_ang, (a[k, 0], a[k, 1], a[k, 2])), add(A_lin, (a[k, 3], a[k, 4], a[k, 5])))
+    return True
+
+
+# ---------------------------------------------------------------------------------------------------------
+# public API
+# ---------------------------------------------------------------------------------------------------------
+def _vec(tree, x, name):
+    return np.ascontiguousarray(as_vector(x, tree.dof, name), dtype=np.float64)
+
+
+def _name_bad(tree, **named):
+    for name, x in named.items():
+        bad = np.flatnonzero(~np.isfinite(x))
+        if bad.size:
+            k = int(bad[0])
+            raise SoarobotError(f"{name}[{k}] (joint {tree.joint_names[k]!r}) is not finite: {x[k]}")
+    raise SoarobotError("a kernel refused its input")  # pragma: no cover - the kernels check only finiteness
+
+
+def link_poses(tree: KinematicTree, q):
+    """(R, p, h): the world rotation, origin and joint axis of every moving body (body k + 1 at index k)."""
+    q = _vec(tree, q, "q")
+    n = tree.dof
+    R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    if not _finite(q):
+        _name_bad(tree, q=q)
+    tree_poses(compiled_tree(tree), q, R, p, h)
+    return R, p, h
+
+
+def link_velocities(tree: KinematicTree, q, qd) -> np.ndarray:
+    """(n, 6) spatial velocities [ω_k; v_k] of every moving body (v_k of its origin O_k), world axes (eq. 3.9)."""
+    q, qd = _vec(tree, q, "q"), _vec(tree, qd, "qd")
+    R, p, h = link_poses(tree, q)
+    V, a = np.empty((tree.dof, 6)), np.empty((tree.dof, 6))
+    tree_motion(compiled_tree(tree), p, h, qd, V, a)
+    return V
+
+
+def inverse_dynamics(tree: KinematicTree, q, qd, qdd, gravity=None) -> np.ndarray:
+    """τ = 𝓜(q) θ̈ + C(q, θ̇) (+ damping θ̇), by :func:`tree_rnea`."""
+    q, qd, qdd = _vec(tree, q, "q"), _vec(tree, qd, "qd"), _vec(tree, qdd, "qdd")
+    tau = np.empty(tree.dof)
+    if not tree_rnea(compiled_tree(tree, gravity), q, qd, qdd, tau):
+        _name_bad(tree, q=q, qd=qd, qdd=qdd)
+    return tau
+
+
+def bias_forces(tree: KinematicTree, q, qd, gravity=None) -> np.ndarray:
+    """C(q, θ̇): Coriolis, centrifugal and gravity torques (+ damping θ̇), Pinocchio's nonLinearEffects."""
+    return inverse_dynamics(tree, q, qd, np.zeros(tree.dof), gravity)
+
+
+def gravity_torques(tree: KinematicTree, q, gravity=None) -> np.ndarray:
+    """The gravity torques g(q), Pinocchio's computeGeneralizedGravity."""
+    z = np.zeros(tree.dof)
+    return inverse_dynamics(tree, q, z, z, gravity)
+
+
+def mass_matrix(tree: KinematicTree, q) -> np.ndarray:
+    """𝓜(q), symmetric, by :func:`tree_crba` (eq. 3.43 over the tree), armature on the diagonal."""
+    q = _vec(tree, q, "q")
+    Mq = np.empty((tree.dof, tree.dof))
+    if not tree_crba(compiled_tree(tree), q, Mq):
+        _name_bad(tree, q=q)
+    return Mq
+
+
+def forward_dynamics(tree: KinematicTree, q, qd, tau, gravity=None) -> np.ndarray:
+    """θ̈ = 𝓜⁻¹ (τ − C), by :func:`tree_aba`."""
+    q, qd, tau = _vec(tree, q, "q"), _vec(tree, qd, "qd"), _vec(tree, tau, "tau")
+    qdd = np.empty(tree.dof)
+    if not tree_aba(compiled_tree(tree, gravity), q, qd, tau, qdd):
+        _name_bad(tree, q=q, qd=qd, tau=tau)
+    return qdd
+
+
+@dataclass(frozen=True)
+class TreeOperators:
+    """The spatial operators of ch. 3 over the tree for one state, as dense matrices: ``Phi`` (6n×6n, block
+    (i, j) = φ_{i,j} when j ⪯ i, else 0), ``H`` (6n×n), ``M`` (block-diagonal, eq. 3.38), ``a`` (eq. 3.30, with
+    the base's gravity acceleration added to every a_k of a joint on the base), ``b`` (eq. 3.40). They exist to
+    show and test the algebra; the recursions above are the fast path."""
+    Phi: np.ndarray
+    H: np.ndarray
+    M: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    qd: np.ndarray
+    armature: np.ndarray
+    damping: np.ndarray
+
+    @property
+    def mass_matrix(self) -> np.ndarray:
+        """𝓜 = Hᵀ Φᵀ M Φ H (eq. 3.43), plus diag(armature)."""
+        PH = self.Phi @ self.H
+        return PH.T @ self.M @ PH + np.diag(self.armature)
+
+    @property
+    def bias(self) -> np.ndarray:
+        """C = Hᵀ Φᵀ (M Φ a + b) (eq. 3.44), plus damping ⊙ θ̇."""
+        return self.H.T @ self.Phi.T @ (self.M @ self.Phi @ self.a + self.b) + self.damping * self.qd
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """V = Φ H θ̇ (eq. 3.14), stacked."""
+        return self.Phi @ self.H @ self.qd
+
+
+def operators(tree: KinematicTree, q, qd, gravity=None) -> TreeOperators:
+    """The explicit Φ, H, M, a, b of the tree at (q, θ̇), world-frame components about each O_k."""
+    n = tree.dof
+    q, qd = _vec(tree, q, "q"), _vec(tree, qd, "qd")
+    T = compiled_tree(tree)
+    R, p, h = link_poses(tree, q)
+    V, a = np.empty((n, 6)), np.empty((n, 6))
+    tree_motion(T, p, h, qd, V, a)
+    g = GRAVITY if gravity is None else as_vector(gravity, 3, "gravity")
+    for k in range(n):
+        if tree.parent[k] < 0:
+            a[k, 3:] -= g  # V̇_0 = [0; −g] enters through φ_{k,0} = I (the base at the world origin, at rest)
+    Phi = np.zeros((6 * n, 6 * n))
+    for i in range(n):
+        for j in tree.ancestors(i):
+            Phi[6 * i:6 * i + 6, 6 * j:6 * j + 6] = phi(p[i] - p[j])
+    H = np.zeros((6 * n, n))
+    M = np.zeros((6 * n, 6 * n))
+    b = np.zeros(6 * n)
+    Mk = np.empty((6, 6))
+    for k in range(n):
+        H[6 * k + (0 if tree.joint_types[k] == 0 else 3):6 * k + (3 if tree.joint_types[k] == 0 else 6), k] = h[k]
+        _spatial_inertia(T, R, k, Mk)
+        M[6 * k:6 * k + 6, 6 * k:6 * k + 6] = Mk
+        w = V[k, :3]
+        J, c = Mk[:3, :3], np.array([Mk[2, 4], Mk[0, 5], Mk[1, 3]])
+        b[6 * k:6 * k + 3] = np.cross(w, J @ w)
+        b[6 * k + 3:6 * k + 6] = np.cross(w, np.cross(w, c))
+    return TreeOperators(Phi, H, M, a.reshape(-1), b, qd, tree.armature.copy(), tree.damping.copy())
