@@ -44,6 +44,10 @@ TREE_WIDTH = 32
 
 def compiled_tree(tree: KinematicTree, gravity=None) -> np.ndarray:
     """The kernels' table of ``tree`` for ``gravity`` (default :data:`GRAVITY`), built once and kept with it."""
+    if gravity is None:
+        table = tree._cache.get("table")
+        if table is not None:
+            return table
     g = GRAVITY if gravity is None else as_vector(gravity, 3, "gravity")
     key = ("table", *map(float, g))
     table = tree._cache.get(key)
@@ -66,6 +70,8 @@ def compiled_tree(tree: KinematicTree, gravity=None) -> np.ndarray:
         table[n, :3] = g
         table.setflags(write=False)
         tree._cache[key] = table
+        if gravity is None:
+            tree._cache["table"] = table
     return table
 
 
@@ -143,19 +149,25 @@ def tree_motion(T, p, h, qd, V, a):
 
 @njit(cache=True)
 def _world_body(T, R, k):
-    """Body k's first moment c = R m·l_c and rotational inertia about O_k, J = R J_o Rᵀ, in world axes."""
-    c = np.empty(3)
-    J = np.empty((3, 3))
-    for i in range(3):
-        c[i] = R[k, i, 0] * T[k, _FIRST] + R[k, i, 1] * T[k, _FIRST + 1] + R[k, i, 2] * T[k, _FIRST + 2]
-    RJ = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            RJ[i, j] = R[k, i, 0] * T[k, _INERTIA + j] + R[k, i, 1] * T[k, _INERTIA + 3 + j] \
-                + R[k, i, 2] * T[k, _INERTIA + 6 + j]
-    for i in range(3):
-        for j in range(3):
-            J[i, j] = RJ[i, 0] * R[k, j, 0] + RJ[i, 1] * R[k, j, 1] + RJ[i, 2] * R[k, j, 2]
+    """Body k's first moment c = R m·l_c (a 3-tuple) and rotational inertia about O_k, J = R J_o Rᵀ (a
+    row-major 9-tuple), in world axes."""
+    I = _INERTIA
+    c = (R[k, 0, 0] * T[k, _FIRST] + R[k, 0, 1] * T[k, _FIRST + 1] + R[k, 0, 2] * T[k, _FIRST + 2],
+         R[k, 1, 0] * T[k, _FIRST] + R[k, 1, 1] * T[k, _FIRST + 1] + R[k, 1, 2] * T[k, _FIRST + 2],
+         R[k, 2, 0] * T[k, _FIRST] + R[k, 2, 1] * T[k, _FIRST + 1] + R[k, 2, 2] * T[k, _FIRST + 2])
+    # rows of R J_o
+    a0 = (R[k, 0, 0] * T[k, I] + R[k, 0, 1] * T[k, I + 3] + R[k, 0, 2] * T[k, I + 6],
+          R[k, 0, 0] * T[k, I + 1] + R[k, 0, 1] * T[k, I + 4] + R[k, 0, 2] * T[k, I + 7],
+          R[k, 0, 0] * T[k, I + 2] + R[k, 0, 1] * T[k, I + 5] + R[k, 0, 2] * T[k, I + 8])
+    a1 = (R[k, 1, 0] * T[k, I] + R[k, 1, 1] * T[k, I + 3] + R[k, 1, 2] * T[k, I + 6],
+          R[k, 1, 0] * T[k, I + 1] + R[k, 1, 1] * T[k, I + 4] + R[k, 1, 2] * T[k, I + 7],
+          R[k, 1, 0] * T[k, I + 2] + R[k, 1, 1] * T[k, I + 5] + R[k, 1, 2] * T[k, I + 8])
+    a2 = (R[k, 2, 0] * T[k, I] + R[k, 2, 1] * T[k, I + 3] + R[k, 2, 2] * T[k, I + 6],
+          R[k, 2, 0] * T[k, I + 1] + R[k, 2, 1] * T[k, I + 4] + R[k, 2, 2] * T[k, I + 7],
+          R[k, 2, 0] * T[k, I + 2] + R[k, 2, 1] * T[k, I + 5] + R[k, 2, 2] * T[k, I + 8])
+    r0, r1, r2 = row(R[k], 0), row(R[k], 1), row(R[k], 2)
+    J = (dot(a0, r0), dot(a0, r1), dot(a0, r2), dot(a1, r0), dot(a1, r1), dot(a1, r2),
+         dot(a2, r0), dot(a2, r1), dot(a2, r2))
     return c, J
 
 
@@ -164,13 +176,11 @@ def _spatial_inertia(T, R, k, M):
     """M_k about O_k in world axes (eq. 3.38): [[J, ĉ], [−ĉ, m I]] with c = R m·l_c."""
     c, J = _world_body(T, R, k)
     m = T[k, _MASS]
-    for i in range(6):
-        for j in range(6):
-            M[i, j] = 0.0
     for i in range(3):
         for j in range(3):
-            M[i, j] = J[i, j]
-        M[3 + i, 3 + i] = m
+            M[i, j] = J[3 * i + j]
+            M[3 + i, 3 + j] = m if i == j else 0.0
+    M[0, 3], M[1, 4], M[2, 5] = 0.0, 0.0, 0.0
     M[0, 4], M[0, 5], M[1, 3], M[1, 5], M[2, 3], M[2, 4] = -c[2], c[1], c[2], -c[0], -c[1], c[0]
     for i in range(3):
         for j in range(3):
@@ -178,17 +188,18 @@ def _spatial_inertia(T, R, k, M):
 
 
 @njit(cache=True)
+def _times3(J, x):
+    """J x for a row-major 9-tuple J."""
+    return (J[0] * x[0] + J[1] * x[1] + J[2] * x[2], J[3] * x[0] + J[4] * x[1] + J[5] * x[2],
+            J[6] * x[0] + J[7] * x[1] + J[8] * x[2])
+
+
+@njit(cache=True)
 def _link_force(T, R, k, w, A_ang, A_lin):
     """M_k A + b_k (eqs. 3.32, 3.38, 3.40) for body k turning at ω = w with A = [ω̇; v̇]:
     [J ω̇ + c × v̇ + ω × Jω; m v̇ + ω̇ × c + ω × (ω × c)], world axes."""
-    c3, J = _world_body(T, R, k)
-    c = (c3[0], c3[1], c3[2])
-    Jw = (J[0, 0] * w[0] + J[0, 1] * w[1] + J[0, 2] * w[2], J[1, 0] * w[0] + J[1, 1] * w[1] + J[1, 2] * w[2],
-          J[2, 0] * w[0] + J[2, 1] * w[1] + J[2, 2] * w[2])
-    Ja = (J[0, 0] * A_ang[0] + J[0, 1] * A_ang[1] + J[0, 2] * A_ang[2],
-          J[1, 0] * A_ang[0] + J[1, 1] * A_ang[1] + J[1, 2] * A_ang[2],
-          J[2, 0] * A_ang[0] + J[2, 1] * A_ang[1] + J[2, 2] * A_ang[2])
-    f_ang = add(Ja, add(cross(c, A_lin), cross(w, Jw)))
+    c, J = _world_body(T, R, k)
+    f_ang = add(_times3(J, A_ang), add(cross(c, A_lin), cross(w, _times3(J, w))))
     f_lin = add(add(scale(A_lin, T[k, _MASS]), cross(A_ang, c)), cross(w, cross(w, c)))
     return f_ang, f_lin
 
@@ -212,14 +223,26 @@ def _force_up(F, l, out):
 
 
 @njit(cache=True)
-def _inertia_up(P, l, out):
-    """out += φᵀ P φ for a 6×6 P at O_k and φ = φ_{k,℘(k)} = [[I, 0], [−l̂, I]]: the inertia moved to O_℘(k)."""
-    Phi = np.eye(6)
-    Phi[3, 1], Phi[3, 2] = l[2], -l[1]
-    Phi[4, 0], Phi[4, 2] = -l[2], l[0]
-    Phi[5, 0], Phi[5, 1] = l[1], -l[0]
-    X = P @ Phi
-    out += Phi.T @ X
+def _inertia_up(P, l, out, X):
+    """out += φᵀ P φ for a 6×6 P at O_k and φ = φ_{k,℘(k)} = [[I, 0], [−l̂, I]]: the inertia moved to O_℘(k).
+    X is a 6×6 scratch array. With L = l̂: X = P φ changes P's first three columns by −P[:, 3:] L, and φᵀ X its
+    first three rows by L X[3:, :] (since (−L)ᵀ = L)."""
+    l0, l1, l2 = l
+    for i in range(6):
+        p3, p4, p5 = P[i, 3], P[i, 4], P[i, 5]
+        # (P[:, 3:] L)[i, :] with L = [[0, −l2, l1], [l2, 0, −l0], [−l1, l0, 0]]
+        X[i, 0] = P[i, 0] - (p4 * l2 - p5 * l1)
+        X[i, 1] = P[i, 1] - (-p3 * l2 + p5 * l0)
+        X[i, 2] = P[i, 2] - (p3 * l1 - p4 * l0)
+        X[i, 3], X[i, 4], X[i, 5] = p3, p4, p5
+    for j in range(6):
+        x3, x4, x5 = X[3, j], X[4, j], X[5, j]
+        out[0, j] += X[0, j] + (-l2 * x4 + l1 * x5)
+        out[1, j] += X[1, j] + (l2 * x3 - l0 * x5)
+        out[2, j] += X[2, j] + (-l1 * x3 + l0 * x4)
+        out[3, j] += x3
+        out[4, j] += x4
+        out[5, j] += x5
 
 
 @njit(cache=True)
@@ -280,7 +303,7 @@ def tree_crba(T, q, Mq):
     R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
     tree_poses(T, q, R, p, h)
     Ic = np.zeros((n, 6, 6))
-    Mk = np.empty((6, 6))
+    Mk, X = np.empty((6, 6)), np.empty((6, 6))
     F = np.empty(6)
     G = np.empty(6)
     for i in range(n):
@@ -304,7 +327,7 @@ def tree_crba(T, q, Mq):
             Mq[j, k] = Mq[k, j] = _project(T, h, j, F)
         par = int(T[k, _PARENT])
         if par >= 0:
-            _inertia_up(Ic[k], _l(p, k, par), Ic[par])
+            _inertia_up(Ic[k], _l(p, k, par), Ic[par], X)
     return True
 
 
@@ -328,8 +351,8 @@ def tree_aba(T, q, qd, tau, qdd):
     z = np.zeros((n, 6))
     G = np.empty((n, 6))
     nu = np.empty(n)
-    Mk = np.empty((6, 6))
-    PH = np.empty(6)
+    Mk, X, Pp = np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6))
+    PH, zp = np.empty(6), np.empty(6)
     for k in range(n - 1, -1, -1):
         _spatial_inertia(T, R, k, Mk)
         P[k] += Mk
@@ -350,14 +373,12 @@ def tree_aba(T, q, qd, tau, qdd):
             G[k, i] = PH[i] / D
         par = int(T[k, _PARENT])
         if par >= 0:
-            Pp = np.empty((6, 6))
-            zp = np.empty(6)
             for i in range(6):
                 for j in range(6):
                     Pp[i, j] = P[k, i, j] - PH[i] * G[k, j]
                 zp[i] = z[k, i] + G[k, i] * eps
             l = _l(p, k, par)
-            _inertia_up(Pp, l, P[par])
+            _inertia_up(Pp, l, P[par], X)
             _force_up(zp, l, z[par])
     alpha = np.empty((n, 6))
     g = (T[n, 0], T[n, 1], T[n, 2])
@@ -384,15 +405,17 @@ def tree_aba(T, q, qd, tau, qdd):
 # public API
 # ---------------------------------------------------------------------------------------------------------
 def _vec(tree, x, name):
+    """x as the kernels take it: a float64 array of n entries is passed as it is (the kernel checks it is
+    finite, and :func:`_name_bad` names the entry when it is not); anything else goes through as_vector."""
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (tree.dof,) and x.flags.c_contiguous:
+        return x
     return np.ascontiguousarray(as_vector(x, tree.dof, name), dtype=np.float64)
 
 
 def _name_bad(tree, **named):
+    """Raise naming the first input a kernel refused (one with an entry that is not finite)."""
     for name, x in named.items():
-        bad = np.flatnonzero(~np.isfinite(x))
-        if bad.size:
-            k = int(bad[0])
-            raise SoarobotError(f"{name}[{k}] (joint {tree.joint_names[k]!r}) is not finite: {x[k]}")
+        as_vector(x, tree.dof, name)
     raise SoarobotError("a kernel refused its input")  # pragma: no cover - the kernels check only finiteness
 
 
