@@ -97,6 +97,17 @@ def test_a_chain_from_a_parameter_file_has_its_body_frames_and_tip(rng):
     assert rel_err(so.frame_pose(chain, q, chain.link_names[3]), kin.link_transform(2)) < TOL
 
 
+def test_a_new_tip_is_the_tip_frame(rng):
+    chain = so.SerialChain.from_urdf(erd_path("ur_description/urdf/ur5_robot.urdf"))
+    tip = np.eye(4)
+    tip[:3, 3] = [0.0, 0.1, 0.2]
+    moved = chain.replace(tip=chain.tip @ tip)
+    q = random_state(chain, rng)[0]
+    assert rel_err(so.frame_pose(moved, q, moved.tip_name), so.tip_pose(moved, q)) < TOL
+    assert rel_err(so.frame_jacobian(moved, q, moved.tip_name), so.jacobian(moved, q)) < TOL
+    assert rel_err(so.frame_pose(moved, q, moved.tip_name), so.frame_pose(chain, q, chain.tip_name) @ tip) < TOL
+
+
 def test_bad_frame_and_reference_are_named():
     chain = so.load_irb6620()
     with pytest.raises(so.SoarobotError, match="no frame 'nowhere'"):

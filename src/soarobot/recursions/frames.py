@@ -49,7 +49,7 @@ def _frames(robot) -> dict:
             out = {f: (b, T) for f, b, T in robot.frames}
         else:
             out = {name: (b, np.eye(4)) for b, name in enumerate(robot.link_names)}
-        if isinstance(robot, SerialChain) and robot.tip_name not in out:
+        if isinstance(robot, SerialChain):  # the tip as the chain holds it (a chain.replace(tip=…) included)
             out[robot.tip_name] = (robot.dof, np.array(robot.tip))
         cache[key] = out
     return cache[key]
