@@ -263,3 +263,34 @@ def test_bad_trees_and_inputs_are_named(tmp_path):
         KinematicTree.build(name="x", joint_names=["a"], link_names=["b", "c"], parent=[0], joint_types=[0],
                             axes=[[0, 0, 1]], placements=[np.eye(4)], masses=[1.0], coms=[[0, 0, 0]],
                             inertias=[np.eye(3)])
+
+
+def test_mass_regressor_gives_the_torque_on_a_tree(tmp_path):
+    rng = np.random.default_rng(11)
+    path = tmp_path / "random_tree.urdf"
+    path.write_text(random_tree_urdf(rng, 25))
+    tree = load_tree(path)
+    pt = PinTree(path, tree)
+    for _ in range(2):
+        q, v, a, _ = random_tree_state(tree, rng)
+        W = td.mass_regressor(tree, q, v, a)
+        tau = pin.rnea(pt.model, pt.data, pt.q(q), pt.v(v), pt.v(a))[pt.iv]
+        assert rel_err(W @ tree.masses, tau) < TOL
+        # Slotine–Li's Y(q, q̇, q̇_r, q̈_r) at q̇_r = q̇ is W (the chain's comparison below checks q̇_r ≠ q̇)
+        assert rel_err(td.mass_regressor(tree, q, v, a, qd_ref=v), W) < TOL
+
+
+def test_mass_regressor_on_a_chain_as_a_tree_is_the_chains(rng):
+    path = str(so.irb6620_urdf_path())
+    tree, chain = load_tree(path), so.SerialChain.from_urdf(path)
+    q, v, a, _ = random_tree_state(tree, rng)
+    vr = rng.normal(size=tree.dof)
+    assert rel_err(td.mass_regressor(tree, q, v, a, qd_ref=vr), so.mass_regressor(chain, q, v, a, qd_ref=vr)) < TOL
+
+
+def test_mass_regressor_refuses_a_massless_body():
+    tree = KinematicTree.build(name="x", joint_names=["a", "b"], link_names=["base", "one", "two"], parent=[-1, 0],
+                               joint_types=[0, 0], axes=[[0, 0, 1], [0, 1, 0]], placements=[np.eye(4)] * 2,
+                               masses=[1.0, 0.0], coms=[[0, 0, 0.1]] * 2, inertias=[np.eye(3) * 0.01] * 2)
+    with pytest.raises(so.SoarobotError, match="body 'two' has no mass"):
+        td.mass_regressor(tree, np.zeros(2), np.zeros(2), np.zeros(2))

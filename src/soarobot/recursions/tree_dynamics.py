@@ -401,6 +401,66 @@ def tree_aba(T, q, qd, tau, qdd):
     return True
 
 
+@njit(cache=True)
+def tree_mass_regressor(T, q, qd, qd_r, qdd_r, Y):
+    """Column k of Y: the joint torques caused by body k's inertia per kilogram (eq. 5.1 over the tree), for the
+    reference motion (q̇_r, q̈_r) seen at the actual velocity q̇ (Slotine & Li 1987), as the chain's
+    ``dynamics._mass_regressor_in`` with the parent array: A_k = φ_{k,℘(k)} A_℘(k) + H_k q̈_r + V_k × H_k q̇_r
+    (Plücker form at O_k), f_k = M̄_k A_k + V_k ×* (M̄_k V_r,k) with M̄_k = M_k / m_k, and column k is
+    H_jᵀ φ_{k,j}ᵀ f_k for the joints j supporting body k, zero elsewhere. With q̇_r = q̇ and q̈_r = q̈, Y·m is the
+    inverse dynamics without armature and damping. O(n · depth). Returns False when an input is not finite."""
+    if not (_finite(q) and _finite(qd) and _finite(qd_r) and _finite(qdd_r)):
+        return False
+    n = q.shape[0]
+    R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    V, Vr, a, A = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6))
+    tree_poses(T, q, R, p, h)
+    tree_motion(T, p, h, qd, V, a)
+    tree_motion(T, p, h, qd_r, Vr, a)
+    g = (T[n, 0], T[n, 1], T[n, 2])
+    F = np.empty(6)
+    G = np.empty(6)
+    for k in range(n):
+        for j in range(n):
+            Y[j, k] = 0.0
+    for k in range(n):
+        par = int(T[k, _PARENT])
+        if par < 0:
+            A_ang, A_lin = (0.0, 0.0, 0.0), (-g[0], -g[1], -g[2])
+        else:
+            A_ang, A_lin = load6(A, par)
+        A_lin = add(A_lin, cross(A_ang, _l(p, k, par)))
+        w, v = load6(V, k)
+        h_k = row(h, k)
+        x, y = scale(h_k, qd_r[k]), scale(h_k, qdd_r[k])
+        if T[k, _TYPE] == 0:
+            A_ang, A_lin = add(add(A_ang, y), cross(w, x)), add(A_lin, cross(v, x))
+        else:
+            A_lin = add(add(A_lin, y), cross(w, x))
+        store6(A, k, A_ang, A_lin)
+        m = T[k, _MASS]
+        c, J = _world_body(T, R, k)
+        cu = scale(c, 1.0 / m)
+        wr, vr = load6(Vr, k)
+        F_ang = add(scale(_times3(J, A_ang), 1.0 / m), cross(cu, A_lin))
+        F_lin = add(A_lin, cross(A_ang, cu))
+        hn = add(scale(_times3(J, wr), 1.0 / m), cross(cu, vr))
+        hf = add(vr, cross(wr, cu))
+        F_ang, F_lin = add(F_ang, add(cross(w, hn), cross(v, hf))), add(F_lin, cross(w, hf))
+        F[0], F[1], F[2] = F_ang
+        F[3], F[4], F[5] = F_lin
+        Y[k, k] = _project(T, h, k, F)
+        j = k
+        while int(T[j, _PARENT]) >= 0:
+            up = int(T[j, _PARENT])
+            G[:] = 0.0
+            _force_up(F, _l(p, j, up), G)
+            F[:] = G
+            j = up
+            Y[j, k] = _project(T, h, j, F)
+    return True
+
+
 # ---------------------------------------------------------------------------------------------------------
 # public API
 # ---------------------------------------------------------------------------------------------------------
@@ -475,6 +535,23 @@ def forward_dynamics(tree: KinematicTree, q, qd, tau, gravity=None) -> np.ndarra
     if not tree_aba(compiled_tree(tree, gravity), q, qd, tau, qdd):
         _name_bad(tree, q=q, qd=qd, tau=tau)
     return qdd
+
+
+def mass_regressor(tree: KinematicTree, q, qd, qdd, qd_ref=None, gravity=None) -> np.ndarray:
+    """The n×n regressor W with W·m = τ for the body masses m (eq. 5.1), by :func:`tree_mass_regressor`: column k
+    holds the torques due to body k's inertia per kilogram (its shape held fixed). With ``qd_ref``, Slotine and
+    Li's Y(q, q̇, q̇_r, q̈_r) with ``qdd`` as q̈_r. Armature and damping are joint terms and are not included. A
+    moving body without mass has no inertia per kilogram and is refused, naming it."""
+    massless = np.flatnonzero(tree.masses == 0)
+    if massless.size:
+        raise SoarobotError(f"mass_regressor: body {tree.link_names[massless[0] + 1]!r} has no mass, so it has no "
+                            "inertia per kilogram to regress on")
+    q, qd, qdd = _vec(tree, q, "q"), _vec(tree, qd, "qd"), _vec(tree, qdd, "qdd")
+    qdr = qd if qd_ref is None else _vec(tree, qd_ref, "qd_ref")
+    Y = np.empty((tree.dof, tree.dof))
+    if not tree_mass_regressor(compiled_tree(tree, gravity), q, qd, qdr, qdd, Y):
+        _name_bad(tree, q=q, qd=qd, qd_ref=qdr, qdd=qdd)
+    return Y
 
 
 @dataclass(frozen=True)
