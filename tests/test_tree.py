@@ -294,3 +294,12 @@ def test_mass_regressor_refuses_a_massless_body():
                                masses=[1.0, 0.0], coms=[[0, 0, 0.1]] * 2, inertias=[np.eye(3) * 0.01] * 2)
     with pytest.raises(so.SoarobotError, match="body 'two' has no mass"):
         td.mass_regressor(tree, np.zeros(2), np.zeros(2), np.zeros(2))
+
+
+def test_forward_dynamics_names_a_joint_that_moves_nothing():
+    tree = KinematicTree.build(name="x", joint_names=["a", "b"], link_names=["base", "one", "two"], parent=[-1, -1],
+                               joint_types=[0, 0], axes=[[0, 0, 1], [0, 1, 0]], placements=[np.eye(4)] * 2,
+                               masses=[1.0, 0.0], coms=[[0.1, 0, 0], [0, 0, 0]], inertias=[np.eye(3) * 0.01, np.zeros((3, 3))])
+    with pytest.raises(so.SoarobotError, match="joint 'b' moves no inertia"):
+        td.forward_dynamics(tree, np.zeros(2), np.zeros(2), np.ones(2))
+    assert np.isfinite(td.inverse_dynamics(tree, np.zeros(2), np.zeros(2), np.ones(2))).all()

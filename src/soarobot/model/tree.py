@@ -196,6 +196,9 @@ class KinematicTree:
                 link_body.append((link_name, b))
                 if link.problem and b > 0:
                     raise SoarobotError(f"URDF {urdf}: {link.problem}")
+                if link.problem:
+                    warnings.warn(f"URDF {urdf}: {link.problem}; the link is fixed to the base, so the tree's "
+                                  "dynamics do not depend on it", SoarobotWarning, stacklevel=2)
                 pushed = []
                 for j in tree.children[link_name]:
                     if j.type == "fixed":

@@ -532,8 +532,19 @@ def forward_dynamics(tree: KinematicTree, q, qd, tau, gravity=None) -> np.ndarra
     """θ̈ = 𝓜⁻¹ (τ − C), by :func:`tree_aba`."""
     q, qd, tau = _vec(tree, q, "q"), _vec(tree, qd, "qd"), _vec(tree, tau, "tau")
     qdd = np.empty(tree.dof)
-    if not tree_aba(compiled_tree(tree, gravity), q, qd, tau, qdd):
+    try:
+        ok = tree_aba(compiled_tree(tree, gravity), q, qd, tau, qdd)
+    except ZeroDivisionError:  # D_k = 0 (numba raises as Python does)
+        ok, qdd[:] = True, np.nan
+    if not ok:
         _name_bad(tree, q=q, qd=qd, tau=tau)
+    if not np.isfinite(qdd).all():
+        d = np.diag(mass_matrix(tree, q))
+        k = int(np.argmin(d))
+        raise SoarobotError(f"tree {tree.name!r}: forward dynamics needs a regular mass matrix, but joint "
+                            f"{tree.joint_names[k]!r} moves {'no' if d[k] <= 0 else 'almost no'} inertia "
+                            f"(𝓜_kk = {d[k]:.3g}; its body and every body below carry no mass or inertia about its "
+                            "axis, and its armature is 0)")
     return qdd
 
 
