@@ -339,7 +339,8 @@ def tree_aba(T, q, qd, tau, qdd):
     Tip to base (k down): P_k = M_k + Σ_children φᵀ P⁺_c φ, D_k = H_kᵀ P_k H_k + armature, G_k = P_k H_k / D_k,
     P⁺_k = P_k − G_k D_k G_kᵀ, z_k = Σ_children φᵀ z⁺_c + P_k a_k + b_k, ε_k = τ_k − damping θ̇_k − H_kᵀ z_k,
     z⁺_k = z_k + G_k ε_k. Base to tip (k up): α⁺_k = φ_{k,℘(k)} α_℘(k) (α_0 = [0; −g]),
-    θ̈_k = ε_k / D_k − G_kᵀ α⁺_k, α_k = α⁺_k + H_k θ̈_k + a_k. Returns False when an input is not finite."""
+    θ̈_k = ε_k / D_k − G_kᵀ α⁺_k, α_k = α⁺_k + H_k θ̈_k + a_k. Returns False when an input is not finite or a
+    D_k is not positive (a joint that moves no inertia)."""
     if not (_finite(q) and _finite(qd) and _finite(tau)):
         return False
     n = q.shape[0]
@@ -367,6 +368,8 @@ def tree_aba(T, q, qd, tau, qdd):
             z[k, i] += s
             PH[i] = P[k, i, off] * h[k, 0] + P[k, i, off + 1] * h[k, 1] + P[k, i, off + 2] * h[k, 2]
         D = _project(T, h, k, PH) + T[k, _ARMATURE]
+        if not D > 0.0:  # the joint moves no inertia: 𝓜 is singular (the Python side says so)
+            return False
         eps = tau[k] - T[k, _DAMPING] * qd[k] - _project(T, h, k, z[k])
         nu[k] = eps / D
         for i in range(6):
@@ -532,19 +535,17 @@ def forward_dynamics(tree: KinematicTree, q, qd, tau, gravity=None) -> np.ndarra
     """θ̈ = 𝓜⁻¹ (τ − C), by :func:`tree_aba`."""
     q, qd, tau = _vec(tree, q, "q"), _vec(tree, qd, "qd"), _vec(tree, tau, "tau")
     qdd = np.empty(tree.dof)
-    try:
-        ok = tree_aba(compiled_tree(tree, gravity), q, qd, tau, qdd)
-    except ZeroDivisionError:  # D_k = 0 (numba raises as Python does)
-        ok, qdd[:] = True, np.nan
-    if not ok:
-        _name_bad(tree, q=q, qd=qd, tau=tau)
-    if not np.isfinite(qdd).all():
+    if not tree_aba(compiled_tree(tree, gravity), q, qd, tau, qdd):
+        for name, x in (("q", q), ("qd", qd), ("tau", tau)):
+            as_vector(x, tree.dof, name)  # raises naming an entry that is not finite
         d = np.diag(mass_matrix(tree, q))
         k = int(np.argmin(d))
-        raise SoarobotError(f"tree {tree.name!r}: forward dynamics needs a regular mass matrix, but joint "
-                            f"{tree.joint_names[k]!r} moves {'no' if d[k] <= 0 else 'almost no'} inertia "
-                            f"(𝓜_kk = {d[k]:.3g}; its body and every body below carry no mass or inertia about its "
-                            "axis, and its armature is 0)")
+        if d[k] <= 1e-12 * max(float(d.max()), 1e-300):
+            raise SoarobotError(f"tree {tree.name!r}: forward dynamics needs a regular mass matrix, but joint "
+                                f"{tree.joint_names[k]!r} moves no inertia (𝓜_kk = {d[k]:.3g}: its body and every "
+                                "body below carry no mass or inertia about its axis, and its armature is 0)")
+        raise SoarobotError(f"tree {tree.name!r}: forward dynamics needs a regular mass matrix, but it is singular "
+                            "(a joint's motion duplicates others')")
     return qdd
 
 
