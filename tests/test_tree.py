@@ -303,3 +303,21 @@ def test_forward_dynamics_names_a_joint_that_moves_nothing():
     with pytest.raises(so.SoarobotError, match="joint 'b' moves no inertia"):
         td.forward_dynamics(tree, np.zeros(2), np.zeros(2), np.ones(2))
     assert np.isfinite(td.inverse_dynamics(tree, np.zeros(2), np.zeros(2), np.ones(2))).all()
+
+
+def test_inputs_of_any_kind_are_converted_or_named(rng):
+    tree = load_tree(erd_path("allegro_hand_description/urdf/allegro_right_hand.urdf"))
+    q, v, a, tau = random_tree_state(tree, rng)
+    v32 = v.astype(np.float32)
+    assert np.array_equal(td.inverse_dynamics(tree, list(q), v32, a[::-1][::-1]),
+                          td.inverse_dynamics(tree, q, v32.astype(np.float64), a))
+    assert np.array_equal(td.forward_dynamics(tree, q.tolist(), v, tau), td.forward_dynamics(tree, q, v, tau))
+    assert np.array_equal(td.mass_matrix(tree, np.asfortranarray(q)), td.mass_matrix(tree, q))
+    with pytest.raises(so.SoarobotError, match="qd"):
+        td.inverse_dynamics(tree, q, v[:-1], a)
+    bad = a.copy()
+    bad[2] = np.inf
+    with pytest.raises(so.SoarobotError, match=r"qdd\[2\]"):
+        td.inverse_dynamics(tree, q, v, bad)
+    with pytest.raises(so.SoarobotError, match=r"tau\[0\]"):
+        td.forward_dynamics(tree, q, v, np.r_[np.nan, tau[1:]])

@@ -31,6 +31,7 @@ from numba import njit
 from ..foundation.checks import as_vector
 from ..foundation.errors import SoarobotError
 from ..foundation._numba import finite as _finite
+from ..foundation._numba import fits as _fits
 from ..model.spatial import add, cross, dot, row, scale, store6, load6
 from ..model.tree import KinematicTree
 from .kinematics import GRAVITY, bias_acceleration, phi
@@ -68,7 +69,6 @@ def compiled_tree(tree: KinematicTree, gravity=None) -> np.ndarray:
             table[k, _ARMATURE] = tree.armature[k]
             table[k, _DAMPING] = tree.damping[k]
         table[n, :3] = g
-        table.setflags(write=False)
         tree._cache[key] = table
         if gravity is None:
             tree._cache["table"] = table
@@ -245,7 +245,7 @@ def _inertia_up(P, l, out, X):
         out[5, j] += x5
 
 
-@njit(cache=True)
+@njit("boolean(float64[:, ::1], float64[::1], float64[::1], float64[::1], float64[::1])", cache=True)
 def tree_rnea(T, q, qd, qdd, tau):
     """Newton–Euler inverse dynamics over the tree. O(n).
 
@@ -253,6 +253,9 @@ def tree_rnea(T, q, qd, qdd, tau):
     (eq. 3.29) from V̇_0 = [0; −g], f_k = M_k V̇_k + b_k. Tip to base (k down): F_k = f_k + Σ_children
     φ_{c,k}ᵀ F_c (eq. 3.32), τ_k = H_kᵀ F_k (eq. 3.35) plus armature θ̈ and damping θ̇. Returns False when an
     input is not finite."""
+    n = T.shape[0] - 1
+    if not (_fits(q, n) and _fits(qd, n) and _fits(qdd, n) and tau.shape[0] == n):
+        return False
     if not (_finite(q) and _finite(qd) and _finite(qdd)):
         return False
     n = q.shape[0]
@@ -291,12 +294,15 @@ def tree_rnea(T, q, qd, qdd, tau):
     return True
 
 
-@njit(cache=True)
+@njit("boolean(float64[:, ::1], float64[::1], float64[:, ::1])", cache=True)
 def tree_crba(T, q, Mq):
     """Mass matrix by composite bodies over the tree. Tip to base: R_k = M_k + Σ_children φ_{c,k}ᵀ R_c φ_{c,k}
     (the composite body of k's subtree about O_k); column k: F = R_k H_k, 𝓜_kk = H_kᵀ F + armature, then up the
     support, F ← φ_{j,℘(j)}ᵀ F and 𝓜_{℘(j),k} = H_℘(j)ᵀ F (eq. 3.43, 𝓜_jk = H_jᵀ φ_{k,j}ᵀ R_k H_k for j ⪯ k;
     zero off the support). O(n · depth). Returns False when q is not finite."""
+    n = T.shape[0] - 1
+    if not (_fits(q, n) and Mq.shape[0] == n and Mq.shape[1] == n):
+        return False
     if not _finite(q):
         return False
     n = q.shape[0]
@@ -331,7 +337,7 @@ def tree_crba(T, q, Mq):
     return True
 
 
-@njit(cache=True)
+@njit("boolean(float64[:, ::1], float64[::1], float64[::1], float64[::1], float64[::1])", cache=True)
 def tree_aba(T, q, qd, tau, qdd):
     """Forward dynamics by the articulated-body recursion over the tree (Jain's innovations factorization of
     𝓜 with the parent array), O(n).
@@ -341,6 +347,9 @@ def tree_aba(T, q, qd, tau, qdd):
     z⁺_k = z_k + G_k ε_k. Base to tip (k up): α⁺_k = φ_{k,℘(k)} α_℘(k) (α_0 = [0; −g]),
     θ̈_k = ε_k / D_k − G_kᵀ α⁺_k, α_k = α⁺_k + H_k θ̈_k + a_k. Returns False when an input is not finite or a
     D_k is not positive (a joint that moves no inertia)."""
+    n = T.shape[0] - 1
+    if not (_fits(q, n) and _fits(qd, n) and _fits(tau, n) and qdd.shape[0] == n):
+        return False
     if not (_finite(q) and _finite(qd) and _finite(tau)):
         return False
     n = q.shape[0]
@@ -404,7 +413,7 @@ def tree_aba(T, q, qd, tau, qdd):
     return True
 
 
-@njit(cache=True)
+@njit("boolean(float64[:, ::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[:, ::1])", cache=True)
 def tree_mass_regressor(T, q, qd, qd_r, qdd_r, Y):
     """Column k of Y: the joint torques caused by body k's inertia per kilogram (eq. 5.1 over the tree), for the
     reference motion (q̇_r, q̈_r) seen at the actual velocity q̇ (Slotine & Li 1987), as the chain's
@@ -412,6 +421,9 @@ def tree_mass_regressor(T, q, qd, qd_r, qdd_r, Y):
     (Plücker form at O_k), f_k = M̄_k A_k + V_k ×* (M̄_k V_r,k) with M̄_k = M_k / m_k, and column k is
     H_jᵀ φ_{k,j}ᵀ f_k for the joints j supporting body k, zero elsewhere. With q̇_r = q̇ and q̈_r = q̈, Y·m is the
     inverse dynamics without armature and damping. O(n · depth). Returns False when an input is not finite."""
+    n = T.shape[0] - 1
+    if not (_fits(q, n) and _fits(qd, n) and _fits(qd_r, n) and _fits(qdd_r, n) and Y.shape[0] == n and Y.shape[1] == n):
+        return False
     if not (_finite(q) and _finite(qd) and _finite(qd_r) and _finite(qdd_r)):
         return False
     n = q.shape[0]
@@ -468,10 +480,7 @@ def tree_mass_regressor(T, q, qd, qd_r, qdd_r, Y):
 # public API
 # ---------------------------------------------------------------------------------------------------------
 def _vec(tree, x, name):
-    """x as the kernels take it: a float64 array of n entries is passed as it is (the kernel checks it is
-    finite, and :func:`_name_bad` names the entry when it is not); anything else goes through as_vector."""
-    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (tree.dof,) and x.flags.c_contiguous:
-        return x
+    """x checked and converted by as_vector (one SoarobotError naming it), contiguous float64."""
     return np.ascontiguousarray(as_vector(x, tree.dof, name), dtype=np.float64)
 
 
@@ -480,6 +489,24 @@ def _name_bad(tree, **named):
     for name, x in named.items():
         as_vector(x, tree.dof, name)
     raise SoarobotError("a kernel refused its input")  # pragma: no cover - the kernels check only finiteness
+
+
+def _fast(kernel, *args):
+    """The kernel on the caller's arrays as they are: True when they are float64 vectors of the right length,
+    finite and within bounds (the kernel checks; its signature refuses any other type with a TypeError). Else
+    False, and the caller takes the checked path, which names the bad input."""
+    try:
+        return kernel(*args)
+    except TypeError:
+        return False
+
+
+def _zeros(tree):
+    """A zero vector of n entries, kept with the tree (the kernels only read it)."""
+    z = tree._cache.get("zeros")
+    if z is None:
+        z = tree._cache["zeros"] = np.zeros(tree.dof)
+    return z
 
 
 def link_poses(tree: KinematicTree, q):
@@ -504,38 +531,44 @@ def link_velocities(tree: KinematicTree, q, qd) -> np.ndarray:
 
 def inverse_dynamics(tree: KinematicTree, q, qd, qdd, gravity=None) -> np.ndarray:
     """τ = 𝓜(q) θ̈ + C(q, θ̇) (+ damping θ̇), by :func:`tree_rnea`."""
+    T, tau = compiled_tree(tree, gravity), np.empty(tree.dof)
+    if _fast(tree_rnea, T, q, qd, qdd, tau):
+        return tau
     q, qd, qdd = _vec(tree, q, "q"), _vec(tree, qd, "qd"), _vec(tree, qdd, "qdd")
-    tau = np.empty(tree.dof)
-    if not tree_rnea(compiled_tree(tree, gravity), q, qd, qdd, tau):
+    if not tree_rnea(T, q, qd, qdd, tau):
         _name_bad(tree, q=q, qd=qd, qdd=qdd)
     return tau
 
 
 def bias_forces(tree: KinematicTree, q, qd, gravity=None) -> np.ndarray:
     """C(q, θ̇): Coriolis, centrifugal and gravity torques (+ damping θ̇), Pinocchio's nonLinearEffects."""
-    return inverse_dynamics(tree, q, qd, np.zeros(tree.dof), gravity)
+    return inverse_dynamics(tree, q, qd, _zeros(tree), gravity)
 
 
 def gravity_torques(tree: KinematicTree, q, gravity=None) -> np.ndarray:
     """The gravity torques g(q), Pinocchio's computeGeneralizedGravity."""
-    z = np.zeros(tree.dof)
+    z = _zeros(tree)
     return inverse_dynamics(tree, q, z, z, gravity)
 
 
 def mass_matrix(tree: KinematicTree, q) -> np.ndarray:
     """𝓜(q), symmetric, by :func:`tree_crba` (eq. 3.43 over the tree), armature on the diagonal."""
+    T, Mq = compiled_tree(tree), np.empty((tree.dof, tree.dof))
+    if _fast(tree_crba, T, q, Mq):
+        return Mq
     q = _vec(tree, q, "q")
-    Mq = np.empty((tree.dof, tree.dof))
-    if not tree_crba(compiled_tree(tree), q, Mq):
+    if not tree_crba(T, q, Mq):
         _name_bad(tree, q=q)
     return Mq
 
 
 def forward_dynamics(tree: KinematicTree, q, qd, tau, gravity=None) -> np.ndarray:
     """θ̈ = 𝓜⁻¹ (τ − C), by :func:`tree_aba`."""
+    T, qdd = compiled_tree(tree, gravity), np.empty(tree.dof)
+    if _fast(tree_aba, T, q, qd, tau, qdd):
+        return qdd
     q, qd, tau = _vec(tree, q, "q"), _vec(tree, qd, "qd"), _vec(tree, tau, "tau")
-    qdd = np.empty(tree.dof)
-    if not tree_aba(compiled_tree(tree, gravity), q, qd, tau, qdd):
+    if not tree_aba(T, q, qd, tau, qdd):
         for name, x in (("q", q), ("qd", qd), ("tau", tau)):
             as_vector(x, tree.dof, name)  # raises naming an entry that is not finite
         d = np.diag(mass_matrix(tree, q))
