@@ -297,7 +297,8 @@ def tree_rnea(T, q, qd, qdd, tau):
 @njit("boolean(float64[:, ::1], float64[::1], float64[:, ::1])", cache=True)
 def tree_crba(T, q, Mq):
     """Mass matrix by composite bodies over the tree. Tip to base: R_k = M_k + Σ_children φ_{c,k}ᵀ R_c φ_{c,k}
-    (the composite body of k's subtree about O_k); column k: F = R_k H_k, 𝓜_kk = H_kᵀ F + armature, then up the
+    (the composite body of k's subtree about O_k, kept as its mass, first moment and rotational inertia, which
+    φᵀ R φ moves by the parallel-axis theorem); column k: F = R_k H_k, 𝓜_kk = H_kᵀ F + armature, then up the
     support, F ← φ_{j,℘(j)}ᵀ F and 𝓜_{℘(j),k} = H_℘(j)ᵀ F (eq. 3.43, 𝓜_jk = H_jᵀ φ_{k,j}ᵀ R_k H_k for j ⪯ k;
     zero off the support). O(n · depth). Returns False when q is not finite."""
     n = T.shape[0] - 1
@@ -308,20 +309,31 @@ def tree_crba(T, q, Mq):
     n = q.shape[0]
     R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
     tree_poses(T, q, R, p, h)
-    Ic = np.zeros((n, 6, 6))
-    Mk, X = np.empty((6, 6)), np.empty((6, 6))
-    F = np.empty(6)
-    G = np.empty(6)
+    # the composite body of each subtree about O_k: mass, first moment c and rotational inertia J (world axes)
+    Cm, Cc, CJ = np.empty(n), np.empty((n, 3)), np.empty((n, 9))
+    for k in range(n):
+        c, J = _world_body(T, R, k)
+        Cm[k] = T[k, _MASS]
+        for i in range(3):
+            Cc[k, i] = c[i]
+        for i in range(9):
+            CJ[k, i] = J[i]
+    F, G = np.empty(6), np.empty(6)
     for i in range(n):
         for j in range(n):
             Mq[i, j] = 0.0
-    for k in range(n):
-        _spatial_inertia(T, R, k, Mk)
-        Ic[k] += Mk
     for k in range(n - 1, -1, -1):
-        off = 0 if T[k, _TYPE] == 0 else 3
-        for i in range(6):
-            F[i] = Ic[k, i, off] * h[k, 0] + Ic[k, i, off + 1] * h[k, 1] + Ic[k, i, off + 2] * h[k, 2]
+        m, c, h_k = Cm[k], row(Cc, k), row(h, k)
+        # F = R_k H_k: [J h; h × c] (revolute) or [c × h; m h] (prismatic)
+        if T[k, _TYPE] == 0:
+            f_ang = (CJ[k, 0] * h_k[0] + CJ[k, 1] * h_k[1] + CJ[k, 2] * h_k[2],
+                     CJ[k, 3] * h_k[0] + CJ[k, 4] * h_k[1] + CJ[k, 5] * h_k[2],
+                     CJ[k, 6] * h_k[0] + CJ[k, 7] * h_k[1] + CJ[k, 8] * h_k[2])
+            f_lin = cross(h_k, c)
+        else:
+            f_ang, f_lin = cross(c, h_k), scale(h_k, m)
+        F[0], F[1], F[2] = f_ang
+        F[3], F[4], F[5] = f_lin
         Mq[k, k] = _project(T, h, k, F) + T[k, _ARMATURE]
         j = k
         while int(T[j, _PARENT]) >= 0:
@@ -333,7 +345,15 @@ def tree_crba(T, q, Mq):
             Mq[j, k] = Mq[k, j] = _project(T, h, j, F)
         par = int(T[k, _PARENT])
         if par >= 0:
-            _inertia_up(Ic[k], _l(p, k, par), Ic[par], X)
+            # moved to O_℘(k) = O_k − l: J' = J + 2(c·l)I − c lᵀ − l cᵀ + m(l·l I − l lᵀ), c' = c + m l
+            l = _l(p, k, par)
+            cl, ll = dot(c, l), dot(l, l)
+            for i in range(3):
+                for j2 in range(3):
+                    CJ[par, 3 * i + j2] += CJ[k, 3 * i + j2] - c[i] * l[j2] - l[i] * c[j2] - m * l[i] * l[j2] \
+                        + ((2.0 * cl + m * ll) if i == j2 else 0.0)
+                Cc[par, i] += c[i] + m * l[i]
+            Cm[par] += m
     return True
 
 
