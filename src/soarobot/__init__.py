@@ -22,7 +22,8 @@ _EXPORTS = {
     "control": ("ComputedTorque", "AdaptiveComputedTorque", "SlotineLi", "PDGravity", "Passivity", "make_controller"),
     "plant": ("MujocoPlant", "SoaPlant", "PlantDiverged"),
     "simulation.simulator": ("simulate", "SimulationResult"),
-    "simulation.scenario": ("run_scenario", "Scenario"),
+    "simulation.scenario": ("run_scenario", "simulate_scenario", "Scenario", "make_trajectory", "make_plant"),
+    "control.base": ("Controller", "check_loop"),
 }
 _WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
 

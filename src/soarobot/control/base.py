@@ -255,8 +255,10 @@ class Controller(ABC):
 
     It may extend :meth:`reset` (called before each run with the initial state; call ``super().reset``),
     :meth:`config` (the resolved parameters, written to the run's config.json) and :attr:`phi_hat` (the
-    link-mass estimates of an adaptive law, recorded every period). :meth:`_vectors` checks the inputs of
-    :meth:`torque` and :meth:`_finish` saturates the demand. docs/writing-a-controller.md has a worked example.
+    link-mass estimates of an adaptive law, recorded every period). Two public helpers serve :meth:`torque`:
+    :meth:`inputs` checks its inputs and returns them as float64 arrays, and :meth:`finish` saturates
+    ``demand`` into ``tau`` and returns it (the built-in laws call the same code as ``_vectors`` and
+    ``_finish``). docs/writing-a-controller.md has a worked example.
 
     The built-in laws (one module each in this package, listed in :mod:`soarobot.control.registry`) also keep
     their arrays in ``state``, the law's named tuple, which the compiled closed loop (:mod:`soarobot.simulation.loop`)
@@ -328,6 +330,21 @@ class Controller(ABC):
         # (strings, complex, masked arrays), naming it
         return tuple(np.array(as_vector(x, self.n, name)) for x, name in zip(
             (q, qd, q_des, qd_des, qdd_des), ("measured q", "measured qd", "q_des", "qd_des", "qdd_des")))
+
+    def inputs(self, q, qd, q_des, qd_des, qdd_des) -> tuple:
+        """The inputs of :meth:`torque` (measured q, q̇ and desired q, q̇, q̈) as float64 arrays of n numbers,
+        in that order; a :class:`~soarobot.foundation.errors.SoarobotError` names the first that is not a
+        vector of n real numbers. Their finiteness is not checked here: :meth:`finish` checks the result."""
+        return self._vectors(q, qd, q_des, qd_des, qdd_des)
+
+    def finish(self, q=None, qd=None, qdd=None) -> np.ndarray:
+        """The end of :meth:`torque`: ``demand`` (which the law has filled) saturated at ``limits`` into
+        ``tau`` and the per-joint flags ``saturated``, and ``tau`` returned. A demand that is not finite is
+        refused with a :class:`~soarobot.foundation.errors.SoarobotError`, naming the measured input (``q``,
+        ``qd``, ``qdd``, when given) that is not finite, else the law's reference or gain."""
+        if not saturate(self.demand, self.limits, self.tau, self.saturated):
+            self._refuse(q, qd, qdd)
+        return self.tau
 
     def _finish(self, ok: bool, q, qd, qdd=None) -> np.ndarray:
         """End of :meth:`torque`: ``demand`` saturated at ``limits`` into ``tau`` and ``saturated``, and

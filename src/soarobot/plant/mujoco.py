@@ -159,6 +159,22 @@ def _read_bytes(path: str) -> bytes | None:
         return None
 
 
+def own_mjcf(chain: SerialChain) -> str | None:
+    """The MJCF ``chain`` was read from (its ``source`` ends in .xml or .mjcf), or the shipped IRB 6620's MJCF for
+    a chain read from the shipped parameter file; else None (a URDF, another parameter file, a chain built in
+    Python: its MuJoCo plant is exported from it)."""
+    from ..model.robots import MJCF_SUFFIXES, irb6620_mjcf_path, irb6620_parameter_path
+
+    source = chain.source
+    if not source:
+        return None
+    if source.lower().endswith(MJCF_SUFFIXES):
+        return source
+    if os.path.realpath(source) == os.path.realpath(irb6620_parameter_path()):
+        return str(irb6620_mjcf_path())
+    return None
+
+
 class MujocoPlant(Plant):
     """The MJCF robot in MuJoCo, the true robot. ``chain`` is the SOA description of the same robot: its joint
     names pick the MuJoCo joints and motors (one motor per joint acting on it), and it scores tip poses.
@@ -249,6 +265,51 @@ class MujocoPlant(Plant):
         if self.disturbance is not None and self.disturbance.has_tip_force and self._tip_site < 0:
             raise SoarobotError(f"a tip force needs a site named {chain.tip_name!r} (the chain's tip) in the MJCF")
         self._attach(realism, preset)
+
+    @classmethod
+    def from_chain(cls, chain: SerialChain, *, mjcf=None, folder=None, **options) -> "MujocoPlant":
+        """The MuJoCo plant of ``chain``, whichever file it was read from; ``options`` as :class:`MujocoPlant`
+        and :class:`~soarobot.plant.base.Plant` take them (``control_dt``, ``physics_dt``, ``integrator``,
+        ``acceleration``, ``noise``, ``seed``, ``realism``, ...).
+
+        The MJCF it runs: ``mjcf`` if given; else the chain's own MJCF (the file it was read from, or the
+        shipped MJCF of the shipped IRB 6620's parameter file); else (a chain from a URDF or a parameter file,
+        or one built in Python) the MJCF exported from the chain
+        (:func:`soarobot.recursions.export.mjcf_for_chain`, the robot file named after the chain beside
+        ``scene.xml``) into ``folder``, created if needed, or, without one, into a temporary folder that lives
+        as long as the plant (``plant.mjcf`` names the file; a renderer reads it). This is the plant that
+        :func:`soarobot.simulation.scenario.make_plant` and ``soarobot simulate`` build.
+
+        A chain changed after it was read (``scaled``, ``with_masses``, ``replace``) no longer matches its own
+        MJCF: when the MJCF's link masses are not the chain's, the plant is refused, naming the first link that
+        differs (give ``mjcf`` or export: ``MujocoPlant.from_chain(chain.replace(source=""))``)."""
+        if not isinstance(chain, SerialChain):
+            raise SoarobotError(f"MujocoPlant.from_chain needs a SerialChain, got {type(chain).__name__}")
+        keep = None
+        if mjcf is None:
+            mjcf = own_mjcf(chain)
+            if mjcf is not None:
+                plant = cls(chain, mjcf, **options)
+                masses = plant.true_masses
+                bad = np.flatnonzero(~np.isclose(masses, chain.masses, rtol=1e-9, atol=1e-12))
+                if bad.size:
+                    k = int(bad[0])
+                    raise SoarobotError(
+                        f"MujocoPlant.from_chain: link {chain.link_names[k + 1]!r} of chain {chain.name!r} has mass "
+                        f"{chain.masses[k]:.9g} kg, its MJCF {mjcf} {masses[k]:.9g} kg (the chain was changed after "
+                        "it was read): give mjcf=, or export the chain's own MJCF with chain.replace(source='')")
+                return plant
+            from ..recursions.export import mjcf_for_chain
+
+            if folder is None:
+                import tempfile
+
+                keep = tempfile.TemporaryDirectory(prefix="soarobot-plant-")
+                folder = keep.name
+            mjcf = mjcf_for_chain(chain, folder, named=True)
+        plant = cls(chain, mjcf, **options)
+        plant._model_folder = keep  # the temporary folder of the exported MJCF, removed with the plant
+        return plant
 
     def motor_state(self):
         """(angle, velocity) on the motor side now, during a period: the rotor's, or the link's when rigid."""

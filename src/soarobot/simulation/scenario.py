@@ -182,9 +182,9 @@ def make_plant(plant: str, truth: SerialChain, robot: str = "irb6620", mjcf=None
                 mjcf = irb6620_mjcf_path()
             elif truth.source.lower().endswith(MJCF_SUFFIXES):
                 mjcf = truth.source  # a robot read from an MJCF runs on that same file
-            else:
-                mjcf = export_plant_model(truth, _private_model_dir() if model_dir is None else model_dir)
-        return MujocoPlant(truth, mjcf, **settings)
+        # else the MJCF exported from truth (MujocoPlant.from_chain, export_plant_model's file)
+        return MujocoPlant.from_chain(truth, mjcf=mjcf, folder=_private_model_dir() if model_dir is None else model_dir,
+                                      **settings)
     if plant == "soa":
         return SoaPlant(truth, **settings)
     raise SoarobotError(f"unknown plant {plant!r}; choose one of {list(PLANTS)}")
