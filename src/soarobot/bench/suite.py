@@ -491,6 +491,8 @@ def startup(robot: str) -> dict:
 # report
 # ---------------------------------------------------------------------------------------------------------
 def print_report(r: dict) -> None:
+    """Print the benchmark result ``r`` (:func:`run_all`) as the tables ``soarobot bench`` shows: the machine,
+    the per-call, batched and closed-loop timings and the scaling exponents."""
     m = r["machine"]
     print(f"machine: {m['cpu']}, {m['cpus_available']} CPUs available ({m['logical_cpus']} logical), "
           f"{m['platform']}; soarobot {m['versions']['soarobot']} at commit {m['soarobot_commit']}")
@@ -556,6 +558,8 @@ def print_report(r: dict) -> None:
 
 
 def plot(r: dict, path: str) -> None:
+    """Write the scaling figure of ``r`` (:func:`run_all`) to ``path``: time per call against n for SOA and
+    Pinocchio, log-log, with the fitted exponents."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -587,6 +591,8 @@ def plot(r: dict, path: str) -> None:
 
 
 def run_all(robot: str = "irb6620", quick: bool = False, batch: int | None = None, progress=None) -> dict:
+    """Time soarobot against Pinocchio and MuJoCo on ``robot`` (``quick``: fewer repeats and sizes; ``batch``
+    rows per batched call) and return the JSON-ready result; ``progress(message)`` hears each stage."""
     from ..model.robots import load_robot
 
     say = progress or (lambda msg: None)

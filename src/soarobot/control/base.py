@@ -233,6 +233,7 @@ def sliding_torque(model, KD, rows, qd, Y, m, demand):
 # controllers
 # ---------------------------------------------------------------------------------------------------------
 def gain(x, n: int, name: str) -> np.ndarray:
+    """``x`` (one number or n) as n gains, each > 0; else the error naming ``name`` and the joint's index."""
     a = as_per_joint(x, n, name)
     if not (a > 0).all():
         k = int(np.flatnonzero(~(a > 0))[0])

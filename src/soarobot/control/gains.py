@@ -15,6 +15,8 @@ SAMPLES_PER_SECOND = 20.0  # the average over the desired trajectory: 20 samples
 
 
 def trajectory_samples(trajectory, duration: float):
+    """``trajectory`` sampled at SAMPLES_PER_SECOND over [0, ``duration``] (at least two samples): what
+    :meth:`Trajectory.sample` returns (q, q̇, q̈ rows)."""
     times = np.linspace(0.0, duration, max(2, int(round(duration * SAMPLES_PER_SECOND)) + 1))
     return trajectory.sample(times)
 

@@ -99,6 +99,7 @@ _GRIDS_KEPT = 16
 
 
 def grid_key(*parts) -> bytes:
+    """A SHA-256 digest of the arrays ``parts`` (shape and float64 bytes each): the cache key of a sampled grid."""
     h = hashlib.sha256()
     for a in parts:
         a = np.asarray(a, dtype=np.float64)

@@ -90,6 +90,7 @@ def ignore_interrupts() -> None:
 
 
 def restore_interrupt_handlers(previous: dict) -> None:
+    """Put back the signal handlers ``previous`` ({signal: handler}, as saved when they were replaced)."""
     import signal
 
     for s, handler in previous.items():

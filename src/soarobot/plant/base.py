@@ -105,6 +105,7 @@ def _measure(q, qd, qdd, z, sigma, mode, alpha, dt, qm, qdm, qddm, qd_prev):
 
 @njit(cache=True)
 def _clip(tau, limit, out):
+    """out = tau clipped at ±limit, per joint (the actuators' saturation); public as ``clip_kernel``."""
     for i in range(tau.shape[0]):
         out[i] = min(max(tau[i], -limit[i]), limit[i])
 

@@ -104,6 +104,7 @@ class AbaData(NamedTuple):
 
 @njit(cache=True, inline="always")
 def _rnea_data(n):
+    """A new :class:`RneaData` workspace for n joints (uninitialised arrays), public as ``rnea_data``."""
     return RneaData(np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 6)))
 
 
@@ -111,6 +112,7 @@ def _rnea_data(n):
 # about 30 ns, and fifteen separate arrays made forward dynamics at n = 6 about 12 % slower than five blocks.
 @njit(cache=True, inline="always")
 def _crba_data(n):
+    """A new :class:`CrbaData` workspace for n joints (uninitialised arrays), public as ``crba_data``."""
     ph = np.empty((2, n, 3))
     return CrbaData(np.empty((n, 3, 3)), ph[0], ph[1], np.empty((n, 6)))
 

@@ -137,6 +137,7 @@ def revolute(L, k):
 
 @njit(cache=True)
 def mass(L, k):
+    """Link k's mass m_k (kg) from the compiled model ``L``."""
     return L[k, _MASS]
 
 
@@ -176,11 +177,13 @@ def tip_offsets(L):
 
 @njit(cache=True)
 def armature(L, k):
+    """Joint k's armature (reflected rotor inertia, kg·m² or kg) from the compiled model ``L``."""
     return L[k, _ARMATURE]
 
 
 @njit(cache=True)
 def damping(L, k):
+    """Joint k's viscous damping (N·m·s/rad or N·s/m) from the compiled model ``L``."""
     return L[k, _DAMPING]
 
 
@@ -407,6 +410,8 @@ def pose_work(w, n):
 
 @_api_kernel(_F64_2D, _F64_1D, _F64_2D)
 def jacobian_api(A, q, J):
+    """The per-call kernel of :func:`jacobian`: the tip Jacobian (6, n) at ``q`` into ``J``, with the workspace of
+    the API model ``A`` (:func:`api_model`); False when an input does not fit or is not finite."""
     L, w, n = api_parts(A)
     if not (n > 0 and _fits(q, n) and J.shape[0] == 6 and J.shape[1] == n and _apart(J, q)):
         return False
@@ -433,6 +438,8 @@ def api_model(chain: SerialChain, gravity=None) -> tuple:
 
 
 def pose_arrays(chain: SerialChain, q: np.ndarray):
+    """The world rotations R (n, 3, 3), origins p (n, 3) and joint axes h (n, 3) of every link frame at ``q``
+    (the base-to-tip pass of :func:`forward_kinematics`), as new arrays."""
     n = chain.dof
     R, p, h = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
     poses(compiled_model(chain), q, R, p, h)

@@ -113,6 +113,7 @@ def _ratio(x, ref):
 
 
 def factor_text(f) -> str:
+    """A mass factor as the tables print it: ``×1.5`` or ``×[1, 1.2, ...]`` per link."""
     return f"×{f:g}" if isinstance(f, (int, float)) else "×[" + ", ".join(f"{x:g}" for x in f) + "]"
 
 
@@ -360,6 +361,7 @@ def markdown(summary: dict) -> str:
 
 
 def write_summary(summary: dict, out_dir: str) -> None:
+    """Write ``summary`` into ``out_dir`` as summary.json and summary.md (:func:`markdown`), each atomically."""
     for name, text in (("summary.json", json.dumps(summary, indent=2, default=float) + "\n"),
                        ("summary.md", markdown(summary))):
         with atomic_open(os.path.join(out_dir, name)) as f:

@@ -108,6 +108,7 @@ def warm(sweep: Sweep) -> dict:
 
 
 def versions() -> dict:
+    """The versions of soarobot, numpy and MuJoCo, recorded in the sweep's manifest."""
     import mujoco
     import numpy
 

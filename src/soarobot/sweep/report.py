@@ -85,6 +85,8 @@ def _fmt(x, f="{:.3g}") -> str:
 
 
 def markdown(sweep: Sweep, summary: dict, timing: dict) -> str:
+    """The sweep's summary.md: runs and draws, what was swept, each controller's error ratios to computed
+    torque, and the timing."""
     per = summary["controllers"]
     lines = [f"# Sweep: {sweep.title}", "",
              f"{summary['runs']} runs = {summary['draws']} draws × {len(sweep.controllers)} "
@@ -177,10 +179,13 @@ def gain_keys(sweep: Sweep) -> list[str]:
 
 
 def mass_keys(sweep: Sweep) -> list[str]:
+    """The swept keys that are mass factors (``mass_factor`` or ``mass_factor_link<k>``)."""
     return [k for k in sweep.swept if k == "mass_factor" or k.startswith("mass_factor_link")]
 
 
 def write_figures(sweep: Sweep, data: dict, folder: str) -> list[str]:
+    """Write the sweep's figures into ``folder`` (created if needed): the ratio ECDF, the error against mass
+    mismatch and the gain heat map, each when the sweep has what it needs; returns their paths."""
     os.makedirs(folder, exist_ok=True)
     plt = _pyplot()
     ratios = bool(_others(sweep))  # the ratio figures need a controller besides the reference

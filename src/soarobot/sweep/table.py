@@ -49,6 +49,8 @@ def metric_columns(sweep: Sweep) -> list[tuple[str, str, int | None]]:
 
 
 def schema(sweep: Sweep):
+    """The Parquet schema of a sweep's table: run, draw, controller, the swept keys, seed, status, message and
+    the metric columns."""
     import pyarrow as pa
 
     fields = [pa.field("run", pa.int64()), pa.field("draw", pa.int64()), pa.field("controller", pa.string())]
@@ -109,6 +111,7 @@ def read_batches(paths):
 
 
 def batch_timings(paths) -> list[dict]:
+    """The timing of each batch (its Parquet schema's ``batch`` metadata) of the files ``paths``."""
     import pyarrow.parquet as pq
 
     out = []
