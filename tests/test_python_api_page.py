@@ -65,6 +65,8 @@ def test_page_runs_as_written(tmp_path, monkeypatch):
     assert (tmp_path / "study" / "summary.md").is_file() and (tmp_path / "sweep" / "results.parquet").is_file()
     assert namespace["sweep_summary"]["runs"] == 4
     assert (tmp_path / "ident" / "measured_robot.toml").is_file()
+    # the identified model tracks the measured robot better than the CAD one
+    assert namespace["with_identified"].metrics["rms"] < namespace["cad"].metrics["rms"]
     assert namespace["identified"].joint_names == namespace["irb"].joint_names
     if gl_problem() is None:
         assert (tmp_path / "run-act.gif").stat().st_size > 1000

@@ -11,10 +11,15 @@ import numpy as np
 
 def pyplot():
     """matplotlib's pyplot on the Agg backend (files, never a window), for the figures that are built through
-    it (the study's and the sweep's), in processes that may have no display."""
+    it (the study's and the sweep's), in processes that may have no display. Where pyplot is already in use
+    (a notebook's inline figures, a user's window) its backend is left as the user chose it: the figures are
+    written to files and closed either way."""
+    import sys
+
     import matplotlib
 
-    matplotlib.use("Agg")
+    if "matplotlib.pyplot" not in sys.modules:
+        matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt
