@@ -467,6 +467,16 @@ class _Progress:
         print(text, file=sys.stderr, flush=True)
 
 
+def _count_text(scenarios) -> str:
+    """The banner's product: "2 scenarios × 4 controllers", or "7 scenarios × 4–6 controllers" when the
+    scenarios run different numbers of controllers."""
+    counts = sorted({len(s.controllers) for s in scenarios}) or [0]
+    per = f"{counts[0]}" if len(counts) == 1 else f"{counts[0]}–{counts[-1]}"
+    n = len(scenarios)
+    return (f"{n} scenario{'' if n == 1 else 's'} × {per} controller"
+            f"{'' if len(counts) == 1 and counts[0] == 1 else 's'}")
+
+
 def run_study(config: StudyConfig | None = None, out_dir=None, *, jobs: int | None = None, resume: bool = False,
               force: bool = False, figures: bool = True, quiet: bool = False) -> dict:
     """Run every scenario of ``config`` (default: the shipped one) with each of its controllers.
@@ -564,7 +574,7 @@ def _study(config: StudyConfig, out_dir: str, rules: set, *, jobs, resume: bool,
             todo.append((s, c, spec, folder))
     if not quiet:
         kept = len(pairs) - len(todo)
-        print(f"soarobot study: {len(config.scenarios)} scenarios × controllers = {len(pairs)} runs"
+        print(f"soarobot study: {_count_text(config.scenarios)} = {len(pairs)} runs"
               + (f" ({kept} already done)" if kept else "") + f", writing to {out_dir}", file=sys.stderr)
     jobs = max(1, min(jobs or os.cpu_count() or 1, max(1, len(todo))))
     by_name = {s.name: s for s in config.scenarios}
