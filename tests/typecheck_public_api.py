@@ -13,7 +13,7 @@ from soarobot.recursions.ik import inverse_kinematics
 from soarobot.recursions.kinematics import jacobian, tip_pose
 from soarobot.plant import MujocoPlant
 from soarobot.model.robots import irb6620_mjcf_path, load_robot
-from soarobot.simulation.scenario import Scenario, run_scenario
+from soarobot.simulation.scenario import Scenario, make_trajectory, run_scenario, simulate_scenario
 from soarobot.simulation.simulator import SimulationResult, simulate
 from soarobot.control.trajectories import JointSine
 
@@ -33,4 +33,11 @@ def uses() -> None:
     s: Scenario = Scenario(controller="passivity", duration=2.0, plant="soa")
     r2: SimulationResult = run_scenario(s)
     metrics: dict = r2.metrics
-    del M, qdd, J, q_ik, r, metrics
+    # docs/python-api.md: the MuJoCo plant of any chain, the scenario's pieces
+    p2: MujocoPlant = MujocoPlant.from_chain(chain, folder="model", control_dt=1e-3)
+    r3: SimulationResult = simulate(c, make_trajectory("joint-sine", chain, 1.0), p2, 1.0)
+    r4: SimulationResult = simulate_scenario(s)
+    # docs/writing-a-controller.md: a law's public hooks
+    q1, qd1, q_des, qd_des, qdd_des = c.inputs(q, q, q, q, q)
+    t2: np.ndarray = c.finish(q1, qd1)
+    del M, qdd, J, q_ik, r, metrics, r3, r4, q_des, qd_des, qdd_des, t2
