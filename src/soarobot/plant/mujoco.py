@@ -184,7 +184,8 @@ class MujocoPlant(Plant):
     ``ctrlrange`` (or ``forcerange``). The MJCF's own joint damping, armature and friction loss are
     part of the plant. An MJCF is simulated without its visual geoms when that leaves its physics as it is
     (:func:`_physics_model`; ``physics_model`` and the config say which model runs); ``m`` is the model
-    simulated.
+    simulated. :meth:`from_chain` builds the plant of any chain, exporting an MJCF for one read from a URDF or
+    a parameter file.
     """
 
     kind = "mujoco"
@@ -195,7 +196,8 @@ class MujocoPlant(Plant):
         super().__init__(chain, integrators=INTEGRATORS_MUJOCO, **kw)
         if model is None:
             if mjcf is None:
-                raise SoarobotError("MujocoPlant needs an MJCF path or a loaded mujoco.MjModel")
+                raise SoarobotError(f"MujocoPlant needs an MJCF path or a loaded mujoco.MjModel; "
+                                    f"MujocoPlant.from_chain(chain) builds the plant of any chain ({chain.name!r})")
             path = os.fspath(mjcf)
             if realism is not None and realism.changes_mjcf:
                 model, self.physics_model = _realistic_mjcf(path, chain, realism)
