@@ -48,6 +48,9 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     import os
 
+    from ..foundation.extras import require
+
+    require("identify", "soarobot identify")  # its physically consistent fit is a convex program
     from ..identification.run import check_options, run_identification
     from ..model.robots import load_robot
     from ..foundation.runs import LOCK, folder_lock

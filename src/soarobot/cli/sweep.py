@@ -47,6 +47,9 @@ def run(args) -> int:
     import sys
     import time
 
+    from ..foundation.extras import require
+
+    require("sweep", "soarobot sweep")  # before the sweep file's pre-flight, which takes a while
     from ..sweep import load_sweep, run_sweep
 
     import os

@@ -280,6 +280,9 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
     per core) whose listeners and ``dashboard`` are on loopback unless ``dashboard`` says another host. A
     non-empty ``out_dir`` is refused unless ``resume`` (the same sweep: only the missing batches run) or
     ``force`` (its sweep outputs are deleted first); the folder is locked while the sweep writes it."""
+    from ..foundation.extras import require
+
+    require("sweep", "soarobot sweep")
     out_dir = os.fspath(out_dir)
     if scheduler is not None:
         dask_link.probe(scheduler)  # a malformed address, or no Dask there, is refused before anything else
