@@ -367,7 +367,10 @@ class TableTrajectory(Trajectory):
             raise SoarobotError(f"{source}: boundary {boundary!r} is not one of {list(self.BOUNDARIES)}")
         self.dof, self.boundary, self.source = Q.shape[1], boundary, source
         self.times, self.positions = t, Q
-        self._M = _spline_moments(t, Q, boundary == "rest")
+        from scipy.interpolate import CubicSpline  # here: scipy.interpolate takes a while to import
+
+        # scipy's cubic spline, C²; "rest" clamps q̇ = 0 at both ends, "natural" sets q̈ = 0 there
+        self._spline = CubicSpline(t, Q, axis=0, bc_type="clamped" if boundary == "rest" else "natural")
 
     @classmethod
     def from_csv(cls, path, chain: SerialChain, *, boundary: str = "rest") -> "TableTrajectory":
@@ -387,46 +390,13 @@ class TableTrajectory(Trajectory):
             raise SoarobotError(f"{self.source}: the path is defined on [{t0:g}, {t1:g}] s; asked for t in "
                                 f"[{t.min():.6g}, {t.max():.6g}] s (boundary 'rest' holds the end points)")
         tc = np.clip(t, t0, t1)
-        k = np.clip(np.searchsorted(self.times, tc, side="right") - 1, 0, len(self.times) - 2)
-        h = (self.times[k + 1] - self.times[k])[:, None]
-        a, b = (self.times[k + 1][:, None] - tc[:, None]), (tc[:, None] - self.times[k][:, None])
-        M0, M1, y0, y1 = self._M[k], self._M[k + 1], self.positions[k], self.positions[k + 1]
-        c0, c1 = y0 / h - M0 * h / 6, y1 / h - M1 * h / 6
-        q = (M0 * a**3 + M1 * b**3) / (6 * h) + c0 * a + c1 * b
-        qd = (M1 * b * b - M0 * a * a) / (2 * h) + c1 - c0
-        qdd = (M0 * a + M1 * b) / h
+        q, qd, qdd = self._spline(tc), self._spline(tc, 1), self._spline(tc, 2)
         outside = ((t < t0) | (t > t1))[:, None]  # held at the end points (boundary "rest")
         return q, np.where(outside, 0.0, qd), np.where(outside, 0.0, qdd)
 
     def config(self) -> dict:
         return {"type": self.name, "source": self.source, "boundary": self.boundary, "times": self.times.tolist(),
                 "positions": self.positions.tolist()}
-
-
-def _spline_moments(t: np.ndarray, Y: np.ndarray, rest: bool) -> np.ndarray:
-    """The second derivatives M_i at the knots of the cubic splines through (t_i, Y_i), all columns at once:
-    the tridiagonal system h_{i−1}M_{i−1} + 2(h_{i−1} + h_i)M_i + h_iM_{i+1} = 6(Δ_i − Δ_{i−1}), Δ_i the
-    slope of interval i, closed by q̇ = 0 at both ends (``rest``: 2h_0M_0 + h_0M_1 = 6Δ_0 and
-    h_{m−1}M_{m−1} + 2h_{m−1}M_m = −6Δ_{m−1}) or by M_0 = M_m = 0 (natural), solved by the Thomas algorithm."""
-    m = len(t)
-    h = np.diff(t)
-    slope = np.diff(Y, axis=0) / h[:, None]
-    lower, diag, upper = np.zeros(m), np.ones(m), np.zeros(m)
-    rhs = np.zeros_like(Y)
-    lower[1:-1], diag[1:-1], upper[1:-1] = h[:-1], 2 * (h[:-1] + h[1:]), h[1:]
-    rhs[1:-1] = 6 * (slope[1:] - slope[:-1])
-    if rest:
-        diag[0], upper[0], rhs[0] = 2 * h[0], h[0], 6 * slope[0]
-        lower[-1], diag[-1], rhs[-1] = h[-1], 2 * h[-1], -6 * slope[-1]
-    for i in range(1, m):  # forward elimination (the matrix is diagonally dominant: no pivoting needed)
-        w = lower[i] / diag[i - 1]
-        diag[i] -= w * upper[i - 1]
-        rhs[i] -= w * rhs[i - 1]
-    M = np.empty_like(Y)
-    M[-1] = rhs[-1] / diag[-1]
-    for i in range(m - 2, -1, -1):
-        M[i] = (rhs[i] - upper[i] * M[i + 1]) / diag[i]
-    return M
 
 
 MAX_TABLE_BYTES = 64 << 20  # 64 MiB: a trajectory table of about 400 000 rows (stated in docs/command-line.md)
