@@ -166,3 +166,18 @@ def test_a_backend_asked_for_is_the_only_one_tried(monkeypatch):
     with pytest.raises(SoarobotError, match="MUJOCO_GL=osmesa does not work here .cannot open display.; unset"):
         render.gl_backend()
     assert tried == ["osmesa"]
+
+
+def test_the_overlay_fits_small_frames():
+    """The overlay's font follows the frame's height, and the run's label is broken at commas into lines that
+    fit beside the time (a 320×240 GIF clipped it at the font of 640×480)."""
+    from soarobot.render.video import _font_scale, _wrapped
+
+    assert [_font_scale(h) for h in (240, 480, 960)] == [50, 100, 150]
+    label = "irb6620, ctc, ellipse, model masses x1.5, noise (1e-05, 0.001, 0)"
+    for width, height in ((320, 240), (640, 480), (1280, 960)):
+        scale = _font_scale(height)
+        lines = _wrapped(label, width, scale).split("\n")
+        assert ", ".join(line.rstrip(",") for line in lines) == label
+        assert all(len(line) * 0.11 * scale <= 0.65 * width or ", " not in line for line in lines)
+    assert len(_wrapped(label, 320, 50).split("\n")) > 1 and _wrapped(label, 1280, 150).count("\n") <= 1

@@ -199,12 +199,13 @@ def frames(run_dir, *, fps: float = 25, width: int = 640, height: int = 480, spe
 
     drawing = Scene(replay, fps, speed, azimuth, elevation, width / height)
     ctx = gl_context(backend, width, height)
-    con = mujoco.MjrContext(replay.model, mujoco.mjtFontScale.mjFONTSCALE_150)
+    scale = _font_scale(height)
+    con = mujoco.MjrContext(replay.model, getattr(mujoco.mjtFontScale, f"mjFONTSCALE_{scale}"))
     try:
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, con)
         rect = mujoco.MjrRect(0, 0, width, height)
         rgb = np.empty((height, width, 3), dtype=np.uint8)
-        label = run_label(replay.config)
+        label = _wrapped(run_label(replay.config), width, scale)
         for i in range(drawing.n_frames):
             drawing.pose(i)
             mujoco.mjv_updateScene(replay.model, drawing.data, drawing.option, drawing.perturb, drawing.camera,
@@ -215,12 +216,35 @@ def frames(run_dir, *, fps: float = 25, width: int = 640, height: int = 480, spe
                 mujoco.mjr_overlay(mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_TOPLEFT, rect,
                                    f"t = {drawing.frame_times[i]:.2f} s", label, con)
                 mujoco.mjr_overlay(mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_BOTTOMLEFT, rect,
-                                   "green: desired tip path\nred: actual tip", "", con)
+                                   "green: desired tip path\nred: actual tip" if height >= 360 else "green: desired\nred: actual",
+                                   "", con)
             mujoco.mjr_readPixels(rgb, None, rect, con)
             yield np.ascontiguousarray(rgb[::-1])  # OpenGL's rows run bottom to top
     finally:
         con.free()
         ctx.free()
+
+
+def _font_scale(height: int) -> int:
+    """MuJoCo's font scale (%) for a frame ``height`` px high: the overlay's lines take about the same share of
+    the frame at 240, 480 and 960 px (at 150 % a 320×240 GIF's title ran off the frame and its legend covered a
+    quarter of it)."""
+    return 50 if height < 360 else 100 if height < 720 else 150
+
+
+def _wrapped(text: str, width: int, scale: int) -> str:
+    """``text`` broken at commas into lines that fit beside the time in a frame ``width`` px wide (MuJoCo's
+    normal font is about 0.11·scale px a character)."""
+    most = max(12, int(0.65 * width / (0.11 * scale)))
+    lines, line = [], ""
+    for word in text.split(", "):
+        candidate = f"{line}, {word}" if line else word
+        if len(candidate) > most and line:
+            lines.append(line + ",")
+            line = word
+        else:
+            line = candidate
+    return "\n".join(lines + [line])
 
 
 @dataclass
