@@ -381,8 +381,10 @@ def _add_link_inertia(L, k, c, J, P):
         P[3 + i, 3 + i] += m
         for j in range(3):
             P[i, j] += J[k, i, j]
+    # fmt: off
     P[0, 4] -= c2; P[0, 5] += c1; P[1, 3] += c2; P[1, 5] -= c0; P[2, 3] -= c1; P[2, 4] += c0
     P[4, 0] -= c2; P[5, 0] += c1; P[3, 1] += c2; P[5, 1] -= c0; P[3, 2] -= c1; P[4, 2] += c0
+    # fmt: on
 
 
 @njit(cache=True)
