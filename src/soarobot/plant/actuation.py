@@ -10,7 +10,8 @@
   step, and a ripple a·sin(p·N·θ) that turns p times per motor turn (θ the motor-side joint angle, N the gear
   ratio); σ_τ and a are stated fractions of each joint's rated torque.
 
-The state is an :class:`ActuationState` of arrays, so that a compiled loop can take it as it is.
+The state is an :class:`ActuationState` of arrays, which the compiled closed loop takes as it is
+(:func:`delay_kernel`, :func:`torque_kernel`).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from ..foundation.errors import SoarobotError
 
@@ -67,25 +69,52 @@ def actuation_reset(a: ActuationState, holding: np.ndarray) -> None:
 
 def delayed(a: ActuationState, command: np.ndarray) -> np.ndarray:
     """Queue this period's ``command`` and return the one to hold now, commanded d periods ago (a copy)."""
-    k = int(a.head[0])
-    a.queue[k] = command
+    u = np.empty(a.lag.shape[0])
+    delay_kernel(a, np.ascontiguousarray(command, dtype=np.float64), u)
+    return u
+
+
+@njit(cache=True)
+def delay_kernel(a, command, u):
+    """:func:`delayed` into ``u``: ``command`` queued at the ring's head, the head moved on, the oldest command
+    (now under the head) copied out."""
+    k = a.head[0]
+    a.queue[k, :] = command
     k = (k + 1) % a.queue.shape[0]
     a.head[0] = k
-    return a.queue[k].copy()
+    u[:] = a.queue[k]
 
 
 def torque_over_step(a: ActuationState, u: np.ndarray, theta: np.ndarray, z: np.ndarray | None) -> np.ndarray:
     """The torque the motors exert over one physics step under the held command ``u``: the lag's mean over
     the step plus ripple at the motor-side angle ``theta`` plus σ·``z`` (standard normals, or None), clipped at
-    the effort limits; the lag advances by the step."""
-    if a.decay == 0.0 and a.mean_gain == 0.0:
-        tau = u.copy()
-        a.lag[:] = u
-    else:
-        tau = u + (a.lag - u) * a.mean_gain
-        a.lag[:] = u + (a.lag - u) * a.decay
-    if a.ripple.any():
-        tau += a.ripple * np.sin(a.turns * theta)
-    if z is not None:
-        tau += a.sigma * z
-    return np.clip(tau, -a.limits, a.limits)
+    the effort limits; the lag advances by the step. Through :func:`torque_kernel`, which the compiled closed
+    loop calls too."""
+    n = a.lag.shape[0]
+    tau = np.empty(n)
+    noisy = z is not None
+    torque_kernel(a, np.ascontiguousarray(u, dtype=np.float64), np.ascontiguousarray(theta, dtype=np.float64),
+                  np.ascontiguousarray(z, dtype=np.float64) if noisy else np.zeros(n), noisy, tau)
+    return tau
+
+
+@njit(cache=True)
+def torque_kernel(a, u, theta, z, noisy, tau):
+    """:func:`torque_over_step` joint by joint into ``tau``: u + (τ_lag − u)·mean_gain (u itself without a lag),
+    + a·sin(p N θ) when any joint has ripple, + σ z when ``noisy``, clipped at ±limits; τ_lag ← u + (τ_lag − u)·e^(−h/T_c)."""
+    lagged = a.decay != 0.0 or a.mean_gain != 0.0
+    ripple = False
+    for i in range(u.shape[0]):
+        ripple |= a.ripple[i] != 0.0
+    for i in range(u.shape[0]):
+        if lagged:
+            t = u[i] + (a.lag[i] - u[i]) * a.mean_gain
+            a.lag[i] = u[i] + (a.lag[i] - u[i]) * a.decay
+        else:
+            t = u[i]
+            a.lag[i] = u[i]
+        if ripple:
+            t += a.ripple[i] * np.sin(a.turns[i] * theta[i])
+        if noisy:
+            t += a.sigma[i] * z[i]
+        tau[i] = min(max(t, -a.limits[i]), a.limits[i])

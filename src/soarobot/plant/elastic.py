@@ -25,6 +25,7 @@ from __future__ import annotations
 import os
 
 import numpy as np
+from numba import njit
 
 from ..foundation.errors import SoarobotError
 
@@ -53,6 +54,16 @@ def stribeck_excess(v, coulomb, static, stribeck_velocity, exponent: float = 2.0
     v = np.asarray(v, dtype=np.float64)
     return -(static - coulomb) * np.exp(-(np.abs(v) / stribeck_velocity) ** exponent) * \
         np.tanh(v / (STRIBECK_SMOOTHING * stribeck_velocity))
+
+
+@njit(cache=True)
+def stribeck_kernel(v, coulomb, static, stribeck_velocity, out):
+    """:func:`stribeck_excess` at δ = 2 into ``out``, joint by joint; the realistic plant's friction in both closed
+    loops (numpy's own tanh may differ from the C library's in the last bit)."""
+    smooth = STRIBECK_SMOOTHING * stribeck_velocity
+    for i in range(v.shape[0]):
+        r = abs(v[i]) / stribeck_velocity
+        out[i] = -(static[i] - coulomb[i]) * np.exp(-(r * r)) * np.tanh(v[i] / smooth)
 
 
 def realistic_model(path: str, joint_names, *, stiffness=None, damping=None, rotor_inertia=None, viscous=None,

@@ -37,10 +37,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .actuation import actuation_reset, actuation_state, delayed, torque_over_step
-from .elastic import stribeck_excess
+from .actuation import actuation_reset, actuation_state, delay_kernel, torque_kernel
+from .elastic import stribeck_kernel
 from ..foundation.errors import SoarobotError
-from .sensing import group_delay, quantisation_step, sense, sensing_reset, sensing_state
+from .sensing import group_delay, quantisation_step, sense_kernel, sensing_reset, sensing_state
 
 
 @dataclass(frozen=True)
@@ -230,8 +230,11 @@ class RealisticChain:
         self.stribeck = None
         if parts.friction:
             _, fc, fs = friction_constants(parts, plant.chain)
-            self.stribeck = (fc, fs, parts.stribeck_velocity)
+            self.stribeck = (np.ascontiguousarray(fc, dtype=np.float64), np.ascontiguousarray(fs, dtype=np.float64),
+                             float(parts.stribeck_velocity))
         self.seed = plant.seed
+        # the kernels' buffers: σ_q noise, the held command, a step's torque, the Stribeck excess
+        self._q_noise, self._u, self._tau, self._friction = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
 
     def why_python(self) -> str:
         return (f"the realistic plant (preset {self.preset!r}) runs in the reference Python loop; its compiled "
@@ -262,11 +265,14 @@ class RealisticChain:
         self._rng = np.random.default_rng([self.seed, 28])  # the torque noise's own stream
 
     def measure(self, plant, need_acceleration: bool):
+        """The period's reading (:func:`soarobot.plant.sensing.sense_kernel`): the encoder plus σ_q noise, the
+        filtered differences, then σ_q̇ noise on q̇; q̈ only when ``need_acceleration``."""
         sq, sqd, _ = plant.noise
         rng = plant._rng
-        q_noise = sq * rng.standard_normal(self.n) if sq > 0 else None
+        if sq > 0:
+            self._q_noise[:] = sq * rng.standard_normal(self.n)
         s = self.sensing
-        sense(s, plant.motor_q, plant.motor_qd, plant.qdd, q_noise)
+        sense_kernel(s, plant.motor_q, plant.motor_qd, plant.qdd, self._q_noise, sq > 0)
         plant._qm[:] = s.q
         plant._qdm[:] = s.qd + sqd * rng.standard_normal(self.n) if sqd > 0 else s.qd
         plant._qddm[:] = s.qdd if need_acceleration else 0.0
@@ -274,15 +280,19 @@ class RealisticChain:
 
     def advance(self, plant) -> bool:
         """One control period: the command of ``delay`` periods ago, through the torque loop with ripple and
-        noise, over the physics steps; ``plant.applied`` is then the mean torque the motors exerted."""
-        a = self.actuation
-        u = delayed(a, plant.applied)
+        noise (:func:`soarobot.plant.actuation.torque_kernel`), over the physics steps; ``plant.applied`` is then
+        the mean torque the motors exerted. The compiled loop's ``_realistic_period`` takes the same steps."""
+        a, u, tau = self.actuation, self._u, self._tau
+        delay_kernel(a, plant.applied, u)
         total = np.zeros(self.n)
         noisy = bool(a.sigma.any())
         for _ in range(plant.substeps):
             theta, theta_dot = plant.motor_state()
-            tau = torque_over_step(a, u, theta, self._rng.standard_normal(self.n) if noisy else None)
-            friction = None if self.stribeck is None else stribeck_excess(theta_dot, *self.stribeck)
+            torque_kernel(a, u, theta, self._rng.standard_normal(self.n) if noisy else self._q_noise, noisy, tau)
+            friction = None
+            if self.stribeck is not None:
+                stribeck_kernel(theta_dot, *self.stribeck, self._friction)
+                friction = self._friction
             if not plant._substep(tau, friction):
                 return False
             total += tau

@@ -14,7 +14,8 @@ One control period of length T, joint by joint:
 Group delay at low frequency (in periods): ½ for the backward difference and (1 − α)/α for the low-pass, so
 q̇ lags by T (½ + (1 − α_v)/α_v) and q̈ by that plus T (½ + (1 − α_a)/α_a) (:func:`group_delay`).
 
-The state is a :class:`SensingState` of arrays, so that a compiled loop can take it as it is.
+The state is a :class:`SensingState` of arrays, which the compiled closed loop takes as it is
+(:func:`sense_kernel`).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from ..foundation.errors import SoarobotError
 
@@ -94,17 +96,33 @@ def sensing_reset(s: SensingState, theta: np.ndarray, theta_dot: np.ndarray) -> 
 def sense(s: SensingState, theta: np.ndarray, theta_dot: np.ndarray, qdd_true: np.ndarray,
           q_noise: np.ndarray | None) -> None:
     """One period's reading of the motor-side angle ``theta`` (plus ``q_noise`` if given) into s.q, s.qd and
-    s.qdd; where a quantity is not from differences, the plant's true one (``theta_dot``, ``qdd_true``)."""
-    s.q_prev[:] = s.q
-    s.q[:] = quantise(theta, s.step)
-    if q_noise is not None:
-        s.q[:] += q_noise
-    s.qd_prev[:] = s.qd
-    if s.diff_v:
-        s.qd[:] += s.alpha_v * ((s.q - s.q_prev) / s.dt - s.qd)
-    else:
-        s.qd[:] = theta_dot
-    if s.diff_a:
-        s.qdd[:] += s.alpha_a * ((s.qd - s.qd_prev) / s.dt - s.qdd)
-    else:
-        s.qdd[:] = qdd_true
+    s.qdd; where a quantity is not from differences, the plant's true one (``theta_dot``, ``qdd_true``).
+    Through :func:`sense_kernel`, which the compiled closed loop calls too (the same bits in both loops)."""
+    n = s.q.shape[0]
+    noisy = q_noise is not None
+    z = np.ascontiguousarray(q_noise, dtype=np.float64) if noisy else np.zeros(n)
+    sense_kernel(s, np.ascontiguousarray(theta, dtype=np.float64), np.ascontiguousarray(theta_dot, dtype=np.float64),
+                 np.ascontiguousarray(qdd_true, dtype=np.float64), z, noisy)
+
+
+@njit(cache=True)
+def sense_kernel(s, theta, theta_dot, qdd_true, q_noise, noisy):
+    """:func:`sense` joint by joint: the encoder Δ·rint(θ/Δ) (rint rounds half to even, as numpy's round), plus
+    ``q_noise`` when ``noisy``; q̇ and q̈ by the filtered one-period differences of the module docstring."""
+    for i in range(s.q.shape[0]):
+        s.q_prev[i] = s.q[i]
+        x = theta[i]
+        if s.step[i] > 0:
+            x = s.step[i] * np.rint(x / s.step[i])
+        if noisy:
+            x += q_noise[i]
+        s.q[i] = x
+        s.qd_prev[i] = s.qd[i]
+        if s.diff_v:
+            s.qd[i] += s.alpha_v * ((s.q[i] - s.q_prev[i]) / s.dt - s.qd[i])
+        else:
+            s.qd[i] = theta_dot[i]
+        if s.diff_a:
+            s.qdd[i] += s.alpha_a * ((s.qd[i] - s.qd_prev[i]) / s.dt - s.qdd[i])
+        else:
+            s.qdd[i] = qdd_true[i]

@@ -23,6 +23,7 @@ Controllers and plants of other classes, subclasses included, run in the Python 
 
 from __future__ import annotations
 
+import os
 from typing import NamedTuple
 
 import numpy as np
@@ -39,6 +40,11 @@ from ..plant.soa import SoaPlant
 from ..plant.base import clip_kernel as _clip
 from ..plant.base import measure_kernel as _measure
 from ..plant.base import soa_advance as _soa_advance
+from ..plant.actuation import ActuationState, delay_kernel as _delay, torque_kernel as _torque
+from ..plant.elastic import stribeck_kernel as _stribeck
+from ..plant.sensing import SensingState, sense_kernel as _sense
+from ..plant import actuation as _actuation, base as _plant_base, elastic as _elastic, sensing as _sensing
+from ..recursions.dynamics import aba_kernel as _aba
 from ..foundation.warmup import announce, compiled_for, laws_together
 
 LAW_FAILED, NOT_FINITE, MUJOCO_UNSTABLE = 1, 2, 3
@@ -166,10 +172,138 @@ def _run(stretch, law, desired, meas, plant, rec, soa, mujoco):
     return k1, 0
 
 
+class Realism(NamedTuple):
+    """A realistic plant's parts (:class:`soarobot.plant.realistic.RealisticChain`) as :func:`_run_realistic`
+    takes them: the chain's own state tuples and arrays, and one stretch's noise draws."""
+    sensing: SensingState      # encoder, filtered differences (its arrays are the chain's)
+    actuation: ActuationState  # delay line, torque lag, ripple, torque noise
+    sigma: np.ndarray          # (σ_q, σ_q̇) of the plant's measurement noise
+    need_qdd: bool             # the law takes q̈ (else the measured q̈ is 0)
+    Z: np.ndarray              # (periods, 2, n): the stretch's σ_q, σ_q̇ draws (standard normals), rows as drawn
+    TZ: np.ndarray             # (periods, substeps, n): the torque noise's draws (from the chain's own generator)
+    noisy_torque: bool         # any σ_τ > 0
+    friction: bool             # the Stribeck excess is on (MuJoCo only)
+    coulomb: np.ndarray        # F_c per joint
+    static: np.ndarray         # F_s per joint
+    stribeck_velocity: float   # v_s
+    motor_q: np.ndarray        # the encoder side's angle (the rotor's when elastic, else the plant's own q)
+    motor_qd: np.ndarray       # its velocity
+    mqadr: np.ndarray          # the encoder side's qpos address per joint (MuJoCo; empty on the SOA plant)
+    mdadr: np.ndarray          # its dof address, where the motor and the friction act
+    qfrc_applied: np.ndarray   # mjData.qfrc_applied (MuJoCo; empty on the SOA plant)
+    qm: np.ndarray             # the plant's measured q, q̇, q̈ buffers, which the law reads
+    qdm: np.ndarray
+    qddm: np.ndarray
+
+
+@njit(cache=True)
+def _run_realistic(stretch, law, desired, real, plant, rec, soa, mujoco):
+    """:func:`_run` for a plant with realistic parts: each period the sensing chain
+    (:func:`soarobot.plant.sensing.sense_kernel`), the law and the record as in :func:`_run`, then the plant as
+    :meth:`soarobot.plant.realistic.RealisticChain.advance` takes it: the command clipped, queued and the one of
+    ``delay`` periods ago held (:func:`soarobot.plant.actuation.delay_kernel`), and physics step by physics
+    step the torque loop, ripple and noise at the motor-side angle (``torque_kernel``), the Stribeck excess at
+    its velocity (:func:`soarobot.plant.elastic.stribeck_kernel`) into qfrc_applied and one mj_step (or one
+    SOA step), the motor torque on the motor side (the rotor hinge of an elastic joint); then the mean
+    exerted torque, the link state and, when tracked, q̈. Same arguments and results as :func:`_run`, with
+    ``real`` (a :class:`Realism`) in place of the ideal measurement."""
+    k0, k1, _, noisy, adaptive = stretch
+    demand, tau, saturated, m_hat = law_outputs(law)
+    work = law_work(law)
+    q, qd, qdd, applied, actuator_limits, clock = plant
+    sens, act = real.sensing, real.actuation
+    sq, sqd = real.sigma[0], real.sigma[1]
+    Z, TZ, noisy_torque, need_qdd = real.Z, real.TZ, real.noisy_torque, real.need_qdd
+    friction, coulomb, static, vs = real.friction, real.coulomb, real.static, real.stribeck_velocity
+    motor_q, motor_qd, mqadr, mdadr, qfrc_applied = real.motor_q, real.motor_qd, real.mqadr, real.mdadr, \
+        real.qfrc_applied
+    q_des, qd_des, qdd_des = desired
+    rq, rqd, rdemand, rtau, rsaturated, rm_hat, rapplied = rec
+    n = q.shape[0]
+    qm, qdm, qddm = real.qm, real.qdm, real.qddm
+    q_noise, u, tau_step, total = np.zeros(n), np.empty(n), np.empty(n), np.empty(n)
+    theta, theta_dot, fric = np.empty(n), np.empty(n), np.zeros(n)
+    if mujoco is not None:
+        mj, mj_step, mj_forward, _ = mujoco
+        ctrl, actuator, gear, qpos, qvel, qacc = mj.ctrl, mj.act, mj.gear, mj.qpos, mj.qvel, mj.qacc
+        qadr, dadr, bad, warnings = mj.qadr, mj.dadr, mj.bad, mj.warnings
+        steps, track = mj.steps, mj.track
+    if soa is not None:
+        soa_model, h, steps, rk4, track = soa.model, soa.dt, soa.steps, soa.rk4, soa.track
+    for k in range(k0, k1):
+        # 1. measure: RealisticChain.measure
+        z = Z[k - k0] if noisy else Z[0]
+        if sq > 0:
+            for i in range(n):
+                q_noise[i] = sq * z[0, i]
+        _sense(sens, motor_q, motor_qd, qdd, q_noise, sq > 0)
+        for i in range(n):
+            qm[i] = sens.q[i]
+            qdm[i] = sens.qd[i] + sqd * z[1, i] if sqd > 0 else sens.qd[i]
+            qddm[i] = sens.qdd[i] if need_qdd else 0.0
+        # 2. the law
+        if not law_step(law, work, qm, qdm, qddm, q_des[k], qd_des[k], qdd_des[k]):
+            return k, LAW_FAILED
+        # 3. the record
+        for i in range(n):
+            rq[k, i], rqd[k, i], rdemand[k, i] = q[i], qd[i], demand[i]
+            rtau[k, i], rsaturated[k, i] = tau[i], saturated[i]
+            if adaptive:
+                rm_hat[k, i] = m_hat[i]
+        # 4. the plant: RealisticChain.advance
+        _clip(tau, actuator_limits, applied)
+        _delay(act, applied, u)
+        for i in range(n):
+            total[i] = 0.0
+        for j in range(steps):
+            if mujoco is not None:
+                for i in range(n):
+                    theta[i], theta_dot[i] = qpos[mqadr[i]], qvel[mdadr[i]]
+                _torque(act, u, theta, TZ[k - k0 if noisy_torque else 0, j], noisy_torque, tau_step)
+                if friction:
+                    _stribeck(theta_dot, coulomb, static, vs, fric)
+                for i in range(n):
+                    ctrl[actuator[i]] = tau_step[i] / gear[i]
+                qfrc_applied[:] = 0.0
+                if friction:
+                    for i in range(n):
+                        qfrc_applied[mdadr[i]] += fric[i]
+                mj_call(mj_step, mj.model, mj.data)
+            if soa is not None:
+                _torque(act, u, q, TZ[k - k0 if noisy_torque else 0, j], noisy_torque, tau_step)
+                if not _soa_advance(soa_model, q, qd, tau_step, h, 1, rk4, qdd, False):
+                    return k, NOT_FINITE
+            for i in range(n):
+                total[i] += tau_step[i]
+        for i in range(n):
+            applied[i] = total[i] / steps
+        if mujoco is not None:
+            for w in bad:
+                if warnings[w] != 0:
+                    return k, MUJOCO_UNSTABLE
+            for i in range(n):
+                q[i], qd[i] = qpos[qadr[i]], qvel[dadr[i]]
+                motor_q[i], motor_qd[i] = qpos[mqadr[i]], qvel[mdadr[i]]
+            if track:
+                mj_call(mj_forward, mj.model, mj.data)
+                for i in range(n):
+                    qdd[i] = qacc[dadr[i]]
+        if soa is not None and track:
+            _aba(soa_model, q, qd, applied, qdd)
+        for i in range(n):
+            rapplied[k, i] = applied[i]
+        clock[0] += sens.dt
+    return k1, 0
+
+
 # numba's cache of _run is keyed by loop.py's source alone; the laws' steps are compiled into it, so a change in
 # a law's file (or the registry) must make the cached loop stale too: its stamp covers those files.
 _run._cache._cache_file._source_stamp = (_run._cache._cache_file._source_stamp,
                                          *(warmup.source_stamp(f) for f in FILES))
+# _run_realistic holds the realistic parts' kernels too
+_REALISTIC_FILES = tuple(os.path.abspath(m.__file__) for m in (_actuation, _elastic, _sensing, _plant_base))
+_run_realistic._cache._cache_file._source_stamp = (_run_realistic._cache._cache_file._source_stamp,
+                                                   *(warmup.source_stamp(f) for f in FILES + _REALISTIC_FILES))
 
 
 def unavailable(controller: Controller, plant: Plant) -> str | None:
@@ -178,10 +312,9 @@ def unavailable(controller: Controller, plant: Plant) -> str | None:
         return f"controller class {type(controller).__name__} is not one of the built-in ones"
     if type(plant) not in (SoaPlant, MujocoPlant):
         return f"plant class {type(plant).__name__} is not one of the built-in ones"
-    if plant.realism is not None:
-        return plant.realism.why_python()
-    if getattr(plant, "elastic", False):
-        return "the MuJoCo model has elastic joints (rotor hinges), which the compiled loop does not read"
+    if plant.realism is None and getattr(plant, "elastic", False):
+        return ("the MuJoCo model has elastic joints (rotor hinges) but the plant no realistic parts: its compiled "
+                "loop is the realistic plant's")
     if getattr(plant, "disturbance", None) is not None:
         return "the plant has a disturbance (soarobot.plant.disturbances), which the Python loop applies"
     if type(plant) is MujocoPlant:
@@ -218,6 +351,22 @@ class CompiledLoop:
             # optional extras, such as the forward/inverse comparison or sleeping, add to mj_step)
             self.step_parts = c_step_parts(plant.integrator) if plant.m.opt.enableflags == 0 else (0,) * 7
         self.zeros = np.zeros((1, 3, plant.n))
+        self.real = None
+        if plant.realism is not None:
+            r = plant.realism
+            sq, sqd, _ = plant.noise
+            self.real_rows = np.flatnonzero([sq > 0, sqd > 0])
+            stribeck = r.stribeck if r.stribeck is not None else (np.zeros(plant.n), np.zeros(plant.n), 1.0)
+            if type(plant) is MujocoPlant:
+                mq, md = plant._mqadr.astype(np.int64), plant._mdadr.astype(np.int64)
+                qfrc = plant.d.qfrc_applied
+            else:
+                mq, md, qfrc = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0)
+            self.real_zeros = (np.zeros((1, 2, plant.n)), np.zeros((1, plant.substeps, plant.n)))
+            # the fields that change per stretch (Z, TZ) are filled in by run()
+            self.real = Realism(r.sensing, r.actuation, np.array([sq, sqd]), bool(controller.needs_acceleration),
+                                None, None, bool(r.actuation.sigma.any()), r.stribeck is not None, *stribeck,
+                                plant.motor_q, plant.motor_qd, mq, md, qfrc, plant._qm, plant._qdm, plant._qddm)
 
     def run(self, k0: int, k1: int) -> None:
         """Periods k0 … k1−1. A plant that diverges raises :class:`soarobot.plant.base.PlantDiverged` carrying the
@@ -229,7 +378,19 @@ class CompiledLoop:
         else:
             Z = self.zeros
         together = laws_together()
-        head = ((k0, k1, Z, len(self.rows) > 0, self.adaptive), state_for(c, together), self.desired, self.meas,
+        run, meas = _run, self.meas
+        if self.real is not None:
+            # the draws of RealisticChain.measure (plant generator: σ_q then σ_q̇ rows) and .advance (its own
+            # generator: n per physics step), a stretch at a time, in the order the Python loop draws them
+            K, Z, TZ = k1 - k0, self.real_zeros[0], self.real_zeros[1]
+            if len(self.real_rows):
+                Z = np.zeros((K, 2, p.n))
+                Z[:, self.real_rows] = p._rng.standard_normal((K, len(self.real_rows), p.n))
+            if self.real.noisy_torque:
+                TZ = p.realism._rng.standard_normal((K, p.substeps, p.n))
+            run, meas = _run_realistic, self.real._replace(Z=Z, TZ=TZ)
+        noisy = len(self.rows) > 0 if self.real is None else len(self.real_rows) > 0
+        head = ((k0, k1, Z, noisy, self.adaptive), state_for(c, together), self.desired, meas,
                 self.plant_state, self.rec)
         if type(p) is SoaPlant:
             args = (*head, self.physics, None)
@@ -237,14 +398,14 @@ class CompiledLoop:
             from ..foundation.mujoco_compat import c_functions
 
             args = (*head, None, (self.physics, *c_functions(), self.step_parts))
-        key = (type(c), type(p), together)
+        key = (type(c), type(p), together, run)
         if key not in _CHECKED:  # once a process: say so before numba compiles this law's loop
             _CHECKED.add(key)
-            if not compiled_for(_run, args):
+            if not compiled_for(run, args):
                 laws, seconds = ("all laws", COMPILE_SECONDS_TOGETHER) if together else (c.name, c.compile_seconds)
                 announce(f"compiling the closed loop for {laws} on the {p.kind} plant (first run only, up to "
                          f"~{seconds} s); later runs load it from numba's cache")
-        k, status = _run(*args)
+        k, status = run(*args)
         p.time = float(self.clock[0])
         if status == LAW_FAILED:
             d = self.desired
