@@ -77,6 +77,24 @@ def mj_call_int2(typingctx, function, model, data, a, b):
     return types.void(types.int64, types.int64, types.int64, types.int64, types.int64), _call_codegen(2)
 
 
+@intrinsic
+def mj_call_ft(typingctx, function, model, data, force, torque, point, body, target):
+    """``function(model, data, force, torque, point, body, target)`` for mj_applyFT, ``void f(const mjModel*,
+    mjData*, const mjtNum force[3], const mjtNum torque[3], const mjtNum point[3], int body, mjtNum* qfrc_target)``:
+    the arrays by address (``a.ctypes.data``), all int64."""
+    if not _all_integers(function, model, data, force, torque, point, body, target):
+        return None
+
+    def codegen(context, builder, signature, args):
+        address, m, d, f, t, p, b, q = args
+        i64, i32 = ir.IntType(64), ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [i64] * 5 + [i32, i64])
+        builder.call(builder.inttoptr(address, fnty.as_pointer()), [m, d, f, t, p, builder.trunc(b, i32), q])
+        return context.get_dummy_value()
+
+    return types.void(*([types.int64] * 8)), codegen
+
+
 def _library_path() -> str | None:
     import glob
     import os
@@ -123,6 +141,12 @@ def c_functions():
             except (OSError, AttributeError) as e:
                 _C_FUNCTIONS_WHY = f"MuJoCo library {path} could not be used: {e}"
     return _C_FUNCTIONS
+
+
+def c_force_functions() -> tuple:
+    """The addresses of (mj_kinematics, mj_comPos, mj_applyFT), with which the compiled loop applies a tip force as
+    the MuJoCo plant does (``MujocoPlant._apply_disturbance``); call only when :func:`c_functions` is not None."""
+    return _addresses(("mj_kinematics", "mj_comPos", "mj_applyFT"))
 
 
 def c_functions_unavailable() -> str | None:

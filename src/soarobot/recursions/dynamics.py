@@ -941,3 +941,4 @@ def operators(chain: SerialChain, q, qd, gravity=None) -> Operators:
 # trajectories), under the names they are imported by.
 rnea_data, rnea_in, crba_data, crba_in = _rnea_data, _rnea_in, _crba_data, _crba_in
 mass_regressor_kernel, aba_kernel, tip_acceleration_kernel = _mass_regressor, _aba, _tip_acceleration
+tip_torques_kernel = _tip_torques

@@ -33,7 +33,7 @@ from ..foundation import warmup
 from ..control import Controller
 from ..control.registry import BUILT_IN, FILES, law_outputs, law_step, law_work, state_for
 from ..foundation.errors import SoarobotError
-from ..foundation.mujoco_compat import mj_call, mj_call_int, mj_call_int2
+from ..foundation.mujoco_compat import mj_call, mj_call_ft, mj_call_int, mj_call_int2
 from ..plant.base import Measurement, Plant, PlantState
 from ..plant.mujoco import MujocoPlant
 from ..plant.soa import SoaPlant
@@ -44,7 +44,9 @@ from ..plant.actuation import ActuationState, delay_kernel as _delay, torque_ker
 from ..plant.elastic import stribeck_kernel as _stribeck
 from ..plant.sensing import SensingState, sense_kernel as _sense
 from ..plant import actuation as _actuation, base as _plant_base, elastic as _elastic, sensing as _sensing
+from ..recursions import dynamics as _dynamics
 from ..recursions.dynamics import aba_kernel as _aba
+from ..recursions.dynamics import tip_torques_kernel as _tip_torques
 from ..foundation.warmup import announce, compiled_for, laws_together
 
 LAW_FAILED, NOT_FINITE, MUJOCO_UNSTABLE = 1, 2, 3
@@ -172,75 +174,96 @@ def _run(stretch, law, desired, meas, plant, rec, soa, mujoco):
     return k1, 0
 
 
-class Realism(NamedTuple):
-    """A realistic plant's parts (:class:`soarobot.plant.realistic.RealisticChain`) as :func:`_run_realistic`
-    takes them: the chain's own state tuples and arrays, and one stretch's noise draws."""
-    sensing: SensingState      # encoder, filtered differences (its arrays are the chain's)
-    actuation: ActuationState  # delay line, torque lag, ripple, torque noise
-    sigma: np.ndarray          # (σ_q, σ_q̇) of the plant's measurement noise
-    need_qdd: bool             # the law takes q̈ (else the measured q̈ is 0)
-    Z: np.ndarray              # (periods, 2, n): the stretch's σ_q, σ_q̇ draws (standard normals), rows as drawn
-    TZ: np.ndarray             # (periods, substeps, n): the torque noise's draws (from the chain's own generator)
+class Stepwise(NamedTuple):
+    """What :func:`_run_stepwise` takes beside :func:`_run`'s arguments: a realistic plant's parts
+    (:class:`soarobot.plant.realistic.RealisticChain`'s own state tuples and arrays, when ``chain``) and a
+    disturbance's values at every physics step of the stretch (when ``disturbed``), with the stretch's noise
+    draws. Without a chain the measurement is the ideal plant's (``meas``) and the held torque the clipped
+    command."""
+    chain: bool                # the plant has realistic parts
+    meas: Measurement          # the ideal measurement model (without a chain)
+    sensing: SensingState      # encoder, filtered differences (the chain's own; a placeholder without one)
+    actuation: ActuationState  # delay line, torque lag, ripple, torque noise (likewise)
+    need_qdd: bool             # the law takes q̈ (else the chain's measured q̈ is 0)
+    Z: np.ndarray              # (periods, 3, n): the stretch's measurement draws (standard normals), rows as drawn
+    TZ: np.ndarray             # (periods, substeps, n): the torque noise's draws (the chain's own generator)
     noisy_torque: bool         # any σ_τ > 0
     friction: bool             # the Stribeck excess is on (MuJoCo only)
-    coulomb: np.ndarray        # F_c per joint
-    static: np.ndarray         # F_s per joint
-    stribeck_velocity: float   # v_s
+    stribeck: tuple            # (F_c per joint, F_s per joint, v_s)
     motor_q: np.ndarray        # the encoder side's angle (the rotor's when elastic, else the plant's own q)
     motor_qd: np.ndarray       # its velocity
     mqadr: np.ndarray          # the encoder side's qpos address per joint (MuJoCo; empty on the SOA plant)
     mdadr: np.ndarray          # its dof address, where the motor and the friction act
     qfrc_applied: np.ndarray   # mjData.qfrc_applied (MuJoCo; empty on the SOA plant)
-    qm: np.ndarray             # the plant's measured q, q̇, q̈ buffers, which the law reads
-    qdm: np.ndarray
-    qddm: np.ndarray
+    disturbed: bool            # the plant has a disturbance
+    tip: bool                  # ... with a tip force
+    tau_d: np.ndarray          # (periods · substeps, n): τ_d at each physics step's start
+    tip_force: np.ndarray      # (periods · substeps, 6) F_t likewise on the SOA plant; (…, 3) −f on MuJoCo
+    tip_torque: np.ndarray     # (periods · substeps, 3): −n on MuJoCo (unused on the SOA plant)
+    tip_at: tuple              # MuJoCo: (mj_kinematics, mj_comPos, mj_applyFT, site_xpos, tip site, its body)
+    kin_model: np.ndarray      # SOA: the chain's compiled model, as tip_force_torques takes it
 
 
 @njit(cache=True)
-def _run_realistic(stretch, law, desired, real, plant, rec, soa, mujoco):
-    """:func:`_run` for a plant with realistic parts: each period the sensing chain
-    (:func:`soarobot.plant.sensing.sense_kernel`), the law and the record as in :func:`_run`, then the plant as
-    :meth:`soarobot.plant.realistic.RealisticChain.advance` takes it: the command clipped, queued and the one of
-    ``delay`` periods ago held (:func:`soarobot.plant.actuation.delay_kernel`), and physics step by physics
-    step the torque loop, ripple and noise at the motor-side angle (``torque_kernel``), the Stribeck excess at
-    its velocity (:func:`soarobot.plant.elastic.stribeck_kernel`) into qfrc_applied and one mj_step (or one
-    SOA step), the motor torque on the motor side (the rotor hinge of an elastic joint); then the mean
-    exerted torque, the link state and, when tracked, q̈. Same arguments and results as :func:`_run`, with
-    ``real`` (a :class:`Realism`) in place of the ideal measurement."""
+def _run_stepwise(stretch, law, desired, real, plant, rec, soa, mujoco):
+    """:func:`_run` for a plant whose period is made of single physics steps: one with realistic parts
+    (:meth:`soarobot.plant.realistic.RealisticChain.measure` and ``.advance``) or a disturbance
+    (``Plant._advance_disturbed``), or both. Each period:
+
+    1. measure: the sensing chain (:func:`soarobot.plant.sensing.sense_kernel`) then σ_q̇ noise, or without a
+       chain the ideal :func:`soarobot.plant.base.measure_kernel`;
+    2., 3. the law and the record, as in :func:`_run`;
+    4. the command clipped; with a chain queued and the one of ``delay`` periods ago held
+       (:func:`soarobot.plant.actuation.delay_kernel`). Then physics step by physics step: the torque (with a
+       chain the torque loop, ripple and noise at the motor-side angle, ``torque_kernel``, else the command);
+       on MuJoCo the motor's share in ctrl (on the rotor hinge of an elastic joint) and qfrc_applied made
+       afresh, the Stribeck excess at the motor-side velocity (:func:`soarobot.plant.elastic.stribeck_kernel`),
+       −τ_d at the link joints and the tip force by mj_applyFT at the step's pose (``MujocoPlant._substep``),
+       and one mj_step; on the SOA plant one step of τ − τ_d − 𝒥ᵀF_t (``SoaPlant._substep``). Then with a chain
+       the exerted torque's mean over the period is the applied torque; the link state (and the rotors') read,
+       and q̈ when tracked.
+
+    Same arguments (``real``, a :class:`Stepwise`, in place of the measurement) and results as :func:`_run`."""
     k0, k1, _, noisy, adaptive = stretch
     demand, tau, saturated, m_hat = law_outputs(law)
     work = law_work(law)
     q, qd, qdd, applied, actuator_limits, clock = plant
-    sens, act = real.sensing, real.actuation
-    sq, sqd = real.sigma[0], real.sigma[1]
-    Z, TZ, noisy_torque, need_qdd = real.Z, real.TZ, real.noisy_torque, real.need_qdd
-    friction, coulomb, static, vs = real.friction, real.coulomb, real.static, real.stribeck_velocity
-    motor_q, motor_qd, mqadr, mdadr, qfrc_applied = real.motor_q, real.motor_qd, real.mqadr, real.mdadr, \
-        real.qfrc_applied
+    chain, sens, act, need_qdd = real.chain, real.sensing, real.actuation, real.need_qdd
+    sigma, mode, alpha, dt, qm, qdm, qddm, qd_prev = real.meas
+    sq, sqd = sigma[0], sigma[1]
+    Z, TZ, noisy_torque = real.Z, real.TZ, real.noisy_torque
+    friction, (coulomb, static, vs) = real.friction, real.stribeck
+    motor_q, motor_qd, mqadr, mdadr, qfrc = real.motor_q, real.motor_qd, real.mqadr, real.mdadr, real.qfrc_applied
+    disturbed, tip, tau_d, tip_force, tip_torque = real.disturbed, real.tip, real.tau_d, real.tip_force, \
+        real.tip_torque
     q_des, qd_des, qdd_des = desired
     rq, rqd, rdemand, rtau, rsaturated, rm_hat, rapplied = rec
     n = q.shape[0]
-    qm, qdm, qddm = real.qm, real.qdm, real.qddm
     q_noise, u, tau_step, total = np.zeros(n), np.empty(n), np.empty(n), np.empty(n)
-    theta, theta_dot, fric = np.empty(n), np.empty(n), np.zeros(n)
+    theta, theta_dot, fric, load, torque = np.empty(n), np.empty(n), np.zeros(n), np.zeros(n), np.empty(n)
     if mujoco is not None:
         mj, mj_step, mj_forward, _ = mujoco
         ctrl, actuator, gear, qpos, qvel, qacc = mj.ctrl, mj.act, mj.gear, mj.qpos, mj.qvel, mj.qacc
         qadr, dadr, bad, warnings = mj.qadr, mj.dadr, mj.bad, mj.warnings
         steps, track = mj.steps, mj.track
+        kinematics, com_pos, apply_ft, site_xpos, site, body = real.tip_at
+        qfrc_address = qfrc.ctypes.data
     if soa is not None:
         soa_model, h, steps, rk4, track = soa.model, soa.dt, soa.steps, soa.rk4, soa.track
     for k in range(k0, k1):
-        # 1. measure: RealisticChain.measure
+        # 1. measure
         z = Z[k - k0] if noisy else Z[0]
-        if sq > 0:
+        if chain:
+            if sq > 0:
+                for i in range(n):
+                    q_noise[i] = sq * z[0, i]
+            _sense(sens, motor_q, motor_qd, qdd, q_noise, sq > 0)
             for i in range(n):
-                q_noise[i] = sq * z[0, i]
-        _sense(sens, motor_q, motor_qd, qdd, q_noise, sq > 0)
-        for i in range(n):
-            qm[i] = sens.q[i]
-            qdm[i] = sens.qd[i] + sqd * z[1, i] if sqd > 0 else sens.qd[i]
-            qddm[i] = sens.qdd[i] if need_qdd else 0.0
+                qm[i] = sens.q[i]
+                qdm[i] = sens.qd[i] + sqd * z[1, i] if sqd > 0 else sens.qd[i]
+                qddm[i] = sens.qdd[i] if need_qdd else 0.0
+        else:
+            _measure(q, qd, qdd, z, sigma, mode, alpha, dt, qm, qdm, qddm, qd_prev)
         # 2. the law
         if not law_step(law, work, qm, qdm, qddm, q_des[k], qd_des[k], qdd_des[k]):
             return k, LAW_FAILED
@@ -250,33 +273,61 @@ def _run_realistic(stretch, law, desired, real, plant, rec, soa, mujoco):
             rtau[k, i], rsaturated[k, i] = tau[i], saturated[i]
             if adaptive:
                 rm_hat[k, i] = m_hat[i]
-        # 4. the plant: RealisticChain.advance
+        # 4. the plant
         _clip(tau, actuator_limits, applied)
-        _delay(act, applied, u)
-        for i in range(n):
-            total[i] = 0.0
+        if chain:
+            _delay(act, applied, u)
+        else:
+            u[:] = applied
+        total[:] = 0.0
+        draws = TZ[k - k0 if noisy_torque else 0]
         for j in range(steps):
+            row = (k - k0) * steps + j
             if mujoco is not None:
-                for i in range(n):
-                    theta[i], theta_dot[i] = qpos[mqadr[i]], qvel[mdadr[i]]
-                _torque(act, u, theta, TZ[k - k0 if noisy_torque else 0, j], noisy_torque, tau_step)
-                if friction:
-                    _stribeck(theta_dot, coulomb, static, vs, fric)
+                if chain:
+                    for i in range(n):
+                        theta[i], theta_dot[i] = qpos[mqadr[i]], qvel[mdadr[i]]
+                    _torque(act, u, theta, draws[j], noisy_torque, tau_step)
+                    if friction:
+                        _stribeck(theta_dot, coulomb, static, vs, fric)
+                else:
+                    tau_step[:] = u
                 for i in range(n):
                     ctrl[actuator[i]] = tau_step[i] / gear[i]
-                qfrc_applied[:] = 0.0
+                qfrc[:] = 0.0
                 if friction:
                     for i in range(n):
-                        qfrc_applied[mdadr[i]] += fric[i]
+                        qfrc[mdadr[i]] += fric[i]
+                if disturbed:
+                    for i in range(n):
+                        qfrc[dadr[i]] -= tau_d[row, i]
+                    if tip:
+                        mj_call(kinematics, mj.model, mj.data)
+                        mj_call(com_pos, mj.model, mj.data)
+                        mj_call_ft(apply_ft, mj.model, mj.data, tip_force[row].ctypes.data,
+                                   tip_torque[row].ctypes.data, site_xpos[site].ctypes.data, body, qfrc_address)
                 mj_call(mj_step, mj.model, mj.data)
             if soa is not None:
-                _torque(act, u, q, TZ[k - k0 if noisy_torque else 0, j], noisy_torque, tau_step)
-                if not _soa_advance(soa_model, q, qd, tau_step, h, 1, rk4, qdd, False):
+                if chain:
+                    _torque(act, u, q, draws[j], noisy_torque, tau_step)
+                else:
+                    tau_step[:] = u
+                if disturbed:
+                    _tip_torques(real.kin_model, q, tip_force[row], load)
+                    for i in range(n):
+                        load[i] = tau_d[row, i] + load[i]
+                        torque[i] = tau_step[i] - load[i]
+                    ok = _soa_advance(soa_model, q, qd, torque, h, 1, rk4, qdd, False)
+                else:
+                    ok = _soa_advance(soa_model, q, qd, tau_step, h, 1, rk4, qdd, False)
+                if not ok:
                     return k, NOT_FINITE
+            if chain:
+                for i in range(n):
+                    total[i] += tau_step[i]
+        if chain:
             for i in range(n):
-                total[i] += tau_step[i]
-        for i in range(n):
-            applied[i] = total[i] / steps
+                applied[i] = total[i] / steps
         if mujoco is not None:
             for w in bad:
                 if warnings[w] != 0:
@@ -289,10 +340,15 @@ def _run_realistic(stretch, law, desired, real, plant, rec, soa, mujoco):
                 for i in range(n):
                     qdd[i] = qacc[dadr[i]]
         if soa is not None and track:
-            _aba(soa_model, q, qd, applied, qdd)
+            if disturbed:
+                for i in range(n):
+                    torque[i] = applied[i] - load[i]
+                _aba(soa_model, q, qd, torque, qdd)
+            else:
+                _aba(soa_model, q, qd, applied, qdd)
         for i in range(n):
             rapplied[k, i] = applied[i]
-        clock[0] += sens.dt
+        clock[0] += dt
     return k1, 0
 
 
@@ -300,9 +356,9 @@ def _run_realistic(stretch, law, desired, real, plant, rec, soa, mujoco):
 # a law's file (or the registry) must make the cached loop stale too: its stamp covers those files.
 _run._cache._cache_file._source_stamp = (_run._cache._cache_file._source_stamp,
                                          *(warmup.source_stamp(f) for f in FILES))
-# _run_realistic holds the realistic parts' kernels too
-_REALISTIC_FILES = tuple(os.path.abspath(m.__file__) for m in (_actuation, _elastic, _sensing, _plant_base))
-_run_realistic._cache._cache_file._source_stamp = (_run_realistic._cache._cache_file._source_stamp,
+# _run_stepwise holds the realistic parts' kernels too
+_REALISTIC_FILES = tuple(os.path.abspath(m.__file__) for m in (_actuation, _elastic, _sensing, _plant_base, _dynamics))
+_run_stepwise._cache._cache_file._source_stamp = (_run_stepwise._cache._cache_file._source_stamp,
                                                    *(warmup.source_stamp(f) for f in FILES + _REALISTIC_FILES))
 
 
@@ -315,13 +371,16 @@ def unavailable(controller: Controller, plant: Plant) -> str | None:
     if plant.realism is None and getattr(plant, "elastic", False):
         return ("the MuJoCo model has elastic joints (rotor hinges) but the plant no realistic parts: its compiled "
                 "loop is the realistic plant's")
-    if getattr(plant, "disturbance", None) is not None:
-        return "the plant has a disturbance (soarobot.plant.disturbances), which the Python loop applies"
     if type(plant) is MujocoPlant:
-        from ..foundation.mujoco_compat import c_functions, c_functions_unavailable
+        from ..foundation.mujoco_compat import c_force_functions, c_functions, c_functions_unavailable
 
         if c_functions() is None:
             return f"MuJoCo's C functions are not reachable: {c_functions_unavailable()}"
+        if plant.disturbance is not None and plant.disturbance.has_tip_force:
+            try:
+                c_force_functions()
+            except AttributeError as e:
+                return f"the tip force needs MuJoCo's mj_applyFT, which its library does not export: {e}"
     return None
 
 
@@ -352,21 +411,72 @@ class CompiledLoop:
             self.step_parts = c_step_parts(plant.integrator) if plant.m.opt.enableflags == 0 else (0,) * 7
         self.zeros = np.zeros((1, 3, plant.n))
         self.real = None
-        if plant.realism is not None:
-            r = plant.realism
+        if plant.realism is not None or plant.disturbance is not None:
+            self.real = self._stepwise(controller, plant)
+
+    def _stepwise(self, controller: Controller, plant: Plant) -> Stepwise:
+        """The :class:`Stepwise` of this run, its per-stretch fields (draws, disturbance values) empty."""
+        from ..plant.actuation import actuation_state
+        from ..plant.sensing import sensing_state
+
+        r, n = plant.realism, plant.n
+        if r is not None:
             sq, sqd, _ = plant.noise
-            self.real_rows = np.flatnonzero([sq > 0, sqd > 0])
-            stribeck = r.stribeck if r.stribeck is not None else (np.zeros(plant.n), np.zeros(plant.n), 1.0)
-            if type(plant) is MujocoPlant:
-                mq, md = plant._mqadr.astype(np.int64), plant._mdadr.astype(np.int64)
-                qfrc = plant.d.qfrc_applied
+            self.rows = np.flatnonzero([sq > 0, sqd > 0])  # RealisticChain.measure's draws: q, then q̇
+            sensing, actuation, stribeck = r.sensing, r.actuation, r.stribeck
+        else:
+            sensing = sensing_state(n, plant.control_dt, None, None, None, False, False)
+            actuation = actuation_state(n, 0, plant.physics_dt, None, 0.0, 0.0, 1.0, plant.limits)
+            stribeck = None
+        self.torque_zeros = np.zeros((1, plant.substeps, n))
+        empty_i, empty = np.zeros(0, dtype=np.int64), np.zeros((0, n))
+        if type(plant) is MujocoPlant:
+            mq, md, qfrc = plant._mqadr.astype(np.int64), plant._mdadr.astype(np.int64), plant.d.qfrc_applied
+            if plant.disturbance is not None and plant.disturbance.has_tip_force:
+                from ..foundation.mujoco_compat import c_force_functions
+
+                site = plant._tip_site
+                tip_at = (*c_force_functions(), plant.d.site_xpos, int(site), int(plant.m.site_bodyid[site]))
             else:
-                mq, md, qfrc = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0)
-            self.real_zeros = (np.zeros((1, 2, plant.n)), np.zeros((1, plant.substeps, plant.n)))
-            # the fields that change per stretch (Z, TZ) are filled in by run()
-            self.real = Realism(r.sensing, r.actuation, np.array([sq, sqd]), bool(controller.needs_acceleration),
-                                None, None, bool(r.actuation.sigma.any()), r.stribeck is not None, *stribeck,
-                                plant.motor_q, plant.motor_qd, mq, md, qfrc, plant._qm, plant._qdm, plant._qddm)
+                tip_at = (0, 0, 0, np.zeros((1, 3)), 0, 0)
+            kin_model = np.zeros((0, 0))
+        else:
+            mq, md, qfrc, tip_at = empty_i, empty_i, np.zeros(0), ()
+            from ..recursions.kinematics import compiled_model
+
+            kin_model = compiled_model(plant.chain)  # as tip_force_torques takes it
+        return Stepwise(r is not None, self.meas, sensing, actuation, bool(controller.needs_acceleration),
+                        self.zeros, self.torque_zeros, bool(actuation.sigma.any()) and r is not None,
+                        stribeck is not None,
+                        stribeck if stribeck is not None else (np.zeros(n), np.zeros(n), 1.0),
+                        plant.motor_q, plant.motor_qd, mq, md, qfrc, plant.disturbance is not None,
+                        plant.disturbance is not None and plant.disturbance.has_tip_force and type(plant) is MujocoPlant,
+                        empty, np.zeros((0, 6)), np.zeros((0, 3)), tip_at, kin_model)
+
+    def _disturbance_values(self, periods: int) -> tuple:
+        """(τ_d, tip force, tip torque) at the start of every physics step of the next ``periods`` periods, from
+        the plant's clock as ``Plant._disturbance_now`` keeps it (the same sums of floats)."""
+        p, real = self.plant, self.real
+        dist, S = p.disturbance, p.substeps
+        tau_d = np.empty((periods * S, p.n))
+        mujoco = type(p) is MujocoPlant
+        force = np.empty((periods * S, 3 if mujoco else 6))
+        torque = np.empty((periods * S, 3)) if mujoco else real.tip_torque
+        time = p.time
+        for k in range(periods):
+            t = time
+            for j in range(S):
+                row = k * S + j
+                tau_d[row] = dist.joint_torque(t)
+                if mujoco:
+                    if real.tip:
+                        F = dist.tip_force(t)
+                        force[row], torque[row] = -F[3:], -F[:3]
+                else:
+                    force[row] = dist.tip_force(t)
+                t += p.physics_dt
+            time += p.control_dt
+        return tau_d, force, torque
 
     def run(self, k0: int, k1: int) -> None:
         """Periods k0 … k1−1. A plant that diverges raises :class:`soarobot.plant.base.PlantDiverged` carrying the
@@ -380,16 +490,16 @@ class CompiledLoop:
         together = laws_together()
         run, meas = _run, self.meas
         if self.real is not None:
-            # the draws of RealisticChain.measure (plant generator: σ_q then σ_q̇ rows) and .advance (its own
-            # generator: n per physics step), a stretch at a time, in the order the Python loop draws them
-            K, Z, TZ = k1 - k0, self.real_zeros[0], self.real_zeros[1]
-            if len(self.real_rows):
-                Z = np.zeros((K, 2, p.n))
-                Z[:, self.real_rows] = p._rng.standard_normal((K, len(self.real_rows), p.n))
+            # the measurement's draws (the plant's generator) and the torque noise's (the chain's own, n per
+            # physics step) a stretch at a time, in the order the Python loop draws them
+            TZ = self.torque_zeros
             if self.real.noisy_torque:
-                TZ = p.realism._rng.standard_normal((K, p.substeps, p.n))
-            run, meas = _run_realistic, self.real._replace(Z=Z, TZ=TZ)
-        noisy = len(self.rows) > 0 if self.real is None else len(self.real_rows) > 0
+                TZ = p.realism._rng.standard_normal((k1 - k0, p.substeps, p.n))
+            run, meas = _run_stepwise, self.real._replace(Z=Z, TZ=TZ)
+            if self.real.disturbed:
+                tau_d, force, torque = self._disturbance_values(k1 - k0)
+                meas = meas._replace(tau_d=tau_d, tip_force=force, tip_torque=torque)
+        noisy = len(self.rows) > 0
         head = ((k0, k1, Z, noisy, self.adaptive), state_for(c, together), self.desired, meas,
                 self.plant_state, self.rec)
         if type(p) is SoaPlant:
