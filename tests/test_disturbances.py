@@ -108,7 +108,7 @@ def test_scenario_carries_the_disturbance_into_the_run_config():
     items = [{"kind": "step", "target": "joint", "value": [50.0] * 6, "start": 0.1}]
     res = so.run_scenario("ctc", "joint-sine", 1.0, 0.3, disturbance=items, plant="soa")
     assert res.config["plant"]["disturbance"] == [{**items[0], "start": 0.1}]
-    assert res.config["loop"].startswith("python")
+    assert res.config["loop"] == "compiled"  # tests/test_loop_realistic.py: the same record as the Python loop's
     calm = so.run_scenario("ctc", "joint-sine", 1.0, 0.3, plant="soa")
     assert np.abs(res.q - calm.q).max() > 1e-4
 

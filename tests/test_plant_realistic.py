@@ -151,13 +151,11 @@ def test_ideal_preset_is_the_plant_of_before_in_the_compiled_loop():
 
 def test_industrial_plant_under_computed_torque_still_tracks():
     r, rms = _tracking(plant_preset="industrial")
-    assert r.config["loop"].startswith("python (the realistic plant")
+    assert r.config["loop"] == "compiled"  # tests/test_loop_realistic.py: the same record as the Python loop's
     assert r.config["plant"]["realism"]["qdd_from"] == "filtered differences"
     # measured: 0.08 0.24 0.05 0.72 0.82 1.64 deg rms (friction the law does not know dominates)
     assert np.degrees(rms).max() < 2.5
     assert np.degrees(rms).max() > 0.1  # and it is not the ideal plant (0.0006-0.013 deg)
-    with pytest.raises(SoarobotError, match="compiled closed loop cannot run"):
-        run_scenario(Scenario("ctc", "joint-sine", 1.0, 0.05, plant_preset="industrial", loop="compiled"))
 
 
 def test_very_stiff_elastic_joints_track_like_rigid_ones():
@@ -235,7 +233,10 @@ def test_simulate_command_takes_the_preset_and_parts(tmp_path, capsys):
     plant = json.loads((out / "config.json").read_text())["plant"]
     assert plant["realism"]["parts"]["delay"] == 2 and plant["realism"]["parts"]["elastic"] is False
     assert plant["physics_dt"] == 1e-3  # physics_dt=none: the run's own step
-    for bad in (["--plant-set", "bogus=1"], ["--plant-set", "delay"], ["--loop", "compiled"]):
+    assert main(["simulate", "--plant-preset", "industrial", "--loop", "compiled", "--duration", "0.05",
+                 "--no-figures", "--out", str(tmp_path / "compiled")]) == 0  # the realistic plant's compiled loop
+    assert json.loads((tmp_path / "compiled" / "config.json").read_text())["loop"] == "compiled"
+    for bad in (["--plant-set", "bogus=1"], ["--plant-set", "delay"]):
         assert main(["simulate", "--plant-preset", "industrial", *bad, "--duration", "0.1", "--no-figures",
                      "--out", str(tmp_path / "bad"), "--force"]) == EXIT_BAD_INPUT
         assert len([x for x in capsys.readouterr().err.splitlines() if "error" in x]) == 1

@@ -321,7 +321,10 @@ CLOSED_LOOP_CASES = (  # (controller, plant, integrator, loop)
     ("slotine-li", "mujoco", "rk4", "compiled"), ("ctc", "mujoco", "euler", "compiled"),
     ("ctc", "mujoco", "implicitfast", "compiled"), ("act", "mujoco", "implicitfast", "compiled"),
     ("ctc", "soa", "rk4", "compiled"), ("ctc", "soa", "rk4", "python"), ("act", "soa", "rk4", "compiled"),
-    ("slotine-li", "soa", "rk4", "compiled"))
+    ("slotine-li", "soa", "rk4", "compiled"),
+    # the realistic plant (issue 28 item 5) beside the ideal one: a fifth entry is the plant preset
+    ("ctc", "mujoco", "rk4", "compiled", "industrial"), ("act", "mujoco", "rk4", "compiled", "industrial"),
+    ("slotine-li", "mujoco", "rk4", "compiled", "industrial"), ("ctc", "mujoco", "rk4", "python", "industrial"))
 
 
 @njit(cache=True)
@@ -340,13 +343,41 @@ def _soa_physics_loop(L, Q, QD, TAU, dt, rk4, q, qd, qdd):
         _soa_advance(L, q, qd, TAU[k], dt, 1, rk4, qdd, False)
 
 
+@njit(cache=True)
+def _mujoco_stepwise_physics_loop(call, record, views, index, steps):
+    """The realistic MuJoCo plant's physics alone: per recorded period, the link (and rotor) state and the motor
+    torque set, then ``steps`` mj_step calls."""
+    mj_step, model, data = call
+    Q, QD, TAU = record
+    qpos, qvel, ctrl = views
+    qadr, dadr, mqadr, mdadr, act, gear = index
+    for k in range(Q.shape[0]):
+        for i in range(Q.shape[1]):
+            qpos[qadr[i]], qvel[dadr[i]] = Q[k, i], QD[k, i]
+            qpos[mqadr[i]], qvel[mdadr[i]] = Q[k, i], QD[k, i]
+            ctrl[act[i]] = TAU[k, i] / gear[i]
+        for _ in range(steps):
+            mj_call(mj_step, model, data)
+
+
 def physics_alone(result, plant) -> float:
     """Seconds per period of the plant's physics alone (MuJoCo's mj_step, or the SOA plant's integration),
     replayed at the states and torques the run recorded, in a compiled loop: the floor under a period."""
     Q, QD, TAU = (np.ascontiguousarray(a) for a in (result.q, result.qd, result.tau_applied))
 
     def replay():
-        if plant.kind == "mujoco":
+        if plant.kind == "mujoco" and plant.realism is not None:
+            # a realistic plant's period is ``substeps`` mj_step calls of its own model (rotor hinges, friction
+            # constraints); the rotors are set at the links' recorded state (the record holds no rotor state)
+            from ..foundation.mujoco_compat import c_functions
+
+            d = plant.d
+            index = tuple(np.ascontiguousarray(a, dtype=np.int64) for a in (plant._qadr, plant._dadr, plant._mqadr,
+                                                                             plant._mdadr, plant._act))
+            _mujoco_stepwise_physics_loop((c_functions()[0], plant.m._address, d._address), (Q, QD, TAU),
+                                          (d.qpos, d.qvel, d.ctrl), (*index, np.ascontiguousarray(plant.gear)),
+                                          plant.substeps)
+        elif plant.kind == "mujoco":
             from ..foundation.mujoco_compat import c_functions
 
             d = plant.d
@@ -367,23 +398,25 @@ def closed_loop(duration: float, repeat: int, cases=CLOSED_LOOP_CASES) -> list[d
     :func:`soarobot.simulation.scenario.run_scenario` call from the robot's files to the record, the loop compiled or
     in Python; beside it the plant's physics alone (:func:`physics_alone`)."""
     from ..model.robots import load_robot
-    from ..simulation.scenario import make_plant, run_scenario
+    from ..simulation.scenario import plant_from_preset, run_scenario
 
     truth = load_robot("irb6620")
     rows = []
-    for controller, plant, integrator, loop in cases:
+    for controller, plant, integrator, loop, *rest in cases:
+        preset = rest[0] if rest else "ideal"  # a fifth entry: the plant preset (soarobot.plant.realistic)
+        kw = {"plant": plant, "integrator": integrator, "loop": loop, "plant_preset": preset}
         # a short run first loads (or compiles) the compiled code, which the timed runs should not pay
-        run_scenario(controller, "joint-sine", 1.5, 0.05, plant=plant, integrator=integrator, loop=loop)
+        run_scenario(controller, "joint-sine", 1.5, 0.05, **kw)
         best, result = float("inf"), None
         for _ in range(repeat):
             t = time.perf_counter()
-            result = run_scenario(controller, "joint-sine", 1.5, duration, plant=plant, integrator=integrator,
-                                  loop=loop)
+            result = run_scenario(controller, "joint-sine", 1.5, duration, **kw)
             best = min(best, time.perf_counter() - t)
-        physics = physics_alone(result, make_plant(plant, truth, integrator=integrator))
+        physics = physics_alone(result, plant_from_preset(preset, truth, plant=plant, integrator=integrator))
         steps = len(result.time)
-        rows.append({"controller": controller, "plant": plant, "integrator": integrator, "loop": loop,
-                     "duration_s": duration, "steps": steps, "wall_s": best, "real_time_factor": duration / best,
+        rows.append({"controller": controller, "plant": plant, "preset": preset, "integrator": integrator,
+                     "loop": loop, "substeps": result.config["plant"]["substeps"], "duration_s": duration,
+                     "steps": steps, "wall_s": best, "real_time_factor": duration / best,
                      "us_per_step": best / steps * 1e6, "physics_us_per_step": physics * 1e6})
     return rows
 
@@ -530,13 +563,14 @@ def print_report(r: dict) -> None:
             print(f"  {row['controller']:26s} {row['soa_us']:8.2f} {pin_us} {ratio}")
     if r.get("closed_loop"):
         print("\nclosed loop on the IRB 6620, joint-sine trajectory at 1 kHz, model masses ×1.5: wall time of the "
-              "whole run, best of runs; physics: the plant's own steps alone:")
-        print(f"  {'controller':11s} {'plant':7s} {'integrator':12s} {'loop':9s} {'wall s':>7s} {'× real time':>11s} "
-              f"{'µs/step':>8s} {'physics µs':>10s}")
+              "whole run, best of runs; physics: the plant's own steps alone (a realistic plant: its substeps of "
+              "mj_step per period):")
+        print(f"  {'controller':11s} {'plant':7s} {'preset':10s} {'integrator':12s} {'loop':9s} {'wall s':>7s} "
+              f"{'× real time':>11s} {'µs/step':>8s} {'physics µs':>10s}")
         for row in r["closed_loop"]:
-            print(f"  {row['controller']:11s} {row['plant']:7s} {row['integrator']:12s} {row['loop']:9s} "
-                  f"{row['wall_s']:7.3f} {row['real_time_factor']:10.0f}× {row['us_per_step']:8.1f} "
-                  f"{row['physics_us_per_step']:10.1f}")
+            print(f"  {row['controller']:11s} {row['plant']:7s} {row.get('preset', 'ideal'):10s} "
+                  f"{row['integrator']:12s} {row['loop']:9s} {row['wall_s']:7.3f} {row['real_time_factor']:10.0f}× "
+                  f"{row['us_per_step']:8.1f} {row['physics_us_per_step']:10.1f}")
     if r.get("startup"):
         st = r["startup"]
         print("\nstart-up (fresh process; seconds):")

@@ -25,8 +25,9 @@ The parts (:mod:`soarobot.plant.sensing`, :mod:`soarobot.plant.actuation`, :mod:
 ``physics_dt``        an upper bound on the physics step (s) the parts need (the elastic wrist's resonance)
 ====================  ==========================================================================================
 
-A realistic plant runs in the reference Python loop (:func:`soarobot.simulation.simulator.simulate` says so in the run's
-``config["loop"]``); its state is arrays and named tuples so that a compiled loop can take it later.
+A realistic plant runs in the compiled closed loop (:func:`soarobot.simulation.loop._run_stepwise`) as in the reference
+Python loop, through the same compiled kernels of sensing.py, actuation.py and elastic.py, with the same record to
+the last bit (tests/test_loop_realistic.py); its state is the arrays and named tuples those kernels take.
 """
 
 from __future__ import annotations
@@ -235,10 +236,6 @@ class RealisticChain:
         self.seed = plant.seed
         # the kernels' buffers: σ_q noise, the held command, a step's torque, the Stribeck excess
         self._q_noise, self._u, self._tau, self._friction = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
-
-    def why_python(self) -> str:
-        return (f"the realistic plant (preset {self.preset!r}) runs in the reference Python loop; its compiled "
-                "loop is a later issue")
 
     def config(self) -> dict:
         s = self.sensing

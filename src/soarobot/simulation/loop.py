@@ -18,7 +18,16 @@ One period k:
    bindings' mjModel and mjData (:func:`soarobot.foundation.mujoco_compat.c_functions`; when the plant tracks q̈, the
    period's first step in its parts, :func:`_mujoco_steps`); then the applied torque.
 
-Controllers and plants of other classes, subclasses included, run in the Python loop.
+A plant with realistic parts (``plant.realism``, :mod:`soarobot.plant.realistic`) or a disturbance
+(:mod:`soarobot.plant.disturbances`) runs in :func:`_run_stepwise` instead: the sensing chain in place of step 1,
+and in step 4 the delay line, then physics step by physics step the torque loop, ripple and noise, the Stribeck
+excess and the disturbance, through the same kernels the Python loop's ``RealisticChain`` calls
+(tests/test_loop_realistic.py). The disturbance's values are functions of time alone (the tip force's joint
+torques depend on the pose, which MuJoCo's mj_applyFT or the tip-force kernel takes at each step): they are
+evaluated in Python by the disturbance's own functions before each stretch, at the same clock readings.
+
+Controllers and plants of other classes, subclasses included, run in the Python loop, as does a MuJoCo model with
+rotor hinges but no realistic parts.
 """
 
 from __future__ import annotations
