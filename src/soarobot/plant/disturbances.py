@@ -32,6 +32,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from ..foundation.errors import SoarobotError
 
@@ -86,20 +87,32 @@ class Term:
             object.__setattr__(self, "_sines", (2 * np.pi * freq, phase, weight * v[:, None]))
 
     def __call__(self, t: float) -> np.ndarray:
+        return self.values(np.array([float(t)]))[0]
+
+    def values(self, t) -> np.ndarray:
+        """The term at each time of ``t`` (T,): (T, components). The profiles are evaluated by compiled kernels
+        (:func:`_push_profiles`, :func:`_random_sums`), so that one time and many give the same bits: the
+        compiled closed loop evaluates a stretch's times at once, the Python loop one at a time."""
+        t = np.ascontiguousarray(t, dtype=np.float64).reshape(-1)
         v = np.asarray(self.value)
-        if t < self.start:
-            return np.zeros(v.size)
+        out = np.zeros((t.size, v.size))
+        on = t >= self.start
         s = t - self.start
         if self.kind == "step":
-            return v.copy()
-        if self.kind == "pulse":
-            return v.copy() if s < self.duration else np.zeros(v.size)
-        if self.kind == "push":
-            return v * _push_profile(s, self.rise, self.duration)
-        if s >= self.duration:
-            return np.zeros(v.size)
-        omega, phase, amp = self._sines
-        return (amp * np.sin(omega * s + phase)).sum(axis=1)
+            out[on] = v
+        elif self.kind == "pulse":
+            out[on & (s < self.duration)] = v
+        elif self.kind == "push":
+            profile = np.empty(t.size)
+            _push_profiles(s, self.rise, self.duration, profile)
+            out[on] = v * profile[on, None]
+        else:
+            live = on & (s < self.duration)
+            sums = np.empty((t.size, v.size))
+            omega, phase, amp = self._sines
+            _random_sums(s, omega, phase, amp, sums)
+            out[live] = sums[live]
+        return out
 
     @property
     def bound(self) -> np.ndarray:
@@ -117,12 +130,29 @@ class Term:
         return out
 
 
-def _push_profile(s: float, rise: float, duration: float) -> float:
-    """0 → 1 by a raised cosine over ``rise``, held, 1 → 0 over the last ``rise`` of ``duration``."""
-    if s >= duration:
-        return 0.0
-    edge = min(s, duration - s)
-    return 1.0 if edge >= rise else 0.5 - 0.5 * math.cos(math.pi * edge / rise)
+@njit(cache=True)
+def _push_profiles(s, rise, duration, out):
+    """The push's profile at each time s since its start: 0 → 1 by a raised cosine over ``rise``, held, 1 → 0
+    over the last ``rise`` of ``duration``, 0 after."""
+    for k in range(s.shape[0]):
+        x = s[k]
+        if x >= duration:
+            out[k] = 0.0
+        else:
+            edge = min(x, duration - x)
+            out[k] = 1.0 if edge >= rise else 0.5 - 0.5 * math.cos(math.pi * edge / rise)
+
+
+@njit(cache=True)
+def _random_sums(s, omega, phase, amp, out):
+    """The random term's components at each time s since its start: Σ_c amp_ic sin(ω_ic s + φ_ic), summed in
+    order of c."""
+    for k in range(s.shape[0]):
+        for i in range(omega.shape[0]):
+            acc = 0.0
+            for c in range(omega.shape[1]):
+                acc += amp[i, c] * math.sin(omega[i, c] * s[k] + phase[i, c])
+            out[k, i] = acc
 
 
 class Disturbance:
@@ -149,6 +179,22 @@ class Disturbance:
         out = np.zeros(self.n)
         for term in self._joint:
             out += term(t)  # a single number broadcasts to every joint
+        return out
+
+    def tip_force_at(self, t) -> np.ndarray:
+        """:meth:`tip_force` at each time of ``t`` (T,): (T, 6), the same bits as one time at a time."""
+        t = np.asarray(t, dtype=np.float64).reshape(-1)
+        out = np.zeros((t.size, 6))
+        for term in self._tip:
+            out += term.values(t)
+        return out
+
+    def joint_torque_at(self, t) -> np.ndarray:
+        """:meth:`joint_torque` at each time of ``t`` (T,): (T, n), the same bits as one time at a time."""
+        t = np.asarray(t, dtype=np.float64).reshape(-1)
+        out = np.zeros((t.size, self.n))
+        for term in self._joint:
+            out += term.values(t)
         return out
 
     @property

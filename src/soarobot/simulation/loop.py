@@ -463,29 +463,27 @@ class CompiledLoop:
                         empty, np.zeros((0, 6)), np.zeros((0, 3)), tip_at, kin_model)
 
     def _disturbance_values(self, periods: int) -> tuple:
-        """(τ_d, tip force, tip torque) at the start of every physics step of the next ``periods`` periods, from
-        the plant's clock as ``Plant._disturbance_now`` keeps it (the same sums of floats)."""
+        """(τ_d, tip force, tip torque) at the start of every physics step of the next ``periods`` periods: the
+        clock read as ``Plant._disturbance_now`` reads it (the period's start, then + physics_dt per step, each
+        a sum of the one before, as the plant's clock and the loop's are), the values by the disturbance's
+        ``*_at``, which give the bits of its one-time functions."""
         p, real = self.plant, self.real
-        dist, S = p.disturbance, p.substeps
-        tau_d = np.empty((periods * S, p.n))
-        mujoco = type(p) is MujocoPlant
-        force = np.empty((periods * S, 3 if mujoco else 6))
-        torque = np.empty((periods * S, 3)) if mujoco else real.tip_torque
-        time = p.time
-        for k in range(periods):
-            t = time
-            for j in range(S):
-                row = k * S + j
-                tau_d[row] = dist.joint_torque(t)
-                if mujoco:
-                    if real.tip:
-                        F = dist.tip_force(t)
-                        force[row], torque[row] = -F[3:], -F[:3]
-                else:
-                    force[row] = dist.tip_force(t)
-                t += p.physics_dt
-            time += p.control_dt
-        return tau_d, force, torque
+        S = p.substeps
+        times = np.empty((periods, S))
+        if periods:
+            steps = np.full(periods, p.control_dt)
+            steps[0] = p.time
+            times[:, 0] = np.add.accumulate(steps)  # sequential sums, as the clock's
+            for j in range(1, S):
+                times[:, j] = times[:, j - 1] + p.physics_dt
+        times = times.reshape(-1)
+        tau_d = p.disturbance.joint_torque_at(times)
+        F = p.disturbance.tip_force_at(times)
+        if type(p) is not MujocoPlant:
+            return tau_d, F, real.tip_torque
+        if not real.tip:
+            return tau_d, np.zeros((0, 3)), np.zeros((0, 3))
+        return tau_d, np.ascontiguousarray(-F[:, 3:]), np.ascontiguousarray(-F[:, :3])
 
     def run(self, k0: int, k1: int) -> None:
         """Periods k0 … k1−1. A plant that diverges raises :class:`soarobot.plant.base.PlantDiverged` carrying the
