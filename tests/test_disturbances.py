@@ -123,3 +123,21 @@ def test_disturbance_applies_on_the_industrial_plant_too():
     early = hit.time < 0.05
     assert np.array_equal(hit.q[early], calm.q[early])  # nothing before the step starts
     assert np.abs(hit.q - calm.q).max() > 1e-4
+
+
+def test_many_times_at_once_give_the_bits_of_one_time_at_a_time():
+    """The compiled loop evaluates a stretch's disturbance at once (joint_torque_at, tip_force_at); the Python
+    loop one physics step at a time: the same bits, signed zeros included, through each kind of term."""
+    items = [{"kind": "random", "target": "joint", "value": [300.0, 450.0, 70.0, 1.5, 0.25, 0.01], "bandwidth": 20.0,
+              "seed": 1, "start": 0.1, "duration": 1.0},
+             {"kind": "push", "target": "tip", "value": [0.0, 1.0, 0.0, 50.0, 0.0, -80.0], "start": 0.05,
+              "duration": 0.2, "rise": 0.05},
+             {"kind": "pulse", "target": "joint", "value": [-3.0], "start": 0.2, "duration": 0.3},
+             {"kind": "step", "target": "tip", "value": [1, 2, 3, -4, 5, 6], "start": 0.5}]
+    d = from_config(items, 6)
+    t = np.cumsum(np.full(6000, 2.5e-4)) - 0.1
+    many, one = d.joint_torque_at(t), np.array([d.joint_torque(x) for x in t])
+    assert np.array_equal(many, one) and np.array_equal(np.signbit(many), np.signbit(one))
+    many, one = d.tip_force_at(t), np.array([d.tip_force(x) for x in t])
+    assert np.array_equal(many, one) and np.array_equal(np.signbit(many), np.signbit(one))
+    assert np.abs(d.joint_torque_at(t)).max() > 100 and np.abs(d.tip_force_at(t)).max() == 80.0
