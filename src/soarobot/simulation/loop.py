@@ -18,11 +18,21 @@ One period k:
    bindings' mjModel and mjData (:func:`soarobot.foundation.mujoco_compat.c_functions`; when the plant tracks q̈, the
    period's first step in its parts, :func:`_mujoco_steps`); then the applied torque.
 
-Controllers and plants of other classes, subclasses included, run in the Python loop.
+A plant with realistic parts (``plant.realism``, :mod:`soarobot.plant.realistic`) or a disturbance
+(:mod:`soarobot.plant.disturbances`) runs in :func:`_run_stepwise` instead: the sensing chain in place of step 1,
+and in step 4 the delay line, then physics step by physics step the torque loop, ripple and noise, the Stribeck
+excess and the disturbance, through the same kernels the Python loop's ``RealisticChain`` calls
+(tests/test_loop_realistic.py). The disturbance's values are functions of time alone (the tip force's joint
+torques depend on the pose, which MuJoCo's mj_applyFT or the tip-force kernel takes at each step): they are
+evaluated in Python by the disturbance's own functions before each stretch, at the same clock readings.
+
+Controllers and plants of other classes, subclasses included, run in the Python loop, as does a MuJoCo model with
+rotor hinges but no realistic parts.
 """
 
 from __future__ import annotations
 
+import os
 from typing import NamedTuple
 
 import numpy as np
@@ -32,13 +42,20 @@ from ..foundation import warmup
 from ..control import Controller
 from ..control.registry import BUILT_IN, FILES, law_outputs, law_step, law_work, state_for
 from ..foundation.errors import SoarobotError
-from ..foundation.mujoco_compat import mj_call, mj_call_int, mj_call_int2
+from ..foundation.mujoco_compat import mj_call, mj_call_ft, mj_call_int, mj_call_int2
 from ..plant.base import Measurement, Plant, PlantState
 from ..plant.mujoco import MujocoPlant
 from ..plant.soa import SoaPlant
 from ..plant.base import clip_kernel as _clip
 from ..plant.base import measure_kernel as _measure
 from ..plant.base import soa_advance as _soa_advance
+from ..plant.actuation import ActuationState, delay_kernel as _delay, torque_kernel as _torque
+from ..plant.elastic import stribeck_kernel as _stribeck
+from ..plant.sensing import SensingState, sense_kernel as _sense
+from ..plant import actuation as _actuation, base as _plant_base, elastic as _elastic, sensing as _sensing
+from ..recursions import dynamics as _dynamics
+from ..recursions.dynamics import aba_kernel as _aba
+from ..recursions.dynamics import tip_torques_kernel as _tip_torques
 from ..foundation.warmup import announce, compiled_for, laws_together
 
 LAW_FAILED, NOT_FINITE, MUJOCO_UNSTABLE = 1, 2, 3
@@ -166,10 +183,192 @@ def _run(stretch, law, desired, meas, plant, rec, soa, mujoco):
     return k1, 0
 
 
+class Stepwise(NamedTuple):
+    """What :func:`_run_stepwise` takes beside :func:`_run`'s arguments: a realistic plant's parts
+    (:class:`soarobot.plant.realistic.RealisticChain`'s own state tuples and arrays, when ``chain``) and a
+    disturbance's values at every physics step of the stretch (when ``disturbed``), with the stretch's noise
+    draws. Without a chain the measurement is the ideal plant's (``meas``) and the held torque the clipped
+    command."""
+    chain: bool                # the plant has realistic parts
+    meas: Measurement          # the ideal measurement model (without a chain)
+    sensing: SensingState      # encoder, filtered differences (the chain's own; a placeholder without one)
+    actuation: ActuationState  # delay line, torque lag, ripple, torque noise (likewise)
+    need_qdd: bool             # the law takes q̈ (else the chain's measured q̈ is 0)
+    Z: np.ndarray              # (periods, 3, n): the stretch's measurement draws (standard normals), rows as drawn
+    TZ: np.ndarray             # (periods, substeps, n): the torque noise's draws (the chain's own generator)
+    noisy_torque: bool         # any σ_τ > 0
+    friction: bool             # the Stribeck excess is on (MuJoCo only)
+    stribeck: tuple            # (F_c per joint, F_s per joint, v_s)
+    motor_q: np.ndarray        # the encoder side's angle (the rotor's when elastic, else the plant's own q)
+    motor_qd: np.ndarray       # its velocity
+    mqadr: np.ndarray          # the encoder side's qpos address per joint (MuJoCo; empty on the SOA plant)
+    mdadr: np.ndarray          # its dof address, where the motor and the friction act
+    qfrc_applied: np.ndarray   # mjData.qfrc_applied (MuJoCo; empty on the SOA plant)
+    disturbed: bool            # the plant has a disturbance
+    tip: bool                  # ... with a tip force
+    tau_d: np.ndarray          # (periods · substeps, n): τ_d at each physics step's start
+    tip_force: np.ndarray      # (periods · substeps, 6) F_t likewise on the SOA plant; (…, 3) −f on MuJoCo
+    tip_torque: np.ndarray     # (periods · substeps, 3): −n on MuJoCo (unused on the SOA plant)
+    tip_at: tuple              # MuJoCo: (mj_kinematics, mj_comPos, mj_applyFT, site_xpos, tip site, its body)
+    kin_model: np.ndarray      # SOA: the chain's compiled model, as tip_force_torques takes it
+
+
+@njit(cache=True)
+def _run_stepwise(stretch, law, desired, real, plant, rec, soa, mujoco):
+    """:func:`_run` for a plant whose period is made of single physics steps: one with realistic parts
+    (:meth:`soarobot.plant.realistic.RealisticChain.measure` and ``.advance``) or a disturbance
+    (``Plant._advance_disturbed``), or both. Each period:
+
+    1. measure: the sensing chain (:func:`soarobot.plant.sensing.sense_kernel`) then σ_q̇ noise, or without a
+       chain the ideal :func:`soarobot.plant.base.measure_kernel`;
+    2., 3. the law and the record, as in :func:`_run`;
+    4. the command clipped; with a chain queued and the one of ``delay`` periods ago held
+       (:func:`soarobot.plant.actuation.delay_kernel`). Then physics step by physics step: the torque (with a
+       chain the torque loop, ripple and noise at the motor-side angle, ``torque_kernel``, else the command);
+       on MuJoCo the motor's share in ctrl (on the rotor hinge of an elastic joint) and qfrc_applied made
+       afresh, the Stribeck excess at the motor-side velocity (:func:`soarobot.plant.elastic.stribeck_kernel`),
+       −τ_d at the link joints and the tip force by mj_applyFT at the step's pose (``MujocoPlant._substep``),
+       and one mj_step; on the SOA plant one step of τ − τ_d − 𝒥ᵀF_t (``SoaPlant._substep``). Then with a chain
+       the exerted torque's mean over the period is the applied torque; the link state (and the rotors') read,
+       and q̈ when tracked.
+
+    Same arguments (``real``, a :class:`Stepwise`, in place of the measurement) and results as :func:`_run`."""
+    k0, k1, _, noisy, adaptive = stretch
+    demand, tau, saturated, m_hat = law_outputs(law)
+    work = law_work(law)
+    q, qd, qdd, applied, actuator_limits, clock = plant
+    chain, sens, act, need_qdd = real.chain, real.sensing, real.actuation, real.need_qdd
+    sigma, mode, alpha, dt, qm, qdm, qddm, qd_prev = real.meas
+    sq, sqd = sigma[0], sigma[1]
+    Z, TZ, noisy_torque = real.Z, real.TZ, real.noisy_torque
+    friction, (coulomb, static, vs) = real.friction, real.stribeck
+    motor_q, motor_qd, mqadr, mdadr, qfrc = real.motor_q, real.motor_qd, real.mqadr, real.mdadr, real.qfrc_applied
+    disturbed, tip, tau_d, tip_force, tip_torque = real.disturbed, real.tip, real.tau_d, real.tip_force, \
+        real.tip_torque
+    q_des, qd_des, qdd_des = desired
+    rq, rqd, rdemand, rtau, rsaturated, rm_hat, rapplied = rec
+    n = q.shape[0]
+    q_noise, u, tau_step, total = np.zeros(n), np.empty(n), np.empty(n), np.empty(n)
+    theta, theta_dot, fric, load, torque = np.empty(n), np.empty(n), np.zeros(n), np.zeros(n), np.empty(n)
+    if mujoco is not None:
+        mj, mj_step, mj_forward, _ = mujoco
+        ctrl, actuator, gear, qpos, qvel, qacc = mj.ctrl, mj.act, mj.gear, mj.qpos, mj.qvel, mj.qacc
+        qadr, dadr, bad, warnings = mj.qadr, mj.dadr, mj.bad, mj.warnings
+        steps, track = mj.steps, mj.track
+        kinematics, com_pos, apply_ft, site_xpos, site, body = real.tip_at
+        qfrc_address = qfrc.ctypes.data
+    if soa is not None:
+        soa_model, h, steps, rk4, track = soa.model, soa.dt, soa.steps, soa.rk4, soa.track
+    for k in range(k0, k1):
+        # 1. measure
+        z = Z[k - k0] if noisy else Z[0]
+        if chain:
+            if sq > 0:
+                for i in range(n):
+                    q_noise[i] = sq * z[0, i]
+            _sense(sens, motor_q, motor_qd, qdd, q_noise, sq > 0)
+            for i in range(n):
+                qm[i] = sens.q[i]
+                qdm[i] = sens.qd[i] + sqd * z[1, i] if sqd > 0 else sens.qd[i]
+                qddm[i] = sens.qdd[i] if need_qdd else 0.0
+        else:
+            _measure(q, qd, qdd, z, sigma, mode, alpha, dt, qm, qdm, qddm, qd_prev)
+        # 2. the law
+        if not law_step(law, work, qm, qdm, qddm, q_des[k], qd_des[k], qdd_des[k]):
+            return k, LAW_FAILED
+        # 3. the record
+        for i in range(n):
+            rq[k, i], rqd[k, i], rdemand[k, i] = q[i], qd[i], demand[i]
+            rtau[k, i], rsaturated[k, i] = tau[i], saturated[i]
+            if adaptive:
+                rm_hat[k, i] = m_hat[i]
+        # 4. the plant
+        _clip(tau, actuator_limits, applied)
+        if chain:
+            _delay(act, applied, u)
+        else:
+            u[:] = applied
+        total[:] = 0.0
+        draws = TZ[k - k0 if noisy_torque else 0]
+        for j in range(steps):
+            row = (k - k0) * steps + j
+            if mujoco is not None:
+                if chain:
+                    for i in range(n):
+                        theta[i], theta_dot[i] = qpos[mqadr[i]], qvel[mdadr[i]]
+                    _torque(act, u, theta, draws[j], noisy_torque, tau_step)
+                    if friction:
+                        _stribeck(theta_dot, coulomb, static, vs, fric)
+                else:
+                    tau_step[:] = u
+                for i in range(n):
+                    ctrl[actuator[i]] = tau_step[i] / gear[i]
+                qfrc[:] = 0.0
+                if friction:
+                    for i in range(n):
+                        qfrc[mdadr[i]] += fric[i]
+                if disturbed:
+                    for i in range(n):
+                        qfrc[dadr[i]] -= tau_d[row, i]
+                    if tip:
+                        mj_call(kinematics, mj.model, mj.data)
+                        mj_call(com_pos, mj.model, mj.data)
+                        mj_call_ft(apply_ft, mj.model, mj.data, tip_force[row].ctypes.data,
+                                   tip_torque[row].ctypes.data, site_xpos[site].ctypes.data, body, qfrc_address)
+                mj_call(mj_step, mj.model, mj.data)
+            if soa is not None:
+                if chain:
+                    _torque(act, u, q, draws[j], noisy_torque, tau_step)
+                else:
+                    tau_step[:] = u
+                if disturbed:
+                    _tip_torques(real.kin_model, q, tip_force[row], load)
+                    for i in range(n):
+                        load[i] = tau_d[row, i] + load[i]
+                        torque[i] = tau_step[i] - load[i]
+                    ok = _soa_advance(soa_model, q, qd, torque, h, 1, rk4, qdd, False)
+                else:
+                    ok = _soa_advance(soa_model, q, qd, tau_step, h, 1, rk4, qdd, False)
+                if not ok:
+                    return k, NOT_FINITE
+            if chain:
+                for i in range(n):
+                    total[i] += tau_step[i]
+        if chain:
+            for i in range(n):
+                applied[i] = total[i] / steps
+        if mujoco is not None:
+            for w in bad:
+                if warnings[w] != 0:
+                    return k, MUJOCO_UNSTABLE
+            for i in range(n):
+                q[i], qd[i] = qpos[qadr[i]], qvel[dadr[i]]
+                motor_q[i], motor_qd[i] = qpos[mqadr[i]], qvel[mdadr[i]]
+            if track:
+                mj_call(mj_forward, mj.model, mj.data)
+                for i in range(n):
+                    qdd[i] = qacc[dadr[i]]
+        if soa is not None and track:
+            if disturbed:
+                for i in range(n):
+                    torque[i] = applied[i] - load[i]
+                _aba(soa_model, q, qd, torque, qdd)
+            else:
+                _aba(soa_model, q, qd, applied, qdd)
+        for i in range(n):
+            rapplied[k, i] = applied[i]
+        clock[0] += dt
+    return k1, 0
+
+
 # numba's cache of _run is keyed by loop.py's source alone; the laws' steps are compiled into it, so a change in
 # a law's file (or the registry) must make the cached loop stale too: its stamp covers those files.
 _run._cache._cache_file._source_stamp = (_run._cache._cache_file._source_stamp,
                                          *(warmup.source_stamp(f) for f in FILES))
+# _run_stepwise holds the realistic parts' kernels too
+_REALISTIC_FILES = tuple(os.path.abspath(m.__file__) for m in (_actuation, _elastic, _sensing, _plant_base, _dynamics))
+_run_stepwise._cache._cache_file._source_stamp = (_run_stepwise._cache._cache_file._source_stamp,
+                                                   *(warmup.source_stamp(f) for f in FILES + _REALISTIC_FILES))
 
 
 def unavailable(controller: Controller, plant: Plant) -> str | None:
@@ -178,17 +377,19 @@ def unavailable(controller: Controller, plant: Plant) -> str | None:
         return f"controller class {type(controller).__name__} is not one of the built-in ones"
     if type(plant) not in (SoaPlant, MujocoPlant):
         return f"plant class {type(plant).__name__} is not one of the built-in ones"
-    if plant.realism is not None:
-        return plant.realism.why_python()
-    if getattr(plant, "elastic", False):
-        return "the MuJoCo model has elastic joints (rotor hinges), which the compiled loop does not read"
-    if getattr(plant, "disturbance", None) is not None:
-        return "the plant has a disturbance (soarobot.plant.disturbances), which the Python loop applies"
+    if plant.realism is None and getattr(plant, "elastic", False):
+        return ("the MuJoCo model has elastic joints (rotor hinges) but the plant no realistic parts: its compiled "
+                "loop is the realistic plant's")
     if type(plant) is MujocoPlant:
-        from ..foundation.mujoco_compat import c_functions, c_functions_unavailable
+        from ..foundation.mujoco_compat import c_force_functions, c_functions, c_functions_unavailable
 
         if c_functions() is None:
             return f"MuJoCo's C functions are not reachable: {c_functions_unavailable()}"
+        if plant.disturbance is not None and plant.disturbance.has_tip_force:
+            try:
+                c_force_functions()
+            except AttributeError as e:
+                return f"the tip force needs MuJoCo's mj_applyFT, which its library does not export: {e}"
     return None
 
 
@@ -218,6 +419,71 @@ class CompiledLoop:
             # optional extras, such as the forward/inverse comparison or sleeping, add to mj_step)
             self.step_parts = c_step_parts(plant.integrator) if plant.m.opt.enableflags == 0 else (0,) * 7
         self.zeros = np.zeros((1, 3, plant.n))
+        self.real = None
+        if plant.realism is not None or plant.disturbance is not None:
+            self.real = self._stepwise(controller, plant)
+
+    def _stepwise(self, controller: Controller, plant: Plant) -> Stepwise:
+        """The :class:`Stepwise` of this run, its per-stretch fields (draws, disturbance values) empty."""
+        from ..plant.actuation import actuation_state
+        from ..plant.sensing import sensing_state
+
+        r, n = plant.realism, plant.n
+        if r is not None:
+            sq, sqd, _ = plant.noise
+            self.rows = np.flatnonzero([sq > 0, sqd > 0])  # RealisticChain.measure's draws: q, then q̇
+            sensing, actuation, stribeck = r.sensing, r.actuation, r.stribeck
+        else:
+            sensing = sensing_state(n, plant.control_dt, None, None, None, False, False)
+            actuation = actuation_state(n, 0, plant.physics_dt, None, 0.0, 0.0, 1.0, plant.limits)
+            stribeck = None
+        self.torque_zeros = np.zeros((1, plant.substeps, n))
+        empty_i, empty = np.zeros(0, dtype=np.int64), np.zeros((0, n))
+        if type(plant) is MujocoPlant:
+            mq, md, qfrc = plant._mqadr.astype(np.int64), plant._mdadr.astype(np.int64), plant.d.qfrc_applied
+            if plant.disturbance is not None and plant.disturbance.has_tip_force:
+                from ..foundation.mujoco_compat import c_force_functions
+
+                site = plant._tip_site
+                tip_at = (*c_force_functions(), plant.d.site_xpos, int(site), int(plant.m.site_bodyid[site]))
+            else:
+                tip_at = (0, 0, 0, np.zeros((1, 3)), 0, 0)
+            kin_model = np.zeros((0, 0))
+        else:
+            mq, md, qfrc, tip_at = empty_i, empty_i, np.zeros(0), ()
+            from ..recursions.kinematics import compiled_model
+
+            kin_model = compiled_model(plant.chain)  # as tip_force_torques takes it
+        return Stepwise(r is not None, self.meas, sensing, actuation, bool(controller.needs_acceleration),
+                        self.zeros, self.torque_zeros, bool(actuation.sigma.any()) and r is not None,
+                        stribeck is not None,
+                        stribeck if stribeck is not None else (np.zeros(n), np.zeros(n), 1.0),
+                        plant.motor_q, plant.motor_qd, mq, md, qfrc, plant.disturbance is not None,
+                        plant.disturbance is not None and plant.disturbance.has_tip_force and type(plant) is MujocoPlant,
+                        empty, np.zeros((0, 6)), np.zeros((0, 3)), tip_at, kin_model)
+
+    def _disturbance_values(self, periods: int) -> tuple:
+        """(τ_d, tip force, tip torque) at the start of every physics step of the next ``periods`` periods: the
+        clock read as ``Plant._disturbance_now`` reads it (the period's start, then + physics_dt per step, each
+        a sum of the one before, as the plant's clock and the loop's are), the values by the disturbance's
+        ``*_at``, which give the bits of its one-time functions."""
+        p, real = self.plant, self.real
+        S = p.substeps
+        times = np.empty((periods, S))
+        if periods:
+            steps = np.full(periods, p.control_dt)
+            steps[0] = p.time
+            times[:, 0] = np.add.accumulate(steps)  # sequential sums, as the clock's
+            for j in range(1, S):
+                times[:, j] = times[:, j - 1] + p.physics_dt
+        times = times.reshape(-1)
+        tau_d = p.disturbance.joint_torque_at(times)
+        F = p.disturbance.tip_force_at(times)
+        if type(p) is not MujocoPlant:
+            return tau_d, F, real.tip_torque
+        if not real.tip:
+            return tau_d, np.zeros((0, 3)), np.zeros((0, 3))
+        return tau_d, np.ascontiguousarray(-F[:, 3:]), np.ascontiguousarray(-F[:, :3])
 
     def run(self, k0: int, k1: int) -> None:
         """Periods k0 … k1−1. A plant that diverges raises :class:`soarobot.plant.base.PlantDiverged` carrying the
@@ -229,7 +495,19 @@ class CompiledLoop:
         else:
             Z = self.zeros
         together = laws_together()
-        head = ((k0, k1, Z, len(self.rows) > 0, self.adaptive), state_for(c, together), self.desired, self.meas,
+        run, meas = _run, self.meas
+        if self.real is not None:
+            # the measurement's draws (the plant's generator) and the torque noise's (the chain's own, n per
+            # physics step) a stretch at a time, in the order the Python loop draws them
+            TZ = self.torque_zeros
+            if self.real.noisy_torque:
+                TZ = p.realism._rng.standard_normal((k1 - k0, p.substeps, p.n))
+            run, meas = _run_stepwise, self.real._replace(Z=Z, TZ=TZ)
+            if self.real.disturbed:
+                tau_d, force, torque = self._disturbance_values(k1 - k0)
+                meas = meas._replace(tau_d=tau_d, tip_force=force, tip_torque=torque)
+        noisy = len(self.rows) > 0
+        head = ((k0, k1, Z, noisy, self.adaptive), state_for(c, together), self.desired, meas,
                 self.plant_state, self.rec)
         if type(p) is SoaPlant:
             args = (*head, self.physics, None)
@@ -237,14 +515,14 @@ class CompiledLoop:
             from ..foundation.mujoco_compat import c_functions
 
             args = (*head, None, (self.physics, *c_functions(), self.step_parts))
-        key = (type(c), type(p), together)
+        key = (type(c), type(p), together, run)
         if key not in _CHECKED:  # once a process: say so before numba compiles this law's loop
             _CHECKED.add(key)
-            if not compiled_for(_run, args):
+            if not compiled_for(run, args):
                 laws, seconds = ("all laws", COMPILE_SECONDS_TOGETHER) if together else (c.name, c.compile_seconds)
                 announce(f"compiling the closed loop for {laws} on the {p.kind} plant (first run only, up to "
                          f"~{seconds} s); later runs load it from numba's cache")
-        k, status = _run(*args)
+        k, status = run(*args)
         p.time = float(self.clock[0])
         if status == LAW_FAILED:
             d = self.desired
