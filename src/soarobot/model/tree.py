@@ -173,14 +173,7 @@ class KinematicTree:
 
         tree = parse_urdf(path)
         urdf = tree.path
-        bad = [j for j in tree.joints if j.type not in ("fixed", "revolute", "continuous", "prismatic")]
-        if bad:
-            raise SoarobotError(f"URDF {urdf}: joint {bad[0].name!r} is of type {bad[0].type!r}, which a fixed-base "
-                                "tree does not model (revolute, continuous, prismatic and fixed only)")
-        mimic = [j.name for j in tree.joints if j.mimic and j.type != "fixed"]
-        if mimic and not mimic_independent:
-            raise SoarobotError(f"URDF {urdf}: joints {mimic} mimic another joint; pass mimic_independent=True to "
-                                "model them as independent joints (as Pinocchio does by default)")
+        mimic = _checked_joints(tree, mimic_independent)
         bodies, link_body = [Body()], []
         joints, parents, placements, frames = [], [], [], []
         # Depth-first from the root, children in file order: (link, its body, its pose in that body, the joint
@@ -254,3 +247,17 @@ def _depth_first(parents: list) -> list:
         out.append(k)
         stack.extend(reversed(kids.get(k, [])))
     return out
+
+def _checked_joints(tree, mimic_independent: bool) -> list[str]:
+    """The names of the URDF's mimic joints, after refusing a joint type a fixed-base tree does not model and,
+    unless ``mimic_independent``, any mimic joint (KinematicTree.from_urdf)."""
+    urdf = tree.path
+    bad = [j for j in tree.joints if j.type not in ("fixed", "revolute", "continuous", "prismatic")]
+    if bad:
+        raise SoarobotError(f"URDF {urdf}: joint {bad[0].name!r} is of type {bad[0].type!r}, which a fixed-base "
+                            "tree does not model (revolute, continuous, prismatic and fixed only)")
+    mimic = [j.name for j in tree.joints if j.mimic and j.type != "fixed"]
+    if mimic and not mimic_independent:
+        raise SoarobotError(f"URDF {urdf}: joints {mimic} mimic another joint; pass mimic_independent=True to "
+                            "model them as independent joints (as Pinocchio does by default)")
+    return mimic

@@ -237,40 +237,25 @@ def _run_stepwise(stretch, law, desired, real, plant, rec, soa, mujoco):
     demand, tau, saturated, m_hat = law_outputs(law)
     work = law_work(law)
     q, qd, qdd, applied, actuator_limits, clock = plant
-    chain, sens, act, need_qdd = real.chain, real.sensing, real.actuation, real.need_qdd
+    chain, act = real.chain, real.actuation
     sigma, mode, alpha, dt, qm, qdm, qddm, qd_prev = real.meas
-    sq, sqd = sigma[0], sigma[1]
-    Z, TZ, noisy_torque = real.Z, real.TZ, real.noisy_torque
-    friction, (coulomb, static, vs) = real.friction, real.stribeck
-    motor_q, motor_qd, mqadr, mdadr, qfrc = real.motor_q, real.motor_qd, real.mqadr, real.mdadr, real.qfrc_applied
-    disturbed, tip, tau_d, tip_force, tip_torque = real.disturbed, real.tip, real.tau_d, real.tip_force, \
-        real.tip_torque
     q_des, qd_des, qdd_des = desired
     rq, rqd, rdemand, rtau, rsaturated, rm_hat, rapplied = rec
     n = q.shape[0]
-    q_noise, u, tau_step, total = np.zeros(n), np.empty(n), np.empty(n), np.empty(n)
-    theta, theta_dot, fric, load, torque = np.empty(n), np.empty(n), np.zeros(n), np.zeros(n), np.empty(n)
+    q_noise, u, total = np.zeros(n), np.empty(n), np.empty(n)
+    # the physics steps' scratch: the motor-side angle and speed, the Stribeck excess, the step's torque, the load
+    scratch = (np.empty(n), np.empty(n), np.zeros(n), np.empty(n), np.zeros(n), np.empty(n))
+    tau_step = scratch[3]
+    steps = 0
     if mujoco is not None:
-        mj, mj_step, mj_forward, _ = mujoco
-        ctrl, actuator, gear, qpos, qvel, qacc = mj.ctrl, mj.act, mj.gear, mj.qpos, mj.qvel, mj.qacc
-        qadr, dadr, bad, warnings = mj.qadr, mj.dadr, mj.bad, mj.warnings
-        steps, track = mj.steps, mj.track
-        kinematics, com_pos, apply_ft, site_xpos, site, body = real.tip_at
-        qfrc_address = qfrc.ctypes.data
+        steps = mujoco[0].steps
     if soa is not None:
-        soa_model, h, steps, rk4, track = soa.model, soa.dt, soa.steps, soa.rk4, soa.track
+        steps = soa.steps
     for k in range(k0, k1):
         # 1. measure
-        z = Z[k - k0] if noisy else Z[0]
+        z = _noise_row(real.Z, k - k0, noisy)
         if chain:
-            if sq > 0:
-                for i in range(n):
-                    q_noise[i] = sq * z[0, i]
-            _sense(sens, motor_q, motor_qd, qdd, q_noise, sq > 0)
-            for i in range(n):
-                qm[i] = sens.q[i]
-                qdm[i] = sens.qd[i] + sqd * z[1, i] if sqd > 0 else sens.qd[i]
-                qddm[i] = sens.qdd[i] if need_qdd else 0.0
+            _sense_stepwise(real, qdd, z, q_noise)
         else:
             _measure(q, qd, qdd, z, sigma, mode, alpha, dt, qm, qdm, qddm, qd_prev)
         # 2. the law
@@ -289,47 +274,13 @@ def _run_stepwise(stretch, law, desired, real, plant, rec, soa, mujoco):
         else:
             u[:] = applied
         total[:] = 0.0
-        draws = TZ[k - k0 if noisy_torque else 0]
+        draws = real.TZ[k - k0 if real.noisy_torque else 0]
         for j in range(steps):
             row = (k - k0) * steps + j
             if mujoco is not None:
-                if chain:
-                    for i in range(n):
-                        theta[i], theta_dot[i] = qpos[mqadr[i]], qvel[mdadr[i]]
-                    _torque(act, u, theta, draws[j], noisy_torque, tau_step)
-                    if friction:
-                        _stribeck(theta_dot, coulomb, static, vs, fric)
-                else:
-                    tau_step[:] = u
-                for i in range(n):
-                    ctrl[actuator[i]] = tau_step[i] / gear[i]
-                qfrc[:] = 0.0
-                if friction:
-                    for i in range(n):
-                        qfrc[mdadr[i]] += fric[i]
-                if disturbed:
-                    for i in range(n):
-                        qfrc[dadr[i]] -= tau_d[row, i]
-                    if tip:
-                        mj_call(kinematics, mj.model, mj.data)
-                        mj_call(com_pos, mj.model, mj.data)
-                        mj_call_ft(apply_ft, mj.model, mj.data, tip_force[row].ctypes.data,
-                                   tip_torque[row].ctypes.data, site_xpos[site].ctypes.data, body, qfrc_address)
-                mj_call(mj_step, mj.model, mj.data)
+                _mujoco_substep(real, mujoco, u, draws[j], row, scratch)
             if soa is not None:
-                if chain:
-                    _torque(act, u, q, draws[j], noisy_torque, tau_step)
-                else:
-                    tau_step[:] = u
-                if disturbed:
-                    _tip_torques(real.kin_model, q, tip_force[row], load)
-                    for i in range(n):
-                        load[i] = tau_d[row, i] + load[i]
-                        torque[i] = tau_step[i] - load[i]
-                    ok = _soa_advance(soa_model, q, qd, torque, h, 1, rk4, qdd, False)
-                else:
-                    ok = _soa_advance(soa_model, q, qd, tau_step, h, 1, rk4, qdd, False)
-                if not ok:
+                if not _soa_substep(real, soa, (q, qd, qdd), u, draws[j], row, scratch):
                     return k, NOT_FINITE
             if chain:
                 for i in range(n):
@@ -338,27 +289,128 @@ def _run_stepwise(stretch, law, desired, real, plant, rec, soa, mujoco):
             for i in range(n):
                 applied[i] = total[i] / steps
         if mujoco is not None:
-            for w in bad:
-                if warnings[w] != 0:
-                    return k, MUJOCO_UNSTABLE
-            for i in range(n):
-                q[i], qd[i] = qpos[qadr[i]], qvel[dadr[i]]
-                motor_q[i], motor_qd[i] = qpos[mqadr[i]], qvel[mdadr[i]]
-            if track:
-                mj_call(mj_forward, mj.model, mj.data)
-                for i in range(n):
-                    qdd[i] = qacc[dadr[i]]
-        if soa is not None and track:
-            if disturbed:
-                for i in range(n):
-                    torque[i] = applied[i] - load[i]
-                _aba(soa_model, q, qd, torque, qdd)
-            else:
-                _aba(soa_model, q, qd, applied, qdd)
+            if not _mujoco_read(real, mujoco, q, qd, qdd):
+                return k, MUJOCO_UNSTABLE
+        if soa is not None:
+            if soa.track:
+                _soa_acceleration(real, soa, (q, qd, qdd), applied, scratch)
         for i in range(n):
             rapplied[k, i] = applied[i]
         clock[0] += dt
     return k1, 0
+
+
+@njit(cache=True)
+def _noise_row(Z, k, noisy):
+    """The period's measurement draws: row k of the stretch's, or the one row of zeros when nothing is noisy."""
+    return Z[k] if noisy else Z[0]
+
+
+@njit(cache=True)
+def _sense_stepwise(real, qdd, z, q_noise):
+    """Step 1 with a realistic chain: the sensing chain at the encoder side, then σ_q̇ noise, into the measurement
+    arrays of ``real.meas``."""
+    sens, need_qdd = real.sensing, real.need_qdd
+    sigma, _, _, _, qm, qdm, qddm, _ = real.meas
+    sq, sqd = sigma[0], sigma[1]
+    n = qm.shape[0]
+    if sq > 0:
+        for i in range(n):
+            q_noise[i] = sq * z[0, i]
+    _sense(sens, real.motor_q, real.motor_qd, qdd, q_noise, sq > 0)
+    for i in range(n):
+        qm[i] = sens.q[i]
+        qdm[i] = sens.qd[i] + sqd * z[1, i] if sqd > 0 else sens.qd[i]
+        qddm[i] = sens.qdd[i] if need_qdd else 0.0
+
+
+@njit(cache=True)
+def _mujoco_substep(real, mujoco, u, draws, row, scratch):
+    """One MuJoCo physics step of step 4: the torque (with a chain the torque loop, ripple and noise at the
+    motor-side angle), the motor's share in ctrl, qfrc_applied made afresh (the Stribeck excess at the
+    motor-side velocity, −τ_d at the link joints, the tip force by mj_applyFT at the step's pose), mj_step."""
+    mj, mj_step, _, _ = mujoco
+    theta, theta_dot, fric, tau_step, _, _ = scratch
+    ctrl, actuator, gear, qpos, qvel = mj.ctrl, mj.act, mj.gear, mj.qpos, mj.qvel
+    mqadr, mdadr, qfrc = real.mqadr, real.mdadr, real.qfrc_applied
+    n = u.shape[0]
+    if real.chain:
+        for i in range(n):
+            theta[i], theta_dot[i] = qpos[mqadr[i]], qvel[mdadr[i]]
+        _torque(real.actuation, u, theta, draws, real.noisy_torque, tau_step)
+        if real.friction:
+            coulomb, static, vs = real.stribeck
+            _stribeck(theta_dot, coulomb, static, vs, fric)
+    else:
+        tau_step[:] = u
+    for i in range(n):
+        ctrl[actuator[i]] = tau_step[i] / gear[i]
+    qfrc[:] = 0.0
+    if real.friction:
+        for i in range(n):
+            qfrc[mdadr[i]] += fric[i]
+    if real.disturbed:
+        for i in range(n):
+            qfrc[mj.dadr[i]] -= real.tau_d[row, i]
+        if real.tip:
+            kinematics, com_pos, apply_ft, site_xpos, site, body = real.tip_at
+            mj_call(kinematics, mj.model, mj.data)
+            mj_call(com_pos, mj.model, mj.data)
+            mj_call_ft(apply_ft, mj.model, mj.data, real.tip_force[row].ctypes.data,
+                       real.tip_torque[row].ctypes.data, site_xpos[site].ctypes.data, body, qfrc.ctypes.data)
+    mj_call(mj_step, mj.model, mj.data)
+
+
+@njit(cache=True)
+def _soa_substep(real, soa, state, u, draws, row, scratch):
+    """One SOA physics step of step 4: the torque (with a chain the torque loop at q), then one step of
+    τ − τ_d − 𝒥ᵀF_t. False if the state is not finite."""
+    q, qd, qdd = state
+    _, _, _, tau_step, load, torque = scratch
+    n = u.shape[0]
+    if real.chain:
+        _torque(real.actuation, u, q, draws, real.noisy_torque, tau_step)
+    else:
+        tau_step[:] = u
+    if real.disturbed:
+        _tip_torques(real.kin_model, q, real.tip_force[row], load)
+        for i in range(n):
+            load[i] = real.tau_d[row, i] + load[i]
+            torque[i] = tau_step[i] - load[i]
+        return _soa_advance(soa.model, q, qd, torque, soa.dt, 1, soa.rk4, qdd, False)
+    return _soa_advance(soa.model, q, qd, tau_step, soa.dt, 1, soa.rk4, qdd, False)
+
+
+@njit(cache=True)
+def _mujoco_read(real, mujoco, q, qd, qdd):
+    """After a period's MuJoCo steps: False on an instability warning, else the link state and the encoder side's
+    read, and q̈ when tracked."""
+    mj, _, mj_forward, _ = mujoco
+    qpos, qvel, qacc, qadr, dadr = mj.qpos, mj.qvel, mj.qacc, mj.qadr, mj.dadr
+    for w in mj.bad:
+        if mj.warnings[w] != 0:
+            return False
+    for i in range(q.shape[0]):
+        q[i], qd[i] = qpos[qadr[i]], qvel[dadr[i]]
+        real.motor_q[i], real.motor_qd[i] = qpos[real.mqadr[i]], qvel[real.mdadr[i]]
+    if mj.track:
+        mj_call(mj_forward, mj.model, mj.data)
+        for i in range(q.shape[0]):
+            qdd[i] = qacc[dadr[i]]
+    return True
+
+
+@njit(cache=True)
+def _soa_acceleration(real, soa, state, applied, scratch):
+    """q̈ of the SOA plant after a period, under the applied torque less the last step's load."""
+    q, qd, qdd = state
+    _, _, _, _, load, torque = scratch
+    if real.disturbed:
+        for i in range(q.shape[0]):
+            torque[i] = applied[i] - load[i]
+        _aba(soa.model, q, qd, torque, qdd)
+    else:
+        _aba(soa.model, q, qd, applied, qdd)
 
 
 # numba's cache of _run is keyed by loop.py's source alone; the laws' steps are compiled into it, so a change in
