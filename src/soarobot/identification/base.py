@@ -16,6 +16,7 @@ import numpy as np
 from ..chain import SerialChain
 from ..errors import SoarobotError
 from ..regressors import ParameterLayout, parameter_layout, regressor_batch
+from .threads import serial_kernels
 
 RANK_TOL = 1e-9
 BASE_SAMPLES = 150  # random states stacked; each gives n rows
@@ -113,6 +114,7 @@ def pivoted_qr(W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.triu(A[:n]), perm
 
 
+@serial_kernels()
 def base_parameters(chain: SerialChain, *, samples: int = BASE_SAMPLES, seed: int = 2024, payload: bool = False,
                     friction: bool = False, armature: bool = False) -> BaseMap:
     """The base-parameter map of ``chain`` with the given column groups (module docstring)."""

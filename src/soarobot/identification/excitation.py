@@ -20,6 +20,7 @@ from ..dynamics import inverse_dynamics_batch
 from ..errors import SoarobotError
 from ..regressors import regressor_batch
 from ..trajectories import Trajectory, home_pose
+from .threads import serial_kernels
 
 RANGE_MARGIN = 0.1  # of each joint's range kept free at both ends
 SPEED_FRACTION = 0.8  # of the speed limit
@@ -112,6 +113,7 @@ def score(chain, traj, times, base, groups) -> float:
     return condition_number(base.columns(Y))
 
 
+@serial_kernels()
 def optimise_excitation(chain: SerialChain, base, *, joints=None, harmonics: int = 5, frequency: float = 0.1,
                         centre=None, candidates: int = 40, refinements: int = 60, points: int = 200, seed: int = 0,
                         groups=None, progress=None) -> tuple[FourierExcitation, float]:

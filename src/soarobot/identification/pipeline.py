@@ -25,6 +25,7 @@ from .base import BaseMap
 from .data import Record
 from .estimate import Fit, consistent, ols, stack, wls
 from .excitation import FourierExcitation, condition_number, optimise_excitation
+from .threads import serial_kernels
 
 # Computed-torque gains while recording (ω_n = 50 rad/s, critically damped): stiff enough that the wrist joints,
 # whose links weigh a few kilograms, overcome their unmodelled Coulomb friction instead of sticking (at the
@@ -147,6 +148,7 @@ def check_excitation(Wb: np.ndarray, max_condition: float = MAX_CONDITION) -> fl
     return c
 
 
+@serial_kernels()
 def identify(nominal: SerialChain, rec: Record, base: BaseMap, *, friction=True, armature=False,
              consistent_fit=True, prior_weight=1e-3, max_condition=MAX_CONDITION, progress=None) -> Identification:
     """OLS, WLS and the consistent fit from a prepared record (q̇, q̈ set)."""
@@ -194,6 +196,7 @@ def chain_from_full(nominal: SerialChain, full: np.ndarray, friction=True, armat
     return nominal.replace(**changes)
 
 
+@serial_kernels()
 def validation(nominal: SerialChain, rec: Record, base: BaseMap, fits: dict, friction=True, armature=False) -> dict:
     """Torque prediction of each fit on a prepared record: RMS error per joint, and as a fraction of the RMS
     torque; and the predictions for the figure."""
@@ -254,6 +257,7 @@ class PayloadEstimate:
                 "inertia_about_com": self.inertia.tolist(), "condition_number": self.condition}
 
 
+@serial_kernels()
 def identify_payload(arm: SerialChain, rec: Record, *, friction=False, max_condition=MAX_CONDITION) -> PayloadEstimate:
     """Least squares for the payload's 10 parameters with the arm's model known: τ − τ_arm(q, q̇, q̈) = Y_p π_p,
     the arm's torque from its own parameters (and friction if ``friction``). Covariance σ̂²(Y_pᵀY_p)⁻¹ from the
