@@ -68,14 +68,21 @@ def test_least_squares_figures_are_numpys_lstsq_on_the_saved_data(irb, plant_run
     rec, Yb, _, _ = base_regressor(irb, out, "data.csv")
     A, y = Yb.reshape(-1, 48), rec.tau.reshape(-1)
     est = load(out, "estimates.json")
+    # each joint's rows slower than min_speed (0.2 rad/s by default) are left out of the fits
+    assert est["min_speed"] == 0.2
+    keep = (np.abs(rec.qd) >= est["min_speed"]).reshape(-1)
+    assert 0.5 < keep.mean() < 0.9 and est["rows_kept"] == pytest.approx(keep.mean(), rel=1e-12)
+    joint = np.tile(np.arange(6), len(rec.time))[keep]
+    A, y = A[keep], y[keep]
     beta = np.linalg.lstsq(A, y, rcond=None)[0]
     np.testing.assert_allclose(est["OLS"]["beta"], beta, rtol=1e-6, atol=1e-6 * np.abs(beta).max())
-    r = (y - A @ beta).reshape(-1, 6)
-    sigma = np.sqrt((r ** 2).sum(axis=0) / ((len(y) - 48) / 6))
+    r = y - A @ beta
+    dof = len(y) - 48
+    sigma = np.sqrt(np.bincount(joint, r * r) / (np.bincount(joint) * dof / len(y)))
     np.testing.assert_allclose(est["OLS"]["sigma"], sigma, rtol=1e-6)
-    s2 = (r ** 2).sum() / (len(y) - 48)
+    s2 = (r ** 2).sum() / dof
     np.testing.assert_allclose(est["OLS"]["std"], np.sqrt(np.diag(s2 * np.linalg.inv(A.T @ A))), rtol=1e-5)
-    w = np.tile(1 / sigma, len(rec.time))
+    w = 1 / sigma[joint]
     wbeta = np.linalg.lstsq(A * w[:, None], y * w, rcond=None)[0]
     np.testing.assert_allclose(est["WLS"]["beta"], wbeta, rtol=1e-6, atol=1e-6 * np.abs(wbeta).max())
     np.testing.assert_allclose(est["WLS"]["std"], np.sqrt(np.diag(np.linalg.inv((A * w[:, None]).T @
@@ -280,8 +287,9 @@ def test_a_csv_is_split_at_its_last_quarter_row_for_row(irb, plant_run, tmp_path
 
 def test_payload_command_reports_against_the_rated_payload(irb, tmp_path):
     """`soarobot identify --payload --quick`: payload.json's estimate is the weighted least squares of the
-    payload columns on its own data.csv (τ − τ_arm = Y_p π_p, rows weighted by the OLS residual σ per joint);
-    mass and centre of mass, their errors against the rated 150 kg and the summary line follow from it."""
+    payload columns on its own data.csv (τ − τ_arm = Y_p π_p, the arm the measured robot with its friction, rows
+    weighted by the OLS residual σ per joint); mass and centre of mass, their errors against the rated 150 kg
+    and the summary line follow from it."""
     from soarobot.cli import main
     from soarobot.identification import pipeline as pl
     from soarobot.regressors import body_from_parameters, parameter_layout
@@ -289,11 +297,12 @@ def test_payload_command_reports_against_the_rated_payload(irb, tmp_path):
     out = tmp_path / "payload"
     assert main(["--quiet", "identify", "--payload", "--quick", "--out", str(out)]) == 0
     res = load(out, "payload.json")
+    arm = so.chain_from_parameters(out / "arm" / "measured_robot.toml")
     rec = prepare(read_csv(out / "data.csv", irb), DEFAULT_CUTOFF)
-    Y = regressor_batch(irb, rec.q, rec.qd, rec.qdd, payload=True)
-    lay = parameter_layout(6, payload=True)
+    Y = regressor_batch(arm, rec.q, rec.qd, rec.qdd, payload=True, friction=True)
+    lay = parameter_layout(6, payload=True, friction=True)
     A = Y[..., lay.payload_slice].reshape(-1, 10)
-    y = (rec.tau - Y[..., :60] @ parameter_vector(irb)).reshape(-1)
+    y = (rec.tau - Y @ parameter_vector(arm, payload=np.zeros(10), friction=True)).reshape(-1)
     b0 = np.linalg.lstsq(A, y, rcond=None)[0]
     sigma = np.sqrt((((y - A @ b0).reshape(-1, 6)) ** 2).sum(axis=0) / ((len(y) - 10) / 6))
     w = np.tile(1 / sigma, len(rec.time))

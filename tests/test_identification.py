@@ -104,6 +104,9 @@ def test_too_little_excitation_is_refused_with_the_condition_number(irb):
     slow = FourierExcitation(np.full(6, 0.1), np.full((6, 1), 1e-3), np.zeros((6, 1)), 0.1)
     rec = _exact_record(truth, slow, samples=300)
     with pytest.raises(so.SoarobotError, match=r"too little excited: the base regressor's condition number is"):
+        pl.identify(chain, rec, base, consistent_fit=False, min_speed=0.0)
+    # with the slow rows left out (the default with friction) no joint has a row left at 1 mrad/s
+    with pytest.raises(so.SoarobotError, match=r"too little excited: joint 'joint_1' moves at 0.2 rad/s or faster \(min_speed, --min-speed\) in only 0 of"):
         pl.identify(chain, rec, base, consistent_fit=False)
 
 
@@ -156,7 +159,7 @@ def test_csv_checks_fail_in_one_line(tmp_path):
         assert "\n" not in str(e.value)
 
 
-def test_identify_command_from_csv(tmp_path, irb):
+def test_identify_command_from_csv(tmp_path, irb, capsys):
     """`soarobot identify --from-csv`: the run folder with its files, the model TOML readable, and its torque
     prediction close to the truth's on the held-out part."""
     from soarobot.cli import main
@@ -167,8 +170,12 @@ def test_identify_command_from_csv(tmp_path, irb):
     tau = so.inverse_dynamics_batch(truth, q, qd, qdd) + truth.friction * np.tanh(qd / 1e-3)
     path = tmp_path / "log.csv"
     write_csv(Record(t, q, tau), path, chain)
+    # 3 s of a 10 s excitation: without its rows slower than 0.2 rad/s (the default) too little is left, and
+    # the refusal says so and how to keep them
+    assert main(["identify", "--from-csv", str(path), "--out", str(tmp_path / "refused")]) == 2
+    assert "0 keeps them" in capsys.readouterr().err
     out = tmp_path / "run"
-    assert main(["identify", "--from-csv", str(path), "--out", str(out)]) == 0
+    assert main(["identify", "--from-csv", str(path), "--out", str(out), "--min-speed", "0.05"]) == 0
     for f in ("base_parameters.txt", "estimates.json", "validation.json", "figures/validation.png", "model.toml",
               "model.urdf", "data.csv"):
         assert (out / f).is_file(), f
@@ -199,3 +206,53 @@ def test_a_run_that_reaches_a_joint_limit_is_refused():
     with pytest.raises(so.SoarobotError, match="joint 'joint_5' reached its range limit"):
         pl.record_on_plant(with_payload(arm, pl.RATED_PAYLOAD), arm, FourierExcitation(centre, traj.a, traj.b, traj.f),
                            1, seed=0)
+
+
+def test_payload_command_reports_three_arms_and_a_recording_that_is_not_clipped(tmp_path):
+    """`soarobot identify --payload`: the arm identified first (arm/), then the payload on the measured robot
+    estimated with the exact, the identified and the CAD arm, all three in payload.json (issue 29 item 2); the
+    recording's controller told the payload's mass, so that its torques are clipped in at most 1 % of the
+    periods (measured: 0.0 %; without the declared load 55 %, joint 3 in 52 %, test below)."""
+    import json
+
+    from soarobot.cli import main
+
+    out = tmp_path / "payload"
+    assert main(["--quiet", "identify", "--payload", "--quick", "--out", str(out)]) == 0
+    res = json.loads((out / "payload.json").read_text())
+    assert set(res["arms"]) == {"exact", "identified", "CAD"}
+    assert (out / "arm" / "model.toml").is_file() and (out / "arm" / "measured_robot.toml").is_file()
+    exact, ident, cad = (res["arms"][k] for k in ("exact", "identified", "CAD"))
+    assert exact["mass"] == res["mass"] and exact["mass_error_relative"] == res["mass_error_relative"]
+    # measured: +0.027 % and 0.12 mm (exact), +0.027 % and 0.13 mm (identified), -5.7 % and 24 mm (CAD)
+    assert abs(exact["mass_error_relative"]) < 0.005 and exact["com_error_m"] < 2e-3
+    assert abs(ident["mass_error_relative"]) < 0.01 and ident["com_error_m"] < 5e-3
+    assert abs(cad["mass_error_relative"]) > 0.03 and cad["com_error_m"] > 0.01
+    rec = res["recording"]
+    assert rec["saturated_fraction"] <= 0.01 and max(rec["saturated_fraction_per_joint"]) <= 0.01
+    summary = (out / "summary.txt").read_text()
+    assert "identified" in summary and "CAD" in summary and "clipped at the effort limits in 0.0 %" in summary
+
+
+def test_payload_recording_without_the_declared_load_is_clipped():
+    """The cause of the clipping the test above bounds: computed torque on the arm alone, not told of the
+    150 kg, lacks its gravity (2270 N·m at joint 3) and the torque is clipped in about half the periods."""
+    arm = so.load_irb6620()
+    traj, _ = pl.wrist_excitation(arm, seed=0, payload=pl.declared_load(pl.RATED_PAYLOAD))
+    truth = with_payload(arm, pl.RATED_PAYLOAD)
+    with pytest.warns(so.SoarobotWarning, match="saturated"):
+        rec = pl.record_on_plant(truth, arm, traj, 1, seed=0)
+    assert rec.saturated.any(axis=1).mean() > 0.3 and rec.saturated[:, 2].mean() > 0.3
+    told = pl.record_on_plant(truth, with_payload(arm, pl.declared_load(pl.RATED_PAYLOAD)), traj, 1, seed=0)
+    assert not told.saturated.any()
+
+
+@pytest.mark.parametrize("value", ["-0.1", "nan", "11"])
+def test_a_min_speed_outside_its_range_is_refused_in_one_line(tmp_path, capsys, value):
+    from soarobot.cli import main
+
+    out = tmp_path / "run"
+    assert main(["identify", "--min-speed", value, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--min-speed must be a number from 0 to 10 rad/s" in err
+    assert not out.exists()

@@ -127,7 +127,8 @@ def test_simulate_csv_is_read_by_identify_and_by_the_csv_trajectory(tmp_path, ca
 def test_identify_from_a_simulate_run_folder(tmp_path, capsys):
     """A simulate run of an exciting trajectory (a Fourier excitation as a joint CSV, the recording gains),
     identified with --from-run: its joints are checked, and the record's torques are the motion's (the plant
-    is the CAD arm without friction: the CAD model predicts the held-out torques to 0.002 %, WLS to 0.9 %)."""
+    is the CAD arm without friction: the CAD model predicts the held-out torques to 0.002 %, WLS to 2.2 %, 0.9 %
+    with the rows slower than 0.2 rad/s kept, --min-speed 0)."""
     from soarobot.identification.base import base_parameters
     from soarobot.identification.excitation import optimise_excitation
     from soarobot.identification.pipeline import RECORD_GAINS
@@ -143,7 +144,7 @@ def test_identify_from_a_simulate_run_folder(tmp_path, capsys):
     out = tmp_path / "id"
     assert main(["--quiet", "identify", "--from-run", str(sim), "--out", str(out)]) == 0
     val = json.loads((out / "validation.json").read_text())
-    assert max(val["fits"]["CAD"]["relative"]) < 1e-3 and max(val["fits"]["WLS"]["relative"]) < 0.02, val["fits"]
+    assert max(val["fits"]["CAD"]["relative"]) < 1e-3 and max(val["fits"]["WLS"]["relative"]) < 0.03, val["fits"]
     ur5 = so.SerialChain.from_urdf(erd_path("ur_description/urdf/ur5_robot.urdf"))
     with pytest.raises(SoarobotError, match=r"its robot has joints \['joint_1'.*pass the run's robot with --robot"):
         record_from_run(sim, ur5)

@@ -42,6 +42,9 @@ def add_arguments(p) -> None:
                         "its sensing chain, τ from the drives' currents; the drives' inertia is identified too")
     p.add_argument("--torque-constant-error", type=float, default=0.0, metavar="E",
                    help="with --plant-preset: each drive's torque constant off by a seeded factor in [1-E, 1+E] (0)")
+    p.add_argument("--min-speed", type=float, default=None, metavar="V",
+                   help="leave each joint's samples slower than V rad/s out of the fits, where Coulomb friction is "
+                        "not F_c sign(q̇) (default 0.2; 0 keeps every sample)")
     p.add_argument("--quick", action="store_true", help="a shorter excitation search (for tests)")
 
 
@@ -53,7 +56,7 @@ def run(args) -> int:
     from ..runs import LOCK, folder_lock
 
     check_options(seed=args.seed, noise=args.noise, torque_noise=args.torque_noise, periods=args.periods,
-                  cutoff=args.cutoff)
+                  cutoff=args.cutoff, min_speed=args.min_speed)
     _check_out(args.out)
     chain = load_robot(args.robot, args.tip_link)
     made = not os.path.exists(args.out)
@@ -66,6 +69,7 @@ def run(args) -> int:
                                torque_noise=args.torque_noise, periods=args.periods,
                                quick=args.quick, cutoff=args.cutoff, compare=args.compare,
                                plant_preset=args.plant_preset, torque_constant_error=args.torque_constant_error,
+                               min_speed=args.min_speed,
                                progress=None if getattr(args, "quiet", False) else print)
     finally:
         if made and set(os.listdir(args.out)) <= {LOCK}:  # refused before any output: leave nothing

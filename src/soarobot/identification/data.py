@@ -28,12 +28,14 @@ MIN_SAMPLES = 200
 
 @dataclass
 class Record:
-    """Samples of one run: ``time`` (N), ``q`` and ``tau`` (N × n); ``qd``, ``qdd`` after :func:`prepare`."""
+    """Samples of one run: ``time`` (N), ``q`` and ``tau`` (N × n); ``qd``, ``qdd`` after :func:`prepare`;
+    ``saturated`` (N × n flags: the torque was clipped at the effort limit) from a plant run."""
     time: np.ndarray
     q: np.ndarray
     tau: np.ndarray
     qd: np.ndarray | None = None
     qdd: np.ndarray | None = None
+    saturated: np.ndarray | None = None
 
     @property
     def dt(self) -> float:

@@ -56,20 +56,53 @@ def _lsq(A: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return inv @ (A.T @ y), inv
 
 
-def ols(Wb: np.ndarray, tau: np.ndarray, n: int) -> Fit:
+def row_joints(rows: int, n: int, joint=None) -> np.ndarray:
+    """The joint of each stacked row: sample-major rows (0, 1, …, n−1 repeated) unless ``joint`` gives them (the
+    rows of a stack some rows were taken out of, :func:`~soarobot.identification.pipeline.identify`)."""
+    if joint is None:
+        if rows % n:
+            raise SoarobotError(f"{rows} stacked rows are not whole samples of {n} joints; give each row's joint")
+        return np.tile(np.arange(n), rows // n)
+    joint = np.asarray(joint)
+    if joint.shape != (rows,):
+        raise SoarobotError(f"joint index of the rows: {joint.shape} for {rows} rows")
+    return joint
+
+
+def _per_joint(r: np.ndarray, joint: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Σ r² and the row count of each joint."""
+    return np.bincount(joint, r * r, minlength=n), np.bincount(joint, minlength=n)
+
+
+def ols(Wb: np.ndarray, tau: np.ndarray, n: int, joint=None) -> Fit:
+    """OLS; σ̂_j² the residual variance of joint j's rows (with each joint's share of the degrees of freedom).
+    ``joint``: the joint of each row (:func:`row_joints`)."""
     beta, inv = _lsq(Wb, tau)
-    r = (tau - Wb @ beta).reshape(-1, n)
     dof = max(len(tau) - Wb.shape[1], 1)
-    sigma = np.sqrt((r ** 2).sum(axis=0) / (dof / n))
-    return Fit("OLS", beta, (r ** 2).sum() / dof * inv, sigma)
+    if joint is None:  # whole samples: the residual as (samples × joints)
+        r = (tau - Wb @ beta).reshape(-1, n)
+        sigma = np.sqrt((r ** 2).sum(axis=0) / (dof / n))
+        return Fit("OLS", beta, (r ** 2).sum() / dof * inv, sigma)
+    r = tau - Wb @ beta
+    ss, count = _per_joint(r, row_joints(len(tau), n, joint), n)
+    sigma = np.sqrt(ss / np.maximum(count * dof / len(tau), 1e-300))
+    return Fit("OLS", beta, ss.sum() / dof * inv, sigma)
 
 
-def wls(Wb: np.ndarray, tau: np.ndarray, n: int, sigma=None) -> Fit:
-    sigma = ols(Wb, tau, n).sigma if sigma is None else np.asarray(sigma)
-    w = np.tile(1.0 / np.maximum(sigma, 1e-12 * max(sigma.max(), 1e-300)), len(tau) // n)
+def wls(Wb: np.ndarray, tau: np.ndarray, n: int, sigma=None, joint=None) -> Fit:
+    sigma = ols(Wb, tau, n, joint).sigma if sigma is None else np.asarray(sigma)
+    rows = row_joints(len(tau), n, joint)
+    w = (1.0 / np.maximum(sigma, 1e-12 * max(sigma.max(), 1e-300)))[rows]
     beta, inv = _lsq(Wb * w[:, None], tau * w)
-    r = (tau - Wb @ beta).reshape(-1, n)
-    return Fit("WLS", beta, inv, r.std(axis=0), {"weights": sigma.tolist()})
+    if joint is None:
+        r = (tau - Wb @ beta).reshape(-1, n)
+        return Fit("WLS", beta, inv, r.std(axis=0), {"weights": sigma.tolist()})
+    r = tau - Wb @ beta
+    ss, count = _per_joint(r, rows, n)
+    s1 = np.bincount(rows, r, minlength=n)
+    mean = s1 / np.maximum(count, 1)
+    return Fit("WLS", beta, inv, np.sqrt(np.maximum(ss / np.maximum(count, 1) - mean ** 2, 0.0)),
+               {"weights": sigma.tolist()})
 
 
 def solver_name() -> str:
@@ -84,14 +117,15 @@ def solver_name() -> str:
 
 
 def consistent(W: np.ndarray, tau: np.ndarray, n: int, layout: ParameterLayout, prior: np.ndarray, *,
-               sigma=None, prior_weight: float = 1e-3, fixed=None) -> Fit:
+               sigma=None, prior_weight: float = 1e-3, fixed=None, joint=None) -> Fit:
     """The physically consistent fit (module docstring) of the full parameters from the full stacked regressor W.
-    ``fixed``: a boolean mask of parameters held at ``prior`` (e.g. the known arm in payload identification)."""
+    ``fixed``: a boolean mask of parameters held at ``prior`` (e.g. the known arm in payload identification);
+    ``joint``: the joint of each row (:func:`row_joints`)."""
     import cvxpy as cp
 
     P = layout.size
     sigma = np.ones(n) if sigma is None else np.asarray(sigma)
-    w = np.tile(1.0 / np.maximum(sigma, 1e-12), len(tau) // n)
+    w = (1.0 / np.maximum(sigma, 1e-12))[row_joints(len(tau), n, joint)]
     Wt, yt = W * w[:, None], tau * w
     # ‖W̃π − τ̃‖² = ‖R₁₁π − r‖² + const with R₁₁ = Λ^½Vᵀ, r = Λ^-½Vᵀ W̃ᵀτ̃ from W̃ᵀW̃ = VΛVᵀ (directions with
     # λ below round-off carry no data)

@@ -80,7 +80,8 @@ def limits(chain: SerialChain, centre) -> dict:
 
 def _fit_into_limits(chain, traj, times, lim, joints):
     """Scale the moving joints' coefficients so that the trajectory keeps the position, speed and acceleration
-    bounds, then shrink until the nominal model's torques keep the effort bounds; None if it cannot."""
+    bounds, then shrink until the nominal model's torques keep the effort bounds (EFFORT_FRACTION of the limit on
+    the moving joints ``joints``, the limit itself on the held ones); None if it cannot."""
     for _ in range(30):
         q, qd, qdd = traj.sample(times)
         ratio = np.max([np.abs(q - traj.centre).max(axis=0) / lim["excursion"],
@@ -91,7 +92,9 @@ def _fit_into_limits(chain, traj, times, lim, joints):
             traj = FourierExcitation(traj.centre, traj.a * s, traj.b * s, traj.f)
             q, qd, qdd = traj.sample(times)
         tau = inverse_dynamics_batch(chain, q, qd, qdd)
-        over = (np.abs(tau).max(axis=0) / lim["effort"]).max()
+        # a held joint's torque (gravity, mostly) is not the excitation's to shrink: it keeps the limit itself
+        effort = np.where(joints, lim["effort"], lim["effort"] / EFFORT_FRACTION)
+        over = (np.abs(tau).max(axis=0) / effort).max()
         if over <= 1.0:
             return traj
         traj = FourierExcitation(traj.centre, traj.a * 0.85, traj.b * 0.85, traj.f)

@@ -33,6 +33,22 @@ from .threads import serial_kernels
 RECORD_GAINS = (2500.0, 100.0)
 LIMIT_CLEARANCE = 0.01  # rad (or m): closer than this to a range limit, a run is refused
 MAX_CONDITION = 1e3  # a run whose normalised base regressor is worse conditioned than this is refused
+# Rows of a joint moving slower than this are left out of the fits with friction (ours, issue 29 item 3): the
+# MuJoCo plant's friction loss is a soft constraint, reaching its Coulomb level F_c only above a speed that grows
+# as the joint's inertia falls (measured on the IRB 6620's measured robot: 100 % of F_c above 0.03 rad/s on
+# joints 1-5; on joint 6, 28 % at 0.03-0.05, 54 % at 0.05-0.1, 87 % at 0.1-0.15, 99.5 % at 0.15-0.2 rad/s), so
+# F_c sign(q̇) is wrong below it, and a fit over all rows made F_v up to 80 % too large and F_c 30 % too small
+FRICTION_MIN_SPEED = 0.2  # rad/s
+# The load data the recording controller is given in payload identification (ours): the rated mass at the
+# flange, its centre of mass and inertia unknown (what the identification finds). Without it computed torque on
+# the arm alone lacks the payload's 2270 N·m of gravity at joint 3 of the IRB 6620, the arm sags up to 0.7 rad
+# and the torque was clipped in 55 % of the periods (joint 3 in 52 %); smaller excitations did not help (0.3 of
+# the amplitude: 83 %), since the missing gravity, not the motion, asks for the torque.
+def declared_load(payload) -> tuple:
+    """(mass, centre of mass, inertia about it) of the load data for ``payload``: its mass at the flange."""
+    return (float(payload[0]), np.zeros(3), np.zeros((3, 3)))
+
+
 RATED_PAYLOAD = (150.0, np.array([0.0, 0.0, 0.2]), np.diag([1.5, 1.5, 1.0]))  # IRB 6620 preset (see README)
 
 
@@ -100,7 +116,7 @@ def record_on_plant(truth: SerialChain, model: SerialChain, traj, periods: int, 
                                                                   truth.dof)
         tau = np.clip(np.array(controller.current_log), -limits, limits)[keep] * gain
     tau = tau + rng.normal(scale=1.0, size=tau.shape) * np.asarray(torque_noise)
-    return Record(res.time[keep] - res.time[keep][0], q, tau)
+    return Record(res.time[keep] - res.time[keep][0], q, tau, saturated=np.array(res.saturated[keep]))
 
 
 class _DriveLog:
@@ -138,6 +154,8 @@ class Identification:
     wls: Fit
     consistent: Fit | None
     timings: dict = field(default_factory=dict)
+    min_speed: float | list = 0.0  # rad/s: each joint's rows slower than this were left out of the fits
+    rows_kept: float = 1.0  # the share of the stacked rows the fits used
 
 
 def check_excitation(Wb: np.ndarray, max_condition: float = MAX_CONDITION) -> float:
@@ -149,33 +167,71 @@ def check_excitation(Wb: np.ndarray, max_condition: float = MAX_CONDITION) -> fl
 
 
 @serial_kernels()
+def slow_rows(qd: np.ndarray, min_speed) -> np.ndarray | None:
+    """The (sample, joint) rows to keep, sample-major: |q̇_j| ≥ ``min_speed`` (a number, or one per joint, rad/s or
+    m/s); None when nothing is left out (``min_speed`` 0)."""
+    v = np.broadcast_to(np.asarray(min_speed, dtype=np.float64), (qd.shape[1],))
+    if not (np.isfinite(v).all() and (v >= 0).all()):
+        raise SoarobotError(f"min_speed must be finite and ≥ 0 for every joint, got {min_speed!r}")
+    if not v.any():
+        return None
+    return (np.abs(qd) >= v).reshape(-1)
+
+
 def identify(nominal: SerialChain, rec: Record, base: BaseMap, *, friction=True, armature=False,
-             consistent_fit=True, prior_weight=1e-3, max_condition=MAX_CONDITION, progress=None) -> Identification:
-    """OLS, WLS and the consistent fit from a prepared record (q̇, q̈ set)."""
+             consistent_fit=True, prior_weight=1e-3, max_condition=MAX_CONDITION, min_speed=None,
+             progress=None) -> Identification:
+    """OLS, WLS and the consistent fit from a prepared record (q̇, q̈ set).
+
+    ``min_speed`` (rad/s, default FRICTION_MIN_SPEED with ``friction``, else 0): a joint's rows at samples where
+    that joint moves slower are left out of every fit (ours, issue 29 item 3): there the plant's friction is not
+    the model's F_c sign(q̇) (FRICTION_MIN_SPEED); the other joints' rows of the sample stay."""
     say = progress or (lambda msg: None)
     n = nominal.dof
     groups = _groups(friction, armature)
     t0 = _time.perf_counter()
     Y = regressor_batch(nominal, rec.q, rec.qd, rec.qdd, **groups)
     W, tau = stack(Y, rec.tau)
+    speed = (FRICTION_MIN_SPEED if friction else 0.0) if min_speed is None else min_speed
+    keep = slow_rows(rec.qd, speed)
+    joint = None
+    if keep is not None:
+        joint = np.tile(np.arange(n), len(rec.time))[keep]
+        W, tau = W[keep], tau[keep]
+        count = np.bincount(joint, minlength=n)
+        if count.min() < W.shape[1]:
+            k = int(np.argmin(count))
+            raise SoarobotError(f"the run is too little excited: joint {nominal.joint_names[k]!r} moves at "
+                                f"{np.broadcast_to(speed, (n,))[k]:g} rad/s or faster (min_speed, --min-speed) in "
+                                f"only {count[k]} of {len(rec.time)} samples, fewer than the {W.shape[1]} "
+                                "parameters")
     Wb = base.columns(W)
     t1 = _time.perf_counter()
-    cond = check_excitation(Wb, max_condition)
-    f_ols = ols(Wb, tau, n)
-    f_wls = wls(Wb, tau, n, f_ols.sigma)
+    try:
+        cond = check_excitation(Wb, max_condition)
+    except SoarobotError as e:
+        if keep is None:
+            raise
+        raise SoarobotError(f"{e} (each joint's rows slower than {speed} rad/s left out: min_speed, --min-speed; "
+                            "0 keeps them)") from None
+    f_ols = ols(Wb, tau, n, joint)
+    f_wls = wls(Wb, tau, n, f_ols.sigma, joint)
     t2 = _time.perf_counter()
-    say(f"least squares on {len(rec.time)} samples: condition number {cond:.1f}, residual σ per joint "
+    left = "" if keep is None else f" ({100 * (1 - keep.mean()):.1f} % of the rows, the slow ones, left out)"
+    say(f"least squares on {len(rec.time)} samples{left}: condition number {cond:.1f}, residual σ per joint "
         f"{np.array2string(f_wls.sigma, precision=3)} N·m ({t2 - t0:.2f} s)")
     f_con = None
     if consistent_fit:
         prior = parameter_vector(nominal, **groups)
-        f_con = consistent(W, tau, n, base.layout, prior, sigma=f_ols.sigma, prior_weight=prior_weight)
+        f_con = consistent(W, tau, n, base.layout, prior, sigma=f_ols.sigma, prior_weight=prior_weight,
+                           joint=joint)
         f_con.beta = base.base(f_con.full)
         say(f"consistent fit ({f_con.notes['solver']}): smallest pseudo-inertia eigenvalue "
             f"{f_con.notes['min_pseudo_inertia_eigenvalue']:.3g} ({_time.perf_counter() - t2:.2f} s)")
     return Identification(base, cond, f_ols, f_wls, f_con,
                           {"regressor_s": t1 - t0, "least_squares_s": t2 - t0,
-                           "consistent_s": _time.perf_counter() - t2 if consistent_fit else None})
+                           "consistent_s": _time.perf_counter() - t2 if consistent_fit else None},
+                          np.asarray(speed, dtype=np.float64).tolist(), 1.0 if keep is None else float(keep.mean()))
 
 
 def chain_from_full(nominal: SerialChain, full: np.ndarray, friction=True, armature=False) -> SerialChain:
@@ -284,9 +340,15 @@ def identify_payload(arm: SerialChain, rec: Record, *, friction=False, max_condi
     return PayloadEstimate(pi, cov, m, c, I, float(np.sqrt(cov[0, 0])), np.sqrt(np.diag(com_cov)), cond)
 
 
-def wrist_excitation(arm: SerialChain, *, seed=0, frequency=0.2, progress=None) -> tuple[FourierExcitation, float]:
+def wrist_excitation(arm: SerialChain, *, seed=0, frequency=0.2, payload=None,
+                     progress=None) -> tuple[FourierExcitation, float]:
     """A short excitation of the wrist axes (the last three joints; the others hold the home pose) optimised for
-    the payload columns' condition number with the arm known."""
+    the payload columns' condition number with the arm known; its torques kept within the effort limits with
+    ``payload`` (mass, centre of mass, inertia: the load the controller is told of) at the tip."""
+    if payload is not None:
+        from ..regressors import with_payload
+
+        arm = with_payload(arm, payload)
     n = arm.dof
     layout = parameter_layout(n, payload=True)
     # the payload columns form the "base" here: all 10 are identifiable from a moving wrist under gravity

@@ -108,3 +108,28 @@ def parameter_lines(table: dict) -> list[str]:
         out.append(f"{row['name']:10s} {row['group']:9s} {row['true']:12.5g} {100 * row['torque_share']:7.3g}%  "
                    + "  ".join(cells) + flag)
     return out
+
+
+# ---------------------------------------------------------------------------------------------------------
+# payload identification (issue 29 item 2: with the exact, the identified and the CAD arm)
+# ---------------------------------------------------------------------------------------------------------
+def payload_errors(est, truth) -> dict:
+    """A payload estimate (``PayloadEstimate``) against the ``truth`` (mass, centre of mass, inertia about it):
+    the mass error relative to the true mass, the centre of mass's distance (m) and the inertia about the centre
+    of mass's error relative to the true one (Frobenius norms)."""
+    m, c, I = float(truth[0]), np.asarray(truth[1], dtype=np.float64), np.asarray(truth[2], dtype=np.float64)
+    return {"mass_error_relative": (est.mass - m) / m, "com_error_m": float(np.linalg.norm(est.com - c)),
+            "inertia_error_relative": float(np.linalg.norm(est.inertia - I) / np.linalg.norm(I))}
+
+
+def payload_lines(arms: dict) -> list[str]:
+    """The payload estimated with each arm model (payload.json's "arms") as lines of text (summary.txt)."""
+    out = ["payload with each arm model (mass, its error; centre of mass error; inertia error about the centre of "
+           "mass, Frobenius):"]
+    for name, a in arms.items():
+        line = f"  {name:10s} {a['mass']:.4f} ± {a['mass_std']:.2g} kg"
+        if "mass_error_relative" in a:
+            line += (f" ({100 * a['mass_error_relative']:+.3g} %), centre of mass {1e3 * a['com_error_m']:.3g} mm "
+                     f"off, inertia {100 * a['inertia_error_relative']:.3g} % off")
+        out.append(line + f"  [{a['arm']}]")
+    return out

@@ -35,6 +35,7 @@ from .data import DEFAULT_CUTOFF, Record, check_cutoff, prepare, read_csv, recor
 from .excitation import optimise_excitation
 from .output import parameter_toml
 from .report import base_parameter_errors, describe_errors, parameter_lines
+from .report import payload_errors, payload_lines
 
 PLANT_VISCOUS = 0.002  # N·m·s/rad per N·m of effort limit
 PLANT_COULOMB = 0.005  # N·m per N·m of effort limit
@@ -51,6 +52,7 @@ MAX_PERIODS = 20
 MAX_NOISE = 0.1  # rad, σ of the position noise
 MAX_TORQUE_NOISE = 1e4  # N·m
 MAX_SEED = 2 ** 31  # the validation excitation takes seed + 1000
+MAX_MIN_SPEED = 10.0  # rad/s, the slowest joint speed whose rows the fit keeps (pipeline.FRICTION_MIN_SPEED)
 
 
 def true_robot(nominal: SerialChain, seed: int) -> SerialChain:
@@ -65,7 +67,7 @@ def _json(obj) -> str:
     return json.dumps(obj, indent=1, default=lambda x: x.tolist() if isinstance(x, np.ndarray) else str(x))
 
 
-def check_options(*, seed=0, noise=1e-5, torque_noise=0.0, periods=1, cutoff=None) -> None:
+def check_options(*, seed=0, noise=1e-5, torque_noise=0.0, periods=1, cutoff=None, min_speed=None) -> None:
     """Refuse, in one line, an option outside its stated range, before anything runs."""
     def number(v):
         return not isinstance(v, bool) and isinstance(v, (int, float)) and np.isfinite(v)
@@ -80,17 +82,20 @@ def check_options(*, seed=0, noise=1e-5, torque_noise=0.0, periods=1, cutoff=Non
         raise SoarobotError(f"--periods must be an integer from 1 to {MAX_PERIODS}, got {periods!r}")
     if cutoff is not None and not number(cutoff):
         raise SoarobotError(f"--cutoff must be a finite number of Hz, got {cutoff!r}")
+    if min_speed is not None and not (number(min_speed) and 0 <= min_speed <= MAX_MIN_SPEED):
+        raise SoarobotError(f"--min-speed must be a number from 0 to {MAX_MIN_SPEED:g} rad/s, got {min_speed!r}")
 
 
 def run_identification(nominal: SerialChain, out: str, *, from_csv=None, from_run=None, payload=False, seed=0,
                        noise=1e-5, torque_noise=0.0, periods=1, quick=False, cutoff=None, compare=False,
-                       plant_preset=None, torque_constant_error=0.0, progress=print) -> dict:
+                       plant_preset=None, torque_constant_error=0.0, min_speed=None, progress=print) -> dict:
     """Identify (module docstring) and write the run folder ``out``. Every option and the CSV (or the run
     folder ``from_run`` of ``soarobot simulate``) are checked before anything runs, and every result is
     computed before the first file is written, so a refusal leaves nothing behind; each file is written
     atomically."""
     say = progress or (lambda m: None)
-    check_options(seed=seed, noise=noise, torque_noise=torque_noise, periods=periods, cutoff=cutoff)
+    check_options(seed=seed, noise=noise, torque_noise=torque_noise, periods=periods, cutoff=cutoff,
+                  min_speed=min_speed)
     if from_csv is not None and from_run is not None:
         raise SoarobotError("--from-csv and --from-run both give the data; choose one")
     sensing = None
@@ -124,10 +129,10 @@ def run_identification(nominal: SerialChain, out: str, *, from_csv=None, from_ru
     else:
         check_cutoff(cut, csv_record.dt, len(csv_record.time) - int(len(csv_record.time) * (1 - VALIDATION_SHARE)))
     if payload:
-        files, result = _payload(nominal, csv_record, seed, noise, torque_noise, periods, opt, cut, say)
+        files, result = _payload(nominal, csv_record, seed, noise, torque_noise, periods, opt, cut, say, min_speed)
     else:
         files, result = _full(nominal, csv_record, seed, noise, torque_noise, periods, opt, cut, say, compare,
-                              sensing)
+                              sensing, min_speed)
     write_files(out, files)
     return result
 
@@ -136,6 +141,8 @@ def write_files(out: str, files: dict) -> None:
     """Write ``files`` (name -> text, or a function that writes the file at a given path) into ``out``."""
     try:
         os.makedirs(os.path.join(out, "figures"), exist_ok=True)
+        for name in files:
+            os.makedirs(os.path.dirname(os.path.join(out, name)), exist_ok=True)
     except OSError as e:
         raise SoarobotError(f"cannot create {out}: {e.strerror}") from None
     for name, content in files.items():
@@ -153,7 +160,7 @@ def _record(rec: Record, chain: SerialChain):
 
 
 def _full(nominal, csv_record, seed, noise, torque_noise, periods, opt, cut, say, compare=False,
-          sensing=None) -> tuple[dict, dict]:
+          sensing=None, min_speed=None) -> tuple[dict, dict]:
     """The full identification (links and friction; with a realistic ``sensing`` chain also the drives'
     reflected inertia, the armature), computed: (files, result)."""
     armature = sensing is not None
@@ -195,7 +202,7 @@ def _full(nominal, csv_record, seed, noise, torque_noise, periods, opt, cut, say
     files["data.csv"], files["validation.csv"] = _record(rec, nominal), _record(vrec, nominal)
     say(f"zero-phase Butterworth (2nd order, forward-backward) at {cut:g} Hz; q̇, q̈ by central differences")
     data, vdata = prepare(rec, cut), prepare(vrec, cut)
-    res = pl.identify(nominal, data, base, armature=armature, progress=say)
+    res = pl.identify(nominal, data, base, armature=armature, min_speed=min_speed, progress=say)
     beta_cad = base.base(parameter_vector(nominal, friction=True, armature=armature))
     links_only = np.array(res.consistent.full, dtype=np.float64)
     links_only[base.layout.friction_slice] = 0.0
@@ -238,7 +245,8 @@ def _full(nominal, csv_record, seed, noise, torque_noise, periods, opt, cut, say
 
 
 def _estimates(base, res) -> dict:
-    return {"condition_number": res.condition, "timings_s": res.timings, "names": list(base.layout.names),
+    return {"condition_number": res.condition, "timings_s": res.timings, "min_speed": res.min_speed,
+            "rows_kept": res.rows_kept, "names": list(base.layout.names),
             "base_names": [base.names[i] for i in base.independent],
             "OLS": {"beta": res.ols.beta, "std": np.sqrt(np.diag(res.ols.cov)), "sigma": res.ols.sigma},
             "WLS": {"beta": res.wls.beta, "std": np.sqrt(np.diag(res.wls.cov)), "sigma": res.wls.sigma},
@@ -286,30 +294,61 @@ def _summary(nominal, base, res, val, report, truth, comparison=None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _payload(nominal, csv_record, seed, noise, torque_noise, periods, opt, cut, say) -> tuple[dict, dict]:
-    truth, files = None, {}
+def _payload(nominal, csv_record, seed, noise, torque_noise, periods, opt, cut, say,
+             min_speed=None) -> tuple[dict, dict]:
+    """Payload identification. From a plant run: the arm identified first as :func:`_full` does, on the same
+    measured robot (its files in ``arm/``), then that robot carrying the rated payload runs the wrist excitation
+    under computed torque on the nominal arm told of the payload's mass (pipeline.declared_load), and the payload
+    is estimated with the exact arm (the measured robot), the identified arm and the CAD arm. From a CSV: with
+    the nominal arm only."""
+    truth, files, recording = None, {}, None
+    arms = {"given": (nominal, f"the nominal model {nominal.name}")}
     if csv_record is None:
-        traj, c = pl.wrist_excitation(nominal, seed=seed, frequency=WRIST_FREQUENCY, progress=say)
+        say("payload identification: the arm first, identified on the measured robot as soarobot identify does "
+            "(files in arm/)")
+        arm_files, arm = _full(nominal, None, seed, noise, torque_noise, periods, opt, cut, say, min_speed=min_speed)
+        files.update({f"arm/{k}": v for k, v in arm_files.items()})
+        measured, declared = arm["truth"], pl.declared_load(pl.RATED_PAYLOAD)
+        traj, c = pl.wrist_excitation(nominal, seed=seed, frequency=WRIST_FREQUENCY, payload=declared, progress=say)
         files["excitation.json"] = _json({**traj.config(), "condition_number_planned": c})
-        truth = with_payload(nominal, pl.RATED_PAYLOAD)
-        say(f"wrist excitation: condition number {c:.1f}; the plant carries the rated {pl.RATED_PAYLOAD[0]:g} kg")
-        rec = pl.record_on_plant(truth, nominal, traj, periods, noise=(noise, 0, 0), torque_noise=torque_noise,
-                                 seed=seed, dt=PLANT_DT, progress=say)
+        truth = with_payload(measured, pl.RATED_PAYLOAD)
+        say(f"wrist excitation: condition number {c:.1f}; the measured robot carries the rated "
+            f"{pl.RATED_PAYLOAD[0]:g} kg; the controller, computed torque on {nominal.name}, is told its mass")
+        rec = pl.record_on_plant(truth, with_payload(nominal, declared), traj, periods, noise=(noise, 0, 0),
+                                 torque_noise=torque_noise, seed=seed, dt=PLANT_DT, progress=say)
+        recording = {"controller_model": f"{nominal.name} with the declared load: {declared[0]:g} kg at the flange "
+                                         "(centre of mass and inertia not told)",
+                     "saturated_fraction": float(rec.saturated.any(axis=1).mean()),
+                     "saturated_fraction_per_joint": rec.saturated.mean(axis=0).tolist()}
+        arms = {"exact": (measured, "the measured robot (arm/measured_robot.toml)"),
+                "identified": (arm["model"], "the identified arm (arm/model.toml)"),
+                "CAD": (nominal, f"the nominal model {nominal.name}")}
     else:
         rec = csv_record
     files["data.csv"] = _record(rec, nominal)
-    est = pl.identify_payload(nominal, prepare(rec, cut))
+    data = prepare(rec, cut)
+    estimates = {name: pl.identify_payload(chain, data, friction=True) for name, (chain, _) in arms.items()}
+    est = estimates["exact" if truth is not None else "given"]
     res = est.to_dict()
+    res["arm"] = arms["exact" if truth is not None else "given"][1]
     lines = [f"payload: mass {est.mass:.4f} ± {est.mass_std:.4f} kg, centre of mass "
              f"{np.array2string(est.com * 1e3, precision=2)} ± {np.array2string(est.com_std * 1e3, precision=2)} mm "
-             f"(tip frame), condition number {est.condition:.1f}"]
+             f"(tip frame), condition number {est.condition:.1f}, with {res['arm']}"]
     if truth is not None:
         m, c, I = pl.RATED_PAYLOAD
         res["truth"] = {"mass": m, "com": c.tolist(), "inertia_about_com": I.tolist()}
         res["mass_error_relative"] = (est.mass - m) / m
         res["com_error_m"] = float(np.linalg.norm(est.com - c))
+        res["inertia_error_relative"] = payload_errors(est, pl.RATED_PAYLOAD)["inertia_error_relative"]
         lines.append(f"against the truth: mass {100 * res['mass_error_relative']:+.3f} %, centre of mass "
                      f"{1e3 * res['com_error_m']:.3f} mm off")
+        res["arms"] = {name: {**e.to_dict(), "arm": arms[name][1], **payload_errors(e, pl.RATED_PAYLOAD)}
+                       for name, e in estimates.items()}
+        res["recording"] = recording
+        lines += payload_lines(res["arms"])
+        lines.append(f"recording: torque clipped at the effort limits in {100 * recording['saturated_fraction']:.1f} "
+                     "% of the control periods (per joint " + " ".join(
+                         f"{100 * x:.1f} %" for x in recording["saturated_fraction_per_joint"]) + ")")
     files["payload.json"] = _json(res)
     files["summary.txt"] = "\n".join(lines) + "\n"
-    return files, {"payload": est, "report": res}
+    return files, {"payload": est, "report": res, "estimates": estimates}
