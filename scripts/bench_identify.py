@@ -3,6 +3,11 @@
 of 3 runs, with the zero-phase filtering timed apart. Data: the exact torques of a perturbed IRB 6620 (links
 ×0.8…1.2, viscous 30 N·m·s/rad, Coulomb 15 N·m) on a Fourier excitation, plus 2 N·m Gaussian torque noise.
 
+Then issue 29 item 5: the whole identification of a 7-joint arm (the Panda), 10 000 samples, from the
+base-parameter map to the consistent fit, excitation search included: in this process (best and worst of 3),
+in a fresh interpreter (numba's compilations from its disk cache; best and worst of 3), and in a fresh
+interpreter with numba's cache empty (the first run after an install, every kernel compiled).
+
 Run: python scripts/bench_identify.py > scripts/bench_identify.txt (output committed beside it)."""
 import time
 
@@ -87,21 +92,42 @@ def seven_joint_pipeline():
     return base7, len(data7.time), steps, res7
 
 
-if __name__ == "__main__":
+def fresh(cache_dir=None) -> float:
+    """The 7-joint total in a fresh interpreter: numba's compilations loaded from its disk cache, or, with an
+    empty ``cache_dir`` (NUMBA_CACHE_DIR), compiled as on the first run after an install."""
+    import os
     import subprocess
     import sys
+
+    env = dict(os.environ, **({"NUMBA_CACHE_DIR": cache_dir} if cache_dir else {}))
+    return float(subprocess.run([sys.executable, __file__, "--seven-joint-only"], capture_output=True, text=True,
+                                check=True, env=env).stdout.split()[-1])
+
+
+if __name__ == "__main__":
+    import sys
+    import tempfile
 
     if "--seven-joint-only" in sys.argv:
         _, _, steps, _ = seven_joint_pipeline()
         print(sum(steps.values()))
         sys.exit(0)
     irb6620_bench()
-    cold = subprocess.run([sys.executable, __file__, "--seven-joint-only"], capture_output=True, text=True,
-                          check=True).stdout.split()[-1]
-    base7, n7, steps, _ = seven_joint_pipeline()
+    cold = [fresh() for _ in range(3)]
+    with tempfile.TemporaryDirectory() as empty:
+        first = fresh(empty)
+    runs = [seven_joint_pipeline() for _ in range(3)]
+    base7, n7, _, _ = runs[0]
+    steps = {k: min(r[2][k] for r in runs) for k in runs[0][2]}
+    totals = [sum(r[2].values()) for r in runs]
     print(f"Panda (7 joints), 10 000 samples ({n7} after the filter's ends), {base7.rank} base parameters of "
-          f"{base7.layout.size}, the whole identification (in this process, compiled code loaded):")
+          f"{base7.layout.size}, the whole identification (in this process, compiled code loaded; each step's "
+          "best of 3):")
     for k, v in steps.items():
         print(f"  {k:38s} {v:7.2f} s")
-    print(f"  {'total':38s} {sum(steps.values()):7.2f} s  (limit 10 s)")
-    print(f"  {'total in a fresh interpreter':38s} {float(cold):7.2f} s  (numba's compilations from its disk cache)")
+    print(f"  {'total (best, worst of 3)':38s} {min(totals):7.2f} s  {max(totals):.2f} s  (limit 10 s)")
+    print(f"  {'total in a fresh interpreter':38s} {min(cold):7.2f} s  {max(cold):.2f} s  (best, worst of 3; "
+          "numba's compilations from its disk cache)")
+    print(f"  {'total, first run after an install':38s} {first:7.2f} s  (numba's cache empty: every kernel "
+          "compiled)")
+    print(f"load average after: {machine()['load_average']}")

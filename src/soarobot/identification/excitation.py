@@ -16,9 +16,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..chain import SerialChain
-from ..dynamics import inverse_dynamics_batch
 from ..errors import SoarobotError
-from ..regressors import regressor_batch
+from ..regressors import parameter_vector, regressor_batch
 from ..trajectories import Trajectory, home_pose
 from .threads import serial_kernels
 
@@ -78,10 +77,18 @@ def limits(chain: SerialChain, centre) -> dict:
             "effort": EFFORT_FRACTION * np.asarray(chain.effort_limits)}
 
 
-def _fit_into_limits(chain, traj, times, lim, joints):
+def _fit_into_limits(chain, traj, times, lim, joints, groups=None):
     """Scale the moving joints' coefficients so that the trajectory keeps the position, speed and acceleration
     bounds, then shrink until the nominal model's torques keep the effort bounds (EFFORT_FRACTION of the limit on
-    the moving joints ``joints``, the limit itself on the held ones); None if it cannot."""
+    the moving joints ``joints``, the limit itself on the held ones); (the trajectory, its regressor with
+    ``groups`` at ``times``, (N, n, P)), or None if it cannot.
+
+    The torques are the regressor's link columns times the nominal links' parameters plus the joints' damping
+    and armature terms: the inverse dynamics (:func:`soarobot.inverse_dynamics_batch`, to round-off), from the
+    regressor the search scores anyway, so that one batch kernel serves both (and the inverse dynamics' kernel
+    is not compiled for it on a first run: 13 s here)."""
+    n = chain.dof
+    links = parameter_vector(chain)
     for _ in range(30):
         q, qd, qdd = traj.sample(times)
         ratio = np.max([np.abs(q - traj.centre).max(axis=0) / lim["excursion"],
@@ -91,12 +98,13 @@ def _fit_into_limits(chain, traj, times, lim, joints):
             s = np.minimum(scale, 1.0)[:, None]
             traj = FourierExcitation(traj.centre, traj.a * s, traj.b * s, traj.f)
             q, qd, qdd = traj.sample(times)
-        tau = inverse_dynamics_batch(chain, q, qd, qdd)
+        Y = regressor_batch(chain, q, qd, qdd, **(groups or {}))
+        tau = Y[..., :10 * n] @ links + chain.damping * qd + chain.armature * qdd
         # a held joint's torque (gravity, mostly) is not the excitation's to shrink: it keeps the limit itself
         effort = np.where(joints, lim["effort"], lim["effort"] / EFFORT_FRACTION)
         over = (np.abs(tau).max(axis=0) / effort).max()
         if over <= 1.0:
-            return traj
+            return traj, Y
         traj = FourierExcitation(traj.centre, traj.a * 0.85, traj.b * 0.85, traj.f)
     return None
 
@@ -110,10 +118,13 @@ def condition_number(Yb: np.ndarray) -> float:
     return float(np.sqrt(lam[-1] / lam[0])) if lam[0] > 0 else np.inf
 
 
-def score(chain, traj, times, base, groups) -> float:
-    q, qd, qdd = traj.sample(times)
-    Y = regressor_batch(chain, q, qd, qdd, **groups).reshape(-1, base.layout.size)
-    return condition_number(base.columns(Y))
+def score(chain, traj, times, base, groups, Y=None) -> float:
+    """The condition number of ``traj``'s stacked base regressor at ``times`` (``Y``: its full regressor there,
+    if computed already)."""
+    if Y is None:
+        q, qd, qdd = traj.sample(times)
+        Y = regressor_batch(chain, q, qd, qdd, **groups)
+    return condition_number(base.columns(Y.reshape(-1, base.layout.size)))
 
 
 @serial_kernels()
@@ -140,10 +151,11 @@ def optimise_excitation(chain: SerialChain, base, *, joints=None, harmonics: int
             size = np.abs(best.a).max() + np.abs(best.b).max()
             a = best.a + step * size * rng.normal(size=best.a.shape) * moving[:, None]
             b = best.b + step * size * rng.normal(size=best.b.shape) * moving[:, None]
-        traj = _fit_into_limits(chain, FourierExcitation(centre, a, b, frequency), times, lim, moving)
-        if traj is None:
+        fitted = _fit_into_limits(chain, FourierExcitation(centre, a, b, frequency), times, lim, moving, groups)
+        if fitted is None:
             continue
-        c = score(chain, traj, times, base, groups)
+        traj, Y = fitted
+        c = score(chain, traj, times, base, groups, Y)
         if c < best_c:
             best, best_c = traj, c
         if progress is not None and (i + 1) % 10 == 0:
