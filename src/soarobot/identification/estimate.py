@@ -28,6 +28,19 @@ from ..errors import SoarobotError
 from ..regressors import ParameterLayout, pseudo_inertia
 
 
+# J(π_b) = [[Ī_tr − Ī, h], [hᵀ, m]] with Ī_tr = ½ tr(Ī) 1 (Wensing et al. 2018): its 16 entries, row by row, as
+# a linear map of a body's 10 parameters (m, h_x, h_y, h_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz)
+PSEUDO_INERTIA_MAP = np.zeros((16, 10))
+for _i, _row in enumerate([
+        [(4, 0.5), (6, 0.5), (9, 0.5), (4, -1.0)], [(5, -1.0)], [(7, -1.0)], [(1, 1.0)],
+        [(5, -1.0)], [(4, 0.5), (6, 0.5), (9, 0.5), (6, -1.0)], [(8, -1.0)], [(2, 1.0)],
+        [(7, -1.0)], [(8, -1.0)], [(4, 0.5), (6, 0.5), (9, 0.5), (9, -1.0)], [(3, 1.0)],
+        [(1, 1.0)], [(2, 1.0)], [(3, 1.0)], [(0, 1.0)]]):
+    for _k, _c in _row:
+        PSEUDO_INERTIA_MAP[_i, _k] += _c
+del _i, _row, _k, _c
+
+
 @dataclass
 class Fit:
     """An estimate: ``beta`` (base), ``full`` (full parameters, consistent fit only), covariance of beta,
@@ -151,16 +164,14 @@ def consistent(W: np.ndarray, tau: np.ndarray, n: int, layout: ParameterLayout, 
         if sl is not None:
             s[sl] = scale / np.maximum(cols[sl], 1e-12 * scale)
     x = cp.Variable(P)
-    pi = cp.multiply(s, x)
     cons = []
     for b, (m, size) in enumerate(sizes):
-        pb = pi[layout.body_slice(b)]
-        mm, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = (pb[i] for i in range(10))
-        tr = 0.5 * (ixx + iyy + izz)
+        # D J(π_b) Dᵀ as one constant (16 × P) matrix times x: the problem is then built (canonicalised by cvxpy)
+        # from one product per body instead of sixteen scalar expressions, a fifth of the time (issue 29 item 5)
         d = np.array([1 / size, 1 / size, 1 / size, 1.0]) / np.sqrt(m)
-        J = cp.bmat([[tr - ixx, -ixy, -ixz, hx], [-ixy, tr - iyy, -iyz, hy], [-ixz, -iyz, tr - izz, hz],
-                     [hx, hy, hz, mm]])
-        Jd = cp.multiply(np.outer(d, d), J)
+        A = np.zeros((16, P))
+        A[:, layout.body_slice(b)] = (np.outer(d, d).reshape(16, 1) * PSEUDO_INERTIA_MAP) * s[layout.body_slice(b)]
+        Jd = cp.reshape(A @ x, (4, 4), order="C")
         cons.append((Jd + Jd.T) / 2 >> 0)
     for sl in (layout.friction_slice, layout.armature_slice):
         if sl is not None:
