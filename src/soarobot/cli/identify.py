@@ -5,7 +5,7 @@ from __future__ import annotations
 
 EXAMPLES = """examples:
   soarobot identify --out runs/ident                   # excite the IRB 6620 on the MuJoCo plant, identify it
-  soarobot identify --payload --out runs/payload       # the rated 150 kg payload, the arm known
+  soarobot identify --payload --out runs/payload       # the arm, then the rated 150 kg payload with 3 arm models
   soarobot identify --from-csv log.csv --out runs/log  # a joint CSV: t [s], <joint> q [rad], <joint> tau [Nm]
   soarobot identify --from-run runs/sim --out runs/id  # the record of a 'soarobot simulate' run folder
   soarobot identify --robot arm.urdf --compare --out runs/arm  # then track on the measured robot, CAD vs identified
@@ -27,7 +27,9 @@ def add_arguments(p) -> None:
                                                       "format of 'simulate --csv', docs/command-line.md)")
     p.add_argument("--from-run", metavar="DIR", help="identify from the record of a 'soarobot simulate' run folder "
                                                      "(the plant's q and applied torque)")
-    p.add_argument("--payload", action="store_true", help="identify a payload at the tip, the arm's model known")
+    p.add_argument("--payload", action="store_true",
+                   help="identify a payload at the tip, the arm's model known (on a plant run: the arm identified "
+                        "first, in arm/, and the payload estimated with the exact, identified and CAD arm)")
     p.add_argument("--out", metavar="DIR", default="runs/identify", help="run folder (default runs/identify)")
     p.add_argument("--seed", type=int, default=0, help="seed of the excitation search and the plant's noise")
     p.add_argument("--noise", type=float, default=1e-5, help="σ of the position measurement noise, rad (1e-5)")

@@ -8,12 +8,14 @@ TOML and URDF.
 The plant's true robot when no CSV is given: the nominal model with each link's mass and inertia scaled by a
 seeded factor in [0.8, 1.2] (the CAD masses' stated uncertainty is about ±30 %) and joint friction of
 PLANT_VISCOUS and PLANT_COULOMB times each joint's effort limit (an assumption of this demonstration: ABB
-publishes no friction numbers). Payload identification (``payload=True``): the true robot is the nominal one
-with the rated 150 kg payload (RATED_PAYLOAD) merged into its last link; the wrist (last three joints) is excited
-with the rest of the arm held, the arm's model known.
+publishes no friction numbers). Payload identification (``payload=True``): the arm is identified first on that
+measured robot (its files in ``arm/``); then the measured robot with the rated 150 kg payload (RATED_PAYLOAD)
+merged into its last link runs a wrist excitation (last three joints, the rest of the arm held) under computed
+torque on the nominal arm told the payload's mass (pipeline.declared_load), and the payload is estimated with
+the exact, the identified and the CAD arm (payload.json's "arms", with the recording's clipped share).
 
 Folder: excitation.json, data.csv (and validation.csv), base_parameters.txt/.json, estimates.json,
-validation.json, figures/validation.png, model.toml and model.urdf (or payload.json), summary.txt; after a plant
+validation.json, figures/validation.png, model.toml and model.urdf (or payload.json and arm/), summary.txt; after a plant
 run also the robot it measured, measured_robot.toml and .urdf (TRUTH_FILES), and base_parameter_errors.txt
 (every base parameter's true value and each model's estimate and relative error, :mod:`.report`).
 """
