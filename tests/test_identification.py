@@ -256,3 +256,19 @@ def test_a_min_speed_outside_its_range_is_refused_in_one_line(tmp_path, capsys, 
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--min-speed must be a number from 0 to 10 rad/s" in err
     assert not out.exists()
+
+
+def test_serial_kernels_run_numba_and_every_loaded_openblas_on_one_thread_and_restore_them():
+    """identification.threads (issue 29 item 5): inside, numba's thread count and that of each OpenBLAS loaded
+    (numpy's, scipy's once cvxpy loaded it) are 1; after, what they were."""
+    import cvxpy  # noqa: F401  (loads scipy's OpenBLAS beside numpy's)
+    import numba
+
+    from soarobot.identification.threads import openblas_libraries, serial_kernels
+
+    libs = openblas_libraries()
+    assert libs, "numpy's OpenBLAS was not found"
+    before = [get() for get, _ in libs], numba.get_num_threads()
+    with serial_kernels():
+        assert [get() for get, _ in libs] == [1] * len(libs) and numba.get_num_threads() == 1
+    assert ([get() for get, _ in libs], numba.get_num_threads()) == before

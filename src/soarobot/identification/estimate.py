@@ -26,6 +26,7 @@ import numpy as np
 
 from ..errors import SoarobotError
 from ..regressors import ParameterLayout, pseudo_inertia
+from .threads import serial_kernels
 
 
 # J(π_b) = [[Ī_tr − Ī, h], [hᵀ, m]] with Ī_tr = ½ tr(Ī) 1 (Wensing et al. 2018): its 16 entries, row by row, as
@@ -190,7 +191,8 @@ def consistent(W: np.ndarray, tau: np.ndarray, n: int, layout: ParameterLayout, 
     prob = cp.Problem(cp.Minimize(cost), cons)
     name = solver_name()
     try:
-        prob.solve(solver=name)
+        with serial_kernels():  # again: cvxpy may have loaded scipy, and its own OpenBLAS, just now
+            prob.solve(solver=name)
     except cp.error.SolverError as e:
         raise SoarobotError(f"the consistent fit failed in {name}: {e}") from None
     if prob.status not in ("optimal", "optimal_inaccurate") or x.value is None:

@@ -12,9 +12,10 @@ measurements). Each row of a batch kernel is computed on its own, so numba's thr
 result; OpenBLAS's splits a matrix product by blocks of its output, so neither does it (the identification's
 estimates before and after were compared bit for bit, docs/performance.md).
 
-numpy's BLAS: the thread count is set through the OpenBLAS library numpy's wheels ship (``numpy.libs``, its
-``*_set_num_threads*`` functions, what threadpoolctl does). With another BLAS (a numpy built against MKL or
-Accelerate) the BLAS threads are left as they are: only the speed differs, never a result.
+The BLAS: the thread count is set through each OpenBLAS library loaded, numpy's wheels' own (``numpy.libs``) and
+scipy's copy (cvxpy loads scipy), by their ``*_set_num_threads*`` functions (what threadpoolctl does). With
+another BLAS (a numpy built against MKL or Accelerate) the BLAS threads are left as they are: only the speed
+differs, never a result.
 """
 
 from __future__ import annotations
@@ -30,23 +31,40 @@ _OPENBLAS_NAMES = (("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num
                    ("openblas_get_num_threads", "openblas_set_num_threads"))
 
 
-@functools.lru_cache(maxsize=1)
-def numpy_openblas():
-    """(get, set) of the thread count of the OpenBLAS numpy was loaded with, or None (another BLAS)."""
+def _loaded_openblas() -> list[str]:
+    """The OpenBLAS libraries in this process: numpy's (``numpy.libs``), and scipy's own copy once scipy is
+    loaded (cvxpy loads it; its threads spin as numpy's do), from /proc/self/maps where there is one."""
     import numpy
 
-    folder = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(numpy.__file__))), "numpy.libs")
-    for path in sorted(glob.glob(os.path.join(folder, "lib*openblas*.so*"))):
-        try:
-            lib = ctypes.CDLL(path)  # already loaded by numpy: the same library, not a second copy
-        except OSError:
-            continue
-        for get, put in _OPENBLAS_NAMES:
-            if hasattr(lib, get) and hasattr(lib, put):
-                g, s = getattr(lib, get), getattr(lib, put)
-                g.restype, s.restype, s.argtypes = ctypes.c_int, None, [ctypes.c_int]
-                return g, s
+    paths = glob.glob(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(numpy.__file__))),
+                                   "numpy.libs", "lib*openblas*.so*"))
+    try:
+        with open("/proc/self/maps", encoding="utf-8", errors="replace") as f:
+            mapped = {line.split()[-1] for line in f if line.rstrip().split()[-1].startswith("/")}
+        paths += [p for p in mapped if "openblas" in os.path.basename(p) and ".so" in os.path.basename(p)]
+    except OSError:  # not Linux: numpy's library only
+        pass
+    return sorted({p for p in paths if os.path.isfile(p)})
+
+
+@functools.lru_cache(maxsize=None)
+def _openblas(path: str):
+    """(get, set) of the thread count of the OpenBLAS library at ``path``, or None."""
+    try:
+        lib = ctypes.CDLL(path)  # already loaded: the same library, not a second copy
+    except OSError:
+        return None
+    for get, put in _OPENBLAS_NAMES:
+        if hasattr(lib, get) and hasattr(lib, put):
+            g, s = getattr(lib, get), getattr(lib, put)
+            g.restype, s.restype, s.argtypes = ctypes.c_int, None, [ctypes.c_int]
+            return g, s
     return None
+
+
+def openblas_libraries() -> list:
+    """(get, set) of each OpenBLAS library loaded in this process (none with another BLAS)."""
+    return [b for b in (_openblas(p) for p in _loaded_openblas()) if b is not None]
 
 
 @contextlib.contextmanager
@@ -56,14 +74,13 @@ def serial_kernels():
     import numba
 
     before = numba.get_num_threads()
-    blas = numpy_openblas()
-    blas_before = blas[0]() if blas is not None else None
+    blas = [(get, put, get()) for get, put in openblas_libraries()]
     numba.set_num_threads(1)
-    if blas is not None:
-        blas[1](1)
+    for _, put, _ in blas:
+        put(1)
     try:
         yield
     finally:
         numba.set_num_threads(before)
-        if blas is not None:
-            blas[1](blas_before)
+        for _, put, count in blas:
+            put(count)
