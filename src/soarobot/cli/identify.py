@@ -5,7 +5,7 @@ from __future__ import annotations
 
 EXAMPLES = """examples:
   soarobot identify --out runs/ident                   # excite the IRB 6620 on the MuJoCo plant, identify it
-  soarobot identify --payload --out runs/payload       # the rated 150 kg payload, the arm known
+  soarobot identify --payload --out runs/payload       # the arm, then the rated 150 kg payload with 3 arm models
   soarobot identify --from-csv log.csv --out runs/log  # a joint CSV: t [s], <joint> q [rad], <joint> tau [Nm]
   soarobot identify --from-run runs/sim --out runs/id  # the record of a 'soarobot simulate' run folder
   soarobot identify --robot arm.urdf --compare --out runs/arm  # then track on the measured robot, CAD vs identified
@@ -27,7 +27,9 @@ def add_arguments(p) -> None:
                                                       "format of 'simulate --csv', docs/command-line.md)")
     p.add_argument("--from-run", metavar="DIR", help="identify from the record of a 'soarobot simulate' run folder "
                                                      "(the plant's q and applied torque)")
-    p.add_argument("--payload", action="store_true", help="identify a payload at the tip, the arm's model known")
+    p.add_argument("--payload", action="store_true",
+                   help="identify a payload at the tip, the arm's model known (on a plant run: the arm identified "
+                        "first, in arm/, and the payload estimated with the exact, identified and CAD arm)")
     p.add_argument("--out", metavar="DIR", default="runs/identify", help="run folder (default runs/identify)")
     p.add_argument("--seed", type=int, default=0, help="seed of the excitation search and the plant's noise")
     p.add_argument("--noise", type=float, default=1e-5, help="σ of the position measurement noise, rad (1e-5)")
@@ -42,6 +44,9 @@ def add_arguments(p) -> None:
                         "its sensing chain, τ from the drives' currents; the drives' inertia is identified too")
     p.add_argument("--torque-constant-error", type=float, default=0.0, metavar="E",
                    help="with --plant-preset: each drive's torque constant off by a seeded factor in [1-E, 1+E] (0)")
+    p.add_argument("--min-speed", type=float, default=None, metavar="V",
+                   help="leave each joint's samples slower than V rad/s out of the fits, where Coulomb friction is "
+                        "not F_c sign(q̇) (default 0.2; 0 keeps every sample)")
     p.add_argument("--quick", action="store_true", help="a shorter excitation search (for tests)")
 
 
@@ -56,7 +61,7 @@ def run(args) -> int:
     from ..foundation.runs import LOCK, folder_lock
 
     check_options(seed=args.seed, noise=args.noise, torque_noise=args.torque_noise, periods=args.periods,
-                  cutoff=args.cutoff)
+                  cutoff=args.cutoff, min_speed=args.min_speed)
     _check_out(args.out)
     chain = load_robot(args.robot, args.tip_link)
     made = not os.path.exists(args.out)
@@ -69,6 +74,7 @@ def run(args) -> int:
                                torque_noise=args.torque_noise, periods=args.periods,
                                quick=args.quick, cutoff=args.cutoff, compare=args.compare,
                                plant_preset=args.plant_preset, torque_constant_error=args.torque_constant_error,
+                               min_speed=args.min_speed,
                                progress=None if getattr(args, "quiet", False) else print)
     finally:
         if made and set(os.listdir(args.out)) <= {LOCK}:  # refused before any output: leave nothing

@@ -26,6 +26,20 @@ import numpy as np
 
 from ..foundation.errors import SoarobotError
 from ..recursions.regressors import ParameterLayout, pseudo_inertia
+from .threads import serial_kernels
+
+
+# J(π_b) = [[Ī_tr − Ī, h], [hᵀ, m]] with Ī_tr = ½ tr(Ī) 1 (Wensing et al. 2018): its 16 entries, row by row, as
+# a linear map of a body's 10 parameters (m, h_x, h_y, h_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz)
+PSEUDO_INERTIA_MAP = np.zeros((16, 10))
+for _i, _row in enumerate([
+        [(4, 0.5), (6, 0.5), (9, 0.5), (4, -1.0)], [(5, -1.0)], [(7, -1.0)], [(1, 1.0)],
+        [(5, -1.0)], [(4, 0.5), (6, 0.5), (9, 0.5), (6, -1.0)], [(8, -1.0)], [(2, 1.0)],
+        [(7, -1.0)], [(8, -1.0)], [(4, 0.5), (6, 0.5), (9, 0.5), (9, -1.0)], [(3, 1.0)],
+        [(1, 1.0)], [(2, 1.0)], [(3, 1.0)], [(0, 1.0)]]):
+    for _k, _c in _row:
+        PSEUDO_INERTIA_MAP[_i, _k] += _c
+del _i, _row, _k, _c
 
 
 @dataclass
@@ -56,20 +70,53 @@ def _lsq(A: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return inv @ (A.T @ y), inv
 
 
-def ols(Wb: np.ndarray, tau: np.ndarray, n: int) -> Fit:
+def row_joints(rows: int, n: int, joint=None) -> np.ndarray:
+    """The joint of each stacked row: sample-major rows (0, 1, …, n−1 repeated) unless ``joint`` gives them (the
+    rows of a stack some rows were taken out of, :func:`~soarobot.identification.pipeline.identify`)."""
+    if joint is None:
+        if rows % n:
+            raise SoarobotError(f"{rows} stacked rows are not whole samples of {n} joints; give each row's joint")
+        return np.tile(np.arange(n), rows // n)
+    joint = np.asarray(joint)
+    if joint.shape != (rows,):
+        raise SoarobotError(f"joint index of the rows: {joint.shape} for {rows} rows")
+    return joint
+
+
+def _per_joint(r: np.ndarray, joint: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Σ r² and the row count of each joint."""
+    return np.bincount(joint, r * r, minlength=n), np.bincount(joint, minlength=n)
+
+
+def ols(Wb: np.ndarray, tau: np.ndarray, n: int, joint=None) -> Fit:
+    """OLS; σ̂_j² the residual variance of joint j's rows (with each joint's share of the degrees of freedom).
+    ``joint``: the joint of each row (:func:`row_joints`)."""
     beta, inv = _lsq(Wb, tau)
-    r = (tau - Wb @ beta).reshape(-1, n)
     dof = max(len(tau) - Wb.shape[1], 1)
-    sigma = np.sqrt((r ** 2).sum(axis=0) / (dof / n))
-    return Fit("OLS", beta, (r ** 2).sum() / dof * inv, sigma)
+    if joint is None:  # whole samples: the residual as (samples × joints)
+        r = (tau - Wb @ beta).reshape(-1, n)
+        sigma = np.sqrt((r ** 2).sum(axis=0) / (dof / n))
+        return Fit("OLS", beta, (r ** 2).sum() / dof * inv, sigma)
+    r = tau - Wb @ beta
+    ss, count = _per_joint(r, row_joints(len(tau), n, joint), n)
+    sigma = np.sqrt(ss / np.maximum(count * dof / len(tau), 1e-300))
+    return Fit("OLS", beta, ss.sum() / dof * inv, sigma)
 
 
-def wls(Wb: np.ndarray, tau: np.ndarray, n: int, sigma=None) -> Fit:
-    sigma = ols(Wb, tau, n).sigma if sigma is None else np.asarray(sigma)
-    w = np.tile(1.0 / np.maximum(sigma, 1e-12 * max(sigma.max(), 1e-300)), len(tau) // n)
+def wls(Wb: np.ndarray, tau: np.ndarray, n: int, sigma=None, joint=None) -> Fit:
+    sigma = ols(Wb, tau, n, joint).sigma if sigma is None else np.asarray(sigma)
+    rows = row_joints(len(tau), n, joint)
+    w = (1.0 / np.maximum(sigma, 1e-12 * max(sigma.max(), 1e-300)))[rows]
     beta, inv = _lsq(Wb * w[:, None], tau * w)
-    r = (tau - Wb @ beta).reshape(-1, n)
-    return Fit("WLS", beta, inv, r.std(axis=0), {"weights": sigma.tolist()})
+    if joint is None:
+        r = (tau - Wb @ beta).reshape(-1, n)
+        return Fit("WLS", beta, inv, r.std(axis=0), {"weights": sigma.tolist()})
+    r = tau - Wb @ beta
+    ss, count = _per_joint(r, rows, n)
+    s1 = np.bincount(rows, r, minlength=n)
+    mean = s1 / np.maximum(count, 1)
+    return Fit("WLS", beta, inv, np.sqrt(np.maximum(ss / np.maximum(count, 1) - mean ** 2, 0.0)),
+               {"weights": sigma.tolist()})
 
 
 def solver_name() -> str:
@@ -84,14 +131,15 @@ def solver_name() -> str:
 
 
 def consistent(W: np.ndarray, tau: np.ndarray, n: int, layout: ParameterLayout, prior: np.ndarray, *,
-               sigma=None, prior_weight: float = 1e-3, fixed=None) -> Fit:
+               sigma=None, prior_weight: float = 1e-3, fixed=None, joint=None) -> Fit:
     """The physically consistent fit (module docstring) of the full parameters from the full stacked regressor W.
-    ``fixed``: a boolean mask of parameters held at ``prior`` (e.g. the known arm in payload identification)."""
+    ``fixed``: a boolean mask of parameters held at ``prior`` (e.g. the known arm in payload identification);
+    ``joint``: the joint of each row (:func:`row_joints`)."""
     import cvxpy as cp
 
     P = layout.size
     sigma = np.ones(n) if sigma is None else np.asarray(sigma)
-    w = np.tile(1.0 / np.maximum(sigma, 1e-12), len(tau) // n)
+    w = (1.0 / np.maximum(sigma, 1e-12))[row_joints(len(tau), n, joint)]
     Wt, yt = W * w[:, None], tau * w
     # ‖W̃π − τ̃‖² = ‖R₁₁π − r‖² + const with R₁₁ = Λ^½Vᵀ, r = Λ^-½Vᵀ W̃ᵀτ̃ from W̃ᵀW̃ = VΛVᵀ (directions with
     # λ below round-off carry no data)
@@ -117,16 +165,14 @@ def consistent(W: np.ndarray, tau: np.ndarray, n: int, layout: ParameterLayout, 
         if sl is not None:
             s[sl] = scale / np.maximum(cols[sl], 1e-12 * scale)
     x = cp.Variable(P)
-    pi = cp.multiply(s, x)
     cons = []
     for b, (m, size) in enumerate(sizes):
-        pb = pi[layout.body_slice(b)]
-        mm, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = (pb[i] for i in range(10))
-        tr = 0.5 * (ixx + iyy + izz)
+        # D J(π_b) Dᵀ as one constant (16 × P) matrix times x: the problem is then built (canonicalised by cvxpy)
+        # from one product per body instead of sixteen scalar expressions, a fifth of the time (issue 29 item 5)
         d = np.array([1 / size, 1 / size, 1 / size, 1.0]) / np.sqrt(m)
-        J = cp.bmat([[tr - ixx, -ixy, -ixz, hx], [-ixy, tr - iyy, -iyz, hy], [-ixz, -iyz, tr - izz, hz],
-                     [hx, hy, hz, mm]])
-        Jd = cp.multiply(np.outer(d, d), J)
+        A = np.zeros((16, P))
+        A[:, layout.body_slice(b)] = (np.outer(d, d).reshape(16, 1) * PSEUDO_INERTIA_MAP) * s[layout.body_slice(b)]
+        Jd = cp.reshape(A @ x, (4, 4), order="C")
         cons.append((Jd + Jd.T) / 2 >> 0)
     for sl in (layout.friction_slice, layout.armature_slice):
         if sl is not None:
@@ -145,7 +191,8 @@ def consistent(W: np.ndarray, tau: np.ndarray, n: int, layout: ParameterLayout, 
     prob = cp.Problem(cp.Minimize(cost), cons)
     name = solver_name()
     try:
-        prob.solve(solver=name)
+        with serial_kernels():  # again: cvxpy may have loaded scipy, and its own OpenBLAS, just now
+            prob.solve(solver=name)
     except cp.error.SolverError as e:
         raise SoarobotError(f"the consistent fit failed in {name}: {e}") from None
     if prob.status not in ("optimal", "optimal_inaccurate") or x.value is None:
