@@ -112,9 +112,7 @@ print("                  identified", np.round(identified.masses, 3))"""),
 
 The plant now runs the measured arm (`plant_model`); computed torque uses the CAD model, then the identified
 one with its friction fed forward (`simulate --plant-model ... --model ...`)."""),
-    ("code", """%matplotlib inline
-# (identify's validation figure switched matplotlib to its file backend: inline figures back on)
-on_measured = so.Scenario("ctc", "joint-sine", 1.0, 2.0, robot=URDF,
+    ("code", """on_measured = so.Scenario("ctc", "joint-sine", 1.0, 2.0, robot=URDF,
                           plant_model="ur5-identified/measured_robot.toml")
 cad = so.run_scenario(on_measured)
 ident = so.run_scenario(on_measured.replace(model="ur5-identified/model.toml", friction_feedforward="full"))

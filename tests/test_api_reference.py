@@ -20,9 +20,7 @@ import api_reference  # noqa: E402
 
 # Public names of identification/ without a docstring yet: that package is being reworked on another branch,
 # which documents them (issue 31). The test fails once one of them has a docstring, so the list only shrinks.
-PENDING = {"soarobot.identification.estimate.ols", "soarobot.identification.estimate.wls",
-           "soarobot.identification.excitation.score", "soarobot.identification.pipeline.check_excitation",
-           "soarobot.identification.pipeline.plot_validation", "soarobot.identification.report.parameter_group"}
+PENDING: set[str] = set()  # public names allowed without a docstring for now: none
 
 
 def documented_modules() -> list[str]:

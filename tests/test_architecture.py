@@ -167,3 +167,18 @@ def test_the_compiled_loop_knows_laws_only_through_the_registry():
         assert params[0] == "s" and len(params) <= 8, (m.__name__, params)
         assert "limits" in m.State._fields and m.CONTROLLER.name in control.CONTROLLERS
     assert SCENARIO_CONTROLLERS == tuple(control.CONTROLLERS)[:len(registry.LAWS)]
+
+
+MAX_FUNCTION_LINES = 80  # issue 25: a longer function has two jobs; split it
+
+
+def test_no_function_is_longer_than_80_lines():
+    """Every function of src/soarobot, its docstring included, fits in MAX_FUNCTION_LINES lines."""
+    long = []
+    for name, (path, _) in modules().items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                lines = node.end_lineno - node.lineno + 1
+                if lines > MAX_FUNCTION_LINES:
+                    long.append(f"{name}.{node.name}: {lines} lines")
+    assert long == []

@@ -153,6 +153,8 @@ OPTION_TESTS: dict[tuple[str, str], tuple[str, ...]] = {
     ("identify", "--periods"): ("test_identify_options.py::test_identify_periods_records_more_samples",
                                 "test_identify_options.py::test_identify_payload_seed_noise_and_periods"),
     ("identify", "--cutoff"): ("test_identify_options.py::test_identify_cutoff_is_used_and_reported",),
+    ("identify", "--min-speed"): ("test_identification.py::test_identify_command_from_csv",
+                              "test_identification.py::test_a_min_speed_outside_its_range_is_refused_in_one_line"),
     ("identify", "--compare"): ("test_closing_the_loop.py::test_the_identified_model_beats_cad_on_the_measured_robot",),
     ("identify", "--plant-preset"): ("test_identify_options.py::test_identify_on_the_industrial_plant",),
     ("identify", "--torque-constant-error"): ("test_identify_options.py::test_identify_on_the_industrial_plant",),

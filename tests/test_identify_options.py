@@ -201,9 +201,13 @@ def test_identify_quick_shortens_the_excitation_search(tmp_path, monkeypatch, ca
     assert defaults["candidates"].default > 10 and defaults["refinements"].default > 10
 
 
-@pytest.mark.xfail(strict=True, reason="found by this file (issue 33): on the shipped IRB 6620 the payload excitation "
-                   "of seeds 1 and 2 drives joint_3 (about 70 % of the periods saturated) into its range limit, and "
-                   "identify --payload refuses the run; seed 0 saturates joint_3 in 55 % of the periods")
 @pytest.mark.parametrize("seed", ["1", "2"])
 def test_identify_payload_seeds_1_and_2_stay_in_range(seed, tmp_path):
+    """Found by this file (issue 33): the payload excitation of seeds 1 and 2 drove joint_3 into its range limit
+    (about 70 % of the periods saturated) while the recording controller did not know the payload's weight;
+    told its mass (identification.pipeline.declared_load) the run stays in range, and saturates in under a fifth
+    of the periods (seed 1: 9 %, on joint_3), far from the 55-70 % of the failure."""
     assert main(["-q", "identify", "--payload", "--quick", "--seed", seed, "--out", str(tmp_path / "p")]) == 0
+    recording = json.loads((tmp_path / "p" / "payload.json").read_text())["recording"]
+    assert recording["saturated_fraction"] < 0.2, recording
+

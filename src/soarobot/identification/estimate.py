@@ -104,6 +104,9 @@ def ols(Wb: np.ndarray, tau: np.ndarray, n: int, joint=None) -> Fit:
 
 
 def wls(Wb: np.ndarray, tau: np.ndarray, n: int, sigma=None, joint=None) -> Fit:
+    """WLS: each joint's rows weighted by 1/σ_j, with σ_j the OLS residual's standard deviation of that joint
+    (or ``sigma`` given); the covariance (WᵀΣ⁻¹W)⁻¹ and the weighted fit's per-joint residual σ. ``joint``: the
+    joint of each row (:func:`row_joints`)."""
     sigma = ols(Wb, tau, n, joint).sigma if sigma is None else np.asarray(sigma)
     rows = row_joints(len(tau), n, joint)
     w = (1.0 / np.maximum(sigma, 1e-12 * max(sigma.max(), 1e-300)))[rows]

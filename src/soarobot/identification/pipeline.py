@@ -159,6 +159,8 @@ class Identification:
 
 
 def check_excitation(Wb: np.ndarray, max_condition: float = MAX_CONDITION) -> float:
+    """The condition number of the stacked base regressor ``Wb``; a run above ``max_condition`` is refused as too
+    little excited."""
     c = condition_number(Wb)
     if not c <= max_condition:
         raise SoarobotError(f"the run is too little excited: the base regressor's condition number is {c:.3g} "
@@ -269,10 +271,11 @@ def validation(nominal: SerialChain, rec: Record, base: BaseMap, fits: dict, fri
 
 
 def plot_validation(rec: Record, val: dict, path, joint_names) -> str:
-    import matplotlib
+    """validation.png at ``path``: each joint's measured torque on the held-out run against every fit's prediction,
+    with its relative RMS error; returns the path."""
+    from ..foundation.plots import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     n = rec.tau.shape[1]
     fig, axes = plt.subplots(n, 1, figsize=(9, 1.8 * n), sharex=True)

@@ -24,6 +24,7 @@ FRICTION_PREFIXES = ("Fv", "Fc")
 
 
 def parameter_group(name: str) -> str:
+    """"friction" for a base parameter named for a joint's friction (Fv1, Fc2, …), else "inertial"."""
     return "friction" if name.startswith(FRICTION_PREFIXES) and name[2:].isdigit() else "inertial"
 
 

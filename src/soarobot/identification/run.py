@@ -95,6 +95,9 @@ def run_identification(nominal: SerialChain, out: str, *, from_csv=None, from_ru
     folder ``from_run`` of ``soarobot simulate``) are checked before anything runs, and every result is
     computed before the first file is written, so a refusal leaves nothing behind; each file is written
     atomically."""
+    from ..foundation.extras import require
+
+    require("identify", "soarobot identify")
     say = progress or (lambda m: None)
     check_options(seed=seed, noise=noise, torque_noise=torque_noise, periods=periods, cutoff=cutoff,
                   min_speed=min_speed)
@@ -171,36 +174,8 @@ def _full(nominal, csv_record, seed, noise, torque_noise, periods, opt, cut, say
     base = base_parameters(nominal, friction=True, armature=True) if armature else excite
     files = {"base_parameters.txt": base.describe() + "\n", "base_parameters.json": _json(base.to_dict())}
     say(base.describe().splitlines()[0])
-    truth = None
-    record = dict(noise=(noise, 0, 0), torque_noise=torque_noise, dt=PLANT_DT)
-    if sensing is not None:
-        record.update(preset=sensing["preset"], plant_set=SENSING_PLANT_SET,
-                      torque_constant_error=sensing["torque_constant_error"])
-    if csv_record is None:
-        traj, c = optimise_excitation(nominal, excite, groups={"friction": True}, seed=seed, frequency=FREQUENCY,
-                                      progress=say, **opt)
-        files["excitation.json"] = _json({**traj.config(), "condition_number_planned": c})
-        truth = true_robot(nominal, seed)
-        if sensing is not None:
-            say(f"measured as a robot's controller would: the {sensing['preset']!r} plant's sensing chain for q, "
-                f"the drives' currents for τ, torque constants off by up to ±{sensing['torque_constant_error']:g}")
-        say(f"the plant runs not {nominal.name} itself but a made-up \"true\" robot (its links scaled by seeded "
-            f"factors in [0.8, 1.2], joint friction added; seed {seed}), written as {TRUTH_FILES[0]}")
-        say(f"excitation: {traj.a.shape[1]} harmonics of {traj.f} Hz, condition number {c:.1f}; running it on the "
-            "MuJoCo plant")
-        rec = pl.record_on_plant(truth, nominal, traj, periods, seed=seed, progress=say, **record)
-        vtraj, _ = optimise_excitation(nominal, excite, groups={"friction": True}, seed=seed + 1000,
-                                       frequency=FREQUENCY, candidates=5, refinements=0)
-        vrec = pl.record_on_plant(truth, nominal, vtraj, 1, seed=seed + 1, **record)
-        if sensing is not None:  # the robot measured: its drives' rotor inertia is in every current
-            from ..plant.realistic import plant_parts, with_known_motors
-
-            truth = with_known_motors(truth, plant_parts(sensing["preset"], SENSING_PLANT_SET))
-    else:
-        rec = csv_record
-        split = int(len(rec.time) * (1 - VALIDATION_SHARE))
-        rec, vrec = (Record(rec.time[:split], rec.q[:split], rec.tau[:split]),
-                     Record(rec.time[split:], rec.q[split:], rec.tau[split:]))
+    rec, vrec, truth = _records(nominal, excite, csv_record, seed, (noise, torque_noise, periods), opt, sensing, say,
+                                files)
     files["data.csv"], files["validation.csv"] = _record(rec, nominal), _record(vrec, nominal)
     say(f"zero-phase Butterworth (2nd order, forward-backward) at {cut:g} Hz; q̇, q̈ by central differences")
     data, vdata = prepare(rec, cut), prepare(vrec, cut)
@@ -244,6 +219,44 @@ def _full(nominal, csv_record, seed, noise, torque_noise, periods, opt, cut, say
                                 "%; the armature identified too\n" + files["summary.txt"])
     return files, {"identification": res, "validation": val, "report": report, "model": model, "base": base,
                    "truth": truth, "comparison": comparison}
+
+
+def _records(nominal, excite, csv_record, seed, measurement, opt, sensing, say, files) -> tuple:
+    """(the identification record, the validation record, the robot measured or None): the excitation optimised
+    and run on the plant of a made-up true robot (``measurement`` = (σ_q, σ_τ, periods); its excitation into
+    ``files``), or ``csv_record`` split into the two."""
+    noise, torque_noise, periods = measurement
+    truth = None
+    record = dict(noise=(noise, 0, 0), torque_noise=torque_noise, dt=PLANT_DT)
+    if sensing is not None:
+        record.update(preset=sensing["preset"], plant_set=SENSING_PLANT_SET,
+                      torque_constant_error=sensing["torque_constant_error"])
+    if csv_record is None:
+        traj, c = optimise_excitation(nominal, excite, groups={"friction": True}, seed=seed, frequency=FREQUENCY,
+                                      progress=say, **opt)
+        files["excitation.json"] = _json({**traj.config(), "condition_number_planned": c})
+        truth = true_robot(nominal, seed)
+        if sensing is not None:
+            say(f"measured as a robot's controller would: the {sensing['preset']!r} plant's sensing chain for q, "
+                f"the drives' currents for τ, torque constants off by up to ±{sensing['torque_constant_error']:g}")
+        say(f"the plant runs not {nominal.name} itself but a made-up \"true\" robot (its links scaled by seeded "
+            f"factors in [0.8, 1.2], joint friction added; seed {seed}), written as {TRUTH_FILES[0]}")
+        say(f"excitation: {traj.a.shape[1]} harmonics of {traj.f} Hz, condition number {c:.1f}; running it on the "
+            "MuJoCo plant")
+        rec = pl.record_on_plant(truth, nominal, traj, periods, seed=seed, progress=say, **record)
+        vtraj, _ = optimise_excitation(nominal, excite, groups={"friction": True}, seed=seed + 1000,
+                                       frequency=FREQUENCY, candidates=5, refinements=0)
+        vrec = pl.record_on_plant(truth, nominal, vtraj, 1, seed=seed + 1, **record)
+        if sensing is not None:  # the robot measured: its drives' rotor inertia is in every current
+            from ..plant.realistic import plant_parts, with_known_motors
+
+            truth = with_known_motors(truth, plant_parts(sensing["preset"], SENSING_PLANT_SET))
+    else:
+        rec = csv_record
+        split = int(len(rec.time) * (1 - VALIDATION_SHARE))
+        rec, vrec = (Record(rec.time[:split], rec.q[:split], rec.tau[:split]),
+                     Record(rec.time[split:], rec.q[split:], rec.tau[split:]))
+    return rec, vrec, truth
 
 
 def _estimates(base, res) -> dict:

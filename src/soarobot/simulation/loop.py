@@ -216,23 +216,13 @@ class Stepwise(NamedTuple):
 @njit(cache=True)
 def _run_stepwise(stretch, law, desired, real, plant, rec, soa, mujoco):
     """:func:`_run` for a plant whose period is made of single physics steps: one with realistic parts
-    (:meth:`soarobot.plant.realistic.RealisticChain.measure` and ``.advance``) or a disturbance
-    (``Plant._advance_disturbed``), or both. Each period:
-
-    1. measure: the sensing chain (:func:`soarobot.plant.sensing.sense_kernel`) then σ_q̇ noise, or without a
-       chain the ideal :func:`soarobot.plant.base.measure_kernel`;
-    2., 3. the law and the record, as in :func:`_run`;
-    4. the command clipped; with a chain queued and the one of ``delay`` periods ago held
-       (:func:`soarobot.plant.actuation.delay_kernel`). Then physics step by physics step: the torque (with a
-       chain the torque loop, ripple and noise at the motor-side angle, ``torque_kernel``, else the command);
-       on MuJoCo the motor's share in ctrl (on the rotor hinge of an elastic joint) and qfrc_applied made
-       afresh, the Stribeck excess at the motor-side velocity (:func:`soarobot.plant.elastic.stribeck_kernel`),
-       −τ_d at the link joints and the tip force by mj_applyFT at the step's pose (``MujocoPlant._substep``),
-       and one mj_step; on the SOA plant one step of τ − τ_d − 𝒥ᵀF_t (``SoaPlant._substep``). Then with a chain
-       the exerted torque's mean over the period is the applied torque; the link state (and the rotors') read,
-       and q̈ when tracked.
-
-    Same arguments (``real``, a :class:`Stepwise`, in place of the measurement) and results as :func:`_run`."""
+    (:class:`soarobot.plant.realistic.RealisticChain`) or a disturbance, or both. Each period: 1. measure (the
+    sensing chain, :func:`_sense_stepwise`, or the ideal measure_kernel); 2., 3. the law and the record, as in
+    :func:`_run`; 4. the command clipped (with a chain queued, and the one of ``delay`` periods ago held), then
+    physics step by physics step (:func:`_mujoco_substep`, :func:`_soa_substep`); with a chain the exerted
+    torque's mean over the period is the applied torque; the state read back (:func:`_mujoco_read`) and q̈ when
+    tracked. Same arguments (``real``, a :class:`Stepwise`, in place of the measurement) and results as
+    :func:`_run`."""
     k0, k1, _, noisy, adaptive = stretch
     demand, tau, saturated, m_hat = law_outputs(law)
     work = law_work(law)
