@@ -24,15 +24,10 @@ import numpy as np
 
 from ..foundation.errors import SoarobotError, SoarobotWarning
 from .bodies import PRISMATIC, REVOLUTE, Body, check_link_inertia
+from .chain import _frozen
 from .spatial import check_transform
 
 _KINDS = {"revolute": REVOLUTE, "continuous": REVOLUTE, "prismatic": PRISMATIC}
-
-
-def _frozen(a, dtype=np.float64) -> np.ndarray:
-    a = np.array(a, dtype=dtype, copy=True)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, eq=False)

@@ -865,8 +865,24 @@ def tip_acceleration(chain: SerialChain, q, qd, qdd) -> np.ndarray:
     return out
 
 
+class OperatorAlgebra:
+    """𝓜 and C from the dense operators ``Phi``, ``H``, ``M``, ``a``, ``b`` (and ``armature``, ``damping``,
+    ``qd``) of a class that holds them: the serial chain's :class:`Operators` and the tree's."""
+
+    @property
+    def mass_matrix(self) -> np.ndarray:
+        """𝓜 = HᵀΦᵀMΦH (eq. 3.43), plus diag(armature)."""
+        PH = self.Phi @ self.H
+        return PH.T @ self.M @ PH + np.diag(self.armature)
+
+    @property
+    def bias(self) -> np.ndarray:
+        """C = HᵀΦᵀ(MΦa + b) (eq. 3.44), plus damping ⊙ θ̇."""
+        return self.H.T @ self.Phi.T @ (self.M @ self.Phi @ self.a + self.b) + self.damping * self.qd
+
+
 @dataclass(frozen=True)
-class Operators:
+class Operators(OperatorAlgebra):
     """The spatial operators of eqs. 3.12–3.44 for one state, as dense matrices.
 
     ``Phi`` (6n×6n, block (i, j) = φ_{i,j} for i ≥ j), ``H`` (6n×n), ``M`` (6n×6n block-diagonal of eq. 3.38),
@@ -883,17 +899,6 @@ class Operators:
     armature: np.ndarray
     damping: np.ndarray
     tip_offset: np.ndarray
-
-    @property
-    def mass_matrix(self) -> np.ndarray:
-        """𝓜 = HᵀΦᵀMΦH (eq. 3.43), plus diag(armature)."""
-        PH = self.Phi @ self.H
-        return PH.T @ self.M @ PH + np.diag(self.armature)
-
-    @property
-    def bias(self) -> np.ndarray:
-        """C = HᵀΦᵀ(MΦa + b) (eq. 3.44), plus damping ⊙ θ̇."""
-        return self.H.T @ self.Phi.T @ (self.M @ self.Phi @ self.a + self.b) + self.damping * self.qd
 
     @property
     def jacobian(self) -> np.ndarray:

@@ -35,6 +35,7 @@ from ..foundation._numba import fits as _fits
 from ..model.spatial import add, cross, dot, row, scale, store6, load6
 from ..model.tree import KinematicTree
 from .kinematics import GRAVITY, bias_acceleration, phi
+from .dynamics import OperatorAlgebra
 
 # Columns of the compiled tree: joint type, parent joint (−1 the base), unit axis (joint frame), placement
 # rotation (row-major) and translation (parent body frame), mass, first moment m·c and rotational inertia about
@@ -620,7 +621,7 @@ def mass_regressor(tree: KinematicTree, q, qd, qdd, qd_ref=None, gravity=None) -
 
 
 @dataclass(frozen=True)
-class TreeOperators:
+class TreeOperators(OperatorAlgebra):
     """The spatial operators of ch. 3 over the tree for one state, as dense matrices: ``Phi`` (6n×6n, block
     (i, j) = φ_{i,j} when j ⪯ i, else 0), ``H`` (6n×n), ``M`` (block-diagonal, eq. 3.38), ``a`` (eq. 3.30, with
     the base's gravity acceleration added to every a_k of a joint on the base), ``b`` (eq. 3.40). They exist to
@@ -633,17 +634,6 @@ class TreeOperators:
     qd: np.ndarray
     armature: np.ndarray
     damping: np.ndarray
-
-    @property
-    def mass_matrix(self) -> np.ndarray:
-        """𝓜 = Hᵀ Φᵀ M Φ H (eq. 3.43), plus diag(armature)."""
-        PH = self.Phi @ self.H
-        return PH.T @ self.M @ PH + np.diag(self.armature)
-
-    @property
-    def bias(self) -> np.ndarray:
-        """C = Hᵀ Φᵀ (M Φ a + b) (eq. 3.44), plus damping ⊙ θ̇."""
-        return self.H.T @ self.Phi.T @ (self.M @ self.Phi @ self.a + self.b) + self.damping * self.qd
 
     @property
     def velocities(self) -> np.ndarray:

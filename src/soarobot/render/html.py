@@ -21,7 +21,6 @@ from __future__ import annotations
 import base64
 import json
 import math
-import os
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -30,7 +29,7 @@ import numpy as np
 
 from ..foundation.errors import SoarobotError
 from ..foundation.runs import atomic_path
-from .replay import Replay, load_replay, read_record
+from .replay import Replay, check_output, load_replay, read_record
 
 # Display rate of the replay, frames per second of run time (ours: smooth at real time, and 1 s of run
 # costs 50 poses per body in the page).
@@ -271,14 +270,7 @@ def write_html(path, out, *, fps: float = HTML_FPS, mjcf=None, speed: float = 1.
     :func:`soarobot.render.video.frames` (the page's camera can be turned with the mouse). Refuses an existing ``out``
     unless ``force``; the page is written to a temporary file and renamed. ``progress(fraction)`` is called
     after each run."""
-    out = os.fspath(out)
-    if not out.lower().endswith((".html", ".htm")):
-        raise SoarobotError(f"page {out}: the name must end in .html")
-    if os.path.exists(out) and not force:
-        raise SoarobotError(f"{out} exists; pass --force to overwrite it")
-    folder = os.path.dirname(os.path.abspath(out))
-    if not os.path.isdir(folder):
-        raise SoarobotError(f"folder {folder} for the page does not exist")
+    out = check_output(out, (".html", ".htm"), "page", force)
     if not (math.isfinite(fps) and 1 <= fps <= 240):
         raise SoarobotError(f"fps must be between 1 and 240, got {fps}")
     if not (math.isfinite(speed) and 0 < speed <= 100):

@@ -183,3 +183,18 @@ def load_replay(run_dir, mjcf=None, width: int = 640, height: int = 480, record=
     return Replay(run_dir=os.fspath(run_dir), mjcf=path, model=model, qpos_adr=adr, time=time, q=q,
                   tip_des=np.asarray(a["tip_des"], float)[:, :3, 3], tip=np.asarray(a["tip"], float)[:, :3, 3],
                   config=run.config, changed_files=changed)
+
+
+def check_output(out, suffixes: tuple[str, ...], kind: str, force: bool) -> str:
+    """``out`` as a path for a new ``kind`` (video, page) file: its name ends in one of ``suffixes``, it exists
+    only with ``force``, and its folder exists; refused naming the file otherwise."""
+    out = os.fspath(out)
+    if not out.lower().endswith(suffixes):
+        raise SoarobotError(f"{kind} {out}: the name must end in {' or '.join(suffixes)}")
+    if os.path.exists(out) and not force:
+        raise SoarobotError(f"{out} exists; pass --force to overwrite it")
+    folder = os.path.dirname(os.path.abspath(out))
+    if not os.path.isdir(folder):
+        raise SoarobotError(f"folder {folder} for the {kind} does not exist")
+    return out
+

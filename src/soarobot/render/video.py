@@ -11,7 +11,7 @@ import numpy as np
 from ..foundation.errors import SoarobotError
 from ..foundation.runs import atomic_path
 from .backend import gl_context, gl_backend
-from .replay import Replay, load_replay, read_record
+from .replay import Replay, check_output, load_replay, read_record
 
 # The trails are drawn as capsules; more points than this per trail are thinned out evenly. With Mesa's
 # software rasteriser the capsules' triangles dominate the cost of a frame, hence also the coarser
@@ -289,22 +289,14 @@ def animate(run_dir, out, *, fps: float = 25, width: int = 640, height: int = 48
 
     Refuses an existing ``out`` unless ``force``. The video is written to a temporary file beside ``out``
     and renamed when complete. ``progress(fraction)`` is called about every 10 % of the frames."""
-    out = os.fspath(out)
-    suffix = os.path.splitext(out)[1].lower()
-    if suffix not in VIDEO_SUFFIXES:
-        raise SoarobotError(f"video {out}: the name must end in {' or '.join(VIDEO_SUFFIXES)}")
-    if os.path.exists(out) and not force:
-        raise SoarobotError(f"{out} exists; pass --force to overwrite it")
-    folder = os.path.dirname(os.path.abspath(out))
-    if not os.path.isdir(folder):
-        raise SoarobotError(f"folder {folder} for the video does not exist")
+    out = check_output(out, VIDEO_SUFFIXES, "video", force)
     _check_video_settings(fps, width, height, speed)
     record = read_record(run_dir)  # a bad folder is refused before the backend probe
     backend = gl_backend()
     replay = load_replay(run_dir, mjcf, width, height, record=record)
     n = frame_count(replay.duration, fps, speed)
     every = max(1, n // 10)
-    with atomic_path(out, suffix=suffix) as tmp:  # ffmpeg picks the format by the extension
+    with atomic_path(out, suffix=os.path.splitext(out)[1].lower()) as tmp:  # ffmpeg picks the format by the extension
         writer = _encoder(tmp, width, height, fps)
         try:
             for i, img in enumerate(frames(run_dir, fps=fps, width=width, height=height, speed=speed,
