@@ -1,5 +1,4 @@
 # pre-commit install: the checks of .ci/run that take seconds, on the files of each commit.
-# The formatter is configured in pyproject.toml but not run here yet: the tree is formatted once, after merging.
 repos:
   - repo: https://github.com/pre-commit/pre-commit-hooks
     rev: v4.6.0
@@ -14,6 +13,11 @@ repos:
       - id: ruff
         name: ruff check
         entry: ruff check --force-exclude
+        language: system
+        types: [python]
+      - id: ruff-format
+        name: ruff format
+        entry: ruff format --force-exclude
         language: system
         types: [python]
       - id: mypy

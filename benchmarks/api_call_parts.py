@@ -33,6 +33,7 @@ def repeat(f):
     def loop():
         for _ in range(N):
             f()
+
     return loop
 
 
@@ -65,8 +66,12 @@ def _poses_loop(L, q, R, p, h, N):
 def _with_reshape_views(L, q, w, M, N):
     n = q.shape[0]
     for _ in range(N):
-        d = CrbaData(w[:9 * n].reshape((n, 3, 3)), w[9 * n:12 * n].reshape((n, 3)), w[12 * n:15 * n].reshape((n, 3)),
-                     w[15 * n:21 * n].reshape((n, 6)))
+        d = CrbaData(
+            w[: 9 * n].reshape((n, 3, 3)),
+            w[9 * n : 12 * n].reshape((n, 3)),
+            w[12 * n : 15 * n].reshape((n, 3)),
+            w[15 * n : 21 * n].reshape((n, 6)),
+        )
         _crba_in(L, d, q, M)
 
 
@@ -74,7 +79,9 @@ def _with_reshape_views(L, q, w, M, N):
 def _with_intrinsic_views(L, q, w, M, N):
     n = q.shape[0]
     for _ in range(N):
-        d = CrbaData(_view(w, 0, (n, 3, 3)), _view(w, 9 * n, (n, 3)), _view(w, 12 * n, (n, 3)), _view(w, 15 * n, (n, 6)))
+        d = CrbaData(
+            _view(w, 0, (n, 3, 3)), _view(w, 9 * n, (n, 3)), _view(w, 12 * n, (n, 3)), _view(w, 15 * n, (n, 6))
+        )
         _crba_in(L, d, q, M)
 
 
@@ -121,35 +128,38 @@ def main():
     x = np.ones(n)
 
     print(f"load average at start {os.getloadavg()}")
-    parts = best_of({
-        "mass_matrix(chain, q)": repeat(lambda: D.mass_matrix(chain, q)),
-        "mass_matrix(chain, q, out=M)": repeat(lambda: D.mass_matrix(chain, q, out=M)),
-        "  _crba_api through the dispatcher": repeat(lambda: _crba_api(A, q, M)),
-        "  _crba_api through its entry point": repeat(lambda: crba_entry(A, q, M)),
-        "  _crba_api in a compiled loop": lambda: kernel_loop(A, q, M, N),
-        "    of which the link poses": lambda: _poses_loop(L, q, *poses, N),
-        "pin.crba": repeat(lambda: pin.crba(model, data, q)),
-        "pin.crba, a 1-joint model": repeat(lambda: pin.crba(model1, data1, q1)),
-        "jacobian(chain, q)": repeat(lambda: K.jacobian(chain, q)),
-        "jacobian(chain, q, out=J)": repeat(lambda: K.jacobian(chain, q, out=J)),
-        "  _jacobian_api through its entry point": repeat(lambda: jacobian_entry(A, q, J)),
-        "  _jacobian_api in a compiled loop": lambda: jacobian_loop(A, q, J, N),
-        "pin.computeFrameJacobian": repeat(lambda: pin.computeFrameJacobian(model, data, q, fid,
-                                                                            pin.LOCAL_WORLD_ALIGNED)),
-        "a Python function doing nothing": repeat(lambda: nothing(chain, q)),
-        "np.empty((6, 6))": repeat(lambda: np.empty((n, n))),
-        "np.empty(shape), the shape made once": repeat(lambda: np.empty(shape)),
-        "an empty kernel, 1 array": repeat(lambda: empty1(x)),
-        "an empty kernel, 3 arrays": repeat(lambda: empty3(A, x, M)),
-        "an empty kernel, 5 arrays, NRT": repeat(lambda: nrt(A, x, x, x, x)),
-        "an empty kernel, 5 arrays, no NRT": repeat(lambda: no_nrt(A, x, x, x, x)),
-        "  the same through its entry point, NRT": repeat(lambda: nrt_entry(A, x, x, x, x)),
-        "  the same through its entry point, no NRT": repeat(lambda: no_nrt_entry(A, x, x, x, x)),
-        "the mass-matrix recursion, own work arrays": lambda: _with_own_arrays(L, q, M, N),
-        "  work arrays as reshaped slices of one": lambda: _with_reshape_views(L, q, w, M, N),
-        "  work arrays as kinematics._view of one": lambda: _with_intrinsic_views(L, q, w, M, N),
-        "a Python loop doing nothing": repeat(lambda: None),
-    })
+    parts = best_of(
+        {
+            "mass_matrix(chain, q)": repeat(lambda: D.mass_matrix(chain, q)),
+            "mass_matrix(chain, q, out=M)": repeat(lambda: D.mass_matrix(chain, q, out=M)),
+            "  _crba_api through the dispatcher": repeat(lambda: _crba_api(A, q, M)),
+            "  _crba_api through its entry point": repeat(lambda: crba_entry(A, q, M)),
+            "  _crba_api in a compiled loop": lambda: kernel_loop(A, q, M, N),
+            "    of which the link poses": lambda: _poses_loop(L, q, *poses, N),
+            "pin.crba": repeat(lambda: pin.crba(model, data, q)),
+            "pin.crba, a 1-joint model": repeat(lambda: pin.crba(model1, data1, q1)),
+            "jacobian(chain, q)": repeat(lambda: K.jacobian(chain, q)),
+            "jacobian(chain, q, out=J)": repeat(lambda: K.jacobian(chain, q, out=J)),
+            "  _jacobian_api through its entry point": repeat(lambda: jacobian_entry(A, q, J)),
+            "  _jacobian_api in a compiled loop": lambda: jacobian_loop(A, q, J, N),
+            "pin.computeFrameJacobian": repeat(
+                lambda: pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+            ),
+            "a Python function doing nothing": repeat(lambda: nothing(chain, q)),
+            "np.empty((6, 6))": repeat(lambda: np.empty((n, n))),
+            "np.empty(shape), the shape made once": repeat(lambda: np.empty(shape)),
+            "an empty kernel, 1 array": repeat(lambda: empty1(x)),
+            "an empty kernel, 3 arrays": repeat(lambda: empty3(A, x, M)),
+            "an empty kernel, 5 arrays, NRT": repeat(lambda: nrt(A, x, x, x, x)),
+            "an empty kernel, 5 arrays, no NRT": repeat(lambda: no_nrt(A, x, x, x, x)),
+            "  the same through its entry point, NRT": repeat(lambda: nrt_entry(A, x, x, x, x)),
+            "  the same through its entry point, no NRT": repeat(lambda: no_nrt_entry(A, x, x, x, x)),
+            "the mass-matrix recursion, own work arrays": lambda: _with_own_arrays(L, q, M, N),
+            "  work arrays as reshaped slices of one": lambda: _with_reshape_views(L, q, w, M, N),
+            "  work arrays as kinematics._view of one": lambda: _with_intrinsic_views(L, q, w, M, N),
+            "a Python loop doing nothing": repeat(lambda: None),
+        }
+    )
     print(f"IRB 6620, µs of CPU time per call, best of 25 rounds of {N} (the parts taking turns)")
     for name, t in parts.items():
         print(f"  {name:44s} {t:7.3f}")

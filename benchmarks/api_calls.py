@@ -53,31 +53,65 @@ def rows(chain):
     v, M, J = np.empty(n), np.empty((n, n)), np.empty((6, n))
     world = pin.LOCAL_WORLD_ALIGNED
     return [
-        ("inverse dynamics", lambda: D.inverse_dynamics(chain, q, qd, qdd),
-         lambda: D.inverse_dynamics(chain, q, qd, qdd, out=v), lambda: pin.rnea(model, data, q, qd, qdd)),
-        ("mass matrix", lambda: D.mass_matrix(chain, q), lambda: D.mass_matrix(chain, q, out=M),
-         lambda: pin.crba(model, data, q)),
-        ("bias forces", lambda: D.bias_forces(chain, q, qd), lambda: D.bias_forces(chain, q, qd, out=v),
-         lambda: pin.nonLinearEffects(model, data, q, qd)),
-        ("gravity torques", lambda: D.gravity_torques(chain, q), lambda: D.gravity_torques(chain, q, out=v),
-         lambda: pin.computeGeneralizedGravity(model, data, q)),
-        ("forward dynamics", lambda: D.forward_dynamics(chain, q, qd, qdd),
-         lambda: D.forward_dynamics(chain, q, qd, qdd, out=v), lambda: pin.aba(model, data, q, qd, qdd)),
-        ("tip Jacobian", lambda: K.jacobian(chain, q), lambda: K.jacobian(chain, q, out=J),
-         lambda: pin.computeFrameJacobian(model, data, q, fid, world)),
-        ("mass regressor", lambda: D.mass_regressor(chain, q, qd, qdd),
-         lambda: D.mass_regressor(chain, q, qd, qdd, out=M),
-         lambda: pin.computeJointTorqueRegressor(model, data, q, qd, qdd) @ Dm),
+        (
+            "inverse dynamics",
+            lambda: D.inverse_dynamics(chain, q, qd, qdd),
+            lambda: D.inverse_dynamics(chain, q, qd, qdd, out=v),
+            lambda: pin.rnea(model, data, q, qd, qdd),
+        ),
+        (
+            "mass matrix",
+            lambda: D.mass_matrix(chain, q),
+            lambda: D.mass_matrix(chain, q, out=M),
+            lambda: pin.crba(model, data, q),
+        ),
+        (
+            "bias forces",
+            lambda: D.bias_forces(chain, q, qd),
+            lambda: D.bias_forces(chain, q, qd, out=v),
+            lambda: pin.nonLinearEffects(model, data, q, qd),
+        ),
+        (
+            "gravity torques",
+            lambda: D.gravity_torques(chain, q),
+            lambda: D.gravity_torques(chain, q, out=v),
+            lambda: pin.computeGeneralizedGravity(model, data, q),
+        ),
+        (
+            "forward dynamics",
+            lambda: D.forward_dynamics(chain, q, qd, qdd),
+            lambda: D.forward_dynamics(chain, q, qd, qdd, out=v),
+            lambda: pin.aba(model, data, q, qd, qdd),
+        ),
+        (
+            "tip Jacobian",
+            lambda: K.jacobian(chain, q),
+            lambda: K.jacobian(chain, q, out=J),
+            lambda: pin.computeFrameJacobian(model, data, q, fid, world),
+        ),
+        (
+            "mass regressor",
+            lambda: D.mass_regressor(chain, q, qd, qdd),
+            lambda: D.mass_regressor(chain, q, qd, qdd, out=M),
+            lambda: pin.computeJointTorqueRegressor(model, data, q, qd, qdd) @ Dm,
+        ),
         # regressors.regressor has no out= (its width depends on the column groups asked for)
-        ("full regressor", lambda: R.regressor(chain, q, qd, qdd), None,
-         lambda: pin.computeJointTorqueRegressor(model, data, q, qd, qdd)),
+        (
+            "full regressor",
+            lambda: R.regressor(chain, q, qd, qdd),
+            None,
+            lambda: pin.computeJointTorqueRegressor(model, data, q, qd, qdd),
+        ),
     ]
 
 
 def main():
     dist = metadata.distribution("example-robot-data")  # a data-only wheel: its robots folder under cmeel.prefix
-    panda = next(str(Path(dist.locate_file(f))) for f in dist.files
-                 if str(f).endswith("robots/panda_description/urdf/panda.urdf"))
+    panda = next(
+        str(Path(dist.locate_file(f)))
+        for f in dist.files
+        if str(f).endswith("robots/panda_description/urdf/panda.urdf")
+    )
     print(f"load average at start {os.getloadavg()}")
     for chain in (so.load_robot("irb6620"), so.SerialChain.from_urdf(panda, tip_link="panda_hand_tcp")):
         print(f"\n{chain.name} ({chain.dof} joints), µs of CPU time per call, min of 21 × 5000")

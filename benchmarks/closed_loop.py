@@ -94,8 +94,9 @@ def _mujoco_replay(mj, mj_step, mj_forward, step_parts, Q, QD, U, call):
             mj.qpos[mj.qadr[i]], mj.qvel[mj.dadr[i]] = Q[k, i], QD[k, i]
             mj.ctrl[mj.act[i]] = U[k, i] / mj.gear[i]
         if call:
-            loop_mod._mujoco_steps(mj.model, mj.data, mj.steps, skip_first, mj.bad, mj.warnings, mj_step, mj_forward,
-                                   step_parts)
+            loop_mod._mujoco_steps(
+                mj.model, mj.data, mj.steps, skip_first, mj.bad, mj.warnings, mj_step, mj_forward, step_parts
+            )
             if mj.track:
                 mj_call(mj_forward, mj.model, mj.data)
 
@@ -157,9 +158,11 @@ def _replays(law, r, cl, mj_step, mj_forward):
     QDD = np.ascontiguousarray(np.gradient(r.qd, r.time, axis=0))
     D, DD, DDD = (np.ascontiguousarray(a) for a in (r.q_des, r.qd_des, r.qdd_des))
     s = cl.controller.state
-    parts = {"mujoco": (_mujoco_replay, (mj, mj_step, mj_forward, cl.step_parts, Q, QD, U, True)),
-             "mujoco glue": (_mujoco_replay, (mj, mj_step, mj_forward, cl.step_parts, Q, QD, U, False)),
-             "law": (_law_replay, (s, Q, QD, QDD, D, DD, DDD))}
+    parts = {
+        "mujoco": (_mujoco_replay, (mj, mj_step, mj_forward, cl.step_parts, Q, QD, U, True)),
+        "mujoco glue": (_mujoco_replay, (mj, mj_step, mj_forward, cl.step_parts, Q, QD, U, False)),
+        "law": (_law_replay, (s, Q, QD, QDD, D, DD, DDD)),
+    }
     if law == "act":
         for part in range(5):
             parts[part] = (_craig_terms, (part, s.model0, s.model.copy(), s.m_hat.copy(), Q, QD, QDD))
@@ -178,8 +181,9 @@ def profile(repeat: int) -> None:
 
     for law in LAWS:  # warm-up: the cached kernels loaded, the replays compiled
         run_scenario(law, "joint-sine", 1.5, 1.0)
-        for f, args in _replays(law, run_scenario(law, "joint-sine", 1.5, 0.1), last["loop"], mj_step,
-                                mj_forward).values():
+        for f, args in _replays(
+            law, run_scenario(law, "joint-sine", 1.5, 0.1), last["loop"], mj_step, mj_forward
+        ).values():
             f(*args)
     load0 = os.getloadavg()
     for _ in range(repeat):
@@ -195,27 +199,37 @@ def profile(repeat: int) -> None:
     load1 = os.getloadavg()
     N = int(round(DURATION / 1e-3))
     us = lambda key: best[key] / N * 1e6  # noqa: E731
-    print(f"# python benchmarks/closed_loop.py --repeat {repeat}; load average (1 min) before {load0[0]:.2f}, "
-          f"after {load1[0]:.2f}")
-    print(f"# MuJoCo RK4 plant, joint-sine, masses x1.5, {DURATION:g} s ({N} periods); thread CPU time, min over "
-          f"{repeat} rounds (each part once a round, laws and parts taking turns); us per control period")
-    print(f"{'law':12s} {'x real time':>11s} {'run':>7s} {'loop':>7s} {'MuJoCo':>7s} {'ours':>7s} {'law':>7s} "
-          f"{'ours - law':>10s}")
+    print(
+        f"# python benchmarks/closed_loop.py --repeat {repeat}; load average (1 min) before {load0[0]:.2f}, "
+        f"after {load1[0]:.2f}"
+    )
+    print(
+        f"# MuJoCo RK4 plant, joint-sine, masses x1.5, {DURATION:g} s ({N} periods); thread CPU time, min over "
+        f"{repeat} rounds (each part once a round, laws and parts taking turns); us per control period"
+    )
+    print(
+        f"{'law':12s} {'x real time':>11s} {'run':>7s} {'loop':>7s} {'MuJoCo':>7s} {'ours':>7s} {'law':>7s} "
+        f"{'ours - law':>10s}"
+    )
     for law in LAWS:
         mujoco = us((law, "mujoco")) - us((law, "mujoco glue"))
         ours = us((law, "loop")) - mujoco
-        print(f"{law:12s} {DURATION / best[(law, 'run')]:11.1f} {us((law, 'run')):7.2f} {us((law, 'loop')):7.2f} "
-              f"{mujoco:7.2f} {ours:7.2f} {us((law, 'law')):7.2f} {ours - us((law, 'law')):10.2f}")
+        print(
+            f"{law:12s} {DURATION / best[(law, 'run')]:11.1f} {us((law, 'run')):7.2f} {us((law, 'loop')):7.2f} "
+            f"{mujoco:7.2f} {ours:7.2f} {us((law, 'law')):7.2f} {ours - us((law, 'law')):10.2f}"
+        )
     names = ("mass regressor W", "M^ (CRBA)", "M^ + Cholesky solve", "m^ into the model", "Newton-Euler pass")
     print("# Craig's law (act): its terms alone, us per period")
     for part, name in enumerate(names):
         print(f"#   {name:22s} {us(('act', part)):6.2f}")
     mujoco = us(("act", "mujoco")) - us(("act", "mujoco glue"))
     floor = mujoco + sum(us(("act", part)) for part in (0, 2, 3, 4))
-    print(f"#   floor: MuJoCo (mj_forward + the next mj_step without the stages it computed) + W + M^ and its solve + "
-          f"m^ into the model + Newton-Euler = "
-          f"{floor:.2f} us a period, {1e3 / floor:.1f}x real time at most (measured: "
-          f"{DURATION / best[('act', 'run')]:.1f}x)")
+    print(
+        f"#   floor: MuJoCo (mj_forward + the next mj_step without the stages it computed) + W + M^ and its solve + "
+        f"m^ into the model + Newton-Euler = "
+        f"{floor:.2f} us a period, {1e3 / floor:.1f}x real time at most (measured: "
+        f"{DURATION / best[('act', 'run')]:.1f}x)"
+    )
 
 
 # the study's joint-sine-fast (scenarios.toml), on which every law saturates in about a fifth of the periods
@@ -230,12 +244,23 @@ def saturation(repeat: int) -> None:
     period; min over the rounds, laws, policies and trajectories taking turns."""
     spent, last = _capture()
     mj_step, mj_forward = c_functions()
-    cases = [(law, params, policy, traj) for law, params in POLICY_LAWS for policy in ("none", "freeze", "project")
-             if not (policy == "project" and params) for traj in ("joint-sine", "fast")]
+    cases = [
+        (law, params, policy, traj)
+        for law, params in POLICY_LAWS
+        for policy in ("none", "freeze", "project")
+        if not (policy == "project" and params)
+        for traj in ("joint-sine", "fast")
+    ]
 
     def run(law, params, policy, traj, duration):
-        return run_scenario(law, "joint-sine", 1.5, duration, controller_params={**dict(params), "saturation": policy},
-                            trajectory_params=FAST if traj == "fast" else {})
+        return run_scenario(
+            law,
+            "joint-sine",
+            1.5,
+            duration,
+            controller_params={**dict(params), "saturation": policy},
+            trajectory_params=FAST if traj == "fast" else {},
+        )
 
     for case in cases:  # warm-up
         run(*case, 0.1)
@@ -256,16 +281,22 @@ def saturation(repeat: int) -> None:
                 best[case, part] = min(best.get((case, part), np.inf), sec)
     load1 = os.getloadavg()
     N = int(round(DURATION / 1e-3))
-    print(f"# python benchmarks/closed_loop.py --saturation --repeat {repeat}; load average (1 min) before "
-          f"{load0[0]:.2f}, after {load1[0]:.2f}")
-    print(f"# MuJoCo RK4 plant, masses x1.5, {DURATION:g} s ({N} periods); thread CPU time, min over {repeat} rounds; "
-          "us per control period")
+    print(
+        f"# python benchmarks/closed_loop.py --saturation --repeat {repeat}; load average (1 min) before "
+        f"{load0[0]:.2f}, after {load1[0]:.2f}"
+    )
+    print(
+        f"# MuJoCo RK4 plant, masses x1.5, {DURATION:g} s ({N} periods); thread CPU time, min over {repeat} rounds; "
+        "us per control period"
+    )
     print(f"{'law':20s} {'trajectory':11s} {'saturation':10s} {'clipped %':>9s} {'loop':>7s} {'law':>7s}")
     for case in cases:
         law, params, policy, traj = case
         name = law + ("-thesis" if params else "")
-        print(f"{name:20s} {traj:11s} {policy:10s} {share[case]:9.1f} {best[case, 'loop'] / N * 1e6:7.2f} "
-              f"{best[case, 'law'] / N * 1e6:7.2f}")
+        print(
+            f"{name:20s} {traj:11s} {policy:10s} {share[case]:9.1f} {best[case, 'loop'] / N * 1e6:7.2f} "
+            f"{best[case, 'law'] / N * 1e6:7.2f}"
+        )
 
 
 _WORKER = """
@@ -288,8 +319,14 @@ def against(trees, repeat: int) -> None:
     workers = []
     for label, src in trees:
         env = dict(os.environ, PYTHONPATH=str(src), MPLBACKEND="Agg")
-        workers.append((label, subprocess.Popen([sys.executable, "-c", _WORKER], env=env, stdin=subprocess.PIPE,
-                                                stdout=subprocess.PIPE, text=True)))
+        workers.append(
+            (
+                label,
+                subprocess.Popen(
+                    [sys.executable, "-c", _WORKER], env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+                ),
+            )
+        )
 
     def run(worker, law, duration) -> float:
         worker.stdin.write(f"{law} {duration}\n")
@@ -311,16 +348,26 @@ def against(trees, repeat: int) -> None:
         for _, w in workers:
             w.stdin.close()
             w.wait()
-    print(f"# python benchmarks/closed_loop.py --against {trees[1][1]} --repeat {repeat}; load average (1 min) "
-          f"before {load0[0]:.2f}, after {load1[0]:.2f}")
-    print(f"# run_scenario(law, 'joint-sine', 1.5, {DURATION:g}) on the MuJoCo RK4 plant, whole run, thread CPU time, "
-          f"min over {repeat} rounds (trees and laws taking turns, each tree in its own warm process)")
-    print(f"{'law':12s} " + " ".join(f"{label + ' x real time':>20s} {label + ' ms':>10s}" for label, _ in trees)
-          + f" {'ratio':>7s}")
+    print(
+        f"# python benchmarks/closed_loop.py --against {trees[1][1]} --repeat {repeat}; load average (1 min) "
+        f"before {load0[0]:.2f}, after {load1[0]:.2f}"
+    )
+    print(
+        f"# run_scenario(law, 'joint-sine', 1.5, {DURATION:g}) on the MuJoCo RK4 plant, whole run, thread CPU time, "
+        f"min over {repeat} rounds (trees and laws taking turns, each tree in its own warm process)"
+    )
+    print(
+        f"{'law':12s} "
+        + " ".join(f"{label + ' x real time':>20s} {label + ' ms':>10s}" for label, _ in trees)
+        + f" {'ratio':>7s}"
+    )
     for law in LAWS:
         cells = [best[(label, law)] for label, _ in trees]
-        print(f"{law:12s} " + " ".join(f"{DURATION / c:20.1f} {c * 1e3:10.1f}" for c in cells)
-              + f" {cells[1] / cells[0]:7.3f}")
+        print(
+            f"{law:12s} "
+            + " ".join(f"{DURATION / c:20.1f} {c * 1e3:10.1f}" for c in cells)
+            + f" {cells[1] / cells[0]:7.3f}"
+        )
 
 
 def _timed(cmd, env) -> float:
@@ -338,28 +385,33 @@ def cold(trees, study: bool) -> None:
     if study:
         commands.append(("study", ["study"]))
     against = f" --against {trees[1][1]}" if len(trees) > 1 else ""
-    print(f"# python benchmarks/closed_loop.py --cold{against}{' --study' if study else ''}; wall time (s), each cold "
-          "run in a fresh process with an empty numba cache (NUMBA_CACHE_DIR), then warm from it")
+    print(
+        f"# python benchmarks/closed_loop.py --cold{against}{' --study' if study else ''}; wall time (s), each cold "
+        "run in a fresh process with an empty numba cache (NUMBA_CACHE_DIR), then warm from it"
+    )
     print(f"# load average (1 min) at start {os.getloadavg()[0]:.2f}")
     print(f"{'command':34s} " + " ".join(f"{label + ' cold':>14s} {label + ' warm':>14s}" for label, _ in trees))
     for name, args in commands:
         cells = []
         for label, src in trees:
             with tempfile.TemporaryDirectory() as tmp:
-                env = dict(os.environ, PYTHONPATH=str(src), NUMBA_CACHE_DIR=str(Path(tmp) / "numba"),
-                           MPLBACKEND="Agg")
+                env = dict(os.environ, PYTHONPATH=str(src), NUMBA_CACHE_DIR=str(Path(tmp) / "numba"), MPLBACKEND="Agg")
                 cmd = soarobot + args + ["--out", str(Path(tmp) / "out"), "--force"]
                 cells.append((_timed(cmd, env), _timed(cmd, env)))
-        print(f"{name:34s} " + " ".join(f"{c:14.1f} {w:14.1f}" for c, w in cells) +
-              f"   load {os.getloadavg()[0]:.2f}", flush=True)
+        print(
+            f"{name:34s} " + " ".join(f"{c:14.1f} {w:14.1f}" for c, w in cells) + f"   load {os.getloadavg()[0]:.2f}",
+            flush=True,
+        )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--cold", action="store_true", help="the first runs' compile: cold and warm wall times")
-    ap.add_argument("--against", help="a second source tree to measure in the same turns (whole runs, or with "
-                    "--cold the first runs)")
+    ap.add_argument(
+        "--against",
+        help="a second source tree to measure in the same turns (whole runs, or with --cold the first runs)",
+    )
     ap.add_argument("--study", action="store_true", help="with --cold: also a fresh-install soarobot study")
     ap.add_argument("--saturation", action="store_true", help="the adaptive laws' saturation policies on and off")
     args = ap.parse_args()
@@ -370,8 +422,10 @@ def main() -> None:
         trees = [("this", here)] + ([("against", Path(args.against).resolve())] if args.against else [])
         cold(trees, args.study)
     elif args.against:
-        against([("this", Path(loop_mod.__file__).resolve().parents[1]), ("against", Path(args.against).resolve())],
-                args.repeat)
+        against(
+            [("this", Path(loop_mod.__file__).resolve().parents[1]), ("against", Path(args.against).resolve())],
+            args.repeat,
+        )
     else:
         profile(args.repeat)
 

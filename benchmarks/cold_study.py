@@ -67,40 +67,51 @@ def _timed(cmd, env) -> tuple:
 
 def side_by_side(trees, rounds: int, options) -> None:
     order = [tree for r in range(rounds) for tree in (trees if r % 2 == 0 else trees[::-1])]
-    print(f"# python benchmarks/cold_study.py {' '.join(src for _, src in trees)} --rounds {rounds}; each cold run in "
-          "a fresh process with an empty NUMBA_CACHE_DIR, then warm from it; wall and CPU (all processes) seconds")
+    print(
+        f"# python benchmarks/cold_study.py {' '.join(src for _, src in trees)} --rounds {rounds}; each cold run in "
+        "a fresh process with an empty NUMBA_CACHE_DIR, then warm from it; wall and CPU (all processes) seconds"
+    )
     for label, src in order:
         with tempfile.TemporaryDirectory() as tmp:
             env = dict(os.environ, PYTHONPATH=src, NUMBA_CACHE_DIR=str(Path(tmp) / "numba"), MPLBACKEND="Agg")
             cmd = _COMMAND + ["study", *options, "--out", str(Path(tmp) / "out"), "--force"]
             load = os.getloadavg()[0]
             (cw, cc, cp), (ww, wc, wp) = _timed(cmd, env), _timed(cmd, env)
-            print(f"{label:7s} cold {cw:6.1f} wall {cc:6.1f} cpu (printed {cp}) | warm {ww:6.1f} wall {wc:6.1f} cpu "
-                  f"(printed {wp}) | load {load:.2f} -> {os.getloadavg()[0]:.2f}", flush=True)
+            print(
+                f"{label:7s} cold {cw:6.1f} wall {cc:6.1f} cpu (printed {cp}) | warm {ww:6.1f} wall {wc:6.1f} cpu "
+                f"(printed {wp}) | load {load:.2f} -> {os.getloadavg()[0]:.2f}",
+                flush=True,
+            )
 
 
 def profile(src: str, options) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "compiles.tsv"
-        env = dict(os.environ, PYTHONPATH=src, NUMBA_CACHE_DIR=str(Path(tmp) / "numba"), MPLBACKEND="Agg",
-                   PROFILE_LOG=str(log))
+        env = dict(
+            os.environ, PYTHONPATH=src, NUMBA_CACHE_DIR=str(Path(tmp) / "numba"), MPLBACKEND="Agg", PROFILE_LOG=str(log)
+        )
         load = os.getloadavg()[0]
-        wall, cpu, printed = _timed([sys.executable, "-c", _PROFILED, "study", *options, "--out",
-                                     str(Path(tmp) / "out"), "--force"], env)
+        wall, cpu, printed = _timed(
+            [sys.executable, "-c", _PROFILED, "study", *options, "--out", str(Path(tmp) / "out"), "--force"], env
+        )
         rows = [line.rstrip("\n").split("\t") for line in log.open()]
     t0 = min(float(r[2]) for r in rows if r[1] == "start")
-    print(f"# python benchmarks/cold_study.py --profile {src}: cold study {wall:.1f} s wall, {cpu:.1f} s CPU (printed "
-          f"{printed}), load {load:.2f} -> {os.getloadavg()[0]:.2f}; top-level compiles:")
+    print(
+        f"# python benchmarks/cold_study.py --profile {src}: cold study {wall:.1f} s wall, {cpu:.1f} s CPU (printed "
+        f"{printed}), load {load:.2f} -> {os.getloadavg()[0]:.2f}; top-level compiles:"
+    )
     print(f"{'process':>8s} {'from s':>7s} {'to s':>7s} {'wall s':>7s} {'CPU s':>7s}  kernel")
     for r in sorted((r for r in rows if r[1] == "0"), key=lambda r: float(r[2])):
-        print(f"{r[0]:>8s} {float(r[2]) - t0:7.2f} {float(r[3]) - t0:7.2f} {float(r[3]) - float(r[2]):7.2f} "
-              f"{float(r[4]):7.2f}  {r[5]}")
+        print(
+            f"{r[0]:>8s} {float(r[2]) - t0:7.2f} {float(r[3]) - t0:7.2f} {float(r[3]) - float(r[2]):7.2f} "
+            f"{float(r[4]):7.2f}  {r[5]}"
+        )
 
 
 def main() -> None:
     argv = sys.argv[1:]
-    options = argv[argv.index("--") + 1:] if "--" in argv else []
-    argv = argv[:argv.index("--")] if "--" in argv else argv
+    options = argv[argv.index("--") + 1 :] if "--" in argv else []
+    argv = argv[: argv.index("--")] if "--" in argv else argv
     ap = argparse.ArgumentParser()
     ap.add_argument("trees", nargs="+", help="BEFORE/src AFTER/src, or with --profile one src")
     ap.add_argument("--rounds", type=int, default=2)

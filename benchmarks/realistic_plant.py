@@ -38,13 +38,17 @@ def per_period(preset: str, overrides: dict, duration: float, repeats: int) -> t
 def main() -> None:
     duration = float(sys.argv[1]) if len(sys.argv) > 1 else 2.0
     repeats = int(sys.argv[2]) if len(sys.argv) > 2 else 3
-    cases = [("ideal", {}, "ideal"),
-             ("industrial", {}, "industrial (physics step 0.25 ms: 4 per period)"),
-             ("industrial", {"elastic": False, "physics_dt": None}, "industrial, rigid joints (1 physics step)")]
+    cases = [
+        ("ideal", {}, "ideal"),
+        ("industrial", {}, "industrial (physics step 0.25 ms: 4 per period)"),
+        ("industrial", {"elastic": False, "physics_dt": None}, "industrial, rigid joints (1 physics step)"),
+    ]
     for preset, overrides, label in cases:
         t, loop, physics = per_period(preset, overrides, duration, repeats)
-        print(f"{label:50s} {loop:8s} {t * 1e6:8.1f} µs per control period, physics alone {physics * 1e6:7.1f} µs "
-              f"(period / physics {t / physics:5.2f})")
+        print(
+            f"{label:50s} {loop:8s} {t * 1e6:8.1f} µs per control period, physics alone {physics * 1e6:7.1f} µs "
+            f"(period / physics {t / physics:5.2f})"
+        )
 
 
 if __name__ == "__main__":

@@ -40,10 +40,11 @@ def pin_maps(model, tree):
         out = np.zeros(model.nq)
         for x, j in zip(q, joints):
             if j.nq == 2:
-                out[j.idx_q:j.idx_q + 2] = np.cos(x), np.sin(x)
+                out[j.idx_q : j.idx_q + 2] = np.cos(x), np.sin(x)
             else:
                 out[j.idx_q] = x
         return out
+
     return q_of
 
 
@@ -59,14 +60,26 @@ def rows(label, path, chain=None, mimic=False):
     qp = pin_maps(model, tree)(q)
     # Pinocchio's vectors are in its own joint order; the timing does not depend on which entry is which
     cases = {
-        "inverse dynamics": (lambda: so.inverse_dynamics(chain, q, v, a), lambda: td.inverse_dynamics(tree, q, v, a),
-                             lambda: pin.rnea(model, data, qp, v, a)),
-        "mass matrix": (lambda: so.mass_matrix(chain, q), lambda: td.mass_matrix(tree, q),
-                        lambda: pin.crba(model, data, qp)),
-        "bias forces": (lambda: so.bias_forces(chain, q, v), lambda: td.bias_forces(tree, q, v),
-                        lambda: pin.nonLinearEffects(model, data, qp, v)),
-        "forward dynamics": (lambda: so.forward_dynamics(chain, q, v, tau), lambda: td.forward_dynamics(tree, q, v, tau),
-                             lambda: pin.aba(model, data, qp, v, tau)),
+        "inverse dynamics": (
+            lambda: so.inverse_dynamics(chain, q, v, a),
+            lambda: td.inverse_dynamics(tree, q, v, a),
+            lambda: pin.rnea(model, data, qp, v, a),
+        ),
+        "mass matrix": (
+            lambda: so.mass_matrix(chain, q),
+            lambda: td.mass_matrix(tree, q),
+            lambda: pin.crba(model, data, qp),
+        ),
+        "bias forces": (
+            lambda: so.bias_forces(chain, q, v),
+            lambda: td.bias_forces(tree, q, v),
+            lambda: pin.nonLinearEffects(model, data, qp, v),
+        ),
+        "forward dynamics": (
+            lambda: so.forward_dynamics(chain, q, v, tau),
+            lambda: td.forward_dynamics(tree, q, v, tau),
+            lambda: pin.aba(model, data, qp, v, tau),
+        ),
     }
     print(f"\n{label}: {n} joints, {len(tree.leaves())} leaves" + (" (a serial chain)" if tree.is_chain() else ""))
     print(f"  {'µs per call':<20}{'chain':>10}{'tree':>10}{'Pinocchio':>12}")
@@ -79,15 +92,19 @@ def rows(label, path, chain=None, mimic=False):
 
 def main():
     print("Per call from Python, µs of thread CPU time, best of 15 rounds of 2000 calls taking turns.")
-    print(f"numpy {np.__version__}, pinocchio {pin.__version__}, load average {os.getloadavg()[0]:.2f} "
-          f"on {os.cpu_count()} cores at the start")
+    print(
+        f"numpy {np.__version__}, pinocchio {pin.__version__}, load average {os.getloadavg()[0]:.2f} "
+        f"on {os.cpu_count()} cores at the start"
+    )
     path = so.irb6620_urdf_path()
     rows("IRB 6620 (URDF)", path, so.SerialChain.from_urdf(path))
     from importlib import metadata
     from pathlib import Path
 
     dist = metadata.distribution("example-robot-data")
-    baxter = next(Path(dist.locate_file(f)) for f in dist.files if str(f).endswith("baxter_description/urdf/baxter.urdf"))
+    baxter = next(
+        Path(dist.locate_file(f)) for f in dist.files if str(f).endswith("baxter_description/urdf/baxter.urdf")
+    )
     rows("Baxter", baxter, None, mimic=True)
     print(f"\nload average {os.getloadavg()[0]:.2f} at the end")
 

@@ -46,13 +46,28 @@ def package_page(package: str) -> str:
     import importlib
 
     pkg = importlib.import_module(f"soarobot.{package}")
-    own = [n for n, o in vars(pkg).items() if not n.startswith("_") and (inspect.isclass(o) or inspect.isfunction(o))
-           and o.__module__ == pkg.__name__]
-    lines = [f"# {PACKAGES[package]}", "", f"::: soarobot.{package}", "    options:",
-             f"      members: {own if own else 'false'}", ""]
+    own = [
+        n
+        for n, o in vars(pkg).items()
+        if not n.startswith("_") and (inspect.isclass(o) or inspect.isfunction(o)) and o.__module__ == pkg.__name__
+    ]
+    lines = [
+        f"# {PACKAGES[package]}",
+        "",
+        f"::: soarobot.{package}",
+        "    options:",
+        f"      members: {own if own else 'false'}",
+        "",
+    ]
     for m in public_modules(package):
-        lines += [f"## soarobot.{package}.{m}", "", f"::: soarobot.{package}.{m}", "    options:",
-                  "      show_root_heading: false", ""]
+        lines += [
+            f"## soarobot.{package}.{m}",
+            "",
+            f"::: soarobot.{package}.{m}",
+            "    options:",
+            "      show_root_heading: false",
+            "",
+        ]
     return "\n".join(lines)
 
 
@@ -74,12 +89,17 @@ def summary(obj) -> str:
 def page() -> str:
     import soarobot as so
 
-    lines = ["# API reference", "",
-             "Generated from the docstrings by mkdocstrings (`mkdocs build`; see the README). One page per layer",
-             "package (docs/architecture.md), each module of it in turn. The names below are importable from",
-             "`soarobot` itself (`import soarobot as so; so.inverse_dynamics(...)`); everything else from its",
-             "module.", "",
-             "| name | kind | defined in | what it is |", "|---|---|---|---|"]
+    lines = [
+        "# API reference",
+        "",
+        "Generated from the docstrings by mkdocstrings (`mkdocs build`; see the README). One page per layer",
+        "package (docs/architecture.md), each module of it in turn. The names below are importable from",
+        "`soarobot` itself (`import soarobot as so; so.inverse_dynamics(...)`); everything else from its",
+        "module.",
+        "",
+        "| name | kind | defined in | what it is |",
+        "|---|---|---|---|",
+    ]
     for name in so.__all__:
         obj = getattr(so, name)
         kind = "class" if inspect.isclass(obj) else "function" if callable(obj) else "constant"

@@ -9,6 +9,7 @@ in a fresh interpreter (numba's compilations from its disk cache; best and worst
 interpreter with numba's cache empty (the first run after an install, every kernel compiled).
 
 Run: python scripts/bench_identify.py > scripts/bench_identify.txt (output committed beside it)."""
+
 import time
 
 import numpy as np
@@ -20,6 +21,7 @@ from soarobot.identification.base import base_parameters
 from soarobot.identification.data import Record, prepare
 from soarobot.identification.excitation import optimise_excitation
 from soarobot.recursions.regressors import parameter_vector
+
 
 def irb6620_bench():
     chain = so.load_irb6620()
@@ -54,10 +56,15 @@ def irb6620_bench():
     print(f"excitation search (40 candidates + 60 refinements)   {t_exc:7.2f} s  (condition number {cond:.1f})")
     print(f"zero-phase filter and differentiation (q and tau)     {t_filter:7.3f} s")
     print(f"least squares: regressor, condition, OLS, WLS         {min(ls):7.3f} s  (limit 2 s)")
-    print(f"consistent fit (cvxpy + {res.consistent.notes['solver']})                   {min(con):7.3f} s  (limit 30 s)")
-    print(f"WLS largest base-parameter error / its std            {np.max(np.abs(res.wls.beta - beta) / np.sqrt(np.diag(res.wls.cov))):7.2f}")
-    print(f"consistent fit smallest pseudo-inertia eigenvalue     {res.consistent.notes['min_pseudo_inertia_eigenvalue']:.3g}")
-
+    print(
+        f"consistent fit (cvxpy + {res.consistent.notes['solver']})                   {min(con):7.3f} s  (limit 30 s)"
+    )
+    print(
+        f"WLS largest base-parameter error / its std            {np.max(np.abs(res.wls.beta - beta) / np.sqrt(np.diag(res.wls.cov))):7.2f}"
+    )
+    print(
+        f"consistent fit smallest pseudo-inertia eigenvalue     {res.consistent.notes['min_pseudo_inertia_eigenvalue']:.3g}"
+    )
 
 
 # issue 29 item 5: a 7-joint arm (example-robot-data's Panda), 10 000 samples, the whole identification from the
@@ -100,8 +107,11 @@ def fresh(cache_dir=None) -> float:
     import sys
 
     env = dict(os.environ, **({"NUMBA_CACHE_DIR": cache_dir} if cache_dir else {}))
-    return float(subprocess.run([sys.executable, __file__, "--seven-joint-only"], capture_output=True, text=True,
-                                check=True, env=env).stdout.split()[-1])
+    return float(
+        subprocess.run(
+            [sys.executable, __file__, "--seven-joint-only"], capture_output=True, text=True, check=True, env=env
+        ).stdout.split()[-1]
+    )
 
 
 if __name__ == "__main__":
@@ -120,14 +130,17 @@ if __name__ == "__main__":
     base7, n7, _, _ = runs[0]
     steps = {k: min(r[2][k] for r in runs) for k in runs[0][2]}
     totals = [sum(r[2].values()) for r in runs]
-    print(f"Panda (7 joints), 10 000 samples ({n7} after the filter's ends), {base7.rank} base parameters of "
-          f"{base7.layout.size}, the whole identification (in this process, compiled code loaded; each step's "
-          "best of 3):")
+    print(
+        f"Panda (7 joints), 10 000 samples ({n7} after the filter's ends), {base7.rank} base parameters of "
+        f"{base7.layout.size}, the whole identification (in this process, compiled code loaded; each step's "
+        "best of 3):"
+    )
     for k, v in steps.items():
         print(f"  {k:38s} {v:7.2f} s")
     print(f"  {'total (best, worst of 3)':38s} {min(totals):7.2f} s  {max(totals):.2f} s  (limit 10 s)")
-    print(f"  {'total in a fresh interpreter':38s} {min(cold):7.2f} s  {max(cold):.2f} s  (best, worst of 3; "
-          "numba's compilations from its disk cache)")
-    print(f"  {'total, first run after an install':38s} {first:7.2f} s  (numba's cache empty: every kernel "
-          "compiled)")
+    print(
+        f"  {'total in a fresh interpreter':38s} {min(cold):7.2f} s  {max(cold):.2f} s  (best, worst of 3; "
+        "numba's compilations from its disk cache)"
+    )
+    print(f"  {'total, first run after an install':38s} {first:7.2f} s  (numba's cache empty: every kernel compiled)")
     print(f"load average after: {machine()['load_average']}")

@@ -27,14 +27,22 @@ KP = 100.0
 
 
 def run(scale: float, mass_factor: float, duration: float):
-    items = [{"kind": "random", "target": "joint", "value": [scale * b for b in BASE], "bandwidth": 2.0,
-              "components": 8, "seed": 1}]
-    res = so.run_scenario("ctc", "joint-sine", mass_factor, duration, disturbance=items,
-                          controller_params={"Kp": KP, "Kv": 20.0})
+    items = [
+        {
+            "kind": "random",
+            "target": "joint",
+            "value": [scale * b for b in BASE],
+            "bandwidth": 2.0,
+            "components": 8,
+            "seed": 1,
+        }
+    ]
+    res = so.run_scenario(
+        "ctc", "joint-sine", mass_factor, duration, disturbance=items, controller_params={"Kp": KP, "Kv": 20.0}
+    )
     dist = from_config(items, 6)
     chain = so.load_irb6620()
-    omega = np.array([np.linalg.solve(so.mass_matrix(chain, q), dist.joint_torque(t))
-                      for t, q in zip(res.time, res.q)])
+    omega = np.array([np.linalg.solve(so.mass_matrix(chain, q), dist.joint_torque(t)) for t, q in zip(res.time, res.q)])
     return np.abs(res.error).max(axis=0), np.abs(omega).max(axis=0) / KP
 
 
@@ -44,6 +52,7 @@ def main(argv=None) -> None:
     p.add_argument("--duration", type=float, default=10.0)
     args = p.parse_args(argv)
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -62,13 +71,28 @@ def main(argv=None) -> None:
         ax.set_title(f"computed torque, model masses ×{f:g}" + (" (exact)" if f == 1.0 else ""))
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.suptitle("Bounded random load torque τ_d at ×0.25 … ×4 its study amplitude: the error stays bounded and "
-                 "scales with ‖ω‖", fontsize=10)
+    fig.suptitle(
+        "Bounded random load torque τ_d at ×0.25 … ×4 its study amplitude: the error stays bounded and scales with ‖ω‖",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(args.out, dpi=110)
-    print(json.dumps({"scales": SCALES, "without_disturbance_max_error_rad": {str(k): v.tolist() for k, v in calm.items()},
-                      **{f"x{f:g}": {"max_error_rad": [r[0].tolist() for r in rows[f]],
-                                     "bound_rad": [r[1].tolist() for r in rows[f]]} for f in rows}}, indent=1))
+    print(
+        json.dumps(
+            {
+                "scales": SCALES,
+                "without_disturbance_max_error_rad": {str(k): v.tolist() for k, v in calm.items()},
+                **{
+                    f"x{f:g}": {
+                        "max_error_rad": [r[0].tolist() for r in rows[f]],
+                        "bound_rad": [r[1].tolist() for r in rows[f]],
+                    }
+                    for f in rows
+                },
+            },
+            indent=1,
+        )
+    )
     print(f"wrote {args.out}")
 
 

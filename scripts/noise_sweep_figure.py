@@ -17,8 +17,10 @@ import pyarrow.parquet as pq
 from soarobot.study.summary import mean_interval
 
 LABELS = {"act": "Craig, eq. 5.27, Γ = 1.58e7 (the study's rule), q̈ filtered", "slotine-li": "Slotine–Li, Γ = 500"}
-RATIOS = (("ratio_rms_second_half", "joint RMS ÷ computed torque's"),
-          ("ratio_tip_position_rms_mm_second_half", "tip RMS ÷ computed torque's"))
+RATIOS = (
+    ("ratio_rms_second_half", "joint RMS ÷ computed torque's"),
+    ("ratio_tip_position_rms_mm_second_half", "tip RMS ÷ computed torque's"),
+)
 
 
 def table(data: dict) -> dict:
@@ -27,8 +29,9 @@ def table(data: dict) -> dict:
     out = {}
     for key, _ in RATIOS:
         r = np.array(data[key], float)
-        out[key] = {c: [(float(s), mean_interval(r[(ctrl == c) & (sigma == s)])) for s in np.unique(sigma)]
-                    for c in LABELS}
+        out[key] = {
+            c: [(float(s), mean_interval(r[(ctrl == c) & (sigma == s)])) for s in np.unique(sigma)] for c in LABELS
+        }
     return out
 
 
@@ -48,6 +51,7 @@ def main(argv=None) -> None:
     data = pq.read_table(Path(args.folder) / "results.parquet").to_pydict()
     t = table(data)
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -66,14 +70,21 @@ def main(argv=None) -> None:
         ax.set_ylabel(title)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=7)
-    seeds = sorted({r['n'] for rows in t[RATIOS[0][0]].values() for _, r in rows})
-    fig.suptitle(f"IRB 6620, joint sinusoid, model masses ×2: mean over {'/'.join(map(str, seeds))} noise seeds, "
-                 "band: 95 % t-interval", fontsize=10)
+    seeds = sorted({r["n"] for rows in t[RATIOS[0][0]].values() for _, r in rows})
+    fig.suptitle(
+        f"IRB 6620, joint sinusoid, model masses ×2: mean over {'/'.join(map(str, seeds))} noise seeds, "
+        "band: 95 % t-interval",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(args.out, dpi=110)
-    report = {key: {c: {"stops_beating_ctc_at_sigma_qd": crossing(rows),
-                        "rows": [{"sigma_qd": s, **r} for s, r in rows]} for c, rows in t[key].items()}
-              for key, _ in RATIOS}
+    report = {
+        key: {
+            c: {"stops_beating_ctc_at_sigma_qd": crossing(rows), "rows": [{"sigma_qd": s, **r} for s, r in rows]}
+            for c, rows in t[key].items()
+        }
+        for key, _ in RATIOS
+    }
     print(json.dumps(report, indent=1))
     print(f"wrote {args.out}")
 

@@ -32,13 +32,19 @@ def main() -> int:
                 for a in node.names:
                     if a.name.startswith("_") and not a.name.startswith("__"):
                         found.append((me, "." * node.level + (node.module or ""), a.name))
-            elif (isinstance(node, ast.Attribute) and node.attr == "_cache" and me not in OWNERS
-                  and not (isinstance(node.value, ast.Name) and node.value.id in NUMBA_OBJECTS)):
+            elif (
+                isinstance(node, ast.Attribute)
+                and node.attr == "_cache"
+                and me not in OWNERS
+                and not (isinstance(node.value, ast.Name) and node.value.id in NUMBA_OBJECTS)
+            ):
                 cache[me] += 1
     print(f"{len(found)} private names imported across modules, {len({n for *_, n in found})} distinct")
     for module, k in collections.Counter(m.lstrip(".") for _, m, _ in found).most_common():
         print(f"  {k:4d} from {module}")
-    print(f"{sum(cache.values())} reads of ._cache outside kinematics.py and chain.py (the cache's owners): {dict(cache)}")
+    print(
+        f"{sum(cache.values())} reads of ._cache outside kinematics.py and chain.py (the cache's owners): {dict(cache)}"
+    )
     if "-v" in sys.argv:
         for row in found:
             print("  ", *row)

@@ -21,6 +21,7 @@ import warnings
 import numpy as np
 
 import soarobot as so
+
 try:  # the tree by layer packages
     from soarobot.control.trajectories import JointSine
     from soarobot.simulation.scenario import make_plant, make_trajectory
@@ -28,6 +29,7 @@ try:  # the tree by layer packages
 except ImportError:  # a flat tree from before (to record the reference from it)
     from soarobot.simulation import RESULT_ARRAYS, simulate  # type: ignore[no-redef]
     from soarobot.trajectories import JointSine  # type: ignore[no-redef]
+
     try:
         from soarobot.scenario import make_plant, make_trajectory  # type: ignore[no-redef]
     except ImportError:  # before simulation.py was split
@@ -67,10 +69,12 @@ def _grid(out, chain):
         for integrator in integrators:
             for law in LAWS:
                 for loop in ("compiled", "python"):
+
                     def run(law=law, plant_name=plant_name, integrator=integrator, loop=loop):
                         plant = make_plant(plant_name, chain, integrator=integrator)
                         ctrl = _controller(law, chain.scaled(1.3))
                         return simulate(ctrl, SINE, plant, DURATION, loop=loop)
+
                     _record(out, f"grid/{plant_name}/{integrator}/{law}/{loop}", run)
 
 
@@ -86,32 +90,46 @@ def _variants(out, chain):
         for case, settings in cases.items():
             for law in LAWS:
                 for loop in ("compiled", "python"):
+
                     def run(law=law, plant_name=plant_name, settings=settings, loop=loop):
                         plant = make_plant(plant_name, chain, **settings)
                         return simulate(_controller(law, chain.scaled(0.8)), SINE, plant, DURATION, loop=loop)
+
                     _record(out, f"{case}/{plant_name}/{law}/{loop}", run)
         for law in ("ctc", "pdg"):
             for loop in ("compiled", "python"):
+
                 def run(law=law, plant_name=plant_name, loop=loop):
                     plant = make_plant(plant_name, chain)
                     return simulate(_controller(law, chain), stop, plant, 1.0, check=False, loop=loop)
+
                 _record(out, f"stop/{plant_name}/{law}/{loop}", run)
 
 
 def _uncertainty(out, chain, folder):
     from soarobot.study.uncertain import make_law, plant_for, true_robot
 
-    truths = {"payload": {"payload": "rated"}, "pickup": {"payload": "rated", "pickup_time": 0.15},
-              "friction": {"friction": True}, "inertia": {"inertia_spread": 0.3, "inertia_seed": 1}}
-    laws = {"ctc": {}, "act": {}, "slotine-li": {},
-            "slotine-li-full": {"params": "payload+friction", "gamma": 1e-3},
-            "act-full": {"params": "inertial+payload+friction", "gamma": 1e-3}}
+    truths = {
+        "payload": {"payload": "rated"},
+        "pickup": {"payload": "rated", "pickup_time": 0.15},
+        "friction": {"friction": True},
+        "inertia": {"inertia_spread": 0.3, "inertia_seed": 1},
+    }
+    laws = {
+        "ctc": {},
+        "act": {},
+        "slotine-li": {},
+        "slotine-li-full": {"params": "payload+friction", "gamma": 1e-3},
+        "act-full": {"params": "inertial+payload+friction", "gamma": 1e-3},
+    }
     for tname, truth in truths.items():
         robot = true_robot(chain, truth)
         for law, params in laws.items():
+
             def run(robot=robot, truth=truth, law=law, params=params, tname=tname):
                 plant = plant_for(robot, truth, f"{folder}/{tname}-{law}", {})
                 return simulate(make_law(law, chain, params, 1e-3), SINE, plant, DURATION)
+
             _record(out, f"uncertain/{tname}/{law}", run)
 
 
@@ -119,6 +137,7 @@ def _panda(out):
     try:
         sys.path.insert(0, "tests")
         from helpers import erd_path
+
         path = erd_path("panda_description/urdf/panda.urdf")
     except Exception as e:  # noqa: BLE001
         print(f"no Panda: {e}")
@@ -129,9 +148,11 @@ def _panda(out):
         for plant_name in INTEGRATORS:
             for law in LAWS:
                 for loop in ("compiled", "python"):
+
                     def run(law=law, plant_name=plant_name, loop=loop):
                         plant = make_plant(plant_name, chain, robot=path, model_dir=folder)
                         return simulate(_controller(law, chain.scaled(1.2)), traj, plant, DURATION, loop=loop)
+
                     _record(out, f"panda/{plant_name}/{law}/{loop}", run)
 
 

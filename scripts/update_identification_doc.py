@@ -36,13 +36,18 @@ def validation_table(report: dict, joints) -> list[str]:
 
 def parameter_table(report: dict) -> list[str]:
     e = report["base_parameter_error"]
-    out = ["| model | inertial: median | largest | friction: median | largest | negligible: count, largest error "
-           "as a torque share |", "|---|---|---|---|---|---|"]
+    out = [
+        "| model | inertial: median | largest | friction: median | largest | negligible: count, largest error "
+        "as a torque share |",
+        "|---|---|---|---|---|---|",
+    ]
     for name, groups in e["summary"].items():
         cells = []
         for g in ("inertial", "friction"):
             r = groups[g]["relative_error"]
-            cells += [pct(r.get("median")), f"{pct(r.get('max'))} ({r.get('worst', '—')})"] if r["count"] else ["—", "—"]
+            cells += (
+                [pct(r.get("median")), f"{pct(r.get('max'))} ({r.get('worst', '—')})"] if r["count"] else ["—", "—"]
+            )
         negs = [groups[g]["negligible"] for g in ("inertial", "friction")]
         count = sum(n["count"] for n in negs)
         worst = max((n["torque_share_of_error"]["max"] for n in negs if n["count"]), default=None)
@@ -50,25 +55,37 @@ def parameter_table(report: dict) -> list[str]:
         out.append(f"| {name} | " + " | ".join(cells) + " |")
     counts = {g: e["summary"]["CAD"][g]["relative_error"]["count"] for g in ("inertial", "friction")}
     out.append("")
-    out.append(f"Over the {counts['inertial']} inertial and {counts['friction']} friction base parameters whose "
-               f"true value carries at least {100 * e['significant_share']:g} % of a joint's RMS torque; "
-               "`base_parameter_errors.txt` in the run folder lists every one.")
+    out.append(
+        f"Over the {counts['inertial']} inertial and {counts['friction']} friction base parameters whose "
+        f"true value carries at least {100 * e['significant_share']:g} % of a joint's RMS torque; "
+        "`base_parameter_errors.txt` in the run folder lists every one."
+    )
     return out
 
 
 def tracking_table(comparison: dict, joints) -> list[str]:
-    out = ["| law | model | RMS (rad) | CAD / model | " + " | ".join(joints) + " |",
-           "|---|---|---|---|" + "---|" * len(joints)]
+    out = [
+        "| law | model | RMS (rad) | CAD / model | " + " | ".join(joints) + " |",
+        "|---|---|---|---|" + "---|" * len(joints),
+    ]
     for c, rows in comparison["controllers"].items():
         for name, r in rows.items():
-            out.append(f"| {c} | {name} | {r['rms']:.3g} | ×{r['margin_over_CAD']:.3g} | "
-                       + " | ".join(f"{x:.2g}" for x in r["joint_rms"]) + " |")
+            out.append(
+                f"| {c} | {name} | {r['rms']:.3g} | ×{r['margin_over_CAD']:.3g} | "
+                + " | ".join(f"{x:.2g}" for x in r["joint_rms"])
+                + " |"
+            )
     return out
 
 
 def identify(robot: str | None, out: str, tip: str | None = None, extra=(), compare=True) -> tuple[dict, dict, list]:
-    argv = (["--quiet", "identify", "--out", out] + (["--compare"] if compare else []) + (["--robot", robot] if robot else [])
-            + (["--tip-link", tip] if tip else []) + list(extra))
+    argv = (
+        ["--quiet", "identify", "--out", out]
+        + (["--compare"] if compare else [])
+        + (["--robot", robot] if robot else [])
+        + (["--tip-link", tip] if tip else [])
+        + list(extra)
+    )
     assert main(argv) == 0, argv
     with open(os.path.join(out, "validation.json")) as f:
         report = json.load(f)
@@ -87,34 +104,47 @@ def payload_rows(folder: str) -> tuple[list[str], dict]:
     assert main(["--quiet", "identify", "--payload", "--out", out]) == 0
     with open(os.path.join(out, "payload.json")) as f:
         res = json.load(f)
-    rows = ["| arm model | mass (kg) | mass error | centre-of-mass error (mm) | inertia error (about the centre of "
-            "mass, Frobenius) |", "|---|---|---|---|---|"]
+    rows = [
+        "| arm model | mass (kg) | mass error | centre-of-mass error (mm) | inertia error (about the centre of "
+        "mass, Frobenius) |",
+        "|---|---|---|---|---|",
+    ]
     for name, a in res["arms"].items():
-        rows.append(f"| {name}: {a['arm']} | {a['mass']:.4g} ± {a['mass_std']:.2g} | "
-                    f"{100 * a['mass_error_relative']:+.3g} % | {1e3 * a['com_error_m']:.3g} | "
-                    f"{100 * a['inertia_error_relative']:.3g} % |")
+        rows.append(
+            f"| {name}: {a['arm']} | {a['mass']:.4g} ± {a['mass_std']:.2g} | "
+            f"{100 * a['mass_error_relative']:+.3g} % | {1e3 * a['com_error_m']:.3g} | "
+            f"{100 * a['inertia_error_relative']:.3g} % |"
+        )
     return rows, res["recording"]
 
 
 def friction_rows(folder: str, report: dict) -> list[str]:
     """The friction base parameters' errors of the IRB 6620 run with every row in the fits (--min-speed 0)
     and with each joint's rows slower than 0.2 rad/s left out (the default)."""
-    every, _, _ = identify(None, os.path.join(folder, "irb6620-every-row"), extra=["--min-speed", "0"],
-                           compare=False)
-    out = ["| fits | model | friction: median | largest | inertial: median | largest | validation error, joint 6 |",
-           "|---|---|---|---|---|---|---|"]
-    for label, rep in (("every row (`--min-speed 0`)", every), ("rows slower than 0.2 rad/s left out (default)", report)):
+    every, _, _ = identify(None, os.path.join(folder, "irb6620-every-row"), extra=["--min-speed", "0"], compare=False)
+    out = [
+        "| fits | model | friction: median | largest | inertial: median | largest | validation error, joint 6 |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for label, rep in (
+        ("every row (`--min-speed 0`)", every),
+        ("rows slower than 0.2 rad/s left out (default)", report),
+    ):
         for model in ("WLS", "identified + friction"):
             g = rep["base_parameter_error"]["summary"][model]
             f, i = g["friction"]["relative_error"], g["inertial"]["relative_error"]
-            out.append(f"| {label} | {model} | {pct(f['median'])} | {pct(f['max'])} ({f['worst']}) | "
-                       f"{pct(i['median'])} | {pct(i['max'])} ({i['worst']}) | "
-                       f"{100 * rep['fits'][model]['relative'][-1]:.2f} % |")
+            out.append(
+                f"| {label} | {model} | {pct(f['median'])} | {pct(f['max'])} ({f['worst']}) | "
+                f"{pct(i['median'])} | {pct(i['max'])} ({i['worst']}) | "
+                f"{100 * rep['fits'][model]['relative'][-1]:.2f} % |"
+            )
     return out
 
 
-REALISTIC = (("industrial, torque constants exact", ["--plant-preset", "industrial"]),
-             ("industrial, torque constants ±5 %", ["--plant-preset", "industrial", "--torque-constant-error", "0.05"]))
+REALISTIC = (
+    ("industrial, torque constants exact", ["--plant-preset", "industrial"]),
+    ("industrial, torque constants ±5 %", ["--plant-preset", "industrial", "--torque-constant-error", "0.05"]),
+)
 
 
 def realistic_rows(folder: str, ideal: dict, ideal_comparison: dict, joints) -> list[str]:
@@ -126,60 +156,91 @@ def realistic_rows(folder: str, ideal: dict, ideal_comparison: dict, joints) -> 
     from soarobot.plant.realistic import plant_parts
 
     p = plant_parts("industrial")
-    out = ["### From ideal to realistic measurements (IRB 6620, seed 0)", "",
-           "`soarobot identify --plant-preset industrial [--torque-constant-error 0.05] --compare`: q from the "
-           f"industrial plant's sensing chain ({p.encoder_counts}-count encoders on the rotors of elastic joints, so "
-           "q is the motor's angle over the gear ratio), τ from the drives' currents (the command "
-           f"{p.delay} period(s) late through the {p.current_loop:g} Hz current loop; the ripple and the torque "
-           "noise the motors exert are in no current), each "
-           "drive's torque constant off by a seeded factor; the drives' reflected rotor inertia is identified too "
-           "(the armature, base parameters Ia1..Ia6), since every current accelerates the rotors as well. The "
-           "preset's Stribeck friction is off, so that the friction is the measured robot's.", "",
-           "Validation torque error per joint of the identified model with its friction, and the base-parameter "
-           "errors (medians over the significant parameters, as above):", "",
-           "| measurements | " + " | ".join(joints) + " | inertial median | friction median | tracking, ctc: CAD / "
-           "identified + friction |", "|---|" + "---|" * (len(joints) + 3)]
+    out = [
+        "### From ideal to realistic measurements (IRB 6620, seed 0)",
+        "",
+        "`soarobot identify --plant-preset industrial [--torque-constant-error 0.05] --compare`: q from the "
+        f"industrial plant's sensing chain ({p.encoder_counts}-count encoders on the rotors of elastic joints, so "
+        "q is the motor's angle over the gear ratio), τ from the drives' currents (the command "
+        f"{p.delay} period(s) late through the {p.current_loop:g} Hz current loop; the ripple and the torque "
+        "noise the motors exert are in no current), each "
+        "drive's torque constant off by a seeded factor; the drives' reflected rotor inertia is identified too "
+        "(the armature, base parameters Ia1..Ia6), since every current accelerates the rotors as well. The "
+        "preset's Stribeck friction is off, so that the friction is the measured robot's.",
+        "",
+        "Validation torque error per joint of the identified model with its friction, and the base-parameter "
+        "errors (medians over the significant parameters, as above):",
+        "",
+        "| measurements | " + " | ".join(joints) + " | inertial median | friction median | tracking, ctc: CAD / "
+        "identified + friction |",
+        "|---|" + "---|" * (len(joints) + 3),
+    ]
     for name, report, comparison in runs:
         v = report["fits"]["identified + friction"]["relative"]
         e = report["base_parameter_error"]["summary"]["identified + friction"]
         m = comparison["controllers"]["ctc"]["identified + friction"]["margin_over_CAD"]
-        out.append(f"| {name} | " + " | ".join(f"{100 * r:.2f} %" for r in v)
-                   + f" | {pct(e['inertial']['relative_error']['median'])} | "
-                   f"{pct(e['friction']['relative_error']['median'])} | ×{m:.3g} |")
-    out += ["", "A torque constant off by a factor scales that joint's measured torque by it. The joints share the "
-            "parameters, so the fit cannot absorb the factors exactly: they show as torque errors and parameter "
-            "errors of about their size, and nothing in the data points to them (a calibration of the drives, or "
-            "a known load, would). The tracking margin on the realistic rows is against a CAD model that also "
-            "lacks the drives' inertia."]
+        out.append(
+            f"| {name} | "
+            + " | ".join(f"{100 * r:.2f} %" for r in v)
+            + f" | {pct(e['inertial']['relative_error']['median'])} | "
+            f"{pct(e['friction']['relative_error']['median'])} | ×{m:.3g} |"
+        )
+    out += [
+        "",
+        "A torque constant off by a factor scales that joint's measured torque by it. The joints share the "
+        "parameters, so the fit cannot absorb the factors exactly: they show as torque errors and parameter "
+        "errors of about their size, and nothing in the data points to them (a calibration of the drives, or "
+        "a known load, would). The tracking margin on the realistic rows is against a CAD model that also "
+        "lacks the drives' inertia.",
+    ]
     return out
 
 
 def generate(folder: str) -> str:
     lines = []
     report, comparison, joints = identify(None, os.path.join(folder, "irb6620"))
-    lines += ["### IRB 6620 (`soarobot identify --compare --out runs/ident`, seed 0)", "",
-              "Validation torque RMS error as a fraction of the RMS torque, per joint. \"identified\" is the "
-              "consistent fit's links without friction, \"identified + friction\" the whole fit (model.toml):", ""]
+    lines += [
+        "### IRB 6620 (`soarobot identify --compare --out runs/ident`, seed 0)",
+        "",
+        'Validation torque RMS error as a fraction of the RMS torque, per joint. "identified" is the '
+        'consistent fit\'s links without friction, "identified + friction" the whole fit (model.toml):',
+        "",
+    ]
     lines += validation_table(report, joints) + [""]
-    lines += ["Base parameters: plain relative error |β̂ − β| / |β| against the measured robot, median and "
-              "largest, the CAD model's beside the fits':", ""]
+    lines += [
+        "Base parameters: plain relative error |β̂ − β| / |β| against the measured robot, median and "
+        "largest, the CAD model's beside the fits':",
+        "",
+    ]
     lines += parameter_table(report) + [""]
-    lines += ["Tracking on the measured robot (joint-sine 10 s, default gains; `comparison.json`): RMS joint error, "
-              "the CAD model's RMS over the model's, and per joint (rad):", ""]
+    lines += [
+        "Tracking on the measured robot (joint-sine 10 s, default gains; `comparison.json`): RMS joint error, "
+        "the CAD model's RMS over the model's, and per joint (rad):",
+        "",
+    ]
     lines += tracking_table(comparison, joints) + [""]
-    lines += ["Friction, with every row in the fits and with each joint's slow rows left out (below; the "
-              "validation error is over every sample of the validation trajectory):", ""]
+    lines += [
+        "Friction, with every row in the fits and with each joint's slow rows left out (below; the "
+        "validation error is over every sample of the validation trajectory):",
+        "",
+    ]
     lines += friction_rows(folder, report) + [""]
     rows, recording = payload_rows(folder)
     m, c, _ = pl.RATED_PAYLOAD
-    lines += [f"Payload (`soarobot identify --payload`, payload.json): the arm identified first, then the rated "
-              f"{m:g} kg at {1e3 * c[2]:g} mm along the flange axis on the measured robot, the wrist excited (the "
-              f"rest of the arm held) under computed torque on the CAD arm told the payload's mass, and identified "
-              "with each arm model (the arm's friction included where the model has it):", ""]
+    lines += [
+        f"Payload (`soarobot identify --payload`, payload.json): the arm identified first, then the rated "
+        f"{m:g} kg at {1e3 * c[2]:g} mm along the flange axis on the measured robot, the wrist excited (the "
+        f"rest of the arm held) under computed torque on the CAD arm told the payload's mass, and identified "
+        "with each arm model (the arm's friction included where the model has it):",
+        "",
+    ]
     lines += rows + [""]
     per = ", ".join(f"{j} {100 * x:.1f} %" for j, x in zip(joints, recording["saturated_fraction_per_joint"]))
-    lines += [f"While recording, the torque was clipped at the effort limits in "
-              f"{100 * recording['saturated_fraction']:.1f} % of the control periods ({per}).", ""]
+    lines += [
+        f"While recording, the torque was clipped at the effort limits in "
+        f"{100 * recording['saturated_fraction']:.1f} % of the control periods ({per}).",
+        "",
+    ]
     lines += realistic_rows(folder, report, comparison, joints) + [""]
     try:
         sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
@@ -190,8 +251,11 @@ def generate(folder: str) -> str:
         lines += [f"(The held-out 7-joint URDF was not run: {e}.)"]
         return "\n".join(lines)
     report, comparison, joints = identify(panda, os.path.join(folder, "panda"), "panda_hand_tcp")
-    lines += ["### A held-out 7-joint URDF: example-robot-data's Panda (`soarobot identify --robot panda.urdf "
-              "--tip-link panda_hand_tcp --compare`)", ""]
+    lines += [
+        "### A held-out 7-joint URDF: example-robot-data's Panda (`soarobot identify --robot panda.urdf "
+        "--tip-link panda_hand_tcp --compare`)",
+        "",
+    ]
     lines += validation_table(report, joints) + [""] + parameter_table(report) + [""]
     lines += tracking_table(comparison, joints)
     return "\n".join(lines)

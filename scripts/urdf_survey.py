@@ -80,10 +80,22 @@ def check_file(path: str) -> list[dict]:
         mujoco.mj_forward(mm, md)
         md.qacc[:] = qdd
         mujoco.mj_inverse(mm, md)
-        meshes = max(rel_err(dense_mass_matrix(mm, md), so.mass_matrix(plant, q)),
-                     rel_err(md.qfrc_inverse, so.inverse_dynamics(plant, q, qd, qdd)))
-        out.append(dict(r, stage="checked", worst=worst, adjusted=len(notes), mesh_mujoco=meshes, meshes=int(mm.nmesh),
-                        mesh_warnings=[str(w.message) for w in caught], singular=chain.singular_joint()))
+        meshes = max(
+            rel_err(dense_mass_matrix(mm, md), so.mass_matrix(plant, q)),
+            rel_err(md.qfrc_inverse, so.inverse_dynamics(plant, q, qd, qdd)),
+        )
+        out.append(
+            dict(
+                r,
+                stage="checked",
+                worst=worst,
+                adjusted=len(notes),
+                mesh_mujoco=meshes,
+                meshes=int(mm.nmesh),
+                mesh_warnings=[str(w.message) for w in caught],
+                singular=chain.singular_joint(),
+            )
+        )
     return out
 
 
@@ -136,18 +148,29 @@ def check_mjcf(path: str) -> list[dict]:
             tau = so.inverse_dynamics(chain, q, qd, qdd)
             d.qfrc_applied[dof] = tau
             mujoco.mj_forward(m, d)
-            pairs = [(tau, rne[dof] + chain.armature * qdd + chain.damping * qd),
-                     (so.mass_matrix(chain, q), M[np.ix_(dof, dof)]),
-                     (so.forward_dynamics(chain, q, qd, tau), d.qacc[dof])]
+            pairs = [
+                (tau, rne[dof] + chain.armature * qdd + chain.damping * qd),
+                (so.mass_matrix(chain, q), M[np.ix_(dof, dof)]),
+                (so.forward_dynamics(chain, q, qd, tau), d.qacc[dof]),
+            ]
             worst = max([worst] + [float(np.abs(a - b).max() / max(np.abs(b).max(), 1.0)) for a, b in pairs])
-        out.append(dict(leaf=leaf, dof=chain.dof, stage="checked", worst={"mujoco": worst},
-                        warnings=[str(w.message) for w in caught]))
+        out.append(
+            dict(
+                leaf=leaf,
+                dof=chain.dof,
+                stage="checked",
+                worst={"mujoco": worst},
+                warnings=[str(w.message) for w in caught],
+            )
+        )
     return out or [dict(leaf="-", stage="no path")]
 
 
 def mjcf_table(rows: list[dict], roots: list[str]) -> str:
-    lines = ["| package | MJCF files | files refused | distinct paths loaded | equal MuJoCo (1e-9) | paths refused |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        "| package | MJCF files | files refused | distinct paths loaded | equal MuJoCo (1e-9) | paths refused |",
+        "|---|---|---|---|---|---|",
+    ]
     reasons = collections.Counter()
     for root in roots:
         mine = [r for r in rows if r["root"] == root]
@@ -155,10 +178,12 @@ def mjcf_table(rows: list[dict], roots: list[str]) -> str:
         parts = os.path.normpath(root).split(os.sep)
         # the package a folder of site-packages belongs to (…/site-packages/robosuite/models/assets/robots)
         name = parts[parts.index("site-packages") + 1] if "site-packages" in parts[:-1] else parts[-1]
-        lines.append(f"| {name} | {len({r['file'] for r in mine})} | "
-                     f"{sum(r['leaf'] == '*' for r in mine)} | {len(ok)} | "
-                     f"{sum(r['worst']['mujoco'] < 1e-9 for r in ok)} | "
-                     f"{sum(r['stage'] == 'refused' and r['leaf'] != '*' for r in mine)} |")
+        lines.append(
+            f"| {name} | {len({r['file'] for r in mine})} | "
+            f"{sum(r['leaf'] == '*' for r in mine)} | {len(ok)} | "
+            f"{sum(r['worst']['mujoco'] < 1e-9 for r in ok)} | "
+            f"{sum(r['stage'] == 'refused' and r['leaf'] != '*' for r in mine)} |"
+        )
         for r in mine:
             if r["stage"] == "refused":
                 why = re.sub(r"MJCF \S+?: ", "", r["error"])
@@ -171,20 +196,28 @@ def mjcf_table(rows: list[dict], roots: list[str]) -> str:
 
 def table(rows: list[dict], roots: list[str]) -> str:
     """Counts per folder, and the refusals grouped by reason."""
-    lines = ["| package | URDFs | files refused | paths tried | loaded | equal Pinocchio (1e-9) | MJCF compiles and "
-             "equals (1e-8) | MJCF adjusted | drawn with meshes |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| package | URDFs | files refused | paths tried | loaded | equal Pinocchio (1e-9) | MJCF compiles and "
+        "equals (1e-8) | MJCF adjusted | drawn with meshes |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     reasons = collections.Counter()
     for root in roots:
         mine = [r for r in rows if r["root"] == root]
         paths = [r for r in mine if r["leaf"] not in ("*", "-")]
         ok = [r for r in paths if r["stage"] == "checked"]
         name = os.path.basename(os.path.normpath(root))
-        lines.append(f"| {name} | {len({r['file'] for r in mine})} | {sum(r['leaf'] == '*' for r in mine)} | {len(paths)} | "
-                     f"{sum(r['stage'] != 'refused' for r in paths)} | {sum(r['worst']['pin'] < 1e-9 for r in ok)}"
-                     + (f" ({sum(r['stage'] == 'pinocchio cannot read' for r in paths)} Pinocchio cannot read)"
-                        if any(r['stage'] == 'pinocchio cannot read' for r in paths) else "")
-                     + f" | {sum(r['worst']['mujoco'] < 1e-8 and r['mesh_mujoco'] < 1e-8 for r in ok)} | "
-                     f"{sum(r['adjusted'] > 0 for r in ok)} | {sum(r['meshes'] > 0 for r in ok)} |")
+        lines.append(
+            f"| {name} | {len({r['file'] for r in mine})} | {sum(r['leaf'] == '*' for r in mine)} | {len(paths)} | "
+            f"{sum(r['stage'] != 'refused' for r in paths)} | {sum(r['worst']['pin'] < 1e-9 for r in ok)}"
+            + (
+                f" ({sum(r['stage'] == 'pinocchio cannot read' for r in paths)} Pinocchio cannot read)"
+                if any(r["stage"] == "pinocchio cannot read" for r in paths)
+                else ""
+            )
+            + f" | {sum(r['worst']['mujoco'] < 1e-8 and r['mesh_mujoco'] < 1e-8 for r in ok)} | "
+            f"{sum(r['adjusted'] > 0 for r in ok)} | {sum(r['meshes'] > 0 for r in ok)} |"
+        )
         for r in mine:
             if r["stage"] == "refused":
                 why = re.sub(r"URDF \S+?(: | )", "", r["error"])
@@ -226,11 +259,18 @@ def main() -> int:
                 rows.append(dict(leaf="*", stage="refused", error=str(e), file=f, root=root))
                 continue
             p = subprocess.run([sys.executable, __file__, "--one", f], capture_output=True, text=True, timeout=600)
-            got = [dict(leaf="*", stage="crashed", error=p.stderr.strip().splitlines()[-1:])] if p.returncode else \
-                json.loads(p.stdout.strip().splitlines()[-1])
+            got = (
+                [dict(leaf="*", stage="crashed", error=p.stderr.strip().splitlines()[-1:])]
+                if p.returncode
+                else json.loads(p.stdout.strip().splitlines()[-1])
+            )
             rows += [dict(r, file=f, root=root) for r in got]
-            print(f"  {os.path.basename(root)} {i}/{len(files)} {os.path.relpath(f, root)}: "
-                  f"{collections.Counter(r['stage'] for r in got)}", file=sys.stderr, flush=True)
+            print(
+                f"  {os.path.basename(root)} {i}/{len(files)} {os.path.relpath(f, root)}: "
+                f"{collections.Counter(r['stage'] for r in got)}",
+                file=sys.stderr,
+                flush=True,
+            )
     with open(args.out, "w") as f:
         f.writelines(json.dumps(r) + "\n" for r in rows)
     print(table(rows, args.folders))
@@ -249,10 +289,14 @@ def survey_mjcf(args) -> int:
                         if b"<mujoco" in fh.read(4096):
                             files.append(p)
         for f in sorted(files):
-            p = subprocess.run([sys.executable, __file__, "--mjcf", "--one", f], capture_output=True, text=True,
-                               timeout=600)
-            got = [dict(leaf="*", stage="crashed", error=p.stderr.strip().splitlines()[-1:])] if p.returncode else \
-                json.loads(p.stdout.strip().splitlines()[-1])
+            p = subprocess.run(
+                [sys.executable, __file__, "--mjcf", "--one", f], capture_output=True, text=True, timeout=600
+            )
+            got = (
+                [dict(leaf="*", stage="crashed", error=p.stderr.strip().splitlines()[-1:])]
+                if p.returncode
+                else json.loads(p.stdout.strip().splitlines()[-1])
+            )
             rows += [dict(r, file=f, root=root) for r in got]
     with open(args.out, "w") as f:
         f.writelines(json.dumps(r) + "\n" for r in rows)

@@ -69,8 +69,9 @@ def random_state(chain: so.SerialChain, rng: np.random.Generator):
     return q, rng.normal(size=chain.dof), rng.normal(size=chain.dof)
 
 
-def random_chain(rng: np.random.Generator, n: int, prismatic_share: float = 0.3,
-                 coordinate_axes: bool = False) -> so.SerialChain:
+def random_chain(
+    rng: np.random.Generator, n: int, prismatic_share: float = 0.3, coordinate_axes: bool = False
+) -> so.SerialChain:
     """A random serial chain: random joint types, axes and placements, full inertias with products of inertia.
     With ``coordinate_axes`` each axis is ±x, ±y or ±z of its joint frame, at random, and about half the
     placements have no rotation."""
@@ -100,9 +101,20 @@ def random_chain(rng: np.random.Generator, n: int, prismatic_share: float = 0.3,
     tip = np.eye(4)
     tip[:3, 3] = rng.normal(scale=0.2, size=3)
     return so.SerialChain.build(
-        name="random", joint_names=[f"j{k}" for k in range(n)], link_names=[f"l{k}" for k in range(n + 1)],
-        joint_types=types, axes=axes, placements=placements, masses=masses, coms=coms, inertias=inertias,
-        lower=np.full(n, -2.0), upper=np.full(n, 2.0), tip=tip, tip_name="tip")
+        name="random",
+        joint_names=[f"j{k}" for k in range(n)],
+        link_names=[f"l{k}" for k in range(n + 1)],
+        joint_types=types,
+        axes=axes,
+        placements=placements,
+        masses=masses,
+        coms=coms,
+        inertias=inertias,
+        lower=np.full(n, -2.0),
+        upper=np.full(n, 2.0),
+        tip=tip,
+        tip_name="tip",
+    )
 
 
 def chain_and_pin(chain: so.SerialChain, tmp_dir) -> tuple:
@@ -165,5 +177,7 @@ def mjcf_arms() -> list[tuple[str, str]]:
         out += [(f"robosuite-{n}", str(rs / "robots" / n / "robot.xml")) for n in ROBOSUITE_ARMS]
     rm = _package_folder("robosuite_models")
     if rm is not None:
-        out += [(f"robosuite_models-{n}", str(rm / "assets" / "robots" / n / "robot.xml")) for n in ROBOSUITE_MODELS_ARMS]
+        out += [
+            (f"robosuite_models-{n}", str(rm / "assets" / "robots" / n / "robot.xml")) for n in ROBOSUITE_MODELS_ARMS
+        ]
     return out

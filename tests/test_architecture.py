@@ -104,8 +104,12 @@ def layer(module: str) -> int | None:
 
 def upward(graph: dict[str, set[str]]) -> list[str]:
     """Every import of a module from a layer above its own, as "a -> b"."""
-    return [f"{a} -> {b}" for a in sorted(graph) for b in sorted(graph[a])
-            if layer(a) is not None and layer(b) is not None and layer(b) > layer(a)]
+    return [
+        f"{a} -> {b}"
+        for a in sorted(graph)
+        for b in sorted(graph[a])
+        if layer(a) is not None and layer(b) is not None and layer(b) > layer(a)
+    ]
 
 
 def test_every_module_has_a_layer():
@@ -126,10 +130,13 @@ def test_the_package_imports_nothing_eagerly():
     assert imports()["soarobot"] == set()
 
 
-@pytest.mark.parametrize("where, line, kind", [
-    ("soarobot/foundation/errors.py", "\ndef _cycle():\n    from . import checks\n", "cycle"),
-    ("soarobot/foundation/mujoco_compat.py", "\ndef _up():\n    from ..render import backend\n", "upward"),
-])
+@pytest.mark.parametrize(
+    "where, line, kind",
+    [
+        ("soarobot/foundation/errors.py", "\ndef _cycle():\n    from . import checks\n", "cycle"),
+        ("soarobot/foundation/mujoco_compat.py", "\ndef _up():\n    from ..render import backend\n", "upward"),
+    ],
+)
 def test_a_cycle_or_an_upward_import_is_caught(tmp_path, where, line, kind):
     """The checks above fail when an import inside a function brings a cycle or an upward import back."""
     import shutil
@@ -153,10 +160,12 @@ def test_the_compiled_loop_knows_laws_only_through_the_registry():
     from soarobot.simulation.scenario import CONTROLLERS as SCENARIO_CONTROLLERS
 
     tree = ast.parse((SRC / "soarobot" / "simulation" / "loop.py").read_text(encoding="utf-8"))
-    identifiers = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)} | \
-        {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)} | \
-        {a.name.rsplit(".", 1)[-1] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) for a in n.names} | \
-        {(n.module or "").rsplit(".", 1)[-1] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    identifiers = (
+        {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
+        | {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)}
+        | {a.name.rsplit(".", 1)[-1] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) for a in n.names}
+        | {(n.module or "").rsplit(".", 1)[-1] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    )
     strings = {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant) and isinstance(n.value, str)}
     for m in registry.MODULES:  # its module and class by identifier; its name ("act" is also MuJoCo's) as a string
         assert not {m.__name__.rsplit(".", 1)[1], m.CONTROLLER.__name__} & identifiers, f"loop.py names {m.__name__}"
@@ -166,7 +175,7 @@ def test_the_compiled_loop_knows_laws_only_through_the_registry():
         params = list(__import__("inspect").signature(m.step.py_func).parameters)
         assert params[0] == "s" and len(params) <= 8, (m.__name__, params)
         assert "limits" in m.State._fields and m.CONTROLLER.name in control.CONTROLLERS
-    assert SCENARIO_CONTROLLERS == tuple(control.CONTROLLERS)[:len(registry.LAWS)]
+    assert SCENARIO_CONTROLLERS == tuple(control.CONTROLLERS)[: len(registry.LAWS)]
 
 
 MAX_FUNCTION_LINES = 80  # issue 25: a longer function has two jobs; split it

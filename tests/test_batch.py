@@ -76,12 +76,15 @@ def test_batch_errors_name_the_input():
         mass_matrix_batch(chain, Q[0])
 
 
-@pytest.mark.parametrize("call, names", [
-    (lambda c, q, qd, qdd: so.inverse_dynamics(c, q, qd, qdd), ("q", "qd", "qdd")),
-    (lambda c, q, qd, qdd: so.forward_dynamics(c, q, qd, qdd), ("q", "qd", "tau")),
-    (lambda c, q, qd, qdd: so.mass_regressor(c, q, qd, qdd), ("q", "qd", "qdd")),
-    (lambda c, q, qd, qdd: so.mass_regressor(c, q, qd, qdd, qd_ref=qd), ("q", "qd", "qdd")),
-])
+@pytest.mark.parametrize(
+    "call, names",
+    [
+        (lambda c, q, qd, qdd: so.inverse_dynamics(c, q, qd, qdd), ("q", "qd", "qdd")),
+        (lambda c, q, qd, qdd: so.forward_dynamics(c, q, qd, qdd), ("q", "qd", "tau")),
+        (lambda c, q, qd, qdd: so.mass_regressor(c, q, qd, qdd), ("q", "qd", "qdd")),
+        (lambda c, q, qd, qdd: so.mass_regressor(c, q, qd, qdd, qd_ref=qd), ("q", "qd", "qdd")),
+    ],
+)
 def test_single_calls_name_the_bad_entry(call, names):
     """The finiteness check runs inside the kernels; the error still names the argument and the entry."""
     rng = np.random.default_rng(10)

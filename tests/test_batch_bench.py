@@ -13,10 +13,18 @@ def test_pinocchio_counterparts_agree(tmp_path):
     chain = so.load_irb6620()
     model = bench.pinocchio_model(chain, str(tmp_path))
     rows = bench.per_call(chain, model, repeat=1)
-    calls = ["inverse dynamics", "mass matrix", "bias forces", "forward dynamics", "tip Jacobian", "mass regressor",
-             "gravity torques"]  # each also with out=
-    assert [r["quantity"] for r in rows] == (calls[:-1] + ["full regressor", "gravity torques"]
-                                             + [c + " out=" for c in calls])
+    calls = [
+        "inverse dynamics",
+        "mass matrix",
+        "bias forces",
+        "forward dynamics",
+        "tip Jacobian",
+        "mass regressor",
+        "gravity torques",
+    ]  # each also with out=
+    assert [r["quantity"] for r in rows] == (
+        calls[:-1] + ["full regressor", "gravity torques"] + [c + " out=" for c in calls]
+    )
     for r in rows:
         assert r["max_rel_diff"] < 1e-12, r
 
@@ -31,12 +39,19 @@ def test_bench_quick_runs_and_prints_every_ratio(monkeypatch, capsys):
     monkeypatch.setattr(bench, "DENSE_MAX_N_QUICK", 6)
     assert main(["bench", "--quick", "--batch", "20", "-q"]) == 0
     out = capsys.readouterr().out
-    labels = ("inverse dynamics", "mass matrix", "bias forces", "forward dynamics", "tip Jacobian", "mass regressor",
-              "gravity torques")
+    labels = (
+        "inverse dynamics",
+        "mass matrix",
+        "bias forces",
+        "forward dynamics",
+        "tip Jacobian",
+        "mass regressor",
+        "gravity torques",
+    )
     for row in [r for label in labels for r in (label, label + " out=")] + ["full regressor"]:  # it has no out=
         line = next((x for x in out.splitlines() if x.strip().startswith(row + " ") or x.strip() == row), None)
         assert line is not None, row
-        ratio = float(line[len(row) + 2:].split()[2])
+        ratio = float(line[len(row) + 2 :].split()[2])
         assert ratio > 0
     assert "controller" in out and "closed loop" in out
 
@@ -60,8 +75,12 @@ def test_scaling_chain_matches_pinocchio_and_fit(tmp_path):
 def test_closed_loop_bench_rows_describe_the_runs():
     """One row per case, in order, with the steps of the run and its derived rates consistent (the wall times
     themselves are not compared: timing is not asserted)."""
-    cases = (("ctc", "soa", "rk4", "compiled"), ("act", "mujoco", "rk4", "compiled"), ("ctc", "mujoco", "euler", "python"),
-             ("slotine-li", "mujoco", "rk4", "compiled", "industrial"))
+    cases = (
+        ("ctc", "soa", "rk4", "compiled"),
+        ("act", "mujoco", "rk4", "compiled"),
+        ("ctc", "mujoco", "euler", "python"),
+        ("slotine-li", "mujoco", "rk4", "compiled", "industrial"),
+    )
     rows = bench.closed_loop(0.2, 1, cases=cases)
     assert [(r["controller"], r["plant"], r["integrator"], r["loop"]) for r in rows] == [c[:4] for c in cases]
     assert [r["preset"] for r in rows] == ["ideal"] * 3 + ["industrial"]

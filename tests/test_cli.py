@@ -26,8 +26,10 @@ def test_top_level_help_lists_every_command_and_the_exit_codes(capsys):
 
 
 def test_top_level_help_imports_no_command_module():
-    code = ("import sys\nfrom soarobot.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
-            "print(sorted(m for m in ('numba', 'mujoco', 'pinocchio', 'matplotlib', 'soarobot.model.chain') if m in sys.modules))")
+    code = (
+        "import sys\nfrom soarobot.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+        "print(sorted(m for m in ('numba', 'mujoco', 'pinocchio', 'matplotlib', 'soarobot.model.chain') if m in sys.modules))"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert r.stdout.strip().splitlines()[-1] == "[]"
 
@@ -81,7 +83,9 @@ def test_internal_error_is_one_line_exit_1(monkeypatch, capsys):
     _fake_command(monkeypatch, TypeError("unexpected\nthing"))
     assert main(["export", "--robot", "irb6620"]) == EXIT_FAILED
     err = capsys.readouterr().err
-    assert err == "soarobot export: internal error: TypeError: unexpected thing (rerun with --debug for the traceback)\n"
+    assert (
+        err == "soarobot export: internal error: TypeError: unexpected thing (rerun with --debug for the traceback)\n"
+    )
     with pytest.raises(TypeError):
         main(["--debug", "export", "--robot", "irb6620"])
 
@@ -127,8 +131,20 @@ def test_simulate_offers_every_registered_law_with_its_own_gains(tmp_path, capsy
     import json
 
     out = tmp_path / "run"
-    argv = ["simulate", "--controller", "passivity", "--plant", "soa", "--duration", "0.2", "--lam", "8",
-            "--no-figures", "--out", str(out)]
+    argv = [
+        "simulate",
+        "--controller",
+        "passivity",
+        "--plant",
+        "soa",
+        "--duration",
+        "0.2",
+        "--lam",
+        "8",
+        "--no-figures",
+        "--out",
+        str(out),
+    ]
     assert main(argv) == 0
     config = json.loads((out / "config.json").read_text())
     assert config["controller"]["type"] == "passivity" and config["controller"]["lam"] == [8.0] * 6

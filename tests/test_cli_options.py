@@ -65,7 +65,9 @@ OPTION_TESTS: dict[tuple[str, str], tuple[str, ...]] = {
     # inspect
     **{("inspect", o): t for o, t in {**GLOBAL_SWITCH_TESTS, **ROBOT_OPTION_TESTS}.items()},
     ("inspect", "path"): ("test_urdf_loading.py::test_inspect_shows_the_model",),
-    ("inspect", "--strict"): ("test_urdf_loading.py::test_triangle_inequality_warns_once_per_merged_body_and_strict_refuses",),
+    ("inspect", "--strict"): (
+        "test_urdf_loading.py::test_triangle_inequality_warns_once_per_merged_body_and_strict_refuses",
+    ),
     # validate
     **{("validate", o): t for o, t in {**GLOBAL_SWITCH_TESTS, **ROBOT_OPTION_TESTS}.items()},
     ("validate", "--robot"): ("test_validate_samples_seed_json_and_robot",),
@@ -74,22 +76,61 @@ OPTION_TESTS: dict[tuple[str, str], tuple[str, ...]] = {
     ("validate", "--json"): ("test_validate_samples_seed_json_and_robot",),
     # simulate
     **{("simulate", o): t for o, t in {**GLOBAL_SWITCH_TESTS, **ROBOT_OPTION_TESTS}.items()},
-    **{("simulate", o): (SIMULATE,) for o in (
-        "--controller", "--trajectory", "--mass-factor", "--duration", "--csv", "--no-figures", "--plant",
-        "--mjcf", "--control-dt", "--physics-dt", "--integrator", "--acceleration", "--filter-cutoff", "--noise",
-        "--loop", "--offset", "--amplitude", "--frequency", "--phase", "--start", "--goal", "--move-time",
-        "--semi-axes", "--centre", "--plane", "--period", "--csv-path", "--boundary", "--kp", "--kv", "--gamma",
-        "--lam", "--regressor")},
+    **{
+        ("simulate", o): (SIMULATE,)
+        for o in (
+            "--controller",
+            "--trajectory",
+            "--mass-factor",
+            "--duration",
+            "--csv",
+            "--no-figures",
+            "--plant",
+            "--mjcf",
+            "--control-dt",
+            "--physics-dt",
+            "--integrator",
+            "--acceleration",
+            "--filter-cutoff",
+            "--noise",
+            "--loop",
+            "--offset",
+            "--amplitude",
+            "--frequency",
+            "--phase",
+            "--start",
+            "--goal",
+            "--move-time",
+            "--semi-axes",
+            "--centre",
+            "--plane",
+            "--period",
+            "--csv-path",
+            "--boundary",
+            "--kp",
+            "--kv",
+            "--gamma",
+            "--lam",
+            "--regressor",
+        )
+    },
     ("simulate", "--out"): ("test_runs.py::test_simulate_writes_a_complete_run_folder",),
     ("simulate", "--force"): ("test_runs.py::test_simulate_writes_a_complete_run_folder",),
-    ("simulate", "--robot"): ("test_urdf_xacro.py::test_xacro_arguments_on_the_command_line_and_the_run_folder",
-                              "test_tip_link_reaches_every_robot_command"),
+    ("simulate", "--robot"): (
+        "test_urdf_xacro.py::test_xacro_arguments_on_the_command_line_and_the_run_folder",
+        "test_tip_link_reaches_every_robot_command",
+    ),
     ("simulate", "--model"): ("test_model_file.py::test_the_command_line_takes_a_model_file_and_refuses_other_joints",),
-    ("simulate", "--plant-model"): ("test_closing_the_loop.py::test_the_documented_pair_of_commands_gives_the_reported_numbers",),
+    ("simulate", "--plant-model"): (
+        "test_closing_the_loop.py::test_the_documented_pair_of_commands_gives_the_reported_numbers",
+    ),
     ("simulate", "--friction-feedforward"): (
-        "test_closing_the_loop.py::test_the_documented_pair_of_commands_gives_the_reported_numbers",),
+        "test_closing_the_loop.py::test_the_documented_pair_of_commands_gives_the_reported_numbers",
+    ),
     ("simulate", "--seed"): ("test_simulate_seed_draws_the_noise",),
-    ("simulate", "--allow-unstable"): ("test_reliability_faults.py::test_divergence_stops_the_run_saves_it_and_marks_it",),
+    ("simulate", "--allow-unstable"): (
+        "test_reliability_faults.py::test_divergence_stops_the_run_saves_it_and_marks_it",
+    ),
     ("simulate", "--plant-preset"): ("test_plant_realistic.py::test_simulate_command_takes_the_preset_and_parts",),
     ("simulate", "--plant-set"): ("test_plant_realistic.py::test_simulate_command_takes_the_preset_and_parts",),
     ("simulate", "--saturation"): ("test_saturation.py::test_simulate_takes_saturation_for_the_adaptive_laws",),
@@ -105,33 +146,47 @@ OPTION_TESTS: dict[tuple[str, str], tuple[str, ...]] = {
     ("animate", "--speed"): ("test_animate_mjcf_speed_and_camera",),
     ("animate", "--azimuth"): ("test_animate_mjcf_speed_and_camera",),
     ("animate", "--elevation"): ("test_animate_mjcf_speed_and_camera",),
-    ("animate", "--html"): ("test_render_html.py::test_page_draws_the_robot_and_the_scrubber_moves_it",
-                           "test_render_html.py::test_page_data_and_refusals"),
+    ("animate", "--html"): (
+        "test_render_html.py::test_page_draws_the_robot_and_the_scrubber_moves_it",
+        "test_render_html.py::test_page_data_and_refusals",
+    ),
     **{("view", o): t for o, t in GLOBAL_SWITCH_TESTS.items()},
     ("view", "run_dir"): ("test_render.py::test_view_without_display_says_so", "test_view_passes_its_options"),
     ("view", "--mjcf"): ("test_view_passes_its_options",),
     ("view", "--speed"): ("test_view_passes_its_options",),
-    ("view", "--once"): ("test_view_passes_its_options",
-                         "test_reliability_api.py::test_view_on_a_display_that_cannot_be_opened_exits_2"),
+    ("view", "--once"): (
+        "test_view_passes_its_options",
+        "test_reliability_api.py::test_view_on_a_display_that_cannot_be_opened_exits_2",
+    ),
     # study
     **{("study", o): t for o, t in GLOBAL_SWITCH_TESTS.items()},
-    ("study", "--group"): ("test_study_group_runs_that_group_only",
-                           "test_study_uncertainty.py::test_the_command_line_refuses_only_with_group"),
+    ("study", "--group"): (
+        "test_study_group_runs_that_group_only",
+        "test_study_uncertainty.py::test_the_command_line_refuses_only_with_group",
+    ),
     ("study", "--out"): ("test_study_thesis.py::test_quick_study_writes_every_file",),
     ("study", "--only"): ("test_reliability_names.py::test_only_the_same_name_twice_runs_it_once",),
-    ("study", "--quick"): ("test_study_thesis.py::test_quick_study_writes_every_file", "test_study_group_runs_that_group_only"),
+    ("study", "--quick"): (
+        "test_study_thesis.py::test_quick_study_writes_every_file",
+        "test_study_group_runs_that_group_only",
+    ),
     ("study", "--config"): ("test_study_group_runs_that_group_only",),
     ("study", "--jobs"): ("test_study_jobs_is_checked_and_used",),
     ("study", "--resume"): ("test_study_uncertainty.py::test_payload_unknown_figures_and_resume",),
-    ("study", "--force"): ("test_reliability_runfolders.py::test_a_second_study_into_a_locked_folder_is_refused_and_writes_nothing",
-                           "test_study_force_overwrites_a_finished_study"),
+    ("study", "--force"): (
+        "test_reliability_runfolders.py::test_a_second_study_into_a_locked_folder_is_refused_and_writes_nothing",
+        "test_study_force_overwrites_a_finished_study",
+    ),
     ("study", "--no-figures"): ("test_study_group_runs_that_group_only",),
     # sweep
     **{("sweep", o): t for o, t in GLOBAL_SWITCH_TESTS.items()},
     ("sweep", "config"): ("test_sweep_file_quick_and_quiet",),
     ("sweep", "--out"): ("test_sweep_file_quick_and_quiet",),
     ("sweep", "--scheduler"): ("test_sweep.py::test_local_cluster_table_and_summary",),
-    ("sweep", "--workers"): ("test_reliability_sweep.py::test_workers_have_an_upper_limit", "test_sweep_file_quick_and_quiet"),
+    ("sweep", "--workers"): (
+        "test_reliability_sweep.py::test_workers_have_an_upper_limit",
+        "test_sweep_file_quick_and_quiet",
+    ),
     ("sweep", "--dashboard"): ("test_sweep_dashboard_is_checked_naming_the_value",),
     ("sweep", "--resume"): ("test_sweep.py::test_interrupted_sweep_exits_130_and_resume_runs_only_the_rest",),
     ("sweep", "--force"): ("test_reliability_sweep.py::test_force_keeps_a_figures_folder_soarobot_did_not_write",),
@@ -143,18 +198,28 @@ OPTION_TESTS: dict[tuple[str, str], tuple[str, ...]] = {
     ("identify", "--tip-link"): ("test_identify_options.py::test_identify_tip_link_ends_the_chain_there",),
     ("identify", "--from-csv"): ("test_identification.py::test_identify_command_from_csv",),
     ("identify", "--from-run"): ("test_jointcsv.py::test_identify_from_a_simulate_run_folder",),
-    ("identify", "--payload"): ("test_formulas_identification.py::test_payload_command_reports_against_the_rated_payload",),
+    ("identify", "--payload"): (
+        "test_formulas_identification.py::test_payload_command_reports_against_the_rated_payload",
+    ),
     ("identify", "--out"): ("test_identification.py::test_identify_command_from_csv",),
-    ("identify", "--seed"): ("test_identify_options.py::test_identify_seed_repeats_and_changes_the_run",
-                             "test_identify_options.py::test_identify_payload_seed_noise_and_periods"),
+    ("identify", "--seed"): (
+        "test_identify_options.py::test_identify_seed_repeats_and_changes_the_run",
+        "test_identify_options.py::test_identify_payload_seed_noise_and_periods",
+    ),
     ("identify", "--noise"): ("test_identify_options.py::test_identify_payload_seed_noise_and_periods",),
-    ("identify", "--torque-noise"): ("test_identify_options.py::test_identify_torque_noise_raises_the_error_figures",
-                                     "test_identify_options.py::test_identify_payload_seed_noise_and_periods"),
-    ("identify", "--periods"): ("test_identify_options.py::test_identify_periods_records_more_samples",
-                                "test_identify_options.py::test_identify_payload_seed_noise_and_periods"),
+    ("identify", "--torque-noise"): (
+        "test_identify_options.py::test_identify_torque_noise_raises_the_error_figures",
+        "test_identify_options.py::test_identify_payload_seed_noise_and_periods",
+    ),
+    ("identify", "--periods"): (
+        "test_identify_options.py::test_identify_periods_records_more_samples",
+        "test_identify_options.py::test_identify_payload_seed_noise_and_periods",
+    ),
     ("identify", "--cutoff"): ("test_identify_options.py::test_identify_cutoff_is_used_and_reported",),
-    ("identify", "--min-speed"): ("test_identification.py::test_identify_command_from_csv",
-                              "test_identification.py::test_a_min_speed_outside_its_range_is_refused_in_one_line"),
+    ("identify", "--min-speed"): (
+        "test_identification.py::test_identify_command_from_csv",
+        "test_identification.py::test_a_min_speed_outside_its_range_is_refused_in_one_line",
+    ),
     ("identify", "--compare"): ("test_closing_the_loop.py::test_the_identified_model_beats_cad_on_the_measured_robot",),
     ("identify", "--plant-preset"): ("test_identify_options.py::test_identify_on_the_industrial_plant",),
     ("identify", "--torque-constant-error"): ("test_identify_options.py::test_identify_on_the_industrial_plant",),
@@ -173,17 +238,24 @@ OPTION_TESTS: dict[tuple[str, str], tuple[str, ...]] = {
 # Every shipped study group and sweep file (issue 33 item 2): the tests that run it in quick form and assert its
 # outputs; the groups come from soarobot.study.scenarios.GROUPS, the sweep files from src/soarobot/sweep/*.toml.
 SHIPPED_TESTS: dict[str, tuple[str, ...]] = {
-    "group thesis": ("test_study_thesis.py::test_summary_numbers_come_from_the_runs",  # all 11, --quick (4 s)
-                     "test_study_thesis.py::test_ratio_columns_are_recomputed_from_the_records"),
-    "group uncertainty": ("test_shipped_files.py::test_tiny_study_metrics_and_summary_come_from_the_records",
-                          "test_shipped_files.py::test_tiny_study_runs_what_each_group_says"),
-    "group disturbance": ("test_shipped_files.py::test_tiny_study_metrics_and_summary_come_from_the_records",
-                          "test_shipped_files.py::test_tiny_study_runs_what_each_group_says",
-                          "test_study_group_runs_that_group_only"),
+    "group thesis": (
+        "test_study_thesis.py::test_summary_numbers_come_from_the_runs",  # all 11, --quick (4 s)
+        "test_study_thesis.py::test_ratio_columns_are_recomputed_from_the_records",
+    ),
+    "group uncertainty": (
+        "test_shipped_files.py::test_tiny_study_metrics_and_summary_come_from_the_records",
+        "test_shipped_files.py::test_tiny_study_runs_what_each_group_says",
+    ),
+    "group disturbance": (
+        "test_shipped_files.py::test_tiny_study_metrics_and_summary_come_from_the_records",
+        "test_shipped_files.py::test_tiny_study_runs_what_each_group_says",
+        "test_study_group_runs_that_group_only",
+    ),
     "group realistic": ("test_study_realistic_quick.py::test_realistic_scenario_quick",),  # all 9, seeds 0 and 1
     "sweep irb6620-noise.toml": ("test_shipped_files.py::test_shipped_sweep_quick_draw_columns_come_from_its_runs",),
     "sweep irb6620-uncertainty.toml": (
-        "test_shipped_files.py::test_shipped_sweep_quick_draw_columns_come_from_its_runs",),
+        "test_shipped_files.py::test_shipped_sweep_quick_draw_columns_come_from_its_runs",
+    ),
 }
 
 
@@ -245,7 +317,7 @@ def _parsed(path: Path) -> tuple[list[str], ast.Module]:
 
 
 def _segment(lines: list[str], node) -> str:
-    return "\n".join(lines[node.lineno - 1:node.end_lineno])
+    return "\n".join(lines[node.lineno - 1 : node.end_lineno])
 
 
 @functools.lru_cache(maxsize=None)
@@ -258,7 +330,7 @@ def _source_of_test(path: Path, name: str) -> str | None:
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
             top[node.name] = node
         elif isinstance(node, (ast.Assign, ast.AnnAssign)):
-            for t in (node.targets if isinstance(node, ast.Assign) else [node.target]):
+            for t in node.targets if isinstance(node, ast.Assign) else [node.target]:
                 if isinstance(t, ast.Name):
                     top[t.id] = node
     node = top.get(name)
@@ -293,12 +365,22 @@ def test_every_named_test_exists_and_passes_its_option():
                 problems.append(f"{command} {option}: no test {ref}")
                 continue
             if option.startswith("-"):
-                spelled = [option] if command == "soarobot" or option not in ("--quiet", "--debug") else \
-                    [option, "-q"] if option == "--quiet" else [option]
+                spelled = (
+                    [option]
+                    if command == "soarobot" or option not in ("--quiet", "--debug")
+                    else [option, "-q"]
+                    if option == "--quiet"
+                    else [option]
+                )
                 if not any(s in source for s in spelled):
                     problems.append(f"{command} {option}: {ref} does not pass it")
-            if command != "soarobot" and f'"{command}"' not in source and f"'{command}'" not in source \
-                    and command not in ("view",) and not re.search(rf"\b{command}\b", source):
+            if (
+                command != "soarobot"
+                and f'"{command}"' not in source
+                and f"'{command}'" not in source
+                and command not in ("view",)
+                and not re.search(rf"\b{command}\b", source)
+            ):
                 problems.append(f"{command} {option}: {ref} does not run the {command} command")
     assert not problems, "\n".join(problems)
 
@@ -311,22 +393,32 @@ ROBOT_COMMANDS = ("export", "inspect", "validate", "simulate")
 
 def _link(name: str, mass: float, moments=(0.02, 0.02, 0.01), visual: str = "") -> str:
     ixx, iyy, izz = moments
-    return (f'<link name="{name}"><inertial><mass value="{mass}"/><origin xyz="0 0 0.2"/>'
-            f'<inertia ixx="{ixx}" iyy="{iyy}" izz="{izz}" ixy="0" ixz="0" iyz="0"/></inertial>{visual}</link>')
+    return (
+        f'<link name="{name}"><inertial><mass value="{mass}"/><origin xyz="0 0 0.2"/>'
+        f'<inertia ixx="{ixx}" iyy="{iyy}" izz="{izz}" ixy="0" ixz="0" iyz="0"/></inertial>{visual}</link>'
+    )
 
 
 def _joint(name: str, parent: str, child: str, axis: str) -> str:
-    return (f'<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
-            f'<origin xyz="0 0 0.4"/><axis xyz="{axis}"/><limit lower="-2" upper="2" effort="50" velocity="2"/>'
-            f'</joint>')
+    return (
+        f'<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
+        f'<origin xyz="0 0 0.4"/><axis xyz="{axis}"/><limit lower="-2" upper="2" effort="50" velocity="2"/>'
+        f"</joint>"
+    )
 
 
 def tri_urdf(name="tri", prefix="", moments_c=(0.02, 0.02, 0.01), visual_a="") -> str:
     """Three revolute joints j1-j3 moving links a, b, c (joint and robot names may take a prefix)."""
-    return (f'<?xml version="1.0"?>\n<robot name="{prefix}{name}"><link name="base"/>'
-            + _link("a", 2.0, visual=visual_a) + _link("b", 1.5) + _link("c", 1.0, moments_c)
-            + _joint(f"{prefix}j1", "base", "a", "0 0 1") + _joint(f"{prefix}j2", "a", "b", "0 1 0")
-            + _joint(f"{prefix}j3", "b", "c", "0 1 0") + "</robot>\n")
+    return (
+        f'<?xml version="1.0"?>\n<robot name="{prefix}{name}"><link name="base"/>'
+        + _link("a", 2.0, visual=visual_a)
+        + _link("b", 1.5)
+        + _link("c", 1.0, moments_c)
+        + _joint(f"{prefix}j1", "base", "a", "0 0 1")
+        + _joint(f"{prefix}j2", "a", "b", "0 1 0")
+        + _joint(f"{prefix}j3", "b", "c", "0 1 0")
+        + "</robot>\n"
+    )
 
 
 def write(path: Path, text: str) -> str:
@@ -354,8 +446,7 @@ def run_robot_command(command: str, robot: str, extra: list, folder: Path, capsy
         "inspect": ["inspect", robot],
         "export": ["export", "--robot", robot, "--urdf", str(folder / "r.urdf"), "--mjcf", str(folder / "r.xml")],
         "validate": ["validate", "--robot", robot, "--samples", "1"],
-        "simulate": ["simulate", "--robot", robot, "--duration", "0.02", "--no-figures", "--out",
-                     str(folder / "run")],
+        "simulate": ["simulate", "--robot", robot, "--duration", "0.02", "--no-figures", "--out", str(folder / "run")],
     }[command]
     capsys.readouterr()
     code = main(argv + list(extra))
@@ -371,8 +462,7 @@ def chain_seen(command: str, folder: Path, out: str) -> dict:
         return {"dof": len(names), "names": names, "tip": tip}
     if command == "export":
         chain = so.SerialChain.from_urdf(folder / "r.urdf")
-        return {"dof": chain.dof, "names": list(chain.joint_names), "tip": chain.tip_name,
-                "robot": chain.name}
+        return {"dof": chain.dof, "names": list(chain.joint_names), "tip": chain.tip_name, "robot": chain.name}
     if command == "validate":
         m = re.search(r"SerialChain\('([^']*)', dof=(\d+), joints=\w+, tip='([^']*)'", out)
         return {"dof": int(m.group(2)), "tip": m.group(3), "robot": m.group(1)}
@@ -426,9 +516,12 @@ def test_xacro_arg_reaches_every_robot_command(command, tmp_path, capsys):
     links = "".join(re.findall(r"<link .*?</link>", body))
     joints = "".join(re.findall(r"<joint .*?</joint>", body))
     last = joints.rindex('type="revolute"')
-    joints = joints[:last] + 'type="$(arg last)"' + joints[last + len('type="revolute"'):]
+    joints = joints[:last] + 'type="$(arg last)"' + joints[last + len('type="revolute"') :]
     robot = write(tmp_path / "desc" / "tri.urdf.xacro", XACRO.replace("LINKS", links).replace("JOINTS", joints))
-    for extra, prefix, dof in (([], "x_", 3), (["--xacro-arg", "prefix:=left_", "--xacro-arg", "last:=fixed"], "left_", 2)):
+    for extra, prefix, dof in (
+        ([], "x_", 3),
+        (["--xacro-arg", "prefix:=left_", "--xacro-arg", "last:=fixed"], "left_", 2),
+    ):
         folder = tmp_path / prefix
         code, out, err = run_robot_command(command, robot, extra, folder, capsys)
         assert code == 0, err
@@ -565,36 +658,73 @@ def _quiet_case(command: str, tmp: Path, short_run: Path, sweep_file: str) -> tu
         return str(tmp / f"{name}{n[0]}")
 
     if command == "export":
-        return (lambda: ["export", "--robot", robot, "--urdf", fresh("x") + ".urdf"],
-                lambda out, err, q: (out == "") if q else "wrote" in out)
+        return (
+            lambda: ["export", "--robot", robot, "--urdf", fresh("x") + ".urdf"],
+            lambda out, err, q: (out == "") if q else "wrote" in out,
+        )
     if command == "inspect":  # no progress to leave out: the report is the result
         return (lambda: ["inspect", robot], lambda out, err, q: "3 moving joints" in out and err == "")
     if command == "validate":
-        return (lambda: ["validate", "--robot", robot, "--samples", "1"],
-                lambda out, err, q: "PASS" in out and (("SOA vs Pinocchio" in out) != q))
+        return (
+            lambda: ["validate", "--robot", robot, "--samples", "1"],
+            lambda out, err, q: "PASS" in out and (("SOA vs Pinocchio" in out) != q),
+        )
     if command == "simulate":
-        return (lambda: ["simulate", "--duration", "0.02", "--no-figures", "--out", fresh("run")],
-                lambda out, err, q: "rms error" in out and (("simulating ctc on mujoco" in err and "100.0 %" in err) != q))
+        return (
+            lambda: ["simulate", "--duration", "0.02", "--no-figures", "--out", fresh("run")],
+            lambda out, err, q: "rms error" in out and (("simulating ctc on mujoco" in err and "100.0 %" in err) != q),
+        )
     if command == "animate":
-        return (lambda: ["animate", str(short_run), "--out", fresh("v") + ".gif", "--fps", "10", "--width", "32",
-                         "--height", "32"],
-                lambda out, err, q: "wrote" in out and (("rendering" in err) != q))
+        return (
+            lambda: [
+                "animate",
+                str(short_run),
+                "--out",
+                fresh("v") + ".gif",
+                "--fps",
+                "10",
+                "--width",
+                "32",
+                "--height",
+                "32",
+            ],
+            lambda out, err, q: "wrote" in out and (("rendering" in err) != q),
+        )
     if command == "view":
         return (lambda: ["view", str(short_run), "--once"], lambda out, err, q: out == "" and err == "")
     if command == "study":
-        return (lambda: ["study", "--config", STUDY_FILE(tmp), "--quick", "--no-figures", "--jobs", "1",
-                         "--group", "disturbance", "--out", fresh("study")],
-                # --quiet keeps the results table (stdout) and drops the banner and progress (stderr)
-                lambda out, err, q: "dist-mini" in out and ((err == "") if q else "1 scenarios" in err))
+        return (
+            lambda: [
+                "study",
+                "--config",
+                STUDY_FILE(tmp),
+                "--quick",
+                "--no-figures",
+                "--jobs",
+                "1",
+                "--group",
+                "disturbance",
+                "--out",
+                fresh("study"),
+            ],
+            # --quiet keeps the results table (stdout) and drops the banner and progress (stderr)
+            lambda out, err, q: "dist-mini" in out and ((err == "") if q else "soarobot study: 1 scenario" in err),
+        )
     if command == "sweep":
-        return (lambda: ["sweep", sweep_file, "--workers", "0", "--no-figures", "--out", fresh("sweep")],
-                lambda out, err, q: out.startswith("3 runs: 3 ok") and (("3 draws" in err) != q))
+        return (
+            lambda: ["sweep", sweep_file, "--workers", "0", "--no-figures", "--out", fresh("sweep")],
+            lambda out, err, q: out.startswith("3 runs: 3 ok") and (("3 draws" in err) != q),
+        )
     if command == "identify":
-        return (lambda: ["identify", "--payload", "--quick", "--out", fresh("ident")],
-                lambda out, err, q: "\npayload: mass" in "\n" + out and (("excitation: 10/" in out) != q))
+        return (
+            lambda: ["identify", "--payload", "--quick", "--out", fresh("ident")],
+            lambda out, err, q: "\npayload: mass" in "\n" + out and (("excitation: 10/" in out) != q),
+        )
     if command == "bench":
-        return (lambda: ["bench", "--quick", "--batch", "5", "--robot", robot],
-                lambda out, err, q: "inverse dynamics" in out and (("bench:" in err) != q))
+        return (
+            lambda: ["bench", "--quick", "--batch", "5", "--robot", robot],
+            lambda out, err, q: "inverse dynamics" in out and (("bench:" in err) != q),
+        )
     raise AssertionError(command)
 
 
@@ -636,71 +766,157 @@ def _shipped_mjcf_copy(folder: Path) -> str:
 
 # id: (argv, check(config, metrics, record, folder)); every run 0.05 s unless the argv says otherwise
 SIMULATE_CASES = {
-    "controller": (["--controller", "act"], lambda c, m, z, f: c["controller"]["type"] == "act"
-                   and c["controller_name"] == "act" and np.allclose(z["initial_masses"], IRB.masses, rtol=1e-12)),
-    "mass-factor": (["--mass-factor", "1.5"], lambda c, m, z, f: c["mass_factor"] == 1.5
-                    and np.allclose(c["controller"]["model_masses"], 1.5 * IRB.masses, rtol=1e-12)
-                    and np.allclose(z["true_masses"], IRB.masses, rtol=1e-12)),
-    "duration": (["--duration", "0.07"], lambda c, m, z, f: m["samples"] == 70 and len(z["time"]) == 70
-                 and c["duration"] == 0.07),
+    "controller": (
+        ["--controller", "act"],
+        lambda c, m, z, f: (
+            c["controller"]["type"] == "act"
+            and c["controller_name"] == "act"
+            and np.allclose(z["initial_masses"], IRB.masses, rtol=1e-12)
+        ),
+    ),
+    "mass-factor": (
+        ["--mass-factor", "1.5"],
+        lambda c, m, z, f: (
+            c["mass_factor"] == 1.5
+            and np.allclose(c["controller"]["model_masses"], 1.5 * IRB.masses, rtol=1e-12)
+            and np.allclose(z["true_masses"], IRB.masses, rtol=1e-12)
+        ),
+    ),
+    "duration": (
+        ["--duration", "0.07"],
+        lambda c, m, z, f: m["samples"] == 70 and len(z["time"]) == 70 and c["duration"] == 0.07,
+    ),
     "csv": (["--csv"], lambda c, m, z, f: np.loadtxt(f / "results.csv", delimiter=",", skiprows=1).shape[0] == 50),
     "figures": ([], lambda c, m, z, f: (f / "figures" / "tracking.png").read_bytes()[:4] == b"\x89PNG"),
     "no-figures": (["--no-figures"], lambda c, m, z, f: not (f / "figures").exists()),
     "plant": (["--plant", "soa"], lambda c, m, z, f: c["plant"]["type"] == "soa" and "mjcf" not in c["plant"]),
     "mjcf": (["--mjcf", "COPY"], lambda c, m, z, f: c["plant"]["mjcf"] == str(f.parent / "copy" / "irb6620.xml")),
-    "control-dt": (["--control-dt", "0.002", "--physics-dt", "0.001"],
-                   lambda c, m, z, f: c["controller"]["dt"] == 0.002 and c["plant"]["substeps"] == 2
-                   and m["samples"] == 25 and np.allclose(np.diff(z["time"]), 0.002)),
-    "physics-dt": (["--physics-dt", "0.0005"], lambda c, m, z, f: c["plant"]["physics_dt"] == 0.0005
-                   and c["plant"]["substeps"] == 2 and m["samples"] == 50),
+    "control-dt": (
+        ["--control-dt", "0.002", "--physics-dt", "0.001"],
+        lambda c, m, z, f: (
+            c["controller"]["dt"] == 0.002
+            and c["plant"]["substeps"] == 2
+            and m["samples"] == 25
+            and np.allclose(np.diff(z["time"]), 0.002)
+        ),
+    ),
+    "physics-dt": (
+        ["--physics-dt", "0.0005"],
+        lambda c, m, z, f: c["plant"]["physics_dt"] == 0.0005 and c["plant"]["substeps"] == 2 and m["samples"] == 50,
+    ),
     "integrator": (["--integrator", "implicitfast"], lambda c, m, z, f: c["plant"]["integrator"] == "implicitfast"),
-    "integrator-soa": (["--plant", "soa", "--integrator", "euler"],
-                       lambda c, m, z, f: (c["plant"]["type"], c["plant"]["integrator"]) == ("soa", "euler")),
-    "acceleration": (["--controller", "act", "--acceleration", "filtered", "--filter-cutoff", "50"],
-                     lambda c, m, z, f: c["plant"]["acceleration"] == "filtered" and c["plant"]["filter_cutoff"] == 50),
+    "integrator-soa": (
+        ["--plant", "soa", "--integrator", "euler"],
+        lambda c, m, z, f: (c["plant"]["type"], c["plant"]["integrator"]) == ("soa", "euler"),
+    ),
+    "acceleration": (
+        ["--controller", "act", "--acceleration", "filtered", "--filter-cutoff", "50"],
+        lambda c, m, z, f: c["plant"]["acceleration"] == "filtered" and c["plant"]["filter_cutoff"] == 50,
+    ),
     "noise": (["--noise", "1e-5", "2e-4", "0"], lambda c, m, z, f: c["plant"]["noise"] == [1e-5, 2e-4, 0.0]),
     "loop": (["--loop", "python"], lambda c, m, z, f: c["loop"] == "python" and c["scenario"]["loop"] == "python"),
-    "joint-sine": (["--offset", "0.1", "--amplitude", "0.2", "--frequency", "0.3", "--phase", "0.5"],
-                   lambda c, m, z, f: c["trajectory"] == {"type": "joint-sine", "offset": [0.1] * 6,
-                                                          "amplitude": [0.2] * 6, "frequency": [0.3] * 6,
-                                                          "phase": [0.5] * 6}
-                   and np.allclose(z["q_des"][0], 0.1 + 0.2 * np.sin(0.5), atol=1e-12)
-                   and np.allclose(z["q_des"][-1], 0.1 + 0.2 * np.sin(2 * np.pi * 0.3 * z["time"][-1] + 0.5),
-                                   atol=1e-12)),
-    "joint-sine-per-joint": (["--amplitude", "0.1", "0.2", "0.3", "0.4", "0.5", "0.6", "--phase", "1.5707963267948966"],
-                             lambda c, m, z, f: c["trajectory"]["amplitude"] == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
-                             and np.allclose(z["q_des"][0] - np.array(c["trajectory"]["offset"]),
-                                             [0.1, 0.2, 0.3, 0.4, 0.5, 0.6], atol=1e-12)),
-    "point-to-point": (["--trajectory", "point-to-point", "--start", *map(str, START), "--goal", *map(str, GOAL),
-                        "--move-time", "0.5"],
-                       lambda c, m, z, f: c["trajectory"]["type"] == "point-to-point"
-                       and c["trajectory"]["q_start"] == START and c["trajectory"]["q_end"] == GOAL
-                       and c["trajectory"]["duration"] == 0.5 and np.allclose(z["q_des"][0], START, atol=1e-12)),
-    "ellipse": (["--trajectory", "ellipse", "--semi-axes", "0.1", "0.05", "--centre", "1.5", "0", "1.6",
-                 "--plane", "xz", "--period", "3", "--start", *map(str, START)],
-                lambda c, m, z, f: c["trajectory"]["type"] == "ellipse"
-                and c["trajectory"]["semi_axes"] == [0.1, 0.05] and c["trajectory"]["centre"] == [1.5, 0.0, 1.6]
-                and c["trajectory"]["plane"] == "xz" and c["trajectory"]["period"] == 3.0
-                and c["trajectory"]["q_start"] == START
-                # the desired tip starts a semi-axis from the centre and stays in the centre's plane y = 0
-                and np.allclose(z["tip_des"][0, :3, 3], [1.6, 0.0, 1.6], atol=1e-9)
-                and np.allclose(z["tip_des"][:, 1, 3], 0.0, atol=1e-9)),
-    "csv-path": (["--trajectory", "csv", "--csv-path", "PATH", "--boundary", "natural"],
-                 lambda c, m, z, f: c["trajectory"]["type"] == "csv" and c["trajectory"]["boundary"] == "natural"
-                 and c["trajectory"]["source"] == str(f.parent / "path.csv")
-                 and np.allclose(z["q_des"][0], [0.05 * k for k in range(6)], atol=1e-9)),
-    "csv-rest": (["--trajectory", "csv", "--csv-path", "PATH"],
-                 lambda c, m, z, f: c["trajectory"]["boundary"] == "rest"
-                 and np.allclose(z["qd_des"][0], 0.0, atol=1e-12)),
-    "kp-kv": (["--kp", "90", "--kv", "15"], lambda c, m, z, f: c["controller"]["Kp"] == [90.0] * 6
-              and c["controller"]["Kv"] == [15.0] * 6),
-    "gamma-regressor": (["--controller", "act", "--gamma", "123", "--regressor", "thesis"],
-                        lambda c, m, z, f: c["controller"]["gamma"] == [123.0] * 6
-                        and c["controller"]["regressor"] == "thesis"),
-    "lam": (["--controller", "slotine-li", "--lam", "7", "--gamma", "55"],
-            lambda c, m, z, f: c["controller"]["lam"] == [7.0] * 6 and c["controller"]["gamma"] == [55.0] * 6),
-    "trajectory": (["--trajectory", "ellipse"], lambda c, m, z, f: c["trajectory_name"] == "ellipse"
-                   and c["trajectory"]["type"] == "ellipse"),
+    "joint-sine": (
+        ["--offset", "0.1", "--amplitude", "0.2", "--frequency", "0.3", "--phase", "0.5"],
+        lambda c, m, z, f: (
+            c["trajectory"]
+            == {
+                "type": "joint-sine",
+                "offset": [0.1] * 6,
+                "amplitude": [0.2] * 6,
+                "frequency": [0.3] * 6,
+                "phase": [0.5] * 6,
+            }
+            and np.allclose(z["q_des"][0], 0.1 + 0.2 * np.sin(0.5), atol=1e-12)
+            and np.allclose(z["q_des"][-1], 0.1 + 0.2 * np.sin(2 * np.pi * 0.3 * z["time"][-1] + 0.5), atol=1e-12)
+        ),
+    ),
+    "joint-sine-per-joint": (
+        ["--amplitude", "0.1", "0.2", "0.3", "0.4", "0.5", "0.6", "--phase", "1.5707963267948966"],
+        lambda c, m, z, f: (
+            c["trajectory"]["amplitude"] == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
+            and np.allclose(
+                z["q_des"][0] - np.array(c["trajectory"]["offset"]), [0.1, 0.2, 0.3, 0.4, 0.5, 0.6], atol=1e-12
+            )
+        ),
+    ),
+    "point-to-point": (
+        [
+            "--trajectory",
+            "point-to-point",
+            "--start",
+            *map(str, START),
+            "--goal",
+            *map(str, GOAL),
+            "--move-time",
+            "0.5",
+        ],
+        lambda c, m, z, f: (
+            c["trajectory"]["type"] == "point-to-point"
+            and c["trajectory"]["q_start"] == START
+            and c["trajectory"]["q_end"] == GOAL
+            and c["trajectory"]["duration"] == 0.5
+            and np.allclose(z["q_des"][0], START, atol=1e-12)
+        ),
+    ),
+    "ellipse": (
+        [
+            "--trajectory",
+            "ellipse",
+            "--semi-axes",
+            "0.1",
+            "0.05",
+            "--centre",
+            "1.5",
+            "0",
+            "1.6",
+            "--plane",
+            "xz",
+            "--period",
+            "3",
+            "--start",
+            *map(str, START),
+        ],
+        lambda c, m, z, f: (
+            c["trajectory"]["type"] == "ellipse"
+            and c["trajectory"]["semi_axes"] == [0.1, 0.05]
+            and c["trajectory"]["centre"] == [1.5, 0.0, 1.6]
+            and c["trajectory"]["plane"] == "xz"
+            and c["trajectory"]["period"] == 3.0
+            and c["trajectory"]["q_start"] == START
+            # the desired tip starts a semi-axis from the centre and stays in the centre's plane y = 0
+            and np.allclose(z["tip_des"][0, :3, 3], [1.6, 0.0, 1.6], atol=1e-9)
+            and np.allclose(z["tip_des"][:, 1, 3], 0.0, atol=1e-9)
+        ),
+    ),
+    "csv-path": (
+        ["--trajectory", "csv", "--csv-path", "PATH", "--boundary", "natural"],
+        lambda c, m, z, f: (
+            c["trajectory"]["type"] == "csv"
+            and c["trajectory"]["boundary"] == "natural"
+            and c["trajectory"]["source"] == str(f.parent / "path.csv")
+            and np.allclose(z["q_des"][0], [0.05 * k for k in range(6)], atol=1e-9)
+        ),
+    ),
+    "csv-rest": (
+        ["--trajectory", "csv", "--csv-path", "PATH"],
+        lambda c, m, z, f: c["trajectory"]["boundary"] == "rest" and np.allclose(z["qd_des"][0], 0.0, atol=1e-12),
+    ),
+    "kp-kv": (
+        ["--kp", "90", "--kv", "15"],
+        lambda c, m, z, f: c["controller"]["Kp"] == [90.0] * 6 and c["controller"]["Kv"] == [15.0] * 6,
+    ),
+    "gamma-regressor": (
+        ["--controller", "act", "--gamma", "123", "--regressor", "thesis"],
+        lambda c, m, z, f: c["controller"]["gamma"] == [123.0] * 6 and c["controller"]["regressor"] == "thesis",
+    ),
+    "lam": (
+        ["--controller", "slotine-li", "--lam", "7", "--gamma", "55"],
+        lambda c, m, z, f: c["controller"]["lam"] == [7.0] * 6 and c["controller"]["gamma"] == [55.0] * 6,
+    ),
+    "trajectory": (
+        ["--trajectory", "ellipse"],
+        lambda c, m, z, f: c["trajectory_name"] == "ellipse" and c["trajectory"]["type"] == "ellipse",
+    ),
 }
 
 
@@ -709,8 +925,7 @@ def test_simulate_option_reaches_the_run(case, tmp_path):
     """Each option lands in config.json (the resolved configuration) and, where it shapes the motion, in the
     record: the desired path starts where the trajectory options say."""
     argv, check = SIMULATE_CASES[case]
-    argv = [_shipped_mjcf_copy(tmp_path) if a == "COPY" else _path_csv(tmp_path) if a == "PATH" else a
-            for a in argv]
+    argv = [_shipped_mjcf_copy(tmp_path) if a == "COPY" else _path_csv(tmp_path) if a == "PATH" else a for a in argv]
     out = tmp_path / "run"
     duration = [] if "--duration" in argv else ["--duration", "0.05"]
     figures = [] if case in ("figures", "no-figures") else ["--no-figures"]
@@ -720,17 +935,21 @@ def test_simulate_option_reaches_the_run(case, tmp_path):
     with np.load(out / "results.npz") as z:
         arrays = {k: z[k] for k in z.files}
     record = type("Record", (), {"files": list(arrays), "__getitem__": lambda self, k: arrays[k]})()
-    assert check(config, metrics, record, out), json.dumps({k: config[k] for k in ("trajectory", "controller",
-                                                                                    "plant")})[:3000]
+    assert check(config, metrics, record, out), json.dumps(
+        {k: config[k] for k in ("trajectory", "controller", "plant")}
+    )[:3000]
 
 
 def test_simulate_option_refusals_name_the_value(tmp_path, capsys):
     """Choices and values out of range are refused naming the value."""
-    for argv, said in ((["--controller", "bogus"], "invalid choice: 'bogus'"),
-                       (["--trajectory", "spiral"], "invalid choice: 'spiral'"),
-                       (["--plane", "ab"], "invalid choice: 'ab'"), (["--seed", "-1"], "-1"),
-                       (["--boundary", "loose"], "invalid choice: 'loose'"),
-                       (["--regressor", "x"], "invalid choice: 'x'")):
+    for argv, said in (
+        (["--controller", "bogus"], "invalid choice: 'bogus'"),
+        (["--trajectory", "spiral"], "invalid choice: 'spiral'"),
+        (["--plane", "ab"], "invalid choice: 'ab'"),
+        (["--seed", "-1"], "-1"),
+        (["--boundary", "loose"], "invalid choice: 'loose'"),
+        (["--regressor", "x"], "invalid choice: 'x'"),
+    ):
         with pytest.raises(SystemExit) as e:
             main(["simulate", *argv, "--out", str(tmp_path / "x")])
         assert e.value.code == 2 and said in capsys.readouterr().err, argv
@@ -738,10 +957,29 @@ def test_simulate_option_refusals_name_the_value(tmp_path, capsys):
 
 def test_simulate_seed_draws_the_noise(tmp_path):
     """With measurement noise, the same --seed gives the same record to the bit and another seed another."""
+
     def run(seed, name):
         out = tmp_path / name
-        assert main(["-q", "simulate", "--duration", "0.05", "--no-figures", "--noise", "1e-4", "1e-3", "0",
-                     "--seed", str(seed), "--out", str(out)]) == 0
+        assert (
+            main(
+                [
+                    "-q",
+                    "simulate",
+                    "--duration",
+                    "0.05",
+                    "--no-figures",
+                    "--noise",
+                    "1e-4",
+                    "1e-3",
+                    "0",
+                    "--seed",
+                    str(seed),
+                    "--out",
+                    str(out),
+                ]
+            )
+            == 0
+        )
         with np.load(out / "results.npz") as z:
             return json.loads((out / "config.json").read_text())["plant"]["seed"], z["tau"].copy()
 
@@ -796,6 +1034,7 @@ def _need_rendering():
     try:
         import imageio  # noqa: F401
         import imageio_ffmpeg  # noqa: F401
+
         _library_module("gl_backend", "render").gl_backend()
     except (ImportError, so.SoarobotError) as e:
         if os.environ.get("CI", "").lower() == "true":
@@ -814,8 +1053,12 @@ def test_animate_mjcf_speed_and_camera(short_run, tmp_path, capsys):
     def animate(name, *extra):
         out = tmp_path / f"{name}.gif"
         capsys.readouterr()
-        assert main(["animate", str(short_run), "--out", str(out), "--fps", "40", "--width", "96", "--height", "64",
-                     *extra]) == 0
+        assert (
+            main(
+                ["animate", str(short_run), "--out", str(out), "--fps", "40", "--width", "96", "--height", "64", *extra]
+            )
+            == 0
+        )
         return capsys.readouterr().out, iio.imread(out, index=None)
 
     line, base = animate("base")
@@ -835,7 +1078,7 @@ def test_animate_mjcf_speed_and_camera(short_run, tmp_path, capsys):
             os.symlink(mesh_dir, blue.parent / mesh_dir.name)
     line, painted = animate("blue", "--mjcf", str(blue))
     assert f"model {blue}" in line
-    bluish = lambda img: int(((img[..., 2].astype(int) > img[..., 0].astype(int) + 60)).sum())
+    bluish = lambda img: int((img[..., 2].astype(int) > img[..., 0].astype(int) + 60).sum())
     assert bluish(painted[-1]) > 4 * bluish(base[-1]) + 20
 
 
@@ -844,8 +1087,10 @@ def test_view_passes_its_options(short_run, tmp_path, fake_view):
     mjcf = _shipped_mjcf_copy(tmp_path)
     assert main(["view", str(short_run)]) == 0
     assert main(["view", str(short_run), "--speed", "0.5", "--mjcf", mjcf, "--once"]) == 0
-    assert fake_view == [(str(short_run), {"speed": 1.0, "mjcf": None, "loop": True}),
-                         (str(short_run), {"speed": 0.5, "mjcf": mjcf, "loop": False})]
+    assert fake_view == [
+        (str(short_run), {"speed": 1.0, "mjcf": None, "loop": True}),
+        (str(short_run), {"speed": 0.5, "mjcf": mjcf, "loop": False}),
+    ]
 
 
 # ------------------------------------------------------------------------------------------------------------
@@ -865,14 +1110,18 @@ def STUDY_FILE(folder: Path) -> str:  # noqa: N802 (used like a constant)
         # keep the thesis's and the uncertainty's scenarios, replace the disturbance group by one scenario
         keep = [b for b in head.split("\n[[scenario]]\n")]
         kept = [keep[0]] + [b for b in keep[1:] if 'group = "disturbance"' not in b]
-        mini = ('name = "dist-mini"\ngroup = "disturbance"\ntitle = "a step load torque, computed torque only"\n'
-                'trajectory = "joint-sine"\nmass_factor = 1.0\ncontrollers = ["ctc"]\n'
-                'disturbance = [{kind = "step", target = "joint", value = [300.0, 450.0, 70.0, 1.5, 0.25, 0.01], '
-                'start = 6.0}]\n')
+        mini = (
+            'name = "dist-mini"\ngroup = "disturbance"\ntitle = "a step load torque, computed torque only"\n'
+            'trajectory = "joint-sine"\nmass_factor = 1.0\ncontrollers = ["ctc"]\n'
+            'disturbance = [{kind = "step", target = "joint", value = [300.0, 450.0, 70.0, 1.5, 0.25, 0.01], '
+            "start = 6.0}]\n"
+        )
         body = "\n[[scenario]]\n".join(kept + [mini])
         provenance = "\n".join(line for line in provenance.splitlines() if "scenario.dist-" not in line)
-        provenance += "".join(f'\n"scenario.dist-mini.{k}" = "chosen: a test of the command line"'
-                              for k in ("mass_factor", "disturbance", "controllers"))
+        provenance += "".join(
+            f'\n"scenario.dist-mini.{k}" = "chosen: a test of the command line"'
+            for k in ("mass_factor", "disturbance", "controllers")
+        )
         path.write_text(body + sep + provenance + "\n")
     return str(path)
 
@@ -881,8 +1130,25 @@ def test_study_group_runs_that_group_only(tmp_path, capsys):
     """--group disturbance with --config and --quick runs that group's one scenario, 0.1 s (quick_duration), its
     step scaled into the quick run; --no-figures draws nothing."""
     out = tmp_path / "out"
-    assert main(["-q", "study", "--config", STUDY_FILE(tmp_path), "--group", "disturbance", "--quick", "--no-figures",
-                 "--jobs", "1", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "-q",
+                "study",
+                "--config",
+                STUDY_FILE(tmp_path),
+                "--group",
+                "disturbance",
+                "--quick",
+                "--no-figures",
+                "--jobs",
+                "1",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     summary = json.loads((out / "summary.json").read_text())
     assert [s["name"] for s in summary["scenarios"]] == ["dist-mini"]
     assert list(summary["scenarios"][0]["controllers"]) == ["ctc"]
@@ -903,16 +1169,44 @@ def test_study_jobs_is_checked_and_used(tmp_path, capsys, monkeypatch):
 
     seen = {}
     monkeypatch.setattr(runner, "run_study", lambda config, out, **kw: seen.update(kw) or {"diverged": []})
-    assert main(["-q", "study", "--config", STUDY_FILE(tmp_path), "--group", "disturbance", "--quick", "--jobs", "3",
-                 "--out", str(tmp_path / "y")]) == 0
+    assert (
+        main(
+            [
+                "-q",
+                "study",
+                "--config",
+                STUDY_FILE(tmp_path),
+                "--group",
+                "disturbance",
+                "--quick",
+                "--jobs",
+                "3",
+                "--out",
+                str(tmp_path / "y"),
+            ]
+        )
+        == 0
+    )
     assert seen["jobs"] == 3 and seen["figures"] is True and seen["quiet"] is True
 
 
 def test_study_force_overwrites_a_finished_study(tmp_path, capsys):
     """A finished study's folder is refused without --force and rewritten with it."""
     out = tmp_path / "out"
-    argv = ["-q", "study", "--config", STUDY_FILE(tmp_path), "--group", "disturbance", "--quick", "--no-figures",
-            "--jobs", "1", "--out", str(out)]
+    argv = [
+        "-q",
+        "study",
+        "--config",
+        STUDY_FILE(tmp_path),
+        "--group",
+        "disturbance",
+        "--quick",
+        "--no-figures",
+        "--jobs",
+        "1",
+        "--out",
+        str(out),
+    ]
     assert main(argv) == 0
     first = (out / "dist-mini" / "ctc" / "results.npz").stat().st_mtime_ns
     capsys.readouterr()
@@ -961,8 +1255,10 @@ def test_sweep_file_quick_and_quiet(tmp_path, capsys):
         assert sweep["sweep"]["title"] == "my little sweep" and sweep["sweep"]["fixed"]["duration"] == duration
         assert sweep["draws"] == runs
     # the quick draws are the first draws of the full sweep
-    assert pq.read_table(quick / "results.parquet").to_pydict()["mass_factor"] == \
-        pq.read_table(full / "results.parquet").to_pydict()["mass_factor"][:2]
+    assert (
+        pq.read_table(quick / "results.parquet").to_pydict()["mass_factor"]
+        == pq.read_table(full / "results.parquet").to_pydict()["mass_factor"][:2]
+    )
 
 
 def test_sweep_dashboard_is_checked_naming_the_value(tmp_path, capsys):
@@ -982,6 +1278,7 @@ def fast_bench(monkeypatch):
     """bench's timed loops cut to one call each and its scaling section to two short chains (no time is
     judged here, only what is measured and written)."""
     from soarobot.bench import suite as bench
+
     monkeypatch.setattr(bench, "_loops", lambda fn, target: (fn(), 1)[1])
     monkeypatch.setattr(bench, "SCALING_N_QUICK", (6, 25, 26))
     monkeypatch.setattr(bench, "DENSE_MAX_N_QUICK", 6)
@@ -993,8 +1290,25 @@ def test_bench_outputs(tmp_path, capsys, fast_bench):
     same JSON as --json prints, --plot a PNG."""
     robot = write(tmp_path / "tri.urdf", tri_urdf())
     out, png = tmp_path / "b.json", tmp_path / "b.png"
-    assert main(["-q", "bench", "--quick", "--robot", robot, "--batch", "7", "--json", "--output", str(out),
-                 "--plot", str(png)]) == 0
+    assert (
+        main(
+            [
+                "-q",
+                "bench",
+                "--quick",
+                "--robot",
+                robot,
+                "--batch",
+                "7",
+                "--json",
+                "--output",
+                str(out),
+                "--plot",
+                str(png),
+            ]
+        )
+        == 0
+    )
     printed = json.loads(capsys.readouterr().out)
     written = json.loads(out.read_text())
     assert printed == written

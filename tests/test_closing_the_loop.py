@@ -31,12 +31,13 @@ def test_identify_writes_the_robot_it_measured_and_says_so(identified):
     cad = so.load_irb6620()
     measured = so.chain_from_parameters(identified / "measured_robot.toml")
     truth = true_robot(cad, 0)
-    assert np.allclose(parameter_vector(measured, friction=True), parameter_vector(truth, friction=True),
-                       rtol=1e-12, atol=1e-15)
+    assert np.allclose(
+        parameter_vector(measured, friction=True), parameter_vector(truth, friction=True), rtol=1e-12, atol=1e-15
+    )
     assert not np.allclose(measured.masses, cad.masses, rtol=0.01)  # not the nominal robot
     assert (identified / "measured_robot.urdf").is_file()
     summary = (identified / "summary.txt").read_text()
-    assert "not the nominal irb6620 but a made-up \"true\" robot" in summary
+    assert 'not the nominal irb6620 but a made-up "true" robot' in summary
     assert "--plant-model measured_robot.toml" in summary
 
 
@@ -62,17 +63,35 @@ def test_the_identified_model_beats_cad_on_the_measured_robot(identified):
 
 def test_the_documented_pair_of_commands_gives_the_reported_numbers(identified, tmp_path):
     comparison = json.loads((identified / "comparison.json").read_text())
-    for name, extra in (("CAD", []), ("identified + friction",
-                                      ["--model", str(identified / "model.toml"), "--friction-feedforward", "full"])):
+    for name, extra in (
+        ("CAD", []),
+        ("identified + friction", ["--model", str(identified / "model.toml"), "--friction-feedforward", "full"]),
+    ):
         out = tmp_path / name.replace(" ", "")
-        assert main(["--quiet", "simulate", "--plant-model", str(identified / "measured_robot.toml"), *extra,
-                     "--no-figures", "--out", str(out)]) == 0
+        assert (
+            main(
+                [
+                    "--quiet",
+                    "simulate",
+                    "--plant-model",
+                    str(identified / "measured_robot.toml"),
+                    *extra,
+                    "--no-figures",
+                    "--out",
+                    str(out),
+                ]
+            )
+            == 0
+        )
         rms = json.loads((out / "metrics.json").read_text())["rms"]
         assert rms == pytest.approx(comparison["controllers"]["ctc"][name]["rms"], rel=1e-9), name
         config = json.loads((out / "config.json").read_text())
         assert config["scenario"]["plant_model"] == str(identified / "measured_robot.toml")
-        assert np.allclose(np.load(out / "results.npz")["true_masses"],
-                           so.chain_from_parameters(identified / "measured_robot.toml").masses, rtol=1e-12)
+        assert np.allclose(
+            np.load(out / "results.npz")["true_masses"],
+            so.chain_from_parameters(identified / "measured_robot.toml").masses,
+            rtol=1e-12,
+        )
 
 
 def test_the_honest_figures_are_in_the_report(identified):
@@ -89,8 +108,10 @@ def test_the_honest_figures_are_in_the_report(identified):
     s = errors["summary"]
     assert s["CAD"]["friction"]["relative_error"]["median"] == pytest.approx(1.0)
     assert s["identified + friction"]["friction"]["relative_error"]["median"] < 0.5
-    assert s["identified + friction"]["inertial"]["relative_error"]["median"] < \
-        s["CAD"]["inertial"]["relative_error"]["median"]
+    assert (
+        s["identified + friction"]["inertial"]["relative_error"]["median"]
+        < s["CAD"]["inertial"]["relative_error"]["median"]
+    )
     assert "negligible" in (identified / "base_parameter_errors.txt").read_text()
 
 
@@ -122,8 +143,11 @@ def test_friction_feedforward_is_the_law_plus_the_desired_velocitys_friction():
     assert np.allclose(d, moved - law.torque(q, qd, None, q_des, qd_des, qdd_des), atol=1e-9) and np.abs(d).max() > 0
     viscous = controller_with_friction("ctc", arm, "viscous")  # the built-in law's own damping ⊙ q̇
     none = controller_with_friction("ctc", arm, "none")
-    assert np.allclose(viscous.torque(q, qd, None, q_des, qd_des, qdd_des).copy()
-                       - none.torque(q, qd, None, q_des, qd_des, qdd_des), 3.0 * qd, atol=1e-9)
+    assert np.allclose(
+        viscous.torque(q, qd, None, q_des, qd_des, qdd_des).copy() - none.torque(q, qd, None, q_des, qd_des, qdd_des),
+        3.0 * qd,
+        atol=1e-9,
+    )
     big = controller_with_friction("ctc", arm.replace(friction=np.full(6, 1e6)), "full")
     tau = big.torque(q, qd, None, q_des, qd_des, qdd_des)
     assert np.all(np.abs(tau) <= arm.effort_limits + 1e-9) and big.saturated.all()
@@ -141,15 +165,24 @@ def measured_file(tmp_path_factory):
 def test_a_study_runs_a_plant_model_and_friction_feedforward(tmp_path, measured_file):
     from soarobot.study import DEFAULT_CONFIG, load_config, run_study
 
-    text = DEFAULT_CONFIG.read_text().replace('[run]\n', f'[run]\nplant_model = "{measured_file}"\n'
-                                              'friction_feedforward = "full"\n', 1)
-    text = text.replace("[provenance]\n", '[provenance]\n"run.plant_model" = "chosen: the measured robot"\n'
-                        '"run.friction_feedforward" = "chosen: identified friction fed forward"\n', 1)
+    text = DEFAULT_CONFIG.read_text().replace(
+        "[run]\n", f'[run]\nplant_model = "{measured_file}"\nfriction_feedforward = "full"\n', 1
+    )
+    text = text.replace(
+        "[provenance]\n",
+        '[provenance]\n"run.plant_model" = "chosen: the measured robot"\n'
+        '"run.friction_feedforward" = "chosen: identified friction fed forward"\n',
+        1,
+    )
     path = tmp_path / "study.toml"
     path.write_text(text)
     config = load_config(path, quick=True, only=["sine-x2"])
-    config = type(config)(**{**config.__dict__, "scenarios": tuple(
-        type(s)(**{**s.__dict__, "controllers": ("ctc",)}) for s in config.scenarios)})
+    config = type(config)(
+        **{
+            **config.__dict__,
+            "scenarios": tuple(type(s)(**{**s.__dict__, "controllers": ("ctc",)}) for s in config.scenarios),
+        }
+    )
     run_study(config, tmp_path / "out", jobs=1, figures=False, quiet=True)
     (run,) = (tmp_path / "out" / "sine-x2").iterdir()
     scenario = json.loads((run / "config.json").read_text())["scenario"]
@@ -167,8 +200,10 @@ def test_a_sweep_runs_a_plant_model_and_friction_feedforward(tmp_path, measured_
     from soarobot.sweep.execute import run_one, scenario_kwargs
 
     path = tmp_path / "sweep.toml"
-    path.write_text(f'[sweep]\ncontrollers = ["ctc"]\nplant_model = "{measured_file.name}"\n'
-                    'friction_feedforward = "full"\n[fixed]\nduration = 0.3\n')
+    path.write_text(
+        f'[sweep]\ncontrollers = ["ctc"]\nplant_model = "{measured_file.name}"\n'
+        'friction_feedforward = "full"\n[fixed]\nduration = 0.3\n'
+    )
     (tmp_path / measured_file.name).write_text(measured_file.read_text())
     sweep = load_sweep(str(path))
     kw = scenario_kwargs(sweep, "ctc", sweep.draw(0))
@@ -197,8 +232,9 @@ def test_a_record_like_a_robots_from_the_realistic_sensing_chain():
     cad = so.load_irb6620()
     truth = true_robot(cad, 0)
     rng = np.random.default_rng(3)
-    traj = FourierExcitation(np.array([0.0, 0.3, -0.3, 0.0, 0.6, 0.0]), 0.02 * rng.normal(size=(6, 5)),
-                             0.02 * rng.normal(size=(6, 5)), 1.0)
+    traj = FourierExcitation(
+        np.array([0.0, 0.3, -0.3, 0.0, 0.6, 0.0]), 0.02 * rng.normal(size=(6, 5)), 0.02 * rng.normal(size=(6, 5)), 1.0
+    )
     kw = dict(seed=0, preset="industrial", plant_set={"friction": False})
     exact = pl.record_on_plant(truth, cad, traj, 1, **kw)
     off = pl.record_on_plant(truth, cad, traj, 1, torque_constant_error=0.1, **kw)
@@ -206,8 +242,7 @@ def test_a_record_like_a_robots_from_the_realistic_sensing_chain():
     big = np.abs(exact.tau) > 0.1  # N·m: where the ratio is well defined (joint 6 stays below 0.4 N·m)
     ratio = np.where(big, off.tau / np.where(big, exact.tau, 1.0), np.nan)
     factors = np.nanmedian(ratio, axis=0)
-    assert big.any(axis=0).all() and np.allclose(ratio[big], np.broadcast_to(factors, ratio.shape)[big],
-                                                       rtol=1e-12)
+    assert big.any(axis=0).all() and np.allclose(ratio[big], np.broadcast_to(factors, ratio.shape)[big], rtol=1e-12)
     assert np.all(np.abs(factors - 1) <= 0.1) and np.abs(factors - 1).max() > 0.01
     parts = plant_parts("industrial", {"friction": False})
     step = quantisation_step(parts.encoder_counts, np.asarray(parts.gear_ratio))
@@ -216,12 +251,15 @@ def test_a_record_like_a_robots_from_the_realistic_sensing_chain():
     assert not np.allclose(ideal.tau, exact.tau, rtol=1e-3)  # the currents are not the ideal plant's torques
 
 
-@pytest.mark.parametrize("argv, said", [
-    (["--torque-constant-error", "0.1"], "--plant-preset must be one of"),
-    (["--plant-preset", "industrial", "--torque-constant-error", "2"], "--torque-constant-error must be a number"),
-    (["--plant-preset", "industrial", "--payload"], "take no --from-csv, --from-run or --payload"),
-    (["--compare", "--payload"], "--compare tracks on the robot a plant run measured"),
-])
+@pytest.mark.parametrize(
+    "argv, said",
+    [
+        (["--torque-constant-error", "0.1"], "--plant-preset must be one of"),
+        (["--plant-preset", "industrial", "--torque-constant-error", "2"], "--torque-constant-error must be a number"),
+        (["--plant-preset", "industrial", "--payload"], "take no --from-csv, --from-run or --payload"),
+        (["--compare", "--payload"], "--compare tracks on the robot a plant run measured"),
+    ],
+)
 def test_identify_refuses_measurement_options_that_do_not_apply(tmp_path, capsys, argv, said):
     assert main(["identify", *argv, "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import soarobot as so
-from soarobot.control import (AdaptiveComputedTorque, ComputedTorque, Passivity, PDGravity, SlotineLi, make_controller)
+from soarobot.control import AdaptiveComputedTorque, ComputedTorque, Passivity, PDGravity, SlotineLi, make_controller
 
 Q0 = np.array([0.0, 0.3, -0.3, 0.0, 0.6, 0.0])
 
@@ -57,8 +57,12 @@ def test_craig_update_is_eq_5_25_then_torque_eq_5_24(model, state):
     assert np.array_equal(phi0, model.masses)
     e, ed = q_d - q, qd_d - qd
     tau0 = operator_torque(model.with_masses(phi0), q, qd, qdd)
-    W = np.column_stack([(operator_torque(model.with_masses(phi0 + phi0[k] * np.eye(6)[k]), q, qd, qdd) - tau0)
-                         / phi0[k] for k in range(6)])
+    W = np.column_stack(
+        [
+            (operator_torque(model.with_masses(phi0 + phi0[k] * np.eye(6)[k]), q, qd, qdd) - tau0) / phi0[k]
+            for k in range(6)
+        ]
+    )
     Mh = so.operators(model.with_masses(phi0), q, qd).mass_matrix
     phi1 = phi0 + 1e-3 * c.gamma * (W.T @ np.linalg.solve(Mh, 0.25 * e + 0.5 * ed))
     tau = c.torque(q, qd, qdd, q_d, qd_d, qdd_d)
@@ -135,8 +139,11 @@ def test_passivity_law_tracks_the_irb6620(plant):
     far above computed torque's (rms 13 mrad) and Slotine–Li's (10 mrad): adaptation is what keeps it small."""
     from soarobot.simulation.scenario import run_scenario
 
-    runs = {(law, k): run_scenario(law, "joint-sine", k, 4.0, plant=plant)
-            for law in ("passivity", "slotine-li", "ctc") for k in (1.0, 1.5)}
+    runs = {
+        (law, k): run_scenario(law, "joint-sine", k, 4.0, plant=plant)
+        for law in ("passivity", "slotine-li", "ctc")
+        for k in (1.0, 1.5)
+    }
     m = {key: r.metrics for key, r in runs.items()}
     exact = m[("passivity", 1.0)]
     assert exact["max_second_half"] < 2e-3

@@ -21,8 +21,10 @@ def link(name, m=2.0, c="0.1 0.05 -0.02", rpy="0.3 -0.4 0.9", ixx=0.3, iyy=0.25,
 def joint(name, parent, child, type_="revolute", xyz="0.1 0.2 0.3", rpy="0.2 0.5 -0.7", axis="0 0 1", extra=""):
     lim = '<limit lower="-2" upper="2" effort="50" velocity="3"/>' if type_ in ("revolute", "prismatic") else ""
     ax = f'<axis xyz="{axis}"/>' if type_ != "fixed" else ""
-    return (f'<joint name="{name}" type="{type_}"><parent link="{parent}"/><child link="{child}"/>'
-            f'<origin xyz="{xyz}" rpy="{rpy}"/>{ax}{lim}{extra}</joint>')
+    return (
+        f'<joint name="{name}" type="{type_}"><parent link="{parent}"/><child link="{child}"/>'
+        f'<origin xyz="{xyz}" rpy="{rpy}"/>{ax}{lim}{extra}</joint>'
+    )
 
 
 def write(tmp_path, body, name="robot.urdf"):
@@ -34,11 +36,19 @@ def write(tmp_path, body, name="robot.urdf"):
 def test_fixed_joints_are_merged_with_rotations(tmp_path):
     """A massive link on a rotated fixed joint, and rotated inertial origins, merge into the parent exactly:
     the merged chain's dynamics equal Pinocchio's on the unmerged URDF."""
-    body = ('<link name="base"/>' + link("a") + link("a_fixed", m=1.3, rpy="1.0 0.2 -0.5") + link("b") +
-            link("b_tool", m=0.7, c="0 0 0.2", rpy="0 0 0") + '<link name="tcp"/>' +
-            joint("j1", "base", "a") + joint("fa", "a", "a_fixed", "fixed", rpy="0.7 -1.1 0.4") +
-            joint("j2", "a_fixed", "b", axis="0.6 0 0.8") + joint("fb", "b", "b_tool", "fixed", rpy="1.2 0.3 0.1") +
-            joint("ftcp", "b_tool", "tcp", "fixed", xyz="0 0 0.1", rpy="0 1.5707963 0"))
+    body = (
+        '<link name="base"/>'
+        + link("a")
+        + link("a_fixed", m=1.3, rpy="1.0 0.2 -0.5")
+        + link("b")
+        + link("b_tool", m=0.7, c="0 0 0.2", rpy="0 0 0")
+        + '<link name="tcp"/>'
+        + joint("j1", "base", "a")
+        + joint("fa", "a", "a_fixed", "fixed", rpy="0.7 -1.1 0.4")
+        + joint("j2", "a_fixed", "b", axis="0.6 0 0.8")
+        + joint("fb", "b", "b_tool", "fixed", rpy="1.2 0.3 0.1")
+        + joint("ftcp", "b_tool", "tcp", "fixed", xyz="0 0 0.1", rpy="0 1.5707963 0")
+    )
     path = write(tmp_path, body)
     chain = so.SerialChain.from_urdf(path, tip_link="tcp")
     assert chain.joint_names == ("j1", "j2") and chain.tip_name == "tcp"
@@ -92,24 +102,34 @@ def test_unmodelled_joint_types_are_refused(tmp_path, jtype):
 def test_missing_inertial_weighs_nothing_and_forward_dynamics_is_refused(tmp_path):
     """A link without <inertial> weighs nothing (as in Pinocchio): the chain loads, inverse dynamics, 𝓜 and
     the Jacobian work, and the structural check names the joint that carries nothing."""
-    body = ('<link name="base"/>' + link("a") + '<link name="b"/>' + joint("j1", "base", "a") +
-            joint("j2", "a", "b", axis="1 0 0"))
+    body = (
+        '<link name="base"/>'
+        + link("a")
+        + '<link name="b"/>'
+        + joint("j1", "base", "a")
+        + joint("j2", "a", "b", axis="1 0 0")
+    )
     chain = so.SerialChain.from_urdf(write(tmp_path, body))
     assert chain.masses[1] == 0 and not chain.inertias[1].any()
     assert np.isfinite(so.inverse_dynamics(chain, [0.1, 0.2], [0, 0], [0, 0])).all()
     assert np.linalg.matrix_rank(so.mass_matrix(chain, [0.1, 0.2])) == 1
     assert chain.singular_joint().startswith("joint 'j2' moves no mass")
-    with pytest.raises(so.SoarobotError, match="forward dynamics needs a regular mass matrix, but joint 'j2' moves no mass"):
+    with pytest.raises(
+        so.SoarobotError, match="forward dynamics needs a regular mass matrix, but joint 'j2' moves no mass"
+    ):
         chain.check_nonsingular()
     assert chain.replace(armature=[0.0, 0.1]).singular_joint() is None
 
 
-@pytest.mark.parametrize("kw,match", [
-    (dict(m=-1.0), "link 'a': mass must be ≥ 0"),
-    (dict(ixx=-0.3), "link 'a': inertia has a negative principal moment"),
-    (dict(m="nan"), "link 'a' mass is not finite"),
-    (dict(ixx="inf"), "link 'a' inertia ixx is not finite"),
-])
+@pytest.mark.parametrize(
+    "kw,match",
+    [
+        (dict(m=-1.0), "link 'a': mass must be ≥ 0"),
+        (dict(ixx=-0.3), "link 'a': inertia has a negative principal moment"),
+        (dict(m="nan"), "link 'a' mass is not finite"),
+        (dict(ixx="inf"), "link 'a' inertia ixx is not finite"),
+    ],
+)
 def test_non_physical_inertial_is_refused(tmp_path, kw, match):
     body = '<link name="base"/>' + link("a", rpy="0 0 0", **kw) + joint("j1", "base", "a")
     with pytest.raises(so.SoarobotError, match=match):
@@ -124,8 +144,10 @@ def test_bad_files_are_refused(tmp_path):
     with pytest.raises(so.SoarobotError, match="not well-formed XML"):
         so.SerialChain.from_urdf(bad)
     ent = tmp_path / "ent.urdf"
-    ent.write_text('<?xml version="1.0"?><!DOCTYPE robot [<!ENTITY x SYSTEM "file:///etc/passwd">]>'
-                   '<robot name="&x;"><link name="a"/></robot>')
+    ent.write_text(
+        '<?xml version="1.0"?><!DOCTYPE robot [<!ENTITY x SYSTEM "file:///etc/passwd">]>'
+        '<robot name="&x;"><link name="a"/></robot>'
+    )
     with pytest.raises(so.SoarobotError, match="DOCTYPE or entities"):
         so.SerialChain.from_urdf(ent)
     other = tmp_path / "other.urdf"
@@ -169,12 +191,15 @@ def test_scaled_chain():
         chain.masses[0] = 3.0
 
 
-@pytest.mark.parametrize("call", [
-    lambda c: so.inverse_dynamics(c, np.zeros(2), np.zeros(3), np.zeros(3)),
-    lambda c: so.mass_matrix(c, [0, np.inf, 0]),
-    lambda c: so.forward_dynamics(c, np.zeros(3), np.zeros(3), [np.nan, 0, 0]),
-    lambda c: so.jacobian(c, np.zeros((3, 1))),
-])
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda c: so.inverse_dynamics(c, np.zeros(2), np.zeros(3), np.zeros(3)),
+        lambda c: so.mass_matrix(c, [0, np.inf, 0]),
+        lambda c: so.forward_dynamics(c, np.zeros(3), np.zeros(3), [np.nan, 0, 0]),
+        lambda c: so.jacobian(c, np.zeros((3, 1))),
+    ],
+)
 def test_array_inputs_are_checked(call):
     with pytest.raises(so.SoarobotError, match=r"(shape|finite)"):
         call(random_chain(np.random.default_rng(0), 3))
@@ -193,17 +218,27 @@ def test_position_ik_reaches_and_fails_clearly():
         so.inverse_kinematics(chain, far, q0=q_goal)
 
 
-@pytest.mark.parametrize("filename,ok", [
-    ("package://arm/meshes/a.stl", True), ("meshes/a.stl", True), ("../outside.stl", False),
-    ("/etc/passwd", False), ("file:///etc/passwd", False), ("http://example.com/a.stl", False),
-    ("meshes/../../b.stl", False), ("file://localhost/etc/passwd", False), ("package://../../etc/passwd", False),
-    ("package://arm/../../../etc/passwd", False), ("package://test-robot/../../x.stl", False),
-])
+@pytest.mark.parametrize(
+    "filename,ok",
+    [
+        ("package://arm/meshes/a.stl", True),
+        ("meshes/a.stl", True),
+        ("../outside.stl", False),
+        ("/etc/passwd", False),
+        ("file:///etc/passwd", False),
+        ("http://example.com/a.stl", False),
+        ("meshes/../../b.stl", False),
+        ("file://localhost/etc/passwd", False),
+        ("package://../../etc/passwd", False),
+        ("package://arm/../../../etc/passwd", False),
+        ("package://test-robot/../../x.stl", False),
+    ],
+)
 def test_mesh_paths_outside_the_package_are_not_read(tmp_path, filename, ok):
     """A mesh outside the package root (here the URDF's folder) or with another scheme is not read: one warning,
     capsules, never a refusal (a visual mesh does not change the dynamics)."""
     vis = f'<visual><geometry><mesh filename="{filename}"/></geometry></visual>'
-    body = ('<link name="base"/>' + link("a").replace("</link>", vis + "</link>") + joint("j1", "base", "a"))
+    body = '<link name="base"/>' + link("a").replace("</link>", vis + "</link>") + joint("j1", "base", "a")
     path = write(tmp_path, body)
     with pytest.warns(so.SoarobotWarning) as seen:
         chain = so.SerialChain.from_urdf(path)
@@ -213,18 +248,22 @@ def test_mesh_paths_outside_the_package_are_not_read(tmp_path, filename, ok):
     if ok:  # inside, but no such file
         assert "1 mesh file(s) not found" in messages[0] and "looked in" in messages[0]
     else:
-        assert re.search("(lie outside the package root .* are not read|scheme or host soarobot does not read)",
-                         messages[0]), messages[0]
+        assert re.search(
+            "(lie outside the package root .* are not read|scheme or host soarobot does not read)", messages[0]
+        ), messages[0]
 
 
-@pytest.mark.parametrize("edit,match", [
-    (('<limit lower="-2"', '<limit lower="abc"'), "joint 'j1' lower limit is not a number: 'abc'"),
-    (('effort="50"', 'effort="lots"'), "joint 'j1' effort limit is not a number: 'lots'"),
-    (("</joint>", '<dynamics damping="abc" friction="0"/></joint>'), "joint 'j1' damping is not a number"),
-    (('<mass value="2.0"/>', '<mass value="two"/>'), "link 'a' mass is not a number: 'two'"),
-    (('xyz="0.1 0.2 0.3"', 'xyz="0.1 0.2"'), "joint 'j1' origin xyz must be 3 numbers"),
-    (("</joint>", '<dynamics damping="0" friction="x"/></joint>'), "joint 'j1' friction is not a number"),
-])
+@pytest.mark.parametrize(
+    "edit,match",
+    [
+        (('<limit lower="-2"', '<limit lower="abc"'), "joint 'j1' lower limit is not a number: 'abc'"),
+        (('effort="50"', 'effort="lots"'), "joint 'j1' effort limit is not a number: 'lots'"),
+        (("</joint>", '<dynamics damping="abc" friction="0"/></joint>'), "joint 'j1' damping is not a number"),
+        (('<mass value="2.0"/>', '<mass value="two"/>'), "link 'a' mass is not a number: 'two'"),
+        (('xyz="0.1 0.2 0.3"', 'xyz="0.1 0.2"'), "joint 'j1' origin xyz must be 3 numbers"),
+        (("</joint>", '<dynamics damping="0" friction="x"/></joint>'), "joint 'j1' friction is not a number"),
+    ],
+)
 def test_attributes_that_are_not_numbers_are_named(tmp_path, edit, match):
     body = '<link name="base"/>' + link("a") + joint("j1", "base", "a")
     body = body.replace(*edit)

@@ -9,8 +9,11 @@ from helpers import random_chain, random_state, rel_err
 
 
 def chains():
-    return st.builds(lambda seed, n: (random_chain(np.random.default_rng(seed), n), np.random.default_rng(seed + 1)),
-                     st.integers(0, 2**31), st.integers(1, 8))
+    return st.builds(
+        lambda seed, n: (random_chain(np.random.default_rng(seed), n), np.random.default_rng(seed + 1)),
+        st.integers(0, 2**31),
+        st.integers(1, 8),
+    )
 
 
 @settings(max_examples=60, deadline=None)
@@ -122,8 +125,8 @@ def test_velocity_ik_inverts_jacobian_and_tip_acceleration(cr):
     # and the O(n) pass equals the operator form: φ_t Φ (H θ̈ + a) plus the tip's centripetal term
     ops = so.operators(chain, q, v, gravity=np.zeros(3))
     n = chain.dof
-    Vd = (ops.Phi @ (ops.H @ a + ops.a))[6 * (n - 1):]
-    w = ops.velocities[6 * (n - 1):6 * (n - 1) + 3]
-    dense = ops.phi_t[:, 6 * (n - 1):] @ Vd
+    Vd = (ops.Phi @ (ops.H @ a + ops.a))[6 * (n - 1) :]
+    w = ops.velocities[6 * (n - 1) : 6 * (n - 1) + 3]
+    dense = ops.phi_t[:, 6 * (n - 1) :] @ Vd
     dense[3:] += np.cross(w, np.cross(w, ops.tip_offset))
     assert rel_err(so.tip_acceleration(chain, q, v, a), dense) < 1e-12

@@ -3,7 +3,6 @@
 Pinocchio reads the same URDF (pin.buildModelFromUrdf, no root joint). Tolerance: max relative error 1e-9.
 """
 
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -37,8 +36,11 @@ def compare_with_pinocchio(chain, model, tip_frame, rng, samples=4):
         record("bias_forces", so.bias_forces(chain, q, v), pin.nonLinearEffects(model, data, qp, v) + damp)
         record("gravity_torques", so.gravity_torques(chain, q), pin.computeGeneralizedGravity(model, data, qp))
         record("forward_dynamics", so.forward_dynamics(chain, q, v, tau), pin.aba(model, data, qp, v, tau - damp))
-        record("mass_regressor", so.mass_regressor(chain, q, v, a) @ chain.masses,
-               pin.rnea(model, data, qp, v, a) - chain.armature * a)
+        record(
+            "mass_regressor",
+            so.mass_regressor(chain, q, v, a) @ chain.masses,
+            pin.rnea(model, data, qp, v, a) - chain.armature * a,
+        )
         pin.computeJointJacobians(model, data, qp)
         pin.framesForwardKinematics(model, data, qp)
         Jp = pin.getFrameJacobian(model, data, tip_frame, pin.LOCAL_WORLD_ALIGNED).reshape(6, -1)
@@ -104,8 +106,12 @@ def test_link_poses_about_coordinate_axes_equal_the_general_formula():
     chain = random_chain(rng, 9, prismatic_share=0.25, coordinate_axes=True)
     L = compiled_model(chain)
     kinds = L[:-1, _KIND]
-    assert (kinds % 6 >= 3).any() and ((kinds >= 0) & (kinds % 6 < 3)).any() and (kinds >= 6).any() \
+    assert (
+        (kinds % 6 >= 3).any()
+        and ((kinds >= 0) & (kinds % 6 < 3)).any()
+        and (kinds >= 6).any()
         and ((kinds >= 0) & (kinds < 6)).any()
+    )
     general = L.copy()
     general[:, _KIND] = -1.0
     for _ in range(50):
@@ -138,8 +144,9 @@ def test_regressor_against_pinocchio_joint_torque_regressor():
         q, v, a = random_state(chain, rng)
         Y10 = pin.computeJointTorqueRegressor(model, data, q, v, a)
         np.testing.assert_allclose(Y10 @ pi, pin.rnea(model, data, q, v, a), atol=1e-9)
-        reduced = np.column_stack([Y10[:, 10 * k:10 * k + 10] @ pi[10 * k:10 * k + 10] / pi[10 * k]
-                                   for k in range(chain.dof)])
+        reduced = np.column_stack(
+            [Y10[:, 10 * k : 10 * k + 10] @ pi[10 * k : 10 * k + 10] / pi[10 * k] for k in range(chain.dof)]
+        )
         assert rel_err(so.mass_regressor(chain, q, v, a), reduced) < TOL
     # our parameter order is Pinocchio's
     np.testing.assert_allclose(chain.inertial_parameters().reshape(-1), pi, rtol=1e-12, atol=1e-12)

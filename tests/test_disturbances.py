@@ -40,8 +40,10 @@ def test_random_disturbance_is_bounded_band_limited_and_seeded():
 
 
 def test_config_round_trips_through_json():
-    items = [{"kind": "random", "target": "joint", "value": [5.0] * 6, "seed": 3, "bandwidth": 1.5},
-             {"kind": "push", "target": "tip", "value": [0, 0, 0, 10.0, 0, 0], "start": 2, "duration": 1}]
+    items = [
+        {"kind": "random", "target": "joint", "value": [5.0] * 6, "seed": 3, "bandwidth": 1.5},
+        {"kind": "push", "target": "tip", "value": [0, 0, 0, 10.0, 0, 0], "start": 2, "duration": 1},
+    ]
     d = from_config(items, 6)
     back = from_config(json.loads(json.dumps(d.config())), 6)
     for t in (0.0, 2.1, 2.9, 7.0):
@@ -49,14 +51,17 @@ def test_config_round_trips_through_json():
         assert np.array_equal(back.tip_force(t), d.tip_force(t))
 
 
-@pytest.mark.parametrize("bad,match", [
-    ({"kind": "kick", "target": "tip", "value": [0] * 6}, "kind"),
-    ({"kind": "step", "target": "tip", "value": [1, 2]}, "6-vector"),
-    ({"kind": "step", "target": "joint", "value": [1, 2]}, "one per joint"),
-    ({"kind": "step", "target": "joint", "value": [1], "stat": 1}, "unknown key"),
-    ({"kind": "push", "target": "joint", "value": [1]}, "finite duration"),
-    ({"kind": "step", "target": "joint"}, "value"),
-])
+@pytest.mark.parametrize(
+    "bad,match",
+    [
+        ({"kind": "kick", "target": "tip", "value": [0] * 6}, "kind"),
+        ({"kind": "step", "target": "tip", "value": [1, 2]}, "6-vector"),
+        ({"kind": "step", "target": "joint", "value": [1, 2]}, "one per joint"),
+        ({"kind": "step", "target": "joint", "value": [1], "stat": 1}, "unknown key"),
+        ({"kind": "push", "target": "joint", "value": [1]}, "finite duration"),
+        ({"kind": "step", "target": "joint"}, "value"),
+    ],
+)
 def test_bad_disturbance_is_named(bad, match):
     with pytest.raises(so.SoarobotError, match=match):
         from_config([bad], 6)
@@ -74,8 +79,11 @@ def test_constant_tip_force_at_rest_is_held_by_gravity_plus_jacobian_transpose(k
     chain = so.load_irb6620()
     F = np.array([20.0, -10.0, 15.0, 300.0, -200.0, -600.0])
     dist = Disturbance([Term("step", "tip", F.tolist()), Term("step", "joint", [5.0, -4, 3, 2, -1, 0.5])], 6)
-    make = (lambda **kw: MujocoPlant(chain, so.irb6620_mjcf_path(), **kw)) if kind == "mujoco" else \
-        (lambda **kw: SoaPlant(chain, **kw))
+    make = (
+        (lambda **kw: MujocoPlant(chain, so.irb6620_mjcf_path(), **kw))
+        if kind == "mujoco"
+        else (lambda **kw: SoaPlant(chain, **kw))
+    )
     tau = so.gravity_torques(chain, Q0) + so.tip_force_torques(chain, Q0, F) + dist.joint_torque(0.0)
     held = hold(make(disturbance=dist), tau, 200)
     assert np.abs(held - Q0).max() < 1e-9
@@ -86,13 +94,23 @@ def test_constant_tip_force_at_rest_is_held_by_gravity_plus_jacobian_transpose(k
 
 def test_mujoco_and_soa_plants_agree_under_the_same_disturbance():
     chain = so.load_irb6620()
-    items = [{"kind": "random", "target": "joint", "value": [200.0, 300, 150, 10, 10, 2], "seed": 7},
-             {"kind": "push", "target": "tip", "value": [2, -3, 1, 100.0, -80.0, 200.0], "start": 0.05,
-              "duration": 0.2, "rise": 0.05}]
+    items = [
+        {"kind": "random", "target": "joint", "value": [200.0, 300, 150, 10, 10, 2], "seed": 7},
+        {
+            "kind": "push",
+            "target": "tip",
+            "value": [2, -3, 1, 100.0, -80.0, 200.0],
+            "start": 0.05,
+            "duration": 0.2,
+            "rise": 0.05,
+        },
+    ]
     M0 = so.mass_matrix(chain, Q0)
     out = []
-    for plant in (MujocoPlant(chain, so.irb6620_mjcf_path(), disturbance=from_config(items, 6)),
-                  SoaPlant(chain, disturbance=from_config(items, 6))):
+    for plant in (
+        MujocoPlant(chain, so.irb6620_mjcf_path(), disturbance=from_config(items, 6)),
+        SoaPlant(chain, disturbance=from_config(items, 6)),
+    ):
         plant.reset(Q0, np.zeros(6))
         path = []
         for _ in range(400):  # a PD about Q0 on gravity compensation keeps the disturbed robot in its ranges
@@ -114,8 +132,10 @@ def test_scenario_carries_the_disturbance_into_the_run_config():
 
 
 def test_disturbance_applies_on_the_industrial_plant_too():
-    items = [{"kind": "step", "target": "joint", "value": [300.0, 450, 70, 1.5, 0.25, 0.01], "start": 0.05},
-             {"kind": "step", "target": "tip", "value": [0, 0, 0, 20.0, 0, 0], "start": 0.05}]
+    items = [
+        {"kind": "step", "target": "joint", "value": [300.0, 450, 70, 1.5, 0.25, 0.01], "start": 0.05},
+        {"kind": "step", "target": "tip", "value": [0, 0, 0, 20.0, 0, 0], "start": 0.05},
+    ]
     hit = so.run_scenario("ctc", "joint-sine", 1.0, 0.3, plant_preset="industrial", disturbance=items)
     calm = so.run_scenario("ctc", "joint-sine", 1.0, 0.3, plant_preset="industrial")
     assert hit.config["plant"]["disturbance"] == [{**items[0]}, {**items[1]}]
@@ -128,12 +148,27 @@ def test_disturbance_applies_on_the_industrial_plant_too():
 def test_many_times_at_once_give_the_bits_of_one_time_at_a_time():
     """The compiled loop evaluates a stretch's disturbance at once (joint_torque_at, tip_force_at); the Python
     loop one physics step at a time: the same bits, signed zeros included, through each kind of term."""
-    items = [{"kind": "random", "target": "joint", "value": [300.0, 450.0, 70.0, 1.5, 0.25, 0.01], "bandwidth": 20.0,
-              "seed": 1, "start": 0.1, "duration": 1.0},
-             {"kind": "push", "target": "tip", "value": [0.0, 1.0, 0.0, 50.0, 0.0, -80.0], "start": 0.05,
-              "duration": 0.2, "rise": 0.05},
-             {"kind": "pulse", "target": "joint", "value": [-3.0], "start": 0.2, "duration": 0.3},
-             {"kind": "step", "target": "tip", "value": [1, 2, 3, -4, 5, 6], "start": 0.5}]
+    items = [
+        {
+            "kind": "random",
+            "target": "joint",
+            "value": [300.0, 450.0, 70.0, 1.5, 0.25, 0.01],
+            "bandwidth": 20.0,
+            "seed": 1,
+            "start": 0.1,
+            "duration": 1.0,
+        },
+        {
+            "kind": "push",
+            "target": "tip",
+            "value": [0.0, 1.0, 0.0, 50.0, 0.0, -80.0],
+            "start": 0.05,
+            "duration": 0.2,
+            "rise": 0.05,
+        },
+        {"kind": "pulse", "target": "joint", "value": [-3.0], "start": 0.2, "duration": 0.3},
+        {"kind": "step", "target": "tip", "value": [1, 2, 3, -4, 5, 6], "start": 0.5},
+    ]
     d = from_config(items, 6)
     t = np.cumsum(np.full(6000, 2.5e-4)) - 0.1
     many, one = d.joint_torque_at(t), np.array([d.joint_torque(x) for x in t])

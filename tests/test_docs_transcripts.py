@@ -41,7 +41,8 @@ def test_bad_sweep_files_shown_and_refused(tmp_path, monkeypatch, capfd):
         assert main(["sweep", name]) == 2
         assert capfd.readouterr().err.splitlines() == shown[:1]
         assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
-            p for p in ("bad.toml", "bad2.toml") if (tmp_path / p).exists())  # nothing written
+            p for p in ("bad.toml", "bad2.toml") if (tmp_path / p).exists()
+        )  # nothing written
 
 
 def test_study_banner_counts_the_controllers():

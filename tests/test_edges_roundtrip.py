@@ -19,7 +19,7 @@ EDGES = [(0.0, 7.5), (3.25, 0.0), (0.0, 0.0), (1.5, 2.5), (0.0, 0.0), (0.0, 0.12
 
 
 def edged(chain):
-    fv, fc = np.array(EDGES[:chain.dof]).T
+    fv, fc = np.array(EDGES[: chain.dof]).T
     if chain.dof < len(EDGES):  # the last joint keeps the last edge (Coulomb only)
         fv[-1], fc[-1] = EDGES[-1]
     arm = np.zeros(chain.dof)
@@ -55,8 +55,9 @@ def test_parameter_toml_round_trip_keeps_zeros_and_the_last_joint(chain, tmp_pat
         np.testing.assert_array_equal(getattr(back, name), getattr(chain, name), err_msg=name)
     np.testing.assert_allclose(back.inertias, chain.inertias, rtol=0, atol=1e-15)
     q = np.linspace(-0.5, 0.5, chain.dof)
-    np.testing.assert_allclose(so.inverse_dynamics(back, q, q, q), so.inverse_dynamics(chain, q, q, q),
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        so.inverse_dynamics(back, q, q, q), so.inverse_dynamics(chain, q, q, q), rtol=1e-12, atol=1e-12
+    )
 
 
 def test_mjcf_joint_terms_reach_mujoco_joint_by_joint(chain, tmp_path):
@@ -104,16 +105,31 @@ def test_sweep_table_per_joint_columns_by_name_and_value(tmp_path):
     from soarobot.sweep.table import batch_table, metric_columns
 
     path = tmp_path / "s.toml"
-    path.write_text('[sweep]\ncontrollers = ["ctc", "act"]\nmetrics = ["rms", "joint_rms_second_half", '
-                            '"final_masses"]\n[random]\ndraws = 2\nseed = 1\n')
+    path.write_text(
+        '[sweep]\ncontrollers = ["ctc", "act"]\nmetrics = ["rms", "joint_rms_second_half", '
+        '"final_masses"]\n[random]\ndraws = 2\nseed = 1\n'
+    )
     sweep = load_sweep(path)
     cols = [c for c, _, _ in metric_columns(sweep)]
     assert cols[:2] == ["rms", "joint_rms_second_half_1"] and "joint_rms_second_half_6" in cols
     assert "final_masses_6" in cols and "final_masses_7" not in cols
     vec = np.array([11.0, 12.0, 13.0, 14.0, 15.0, 16.0])
-    rows = [{"run": i, "draw": i // 2, "controller": ("ctc", "act")[i % 2], "status": "ok", "message": None,
-             "metrics": {"rms": float(i), "joint_rms_second_half": (vec + 10 * i).tolist(),
-                         "final_masses": (-vec - i).tolist(), "saturated_fraction": 0.0}} for i in range(3)]
+    rows = [
+        {
+            "run": i,
+            "draw": i // 2,
+            "controller": ("ctc", "act")[i % 2],
+            "status": "ok",
+            "message": None,
+            "metrics": {
+                "rms": float(i),
+                "joint_rms_second_half": (vec + 10 * i).tolist(),
+                "final_masses": (-vec - i).tolist(),
+                "saturated_fraction": 0.0,
+            },
+        }
+        for i in range(3)
+    ]
     rows.append({"run": 3, "draw": 1, "controller": "act", "status": "error", "message": "x", "metrics": None})
     t = batch_table(sweep, rows).to_pydict()
     for i in range(3):

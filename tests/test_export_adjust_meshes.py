@@ -24,12 +24,15 @@ def arm(tmp_path, b_link, extra="", vis_a=""):
     return write(tmp_path, body)
 
 
-@pytest.mark.parametrize("b_link, expect", [
-    (inertial_link("b", 1.0, (0, 0, 0, 0, 0, 0)), "principal moments [0, 0, 0] -> at least 1e-12"),
-    (inertial_link("b", 0.0, (0.1, 0.12, 0.15, 0, 0, 0)), "mass 0 -> 1e-09 kg"),
-    (inertial_link("b", 1.0, (0.05, 0.05, 0.5, 0, 0, 0)), "balanced: MuJoCo needs A + B ≥ C"),
-    (inertial_link("b", 1.0, (0, 1.2e-4, 1.2e-4, 0, 0, 0)), "-> at least 1e-12"),
-])
+@pytest.mark.parametrize(
+    "b_link, expect",
+    [
+        (inertial_link("b", 1.0, (0, 0, 0, 0, 0, 0)), "principal moments [0, 0, 0] -> at least 1e-12"),
+        (inertial_link("b", 0.0, (0.1, 0.12, 0.15, 0, 0, 0)), "mass 0 -> 1e-09 kg"),
+        (inertial_link("b", 1.0, (0.05, 0.05, 0.5, 0, 0, 0)), "balanced: MuJoCo needs A + B ≥ C"),
+        (inertial_link("b", 1.0, (0, 1.2e-4, 1.2e-4, 0, 0, 0)), "-> at least 1e-12"),
+    ],
+)
 def test_mujoco_adjustments_are_explicit_commented_and_exact(tmp_path, b_link, expect, capsys):
     path = arm(tmp_path, b_link)
     with pytest.warns() if "balanced" in expect else _nothing():
@@ -138,8 +141,9 @@ def test_missing_or_unreadable_meshes_warn_and_fall_back(tmp_path):
     (tmp_path / "meshes").mkdir()
     stl(tmp_path / "meshes" / "col.stl")
     (tmp_path / "meshes" / "broken.dae").write_text("not collada")
-    b = inertial_link("b", 1.0, SOUND).replace("</link>", visual("meshes/broken.dae") +
-                                                 visual("meshes/col.stl", "collision") + "</link>")
+    b = inertial_link("b", 1.0, SOUND).replace(
+        "</link>", visual("meshes/broken.dae") + visual("meshes/col.stl", "collision") + "</link>"
+    )
     path = arm(tmp_path, b, vis_a=visual("package://nowhere_pkg/meshes/a.stl"))
     with pytest.warns(so.SoarobotWarning, match=r"1 mesh file\(s\) not found \('package://nowhere_pkg/meshes/a.stl'\)"):
         chain = so.SerialChain.from_urdf(path)
@@ -187,6 +191,7 @@ def test_export_writes_all_or_nothing(tmp_path, monkeypatch, capsys):
         if len(calls) == 3:
             raise OSError(28, "No space left on device")
         real(src, dst)
+
     monkeypatch.setattr(ex.os, "replace", fail_on_third)
     out = tmp_path / "out"
     out.mkdir()
@@ -207,10 +212,18 @@ def test_ascii_stl_and_flat_meshes_compile(tmp_path):
     meshes take the shell inertia (they carry no mass)."""
     (tmp_path / "m").mkdir()
     (tmp_path / "m" / "ascii.stl").write_text(
-        "solid t\n" + "".join(f"facet normal 0 0 0\nouter loop\nvertex {a}\nvertex {b}\nvertex {c}\nendloop\nendfacet\n"
-                              for a, b, c in [("0 0 0", "0 0.1 0", "0.1 0 0"), ("0 0 0", "0.1 0 0", "0 0 0.1"),
-                                              ("0 0 0", "0 0 0.1", "0 0.1 0"), ("0.1 0 0", "0 0.1 0", "0 0 0.1")])
-        + "endsolid t\n")
+        "solid t\n"
+        + "".join(
+            f"facet normal 0 0 0\nouter loop\nvertex {a}\nvertex {b}\nvertex {c}\nendloop\nendfacet\n"
+            for a, b, c in [
+                ("0 0 0", "0 0.1 0", "0.1 0 0"),
+                ("0 0 0", "0.1 0 0", "0 0 0.1"),
+                ("0 0 0", "0 0 0.1", "0 0.1 0"),
+                ("0.1 0 0", "0 0.1 0", "0 0 0.1"),
+            ]
+        )
+        + "endsolid t\n"
+    )
     with open(tmp_path / "m" / "flat.stl", "wb") as f:  # a square of two triangles: no volume
         f.write(b"\0" * 80 + struct.pack("<I", 2))
         for tri in ([0, 0, 0, 0.1, 0, 0, 0.1, 0.1, 0], [0, 0, 0, 0.1, 0.1, 0, 0, 0.1, 0]):

@@ -8,15 +8,19 @@ import soarobot as so
 from soarobot.recursions.export import mjcf_string, scene_string, urdf_string
 
 
-@pytest.mark.parametrize("path, make", [
-    (so.irb6620_urdf_path, lambda c: urdf_string(c)),
-    (so.irb6620_mjcf_path, lambda c: mjcf_string(c)),
-    (so.irb6620_scene_path, lambda c: scene_string("irb6620.xml", c.name)),
-])
+@pytest.mark.parametrize(
+    "path, make",
+    [
+        (so.irb6620_urdf_path, lambda c: urdf_string(c)),
+        (so.irb6620_mjcf_path, lambda c: mjcf_string(c)),
+        (so.irb6620_scene_path, lambda c: scene_string("irb6620.xml", c.name)),
+    ],
+)
 def test_committed_file_is_regenerated_identically(path, make):
     assert path().read_text() == make(so.load_irb6620()), (
         f"{path().name} is stale: run `soarobot export --robot irb6620 --urdf models/irb6620/irb6620.urdf "
-        "--mjcf models/irb6620/irb6620.xml`")
+        "--mjcf models/irb6620/irb6620.xml`"
+    )
 
 
 def test_shipped_scene_compiles_with_our_masses():

@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_declared_mujoco_range_contains_installed_version():
     deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
     spec = next(d for d in deps if d.startswith("mujoco"))
-    assert Version(metadata.version("mujoco")) in SpecifierSet(spec[len("mujoco"):])
+    assert Version(metadata.version("mujoco")) in SpecifierSet(spec[len("mujoco") :])
 
 
 def test_dense_mass_matrix_against_mj_mulM():
@@ -59,13 +59,19 @@ def test_rotation_to_quat_round_trip():
 def test_mjcf_content_for_a_random_chain():
     """Every chain field has its MJCF counterpart; visual geoms neither collide nor carry mass."""
     rng = np.random.default_rng(7)
-    chain = random_chain(rng, 5).replace(armature=rng.uniform(0, 1, 5), damping=rng.uniform(0, 1, 5),
-                                         friction=rng.uniform(0, 1, 5), effort_limits=[10, 20, np.inf, 5, 1],
-                                         lower=[-1, 0.5, -np.inf, -2, -2], upper=[1, 1.5, np.inf, 2, 2])
+    chain = random_chain(rng, 5).replace(
+        armature=rng.uniform(0, 1, 5),
+        damping=rng.uniform(0, 1, 5),
+        friction=rng.uniform(0, 1, 5),
+        effort_limits=[10, 20, np.inf, 5, 1],
+        lower=[-1, 0.5, -np.inf, -2, -2],
+        upper=[1, 1.5, np.inf, 2, 2],
+    )
     m = mujoco.MjModel.from_xml_string(mjcf_string(chain))
     assert (m.nv, m.nu, m.nsite, m.nkey) == (5, 5, 1, 1)
-    assert list(m.jnt_type) == [mujoco.mjtJoint.mjJNT_SLIDE if t else mujoco.mjtJoint.mjJNT_HINGE
-                                for t in chain.joint_types]
+    assert list(m.jnt_type) == [
+        mujoco.mjtJoint.mjJNT_SLIDE if t else mujoco.mjtJoint.mjJNT_HINGE for t in chain.joint_types
+    ]
     assert np.array_equal(m.body_mass[2:], chain.masses) and not m.body_mass[:2].any()  # world, base
     assert np.array_equal(m.dof_armature, chain.armature) and np.array_equal(m.dof_damping, chain.damping)
     assert np.array_equal(m.dof_frictionloss, chain.friction)
@@ -90,7 +96,11 @@ def test_urdf_loads_in_yourdfpy_and_pinocchio_with_limits():
     for k, name in enumerate(chain.joint_names):
         lim = joints[name].limit
         assert (lim.lower, lim.upper, lim.effort, lim.velocity) == (
-            chain.lower[k], chain.upper[k], chain.effort_limits[k], chain.velocity_limits[k])
+            chain.lower[k],
+            chain.upper[k],
+            chain.effort_limits[k],
+            chain.velocity_limits[k],
+        )
     model = pin.buildModelFromUrdf(str(urdf))
     assert np.array_equal(model.effortLimit, chain.effort_limits)
     assert np.array_equal(model.velocityLimit, chain.velocity_limits)
@@ -126,8 +136,10 @@ def test_cli_export_bad_input(tmp_path, capsys):
     assert "cannot make folder" in capsys.readouterr().err
     blocker.unlink()
     assert main(["export", "--robot", "nosuchrobot", "--urdf", str(tmp_path / "a.urdf")]) == 2
-    assert main(["export", "--robot", "irb6620", "--mjcf", str(tmp_path / "s.xml"),
-                 "--scene", str(tmp_path / "s.xml")]) == 2
+    assert (
+        main(["export", "--robot", "irb6620", "--mjcf", str(tmp_path / "s.xml"), "--scene", str(tmp_path / "s.xml")])
+        == 2
+    )
     assert not list(tmp_path.iterdir())
 
 
@@ -138,6 +150,7 @@ def test_write_mjcf_failure_keeps_old_file(tmp_path, monkeypatch):
 
     def boom(*a, **k):
         raise RuntimeError("disk full")
+
     monkeypatch.setattr(ex.os, "replace", boom)
     with pytest.raises(RuntimeError):
         write_mjcf(so.load_irb6620(), path)

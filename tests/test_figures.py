@@ -95,8 +95,15 @@ def test_write_png_writes_what_savefig_writes(tmp_path):
     assert len(np.unique(np.asarray(ours).reshape(-1, 4), axis=0)) > 10  # a real picture, antialiased
 
 
-@pytest.mark.parametrize("lo, hi, ticks", [(0.8, 1.25, [0.8, 0.9, 1, 1.1, 1.2]), (0.45, 1.25, [0.5, 0.7, 1]),
-                                           (0.08, 12.0, [0.1, 0.2, 0.5, 1, 2, 5, 10]), (0.8, 2.1, [1, 1.5, 2])])
+@pytest.mark.parametrize(
+    "lo, hi, ticks",
+    [
+        (0.8, 1.25, [0.8, 0.9, 1, 1.1, 1.2]),
+        (0.45, 1.25, [0.5, 0.7, 1]),
+        (0.08, 12.0, [0.1, 0.2, 0.5, 1, 2, 5, 10]),
+        (0.8, 2.1, [1, 1.5, 2]),
+    ],
+)
 def test_mass_ratio_axes_get_three_ticks_or_more(lo, hi, ticks):
     """masses.png's log axes: the coarsest ladder with at least three ticks (its axes used to show only "1")."""
     assert figures.ratio_ticks(lo, hi) == ticks

@@ -12,8 +12,16 @@ import pytest
 
 import soarobot as so
 from soarobot.control.adaptive import (
-    KAPPA, MIN_SHARE, PAYLOAD0, ConsistentCraig, ConsistentSlotineLi, _E, barrier_step, logdet_metric,
-    rated_load_gains, rule_gamma,
+    KAPPA,
+    MIN_SHARE,
+    PAYLOAD0,
+    ConsistentCraig,
+    ConsistentSlotineLi,
+    _E,
+    barrier_step,
+    logdet_metric,
+    rated_load_gains,
+    rule_gamma,
 )
 from soarobot.control import AdaptiveComputedTorque, SlotineLi
 from soarobot.recursions.dynamics import inverse_dynamics, mass_matrix
@@ -39,8 +47,12 @@ def fd_hessian(pi, rel=3e-5):
     for i in range(10):
         for j in range(10):
             ei, ej = np.eye(10)[i] * h[i], np.eye(10)[j] * h[j]
-            H[i, j] = (neg_logdet(pi + ei + ej) - neg_logdet(pi + ei - ej) - neg_logdet(pi - ei + ej)
-                       + neg_logdet(pi - ei - ej)) / (4 * h[i] * h[j])
+            H[i, j] = (
+                neg_logdet(pi + ei + ej)
+                - neg_logdet(pi + ei - ej)
+                - neg_logdet(pi - ei + ej)
+                + neg_logdet(pi - ei - ej)
+            ) / (4 * h[i] * h[j])
     return 0.5 * (H + H.T)
 
 
@@ -56,8 +68,11 @@ def irbf(irb):
 
 @pytest.mark.parametrize("body", ["link3", "payload0", "rated"])
 def test_logdet_metric_is_the_hessian_of_minus_log_det(irb, body):
-    pi = {"link3": irb.inertial_parameters()[2], "payload0": payload_parameters(PAYLOAD0),
-          "rated": payload_parameters("rated")}[body]
+    pi = {
+        "link3": irb.inertial_parameters()[2],
+        "payload0": payload_parameters(PAYLOAD0),
+        "rated": payload_parameters("rated"),
+    }[body]
     H, ref = logdet_metric(pi), fd_hessian(pi)
     assert np.abs(H - ref).max() <= 2e-5 * np.abs(ref).max()
     # and its quadratic form is tr((J⁻¹ A(d))²), the second derivative along d of −log det J(π + t d)
@@ -89,11 +104,11 @@ def test_barrier_step_halves_until_the_smallest_eigenvalue_keeps_its_share(irb):
     w = -1.5 * H @ pi + 0.01 * np.abs(H @ pi).max() * np.random.default_rng(3).normal(size=10)  # full step ≈ −1.5 π
     full = np.linalg.solve(H, w)
     lam0 = np.linalg.eigvalsh(pseudo_inertia(pi))[0]
-    k = next(k for k in range(60) if np.linalg.eigvalsh(pseudo_inertia(pi + full / 2 ** k))[0] >= 0.5 * lam0)
+    k = next(k for k in range(60) if np.linalg.eigvalsh(pseudo_inertia(pi + full / 2**k))[0] >= 0.5 * lam0)
     assert k >= 2  # the case halves more than once
     out = pi.copy()
     barrier_step(out, w, 1.0, H_ref, KAPPA, _E)
-    np.testing.assert_allclose(out, pi + full / 2 ** k, rtol=1e-9, atol=1e-12 * np.abs(pi).max())
+    np.testing.assert_allclose(out, pi + full / 2**k, rtol=1e-9, atol=1e-12 * np.abs(pi).max())
     # a step that violates nothing is taken whole
     out = pi.copy()
     barrier_step(out, w, 2.0 ** -(k + 3), H_ref, KAPPA, _E)
@@ -114,8 +129,9 @@ def test_slotine_li_full_torque_is_the_inverse_dynamics_of_the_estimate(irbf):
     qdd_des = QDD
     tau = c.torque(Q, QD, QDD, Q + e, qd_des, qdd_des).copy()
     qdd_r = qdd_des + 8.0 * (qd_des - QD)
-    expect = (inverse_dynamics(with_payload(irbf, payload_parameters(PAYLOAD0)), Q, QD, qdd_r)
-              + irbf.friction * np.tanh(QD / c.eps))
+    expect = inverse_dynamics(with_payload(irbf, payload_parameters(PAYLOAD0)), Q, QD, qdd_r) + irbf.friction * np.tanh(
+        QD / c.eps
+    )
     np.testing.assert_allclose(c.demand, expect, rtol=1e-10, atol=1e-9 * np.abs(expect).max())
     assert np.abs(tau).max() > 0
 
@@ -136,16 +152,17 @@ def test_slotine_li_full_one_period_update_written_out(irbf):
     s = ed + lam * e
     fv0, fc0 = assumed_friction(bare)
     ff = c.friction_factor
-    visc = np.maximum(bare.damping + dt * gamma * ff * fv0 ** 2 * QD * s, 0)
-    coul = np.maximum(0.0 + dt * gamma * ff * fc0 ** 2 * np.tanh(QD / 0.02) * s, 0)
+    visc = np.maximum(bare.damping + dt * gamma * ff * fv0**2 * QD * s, 0)
+    coul = np.maximum(0.0 + dt * gamma * ff * fc0**2 * np.tanh(QD / 0.02) * s, 0)
     fs = c.layout.friction_slice
     np.testing.assert_allclose(c.pi_hat[fs], np.column_stack([visc, coul]).ravel(), rtol=1e-12, atol=1e-15)
     assert (coul == 0).sum() == 3 and (coul > 0).sum() == 3  # the clip acts on some joints, not on all
     ps = c.layout.payload_slice
     Y = regressor(bare, Q, QD, QDD + lam * ed, qd_ref=QD + ed + lam * e, payload=True, friction=True, smooth=0.02)
     p0 = pi0[ps]
-    step = dt * gamma * np.linalg.solve(fd_hessian(payload_parameters("rated")) + KAPPA * fd_hessian(p0),
-                                        Y[:, ps].T @ s)
+    step = (
+        dt * gamma * np.linalg.solve(fd_hessian(payload_parameters("rated")) + KAPPA * fd_hessian(p0), Y[:, ps].T @ s)
+    )
     np.testing.assert_allclose(c.pi_hat[ps] - p0, step, rtol=1e-4, atol=1e-6 * np.abs(step).max())
     np.testing.assert_array_equal(c.pi_hat[:60], pi0[:60])
     np.testing.assert_allclose(c.demand, Y @ c.pi_hat + 50.0 * s, rtol=1e-12, atol=1e-9)
@@ -184,15 +201,16 @@ def test_craig_full_mass_matrix_torque_and_update_written_out(irbf):
     v = np.linalg.solve(M, 0.25 * e + 0.5 * ed)
     fv0, fc0 = assumed_friction(irbf)
     fs = c.layout.friction_slice
-    dv = dt * gamma * fv0 ** 2 * QD * v
-    dc = dt * gamma * fc0 ** 2 * np.tanh(QD / 0.02) * v
-    np.testing.assert_allclose(c.pi_hat[fs] - pi0[fs], np.column_stack([dv, dc]).ravel(), rtol=1e-6,
-                               atol=1e-9 * np.abs(dc).max())  # rounding: a difference of numbers near 100
+    dv = dt * gamma * fv0**2 * QD * v
+    dc = dt * gamma * fc0**2 * np.tanh(QD / 0.02) * v
+    np.testing.assert_allclose(
+        c.pi_hat[fs] - pi0[fs], np.column_stack([dv, dc]).ravel(), rtol=1e-6, atol=1e-9 * np.abs(dc).max()
+    )  # rounding: a difference of numbers near 100
     # the torque uses the updated estimate: undo the (tiny) update's effect by comparing with it applied
     a = QDD + 15.0 * ed + 90.0 * e
     upd = irbf.replace(damping=c.pi_hat[fs][0::2], friction=c.pi_hat[fs][1::2])
     ps = c.layout.payload_slice
-    expect = (inverse_dynamics(with_payload(upd, c.pi_hat[ps]), Q, QD, a) + upd.friction * np.tanh(QD / 0.02))
+    expect = inverse_dynamics(with_payload(upd, c.pi_hat[ps]), Q, QD, a) + upd.friction * np.tanh(QD / 0.02)
     np.testing.assert_allclose(c.demand, expect, rtol=1e-10, atol=1e-9 * np.abs(expect).max())
 
 
@@ -224,11 +242,13 @@ def test_study_rule_for_slotine_li_from_its_definition(irb, sine3):
     λ_max as the largest eigenvalue of R·diag(m²) (the same spectrum, another matrix)."""
     c = SlotineLi(irb, KD=np.array([900.0, 700.0, 400.0, 60.0, 30.0, 5.0]))
     Qs, QDs, QDDs = samples(sine3, 3.0)
-    R = np.mean([W.T @ np.diag(1 / c._KD_given) @ W for W in
-                 (heavier_column_regressor(irb, *x) for x in zip(Qs, QDs, QDDs))], axis=0)
+    R = np.mean(
+        [W.T @ np.diag(1 / c._KD_given) @ W for W in (heavier_column_regressor(irb, *x) for x in zip(Qs, QDs, QDDs))],
+        axis=0,
+    )
     np.testing.assert_allclose(gains.excitation(c, sine3, 3.0), R, rtol=1e-8, atol=1e-10 * np.abs(R).max())
-    lam = np.linalg.eigvals(R @ np.diag(irb.masses ** 2)).real.max()
-    np.testing.assert_allclose(gains.rule_gamma(c, sine3, 3.0, 0.2), irb.masses ** 2 / (0.2 * lam), rtol=1e-8)
+    lam = np.linalg.eigvals(R @ np.diag(irb.masses**2)).real.max()
+    np.testing.assert_allclose(gains.rule_gamma(c, sine3, 3.0, 0.2), irb.masses**2 / (0.2 * lam), rtol=1e-8)
 
 
 def test_study_rule_for_craig_from_its_definition(irb, sine3):
@@ -246,8 +266,8 @@ def test_study_rule_for_craig_from_its_definition(irb, sine3):
         acc += u @ u
     R /= len(Qs)
     np.testing.assert_allclose(gains.excitation(c, sine3, 3.0), R, rtol=1e-8, atol=1e-10 * np.abs(R).max())
-    lam = np.linalg.eigvals(R @ np.diag(irb.masses ** 2)).real.max()
-    np.testing.assert_allclose(gains.rule_gamma(c, sine3, 3.0, 0.1), irb.masses ** 2 / (0.1 * lam), rtol=1e-8)
+    lam = np.linalg.eigvals(R @ np.diag(irb.masses**2)).real.max()
+    np.testing.assert_allclose(gains.rule_gamma(c, sine3, 3.0, 0.1), irb.masses**2 / (0.1 * lam), rtol=1e-8)
     thesis = AdaptiveComputedTorque(irb, Kp=Kp, regressor="thesis")
     phi = irb.masses
     expect = (phi @ phi) / (0.1 * 0.25 * acc / len(Qs))
@@ -259,8 +279,11 @@ def test_full_vector_rule_and_friction_factor_from_their_definition(irbf, sine3,
     """γ = 1 / (T λ_max(R S)), R = ⟨Y_aᵀ K_D⁻¹ Y_a⟩ (Craig: P₂ ⟨Xᵀ K_p⁻¹ X⟩, X = 𝓜̂⁻¹ Y_a), S = blockdiag(H_ref⁻¹ for
     the payload, diag(f₀²) for friction); per_group: friction_factor = λ_max(R S) / λ_max(R_ff S_f)."""
     kd = np.array([900.0, 700.0, 400.0, 60.0, 30.0, 5.0])
-    c = (ConsistentSlotineLi(irbf, "payload+friction", KD=kd) if law == "slotine-li"
-         else ConsistentCraig(irbf, "payload+friction", Kp=kd / 5))
+    c = (
+        ConsistentSlotineLi(irbf, "payload+friction", KD=kd)
+        if law == "slotine-li"
+        else ConsistentCraig(irbf, "payload+friction", Kp=kd / 5)
+    )
     Qs, QDs, QDDs = samples(sine3, 3.0)
     cols = np.r_[60:70, 70:82]
     merged = with_payload(irbf, payload_parameters(PAYLOAD0))

@@ -80,20 +80,22 @@ def test_least_squares_figures_are_numpys_lstsq_on_the_saved_data(irb, plant_run
     dof = len(y) - 48
     sigma = np.sqrt(np.bincount(joint, r * r) / (np.bincount(joint) * dof / len(y)))
     np.testing.assert_allclose(est["OLS"]["sigma"], sigma, rtol=1e-6)
-    s2 = (r ** 2).sum() / dof
+    s2 = (r**2).sum() / dof
     np.testing.assert_allclose(est["OLS"]["std"], np.sqrt(np.diag(s2 * np.linalg.inv(A.T @ A))), rtol=1e-5)
     w = 1 / sigma[joint]
     wbeta = np.linalg.lstsq(A * w[:, None], y * w, rcond=None)[0]
     np.testing.assert_allclose(est["WLS"]["beta"], wbeta, rtol=1e-6, atol=1e-6 * np.abs(wbeta).max())
-    np.testing.assert_allclose(est["WLS"]["std"], np.sqrt(np.diag(np.linalg.inv((A * w[:, None]).T @
-                                                                               (A * w[:, None])))), rtol=1e-5)
+    np.testing.assert_allclose(
+        est["WLS"]["std"], np.sqrt(np.diag(np.linalg.inv((A * w[:, None]).T @ (A * w[:, None])))), rtol=1e-5
+    )
     # the consistent fit's β is the base map of its full parameters
     bp = load(out, "base_parameters.json")
     full = np.array(est["consistent"]["full"])
     ind = [bp["names"].index(nm) for nm in bp["independent"]]
     dep = [bp["names"].index(nm) for nm in bp["dependent"]]
-    np.testing.assert_allclose(est["consistent"]["beta"], full[ind] + np.array(bp["K"]) @ full[dep], rtol=1e-9,
-                               atol=1e-9 * np.abs(full).max())
+    np.testing.assert_allclose(
+        est["consistent"]["beta"], full[ind] + np.array(bp["K"]) @ full[dep], rtol=1e-9, atol=1e-9 * np.abs(full).max()
+    )
 
 
 def base_of(bp, full):
@@ -113,9 +115,13 @@ def model_betas(irb, out):
     friction = np.array([nm[:2] in ("Fv", "Fc") and nm[2:].isdigit() for nm in est["names"]])
     assert friction.sum() == 12 and est["names"] == bp["names"]  # viscous and Coulomb of each of 6 joints
     links = np.where(friction, 0.0, full)
-    return {"CAD": base_of(bp, parameter_vector(irb, friction=True)), "identified": base_of(bp, links),
-            "identified + friction": base_of(bp, full), "OLS": np.array(est["OLS"]["beta"]),
-            "WLS": np.array(est["WLS"]["beta"])}
+    return {
+        "CAD": base_of(bp, parameter_vector(irb, friction=True)),
+        "identified": base_of(bp, links),
+        "identified + friction": base_of(bp, full),
+        "OLS": np.array(est["OLS"]["beta"]),
+        "WLS": np.array(est["WLS"]["beta"]),
+    }
 
 
 def summary_section(out, title):
@@ -124,7 +130,7 @@ def summary_section(out, title):
     lines = (out / "summary.txt").read_text().splitlines()
     start = next(i for i, ln in enumerate(lines) if ln.startswith(title))
     rows = {}
-    for ln in lines[start + 1:]:
+    for ln in lines[start + 1 :]:
         if not ln.startswith("  "):
             break
         rows[ln[2:24].strip()] = ln[24:]
@@ -136,12 +142,13 @@ def check_validation(irb, out, cutoff=DEFAULT_CUTOFF):
     filtered at ``cutoff``."""
     rec, Yb, Y, bp = base_regressor(irb, out, "validation.csv", cutoff)
     val = load(out, "validation.json")
-    rms = np.sqrt((rec.tau ** 2).mean(axis=0))
+    rms = np.sqrt((rec.tau**2).mean(axis=0))
     np.testing.assert_allclose(val["rms_torque"], rms, rtol=1e-9)
     preds = {k: Yb @ b for k, b in model_betas(irb, out).items()}
     # the CAD model's own prediction, through the full vector rather than the base map
-    np.testing.assert_allclose(preds["CAD"], Y @ parameter_vector(irb, friction=True), rtol=1e-9,
-                               atol=1e-9 * np.abs(rec.tau).max())
+    np.testing.assert_allclose(
+        preds["CAD"], Y @ parameter_vector(irb, friction=True), rtol=1e-9, atol=1e-9 * np.abs(rec.tau).max()
+    )
     assert set(val["fits"]) == set(preds)
     for k, pred in preds.items():
         err = np.sqrt(((pred - rec.tau) ** 2).mean(axis=0))
@@ -170,17 +177,19 @@ def test_base_parameter_errors_against_the_true_robot(irb, plant_run):
     bp, val, est = load(out, "base_parameters.json"), load(out, "validation.json"), load(out, "estimates.json")
     truth = true_robot(irb, 0)
     measured = chain_from_parameters(out / TRUTH_FILES[0])  # the robot the plant measured, as written
-    np.testing.assert_allclose(parameter_vector(measured, friction=True), parameter_vector(truth, friction=True),
-                               rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(
+        parameter_vector(measured, friction=True), parameter_vector(truth, friction=True), rtol=1e-12, atol=1e-15
+    )
     beta_true = base_of(bp, parameter_vector(measured, friction=True))
     np.testing.assert_allclose(val["true_base"], beta_true, rtol=1e-12, atol=1e-12 * np.abs(beta_true).max())
     # each parameter's size: column i's torque β_i as a share of the joints' RMS torques, on validation.csv
     rec, Yb, _, _ = base_regressor(irb, out, "validation.csv")
-    rms_tau = np.sqrt((rec.tau ** 2).mean(axis=0))
+    rms_tau = np.sqrt((rec.tau**2).mean(axis=0))
 
     def share(x):  # max over joints j of RMS_t(Yb[t, j, i] x_i) / RMS_t(τ_j)
-        return np.array([max(np.sqrt(np.mean((Yb[:, j, i] * x[i]) ** 2)) / rms_tau[j] for j in range(6))
-                         for i in range(len(x))])
+        return np.array(
+            [max(np.sqrt(np.mean((Yb[:, j, i] * x[i]) ** 2)) / rms_tau[j] for j in range(6)) for i in range(len(x))]
+        )
 
     tab = val["base_parameter_error"]
     assert tab["significant_share"] == 1e-3  # the 0.1 % of report.py's docstring
@@ -217,16 +226,18 @@ def test_base_parameter_errors_against_the_true_robot(irb, plant_run):
             neg = np.flatnonzero(~significant & (group == g))
             assert rep["negligible"]["count"] == neg.size
             if neg.size:
-                assert rep["negligible"]["torque_share_of_error"]["max"] == pytest.approx(err_share[neg].max(),
-                                                                                           rel=1e-5)
+                assert rep["negligible"]["torque_share_of_error"]["max"] == pytest.approx(
+                    err_share[neg].max(), rel=1e-5
+                )
                 assert rep["negligible"]["torque_share_of_error"]["worst"] == names[neg[np.argmax(err_share[neg])]]
         # the summary line of model k, in percent
         line = summary_section(out, "base-parameter error")[k]
         for g in ("inertial", "friction"):
             sig = np.flatnonzero(significant & (group == g))
             j = sig[np.argmax(rel[sig])]
-            assert (f"{g} ({sig.size}) median {100 * np.median(rel[sig]):.3g} %, largest {100 * rel[j]:.3g} % "
-                    f"({names[j]})") in line, (k, line)
+            assert (
+                f"{g} ({sig.size}) median {100 * np.median(rel[sig]):.3g} %, largest {100 * rel[j]:.3g} % ({names[j]})"
+            ) in line, (k, line)
         neg = np.flatnonzero(~significant)
         assert f"; {neg.size} negligible, their error at most {100 * err_share[neg].max():.2g} %" in line
         # base_parameter_errors.txt: every row's true value, share, and each model's estimate and error
@@ -242,8 +253,10 @@ def test_base_parameter_errors_against_the_true_robot(irb, plant_run):
     # what makes the table worth having: the identified links beat the CAD model's, and friction is known only
     # to the model that identified it (100 % off without it)
     inertial = tab["summary"]
-    assert inertial["identified"]["inertial"]["relative_error"]["median"] < 0.2 * inertial["CAD"]["inertial"][
-        "relative_error"]["median"]
+    assert (
+        inertial["identified"]["inertial"]["relative_error"]["median"]
+        < 0.2 * inertial["CAD"]["inertial"]["relative_error"]["median"]
+    )
     assert inertial["identified"]["friction"]["relative_error"]["median"] == pytest.approx(1.0, rel=1e-12)
     assert inertial["identified + friction"]["friction"]["relative_error"]["median"] < 0.5
     # the consistent fit's masses, through model.toml, against the truth's
@@ -313,7 +326,11 @@ def test_payload_command_reports_against_the_rated_payload(irb, tmp_path):
     assert res["mass"] == pytest.approx(m, rel=1e-6) and abs(m - m0) / m0 < 0.01
     np.testing.assert_allclose(res["com"], c, rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(res["inertia_about_com"], I, rtol=1e-5, atol=1e-6)
-    assert res["truth"] == {"mass": 150.0, "com": [0.0, 0.0, 0.2], "inertia_about_com": np.diag([1.5, 1.5, 1.0]).tolist()}
+    assert res["truth"] == {
+        "mass": 150.0,
+        "com": [0.0, 0.0, 0.2],
+        "inertia_about_com": np.diag([1.5, 1.5, 1.0]).tolist(),
+    }
     assert res["mass_error_relative"] == pytest.approx((res["mass"] - 150.0) / 150.0, rel=1e-12)
     assert res["com_error_m"] == pytest.approx(np.linalg.norm(np.array(res["com"]) - [0, 0, 0.2]), rel=1e-12)
     assert res["mass_std"] == pytest.approx(np.sqrt(np.array(res["covariance"])[0][0]), rel=1e-12)

@@ -41,8 +41,9 @@ def compare_frames(robot, model, config, q_samples):
             for ref, pin_ref in REFERENCES.items():
                 J = so.frame_jacobian(robot, q, f, ref)
                 assert J.shape == (6, robot.dof)
-                worst[ref] = max(worst[ref], rel_err(to_pinocchio_order(J),
-                                                     pin.getFrameJacobian(model, data, fid, pin_ref)))
+                worst[ref] = max(
+                    worst[ref], rel_err(to_pinocchio_order(J), pin.getFrameJacobian(model, data, fid, pin_ref))
+                )
     return worst
 
 

@@ -106,7 +106,10 @@ def test_too_little_excitation_is_refused_with_the_condition_number(irb):
     with pytest.raises(so.SoarobotError, match=r"too little excited: the base regressor's condition number is"):
         pl.identify(chain, rec, base, consistent_fit=False, min_speed=0.0)
     # with the slow rows left out (the default with friction) no joint has a row left at 1 mrad/s
-    with pytest.raises(so.SoarobotError, match=r"too little excited: joint 'joint_1' moves at 0.2 rad/s or faster \(min_speed, --min-speed\) in only 0 of"):
+    with pytest.raises(
+        so.SoarobotError,
+        match=r"too little excited: joint 'joint_1' moves at 0.2 rad/s or faster \(min_speed, --min-speed\) in only 0 of",
+    ):
         pl.identify(chain, rec, base, consistent_fit=False)
 
 
@@ -147,7 +150,9 @@ def test_csv_checks_fail_in_one_line(tmp_path):
     cases = {
         r"missing column\(s\) \['b tau \[N\]'\]": [text[0].replace(",b tau [N]", "")]
         + [",".join(r.split(",")[:-1]) for r in text[1:]],
-        "not a finite number": text[:5] + [",".join([text[5].split(",")[0], "nan"] + text[5].split(",")[2:])] + text[6:],
+        "not a finite number": text[:5]
+        + [",".join([text[5].split(",")[0], "nan"] + text[5].split(",")[2:])]
+        + text[6:],
         "time 0.005 s is not after the previous row's 0.006 s": text[:5] + [text[7], text[6], text[5]] + text[8:],
         "at least 200": text[:100],
     }
@@ -176,8 +181,15 @@ def test_identify_command_from_csv(tmp_path, irb, capsys):
     assert "0 keeps them" in capsys.readouterr().err
     out = tmp_path / "run"
     assert main(["identify", "--from-csv", str(path), "--out", str(out), "--min-speed", "0.05"]) == 0
-    for f in ("base_parameters.txt", "estimates.json", "validation.json", "figures/validation.png", "model.toml",
-              "model.urdf", "data.csv"):
+    for f in (
+        "base_parameters.txt",
+        "estimates.json",
+        "validation.json",
+        "figures/validation.png",
+        "model.toml",
+        "model.urdf",
+        "data.csv",
+    ):
         assert (out / f).is_file(), f
     model = so.chain_from_parameters(out / "model.toml")
     assert min_pseudo_eigenvalues(parameter_vector(model), parameter_layout(6)).min() > -1e-7
@@ -204,8 +216,9 @@ def test_a_run_that_reaches_a_joint_limit_is_refused():
     centre = traj.centre.copy()
     centre[2] -= 0.8
     with pytest.raises(so.SoarobotError, match="joint 'joint_5' reached its range limit"):
-        pl.record_on_plant(with_payload(arm, pl.RATED_PAYLOAD), arm, FourierExcitation(centre, traj.a, traj.b, traj.f),
-                           1, seed=0)
+        pl.record_on_plant(
+            with_payload(arm, pl.RATED_PAYLOAD), arm, FourierExcitation(centre, traj.a, traj.b, traj.f), 1, seed=0
+        )
 
 
 def test_payload_command_reports_three_arms_and_a_recording_that_is_not_clipped(tmp_path):

@@ -82,7 +82,7 @@ def test_identify_torque_noise_raises_the_error_figures(identify):
     for name in ("OLS", "WLS", "identified + friction"):
         for j in (3, 4, 5):
             e0, e1 = fit_clean[name]["rms_error"][j], fit_noisy[name]["rms_error"][j]
-            assert e1 ** 2 - e0 ** 2 > (0.1 * 5.0) ** 2, (name, j, e0, e1)
+            assert e1**2 - e0**2 > (0.1 * 5.0) ** 2, (name, j, e0, e1)
             assert fit_noisy[name]["relative"][j] > fit_clean[name]["relative"][j]
 
 
@@ -137,8 +137,12 @@ def test_identify_cutoff_is_used_and_reported(identify, tmp_path, capsys):
     assert pc["mass"] != pd["mass"] and abs(pc["mass_error_relative"]) < 1e-2
     out = tmp_path / "csv"
     capsys.readouterr()
-    assert main(["identify", "--from-csv", str(identify("--seed", "0") / "data.csv"), "--cutoff", "7.5",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            ["identify", "--from-csv", str(identify("--seed", "0") / "data.csv"), "--cutoff", "7.5", "--out", str(out)]
+        )
+        == 0
+    )
     assert "zero-phase Butterworth (2nd order, forward-backward) at 7.5 Hz" in capsys.readouterr().out
 
 
@@ -210,4 +214,3 @@ def test_identify_payload_seeds_1_and_2_stay_in_range(seed, tmp_path):
     assert main(["-q", "identify", "--payload", "--quick", "--seed", seed, "--out", str(tmp_path / "p")]) == 0
     recording = json.loads((tmp_path / "p" / "payload.json").read_text())["recording"]
     assert recording["saturated_fraction"] < 0.2, recording
-

@@ -53,17 +53,30 @@ def test_round_trip_to_the_bit_with_names_and_units_from_the_robot(tmp_path):
 
 
 BAD = {
-    "unknown joint": (lambda h, r: (h.replace("joint_2 q", "joint_9 q"), r),
-                      r"column 3 'joint_9 q \[rad\]': 'irb6620' has no joint 'joint_9'"),
-    "unit": (lambda h, r: (h.replace("joint_3 q [rad]", "joint_3 q [deg]"), r),
-             r"column 4 'joint_3 q \[deg\]': unit 'deg', expected 'rad'"),
-    "missing joint": (lambda h, r: (h.replace("joint_4 tau [Nm]", "note"), r),
-                      r"missing column\(s\) \['joint_4 tau \[Nm\]'\]"),
-    "text": (lambda h, r: (h, r[:3] + [r[3].replace(r[3].split(",")[5], "abc", 1)] + r[4:]),
-             r"row 5 column 6 'joint_5 q \[rad\]': 'abc' is not a number"),
-    "time": (lambda h, r: (h, r[:3] + [r[4], r[3]] + r[5:]), r"row 6 column 1 't \[s\]': time 0.003 s is not after the previous row's 0.004 s"),
-    "short row": (lambda h, r: (h, r[:3] + [",".join(r[3].split(",")[:-1])] + r[4:]),
-                  r"row 5 column 25 'joint_6 tau \[Nm\]': missing"),
+    "unknown joint": (
+        lambda h, r: (h.replace("joint_2 q", "joint_9 q"), r),
+        r"column 3 'joint_9 q \[rad\]': 'irb6620' has no joint 'joint_9'",
+    ),
+    "unit": (
+        lambda h, r: (h.replace("joint_3 q [rad]", "joint_3 q [deg]"), r),
+        r"column 4 'joint_3 q \[deg\]': unit 'deg', expected 'rad'",
+    ),
+    "missing joint": (
+        lambda h, r: (h.replace("joint_4 tau [Nm]", "note"), r),
+        r"missing column\(s\) \['joint_4 tau \[Nm\]'\]",
+    ),
+    "text": (
+        lambda h, r: (h, r[:3] + [r[3].replace(r[3].split(",")[5], "abc", 1)] + r[4:]),
+        r"row 5 column 6 'joint_5 q \[rad\]': 'abc' is not a number",
+    ),
+    "time": (
+        lambda h, r: (h, r[:3] + [r[4], r[3]] + r[5:]),
+        r"row 6 column 1 't \[s\]': time 0.003 s is not after the previous row's 0.004 s",
+    ),
+    "short row": (
+        lambda h, r: (h, r[:3] + [",".join(r[3].split(",")[:-1])] + r[4:]),
+        r"row 5 column 25 'joint_6 tau \[Nm\]': missing",
+    ),
     "first column": (lambda h, r: (h.replace("t [s]", "seconds"), r), r"line 1: the first column is 'seconds'"),
     "empty": (lambda h, r: ("", []), r"empty"),
 }
@@ -88,8 +101,11 @@ def test_bad_input_is_one_line_naming_file_row_and_column(tmp_path, capsys, case
 def test_older_headers_are_read_with_a_one_line_notice(tmp_path):
     t, q, qd, _, tau = _signals(n=300)
     ident = tmp_path / "ident.csv"
-    ident.write_text(arrays_to_csv({"time": t, **{f"q{k + 1}": q[:, k] for k in range(6)},
-                                    **{f"tau{k + 1}": tau[:, k] for k in range(6)}}))
+    ident.write_text(
+        arrays_to_csv(
+            {"time": t, **{f"q{k + 1}": q[:, k] for k in range(6)}, **{f"tau{k + 1}": tau[:, k] for k in range(6)}}
+        )
+    )
     sim = tmp_path / "sim.csv"  # what simulate --csv wrote before: the held torque, averaged on reading
     sim.write_text(arrays_to_csv({"time": t, "q": q, "qd": qd, "tau": tau + 1, "tau_applied": tau}))
     traj = tmp_path / "traj.csv"
@@ -119,8 +135,26 @@ def test_simulate_csv_is_read_by_identify_and_by_the_csv_trajectory(tmp_path, ca
     t, Q = read_csv_table(out / "results.csv", IRB)
     assert np.array_equal(t, res.time) and np.array_equal(Q, res.q)
     again = tmp_path / "again"
-    assert main(["--quiet", "simulate", "--trajectory", "csv", "--csv-path", str(out / "results.csv"), "--boundary", "natural", "--duration",
-                 "0.4", "--no-figures", "--out", str(again)]) == 0
+    assert (
+        main(
+            [
+                "--quiet",
+                "simulate",
+                "--trajectory",
+                "csv",
+                "--csv-path",
+                str(out / "results.csv"),
+                "--boundary",
+                "natural",
+                "--duration",
+                "0.4",
+                "--no-figures",
+                "--out",
+                str(again),
+            ]
+        )
+        == 0
+    )
     assert json.loads((again / "metrics.json").read_text())["rms"] < 1e-4
 
 
@@ -138,9 +172,30 @@ def test_identify_from_a_simulate_run_folder(tmp_path, capsys):
     t = np.arange(0, 10.0, 0.01)
     path = jointcsv.write(tmp_path / "excitation.csv", IRB, t, traj.sample(t)[0])
     sim = tmp_path / "sim"
-    assert main(["--quiet", "simulate", "--trajectory", "csv", "--csv-path", path, "--boundary", "natural",
-                 "--duration", "9.99", "--kp", str(RECORD_GAINS[0]), "--kv", str(RECORD_GAINS[1]), "--no-figures",
-                 "--out", str(sim)]) == 0
+    assert (
+        main(
+            [
+                "--quiet",
+                "simulate",
+                "--trajectory",
+                "csv",
+                "--csv-path",
+                path,
+                "--boundary",
+                "natural",
+                "--duration",
+                "9.99",
+                "--kp",
+                str(RECORD_GAINS[0]),
+                "--kv",
+                str(RECORD_GAINS[1]),
+                "--no-figures",
+                "--out",
+                str(sim),
+            ]
+        )
+        == 0
+    )
     out = tmp_path / "id"
     assert main(["--quiet", "identify", "--from-run", str(sim), "--out", str(out)]) == 0
     val = json.loads((out / "validation.json").read_text())

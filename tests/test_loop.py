@@ -32,16 +32,23 @@ def _assert_same(a, b):
         assert (x is None and y is None) or np.array_equal(x, y, equal_nan=True), k
 
 
-MEASUREMENTS = {"ideal": {}, "noisy": {"noise": (1e-5, 1e-4, 1e-2), "seed": 4},
-                "filtered": {"acceleration": "filtered", "noise": (2e-6, 3e-5, 0.0), "seed": 1}}
+MEASUREMENTS = {
+    "ideal": {},
+    "noisy": {"noise": (1e-5, 1e-4, 1e-2), "seed": 4},
+    "filtered": {"acceleration": "filtered", "noise": (2e-6, 3e-5, 0.0), "seed": 1},
+}
 
 
 @pytest.mark.parametrize("plant", ["soa", "mujoco"])
 @pytest.mark.parametrize("controller", ["ctc", "act", "slotine-li", "pdg", "passivity"])
 @pytest.mark.parametrize("measurement", list(MEASUREMENTS))
 def test_compiled_loop_gives_the_python_loops_record(irb, sine, plant, controller, measurement):
-    (a, pa, ca), (b, pb, cb) = _both(lambda: make_controller(controller, irb.scaled(1.5)),
-                                     lambda: _plant(plant, irb, **MEASUREMENTS[measurement]), sine, 1.0)
+    (a, pa, ca), (b, pb, cb) = _both(
+        lambda: make_controller(controller, irb.scaled(1.5)),
+        lambda: _plant(plant, irb, **MEASUREMENTS[measurement]),
+        sine,
+        1.0,
+    )
     assert a.config["loop"] == "python" and b.config["loop"] == "compiled"
     assert a.metrics["rms"] > 1e-5  # the model is wrong: a real error to track
     _assert_same(a, b)
@@ -53,16 +60,23 @@ def test_compiled_loop_gives_the_python_loops_record(irb, sine, plant, controlle
 
 
 @pytest.mark.parametrize("plant", ["soa", "mujoco"])
-@pytest.mark.parametrize("controller,params", [("act", {"saturation": "freeze"}), ("act", {"saturation": "project"}),
-                                               ("act", {"saturation": "freeze", "regressor": "thesis"}),
-                                               ("slotine-li", {"saturation": "freeze"}),
-                                               ("slotine-li", {"saturation": "project"})])
+@pytest.mark.parametrize(
+    "controller,params",
+    [
+        ("act", {"saturation": "freeze"}),
+        ("act", {"saturation": "project"}),
+        ("act", {"saturation": "freeze", "regressor": "thesis"}),
+        ("slotine-li", {"saturation": "freeze"}),
+        ("slotine-li", {"saturation": "project"}),
+    ],
+)
 def test_compiled_loop_gives_the_python_loops_record_with_a_saturation_policy(irb, plant, controller, params):
     """The adaptive laws' saturation policies (control.base.SATURATION) where the torque is clipped: the fast
     sinusoid of the study's sine-fast-x1.5 with the masses ×1.5, saturated in a fifth of the periods."""
     fast = JointSine([0.0, 0.3, -0.3, 0.0, 0.6, 0.0], [0.22, 0.2, 0.2, 0.34, 0.27, 0.43], 1.2)
-    (a, *_), (b, *_) = _both(lambda: make_controller(controller, irb.scaled(1.5), gamma=5e4, **params),
-                             lambda: _plant(plant, irb), fast, 1.0)
+    (a, *_), (b, *_) = _both(
+        lambda: make_controller(controller, irb.scaled(1.5), gamma=5e4, **params), lambda: _plant(plant, irb), fast, 1.0
+    )
     assert a.saturated.any(axis=1).mean() > 0.1
     assert np.abs(np.diff(a.phi_hat, axis=0)).max() > 0
     _assert_same(a, b)
@@ -70,9 +84,12 @@ def test_compiled_loop_gives_the_python_loops_record_with_a_saturation_policy(ir
 
 def test_compiled_loop_with_substeps_euler_and_the_thesis_regressor(irb, sine):
     for plant in ("soa", "mujoco"):
-        (a, *_), (b, *_) = _both(lambda: make_controller("act", irb.scaled(2.0), dt=4e-3, regressor="thesis"),
-                                 lambda: _plant(plant, irb, control_dt=4e-3, physics_dt=1e-3, integrator="euler"),
-                                 sine, 2.0)
+        (a, *_), (b, *_) = _both(
+            lambda: make_controller("act", irb.scaled(2.0), dt=4e-3, regressor="thesis"),
+            lambda: _plant(plant, irb, control_dt=4e-3, physics_dt=1e-3, integrator="euler"),
+            sine,
+            2.0,
+        )
         assert len(a.time) == 500
         _assert_same(a, b)
 
@@ -84,9 +101,13 @@ def test_craigs_loop_steps_mujoco_in_parts_to_the_same_bit_with_a_joint_at_its_s
     joint 2 presses on its range's stop (a constraint) and with four physics steps a period."""
     past_the_stop = JointSine([0.0, 2.3, -0.3, 0.0, 0.6, 0.0], [0.5, 0.4, 0.4, 0.8, 0.6, 1.0], 0.25)
     for control_dt in (1e-3, 4e-3):
-        (a, pa, _), (b, pb, _) = _both(lambda: make_controller("act", irb.scaled(1.5), dt=control_dt),
-                                       lambda: _plant("mujoco", irb, integrator=integrator, control_dt=control_dt),
-                                       past_the_stop, 1.0, check=False)
+        (a, pa, _), (b, pb, _) = _both(
+            lambda: make_controller("act", irb.scaled(1.5), dt=control_dt),
+            lambda: _plant("mujoco", irb, integrator=integrator, control_dt=control_dt),
+            past_the_stop,
+            1.0,
+            check=False,
+        )
         assert pb.track_acceleration and a.q[:, 1].max() > irb.upper[1]
         _assert_same(a, b)
         assert np.array_equal(pa.qdd, pb.qdd)
@@ -96,8 +117,12 @@ def test_compiled_loop_maps_joints_and_gears_of_a_reordered_mjcf(irb, sine, tmp_
     """An MJCF whose first joint and motor are not the robot's, and whose motors have gear 2: the index maps
     and the gear division of the MuJoCo plant are taken by the compiled loop as by the Python one."""
     text = so.irb6620_mjcf_path().read_text()
-    text = text.replace("<worldbody>", '<worldbody>\n    <body name="cart" pos="3 0 0"><joint name="cart" type="slide" '
-                        'axis="1 0 0"/><inertial pos="0 0 0" mass="5" diaginertia="1 1 1"/></body>', 1)
+    text = text.replace(
+        "<worldbody>",
+        '<worldbody>\n    <body name="cart" pos="3 0 0"><joint name="cart" type="slide" '
+        'axis="1 0 0"/><inertial pos="0 0 0" mass="5" diaginertia="1 1 1"/></body>',
+        1,
+    )
     text = text.replace("<actuator>", '<actuator>\n    <motor name="cart" joint="cart" gear="1" ctrlrange="-1 1"/>', 1)
     for lo, hi in re.findall(r'gear="1" ctrlrange="(-[\d.]+) ([\d.]+)"', text):
         text = text.replace(f'gear="1" ctrlrange="{lo} {hi}"', f'gear="2" ctrlrange="{float(lo) / 2} {float(hi) / 2}"')
@@ -214,8 +239,11 @@ def test_each_law_has_a_compiled_loop_of_its_own_and_its_first_run_says_so(irb, 
     calls = first
     sigs = [tuple(real.typeof_pyval(a) for a in args) for args in calls]
     assert sigs[0] != sigs[1] and sigs[0] == sigs[2] and all(s in real.overloads for s in sigs)
-    assert [type(args[1]).__module__ for args in calls] == ["soarobot.control.ctc", "soarobot.control.pdg",
-                                                            "soarobot.control.ctc"]
+    assert [type(args[1]).__module__ for args in calls] == [
+        "soarobot.control.ctc",
+        "soarobot.control.pdg",
+        "soarobot.control.ctc",
+    ]
     assert all(warmup.compiled_for(real, args) for args in calls) and said == []  # compiled: nothing to say
     monkeypatch.setattr(loop_mod, "compiled_for", lambda kernel, args: False)  # as if the cache were empty
     simulate(make_controller("pdg", irb), sine, SoaPlant(irb), 0.01)

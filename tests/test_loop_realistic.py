@@ -14,9 +14,18 @@ from soarobot.simulation.simulator import RESULT_ARRAYS, simulate
 
 LAWS = ["ctc", "act", "slotine-li"]
 # each part of the industrial preset alone (the others off): the overrides that leave just it on
-_ALL_OFF = {"encoder_counts": "none", "velocity_filter": "none", "acceleration_filter": "none", "delay": 0,
-            "current_loop": "none", "torque_noise": 0, "torque_ripple": 0, "elastic": False, "friction": False,
-            "physics_dt": "none"}
+_ALL_OFF = {
+    "encoder_counts": "none",
+    "velocity_filter": "none",
+    "acceleration_filter": "none",
+    "delay": 0,
+    "current_loop": "none",
+    "torque_noise": 0,
+    "torque_ripple": 0,
+    "elastic": False,
+    "friction": False,
+    "physics_dt": "none",
+}
 PARTS = {
     "encoder": {"encoder_counts": 2**12},  # coarse, so that the quantisation shows in the record
     "velocity_filter": {"velocity_filter": 250.0},
@@ -89,10 +98,25 @@ def test_realistic_soa_plant_compiled_equals_python(irb, law):
 
 DISTURBANCES = {
     "joint-step": [{"kind": "step", "target": "joint", "value": [300.0, 450.0, 70.0, 1.5, 0.25, 0.01], "start": 0.1}],
-    "joint-random": [{"kind": "random", "target": "joint", "value": [300.0, 450.0, 70.0, 1.5, 0.25, 0.01],
-                      "bandwidth": 20.0, "seed": 1}],
-    "tip-push": [{"kind": "push", "target": "tip", "value": [0.0, 0.0, 0.0, 50.0, 0.0, -80.0], "start": 0.05,
-                  "duration": 0.2, "rise": 0.05}],
+    "joint-random": [
+        {
+            "kind": "random",
+            "target": "joint",
+            "value": [300.0, 450.0, 70.0, 1.5, 0.25, 0.01],
+            "bandwidth": 20.0,
+            "seed": 1,
+        }
+    ],
+    "tip-push": [
+        {
+            "kind": "push",
+            "target": "tip",
+            "value": [0.0, 0.0, 0.0, 50.0, 0.0, -80.0],
+            "start": 0.05,
+            "duration": 0.2,
+            "rise": 0.05,
+        }
+    ],
 }
 
 

@@ -28,8 +28,10 @@ def test_the_arms_are_there():
     names = {n.split("-")[0] for n, _ in ARMS}
     missing = {"robosuite", "robosuite_models"} - names
     if missing and not os.environ.get("CI"):
-        pytest.skip(f"{sorted(missing)} not found (robosuite: set SOAROBOT_ROBOSUITE_ASSETS to its unpacked "
-                    "models/assets, as .ci/run does; robosuite-models: pip install '.[test]')")
+        pytest.skip(
+            f"{sorted(missing)} not found (robosuite: set SOAROBOT_ROBOSUITE_ASSETS to its unpacked "
+            "models/assets, as .ci/run does; robosuite-models: pip install '.[test]')"
+        )
     assert not missing and len(ARMS) == 11
 
 

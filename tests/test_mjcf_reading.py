@@ -43,19 +43,31 @@ def test_a_chain_with_inertias_inferred_from_geoms(tmp_path):
     assert np.allclose(chain.placements[0][:3, 3], [0, 0, 0.15]) and np.allclose(chain.coms[0], [0, 0, 0.15])
 
 
-@pytest.mark.parametrize("edit,match", [
-    ({"j1": 'type="ball"'}, "joint 'j1' is a ball joint"),
-    ({"world": '<body name="free"><freejoint/><geom size="0.1"/></body>'}, None),
-    ({"l2": '<body name="side"><joint name="js" axis="1 0 0"/><geom size="0.02" mass="0.1"/></body>'},
-     "joint 'js' is off the chain to 'l2' but moves with body 'l2'"),
-    ({"extra": '<tendon><fixed name="t" stiffness="3"><joint joint="j1" coef="1"/><joint joint="j2" coef="1"/>'
-                '</fixed></tendon>'}, "tendon 't' couples joints"),
-    ({"extra": '<equality><joint name="e" joint1="j1" joint2="j2"/></equality>'},
-     "equality constraint 'e' is active"),
-    ({"extra": '<option gravity="0 0 -1.62"/>'}, r"gravity is \[0.0, 0.0, -1.62\]"),
-    ({"j1": 'ref="0.3"'}, "joint 'j1' has ref 0.3"),
-    ({"j1": 'stiffness="10"'}, "joint 'j1' has a spring"),
-])
+@pytest.mark.parametrize(
+    "edit,match",
+    [
+        ({"j1": 'type="ball"'}, "joint 'j1' is a ball joint"),
+        ({"world": '<body name="free"><freejoint/><geom size="0.1"/></body>'}, None),
+        (
+            {"l2": '<body name="side"><joint name="js" axis="1 0 0"/><geom size="0.02" mass="0.1"/></body>'},
+            "joint 'js' is off the chain to 'l2' but moves with body 'l2'",
+        ),
+        (
+            {
+                "extra": '<tendon><fixed name="t" stiffness="3"><joint joint="j1" coef="1"/><joint joint="j2" coef="1"/>'
+                "</fixed></tendon>"
+            },
+            "tendon 't' couples joints",
+        ),
+        (
+            {"extra": '<equality><joint name="e" joint1="j1" joint2="j2"/></equality>'},
+            "equality constraint 'e' is active",
+        ),
+        ({"extra": '<option gravity="0 0 -1.62"/>'}, r"gravity is \[0.0, 0.0, -1.62\]"),
+        ({"j1": 'ref="0.3"'}, "joint 'j1' has ref 0.3"),
+        ({"j1": 'stiffness="10"'}, "joint 'j1' has a spring"),
+    ],
+)
 def test_what_changes_the_chain_is_refused(tmp_path, edit, match):
     path = write(tmp_path, **edit)
     if match is None:  # a free body of its own, not on the chain: a warning
@@ -66,13 +78,20 @@ def test_what_changes_the_chain_is_refused(tmp_path, edit, match):
         so.load_robot(path, tip_link="l2")
 
 
-@pytest.mark.parametrize("edit,match", [
-    ({"world": '<body name="other" pos="1 0 0"><joint name="k1" axis="0 0 1"/><geom size="0.1"/></body>'},
-     "1 joint.* off the chain, on bodies fixed to the world.*k1"),
-    ({"extra": '<tendon><fixed name="t"><joint joint="j1" coef="1"/></fixed></tendon>'}, "tendon 't' is ignored"),
-    ({"extra": '<equality><joint name="e" joint1="j1" joint2="j2" active="false"/></equality>'},
-     "equality constraint 'e' is inactive"),
-])
+@pytest.mark.parametrize(
+    "edit,match",
+    [
+        (
+            {"world": '<body name="other" pos="1 0 0"><joint name="k1" axis="0 0 1"/><geom size="0.1"/></body>'},
+            "1 joint.* off the chain, on bodies fixed to the world.*k1",
+        ),
+        ({"extra": '<tendon><fixed name="t"><joint joint="j1" coef="1"/></fixed></tendon>'}, "tendon 't' is ignored"),
+        (
+            {"extra": '<equality><joint name="e" joint1="j1" joint2="j2" active="false"/></equality>'},
+            "equality constraint 'e' is inactive",
+        ),
+    ],
+)
 def test_what_does_not_change_the_chain_is_a_warning(tmp_path, edit, match):
     path = write(tmp_path, **edit)
     with pytest.warns(so.SoarobotWarning, match=match):

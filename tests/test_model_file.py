@@ -30,8 +30,24 @@ def test_the_command_line_takes_a_model_file_and_refuses_other_joints(tmp_path):
     good.write_text(urdf_string(truth.scaled(2.0)))
     bad.write_text(urdf_string(truth.replace(joint_names=tuple(f"j{k}" for k in range(truth.dof)))))
     out = tmp_path / "run"
-    assert main(["--quiet", "simulate", "--controller", "ctc", "--duration", "0.2", "--model", str(good),
-                 "--out", str(out), "--no-figures"]) == 0
+    assert (
+        main(
+            [
+                "--quiet",
+                "simulate",
+                "--controller",
+                "ctc",
+                "--duration",
+                "0.2",
+                "--model",
+                str(good),
+                "--out",
+                str(out),
+                "--no-figures",
+            ]
+        )
+        == 0
+    )
     config = json.loads((out / "config.json").read_text())
     assert config["scenario"]["model"] == str(good)
     with pytest.raises(so.SoarobotError, match="a controller's model must describe the same joints"):

@@ -13,8 +13,12 @@ from soarobot.model.bodies import check_link_inertia
 
 ROOT = Path(__file__).resolve().parents[1]
 TABLE_6_2 = {  # thesis Table 6.2 = ABB datasheet: range (deg), max speed (deg/s), torque (N·m)
-    "joint_1": ((-170, 170), 100, 4400), "joint_2": ((-65, 140), 90, 15230), "joint_3": ((-180, 70), 90, 2770),
-    "joint_4": ((-300, 300), 150, 736), "joint_5": ((-130, 130), 120, 736), "joint_6": ((-300, 300), 190, 383),
+    "joint_1": ((-170, 170), 100, 4400),
+    "joint_2": ((-65, 140), 90, 15230),
+    "joint_3": ((-180, 70), 90, 2770),
+    "joint_4": ((-300, 300), 150, 736),
+    "joint_5": ((-130, 130), 120, 736),
+    "joint_6": ((-300, 300), 190, 383),
 }
 
 
@@ -54,8 +58,12 @@ def test_zero_pose_axes_and_frames(robot):
 
 def test_mass_properties_match_the_derivation_script(robot):
     """The parameter file's links are exactly what scripts/irb6620_mass_properties.py derives from S2."""
-    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "irb6620_mass_properties.py")],
-                         check=True, capture_output=True, text=True).stdout
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "irb6620_mass_properties.py")],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
     derived = tomllib.loads("\n".join(l for l in out.splitlines() if not l.startswith("#")))["link"]
     doc = tomllib.loads(so.irb6620_parameter_path().read_text())
     for name, d in derived.items():

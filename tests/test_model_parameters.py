@@ -20,22 +20,27 @@ def load(tmp_path, text):
 
 
 def test_degrees_and_radians_keys_agree(tmp_path, text):
-    rad = text.replace("range_deg = [-65.0, 140.0]", f"range = [{float(np.deg2rad(-65.0))!r}, {float(np.deg2rad(140.0))!r}]")
+    rad = text.replace(
+        "range_deg = [-65.0, 140.0]", f"range = [{float(np.deg2rad(-65.0))!r}, {float(np.deg2rad(140.0))!r}]"
+    )
     rad = rad.replace("rpy_deg = [0.0, 90.0, 0.0]", f"rpy = [0.0, {np.pi / 2!r}, 0.0]")
     a, b = so.load_irb6620(), load(tmp_path, rad)
     assert np.array_equal(a.lower, b.lower) and np.array_equal(a.upper, b.upper) and np.array_equal(a.tip, b.tip)
 
 
-@pytest.mark.parametrize("edit, message", [
-    (("range_deg = [-65.0, 140.0]", "range_deg = [-65.0, 140.0]\nrange = [-1.0, 2.0]"), "not both"),
-    (("max_speed_deg_s = 90.0\neffort = 15230.0", "max_speed_deg_s = 90.0\ntorque = 15230.0"), "unknown key"),
-    (('parent = "link_2"\nchild = "link_3"', 'parent = "link_1"\nchild = "link_3"'), "previous joint's child"),
-    (("[link.link_4]\nmass = 103.00918365351384", "[link.link_4]\nmass = -1.0"), "link_4"),
-    (("[link.link_5]", "[link.link_5x]"), "[link.link_5]"),
-    (("axis = [1.0, 0.0, 0.0]", "axis = [1.0, 0.0]"), "list of 3 numbers"),
-    (('name = "irb6620"', "name = 6620"), "'name' must be a str"),
-    (("[robot]", "[robot"), "not valid TOML"),
-])
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (("range_deg = [-65.0, 140.0]", "range_deg = [-65.0, 140.0]\nrange = [-1.0, 2.0]"), "not both"),
+        (("max_speed_deg_s = 90.0\neffort = 15230.0", "max_speed_deg_s = 90.0\ntorque = 15230.0"), "unknown key"),
+        (('parent = "link_2"\nchild = "link_3"', 'parent = "link_1"\nchild = "link_3"'), "previous joint's child"),
+        (("[link.link_4]\nmass = 103.00918365351384", "[link.link_4]\nmass = -1.0"), "link_4"),
+        (("[link.link_5]", "[link.link_5x]"), "[link.link_5]"),
+        (("axis = [1.0, 0.0, 0.0]", "axis = [1.0, 0.0]"), "list of 3 numbers"),
+        (('name = "irb6620"', "name = 6620"), "'name' must be a str"),
+        (("[robot]", "[robot"), "not valid TOML"),
+    ],
+)
 def test_bad_parameter_files_name_the_problem(tmp_path, text, edit, message):
     assert edit[0] in text
     with pytest.raises(SoarobotError) as e:
@@ -98,8 +103,10 @@ def test_a_chain_read_again_is_the_callers_own(tmp_path, text):
     b = so.chain_from_parameters(p)
     assert b is not a and b._cache is not a._cache and set(b._cache) == {"singular", "link_table"}
     assert compiled_model(b) is not table and np.array_equal(compiled_model(b), table)
-    assert so.inverse_dynamics(b, np.full(6, 0.2), np.full(6, 0.1), np.zeros(6)).tolist() == \
-        so.inverse_dynamics(a, np.full(6, 0.2), np.full(6, 0.1), np.zeros(6)).tolist()
+    assert (
+        so.inverse_dynamics(b, np.full(6, 0.2), np.full(6, 0.1), np.zeros(6)).tolist()
+        == so.inverse_dynamics(a, np.full(6, 0.2), np.full(6, 0.1), np.zeros(6)).tolist()
+    )
     compiled_model(b)[0, 0] = np.nan  # written by a careless caller: no other load sees it
     assert np.array_equal(compiled_model(so.chain_from_parameters(p)), table)
     assert not b.masses.flags.writeable and b.source == a.source == str(p.resolve())

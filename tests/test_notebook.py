@@ -19,8 +19,9 @@ nbclient = pytest.importorskip("nbclient")
 
 
 def text_of(cell) -> str:
-    return "".join(o.get("text", "") + "".join(o.get("data", {}).get("text/plain", ""))
-                   for o in cell.get("outputs", []))
+    return "".join(
+        o.get("text", "") + "".join(o.get("data", {}).get("text/plain", "")) for o in cell.get("outputs", [])
+    )
 
 
 def test_notebook_cells_are_the_scripts():
@@ -28,16 +29,18 @@ def test_notebook_cells_are_the_scripts():
     import make_notebook
 
     nb = nbformat.read(str(NOTEBOOK), as_version=4)
-    assert [(c.cell_type, c.source) for c in nb.cells] == \
-        [("markdown" if k == "md" else "code", t) for k, t in make_notebook.CELLS], "run scripts/make_notebook.py"
+    assert [(c.cell_type, c.source) for c in nb.cells] == [
+        ("markdown" if k == "md" else "code", t) for k, t in make_notebook.CELLS
+    ], "run scripts/make_notebook.py"
     assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), "commit it without outputs"
 
 
 def test_notebook_runs(tmp_path):
     nb = nbformat.read(str(NOTEBOOK), as_version=4)
     start = time.perf_counter()
-    nbclient.NotebookClient(nb, timeout=300, kernel_name="python3",
-                            resources={"metadata": {"path": str(tmp_path)}}).execute()
+    nbclient.NotebookClient(
+        nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}
+    ).execute()
     took = time.perf_counter() - start
     code = [c for c in nb.cells if c.cell_type == "code"]
     for c in code:

@@ -35,10 +35,13 @@ def runs(tmp_path_factory):
     for the others (and for a second ctc run, the reference they are compared with)."""
     tmp = tmp_path_factory.mktemp("panda")
     out = {}
-    for name, args in [("ctc", ["--controller", "ctc"]), ("ctc-x1.5", ["--controller", "ctc", "--mass-factor", "1.5"]),
-                       ("act", ["--controller", "act", "--mass-factor", "1.5"]),
-                       ("slotine-li", ["--controller", "slotine-li", "--mass-factor", "1.5"]),
-                       ("pdg", ["--controller", "pdg"])]:
+    for name, args in [
+        ("ctc", ["--controller", "ctc"]),
+        ("ctc-x1.5", ["--controller", "ctc", "--mass-factor", "1.5"]),
+        ("act", ["--controller", "act", "--mass-factor", "1.5"]),
+        ("slotine-li", ["--controller", "slotine-li", "--mass-factor", "1.5"]),
+        ("pdg", ["--controller", "pdg"]),
+    ]:
         code, folder = simulate(tmp, name, *args)
         assert code == 0, name
         out[name] = folder
@@ -80,8 +83,10 @@ def test_animate_renders_the_exported_model(runs, tmp_path):
     import imageio.v3 as iio
 
     gif = tmp_path / "panda.gif"
-    assert main(["-q", "animate", str(runs["ctc"]), "--out", str(gif), "--fps", "5", "--width", "96",
-                 "--height", "64"]) == 0
+    assert (
+        main(["-q", "animate", str(runs["ctc"]), "--out", str(gif), "--fps", "5", "--width", "96", "--height", "64"])
+        == 0
+    )
     frames = iio.imread(gif, index=None)
     assert frames.shape[:3] == (5, 64, 96) and frames.std() > 0
 
@@ -89,15 +94,28 @@ def test_animate_renders_the_exported_model(runs, tmp_path):
 def test_trajectory_flags_reach_the_trajectory(tmp_path):
     start = home_pose(so.load_robot(PANDA, tip_link="panda_hand_tcp"))
     goal = start + np.array([0.2, -0.1, 0.1, 0.2, -0.2, 0.1, 0.3])
-    code, out = simulate(tmp_path, "p2p", "--plant", "soa", "--trajectory", "point-to-point",
-                         "--start", *map(str, start), "--goal", *map(str, goal), "--move-time", "0.8")
+    code, out = simulate(
+        tmp_path,
+        "p2p",
+        "--plant",
+        "soa",
+        "--trajectory",
+        "point-to-point",
+        "--start",
+        *map(str, start),
+        "--goal",
+        *map(str, goal),
+        "--move-time",
+        "0.8",
+    )
     assert code == 0
     traj = json.loads((out / "config.json").read_text())["trajectory"]
     assert traj["type"] == "point-to-point" and traj["duration"] == 0.8 and np.allclose(traj["q_end"], goal)
     r = record(out)
     assert np.allclose(r["q_des"][-1], goal, atol=1e-15)  # held at the goal after 0.8 s
-    code, out = simulate(tmp_path, "sine", "--plant", "soa", "--amplitude", "0.1", "--frequency", "0.5",
-                         "--offset", *map(str, start))
+    code, out = simulate(
+        tmp_path, "sine", "--plant", "soa", "--amplitude", "0.1", "--frequency", "0.5", "--offset", *map(str, start)
+    )
     traj = json.loads((out / "config.json").read_text())["trajectory"]
     assert code == 0 and traj["amplitude"] == [0.1] * 7 and traj["frequency"] == [0.5] * 7
 
@@ -105,8 +123,10 @@ def test_trajectory_flags_reach_the_trajectory(tmp_path):
 def test_a_csv_path_from_the_command_line(tmp_path):
     home = home_pose(so.load_robot(PANDA, tip_link="panda_hand_tcp"))
     table = tmp_path / "path.csv"
-    table.write_text("\n".join(",".join(repr(float(x)) for x in [t, *(home + 0.3 * np.sin(t))])
-                               for t in (0.0, 0.25, 0.5, 0.75, 1.0)) + "\n")
+    table.write_text(
+        "\n".join(",".join(repr(float(x)) for x in [t, *(home + 0.3 * np.sin(t))]) for t in (0.0, 0.25, 0.5, 0.75, 1.0))
+        + "\n"
+    )
     code, out = simulate(tmp_path, "csv", "--plant", "soa", "--trajectory", "csv", "--csv-path", str(table))
     assert code == 0
     r = record(out)
@@ -115,14 +135,17 @@ def test_a_csv_path_from_the_command_line(tmp_path):
     assert np.abs(r["q_des"] - r["q"]).max() < 1e-3
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--goal", "0"], "--goal do not apply to trajectory 'joint-sine'"),
-    (["--amplitude", "0.1", "0.2"], r"amplitude must be one number or 7 numbers, got shape \(2,\)"),
-    (["--trajectory", "ellipse", "--start", "0", "0"], r"q_start must have shape \(7,\), got \(2,\)"),
-    (["--trajectory", "csv"], "trajectory 'csv' needs the path of its CSV file"),
-    # refused after the plant's MJCF was exported: the run folder is removed again
-    (["--trajectory", "point-to-point", "--move-time", "0.1"], "exceeds the maximum speed of joint 'panda_joint1'"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--goal", "0"], "--goal do not apply to trajectory 'joint-sine'"),
+        (["--amplitude", "0.1", "0.2"], r"amplitude must be one number or 7 numbers, got shape \(2,\)"),
+        (["--trajectory", "ellipse", "--start", "0", "0"], r"q_start must have shape \(7,\), got \(2,\)"),
+        (["--trajectory", "csv"], "trajectory 'csv' needs the path of its CSV file"),
+        # refused after the plant's MJCF was exported: the run folder is removed again
+        (["--trajectory", "point-to-point", "--move-time", "0.1"], "exceeds the maximum speed of joint 'panda_joint1'"),
+    ],
+)
 def test_bad_trajectory_flags_are_one_line_errors(tmp_path, capsys, args, message):
     import re
 
@@ -161,14 +184,18 @@ duration = 0.5
 def test_scenario_is_checked_and_run_scenario_takes_it_or_its_fields():
     s = Scenario("ctc", "joint-sine", 1.0, 0.05, robot=PANDA, tip_link="panda_hand_tcp", plant="soa")
     assert Scenario(**s.to_dict()) == s
-    a, b = run_scenario(s), run_scenario("ctc", "joint-sine", 1.0, 0.05, robot=PANDA, tip_link="panda_hand_tcp",
-                                         plant="soa")
+    a, b = (
+        run_scenario(s),
+        run_scenario("ctc", "joint-sine", 1.0, 0.05, robot=PANDA, tip_link="panda_hand_tcp", plant="soa"),
+    )
     assert np.array_equal(a.q, b.q) and a.config["scenario"] == s.to_dict()
-    for bad, message in [({"controller": "lqr"}, "controller must be one of"),
-                         ({"duration": -1.0}, "duration must be a finite number > 0 s"),
-                         ({"mass_factor": [1.0, 0.0]}, "mass_factor must be > 0"),
-                         ({"trajectory_params": {"radius": 1}}, r"has no parameter\(s\) \['radius'\]"),
-                         ({"mjcf": "arm.xml"}, "is for the mujoco plant, not 'soa'")]:
+    for bad, message in [
+        ({"controller": "lqr"}, "controller must be one of"),
+        ({"duration": -1.0}, "duration must be a finite number > 0 s"),
+        ({"mass_factor": [1.0, 0.0]}, "mass_factor must be > 0"),
+        ({"trajectory_params": {"radius": 1}}, r"has no parameter\(s\) \['radius'\]"),
+        ({"mjcf": "arm.xml"}, "is for the mujoco plant, not 'soa'"),
+    ]:
         with pytest.raises(so.SoarobotError, match=message):
             s.replace(**bad)
 

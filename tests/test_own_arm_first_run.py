@@ -12,8 +12,10 @@ from soarobot.foundation import warmup
 def _module(tmp_path, name):
     src = tmp_path / f"{name}.py"
     if not src.exists():
-        src.write_text("from numba import njit\n\n\n@njit(cache=True)\ndef twice(x):\n    return 2.0 * x\n\n\n"
-                       "@njit\ndef uncached(x):\n    return x\n")
+        src.write_text(
+            "from numba import njit\n\n\n@njit(cache=True)\ndef twice(x):\n    return 2.0 * x\n\n\n"
+            "@njit\ndef uncached(x):\n    return x\n"
+        )
     spec = importlib.util.spec_from_file_location(name, src)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -77,10 +79,12 @@ def test_the_loop_of_all_laws_is_found_in_the_cache_by_its_law_and_plant_slots(t
     """warmup.together_cached tells the loop of all laws (its law argument a Together state) on one plant (its
     argument not None) from a loop of one law, by the cache index alone."""
     src = tmp_path / "loop_like.py"
-    src.write_text("from typing import NamedTuple\n\nfrom numba import njit\n\n\n"
-                   "class Together(NamedTuple):\n    which: int\n\n\nclass One(NamedTuple):\n    which: int\n\n\n"
-                   "@njit(cache=True)\ndef run(k, law, soa, mujoco):\n"
-                   "    return k + law.which + (0 if soa is None else 2)\n")
+    src.write_text(
+        "from typing import NamedTuple\n\nfrom numba import njit\n\n\n"
+        "class Together(NamedTuple):\n    which: int\n\n\nclass One(NamedTuple):\n    which: int\n\n\n"
+        "@njit(cache=True)\ndef run(k, law, soa, mujoco):\n"
+        "    return k + law.which + (0 if soa is None else 2)\n"
+    )
 
     def fresh():  # another interpreter's view: only the cache index
         spec = importlib.util.spec_from_file_location("loop_like", src)

@@ -10,12 +10,16 @@ from soarobot.plant import MujocoPlant, PlantDiverged, SoaPlant
 from soarobot.simulation.simulator import simulate
 
 
-@pytest.mark.parametrize("controller, factor, control_dt, physics_dt", [
-    ("ctc", 2.0, 1e-3, 1e-3), ("act", 1.5, 1e-3, 1e-3), ("slotine-li", 0.5, 1e-3, 1e-3), ("act", 2.0, 4e-3, 1e-3)])
+@pytest.mark.parametrize(
+    "controller, factor, control_dt, physics_dt",
+    [("ctc", 2.0, 1e-3, 1e-3), ("act", 1.5, 1e-3, 1e-3), ("slotine-li", 0.5, 1e-3, 1e-3), ("act", 2.0, 4e-3, 1e-3)],
+)
 def test_soa_plant_and_mujoco_plant_give_the_same_closed_loop(irb, sine, controller, factor, control_dt, physics_dt):
     runs = []
-    for plant in (MujocoPlant(irb, so.irb6620_mjcf_path(), control_dt=control_dt, physics_dt=physics_dt),
-                  SoaPlant(irb, control_dt=control_dt, physics_dt=physics_dt)):
+    for plant in (
+        MujocoPlant(irb, so.irb6620_mjcf_path(), control_dt=control_dt, physics_dt=physics_dt),
+        SoaPlant(irb, control_dt=control_dt, physics_dt=physics_dt),
+    ):
         c = make_controller(controller, irb.scaled(factor), dt=control_dt)
         runs.append(simulate(c, sine, plant, 4.0))
     a, b = runs
@@ -123,13 +127,17 @@ def test_divergence_stops_the_run_with_the_record_so_far(irb, sine, tmp_path, mo
     model = mujoco.MjModel.from_xml_path(str(so.irb6620_mjcf_path()))
     model.actuator_ctrllimited[:] = 0
     # explicit gains far beyond what a 4 ms step can integrate: ω_n·dt ≈ 12
-    for plant in (MujocoPlant(unlimited, model=model, control_dt=4e-3, physics_dt=4e-3),
-                  SoaPlant(unlimited, control_dt=4e-3, physics_dt=4e-3)):
+    for plant in (
+        MujocoPlant(unlimited, model=model, control_dt=4e-3, physics_dt=4e-3),
+        SoaPlant(unlimited, control_dt=4e-3, physics_dt=4e-3),
+    ):
         c = make_controller("ctc", unlimited, Kp=1e7, Kv=2e3, dt=4e-3)
         with pytest.raises(so.SoarobotError, match="clearly unstable"):  # refused unless allowed
             simulate(c, sine, plant, 10.0)
-        with pytest.warns(so.SoarobotWarning, match="clearly unstable"), \
-                pytest.raises(PlantDiverged, match="diverged|unstable") as info:
+        with (
+            pytest.warns(so.SoarobotWarning, match="clearly unstable"),
+            pytest.raises(PlantDiverged, match="diverged|unstable") as info,
+        ):
             simulate(c, sine, plant, 10.0, q0=sine.evaluate(0.0)[0] + 0.01, allow_unstable=True)
         r = info.value.result
         assert r is not None and r.diverged and 0 < len(r.time) < 2500
@@ -142,7 +150,9 @@ def test_contact_detection_is_off_only_when_no_geoms_can_collide(irb, tmp_path):
     assert p.m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     # one geom that could collide (a floor with the default contype and conaffinity): contacts stay on
     text = so.irb6620_mjcf_path().read_text()
-    text = text.replace("<worldbody>", '<worldbody>\n    <geom name="floor" type="plane" size="5 5 0.1" pos="0 0 -1"/>', 1)
+    text = text.replace(
+        "<worldbody>", '<worldbody>\n    <geom name="floor" type="plane" size="5 5 0.1" pos="0 0 -1"/>', 1
+    )
     path = tmp_path / "with_floor.xml"
     path.write_text(text)
     q = MujocoPlant(irb, path)
@@ -174,7 +184,10 @@ def test_each_plant_has_its_own_model_and_an_edited_mjcf_is_compiled_again(irb, 
     c = MujocoPlant(irb, so.irb6620_mjcf_path())
     assert a.m is not b.m and a.m._address != b.m._address != c.m._address
     assert (a.m.opt.timestep, b.m.opt.timestep) == (1e-3, 5e-4)
-    assert (a.m.opt.integrator, b.m.opt.integrator) == (mujoco.mjtIntegrator.mjINT_RK4, mujoco.mjtIntegrator.mjINT_EULER)
+    assert (a.m.opt.integrator, b.m.opt.integrator) == (
+        mujoco.mjtIntegrator.mjINT_RK4,
+        mujoco.mjtIntegrator.mjINT_EULER,
+    )
     assert not a.m.opt.disableflags & contact and b.m.opt.disableflags & contact and c.m.opt.disableflags & contact
     assert np.array_equal(c.m.body_mass, a.m.body_mass) and np.allclose(c.true_masses, irb.masses, rtol=1e-12)
 
@@ -204,10 +217,17 @@ def test_each_plant_has_its_own_model_and_an_edited_mjcf_is_compiled_again(irb, 
 def _collision_mjcf(folder):
     """The shipped MJCF with a ball on the tool that hits a wall standing in its path during the sine."""
     text = so.irb6620_mjcf_path().read_text()
-    text = text.replace('<site name="tool0"', '<geom name="ball" type="sphere" size="0.08" pos="0.1 0 0" contype="1" '
-                        'conaffinity="1" mass="0"/>\n<site name="tool0"', 1)
-    text = text.replace("<worldbody>", '<worldbody>\n<geom name="wall" type="box" size="0.05 0.6 0.6" pos="1.62 0 1.6" '
-                        'contype="1" conaffinity="1"/>', 1)
+    text = text.replace(
+        '<site name="tool0"',
+        '<geom name="ball" type="sphere" size="0.08" pos="0.1 0 0" contype="1" '
+        'conaffinity="1" mass="0"/>\n<site name="tool0"',
+        1,
+    )
+    text = text.replace(
+        "<worldbody>",
+        '<worldbody>\n<geom name="wall" type="box" size="0.05 0.6 0.6" pos="1.62 0 1.6" contype="1" conaffinity="1"/>',
+        1,
+    )
     path = folder / "collide.xml"
     path.write_text(text)
     return path
@@ -217,14 +237,21 @@ def _decorated_mjcf(folder):
     """The shipped MJCF with materials (one textured), a light, a camera, a site drawn with a material, and two
     sensors."""
     text = so.irb6620_mjcf_path().read_text()
-    text = text.replace("<worldbody>", '<asset><material name="red" rgba="1 0 0 1"/><texture name="grid" type="2d" '
-                        'builtin="checker" width="64" height="64" rgb1="0 0 0" rgb2="1 1 1"/><material name="g" '
-                        'texture="grid"/></asset>\n<worldbody>\n<light pos="0 0 3"/><camera name="c" pos="3 0 1" '
-                        'mode="targetbody" target="link_3"/>', 1)
+    text = text.replace(
+        "<worldbody>",
+        '<asset><material name="red" rgba="1 0 0 1"/><texture name="grid" type="2d" '
+        'builtin="checker" width="64" height="64" rgb1="0 0 0" rgb2="1 1 1"/><material name="g" '
+        'texture="grid"/></asset>\n<worldbody>\n<light pos="0 0 3"/><camera name="c" pos="3 0 1" '
+        'mode="targetbody" target="link_3"/>',
+        1,
+    )
     text = text.replace('<site name="tool0"', '<site name="s" material="red" size="0.02"/><site name="tool0"', 1)
     text = text.replace('rgba="0.93 0.45 0.1 1"', 'material="g"', 2)
-    text = text.replace("<actuator>", '<sensor><framepos objtype="site" objname="tool0"/><jointpos joint="joint_2"/>'
-                        '</sensor>\n<actuator>', 1)
+    text = text.replace(
+        "<actuator>",
+        '<sensor><framepos objtype="site" objname="tool0"/><jointpos joint="joint_2"/></sensor>\n<actuator>',
+        1,
+    )
     path = folder / "decorated.xml"
     path.write_text(text)
     return path
@@ -249,12 +276,20 @@ def test_the_plant_simulates_the_mjcf_without_its_visual_geoms_to_the_same_bit(i
 
     panda = so.SerialChain.from_urdf(erd_path("panda_description/urdf/panda.urdf"), tip_link="panda_hand_tcp")
     past_the_stop = JointSine([0.0, 2.3, -0.3, 0.0, 0.6, 0.0], [0.5, 0.4, 0.4, 0.8, 0.6, 1.0], 0.25)  # joint 2 > 2.443
-    runs = [("ctc", irb, past_the_stop, so.irb6620_mjcf_path(), 13, {"integrator": "rk4"}),
-            ("act", irb, sine, so.irb6620_mjcf_path(), 13, {"integrator": "euler"}),
-            ("pdg", irb, sine, _collision_mjcf(tmp_path), 13, {}),
-            ("act", irb, sine, _decorated_mjcf(tmp_path), 13, {}),
-            ("slotine-li", panda, make_trajectory("joint-sine", panda, 0.6),
-             export_plant_model(panda, tmp_path / "panda"), 11, {})]
+    runs = [
+        ("ctc", irb, past_the_stop, so.irb6620_mjcf_path(), 13, {"integrator": "rk4"}),
+        ("act", irb, sine, so.irb6620_mjcf_path(), 13, {"integrator": "euler"}),
+        ("pdg", irb, sine, _collision_mjcf(tmp_path), 13, {}),
+        ("act", irb, sine, _decorated_mjcf(tmp_path), 13, {}),
+        (
+            "slotine-li",
+            panda,
+            make_trajectory("joint-sine", panda, 0.6),
+            export_plant_model(panda, tmp_path / "panda"),
+            11,
+            {},
+        ),
+    ]
     for law, chain, trajectory, mjcf, visual, kw in runs:
         full = mujoco.MjModel.from_xml_path(str(mjcf))
         plant, fast = _records(law, chain, trajectory, mjcf, 0.6, **kw)
@@ -282,10 +317,14 @@ def test_the_full_mjcf_is_simulated_when_its_visual_geoms_could_matter(irb, tmp_
     ranged = tmp_path / "ranged.xml"
     ranged.write_text(text.replace("<actuator>", '<sensor><rangefinder site="tool0"/></sensor>\n<actuator>', 1))
     i = text.rindex('<geom class="visual" type="cylinder"')
-    wrapped = text[:i] + '<geom name="wrap" ' + text[i + len("<geom "):]
+    wrapped = text[:i] + '<geom name="wrap" ' + text[i + len("<geom ") :]
     wrapped = wrapped.replace('<site name="tool0"', '<site name="s5" pos="0 0.2 0"/>\n<site name="tool0"', 1)
-    wrapped = wrapped.replace("<actuator>", '<tendon><spatial name="t"><site site="s5"/><geom geom="wrap"/>'
-                              '<site site="tool0"/></spatial></tendon>\n<actuator>', 1)
+    wrapped = wrapped.replace(
+        "<actuator>",
+        '<tendon><spatial name="t"><site site="s5"/><geom geom="wrap"/>'
+        '<site site="tool0"/></spatial></tendon>\n<actuator>',
+        1,
+    )
     (tmp_path / "wrapped.xml").write_text(wrapped)
     for name, why in (("ranged.xml", "rangefinder"), ("wrapped.xml", "wrap_objid would differ")):
         plant = MujocoPlant(irb, tmp_path / name)

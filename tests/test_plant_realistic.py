@@ -55,8 +55,14 @@ def test_elastic_joint_oscillates_at_the_two_mass_frequency(tmp_path):
 def test_stribeck_formula_at_given_speeds():
     fc, fs, vs, fv = 10.0, 15.0, 0.01, 2.0
     v = np.array([-0.02, -0.01, 0.0, 0.005, 0.01, 1.0])
-    expect = [-(10 + 5 * math.exp(-4) + 0.04), -(10 + 5 * math.exp(-1) + 0.02), 0.0,
-              10 + 5 * math.exp(-0.25) + 0.01, 10 + 5 * math.exp(-1) + 0.02, 10 + 5 * math.exp(-1e4) + 2.0]
+    expect = [
+        -(10 + 5 * math.exp(-4) + 0.04),
+        -(10 + 5 * math.exp(-1) + 0.02),
+        0.0,
+        10 + 5 * math.exp(-0.25) + 0.01,
+        10 + 5 * math.exp(-1) + 0.02,
+        10 + 5 * math.exp(-1e4) + 2.0,
+    ]
     assert stribeck_friction(v, fc, fs, vs, fv) == pytest.approx(expect, rel=1e-12)
 
 
@@ -139,7 +145,7 @@ def test_elastic_plant_reads_links_by_dof_address(irb):
 
 def _tracking(**kw):
     r = run_scenario(Scenario("ctc", "joint-sine", 1.0, 1.0, **kw))
-    return r, np.sqrt((r.error ** 2).mean(axis=0))
+    return r, np.sqrt((r.error**2).mean(axis=0))
 
 
 def test_ideal_preset_is_the_plant_of_before_in_the_compiled_loop():
@@ -178,8 +184,9 @@ def test_craig_gets_the_filtered_acceleration_on_the_industrial_plant():
 def test_payload_plant_takes_the_realistic_parts(irb, tmp_path):
     from soarobot.plant import PayloadPlant
 
-    p = PayloadPlant(irb, tmp_path / "m", payload="rated", realism=plant_parts("industrial"), preset="industrial",
-                     physics_dt=2.5e-4)
+    p = PayloadPlant(
+        irb, tmp_path / "m", payload="rated", realism=plant_parts("industrial"), preset="industrial", physics_dt=2.5e-4
+    )
     assert p.elastic and p.realism is not None and p.true_payload is not None
     q0 = np.array([0.0, 0.3, -0.3, 0.0, 0.5, 0.0])
     p.reset(q0, np.zeros(6), track_acceleration=False)
@@ -228,17 +235,66 @@ def test_simulate_command_takes_the_preset_and_parts(tmp_path, capsys):
     from soarobot.cli import EXIT_BAD_INPUT, main
 
     out = tmp_path / "run"
-    assert main(["simulate", "--plant-preset", "industrial", "--plant-set", "delay=2", "--plant-set", "elastic=off",
-                 "--plant-set", "physics_dt=none", "--duration", "0.2", "--no-figures", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--plant-preset",
+                "industrial",
+                "--plant-set",
+                "delay=2",
+                "--plant-set",
+                "elastic=off",
+                "--plant-set",
+                "physics_dt=none",
+                "--duration",
+                "0.2",
+                "--no-figures",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     plant = json.loads((out / "config.json").read_text())["plant"]
     assert plant["realism"]["parts"]["delay"] == 2 and plant["realism"]["parts"]["elastic"] is False
     assert plant["physics_dt"] == 1e-3  # physics_dt=none: the run's own step
-    assert main(["simulate", "--plant-preset", "industrial", "--loop", "compiled", "--duration", "0.05",
-                 "--no-figures", "--out", str(tmp_path / "compiled")]) == 0  # the realistic plant's compiled loop
+    assert (
+        main(
+            [
+                "simulate",
+                "--plant-preset",
+                "industrial",
+                "--loop",
+                "compiled",
+                "--duration",
+                "0.05",
+                "--no-figures",
+                "--out",
+                str(tmp_path / "compiled"),
+            ]
+        )
+        == 0
+    )  # the realistic plant's compiled loop
     assert json.loads((tmp_path / "compiled" / "config.json").read_text())["loop"] == "compiled"
     for bad in (["--plant-set", "bogus=1"], ["--plant-set", "delay"]):
-        assert main(["simulate", "--plant-preset", "industrial", *bad, "--duration", "0.1", "--no-figures",
-                     "--out", str(tmp_path / "bad"), "--force"]) == EXIT_BAD_INPUT
+        assert (
+            main(
+                [
+                    "simulate",
+                    "--plant-preset",
+                    "industrial",
+                    *bad,
+                    "--duration",
+                    "0.1",
+                    "--no-figures",
+                    "--out",
+                    str(tmp_path / "bad"),
+                    "--force",
+                ]
+            )
+            == EXIT_BAD_INPUT
+        )
         assert len([x for x in capsys.readouterr().err.splitlines() if "error" in x]) == 1
 
 
@@ -248,8 +304,9 @@ def test_an_elastic_model_given_as_it_is_reports_the_rotor_torque(irb):
     from soarobot.plant import MujocoPlant
     from soarobot.model.robots import irb6620_mjcf_path
 
-    model, _ = realistic_model(irb6620_mjcf_path(), irb.joint_names, stiffness=[1e6] * 6, damping=[1e3] * 6,
-                               rotor_inertia=[10.0] * 6)
+    model, _ = realistic_model(
+        irb6620_mjcf_path(), irb.joint_names, stiffness=[1e6] * 6, damping=[1e3] * 6, rotor_inertia=[10.0] * 6
+    )
     p = MujocoPlant(irb, model=model)
     assert p.realism is None and p.elastic
     assert "elastic joints" in unavailable(make_controller("ctc", irb, dt=1e-3), p)

@@ -25,7 +25,7 @@ def test_envelope_keeps_every_runs_minimum_and_maximum(n, buckets):
     kept = np.zeros(n, bool)
     kept[idx] = True
     for start in range(0, n, size):  # each run: the kept samples span exactly what the data spans
-        run, keep = y[start:start + size], kept[start:start + size]
+        run, keep = y[start : start + size], kept[start : start + size]
         assert run[keep].min() == run.min() and run[keep].max() == run.max()
     assert set(spikes) <= set(idx)
 
@@ -53,8 +53,15 @@ def test_the_tracking_figure_draws_each_curve_through_its_envelope_keeping_the_p
     q[12345, 1] = -0.5  # a one-sample peak in joint 2's error, which a stride would skip
     tip_des, tip = np.tile(np.eye(4), (N, 1, 1)), np.tile(np.eye(4), (N, 1, 1))
     tip[23456, 0, 3] = 0.2  # and in the tip error
-    result = SimpleNamespace(time=t, q_des=q_des, q=q, tip_des=tip_des, tip=tip, tau=np.zeros((N, n)),
-                             config={"plant": {"effort_limits": [1.0] * n}})
+    result = SimpleNamespace(
+        time=t,
+        q_des=q_des,
+        q=q,
+        tip_des=tip_des,
+        tip=tip,
+        tau=np.zeros((N, n)),
+        config={"plant": {"effort_limits": [1.0] * n}},
+    )
     fig = tracking_figure(result, title="")
     columns = int(np.ceil(fig.bbox.width))
     lines = [line for ax in fig.axes for line in ax.lines if len(line.get_xdata()) > 2]  # not the ±1 guides

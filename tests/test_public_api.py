@@ -33,8 +33,15 @@ def test_top_level_names():
     assert so.Controller is Controller
     assert so.make_trajectory is scenario.make_trajectory and so.make_plant is scenario.make_plant
     assert so.Scenario is scenario.Scenario and so.simulate_scenario is scenario.simulate_scenario
-    for name in ("Controller", "make_trajectory", "Scenario", "simulate_scenario", "run_scenario", "make_plant",
-                 "MujocoPlant"):
+    for name in (
+        "Controller",
+        "make_trajectory",
+        "Scenario",
+        "simulate_scenario",
+        "run_scenario",
+        "make_plant",
+        "MujocoPlant",
+    ):
         assert name in so.__all__
 
 
@@ -52,8 +59,9 @@ def test_plant_from_urdf_chain_is_the_scenarios_plant(tmp_path):
     plant = MujocoPlant.from_chain(chain)
     folder = Path(plant.mjcf).parent
     assert plant.mjcf.endswith(".xml") and folder.is_dir()
-    mine = so.simulate(so.make_controller("ctc", chain.scaled(1.2)), so.make_trajectory("joint-sine", chain, 0.3),
-                       plant, 0.3)
+    mine = so.simulate(
+        so.make_controller("ctc", chain.scaled(1.2)), so.make_trajectory("joint-sine", chain, 0.3), plant, 0.3
+    )
     assert reference.time.size == mine.time.size == 300
     for key in RECORDED:
         assert np.array_equal(getattr(reference, key), getattr(mine, key)), key
@@ -61,6 +69,7 @@ def test_plant_from_urdf_chain_is_the_scenarios_plant(tmp_path):
     # the exported MJCF lives as long as the plant
     del plant
     import gc
+
     gc.collect()
     assert not folder.exists()
 
@@ -80,7 +89,9 @@ def test_plant_from_mjcf_chain_uses_that_mjcf():
     assert np.allclose(exported.true_masses, 1.5 * shipped.masses, rtol=1e-9)
     with pytest.raises(SoarobotError, match="needs a SerialChain, got str"):
         MujocoPlant.from_chain("irb6620")
-    with pytest.raises(SoarobotError, match=r"MujocoPlant.from_chain\(chain\) builds the plant of any chain \('irb6620'\)"):
+    with pytest.raises(
+        SoarobotError, match=r"MujocoPlant.from_chain\(chain\) builds the plant of any chain \('irb6620'\)"
+    ):
         MujocoPlant(shipped)
 
 
@@ -113,8 +124,10 @@ def test_controller_public_hooks():
     with pytest.raises(SoarobotError, match="measured q"):
         c.torque([np.nan] + [0.0] * 5, np.zeros(6), None, q_des, np.zeros(6), np.zeros(6))
     c.scale = 0.0  # a demand that is not finite, from the law itself: refused, not sent to the plant
-    with np.errstate(divide="ignore", invalid="ignore"), \
-            pytest.raises(SoarobotError, match="doubled controller: a reference or gain is not finite"):
+    with (
+        np.errstate(divide="ignore", invalid="ignore"),
+        pytest.raises(SoarobotError, match="doubled controller: a reference or gain is not finite"),
+    ):
         c.torque(np.zeros(6), np.zeros(6), None, q_des, np.zeros(6), np.zeros(6))
 
 

@@ -2,7 +2,6 @@
 inverse dynamics on random chains (τ = Y π with friction and armature), the Slotine–Li identity, and the payload
 columns against a chain with the payload merged into its last link. Tolerance: 1e-9 relative."""
 
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -52,8 +51,9 @@ def test_random_chain_equals_pinocchio(seed, n, tmp_path):
 
 def _with_joint_terms(chain, rng):
     n = chain.dof
-    return chain.replace(damping=rng.uniform(0.1, 3.0, n), friction=rng.uniform(0.1, 5.0, n),
-                         armature=rng.uniform(0.01, 1.0, n))
+    return chain.replace(
+        damping=rng.uniform(0.1, 3.0, n), friction=rng.uniform(0.1, 5.0, n), armature=rng.uniform(0.01, 1.0, n)
+    )
 
 
 @settings(max_examples=60, deadline=None)
@@ -104,8 +104,13 @@ def test_slotine_li_identity(seed, n):
     expected = M @ ar + C @ vr + so.gravity_torques(chain, q) + chain.damping * v + chain.friction * np.sign(v)
     assert rel_err(Y @ pi, expected) < TOL
     # C from our columns: Y at q̈_r = 0, q̇_r = e_j, without gravity
-    Cy = np.column_stack([rg.regressor(chain, q, v, np.zeros(n), qd_ref=np.eye(n)[j], gravity=np.zeros(3))
-                          @ chain.inertial_parameters().reshape(-1) for j in range(n)])
+    Cy = np.column_stack(
+        [
+            rg.regressor(chain, q, v, np.zeros(n), qd_ref=np.eye(n)[j], gravity=np.zeros(3))
+            @ chain.inertial_parameters().reshape(-1)
+            for j in range(n)
+        ]
+    )
     eps = 1e-6
     Mdot = (so.mass_matrix(chain, q + eps * v) - so.mass_matrix(chain, q - eps * v)) / (2 * eps)
     S = Mdot - 2 * Cy
@@ -128,7 +133,7 @@ def test_payload_columns_equal_merged_chain(seed, n):
     # the payload's own columns are those of the last link when the tip frame is the last link's frame
     flush = chain.replace(tip=np.eye(4))
     Yf = rg.regressor(flush, q, v, a, payload=True)
-    np.testing.assert_allclose(Yf[:, 10 * n:], Yf[:, 10 * (n - 1):10 * n], atol=1e-12)
+    np.testing.assert_allclose(Yf[:, 10 * n :], Yf[:, 10 * (n - 1) : 10 * n], atol=1e-12)
 
 
 def test_body_parameters_round_trip_and_pseudo_inertia():
@@ -139,7 +144,9 @@ def test_body_parameters_round_trip_and_pseudo_inertia():
     assert m2 == m and np.allclose(c2, c) and np.allclose(I2, I)
     assert np.linalg.eigvalsh(rg.pseudo_inertia(pi)).min() > 0
     # a rod that breaks the triangle inequality has an indefinite pseudo-inertia
-    assert np.linalg.eigvalsh(rg.pseudo_inertia(rg.body_parameters(1.0, np.zeros(3), np.diag([0.1, 0.1, 0.3])))).min() < 0
+    assert (
+        np.linalg.eigvalsh(rg.pseudo_inertia(rg.body_parameters(1.0, np.zeros(3), np.diag([0.1, 0.1, 0.3])))).min() < 0
+    )
 
 
 def test_bad_input_is_refused_naming_it():
@@ -148,8 +155,12 @@ def test_bad_input_is_refused_naming_it():
         rg.regressor(chain, np.zeros(3), np.array([0, np.nan, 0]), np.zeros(3))  # refused by the kernel, named
     with pytest.raises(so.SoarobotError, match=r"qd\[1\] is nan"):
         rg.regressor(chain, np.zeros(3), [0, np.nan, 0], np.zeros(3))  # a list: converted and checked first
-    for bad, what in ((["0", "1", "2"], "strings"), (np.zeros(3) + 0j, "complex"),
-                      (np.ma.masked_array(np.zeros(3), [0, 1, 0]), "masked"), ([0, None, 0], "real numbers")):
+    for bad, what in (
+        (["0", "1", "2"], "strings"),
+        (np.zeros(3) + 0j, "complex"),
+        (np.ma.masked_array(np.zeros(3), [0, 1, 0]), "masked"),
+        ([0, None, 0], "real numbers"),
+    ):
         with pytest.raises(so.SoarobotError, match=what):
             rg.regressor(chain, bad, np.zeros(3), np.zeros(3))
     with pytest.raises(so.SoarobotError, match=r"q must have shape \(3,\)"):
@@ -167,8 +178,9 @@ def test_regressor_gives_the_float64_answer_for_every_real_array():
     rng = np.random.default_rng(11)
     chain = random_chain(rng, 4)
     args = [rng.normal(size=4) for _ in range(4)] + [np.array([0.1, -0.2, -9.7])]
-    call = lambda a: rg.regressor(chain, a[0], a[1], a[2], qd_ref=a[3], gravity=a[4], payload=True, friction=True,
-                                  armature=True, smooth=0.05)
+    call = lambda a: rg.regressor(
+        chain, a[0], a[1], a[2], qd_ref=a[3], gravity=a[4], payload=True, friction=True, armature=True, smooth=0.05
+    )
     want = call(args)
     for at in range(5):
         x = args[at]
@@ -179,8 +191,10 @@ def test_regressor_gives_the_float64_answer_for_every_real_array():
         for variant in (list(x), x.astype(">f8"), strided[::2], readonly):
             np.testing.assert_array_equal(call([variant if k == at else a for k, a in enumerate(args)]), want)
         single = x.astype(np.float32)
-        np.testing.assert_array_equal(call([single if k == at else a for k, a in enumerate(args)]),
-                                      call([single.astype(np.float64) if k == at else a for k, a in enumerate(args)]))
+        np.testing.assert_array_equal(
+            call([single if k == at else a for k, a in enumerate(args)]),
+            call([single.astype(np.float64) if k == at else a for k, a in enumerate(args)]),
+        )
     np.testing.assert_array_equal(rg.regressor(chain, *args[:3]), rg.regressor(chain, *map(list, args[:3])))
     huge = args[0].copy()
     huge[1] = 1e200  # refused alike, as a float64 array and as a list
@@ -206,11 +220,17 @@ def test_regressor_refuses_what_every_other_call_refuses_with_the_same_error():
             call()
         return str(info.value)
 
-    for args, same in (((big, z, z), (big, z, z)), ((z, big, z), (z, big, z)), ((z, z, big), (z, z, big)),
-                       ((z, nan, z), (z, nan, z))):
+    for args, same in (
+        ((big, z, z), (big, z, z)),
+        ((z, big, z), (z, big, z)),
+        ((z, z, big), (z, z, big)),
+        ((z, nan, z), (z, nan, z)),
+    ):
         assert error(lambda: rg.regressor(chain, *args)) == error(lambda: dyn.inverse_dynamics(chain, *same))
-    assert error(lambda: rg.regressor(chain, z, z, z, qd_ref=big)) == \
-        "qd_ref[1] is 1e+150: every entry must be at most 1e+100 in magnitude"
+    assert (
+        error(lambda: rg.regressor(chain, z, z, z, qd_ref=big))
+        == "qd_ref[1] is 1e+150: every entry must be at most 1e+100 in magnitude"
+    )
     for g in (nan, np.array([0.0, 0.0, 1e150]), [0.0, 0.0, np.inf]):
         expected = error(lambda: dyn.inverse_dynamics(chain, z, z, z, gravity=g))
         assert expected.startswith("gravity[2] is ")
@@ -220,9 +240,13 @@ def test_regressor_refuses_what_every_other_call_refuses_with_the_same_error():
     Z, B = np.zeros((2, 3)), np.zeros((2, 3))
     B[1, 2] = -1e150
     for args in ((B, Z, Z), (Z, B, Z), (Z, Z, B)):
-        assert error(lambda: rg.regressor_batch(chain, *args)) == error(lambda: dyn.inverse_dynamics_batch(chain, *args))
-    assert error(lambda: rg.regressor_batch(chain, Z, Z, Z, QD_ref=B)) == \
-        "QD_ref[1, 2] is -1e+150: every entry must be at most 1e+100 in magnitude"
+        assert error(lambda: rg.regressor_batch(chain, *args)) == error(
+            lambda: dyn.inverse_dynamics_batch(chain, *args)
+        )
+    assert (
+        error(lambda: rg.regressor_batch(chain, Z, Z, Z, QD_ref=B))
+        == "QD_ref[1, 2] is -1e+150: every entry must be at most 1e+100 in magnitude"
+    )
     # at the limit itself nothing is refused, and the fast path's answer is the checked path's
     edge = np.array([0.0, 1e100, 0.0])
     assert np.array_equal(rg.regressor(chain, z, z, edge), rg.regressor(chain, z, z, list(edge)))

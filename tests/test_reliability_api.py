@@ -40,10 +40,17 @@ CALLS = {
     "link_velocities": lambda irb, x: so.link_velocities(irb, np.zeros(N), x),
     "operators": lambda irb, x: so.operators(irb, x, np.zeros(N)),
     "controller-gain": lambda irb, x: so.make_controller("ctc", irb, dt=1e-3, Kp=x),
-    "mass-factor": lambda irb, x: __import__("soarobot.simulation.scenario").simulation.scenario.model_with_mass_factor(irb, x),
+    "mass-factor": lambda irb, x: __import__("soarobot.simulation.scenario").simulation.scenario.model_with_mass_factor(
+        irb, x
+    ),
 }
-NAMES = {"forward_kinematics": "q", "link_velocities": "qd", "operators": "q", "controller-gain": "Kp",
-         "mass-factor": "mass_factor"}
+NAMES = {
+    "forward_kinematics": "q",
+    "link_velocities": "qd",
+    "operators": "q",
+    "controller-gain": "Kp",
+    "mass-factor": "mass_factor",
+}
 
 
 @pytest.mark.parametrize("kind", BAD)
@@ -67,8 +74,15 @@ HOT = {
     "mass_regressor": (lambda c, a: so.mass_regressor(c, a[0], a[1], a[3], a[2]), ("q", "qd", "qd_ref", "qdd")),
     "jacobian": (lambda c, a: so.jacobian(c, *a), ("q",)),
 }
-HOT_OUT = {"inverse_dynamics": (N,), "bias_forces": (N,), "gravity_torques": (N,), "mass_matrix": (N, N),
-           "forward_dynamics": (N,), "mass_regressor": (N, N), "jacobian": (6, N)}
+HOT_OUT = {
+    "inverse_dynamics": (N,),
+    "bias_forces": (N,),
+    "gravity_torques": (N,),
+    "mass_matrix": (N, N),
+    "forward_dynamics": (N,),
+    "mass_regressor": (N, N),
+    "jacobian": (6, N),
+}
 
 
 def _hot_args(call, bad_at, x):
@@ -108,8 +122,9 @@ def test_per_call_functions_take_every_real_array_and_out(irb, call):
     else:
         name = {"mass_regressor": "mass_regressor"}.get(call, call)
         out = np.empty(HOT_OUT[call])
-        got = getattr(so, name)(irb, *(args if call != "mass_regressor" else (args[0], args[1], args[3], args[2])),
-                                out=out)
+        got = getattr(so, name)(
+            irb, *(args if call != "mass_regressor" else (args[0], args[1], args[3], args[2])), out=out
+        )
         assert got is out
     np.testing.assert_array_equal(out, want)
     if len(HOT_OUT[call]) == 1:  # out is also an input: the answer is as if it were not
@@ -117,8 +132,13 @@ def test_per_call_functions_take_every_real_array_and_out(irb, call):
         fn2 = getattr(so, call)
         got = fn2(irb, *(alias if call != "mass_regressor" else (alias[0], alias[1], alias[3], alias[2])), out=alias[0])
         np.testing.assert_array_equal(got, want)
-    for bad in (np.empty(HOT_OUT[call], np.float32), np.empty((N + 1,) + HOT_OUT[call][1:]), [0.0] * N,
-                np.ma.array(np.empty(HOT_OUT[call])), readonly if len(HOT_OUT[call]) == 1 else np.empty(HOT_OUT[call]).T):
+    for bad in (
+        np.empty(HOT_OUT[call], np.float32),
+        np.empty((N + 1,) + HOT_OUT[call][1:]),
+        [0.0] * N,
+        np.ma.array(np.empty(HOT_OUT[call])),
+        readonly if len(HOT_OUT[call]) == 1 else np.empty(HOT_OUT[call]).T,
+    ):
         kwargs = {"out": bad}
         with pytest.raises(SoarobotError, match="out must be a writable, contiguous float64") as e:
             fn2 = getattr(so, call)
@@ -189,8 +209,15 @@ def test_controllers_refuse_a_nan_torque_and_arrays_that_are_not_real_numbers(ir
 
 def test_good_arrays_of_every_real_kind_are_accepted(irb):
     want = so.forward_kinematics(irb, np.zeros(N)).p
-    for q in ([0] * N, (0.0,) * N, np.zeros(N, np.float32), np.zeros(N, int), np.zeros(N, bool),
-              np.zeros(N, object), [np.float64(0)] * N):
+    for q in (
+        [0] * N,
+        (0.0,) * N,
+        np.zeros(N, np.float32),
+        np.zeros(N, int),
+        np.zeros(N, bool),
+        np.zeros(N, object),
+        [np.float64(0)] * N,
+    ):
         np.testing.assert_array_equal(so.forward_kinematics(irb, q).p, want)
 
 

@@ -19,7 +19,7 @@ ENCODED = {
     "utf-16-le-no-bom": (TEXT.encode("utf-16-le"), "UTF-16 or UTF-32 without a byte-order mark"),
     "utf-32": (TEXT.encode("utf-32"), "is UTF-32"),
     "utf-32-be-no-bom": (TEXT.encode("utf-32-be"), "UTF-16 or UTF-32 without a byte-order mark"),
-    "latin-1": ('# café\n'.encode("latin-1") + TEXT.encode(), "is not UTF-8 text"),
+    "latin-1": ("# café\n".encode("latin-1") + TEXT.encode(), "is not UTF-8 text"),
     "binary": (bytes(range(256)) * 4, "binary"),
 }
 

@@ -33,8 +33,10 @@ def test_divergence_stops_the_run_saves_it_and_marks_it(tmp_path, monkeypatch, c
     metrics = read(run, "metrics.json")
     samples = metrics["samples"]
     assert 0 < samples < round(4 / 0.2)  # the run ended early
-    assert (f"run failed: MuJoCo reported an unstable simulation at t = {samples * 0.2:.4f} s" in err
-            and "partial run saved" in err)
+    assert (
+        f"run failed: MuJoCo reported an unstable simulation at t = {samples * 0.2:.4f} s" in err
+        and "partial run saved" in err
+    )
     assert read(run, "run.json")["status"].startswith("diverged: MuJoCo reported an unstable simulation")
     assert metrics["diverged"].startswith("MuJoCo reported")
     with np.load(run / "results.npz") as z:
@@ -46,8 +48,10 @@ def test_divergence_stops_the_run_saves_it_and_marks_it(tmp_path, monkeypatch, c
 def test_a_diverging_study_run_is_kept_and_marked(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)  # MuJoCo writes its own MUJOCO_LOG.TXT in the working folder
     toml = tmp_path / "s.toml"
-    toml.write_text('[run]\ncontrol_dt = 0.2\nphysics_dt = 0.2\nallow_unstable = true\ncontrollers = ["ctc"]\n'
-                    '[[scenario]]\nname = "coarse"\ntrajectory = "joint-sine"\nduration = 4.0\n')
+    toml.write_text(
+        '[run]\ncontrol_dt = 0.2\nphysics_dt = 0.2\nallow_unstable = true\ncontrollers = ["ctc"]\n'
+        '[[scenario]]\nname = "coarse"\ntrajectory = "joint-sine"\nduration = 4.0\n'
+    )
     out = tmp_path / "study"
     assert main(["--quiet", "study", "--config", str(toml), "--out", str(out), "--jobs", "1", "--no-figures"]) == 1
     summary = read(out, "summary.json")
@@ -68,8 +72,14 @@ def noisy_drift():
     r = run_scenario("act", "joint-sine", 1.5, 60.0, controller_params={"gamma": 5e5}, **NOISY)
     m0 = np.array(r.initial_masses)
     with pytest.warns(so.SoarobotWarning, match="torque saturated"):
-        wide = run_scenario("act", "joint-sine", 1.5, 60.0, controller_params={
-            "gamma": 5e5, "m_min": 1e-3 * m0, "m_max": 1e3 * m0}, **NOISY)
+        wide = run_scenario(
+            "act",
+            "joint-sine",
+            1.5,
+            60.0,
+            controller_params={"gamma": 5e5, "m_min": 1e-3 * m0, "m_max": 1e3 * m0},
+            **NOISY,
+        )
     return r, wide
 
 
@@ -91,15 +101,34 @@ def test_adaptive_drift_is_bounded_by_the_projection(noisy_drift):
 
 def test_torque_saturation_is_logged(tmp_path, capsys):
     """A model 5 times too heavy asks joint 3 for more than its effort limit."""
-    with pytest.warns(so.SoarobotWarning, match=r"torque saturated at the effort limits in .* % of the control "
-                                                r"periods \(joint_3 .* %\)"):
+    with pytest.warns(
+        so.SoarobotWarning,
+        match=r"torque saturated at the effort limits in .* % of the control "
+        r"periods \(joint_3 .* %\)",
+    ):
         r = run_scenario("ctc", "joint-sine", 5.0, 4.0, plant="soa")
     m = r.metrics
     assert m["saturated_fraction"] > 0 and m["saturated_fraction_per_joint"][2] > 0
     assert any("joint_3" in w for w in r.config["warnings"])
     out = tmp_path / "cli"
-    assert main(["--quiet", "simulate", "--mass-factor", "5", "--plant", "soa", "--duration", "4", "--out", str(out),
-                 "--no-figures"]) == 0
+    assert (
+        main(
+            [
+                "--quiet",
+                "simulate",
+                "--mass-factor",
+                "5",
+                "--plant",
+                "soa",
+                "--duration",
+                "4",
+                "--out",
+                str(out),
+                "--no-figures",
+            ]
+        )
+        == 0
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("soarobot simulate: warning: torque saturated") and "joint_3" in err[0]
     assert read(out, "metrics.json")["saturated_fraction"] == m["saturated_fraction"]
@@ -111,8 +140,22 @@ def test_torque_saturation_is_logged(tmp_path, capsys):
 def test_same_configuration_and_seed_give_identical_bits(tmp_path):
     """Twice the same noisy adaptive run on MuJoCo through the command line: every array equal bit for bit;
     another seed differs."""
-    argv = ["--quiet", "simulate", "--controller", "act", "--acceleration", "filtered", "--noise", "1e-5", "1e-3",
-            "0", "--duration", "1", "--no-figures", "--csv"]
+    argv = [
+        "--quiet",
+        "simulate",
+        "--controller",
+        "act",
+        "--acceleration",
+        "filtered",
+        "--noise",
+        "1e-5",
+        "1e-3",
+        "0",
+        "--duration",
+        "1",
+        "--no-figures",
+        "--csv",
+    ]
     for name, seed in (("a", "7"), ("b", "7"), ("c", "8")):
         assert main([*argv, "--seed", seed, "--out", str(tmp_path / name)]) == 0
     runs = {}
@@ -126,7 +169,8 @@ def test_same_configuration_and_seed_give_identical_bits(tmp_path):
     assert (tmp_path / "a" / "results.csv").read_bytes() == (tmp_path / "b" / "results.csv").read_bytes()
     assert not np.array_equal(runs["a"]["q"], runs["c"]["q"])
     # the SOA plant too, with noise on the ideal q̈
-    twice = [run_scenario("act", "joint-sine", 2.0, 1.0, plant="soa", noise=(1e-5, 1e-4, 1e-2), seed=11)
-             for _ in range(2)]
+    twice = [
+        run_scenario("act", "joint-sine", 2.0, 1.0, plant="soa", noise=(1e-5, 1e-4, 1e-2), seed=11) for _ in range(2)
+    ]
     for k in ("q", "qd", "tau", "phi_hat", "tip"):
         assert getattr(twice[0], k).tobytes() == getattr(twice[1], k).tobytes(), k

@@ -19,21 +19,54 @@ from soarobot.study.runner import preflight
 from soarobot.study.scenarios import DEFAULT_CONFIG, load_config
 
 SHIPPED = DEFAULT_CONFIG.read_text()
-SMALL = ('[run]\nplant = "soa"\ncontrollers = ["ctc", "act", "slotine-li", "pdg"]\n[controller.act]\ngamma = 500.0\n'
-         'Kp = 100.0\n[controller.slotine-li]\nlam = 10.0\n[trajectory.joint-sine]\nduration = 2.0\n'
-         'offset = [0.0, 0.3, -0.3, 0.0, 0.6, 0.0]\namplitude = [0.5, 0.4, 0.4, 0.8, 0.6, 1.0]\nfrequency = 0.25\n'
-         '[[scenario]]\nname = "a"\ntrajectory = "joint-sine"\nmass_factor = 1.5\n'
-         '[[scenario]]\nname = "b"\ntrajectory = "joint-sine"\nmass_factor = 0.5\ncontrollers = ["ctc", "pdg"]\n')
-VALUES = ["nan", "inf", "-inf", "-1", "0", "1e308", "-0.0", '"abc"', "true", "[]", "[1, 2]", "{}", "[[1]]",
-          '"ellipse"', '"ctc"', "1979-05-27", '[1, "a"]', "{ x = 1 }", "3"]
+SMALL = (
+    '[run]\nplant = "soa"\ncontrollers = ["ctc", "act", "slotine-li", "pdg"]\n[controller.act]\ngamma = 500.0\n'
+    "Kp = 100.0\n[controller.slotine-li]\nlam = 10.0\n[trajectory.joint-sine]\nduration = 2.0\n"
+    "offset = [0.0, 0.3, -0.3, 0.0, 0.6, 0.0]\namplitude = [0.5, 0.4, 0.4, 0.8, 0.6, 1.0]\nfrequency = 0.25\n"
+    '[[scenario]]\nname = "a"\ntrajectory = "joint-sine"\nmass_factor = 1.5\n'
+    '[[scenario]]\nname = "b"\ntrajectory = "joint-sine"\nmass_factor = 0.5\ncontrollers = ["ctc", "pdg"]\n'
+)
+VALUES = [
+    "nan",
+    "inf",
+    "-inf",
+    "-1",
+    "0",
+    "1e308",
+    "-0.0",
+    '"abc"',
+    "true",
+    "[]",
+    "[1, 2]",
+    "{}",
+    "[[1]]",
+    '"ellipse"',
+    '"ctc"',
+    "1979-05-27",
+    '[1, "a"]',
+    "{ x = 1 }",
+    "3",
+]
 ASSIGNMENT = re.compile(r"^(\s*[\w.-]+\s*=\s*)(.+)$", re.M)
 SETTINGS = settings(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 
 
 NUMBER = re.compile(r"\d+\.\d+")
 # what can break a configuration, and what a valid one survives (numbers ×1.25, a comment or blank line)
-KINDS = ["value", "delete-line", "duplicate-line", "key", "header", "truncate", "nudge", "nudge", "nudge",
-         "nudge", "comment", "comment"]
+KINDS = [
+    "value",
+    "delete-line",
+    "duplicate-line",
+    "key",
+    "header",
+    "truncate",
+    "nudge",
+    "nudge",
+    "nudge",
+    "nudge",
+    "comment",
+    "comment",
+]
 
 
 @st.composite
@@ -46,31 +79,52 @@ def mutated_toml(draw, source, most=3):
         found = list(ASSIGNMENT.finditer(text))
         if kind == "value" and found:
             m = found[draw(st.integers(0, len(found) - 1))]
-            text = text[:m.start(2)] + draw(st.sampled_from(VALUES)) + text[m.end(2):]
+            text = text[: m.start(2)] + draw(st.sampled_from(VALUES)) + text[m.end(2) :]
         elif kind == "nudge" and found:
             m = found[draw(st.integers(0, len(found) - 1))]
             value = NUMBER.sub(lambda x: repr(1.25 * float(x.group())), m.group(2))
-            text = text[:m.start(2)] + value + text[m.end(2):]
+            text = text[: m.start(2)] + value + text[m.end(2) :]
         elif kind == "comment":
             i = draw(st.integers(0, len(lines)))
             lines[i:i] = [draw(st.sampled_from(["# a comment\n", "\n", "   \n"]))]
             text = "".join(lines)
         elif kind in ("delete-line", "duplicate-line") and lines:
             i = draw(st.integers(0, len(lines) - 1))
-            lines[i:i + 1] = [] if kind == "delete-line" else [lines[i], lines[i]]
+            lines[i : i + 1] = [] if kind == "delete-line" else [lines[i], lines[i]]
             text = "".join(lines)
         elif kind == "key" and found:
             m = found[draw(st.integers(0, len(found) - 1))]
-            key = draw(st.sampled_from(["name", "duration", "Kp", "gamma", "mass_factor", "trajectory", "controllers",
-                                        "robot", "plant", "control_dt", "unknown", "allow_unstable"]))
-            text = text[:m.start(1)] + f"{key} = " + text[m.end(1):]
+            key = draw(
+                st.sampled_from(
+                    [
+                        "name",
+                        "duration",
+                        "Kp",
+                        "gamma",
+                        "mass_factor",
+                        "trajectory",
+                        "controllers",
+                        "robot",
+                        "plant",
+                        "control_dt",
+                        "unknown",
+                        "allow_unstable",
+                    ]
+                )
+            )
+            text = text[: m.start(1)] + f"{key} = " + text[m.end(1) :]
         elif kind == "header":
-            text = text.replace(draw(st.sampled_from(["[run]", "[[scenario]]", "[controller.act]",
-                                                      "[trajectory.joint-sine]"])),
-                                draw(st.sampled_from(["[scenario]", "[[run]]", "[controller.lqr]", "[oops]",
-                                                      "[trajectory]", "[[scenario]]"])), 1)
+            text = text.replace(
+                draw(st.sampled_from(["[run]", "[[scenario]]", "[controller.act]", "[trajectory.joint-sine]"])),
+                draw(
+                    st.sampled_from(
+                        ["[scenario]", "[[run]]", "[controller.lqr]", "[oops]", "[trajectory]", "[[scenario]]"]
+                    )
+                ),
+                1,
+            )
         else:
-            text = text[:draw(st.integers(0, len(text)))]
+            text = text[: draw(st.integers(0, len(text)))]
     return text
 
 
@@ -111,9 +165,17 @@ def load_and_run(tmp_path, text) -> str:
     from soarobot.simulation.scenario import run_scenario
 
     s = config.scenarios[0]
-    r = run_scenario("ctc", s.trajectory, s.mass_factor, 0.01, plant=config.run.get("plant", "mujoco"),
-                     control_dt=config.run.get("control_dt", 1e-3), physics_dt=config.run.get("physics_dt", 1e-3),
-                     trajectory_params=s.trajectory_params, controller_params=s.controller_params["ctc"])
+    r = run_scenario(
+        "ctc",
+        s.trajectory,
+        s.mass_factor,
+        0.01,
+        plant=config.run.get("plant", "mujoco"),
+        control_dt=config.run.get("control_dt", 1e-3),
+        physics_dt=config.run.get("physics_dt", 1e-3),
+        trajectory_params=s.trajectory_params,
+        controller_params=s.controller_params["ctc"],
+    )
     assert np.isfinite(r.q).all()
     return "accepted"
 
@@ -142,13 +204,31 @@ def extreme_chains(draw):
     if draw(st.booleans()):
         kw.update(lower=np.full(n, -np.inf), upper=np.full(n, np.inf))
     if draw(st.booleans()):
-        kw.update(armature=rng.uniform(0, 1, n), damping=rng.uniform(0, 10, n), friction=rng.uniform(0, 1, n),
-                  effort_limits=rng.choice([np.inf, 1e-3, 1e4], n), velocity_limits=rng.choice([np.inf, 0.5], n))
+        kw.update(
+            armature=rng.uniform(0, 1, n),
+            damping=rng.uniform(0, 10, n),
+            friction=rng.uniform(0, 1, n),
+            effort_limits=rng.choice([np.inf, 1e-3, 1e4], n),
+            velocity_limits=rng.choice([np.inf, 0.5], n),
+        )
     return chain.replace(**kw)
 
 
-URDF_FIELDS = ("joint_types", "axes", "placements", "masses", "coms", "inertias", "lower", "upper",
-               "velocity_limits", "effort_limits", "damping", "friction", "tip")
+URDF_FIELDS = (
+    "joint_types",
+    "axes",
+    "placements",
+    "masses",
+    "coms",
+    "inertias",
+    "lower",
+    "upper",
+    "velocity_limits",
+    "effort_limits",
+    "damping",
+    "friction",
+    "tip",
+)
 
 
 def assert_same_fields(back, chain):
@@ -195,7 +275,7 @@ def corrupt(tmp_path, chain, field, value) -> str:
     assert_same_fields(so.SerialChain.from_urdf(path, tip_link=bad.tip_name), bad)
     m = mujoco.MjModel.from_xml_string(xml)
     plant, _ = mujoco_ready(bad)  # a mass below MuJoCo's minimum is raised, and the change recorded
-    assert np.allclose(m.body_mass[-bad.dof:], plant.masses, rtol=1e-12, atol=0)
+    assert np.allclose(m.body_mass[-bad.dof :], plant.masses, rtol=1e-12, atol=0)
     assert np.allclose(m.dof_armature, bad.armature, rtol=1e-12) and np.allclose(m.dof_damping, bad.damping, rtol=1e-12)
     return "accepted"
 
@@ -204,9 +284,11 @@ def test_corrupted_chains_are_refused_or_export(tmp_path):
     outcomes = Counter()
 
     @settings(SETTINGS, max_examples=100)
-    @given(chain=extreme_chains(), field=st.sampled_from(["masses", "coms", "damping", "armature", "effort_limits",
-                                                          "lower", "axes"]),
-           value=st.sampled_from([np.nan, np.inf, -np.inf, -1.0, 0.0, 1e-300, 1e300, 0.5, 30.0]))
+    @given(
+        chain=extreme_chains(),
+        field=st.sampled_from(["masses", "coms", "damping", "armature", "effort_limits", "lower", "axes"]),
+        value=st.sampled_from([np.nan, np.inf, -np.inf, -1.0, 0.0, 1e-300, 1e300, 0.5, 30.0]),
+    )
     def one(chain, field, value):
         outcomes[corrupt(tmp_path, chain, field, value)] += 1
 

@@ -33,8 +33,11 @@ def table(n=N, dt=1e-3, q=None, tau=None):
 
 
 def csv_text(t, q, tau, header=None, cell=None) -> str:
-    header = header or ["t [s]", *[f"joint_{k} q [rad]" for k in range(1, 7)],
-                        *[f"joint_{k} tau [Nm]" for k in range(1, 7)]]
+    header = header or [
+        "t [s]",
+        *[f"joint_{k} q [rad]" for k in range(1, 7)],
+        *[f"joint_{k} tau [Nm]" for k in range(1, 7)],
+    ]
     rows = [",".join(header)]
     for i in range(len(t)):
         rows.append(",".join(repr(float(x)) for x in (t[i], *q[i], *tau[i])))
@@ -54,13 +57,25 @@ def still():  # the arm standing still: only gravity excited, far from full rank
 BAD_CSV = {
     "rank-deficient": (still, "too little excited"),
     "too-few-after-trimming": (lambda: csv_text(*table(n=300)), "leaving fewer than the 200 needed"),
-    "huge-q": (lambda: csv_text(*table(), cell=(5, 2, "1e101")), "row 6 column 3 'joint_2 q [rad]': 1e+101 is beyond ±10000"),
+    "huge-q": (
+        lambda: csv_text(*table(), cell=(5, 2, "1e101")),
+        "row 6 column 3 'joint_2 q [rad]': 1e+101 is beyond ±10000",
+    ),
     "zero-torque": (lambda: csv_text(*table(tau=np.zeros((N, 6)))), "is zero throughout"),
-    "huge-torque": (lambda: csv_text(*table(), cell=(9, 7, "1e308")), "row 10 column 8 'joint_1 tau [Nm]': 1e+308 is beyond"),
+    "huge-torque": (
+        lambda: csv_text(*table(), cell=(9, 7, "1e308")),
+        "row 10 column 8 'joint_1 tau [Nm]': 1e+308 is beyond",
+    ),
     "200-kB-field": (lambda: csv_text(*table(), cell=(3, 1, "1" * 200_000)), "not a CSV file"),
     "tiny-time-step": (lambda: csv_text(np.arange(N) * 1e-300, *table()[1:]), "shorter than 1e-06 s"),
-    "duplicate-column": (lambda: csv_text(*table()).replace("t [s],", "t [s],joint_6 tau [Nm],", 1), "appears more than once"),
-    "underscore": (lambda: csv_text(*table(), cell=(4, 3, "1_000")), "row 5 column 4 'joint_3 q [rad]': '1_000' is not a number"),
+    "duplicate-column": (
+        lambda: csv_text(*table()).replace("t [s],", "t [s],joint_6 tau [Nm],", 1),
+        "appears more than once",
+    ),
+    "underscore": (
+        lambda: csv_text(*table(), cell=(4, 3, "1_000")),
+        "row 5 column 4 'joint_3 q [rad]': '1_000' is not a number",
+    ),
     "latin-1": (lambda: "# café\n".encode("latin-1"), "not a UTF-8 text file"),
     "nan": (lambda: csv_text(*table(), cell=(4, 3, "nan")), "not a finite number"),
 }
@@ -96,14 +111,21 @@ def test_a_csv_has_a_size_limit(tmp_path, monkeypatch):
         ident_data.read_csv(path, IRB)
 
 
-@pytest.mark.parametrize("option, said", [
-    (["--cutoff", "nan"], "--cutoff must be a finite number"), (["--cutoff", "0"], "--cutoff must be a number between"),
-    (["--cutoff", "1e9"], "Nyquist frequency 500 Hz"), (["--cutoff", "0.01"], "leaving fewer than the 200"),
-    (["--noise", "-1"], "--noise must be a number from 0"), (["--noise", "nan"], "--noise must be"),
-    (["--periods", "1000000000"], "--periods must be an integer from 1 to 20"), (["--seed", "-1"], "--seed must be"),
-    (["--torque-noise", "1e300"], "--torque-noise must be a number from 0 to 10000"),
-    (["--torque-noise", "-1"], "--torque-noise must be"),
-])
+@pytest.mark.parametrize(
+    "option, said",
+    [
+        (["--cutoff", "nan"], "--cutoff must be a finite number"),
+        (["--cutoff", "0"], "--cutoff must be a number between"),
+        (["--cutoff", "1e9"], "Nyquist frequency 500 Hz"),
+        (["--cutoff", "0.01"], "leaving fewer than the 200"),
+        (["--noise", "-1"], "--noise must be a number from 0"),
+        (["--noise", "nan"], "--noise must be"),
+        (["--periods", "1000000000"], "--periods must be an integer from 1 to 20"),
+        (["--seed", "-1"], "--seed must be"),
+        (["--torque-noise", "1e300"], "--torque-noise must be a number from 0 to 10000"),
+        (["--torque-noise", "-1"], "--torque-noise must be"),
+    ],
+)
 def test_options_are_refused_before_the_excitation_search(tmp_path, capsys, monkeypatch, option, said):
     def searched(*a, **k):
         raise AssertionError("the excitation search ran before the options were checked")
@@ -137,8 +159,9 @@ with runs.folder_lock(sys.argv[1]):
 def test_a_second_identify_into_a_locked_folder_is_refused(tmp_path, capsys):
     out = tmp_path / "out"
     out.mkdir()
-    holder = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(out)], stdin=subprocess.PIPE,
-                              stdout=subprocess.PIPE, text=True)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", HOLD_LOCK, str(out)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
     try:
         assert holder.stdout.readline().strip() == "locked"
         assert main(["identify", "--quick", "--out", str(out)]) == 2
@@ -155,8 +178,9 @@ LINKS = ["base", "l1.dot", 'l"2', "[l3]", "l4 # x", "l5\u2028", "l6 ]"]
 
 
 def test_model_toml_escapes_every_name_and_reads_back_the_same(tmp_path):
-    chain = load_irb6620().replace(joint_names=NAMES[:6], link_names=LINKS, name='robot "q" \\ # \n x',
-                                   tip_name='tip "t"')
+    chain = load_irb6620().replace(
+        joint_names=NAMES[:6], link_names=LINKS, name='robot "q" \\ # \n x', tip_name='tip "t"'
+    )
     path = tmp_path / "model.toml"
     path.write_text(parameter_toml(chain, f"{chain.name} identified\nsecond line \x0b"), encoding="utf-8")
     back = chain_from_parameters(path)

@@ -15,7 +15,8 @@ from soarobot.cli import main
 SCENARIOS = 5
 CONFIG = '[run]\ncontrollers = ["ctc", "pdg"]\n' + "".join(
     f'[[scenario]]\nname = "s{k}"\ntrajectory = "joint-sine"\nmass_factor = {1 + 0.25 * k}\nduration = 4.0\n'
-    for k in range(SCENARIOS))
+    for k in range(SCENARIOS)
+)
 
 
 def done_files(out):
@@ -29,8 +30,13 @@ def test_sigint_mid_study_then_resume(tmp_path, jobs, capsys):
     out = tmp_path / "out"
     argv = ["study", "--config", str(toml), "--out", str(out), "--jobs", str(jobs), "--no-figures"]
     # its own session, so that the signal reaches the workers as a terminal's Ctrl-C does
-    proc = subprocess.Popen([sys.executable, "-m", "soarobot.cli", *argv], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "soarobot.cli", *argv],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     deadline = time.monotonic() + 120
     while not done_files(out) and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)

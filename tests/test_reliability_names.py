@@ -31,8 +31,26 @@ def snapshot(folder):
     return sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*"))
 
 
-BAD_NAMES = ["../x", "/abs/x", "a/", "./a", "a/b", "..", ".hidden", "", "a b", "x\x00y", "summary.json",
-             "SUMMARY.md", "con", "nul.txt", "trailing.", "é", "a" * 65, "-rf"]
+BAD_NAMES = [
+    "../x",
+    "/abs/x",
+    "a/",
+    "./a",
+    "a/b",
+    "..",
+    ".hidden",
+    "",
+    "a b",
+    "x\x00y",
+    "summary.json",
+    "SUMMARY.md",
+    "con",
+    "nul.txt",
+    "trailing.",
+    "é",
+    "a" * 65,
+    "-rf",
+]
 
 
 @pytest.mark.parametrize("name", BAD_NAMES, ids=[repr(n)[:20] for n in BAD_NAMES])
@@ -59,8 +77,10 @@ def test_names_equal_ignoring_case_would_share_a_folder_and_are_refused(tmp_path
 def test_only_the_same_name_twice_runs_it_once(tmp_path, capsys):
     toml = study_toml(tmp_path, scenario("a"), scenario("b"))
     out = tmp_path / "out"
-    assert main(["-q", "study", "--config", toml, "--out", str(out), "--jobs", "1", "--no-figures",
-                 "--only", "a", "a"]) == 0
+    assert (
+        main(["-q", "study", "--config", toml, "--out", str(out), "--jobs", "1", "--no-figures", "--only", "a", "a"])
+        == 0
+    )
     summary = json.loads((out / "summary.json").read_text())
     assert [s["name"] for s in summary["scenarios"]] == ["a"]
     assert sorted(p.name for p in out.iterdir() if p.is_dir()) == ["a"]
@@ -76,11 +96,17 @@ def test_the_name_rule(tmp_path):
         unique_file_names(["a", "b", "a"], "name")
 
 
-@pytest.mark.parametrize("second, said", [
-    (scenario("late", duration=0.2005), "duration 0.2005 s must be a whole number of control periods"),
-    (scenario("late", trajectory="ellipse", extra='[trajectory.ellipse]\ngrid_dt = "x"\n'),
-     "grid_dt must be a number, got 'x'"),
-], ids=["duration", "grid_dt"])
+@pytest.mark.parametrize(
+    "second, said",
+    [
+        (scenario("late", duration=0.2005), "duration 0.2005 s must be a whole number of control periods"),
+        (
+            scenario("late", trajectory="ellipse", extra='[trajectory.ellipse]\ngrid_dt = "x"\n'),
+            "grid_dt must be a number, got 'x'",
+        ),
+    ],
+    ids=["duration", "grid_dt"],
+)
 def test_late_failures_are_refused_before_the_first_scenario_is_written(tmp_path, capsys, second, said):
     toml = study_toml(tmp_path, scenario("first"), second)
     assert main(["study", "--config", toml, "--out", str(tmp_path / "out"), "--jobs", "1", "--no-figures"]) == 2
@@ -89,11 +115,15 @@ def test_late_failures_are_refused_before_the_first_scenario_is_written(tmp_path
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.parametrize("argv, said", [
-    (["--physics-dt", "1e-300"], "more than 100000"),
-    (["--seed", "-1", "--noise", "0", "1e-4", "0"], "argument --seed: must be a whole number ≥ 0, got -1"),
-    (["--duration", "0.0105"], "whole number of control periods"),
-], ids=["physics-dt", "seed", "duration"])
+@pytest.mark.parametrize(
+    "argv, said",
+    [
+        (["--physics-dt", "1e-300"], "more than 100000"),
+        (["--seed", "-1", "--noise", "0", "1e-4", "0"], "argument --seed: must be a whole number ≥ 0, got -1"),
+        (["--duration", "0.0105"], "whole number of control periods"),
+    ],
+    ids=["physics-dt", "seed", "duration"],
+)
 def test_simulate_refuses_up_front_in_one_line(tmp_path, monkeypatch, capsys, argv, said):
     monkeypatch.chdir(tmp_path)
     try:
@@ -153,5 +183,9 @@ def test_mujoco_warnings_are_one_line_none_with_quiet_and_no_log_file(tmp_path, 
         restore()
     out, err = capfd.readouterr()
     assert out == "" and list(tmp_path.iterdir()) == []  # no MUJOCO_LOG.TXT
-    assert err == ("" if quiet else "soarobot simulate: warning: MuJoCo: Nan, Inf or huge value in QVEL at DOF 0. "
-                                    "The simulation is unstable. Time = 0.0000.\n")
+    assert err == (
+        ""
+        if quiet
+        else "soarobot simulate: warning: MuJoCo: Nan, Inf or huge value in QVEL at DOF 0. "
+        "The simulation is unstable. Time = 0.0000.\n"
+    )

@@ -20,20 +20,25 @@ from soarobot.model.robots import load_irb6620
 
 def test_a_study_payload_that_is_a_table_is_one_line(tmp_path, capsys):
     toml, out = tmp_path / "study.toml", tmp_path / "out"
-    toml.write_text('[run]\ncontrollers = ["ctc"]\n[[scenario]]\nname = "p"\ntrajectory = "joint-sine"\n'
-                    'duration = 0.2\ngroup = "uncertainty"\npayload = { mass = -5 }\n')
+    toml.write_text(
+        '[run]\ncontrollers = ["ctc"]\n[[scenario]]\nname = "p"\ntrajectory = "joint-sine"\n'
+        'duration = 0.2\ngroup = "uncertainty"\npayload = { mass = -5 }\n'
+    )
     assert main(["study", "--config", str(toml), "--out", str(out), "--no-figures"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "payload must be one of the presets" in err, err
     assert not out.exists()
 
 
-@pytest.mark.parametrize("payload, said", [
-    ((float("nan"), np.zeros(3), np.eye(3)), "payload: mass must be a finite number ≥ 0 kg, got nan"),
-    ((-5.0, np.zeros(3), np.eye(3)), "payload: mass must be a finite number ≥ 0 kg, got -5.0"),
-    ((5.0, [0, 0, float("inf")], np.eye(3)), "payload: centre of mass must be 3 finite numbers"),
-    ((5.0, np.zeros(3), "heavy"), "payload: inertia must be 3×3 finite numbers"),
-])
+@pytest.mark.parametrize(
+    "payload, said",
+    [
+        ((float("nan"), np.zeros(3), np.eye(3)), "payload: mass must be a finite number ≥ 0 kg, got nan"),
+        ((-5.0, np.zeros(3), np.eye(3)), "payload: mass must be a finite number ≥ 0 kg, got -5.0"),
+        ((5.0, [0, 0, float("inf")], np.eye(3)), "payload: centre of mass must be 3 finite numbers"),
+        ((5.0, np.zeros(3), "heavy"), "payload: inertia must be 3×3 finite numbers"),
+    ],
+)
 def test_a_bad_payload_names_the_payload(payload, said):
     with pytest.raises(SoarobotError, match=said):
         with_payload(load_irb6620(), payload)
@@ -89,8 +94,10 @@ def test_a_study_finds_its_robot_file_beside_it_as_a_sweep_does(tmp_path, monkey
     elsewhere.mkdir()
     shutil.copy(irb6620_parameter_path(), folder / "arm.toml")
     toml = folder / "study.toml"
-    toml.write_text('[run]\nrobot = "arm.toml"\ncontrollers = ["ctc"]\n[[scenario]]\nname = "a"\n'
-                    'trajectory = "joint-sine"\nduration = 0.2\n')
+    toml.write_text(
+        '[run]\nrobot = "arm.toml"\ncontrollers = ["ctc"]\n[[scenario]]\nname = "a"\n'
+        'trajectory = "joint-sine"\nduration = 0.2\n'
+    )
     monkeypatch.chdir(elsewhere)
     config = load_config(toml)
     assert config.run["robot"] == str(folder / "arm.toml")

@@ -26,7 +26,6 @@ from soarobot.simulation.simulator import SimulationResult
 from soarobot.simulation.scenario import run_scenario
 
 
-
 def resume_check(d):
     """What --resume asks of a run folder before it keeps it (its reason to redo one, as an error here)."""
     why = runs.read_run(d).problem()
@@ -52,23 +51,27 @@ def npz_bytes(arrays: dict) -> bytes:
 
 def rewrite(name: str, change):
     """A tampering that rewrites results.npz with ``change(arrays)``."""
+
     def tamper(d):
         a = dict(np.load(d / "results.npz"))
         change(a)
         (d / "results.npz").write_bytes(npz_bytes(a))
+
     return name, tamper
 
 
 def text(file: str, content):
     def tamper(d):
         (d / file).write_bytes(content if isinstance(content, bytes) else content.encode())
+
     return f"{file}={content[:20]!r}", tamper
 
 
 def truncate(n):
     def tamper(d):
         data = (d / "results.npz").read_bytes()
-        (d / "results.npz").write_bytes(data[:n] if n >= 0 else data[:len(data) + n])
+        (d / "results.npz").write_bytes(data[:n] if n >= 0 else data[: len(data) + n])
+
     return f"npz[:{n}]", tamper
 
 
@@ -93,18 +96,27 @@ def wrong_columns(a):
 
 TAMPERINGS = [
     *(truncate(n) for n in (0, 10, 200, 2000, -500, -1)),
-    text("config.json", "[]"), text("config.json", '"x"'), text("config.json", "{"),
+    text("config.json", "[]"),
+    text("config.json", '"x"'),
+    text("config.json", "{"),
     text("config.json", '{"robot": 5}'),
-    text("config.json", '{"plant": [1]}'), text("config.json", '{"joint_names": 3}'),
-    text("config.json", '{"joint_names": [1, 2]}'), text("config.json", b"\xff\xfe{\x00}\x00"),
-    text("config.json", "[" * 100000), text("run.json", "[]"), text("run.json", '{"model_files": "x"}'),
-    text("run.json", '{"model_files": [1]}'), text("run.json", '{"status": 3}'),
+    text("config.json", '{"plant": [1]}'),
+    text("config.json", '{"joint_names": 3}'),
+    text("config.json", '{"joint_names": [1, 2]}'),
+    text("config.json", b"\xff\xfe{\x00}\x00"),
+    text("config.json", "[" * 100000),
+    text("run.json", "[]"),
+    text("run.json", '{"model_files": "x"}'),
+    text("run.json", '{"model_files": [1]}'),
+    text("run.json", '{"status": 3}'),
     rewrite("q-wrong-columns", wrong_columns),
     rewrite("time-nan", lambda a: a["time"].__setitem__(1, np.nan)),
     rewrite("time-strings", lambda a: a.__setitem__("time", a["time"].astype(str))),
     rewrite("time-decreasing", lambda a: a.__setitem__("time", a["time"][::-1].copy())),
-    rewrite("time-empty", lambda a: [a.__setitem__(k, v[:0]) for k, v in list(a.items())
-                                     if k not in ("true_masses", "initial_masses")]),
+    rewrite(
+        "time-empty",
+        lambda a: [a.__setitem__(k, v[:0]) for k, v in list(a.items()) if k not in ("true_masses", "initial_masses")],
+    ),
     rewrite("q-missing", lambda a: a.pop("q")),
     rewrite("unknown-array", lambda a: a.__setitem__("extra", np.zeros(3))),
     rewrite("saturated-float", lambda a: a.__setitem__("saturated", a["saturated"].astype(float))),
@@ -129,8 +141,9 @@ def test_an_intact_run_folder_is_read_by_every_reader(run_dir):
 
 
 @pytest.mark.parametrize("name, tamper", TAMPERINGS, ids=[t[0] for t in TAMPERINGS])
-def test_tampered_run_folders_are_one_clear_error(run_dir, tmp_path, name, tamper, small_inflate_limit, capsys,
-                                                  monkeypatch):
+def test_tampered_run_folders_are_one_clear_error(
+    run_dir, tmp_path, name, tamper, small_inflate_limit, capsys, monkeypatch
+):
     d = tmp_path / "run"
     shutil.copytree(run_dir, d)
     tamper(d)
@@ -172,9 +185,10 @@ def study(tmp_path):
     robot = root / "irb.toml"
     robot.write_bytes(irb6620_parameter_path().read_bytes())
     toml = root / "study.toml"
-    toml.write_text(f'[run]\nrobot = "{robot}"\nplant = "soa"\ncontrollers = ["ctc"]\n'
-                    + "".join(f'[[scenario]]\nname = "s{k}"\ntrajectory = "joint-sine"\nduration = 0.2\n'
-                              for k in range(2)))
+    toml.write_text(
+        f'[run]\nrobot = "{robot}"\nplant = "soa"\ncontrollers = ["ctc"]\n'
+        + "".join(f'[[scenario]]\nname = "s{k}"\ntrajectory = "joint-sine"\nduration = 0.2\n' for k in range(2))
+    )
     assert main(["-q", "study", "--config", str(toml), "--out", str(root / "out"), "--jobs", "1", "--no-figures"]) == 0
     return root
 
@@ -188,17 +202,25 @@ def resume(study, tmp_path, capsys, tamper=lambda out, robot: None):
     capsys.readouterr()
     assert main(["study", "--config", str(toml), "--out", str(out), "--jobs", "1", "--no-figures", "--resume"]) == 0
     err = capsys.readouterr().err
-    redone = {p.parent.parent.name for p in out.glob("*/*/done.json")
-              if p.stat().st_mtime_ns != stamps.get(p.parent.parent.name)}
+    redone = {
+        p.parent.parent.name
+        for p in out.glob("*/*/done.json")
+        if p.stat().st_mtime_ns != stamps.get(p.parent.parent.name)
+    }
     for p in out.glob("*/*"):
         assert runs.read_run(p).problem() is None  # after the resume every run verifies
     return err, redone
 
 
-@pytest.mark.parametrize("file, said", [("results.npz", "is not a run folder (no results.npz)"),
-                                        ("config.json", "config.json is missing"),
-                                        ("run.json", "it has no run.json"),
-                                        ("done.json", "it did not finish (no done.json)")])
+@pytest.mark.parametrize(
+    "file, said",
+    [
+        ("results.npz", "is not a run folder (no results.npz)"),
+        ("config.json", "config.json is missing"),
+        ("run.json", "it has no run.json"),
+        ("done.json", "it did not finish (no done.json)"),
+    ],
+)
 def test_resume_redoes_a_run_whose_file_was_deleted_and_says_so(study, tmp_path, capsys, file, said):
     err, redone = resume(study, tmp_path, capsys, lambda out, robot: (out / "s0" / "ctc" / file).unlink())
     assert redone == {"s0"}
@@ -209,6 +231,7 @@ def test_resume_redoes_a_run_whose_results_were_changed(study, tmp_path, capsys)
     def tamper(out, robot):
         m = out / "s1" / "ctc" / "metrics.json"
         m.write_text(m.read_text().replace("0", "1", 1))
+
     err, redone = resume(study, tmp_path, capsys, tamper)
     assert redone == {"s1"} and "redoing s1/ctc: metrics.json differs from what the run wrote (SHA-256)" in err
 
@@ -219,11 +242,13 @@ def edit_done(change):
         done = json.loads(p.read_text())
         change(done["metrics"])
         p.write_text(json.dumps(done))
+
     return tamper
 
 
-@pytest.mark.parametrize("change", [lambda m: m.update(rms_second_half=7.6e-29), lambda m: m.clear()],
-                         ids=["tiny-ratio", "emptied"])
+@pytest.mark.parametrize(
+    "change", [lambda m: m.update(rms_second_half=7.6e-29), lambda m: m.clear()], ids=["tiny-ratio", "emptied"]
+)
 def test_resume_redoes_a_run_whose_done_json_was_edited(study, tmp_path, capsys, change):
     err, redone = resume(study, tmp_path, capsys, edit_done(change))
     assert redone == {"s1"} and "redoing s1/ctc: done.json differs from what the run wrote (SHA-256)" in err, err
@@ -236,14 +261,16 @@ def test_resume_refuses_done_json_metrics_that_cannot_be_summarised():
 
     assert _bad_metrics({"rms": 1.0, "rms_second_half": 0.5, "max_second_half": 1.0, "saturated_fraction": 0.0}) is None
     assert "no metrics" in _bad_metrics({})
-    assert "rms_second_half is -1" in _bad_metrics({"rms": 1.0, "rms_second_half": -1, "max_second_half": 1.0,
-                                                     "saturated_fraction": 0.0})
+    assert "rms_second_half is -1" in _bad_metrics(
+        {"rms": 1.0, "rms_second_half": -1, "max_second_half": 1.0, "saturated_fraction": 0.0}
+    )
     assert "rms is 'x'" in _bad_metrics({"rms": "x"})
 
 
 def test_resume_redoes_every_run_when_the_robot_file_changed(study, tmp_path, capsys):
     def tamper(out, robot):
         robot.write_text(robot.read_text() + "\n# edited\n")
+
     err, redone = resume(study, tmp_path, capsys, tamper)
     assert redone == {"s0", "s1"} and err.count("changed since the run") == 2, err
 
@@ -251,6 +278,7 @@ def test_resume_redoes_every_run_when_the_robot_file_changed(study, tmp_path, ca
 def test_resume_removes_stale_temporary_files_and_keeps_verified_runs(study, tmp_path, capsys):
     def tamper(out, robot):
         (out / "s0" / "ctc" / ".results.npz.x1y2.tmp").write_bytes(b"partial")
+
     err, redone = resume(study, tmp_path, capsys, tamper)
     assert redone == set() and "removed" in err and ".results.npz.x1y2.tmp" in err
     assert not list(study.rglob("*.tmp"))
@@ -271,26 +299,58 @@ with runs.folder_lock(sys.argv[1]):
 def test_a_second_study_into_a_locked_folder_is_refused_and_writes_nothing(study, tmp_path, capsys):
     out = tmp_path / "out"
     shutil.copytree(study / "out", out)
+
     def files():  # the lock file holds its holder's pid, so it changes with the holder
-        return sorted((p.relative_to(out).as_posix(), p.stat().st_mtime_ns) for p in out.rglob("*")
-                      if p.name != runs.LOCK)
+        return sorted(
+            (p.relative_to(out).as_posix(), p.stat().st_mtime_ns) for p in out.rglob("*") if p.name != runs.LOCK
+        )
 
     before = files()
-    holder = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(out)], stdin=subprocess.PIPE,
-                              stdout=subprocess.PIPE, text=True)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", HOLD_LOCK, str(out)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
     try:
         assert holder.stdout.readline().strip() == "locked"
         for extra in (["--force"], ["--resume"]):
-            assert main(["study", "--config", str(study / "study.toml"), "--out", str(out), "--jobs", "1",
-                         "--no-figures", *extra]) == 2
+            assert (
+                main(
+                    [
+                        "study",
+                        "--config",
+                        str(study / "study.toml"),
+                        "--out",
+                        str(out),
+                        "--jobs",
+                        "1",
+                        "--no-figures",
+                        *extra,
+                    ]
+                )
+                == 2
+            )
             err = capsys.readouterr().err
             assert err.count("\n") == 1 and "is being written by another soarobot study" in err, err
     finally:
         holder.communicate("", timeout=30)
     assert files() == before
     # the lock ends with the process that held it
-    assert main(["-q", "study", "--config", str(study / "study.toml"), "--out", str(out), "--jobs", "1",
-                 "--no-figures", "--resume"]) == 0
+    assert (
+        main(
+            [
+                "-q",
+                "study",
+                "--config",
+                str(study / "study.toml"),
+                "--out",
+                str(out),
+                "--jobs",
+                "1",
+                "--no-figures",
+                "--resume",
+            ]
+        )
+        == 0
+    )
 
 
 def test_runs_started_in_the_same_second_get_distinct_folders(tmp_path):

@@ -21,11 +21,11 @@ from soarobot.study.runner import STOP_SECONDS
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="reads process groups from /proc")
 
 
-
 def config(scenarios: int, duration: float) -> str:
     return '[run]\ncontrollers = ["ctc", "pdg"]\n' + "".join(
-        f'[[scenario]]\nname = "s{k}"\ntrajectory = "joint-sine"\nmass_factor = {1 + 0.25 * k}\n'
-        f'duration = {duration}\n' for k in range(scenarios))
+        f'[[scenario]]\nname = "s{k}"\ntrajectory = "joint-sine"\nmass_factor = {1 + 0.25 * k}\nduration = {duration}\n'
+        for k in range(scenarios)
+    )
 
 
 # after the last signal: the workers' STOP_SECONDS plus the interpreter's exit on a loaded 2-core machine
@@ -40,7 +40,7 @@ def live_members(pgid: int) -> list[int]:
             text = stat.read_text()
         except OSError:
             continue
-        fields = text[text.rindex(")") + 2:].split()  # after "pid (comm) ": state, ppid, pgrp, ...
+        fields = text[text.rindex(")") + 2 :].split()  # after "pid (comm) ": state, ppid, pgrp, ...
         if int(fields[2]) == pgid and fields[0] != "Z":
             out.append(int(stat.parent.name))
     return out
@@ -52,8 +52,13 @@ def start(tmp_path: Path, figures: bool):
     toml.write_text(config(8, 1.0) if figures else config(6, 4.0))
     out = tmp_path / "out"
     argv = ["study", "--config", str(toml), "--out", str(out), "--jobs", "2"] + ([] if figures else ["--no-figures"])
-    proc = subprocess.Popen([sys.executable, "-m", "soarobot.cli", *argv], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "soarobot.cli", *argv],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     return proc, out
 
 
@@ -90,11 +95,15 @@ def check_stopped(proc, out: Path) -> None:
     assert not list(out.rglob("*.tmp")) and not (out / "summary.json").exists()
 
 
-@pytest.mark.parametrize("sig, count, gap, group", [
-    ("SIGINT", 2, 1.0, True),    # the reported hang: two Ctrl-C one second apart while runs are in the pool
-    ("SIGINT", 6, 0.05, True),   # a burst, landing while the workers are being stopped
-    ("SIGTERM", 1, 0.0, False),  # to the main process only: it must stop its workers itself
-], ids=["two-sigint-1s", "sigint-burst", "sigterm-main-only"])
+@pytest.mark.parametrize(
+    "sig, count, gap, group",
+    [
+        ("SIGINT", 2, 1.0, True),  # the reported hang: two Ctrl-C one second apart while runs are in the pool
+        ("SIGINT", 6, 0.05, True),  # a burst, landing while the workers are being stopped
+        ("SIGTERM", 1, 0.0, False),  # to the main process only: it must stop its workers itself
+    ],
+    ids=["two-sigint-1s", "sigint-burst", "sigterm-main-only"],
+)
 def test_signals_in_the_run_phase_end_in_130_with_workers_stopped(tmp_path, sig, count, gap, group):
     proc, out = start(tmp_path, figures=False)
     wait_for(proc, out, "*/*/done.json")
@@ -136,7 +145,11 @@ runner._in_worker(job, sys.argv[1])
 def test_a_worker_stopped_twice_still_deletes_its_temporary_file(tmp_path):
     # the pool's management thread SIGTERMs every worker once one has ended (Python's terminate_broken), so a
     # worker can get a second SIGTERM while it unwinds from the first
-    proc = subprocess.run([sys.executable, "-c", WORKER_STOPPED_TWICE, str(tmp_path / "x.txt")],
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-c", WORKER_STOPPED_TWICE, str(tmp_path / "x.txt")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 128 + signal.SIGTERM, proc.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == [], proc.stderr

@@ -65,14 +65,22 @@ def test_local_cluster_is_on_loopback_and_one_ctrl_c_is_one_line(tmp_path):
     import psutil
 
     toml = tmp_path / "s.toml"
-    toml.write_text(TINY.format(robot="irb6620", seed=1).replace("draws = 2", "draws = 400")
-                    .replace("duration = 0.05", "duration = 0.5"))
+    toml.write_text(
+        TINY.format(robot="irb6620", seed=1)
+        .replace("draws = 2", "draws = 400")
+        .replace("duration = 0.05", "duration = 0.5")
+    )
     out, scratch = tmp_path / "out", tmp_path / "tmp"
     scratch.mkdir()
     env = {**os.environ, "TMPDIR": str(scratch)}
-    proc = subprocess.Popen([sys.executable, "-m", "soarobot.cli", "sweep", str(toml), "--out", str(out),
-                             "--workers", "1", "--no-figures"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True, env=env)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "soarobot.cli", "sweep", str(toml), "--out", str(out), "--workers", "1", "--no-figures"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        env=env,
+    )
     deadline = time.monotonic() + 180
     while not list((out / "batches").glob("batch-*.parquet")) if (out / "batches").is_dir() else True:
         assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
@@ -105,8 +113,9 @@ with runs.folder_lock(sys.argv[1]):
 def test_a_second_sweep_into_a_locked_folder_is_refused_and_a_dead_holder_is_taken_over(tmp_path, capsys):
     toml, out = sweep_file(tmp_path), tmp_path / "out"
     out.mkdir()
-    holder = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(out)], stdin=subprocess.PIPE,
-                              stdout=subprocess.PIPE, text=True)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", HOLD_LOCK, str(out)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
     try:
         assert holder.stdout.readline().strip() == "locked"
         before = snapshot(out)
@@ -157,8 +166,11 @@ def symlinked(a, b, batch):
     batch.symlink_to(b / "batches" / batch.name)
 
 
-@pytest.mark.parametrize("tamper, said", [(foreign, "was not written by this sweep"), (truncated, "is damaged"),
-                                          (symlinked, "is a symbolic link")], ids=["foreign", "truncated", "symlink"])
+@pytest.mark.parametrize(
+    "tamper, said",
+    [(foreign, "was not written by this sweep"), (truncated, "is damaged"), (symlinked, "is a symbolic link")],
+    ids=["foreign", "truncated", "symlink"],
+)
 def test_resume_refuses_a_batch_it_did_not_write_in_one_line_naming_it(two_sweeps, tmp_path, capsys, tamper, said):
     (toml, a), (_, b) = two_sweeps
     out = tmp_path / "out"
@@ -226,14 +238,22 @@ def chatty_port():
         for _ in range(4):
             c, _ = s.accept()
             c.sendall(b"HTTP/1.1 200 OK\r\n\r\nhello" * 10)
+
     threading.Thread(target=serve, daemon=True).start()
     return s.getsockname()[1], s
 
 
-@pytest.mark.parametrize("address, said", [
-    ("foo://", "only tcp:// addresses"), ("tcp://h:notaport", "the port must be a number"),
-    ("tcp://[::1", "an IPv6 address is written [host]:port"), ("tcp://", "expected tcp://host:port"),
-    ("tcp://h:99999", "the port must be a number"), ("", "give an address")])
+@pytest.mark.parametrize(
+    "address, said",
+    [
+        ("foo://", "only tcp:// addresses"),
+        ("tcp://h:notaport", "the port must be a number"),
+        ("tcp://[::1", "an IPv6 address is written [host]:port"),
+        ("tcp://", "expected tcp://host:port"),
+        ("tcp://h:99999", "the port must be a number"),
+        ("", "give an address"),
+    ],
+)
 def test_a_malformed_scheduler_address_is_one_line(tmp_path, capsys, address, said):
     out = tmp_path / "out"
     assert main(["sweep", sweep_file(tmp_path), "--out", str(out), "--scheduler", address]) == 2
@@ -241,8 +261,11 @@ def test_a_malformed_scheduler_address_is_one_line(tmp_path, capsys, address, sa
     assert not out.exists()
 
 
-@pytest.mark.parametrize("server, said", [(silent_port, "nothing answered within 1 s"),
-                                          (chatty_port, "is not a Dask scheduler")], ids=["silent", "not-dask"])
+@pytest.mark.parametrize(
+    "server, said",
+    [(silent_port, "nothing answered within 1 s"), (chatty_port, "is not a Dask scheduler")],
+    ids=["silent", "not-dask"],
+)
 def test_a_scheduler_port_that_is_not_dask_is_refused_in_one_line(tmp_path, capsys, monkeypatch, server, said):
     monkeypatch.setattr(dask_link, "PROBE_SECONDS", 1.0)
     port, sock = server()
@@ -259,12 +282,18 @@ def test_a_scheduler_port_that_is_not_dask_is_refused_in_one_line(tmp_path, caps
 TEXT = TINY.format(robot="irb6620", seed=1)
 
 
-@pytest.mark.parametrize("data, said", [
-    (TEXT.encode("utf-16"), "is UTF-16"), (("# café\n" + TEXT).encode("latin-1"), "is not UTF-8 text"),
-    (bytes(range(256)) * 4, "binary"), (b"x = " + b"[" * 5000 + b"]" * 5000 + b"\n", "nest too deeply"),
-    (TEXT.replace("duration = 0.05", "duration = 0.0505").encode(), "whole number of control periods"),
-    (TEXT.replace('robot = "irb6620"', "robot = 5").encode(), "robot = 5 is out of range: it must be a string"),
-], ids=["utf-16", "latin-1", "binary", "nested", "duration", "robot-type"])
+@pytest.mark.parametrize(
+    "data, said",
+    [
+        (TEXT.encode("utf-16"), "is UTF-16"),
+        (("# café\n" + TEXT).encode("latin-1"), "is not UTF-8 text"),
+        (bytes(range(256)) * 4, "binary"),
+        (b"x = " + b"[" * 5000 + b"]" * 5000 + b"\n", "nest too deeply"),
+        (TEXT.replace("duration = 0.05", "duration = 0.0505").encode(), "whole number of control periods"),
+        (TEXT.replace('robot = "irb6620"', "robot = 5").encode(), "robot = 5 is out of range: it must be a string"),
+    ],
+    ids=["utf-16", "latin-1", "binary", "nested", "duration", "robot-type"],
+)
 def test_a_bad_sweep_file_is_one_line_and_writes_nothing(tmp_path, capsys, data, said):
     toml, out = tmp_path / "bad.toml", tmp_path / "out"
     toml.write_bytes(data)

@@ -13,9 +13,11 @@ import soarobot as so
 from helpers import assert_both_outcomes, erd_path
 
 # (URDF inside robots/, its tip link); the loader's default tip (None) is the end of the longest chain
-SOURCES = [("ur_description/urdf/ur5_robot.urdf", "wrist_3_link"), ("panda_description/urdf/panda.urdf",
-                                                                     "panda_hand_tcp"),
-           ("so_arm_description/urdf/so100.urdf", "jaw")]
+SOURCES = [
+    ("ur_description/urdf/ur5_robot.urdf", "wrist_3_link"),
+    ("panda_description/urdf/panda.urdf", "panda_hand_tcp"),
+    ("so_arm_description/urdf/so100.urdf", "jaw"),
+]
 TEXTS = [open(erd_path(p)).read() for p, _ in SOURCES]
 NUMBER = re.compile(r"-?\d+(\.\d+)?(e-?\d+)?")
 REPLACEMENTS = ["nan", "inf", "-1", "0", "1e308", "", "abc", "1 2", "-0"]
@@ -44,15 +46,15 @@ def mutated(draw):
             text = text[:a] + draw(st.sampled_from([" ", "\n", "\n  \t"])) + text[a:]
         elif kind == "delete":
             a = draw(st.integers(0, len(text) - 1))
-            text = text[:a] + text[a + draw(st.integers(1, 200)):]
+            text = text[:a] + text[a + draw(st.integers(1, 200)) :]
         elif kind == "duplicate":
             a = draw(st.integers(0, len(text) - 1))
-            text = text[:a] + text[a:a + draw(st.integers(1, 300))] + text[a:]
+            text = text[:a] + text[a : a + draw(st.integers(1, 300))] + text[a:]
         elif kind == "attr":
             name = draw(st.sampled_from(names))
             text = text.replace(f'{name}="', f'{draw(st.sampled_from(names))}="', 1)
         else:
-            text = text[:draw(st.integers(0, len(text)))]
+            text = text[: draw(st.integers(0, len(text)))]
     return text, draw(st.sampled_from([None, SOURCES[source][1]]))
 
 

@@ -53,8 +53,7 @@ def run_dir(tmp_path_factory):
 
 def test_animate_mp4_has_the_expected_frames(backend, ffmpeg, run_dir, tmp_path, capsys):
     out = tmp_path / "run.mp4"
-    assert main(["animate", str(run_dir), "--out", str(out), "--fps", "10", "--width", "160",
-                 "--height", "120"]) == 0
+    assert main(["animate", str(run_dir), "--out", str(out), "--fps", "10", "--width", "160", "--height", "120"]) == 0
     captured = capsys.readouterr()
     assert "frames 100.0 %" in captured.err  # progress
     assert f"wrote {out}: 20 frames, 160x120 at 10 fps" in captured.out
@@ -152,8 +151,9 @@ def test_relative_mjcf_is_found_from_another_folder(tmp_path, monkeypatch):
     (work / "model").mkdir(parents=True)
     (work / "model" / "robot.xml").write_text(irb6620_mjcf_path().read_text())
     monkeypatch.chdir(work)
-    assert main(["-q", "simulate", "--duration", "0.1", "--mjcf", "model/robot.xml", "--out", "run",
-                 "--no-figures"]) == 0
+    assert (
+        main(["-q", "simulate", "--duration", "0.1", "--mjcf", "model/robot.xml", "--out", "run", "--no-figures"]) == 0
+    )
     monkeypatch.chdir(tmp_path)  # the run recorded "model/robot.xml" relative to work/
     assert render.load_replay(work / "run").mjcf == str(work / "model" / "robot.xml")
 

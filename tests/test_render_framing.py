@@ -15,10 +15,15 @@ from soarobot.render.video import _camera
 
 
 def arm(tmp_path, scale):
-    body = ('<link name="base"/>' + link("a") + link("b") + link("c")
-            + joint("j1", "base", "a", xyz=f"0 0 {0.5 * scale}", rpy="0 0 0")
-            + joint("j2", "a", "b", xyz=f"0 0 {0.3 * scale}", rpy="0 0 0", axis="0 1 0")
-            + joint("j3", "b", "c", xyz=f"{0.8 * scale} 0 0", rpy="0 0 0", axis="0 1 0"))
+    body = (
+        '<link name="base"/>'
+        + link("a")
+        + link("b")
+        + link("c")
+        + joint("j1", "base", "a", xyz=f"0 0 {0.5 * scale}", rpy="0 0 0")
+        + joint("j2", "a", "b", xyz=f"0 0 {0.3 * scale}", rpy="0 0 0", axis="0 1 0")
+        + joint("j3", "b", "c", xyz=f"{0.8 * scale} 0 0", rpy="0 0 0", axis="0 1 0")
+    )
     path = tmp_path / "arm.urdf"
     path.write_text(f'<robot name="arm">{body}</robot>')
     chain = so.SerialChain.from_urdf(path)

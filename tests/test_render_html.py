@@ -21,9 +21,18 @@ from soarobot.foundation.errors import SoarobotError
 CHROMIUM = "/usr/bin/chromium"
 # As root in a sandbox without a GPU: no sandbox, WebGL on SwiftShader (ANGLE's CPU renderer), and none of
 # Chromium's own background connections (the machine's network is closed to them).
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-                 "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update",
-                 "--disable-sync"]
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 BACKGROUND = np.array([0xEE, 0xF0, 0xF3])  # the 3D view's background, #eef0f3 in replay.js
 
 
@@ -188,8 +197,11 @@ def test_page_data_and_refusals(run_dir, tmp_path, capsys):
     p = render.write_html(run_dir, out, fps=10)
     assert p.frames == 10 and p.runs == 1 and out.stat().st_size == p.size
     html = out.read_text()
-    data = json.loads(re.search(r'<script type="application/json" id="soarobot-data">(.*?)</script>', html,
-                                re.S).group(1).replace("<\\/", "</"))
+    data = json.loads(
+        re.search(r'<script type="application/json" id="soarobot-data">(.*?)</script>', html, re.S)
+        .group(1)
+        .replace("<\\/", "</")
+    )
     run = data["runs"][0]
     scene = data["scenes"][run["scene"]]
     # the IRB 6620's visual geoms: 13 primitives (cylinders and capsules) on its 7 moving bodies, no mesh
@@ -206,8 +218,11 @@ def test_page_data_and_refusals(run_dir, tmp_path, capsys):
     d.qpos[replay.qpos_adr] = replay.state_at(0.9)[0]
     mujoco.mj_kinematics(replay.model, d)
     assert np.abs(pos[9] - d.xpos).max() < 1e-6
-    assert [pl["title"] for pl in run["plots"]] == ["joint error e = q_d − q [deg]", "tip position error [mm]",
-                                                   "torque τ [N·m]"]
+    assert [pl["title"] for pl in run["plots"]] == [
+        "joint error e = q_d − q [deg]",
+        "tip position error [mm]",
+        "torque τ [N·m]",
+    ]
     with pytest.raises(SoarobotError, match="exists; pass --force"):
         render.write_html(run_dir, out)
     with pytest.raises(SoarobotError, match="must end in .html"):
@@ -242,8 +257,12 @@ def test_meshes_and_capsules_for_bare_links(browser, run_dir, tmp_path):
         for a, b, c in [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]:
             f.write(struct.pack("<12fH", 0, 0, 0, *v[a], *v[b], *v[c], 0))
     xml = irb6620_mjcf_path().read_text()
-    xml = re.sub(r'(<body name="link_6".*?)<geom class="visual"[^>]*/>',
-                 r'\1<geom class="visual" type="mesh" mesh="tool" rgba="0.1 0.3 0.95 1"/>', xml, flags=re.S)
+    xml = re.sub(
+        r'(<body name="link_6".*?)<geom class="visual"[^>]*/>',
+        r'\1<geom class="visual" type="mesh" mesh="tool" rgba="0.1 0.3 0.95 1"/>',
+        xml,
+        flags=re.S,
+    )
     xml = re.sub(r'\s*<geom class="visual" type="(cylinder|capsule)"[^>]*/>', "", xml)
     xml = xml.replace("<worldbody>", '<asset><mesh name="tool" file="tool.stl"/></asset>\n  <worldbody>')
     mjcf = tmp_path / "irb6620-mesh.xml"
@@ -253,8 +272,9 @@ def test_meshes_and_capsules_for_bare_links(browser, run_dir, tmp_path):
 
     out = tmp_path / "mesh.html"
     render.write_html(run_dir, out, mjcf=mjcf, fps=5)
-    data = json.loads(re.search(r'id="soarobot-data">(.*?)</script>', out.read_text(), re.S).group(1)
-                      .replace("<\\/", "</"))
+    data = json.loads(
+        re.search(r'id="soarobot-data">(.*?)</script>', out.read_text(), re.S).group(1).replace("<\\/", "</")
+    )
     scene = data["scenes"][0]
     import base64
 
@@ -264,8 +284,12 @@ def test_meshes_and_capsules_for_bare_links(browser, run_dir, tmp_path):
     assert np.array_equal(verts, model.mesh_vert) and np.array_equal(faces, model.mesh_face) and len(faces) == 4
     link3 = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "link_3")
     assert [ln for ln in scene["links"] if ln["body"] == link3] == [
-        {"body": link3, "to": [0.0, 0.0, 0.2], "radius": pytest.approx(0.03 * np.linalg.norm(model.body_pos[1:],
-                                                                                            axis=1).sum())}]
+        {
+            "body": link3,
+            "to": [0.0, 0.0, 0.2],
+            "radius": pytest.approx(0.03 * np.linalg.norm(model.body_pos[1:], axis=1).sum()),
+        }
+    ]
     assert [(g["body"], g["kind"]) for g in scene["geoms"]] == [(model.nbody - 1, "mesh")]
     assert sorted(ln["body"] for ln in scene["links"]) == list(range(1, model.nbody - 1))
 

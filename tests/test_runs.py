@@ -28,16 +28,14 @@ def test_open_run_writes_files_and_manifest(tmp_path):
     m = json.loads((out / "run.json").read_text())
     assert m["kind"] == "test" and m["status"] == "complete" and m["command"] == ["soarobot", "x"]
     assert m["files"] == ["config.json", "results.csv", "results.npz"]
-    assert m["model_files"] == [{"path": str(model), "sha256": hashlib.sha256(b"<mujoco/>\n").hexdigest(),
-                                 "bytes": 10}]
+    assert m["model_files"] == [{"path": str(model), "sha256": hashlib.sha256(b"<mujoco/>\n").hexdigest(), "bytes": 10}]
     assert m["versions"]["numpy"] == metadata.version("numpy") == np.__version__
     assert m["machine"]["cores"] == os.cpu_count()
     assert json.loads((out / "config.json").read_text()) == {"a": 1.5, "v": [1, 2]}
     # CSV: one row per sample, (N, 2) split into q[0], q[1]; per-run arrays (length 2 != 5) left out
     lines = (out / "results.csv").read_text().splitlines()
     assert lines[0] == "time,q[0],q[1]"
-    np.testing.assert_array_equal(np.loadtxt(out / "results.csv", delimiter=",", skiprows=1),
-                                  np.column_stack([t, q]))
+    np.testing.assert_array_equal(np.loadtxt(out / "results.csv", delimiter=",", skiprows=1), np.column_stack([t, q]))
     back = runs.read_run(out)
     np.testing.assert_array_equal(back.arrays()["q"], q)
     assert back.changed_model_files() == []
@@ -118,14 +116,15 @@ def test_simulate_writes_a_complete_run_folder(tmp_path, monkeypatch):
     (out,) = (tmp_path / "runs").iterdir()  # no --out: a new timestamped folder under runs/
     assert out.name.startswith("simulate-act-joint-sine-")
     names = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file())
-    assert names == ["config.json", "figures/tracking.png", "metrics.json", "results.csv", "results.npz",
-                     "run.json"]
+    assert names == ["config.json", "figures/tracking.png", "metrics.json", "results.csv", "results.npz", "run.json"]
     manifest = json.loads((out / "run.json").read_text())
     assert manifest["status"] == "complete" and manifest["kind"] == "simulate"
     assert sorted(manifest["files"]) == [n for n in names if n != "run.json"]
     hashes = {os.path.basename(m["path"]): m["sha256"] for m in manifest["model_files"]}
-    assert hashes == {"irb6620.toml": runs.file_sha256(so.irb6620_parameter_path()),
-                      "irb6620.xml": runs.file_sha256(so.irb6620_mjcf_path())}
+    assert hashes == {
+        "irb6620.toml": runs.file_sha256(so.irb6620_parameter_path()),
+        "irb6620.xml": runs.file_sha256(so.irb6620_mjcf_path()),
+    }
     config = json.loads((out / "config.json").read_text())
     assert config["controller_name"] == "act" and config["duration"] == 0.2
     assert config["joint_names"] == list(so.load_irb6620().joint_names)

@@ -23,9 +23,11 @@ FAST = JointSine([0.0, 0.3, -0.3, 0.0, 0.6, 0.0], [0.22, 0.2, 0.2, 0.34, 0.27, 0
 DURATION = 2.0
 # law, its parameters, and the bound on rms joint error with "freeze" ÷ with "none" (measured on this setup:
 # 1.36, 1.04, 1.50; freezing trades some tracking for estimates that do not wind up)
-LAWS = {"craig": ("act", {"regressor": "soa"}, 1.5),
-        "craig-thesis": ("act", {"regressor": "thesis"}, 1.2),
-        "slotine-li": ("slotine-li", {}, 1.65)}
+LAWS = {
+    "craig": ("act", {"regressor": "soa"}, 1.5),
+    "craig-thesis": ("act", {"regressor": "thesis"}, 1.2),
+    "slotine-li": ("slotine-li", {}, 1.65),
+}
 
 
 @pytest.fixture(scope="module")
@@ -52,8 +54,10 @@ def test_freeze_holds_the_estimates_while_saturated_and_tracks_within_its_bound(
     after_clip = freeze.saturated.any(axis=1)[:-1]
     # no update at all in a period after a clipped one: the estimates are the same bits
     assert np.array_equal(freeze.phi_hat[1:][after_clip], freeze.phi_hat[:-1][after_clip])
-    sat, uns = (np.asarray(saturation_metrics(freeze)[f"estimate_error_change_{k}_percent"])
-                for k in ("saturated", "unsaturated"))
+    sat, uns = (
+        np.asarray(saturation_metrics(freeze)[f"estimate_error_change_{k}_percent"])
+        for k in ("saturated", "unsaturated")
+    )
     assert np.array_equal(sat, np.zeros(6)) and np.abs(uns).max() > 1.0
     # without the policy the estimates move while saturated (measured: up to 100 % and 110 % of a link's mass
     # away from the truth for Craig's law, 2.4 % for Slotine–Li)
@@ -140,13 +144,27 @@ def test_the_policy_is_checked_and_said(irb):
 
 def test_simulate_takes_saturation_for_the_adaptive_laws(tmp_path, capsys):
     out = tmp_path / "run"
-    argv = ["simulate", "--controller", "slotine-li", "--plant", "soa", "--duration", "0.05", "--saturation",
-            "freeze", "--no-figures", "--out", str(out)]
+    argv = [
+        "simulate",
+        "--controller",
+        "slotine-li",
+        "--plant",
+        "soa",
+        "--duration",
+        "0.05",
+        "--saturation",
+        "freeze",
+        "--no-figures",
+        "--out",
+        str(out),
+    ]
     assert main(argv) == 0
     assert json.loads((out / "config.json").read_text())["controller"]["saturation"] == "freeze"
     capsys.readouterr()
-    assert main(["simulate", "--controller", "ctc", "--saturation", "freeze", "--out", str(tmp_path / "x")]) \
+    assert (
+        main(["simulate", "--controller", "ctc", "--saturation", "freeze", "--out", str(tmp_path / "x")])
         == EXIT_BAD_INPUT
+    )
     assert "--saturation do not apply to controller 'ctc'" in capsys.readouterr().err
 
 

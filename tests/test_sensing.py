@@ -8,7 +8,13 @@ import pytest
 from scipy import signal
 
 from soarobot.plant.sensing import (
-    group_delay, lowpass_alpha, quantisation_step, quantise, sense, sensing_reset, sensing_state,
+    group_delay,
+    lowpass_alpha,
+    quantisation_step,
+    quantise,
+    sense,
+    sensing_reset,
+    sensing_state,
 )
 
 DT = 1e-3

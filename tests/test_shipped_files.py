@@ -49,8 +49,11 @@ def tiny(tmp_path_factory):
     assert text.count("\nquick_duration = 4.0") == 1
     path = folder / "study.toml"
     path.write_text(text.replace("\nquick_duration = 4.0", "\nquick_duration = 0.5"))
-    names = ([s.name for g in ("uncertainty", "disturbance") for s in load_config(path, group=g).scenarios]
-             + ["real-sine-x2-s0", "real-payload-unknown-s0", "sine-known"])
+    names = [s.name for g in ("uncertainty", "disturbance") for s in load_config(path, group=g).scenarios] + [
+        "real-sine-x2-s0",
+        "real-payload-unknown-s0",
+        "sine-known",
+    ]
     config = load_config(path, quick=True, only=names)
     out = folder / "out"
     summary = run_study(config, out, jobs=1, figures=False, quiet=True)
@@ -76,7 +79,7 @@ def test_tiny_study_metrics_and_summary_come_from_the_records(tiny):
             row = rows[s.name]["controllers"][c]
             np.testing.assert_allclose(row["joint_rms_per_joint_deg"], np.degrees(joint), rtol=1e-12)
             assert row["joint_rms_deg"] == pytest.approx(np.degrees(m["rms_second_half"]), rel=1e-12)
-            assert row["joint_rms_whole_run_deg"] == pytest.approx(np.degrees(np.sqrt((e ** 2).mean())), rel=1e-12)
+            assert row["joint_rms_whole_run_deg"] == pytest.approx(np.degrees(np.sqrt((e**2).mean())), rel=1e-12)
             if c == "ctc":
                 ref = row["joint_rms_deg"]
             assert row["ratio_to_ctc"] == pytest.approx(row["joint_rms_deg"] / ref, rel=1e-12)

@@ -125,9 +125,13 @@ def test_thesis_regressor_cannot_separate_the_links():
     mismatch, wrong for a mismatch that differs per link, where the SOA regressor (eq. 5.1) still works."""
     factors = [2.0, 1.0, 0.5, 1.5, 1.0, 0.7]
     base = rms2(run_scenario("ctc", "joint-sine", factors, 20.0))
-    ratio = {reg: rms2(run_scenario("act", "joint-sine", factors, 20.0,
-                                    controller_params={"gamma": TUNED_GAMMA, "regressor": reg})) / base
-             for reg in ("soa", "thesis")}
+    ratio = {
+        reg: rms2(
+            run_scenario("act", "joint-sine", factors, 20.0, controller_params={"gamma": TUNED_GAMMA, "regressor": reg})
+        )
+        / base
+        for reg in ("soa", "thesis")
+    }
     assert ratio["soa"] < 0.05, ratio  # measured 0.012
     assert ratio["thesis"] > 1.0, ratio  # measured 1.39: worse than not adapting at all
 
@@ -203,7 +207,9 @@ def test_save_load_and_overwrite(runs, tmp_path):
     assert np.array_equal(back.q, r.q) and np.array_equal(back.phi_hat, r.phi_hat)
     assert json.loads((out / "metrics.json").read_text())["rms_second_half"] == rms2(r)
     cfg = json.loads((out / "config.json").read_text())
-    assert cfg["controller"]["type"] == "slotine-li" and cfg["mass_factor"] == 2.0 and cfg["plant"]["integrator"] == "rk4"
+    assert (
+        cfg["controller"]["type"] == "slotine-li" and cfg["mass_factor"] == 2.0 and cfg["plant"]["integrator"] == "rk4"
+    )
     with pytest.raises(so.SoarobotError, match="already holds a run"):
         r.save(out)
     (out / "metrics.json").write_text("{}")  # spoilt, so that only a real rewrite restores it
@@ -237,10 +243,21 @@ def test_run_label_names_a_robot_file_and_per_link_factors():
     """The title of a run's figure and video: a robot file by its name, one mass factor or one per link."""
     from soarobot.foundation.plots import run_label
 
-    assert run_label({"robot": "/some/where/panda.urdf", "controller_name": "act", "trajectory_name": "ellipse",
-                      "mass_factor": [1.3, 0.7, 1.0]}) == "panda.urdf, act, ellipse, model masses x(1.3, 0.7, 1)"
-    assert run_label({"robot": "irb6620", "controller_name": "ctc", "mass_factor": 1.5}) == \
-        "irb6620, ctc, model masses x1.5"
+    assert (
+        run_label(
+            {
+                "robot": "/some/where/panda.urdf",
+                "controller_name": "act",
+                "trajectory_name": "ellipse",
+                "mass_factor": [1.3, 0.7, 1.0],
+            }
+        )
+        == "panda.urdf, act, ellipse, model masses x(1.3, 0.7, 1)"
+    )
+    assert (
+        run_label({"robot": "irb6620", "controller_name": "ctc", "mass_factor": 1.5})
+        == "irb6620, ctc, model masses x1.5"
+    )
 
 
 def test_a_trajectory_sampled_before_is_reused_and_each_result_owns_its_arrays(irb, sine):

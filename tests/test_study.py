@@ -9,6 +9,7 @@ from soarobot import SoarobotError
 from soarobot.cli import main
 from soarobot.study import DEFAULT_CONFIG, load_config, run_study
 
+
 def test_resume_keeps_finished_runs_and_refuses_to_overwrite(tmp_path):
     config = load_config(quick=True, only=["sine-x2"])
     out = tmp_path / "s"
@@ -27,13 +28,23 @@ def test_resume_keeps_finished_runs_and_refuses_to_overwrite(tmp_path):
 def test_config_errors_name_the_item(tmp_path):
     text = DEFAULT_CONFIG.read_text()
     cases = [
-        (text.replace('mass_factor = 2.0', 'mass_factor = -2.0'), "scenario 'sine-x2' mass_factor must be a finite number > 0"),
-        (text.replace('mass_factor = 2.0', 'mass_factor = nan'), "mass_factor must be a finite number > 0"),
+        (
+            text.replace("mass_factor = 2.0", "mass_factor = -2.0"),
+            "scenario 'sine-x2' mass_factor must be a finite number > 0",
+        ),
+        (text.replace("mass_factor = 2.0", "mass_factor = nan"), "mass_factor must be a finite number > 0"),
         (text.replace('trajectory = "ellipse"', 'trajectory = "circle"', 1), "unknown trajectory 'circle'"),
-        (text.replace('controllers = ["ctc", "craig-500", "craig-thesis", "craig", "slotine-li"]',
-                      'controllers = ["ctc", "lqr"]'),
-         "unknown controller 'lqr'"),
-        (text.replace("frequency = 0.25", "frequency = inf"), r"\[trajectory.joint-sine\] frequency has a value that is not finite"),
+        (
+            text.replace(
+                'controllers = ["ctc", "craig-500", "craig-thesis", "craig", "slotine-li"]',
+                'controllers = ["ctc", "lqr"]',
+            ),
+            "unknown controller 'lqr'",
+        ),
+        (
+            text.replace("frequency = 0.25", "frequency = inf"),
+            r"\[trajectory.joint-sine\] frequency has a value that is not finite",
+        ),
         (text + "\n[oops]\n", r"unknown section\(s\) \['oops'\]"),
         (text.replace("[run]", "[run\n"), "not valid TOML"),
     ]
@@ -102,7 +113,8 @@ def test_grid_margins_are_tight_layouts(n, scale):
             fig.tight_layout()
         rows, cols = axes[0].get_subplotspec().get_gridspec().get_geometry()
         p = fig.subplotpars  # the spacing between rows (columns) only matters when there are two or more
-        layouts.append(np.array([p.left, p.right, p.bottom, p.top, p.wspace if cols > 1 else 0.0,
-                                 p.hspace if rows > 1 else 0.0]))
+        layouts.append(
+            np.array([p.left, p.right, p.bottom, p.top, p.wspace if cols > 1 else 0.0, p.hspace if rows > 1 else 0.0])
+        )
         plt.close(fig)
     assert np.abs(layouts[0] - layouts[1]).max() < 2e-3

@@ -36,8 +36,25 @@ def realistic(tmp_path_factory):
     path.write_text(text.replace("\nquick_duration = 4.0", f"\nquick_duration = {QUICK}"))
     names = [f"{b}-s{k}" for b in BASES for k in SEEDS]
     out = folder / "out"
-    assert main(["-q", "study", "--config", str(path), "--quick", "--only", *names, "--no-figures", "--jobs", "1",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "-q",
+                "study",
+                "--config",
+                str(path),
+                "--quick",
+                "--only",
+                *names,
+                "--no-figures",
+                "--jobs",
+                "1",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     summary = json.loads((out / "summary.json").read_text())
     return out, summary
 
@@ -90,5 +107,6 @@ def test_realistic_scenario_quick(base, realistic):
         # ratio_to_ctc is the controller's joint error over computed torque's, seed by seed
         for k in SEEDS:
             row = rows[f"{base}-s{k}"]["controllers"]
-            assert row[c]["ratio_to_ctc"] == pytest.approx(row[c]["joint_rms_deg"] / row["ctc"]["joint_rms_deg"],
-                                                           rel=1e-12)
+            assert row[c]["ratio_to_ctc"] == pytest.approx(
+                row[c]["joint_rms_deg"] / row["ctc"]["joint_rms_deg"], rel=1e-12
+            )

@@ -49,8 +49,11 @@ def test_disturbance_group_scales_its_times_under_quick():
 
 def test_bad_scenario_plant_settings_are_named(tmp_path):
     base = open(load_config().source).read().split("\n[provenance]\n")[0]
-    for extra, match in (('seeds = 1\n', "seeds"), ('noise = [1, 2]\n', "noise"),
-                         ('disturbance = [{kind = "kick", target = "tip", value = [0, 0, 0, 0, 0, 0]}]\n', "kind")):
+    for extra, match in (
+        ("seeds = 1\n", "seeds"),
+        ("noise = [1, 2]\n", "noise"),
+        ('disturbance = [{kind = "kick", target = "tip", value = [0, 0, 0, 0, 0, 0]}]\n', "kind"),
+    ):
         path = tmp_path / "s.toml"
         path.write_text(base.replace('name = "sine-known"\n', 'name = "sine-known"\n' + extra, 1))
         with pytest.raises(SoarobotError, match=match):
@@ -62,8 +65,15 @@ def test_seed_spreads_summarise_every_ratio():
     rng = np.random.default_rng(0)
     entries = []
     for s in config.scenarios:
-        rows = {c: {"label": c, "ratio_to_ctc": 1.0 if c == "ctc" else rng.uniform(0.1, 0.3),
-                    "tip_rms_ratio": 1.0, "tip_max_ratio": 1.0} for c in s.controllers}
+        rows = {
+            c: {
+                "label": c,
+                "ratio_to_ctc": 1.0 if c == "ctc" else rng.uniform(0.1, 0.3),
+                "tip_rms_ratio": 1.0,
+                "tip_max_ratio": 1.0,
+            }
+            for c in s.controllers
+        }
         entries.append({"title": s.title, "thesis": s.thesis, "controllers": rows})
     spreads = seed_spreads(config, entries)
     r = spreads["real-sine-x2"]["controllers"]["craig"]["ratio_to_ctc"]
@@ -84,6 +94,7 @@ def test_friction_unknown_scales_the_wrist_friction_so_every_joint_moves():
     assert np.allclose(robot.friction, coulomb * scale) and np.allclose(robot.damping, viscous * scale)
     # the stated reason: computed torque's feedback K_p 𝓜_jj e reaches the Coulomb level by e = amplitude / 4
     import soarobot as so
+
     amplitude = np.array(s.trajectory_params["amplitude"])
     q0 = np.array(s.trajectory_params["offset"])
     stiffness = 100.0 * np.diag(so.mass_matrix(so.load_irb6620(), q0))
@@ -101,8 +112,7 @@ def test_torques_figure_draws_the_demand_beyond_the_limits(monkeypatch, tmp_path
     demand = np.outer(np.sin(2 * np.pi * t), [5000.0, 100, 100, 10, 10, 10])
     limits = [4400.0, 15230, 2770, 736, 736, 383]
     clipped = np.clip(demand, -np.array(limits), limits)
-    runs = {"ctc": SimpleNamespace(time=t, tau=clipped, tau_demand=demand,
-                                   config={"plant": {"effort_limits": limits}})}
+    runs = {"ctc": SimpleNamespace(time=t, tau=clipped, tau_demand=demand, config={"plant": {"effort_limits": limits}})}
     s = type(s)(**{**s.__dict__, "controllers": ("ctc",)})
     saved = {}
     monkeypatch.setattr(figures, "_save", lambda fig, path, grid=None: saved.update(fig=fig))

@@ -45,8 +45,16 @@ def test_quick_study_writes_every_file(quick_study):
                 assert (out / s.name / c / name).is_file()
     assert not summary["diverged"]
     assert len(summary["scenarios"]) == 11
-    assert {s["thesis"] for s in summary["scenarios"]} == {"6.6.1", "6.6.2", "6.6.3", "6.6.4", "6.7.1", "6.7.2",
-                                                            "6.7.3", ""}
+    assert {s["thesis"] for s in summary["scenarios"]} == {
+        "6.6.1",
+        "6.6.2",
+        "6.6.3",
+        "6.6.4",
+        "6.7.1",
+        "6.7.2",
+        "6.7.3",
+        "",
+    }
 
 
 def test_adaptive_controllers_beat_computed_torque_in_tip_space_under_every_mismatch(quick_study):
@@ -61,8 +69,9 @@ def test_adaptive_controllers_beat_computed_torque_in_tip_space_under_every_mism
             assert rows[c]["tip_rms_ratio"] < 0.7, (s["name"], c, rows[c]["tip_rms_ratio"])
         assert rows["craig"]["ratio_to_ctc"] < 0.7, (s["name"], rows["craig"]["ratio_to_ctc"])
         # the mismatch is what hurts computed torque: ≥ 100× its exact-model error on the same trajectory
-        exact = next((x for x in summary["scenarios"]
-                      if x["trajectory"] == s["trajectory"] and x["mass_factor"] == 1.0), None)
+        exact = next(
+            (x for x in summary["scenarios"] if x["trajectory"] == s["trajectory"] and x["mass_factor"] == 1.0), None
+        )
         if exact is not None:
             assert rows["ctc"]["joint_rms_deg"] > 100 * exact["controllers"]["ctc"]["joint_rms_deg"]
 
@@ -78,8 +87,9 @@ def test_summary_numbers_come_from_the_runs(quick_study):
     assert row["mass_error_percent"] == pytest.approx([100 * x for x in m["mass_error_relative"]])
     with open(out / s["name"] / "ctc" / "metrics.json") as f:
         ref = json.load(f)
-    assert row["tip_max_ratio"] == pytest.approx(m["tip_position_max_mm_second_half"]
-                                                 / ref["tip_position_max_mm_second_half"])
+    assert row["tip_max_ratio"] == pytest.approx(
+        m["tip_position_max_mm_second_half"] / ref["tip_position_max_mm_second_half"]
+    )
 
 
 def _scenarios(summary, thesis=None, uniform=True):
@@ -137,8 +147,9 @@ def test_the_fast_scenario_frozen_holds_every_estimate_while_saturated(quick_stu
     away from the truth for Craig's rule-gain laws adapting), the tip RMS 0.20-0.32× computed torque's for the
     rule-gain laws (0.66-1.09× their unfrozen ratio), the joint RMS 1.02-1.63× the unfrozen law's."""
     _, summary = quick_study
-    frozen, plain = (next(x for x in summary["scenarios"] if x["name"] == n)
-                     for n in ("sine-fast-x1.5-freeze", "sine-fast-x1.5"))
+    frozen, plain = (
+        next(x for x in summary["scenarios"] if x["name"] == n) for n in ("sine-fast-x1.5-freeze", "sine-fast-x1.5")
+    )
     for c, row in frozen["controllers"].items():
         if c == "ctc":
             continue
@@ -165,8 +176,10 @@ def test_every_setting_of_the_shipped_configuration_has_a_provenance_tag():
     assert tags["controller.craig-500.gamma"].startswith("thesis §6.5")
     assert tags["controller.craig-thesis.gamma"].startswith("chosen")
     text = DEFAULT_CONFIG.read_text()
-    for line, match in [('"run.control_dt" = ', "no tag for 'run.control_dt'"),
-                        ('"trajectory.ellipse.period" = ', "no tag for 'trajectory.ellipse.period'")]:
+    for line, match in [
+        ('"run.control_dt" = ', "no tag for 'run.control_dt'"),
+        ('"trajectory.ellipse.period" = ', "no tag for 'trajectory.ellipse.period'"),
+    ]:
         bad = "\n".join(x for x in text.splitlines() if not x.startswith(line))
         with pytest.raises(SoarobotError, match=match):
             load_config_text(bad)
@@ -191,8 +204,10 @@ def test_the_gain_rule_scales_with_the_square_of_the_masses():
     """Under a uniform mismatch k, eq. 5.27's M̂⁻¹τ̂ does not depend on k, so the rule's Γ goes as k² (gains.py)."""
     truth = load_robot("irb6620")
     trajectory = make_trajectory("joint-sine", truth, 4.0)
-    g = [rule_gamma(make_controller("act", model_with_mass_factor(truth, k), regressor="thesis"), trajectory, 4.0, 0.1)
-         for k in (1.0, 2.0)]
+    g = [
+        rule_gamma(make_controller("act", model_with_mass_factor(truth, k), regressor="thesis"), trajectory, 4.0, 0.1)
+        for k in (1.0, 2.0)
+    ]
     assert g[1] / g[0] == pytest.approx(4.0, rel=1e-9)
     per_link = rule_gamma(make_controller("act", truth), trajectory, 4.0, 0.1)
     assert np.allclose(np.asarray(per_link) / truth.masses**2, per_link[0] / truth.masses[0] ** 2)
@@ -220,14 +235,16 @@ def test_ratio_columns_are_recomputed_from_the_records(quick_study):
                 half = z["time"] >= duration / 2 - 1e-9
                 assert 0 < half.sum() < len(half)
                 dp = np.linalg.norm(z["tip_des"][:, :3, 3] - z["tip"][:, :3, 3], axis=1)[half] * 1e3
-                measured[c] = (np.sqrt(np.mean((z["q_des"] - z["q"])[half] ** 2)), np.sqrt(np.mean(dp ** 2)),
-                               dp.max())
+                measured[c] = (np.sqrt(np.mean((z["q_des"] - z["q"])[half] ** 2)), np.sqrt(np.mean(dp**2)), dp.max())
         ref = measured["ctc"]
         for c, row in s["controllers"].items():
             joint, tip_rms, tip_max = measured[c]
             assert row["joint_rms_deg"] == pytest.approx(np.degrees(joint), rel=1e-9), (s["name"], c)
-            for key, value, r in (("ratio_to_ctc", joint, ref[0]), ("tip_rms_ratio", tip_rms, ref[1]),
-                                  ("tip_max_ratio", tip_max, ref[2])):
+            for key, value, r in (
+                ("ratio_to_ctc", joint, ref[0]),
+                ("tip_rms_ratio", tip_rms, ref[1]),
+                ("tip_max_ratio", tip_max, ref[2]),
+            ):
                 assert row[key] == pytest.approx(value / r, rel=1e-9), (s["name"], c, key)
                 assert table[s["name"], row["label"]][index[key]] == f"{value / r:.3f}", (s["name"], c, key)
         if s["mass_factor"] != 1.0:

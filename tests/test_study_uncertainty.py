@@ -13,8 +13,14 @@ from soarobot.cli import main
 from soarobot.study import DEFAULT_CONFIG, load_config
 
 UNCERTAINTY = ["payload-unknown", "payload-pickup", "cad-uncertainty", "friction-unknown", "all-three"]
-CONTROLLERS = ["ctc", "craig-masses", "slotine-li-masses", "craig-full", "slotine-li-full",
-               "slotine-li-payload-friction"]
+CONTROLLERS = [
+    "ctc",
+    "craig-masses",
+    "slotine-li-masses",
+    "craig-full",
+    "slotine-li-full",
+    "slotine-li-payload-friction",
+]
 
 
 @pytest.fixture(scope="module")
@@ -49,14 +55,19 @@ def test_uncertainty_settings_are_tagged_and_checked(tmp_path):
             assert f"scenario.{s.name}.{key}" in config.provenance
     text = DEFAULT_CONFIG.read_text(encoding="utf-8")
     cases = [
-        ("\n".join(x for x in text.splitlines() if not x.startswith('"scenario.cad-uncertainty.inertia_seed"')),
-         "no tag for 'scenario.cad-uncertainty.inertia_seed'"),
-        (text.replace('pickup_time = 10.0', 'pickup_time = 30.0'), "pickup_time must be a number of seconds in"),
+        (
+            "\n".join(x for x in text.splitlines() if not x.startswith('"scenario.cad-uncertainty.inertia_seed"')),
+            "no tag for 'scenario.cad-uncertainty.inertia_seed'",
+        ),
+        (text.replace("pickup_time = 10.0", "pickup_time = 30.0"), "pickup_time must be a number of seconds in"),
         (text.replace('friction = "assumed"', 'friction = "lots"', 1), 'friction must be "assumed"'),
         (text.replace('payload = "rated"', 'payload = "anvil"', 1), "payload must be one of the presets"),
         (text.replace('\ngains = "rated-load"', '\ngains = "high"', 1), "gains must be one of"),
         (text.replace('group = "uncertainty"', 'group = "other"', 1), "group must be one of"),
-        (text.replace('inertia_spread = 0.3', 'inertia_spread = 1.5', 1), r"inertia_spread must be a number in \(0, 1\)"),
+        (
+            text.replace("inertia_spread = 0.3", "inertia_spread = 1.5", 1),
+            r"inertia_spread must be a number in \(0, 1\)",
+        ),
     ]
     for i, (bad, match) in enumerate(cases):
         p = tmp_path / f"bad{i}.toml"
@@ -117,8 +128,12 @@ def test_payload_unknown_figures_and_resume(payload_unknown):
     assert (folder / "payload.png").stat().st_size > 10_000
     assert (folder / "errors.png").is_file()
     stamp = (folder / "craig-full" / "done.json").stat().st_mtime_ns
-    assert main(["--quiet", "study", "--quick", "--only", "payload-unknown", "--out", str(out), "--resume",
-                 "--no-figures"]) == 0
+    assert (
+        main(
+            ["--quiet", "study", "--quick", "--only", "payload-unknown", "--out", str(out), "--resume", "--no-figures"]
+        )
+        == 0
+    )
     assert (folder / "craig-full" / "done.json").stat().st_mtime_ns == stamp  # the same spec: kept, not redone
     assert os.path.isfile(out / "model" / "payload-unknown" / "scene.xml")
 

@@ -102,8 +102,10 @@ def test_local_cluster_table_and_summary(small, serial, cluster, tmp_path, capsy
     points = summary["grid_points"]  # per frequency: all the ratios at 0.25 Hz, none at 3 Hz (refused)
     assert [g["point"] for g in points] == [{"joint-sine.frequency": 0.25}, {"joint-sine.frequency": 3.0}]
     assert points[0]["controllers"]["act"]["metrics"]["rms_second_half"] == act["metrics"]["rms_second_half"]
-    assert points[1]["controllers"]["act"]["refused"] == 4 and \
-        points[1]["controllers"]["act"]["metrics"]["rms_second_half"]["ratio_n"] == 0
+    assert (
+        points[1]["controllers"]["act"]["refused"] == 4
+        and points[1]["controllers"]["act"]["metrics"]["rms_second_half"]["ratio_n"] == 0
+    )
     md = (out / "summary.md").read_text()
     assert "| adaptive (Craig) | 8 | 4 | 0 | 0.0 | 4 | 0 | 0.0 |" in md
     assert f"{act['metrics']['rms_second_half']['ratio_median']:.3g}" in md and "100.0 % of 4" in md
@@ -177,8 +179,13 @@ def test_interrupted_sweep_exits_130_and_resume_runs_only_the_rest(serial, tmp_p
     out = tmp_path / "out"
     argv = ["sweep", toml, "--out", str(out), "--workers", "1", "--no-figures"]
     # its own session, so that the signal reaches the workers as a terminal's Ctrl-C does
-    proc = psutil.Popen([sys.executable, "-c", INTERRUPT_AFTER_FIRST_BATCH, *argv], stdout=subprocess.PIPE,
-                        stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = psutil.Popen(
+        [sys.executable, "-c", INTERRUPT_AFTER_FIRST_BATCH, *argv],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     family = set()
 
     def watch():  # every process of the sweep's family while it runs (the LocalCluster's included)
@@ -214,15 +221,15 @@ def test_interrupted_sweep_exits_130_and_resume_runs_only_the_rest(serial, tmp_p
 
 
 BAD = [
-    ('[fixed]\nmass_facter = 1.2\n', "unknown setting 'mass_facter'"),
+    ("[fixed]\nmass_facter = 1.2\n", "unknown setting 'mass_facter'"),
     ('[grid]\n"act.gamma" = []\n', "[grid] act.gamma = [] is an empty grid"),
-    ('[grid]\nKp = [100, -5]\n', "[grid] Kp = -5 is out of range"),
-    ('[random]\ndraws = 5\nmass_factor_link7 = { uniform = [0.7, 1.3] }\n', "unknown setting 'mass_factor_link7'"),
-    ('[random]\ndraws = 5\nmass_factor_link2 = { uniform = [0.0, 1.3] }\n', "mass_factor_link2 = 0.0 is out of range"),
+    ("[grid]\nKp = [100, -5]\n", "[grid] Kp = -5 is out of range"),
+    ("[random]\ndraws = 5\nmass_factor_link7 = { uniform = [0.7, 1.3] }\n", "unknown setting 'mass_factor_link7'"),
+    ("[random]\ndraws = 5\nmass_factor_link2 = { uniform = [0.0, 1.3] }\n", "mass_factor_link2 = 0.0 is out of range"),
     ('[random]\ndraws = 5\n"act.gamma" = { log_uniform = [500, 100] }\n', "empty range"),
     ('[fixed]\ntrajectory = "circle"\n', "trajectory = 'circle' is out of range"),
     ('[sweep]\ncontrollers = ["act"]\n', "must include 'ctc'"),
-    ('[fixed]\nKp = 100.0\n[grid]\nKp = [1.0, 2.0]\n', "'Kp' is in both [fixed] and [grid]"),
+    ("[fixed]\nKp = 100.0\n[grid]\nKp = [1.0, 2.0]\n", "'Kp' is in both [fixed] and [grid]"),
     ('[fixed]\n"ellipse.plane" = "ab"\ntrajectory = "ellipse"\n', "ellipse plane 'ab'"),
 ]
 
@@ -254,16 +261,22 @@ def test_diverged_and_failed_runs_are_rows(tmp_path, monkeypatch):
 
     monkeypatch.setattr(simulation, "run_scenario", flaky)
     # one frequency, one gain value (for the gain figure), one factor for all links (one mismatch panel)
-    toml = write(tmp_path, "s.toml", SMALL.format(batch=4).replace("[0.25, 3.0]", "[0.25]\ngamma = [500.0]")
-                 .replace('"mass_factor_link*"', "mass_factor"))
+    toml = write(
+        tmp_path,
+        "s.toml",
+        SMALL.format(batch=4)
+        .replace("[0.25, 3.0]", "[0.25]\ngamma = [500.0]")
+        .replace('"mass_factor_link*"', "mass_factor"),
+    )
     out = tmp_path / "out"
     summary = run_sweep(load_sweep(toml), out, workers=0, quiet=True)
     for name in ("ratio_ecdf.png", "error_vs_mismatch.png", "gain_heatmap.png"):
         assert (out / "figures" / name).read_bytes()[:4] == b"\x89PNG"
     t = pq.read_table(out / "results.parquet").to_pydict()
     assert t["status"] == ["ok"] * 4 + ["diverged"] + ["ok"] * 3 + ["error"] + ["ok"] * 3
-    assert t["message"][4] == "mujoco plant diverged at t = 0.0420 s" and t["message"][8] == \
-        "FloatingPointError: overflow"
+    assert (
+        t["message"][4] == "mujoco plant diverged at t = 0.0420 s" and t["message"][8] == "FloatingPointError: overflow"
+    )
     assert t["rms_second_half"][4] is None and t["ratio_rms_second_half"][4] is None
     assert summary["controllers"]["act"]["diverged_fraction"] == 0.25
     assert summary["controllers"]["act"]["metrics"]["rms_second_half"]["ratio_n"] == 3
@@ -286,9 +299,21 @@ def test_shipped_example_loads_and_samples_the_masses_within_30_percent():
 
 
 def test_dotted_settings_may_be_written_as_toml_tables(tmp_path):
-    flat = load_sweep(write(tmp_path, "flat.toml", '[grid]\n"act.gamma" = [100.0, 200.0]\n[random]\ndraws = 2\n'
-                                                   '"joint-sine.frequency" = { uniform = [0.1, 0.2] }\n'))
-    nested = load_sweep(write(tmp_path, "nested.toml", '[grid.act]\ngamma = [100.0, 200.0]\n[random]\ndraws = 2\n'
-                                                       '[random.joint-sine]\nfrequency = { uniform = [0.1, 0.2] }\n'))
+    flat = load_sweep(
+        write(
+            tmp_path,
+            "flat.toml",
+            '[grid]\n"act.gamma" = [100.0, 200.0]\n[random]\ndraws = 2\n'
+            '"joint-sine.frequency" = { uniform = [0.1, 0.2] }\n',
+        )
+    )
+    nested = load_sweep(
+        write(
+            tmp_path,
+            "nested.toml",
+            "[grid.act]\ngamma = [100.0, 200.0]\n[random]\ndraws = 2\n"
+            "[random.joint-sine]\nfrequency = { uniform = [0.1, 0.2] }\n",
+        )
+    )
     assert flat.swept == nested.swept == ["act.gamma", "joint-sine.frequency"]
     assert [flat.draw(d) for d in range(4)] == [nested.draw(d) for d in range(4)]

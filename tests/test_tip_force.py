@@ -34,6 +34,7 @@ def arms():
     for name, rel, tip in ERD_ARMS:
         chain, _, _, _ = erd_arm(name, rel, tip)
         from helpers import erd_path
+
         yield name, chain, erd_path(rel)
 
 
@@ -78,6 +79,7 @@ def test_forward_dynamics_inverts_inverse_dynamics_with_the_same_tip_force():
 
 def test_regressors_with_tip_force_add_up_to_inverse_dynamics():
     from soarobot.recursions.regressors import parameter_vector, regressor
+
     chain = so.load_irb6620()
     rng = np.random.default_rng(3)
     q, v, a = random_state(chain, rng)
@@ -96,8 +98,12 @@ def test_constant_tip_force_at_rest_is_gravity_plus_jacobian_transpose():
     q = np.array([0.3, -0.4, 0.5, 0.2, -0.6, 0.1])
     F = np.array([5.0, -3.0, 2.0, 100.0, -50.0, 400.0])
     z = np.zeros(6)
-    assert rel_err(so.inverse_dynamics(chain, q, z, z, f_tip=F),
-                   so.gravity_torques(chain, q) + so.jacobian(chain, q).T @ F) < 1e-13
+    assert (
+        rel_err(
+            so.inverse_dynamics(chain, q, z, z, f_tip=F), so.gravity_torques(chain, q) + so.jacobian(chain, q).T @ F
+        )
+        < 1e-13
+    )
 
 
 def test_bad_tip_force_is_named():

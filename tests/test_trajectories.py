@@ -34,7 +34,7 @@ def test_joint_sine_values_and_derivatives():
     assert np.abs(dq - qd).max() < 1e-8
     assert np.abs(dqd - qdd).max() < 1e-8
     q0, qd0, _ = traj.evaluate(0.0)
-    assert np.allclose(q0, Q0 + 0.5 * np.sin([0, 0.1, 0.2, 0.3, 0.4, 0.5]) * [1, .8, .8, 1.6, 1.2, 2], atol=1e-15)
+    assert np.allclose(q0, Q0 + 0.5 * np.sin([0, 0.1, 0.2, 0.3, 0.4, 0.5]) * [1, 0.8, 0.8, 1.6, 1.2, 2], atol=1e-15)
 
 
 def test_quintic_rest_to_rest():
@@ -90,12 +90,13 @@ def test_check_accepts_the_reference_sine_and_refuses_range_and_speed(irb):
     wide = JointSine(Q0, [0.5, 0.4, 1.8, 0.8, 0.6, 1.0], 0.25)  # joint_3 reaches +1.5 rad > 70°
     with pytest.raises(so.SoarobotError, match="range of joint 'joint_3'"):
         check_trajectory(irb, wide, 10.0)
-    fast = JointSine(Q0, [0.5, 0.4, 0.4, 0.8, 0.6, 1.0], [0.25] * 5 + [0.6])  # joint_6: 2π·0.6·1.0 = 3.77 rad/s > 190°/s
+    fast = JointSine(
+        Q0, [0.5, 0.4, 0.4, 0.8, 0.6, 1.0], [0.25] * 5 + [0.6]
+    )  # joint_6: 2π·0.6·1.0 = 3.77 rad/s > 190°/s
     with pytest.raises(so.SoarobotError, match="maximum speed of joint 'joint_6'"):
         check_trajectory(irb, fast, 10.0)
     with pytest.raises(so.SoarobotError, match="7 joints"):
         check_trajectory(irb, JointSine(np.zeros(7), 0.1, 0.1), 1.0)
-
 
 
 def test_the_runs_checked_samples_are_its_samples_and_checked_to_the_end(irb, ellipse):
@@ -112,8 +113,12 @@ def test_the_runs_checked_samples_are_its_samples_and_checked_to_the_end(irb, el
     q_start[2], q_end[2] = hi - 1.0, hi + 1e-12  # inside the range until the move ends at t = 2 s
     late = Quintic(q_start, q_end, 1.0, t0=1.0)
     assert (late.sample(t)[0][:, 2] < hi).all()
-    bad = (late, JointSine(Q0, [0.5, 0.4, 1.8, 0.8, 0.6, 1.0], 0.25),
-           JointSine(Q0, [0.5, 0.4, 0.4, 0.8, 0.6, 1.0], [0.25] * 5 + [2.0]), JointSine(Q0, 1e99, 1e99))
+    bad = (
+        late,
+        JointSine(Q0, [0.5, 0.4, 1.8, 0.8, 0.6, 1.0], 0.25),
+        JointSine(Q0, [0.5, 0.4, 0.4, 0.8, 0.6, 1.0], [0.25] * 5 + [2.0]),
+        JointSine(Q0, 1e99, 1e99),
+    )
     for traj in bad:
         with pytest.raises(so.SoarobotError) as expected:
             check_trajectory(irb, traj, 2.0)
@@ -183,18 +188,21 @@ def test_joint_sine_takes_one_number_or_one_per_joint_on_seven_joints(panda):
     check_trajectory(panda, one, 4.0)
 
 
-@pytest.mark.parametrize("kind, params, message", [
-    ("joint-sine", {"offset": [0.0] * 6}, r"offset must be one number or 7 numbers, got shape \(6,\)"),
-    ("joint-sine", {"amplitude": [0.1] * 8}, r"amplitude must be one number or 7 numbers, got shape \(8,\)"),
-    ("joint-sine", {"frequency": [0.1, 0.2]}, r"frequency must be one number or 7 numbers"),
-    ("ellipse", {"q_start": [0.0] * 6}, r"q_start must have shape \(7,\), got \(6,\)"),
-    ("ellipse", {"semi_axes": [0.1, 0.1, 0.1]}, r"semi_axes must have shape \(2,\)"),
-    ("ellipse", {"centre": [0.1, 0.1]}, r"centre must have shape \(3,\)"),
-    ("point-to-point", {"q_end": [0.0] * 6}, r"q_end must have shape \(7,\), got \(6,\)"),
-    ("point-to-point", {"move_time": 0.0}, r"move_time must be a finite number > 0 s, got 0.0"),
-    ("joint-sine", {"q_end": [0.0] * 7}, r"trajectory 'joint-sine' has no parameter\(s\) \['q_end'\]"),
-    ("csv", {}, r"trajectory 'csv' needs the path of its CSV file"),
-])
+@pytest.mark.parametrize(
+    "kind, params, message",
+    [
+        ("joint-sine", {"offset": [0.0] * 6}, r"offset must be one number or 7 numbers, got shape \(6,\)"),
+        ("joint-sine", {"amplitude": [0.1] * 8}, r"amplitude must be one number or 7 numbers, got shape \(8,\)"),
+        ("joint-sine", {"frequency": [0.1, 0.2]}, r"frequency must be one number or 7 numbers"),
+        ("ellipse", {"q_start": [0.0] * 6}, r"q_start must have shape \(7,\), got \(6,\)"),
+        ("ellipse", {"semi_axes": [0.1, 0.1, 0.1]}, r"semi_axes must have shape \(2,\)"),
+        ("ellipse", {"centre": [0.1, 0.1]}, r"centre must have shape \(3,\)"),
+        ("point-to-point", {"q_end": [0.0] * 6}, r"q_end must have shape \(7,\), got \(6,\)"),
+        ("point-to-point", {"move_time": 0.0}, r"move_time must be a finite number > 0 s, got 0.0"),
+        ("joint-sine", {"q_end": [0.0] * 7}, r"trajectory 'joint-sine' has no parameter\(s\) \['q_end'\]"),
+        ("csv", {}, r"trajectory 'csv' needs the path of its CSV file"),
+    ],
+)
 def test_wrong_trajectory_parameters_are_refused_naming_them(panda, kind, params, message):
     with pytest.raises(so.SoarobotError, match=message):
         make_trajectory(kind, panda, 2.0, **params)
@@ -224,8 +232,9 @@ def test_irb6620_defaults_are_the_study_numbers(irb):
     assert make_trajectory("joint-sine", irb, 2.0).config()["offset"] == SINE_DEFAULTS["offset"]
 
 
-@pytest.mark.parametrize("arm", [a for a in ERD_ARMS if a[0] in ("ur5", "panda", "xarm7", "z1", "kinova", "so100")],
-                         ids=lambda a: a[0])
+@pytest.mark.parametrize(
+    "arm", [a for a in ERD_ARMS if a[0] in ("ur5", "panda", "xarm7", "z1", "kinova", "so100")], ids=lambda a: a[0]
+)
 def test_default_trajectories_stay_within_the_limits_of_each_arm(arm):
     name, rel, tip = arm
     chain = so.load_robot(erd_path(rel), tip_link=tip)
@@ -311,16 +320,23 @@ def test_csv_header_may_reorder_the_joints_and_comments_are_skipped(panda, tmp_p
     assert np.allclose(traj.sample([1.0])[0][0], home + 0.1, atol=1e-14)
 
 
-@pytest.mark.parametrize("case, rows, message", [
-    ("non-monotonic", [[0.0], [1.0], [1.0]], r"row 3 column 1: time 1 s is not after the previous row's 1 s"),
-    ("decreasing", [[0.0], [2.0], [1.0]], r"row 3 column 1: time 1 s is not after"),
-    ("nan", [[0.0], [1.0, "nan"]], r"row 2 column 3: nan is not finite"),
-    ("text", [[0.0], [1.0, "abc"]], r"row 2 column 3: 'abc' is not a number"),
-    ("columns", [[0.0], [1.0, "short"]], r"row 2: 7 columns, expected 8 \(time and the 7 joints of 'panda'\)"),
-    ("one-row", [[0.0]], r"1 data row\(s\); a path needs at least 2"),
-    ("negative-time", [[-1.0], [1.0]], r"row 1 column 1: time -1 s is negative"),
-    ("limit", [[0.0], [1.0, "limit"]], r"row 2 column 5 \(joint 'panda_joint4'\): 0.5 is outside the joint's range"),
-])
+@pytest.mark.parametrize(
+    "case, rows, message",
+    [
+        ("non-monotonic", [[0.0], [1.0], [1.0]], r"row 3 column 1: time 1 s is not after the previous row's 1 s"),
+        ("decreasing", [[0.0], [2.0], [1.0]], r"row 3 column 1: time 1 s is not after"),
+        ("nan", [[0.0], [1.0, "nan"]], r"row 2 column 3: nan is not finite"),
+        ("text", [[0.0], [1.0, "abc"]], r"row 2 column 3: 'abc' is not a number"),
+        ("columns", [[0.0], [1.0, "short"]], r"row 2: 7 columns, expected 8 \(time and the 7 joints of 'panda'\)"),
+        ("one-row", [[0.0]], r"1 data row\(s\); a path needs at least 2"),
+        ("negative-time", [[-1.0], [1.0]], r"row 1 column 1: time -1 s is negative"),
+        (
+            "limit",
+            [[0.0], [1.0, "limit"]],
+            r"row 2 column 5 \(joint 'panda_joint4'\): 0.5 is outside the joint's range",
+        ),
+    ],
+)
 def test_csv_refuses_bad_tables_naming_file_row_and_column(panda, tmp_path, case, rows, message):
     home = home_pose(panda)
     lines = []
@@ -335,8 +351,10 @@ def test_csv_refuses_bad_tables_naming_file_row_and_column(panda, tmp_path, case
         lines.append(",".join(str(x) for x in [r[0], *q]))
     path = tmp_path / f"{case}.csv"
     path.write_text("\n".join(lines) + "\n")
-    with pytest.raises(so.SoarobotError, match=str(path).replace("\\", "\\\\") + " " + message if "data row" not in message
-                       else message) as e:
+    with pytest.raises(
+        so.SoarobotError,
+        match=str(path).replace("\\", "\\\\") + " " + message if "data row" not in message else message,
+    ) as e:
         TableTrajectory.from_csv(path, panda)
     assert "\n" not in str(e.value)
 

@@ -62,7 +62,7 @@ class PinTree:
         qp = np.zeros(self.model.nq)
         for x, j in zip(q, self.joints):
             if j.nq == 2:
-                qp[j.idx_q:j.idx_q + 2] = np.cos(x), np.sin(x)
+                qp[j.idx_q : j.idx_q + 2] = np.cos(x), np.sin(x)
             else:
                 qp[j.idx_q] = x
         return qp
@@ -116,8 +116,11 @@ def compare_with_pinocchio(tree, pt: PinTree, rng, samples=2, frames=True, opera
                 fid = model.getFrameId(f, pin.BODY)
                 record("frame_pose", so.frame_pose(tree, q, f), data.oMf[fid].homogeneous)
                 for ref, pin_ref in REFERENCES.items():
-                    record(f"frame_jacobian_{ref}", to_pinocchio_order(so.frame_jacobian(tree, q, f, ref)),
-                           pin.getFrameJacobian(model, data, fid, pin_ref).reshape(6, -1)[:, iv])
+                    record(
+                        f"frame_jacobian_{ref}",
+                        to_pinocchio_order(so.frame_jacobian(tree, q, f, ref)),
+                        pin.getFrameJacobian(model, data, fid, pin_ref).reshape(6, -1)[:, iv],
+                    )
     return worst
 
 
@@ -141,7 +144,7 @@ def test_baxter_is_two_arms_on_a_torso():
         # each arm is a serial branch: every joint's parent is the one before it, the first on the torso
         assert [int(tree.parent[k]) for k in ks[1:]] == ks[:-1]
         # and its support runs down through the torso to the base
-        assert tree.ancestors(ks[-1])[:len(ks)] == ks[::-1]
+        assert tree.ancestors(ks[-1])[: len(ks)] == ks[::-1]
     left_hand = so.frame_jacobian(tree, np.zeros(tree.dof), "left_gripper", "world")
     right = [tree.joint_names.index(f"right_{s}") for s in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
     assert not left_hand[:, right].any()  # the right arm does not move the left hand
@@ -169,17 +172,21 @@ def random_tree_urdf(rng, bodies: int) -> str:
         d = rng.uniform(0.01, 0.5, size=3)
         lo, hi = abs(d[0] - d[1]), d[0] + d[1]
         d[2] = lo + (hi - lo) * rng.uniform(0.05, 0.95)
-        out.append(f'<link name="l{i}"><inertial><origin xyz="{_f(rng.normal(scale=0.2, size=3))}" '
-                   f'rpy="{_f(matrix_to_rpy(exp3(rng.normal(size=3))))}"/><mass value="{_f(rng.uniform(0.2, 5.0))}"/>'
-                   f'<inertia ixx="{_f(d[0])}" ixy="0" ixz="0" iyy="{_f(d[1])}" iyz="0" izz="{_f(d[2])}"/></inertial></link>')
+        out.append(
+            f'<link name="l{i}"><inertial><origin xyz="{_f(rng.normal(scale=0.2, size=3))}" '
+            f'rpy="{_f(matrix_to_rpy(exp3(rng.normal(size=3))))}"/><mass value="{_f(rng.uniform(0.2, 5.0))}"/>'
+            f'<inertia ixx="{_f(d[0])}" ixy="0" ixz="0" iyy="{_f(d[1])}" iyz="0" izz="{_f(d[2])}"/></inertial></link>'
+        )
         parent = int(rng.integers(max(0, i - 4), i)) if rng.random() < 0.5 else int(rng.integers(0, i))
         kind = rng.choice(["revolute", "continuous", "prismatic", "fixed"], p=[0.45, 0.15, 0.25, 0.15])
         axis = rng.normal(size=3)
         axis /= np.linalg.norm(axis)
         limit = '<limit lower="-2" upper="2" effort="100" velocity="10"/>' if kind in ("revolute", "prismatic") else ""
-        out.append(f'<joint name="j{i}" type="{kind}"><parent link="l{parent}"/><child link="l{i}"/>'
-                   f'<origin xyz="{_f(rng.normal(scale=0.3, size=3))}" rpy="{_f(rng.uniform(-3, 3, size=3))}"/>'
-                   f'<axis xyz="{_f(axis)}"/>{limit}</joint>')
+        out.append(
+            f'<joint name="j{i}" type="{kind}"><parent link="l{parent}"/><child link="l{i}"/>'
+            f'<origin xyz="{_f(rng.normal(scale=0.3, size=3))}" rpy="{_f(rng.uniform(-3, 3, size=3))}"/>'
+            f'<axis xyz="{_f(axis)}"/>{limit}</joint>'
+        )
     out.append("</robot>")
     return "\n".join(out)
 
@@ -245,13 +252,15 @@ def test_operator_form_equals_the_recursions_on_a_tree(rng):
     assert rel_err(ops.bias, td.bias_forces(tree, q, v)) < TOL
     # Φ is zero between bodies on different branches
     left, right = tree.joint_names.index("left_w2"), tree.joint_names.index("right_w2")
-    assert not ops.Phi[6 * left:6 * left + 6, 6 * right:6 * right + 6].any()
+    assert not ops.Phi[6 * left : 6 * left + 6, 6 * right : 6 * right + 6].any()
 
 
 def test_bad_trees_and_inputs_are_named(tmp_path):
     floating = tmp_path / "floating.urdf"
-    floating.write_text('<robot name="f"><link name="a"/><link name="b"/><joint name="free" type="floating">'
-                        '<parent link="a"/><child link="b"/></joint></robot>')
+    floating.write_text(
+        '<robot name="f"><link name="a"/><link name="b"/><joint name="free" type="floating">'
+        '<parent link="a"/><child link="b"/></joint></robot>'
+    )
     with pytest.raises(so.SoarobotError, match="joint 'free' is of type 'floating'"):
         KinematicTree.from_urdf(floating)
     tree = load_tree(erd_path("allegro_hand_description/urdf/allegro_right_hand.urdf"))
@@ -260,9 +269,18 @@ def test_bad_trees_and_inputs_are_named(tmp_path):
     with pytest.raises(so.SoarobotError, match=r"q\[3\] is nan"):
         td.mass_matrix(tree, q)
     with pytest.raises(so.SoarobotError, match="parent"):
-        KinematicTree.build(name="x", joint_names=["a"], link_names=["b", "c"], parent=[0], joint_types=[0],
-                            axes=[[0, 0, 1]], placements=[np.eye(4)], masses=[1.0], coms=[[0, 0, 0]],
-                            inertias=[np.eye(3)])
+        KinematicTree.build(
+            name="x",
+            joint_names=["a"],
+            link_names=["b", "c"],
+            parent=[0],
+            joint_types=[0],
+            axes=[[0, 0, 1]],
+            placements=[np.eye(4)],
+            masses=[1.0],
+            coms=[[0, 0, 0]],
+            inertias=[np.eye(3)],
+        )
 
 
 def test_mass_regressor_gives_the_torque_on_a_tree(tmp_path):
@@ -289,17 +307,35 @@ def test_mass_regressor_on_a_chain_as_a_tree_is_the_chains(rng):
 
 
 def test_mass_regressor_refuses_a_massless_body():
-    tree = KinematicTree.build(name="x", joint_names=["a", "b"], link_names=["base", "one", "two"], parent=[-1, 0],
-                               joint_types=[0, 0], axes=[[0, 0, 1], [0, 1, 0]], placements=[np.eye(4)] * 2,
-                               masses=[1.0, 0.0], coms=[[0, 0, 0.1]] * 2, inertias=[np.eye(3) * 0.01] * 2)
+    tree = KinematicTree.build(
+        name="x",
+        joint_names=["a", "b"],
+        link_names=["base", "one", "two"],
+        parent=[-1, 0],
+        joint_types=[0, 0],
+        axes=[[0, 0, 1], [0, 1, 0]],
+        placements=[np.eye(4)] * 2,
+        masses=[1.0, 0.0],
+        coms=[[0, 0, 0.1]] * 2,
+        inertias=[np.eye(3) * 0.01] * 2,
+    )
     with pytest.raises(so.SoarobotError, match="body 'two' has no mass"):
         td.mass_regressor(tree, np.zeros(2), np.zeros(2), np.zeros(2))
 
 
 def test_forward_dynamics_names_a_joint_that_moves_nothing():
-    tree = KinematicTree.build(name="x", joint_names=["a", "b"], link_names=["base", "one", "two"], parent=[-1, -1],
-                               joint_types=[0, 0], axes=[[0, 0, 1], [0, 1, 0]], placements=[np.eye(4)] * 2,
-                               masses=[1.0, 0.0], coms=[[0.1, 0, 0], [0, 0, 0]], inertias=[np.eye(3) * 0.01, np.zeros((3, 3))])
+    tree = KinematicTree.build(
+        name="x",
+        joint_names=["a", "b"],
+        link_names=["base", "one", "two"],
+        parent=[-1, -1],
+        joint_types=[0, 0],
+        axes=[[0, 0, 1], [0, 1, 0]],
+        placements=[np.eye(4)] * 2,
+        masses=[1.0, 0.0],
+        coms=[[0.1, 0, 0], [0, 0, 0]],
+        inertias=[np.eye(3) * 0.01, np.zeros((3, 3))],
+    )
     with pytest.raises(so.SoarobotError, match="joint 'b' moves no inertia"):
         td.forward_dynamics(tree, np.zeros(2), np.zeros(2), np.ones(2))
     assert np.isfinite(td.inverse_dynamics(tree, np.zeros(2), np.zeros(2), np.ones(2))).all()
@@ -309,8 +345,9 @@ def test_inputs_of_any_kind_are_converted_or_named(rng):
     tree = load_tree(erd_path("allegro_hand_description/urdf/allegro_right_hand.urdf"))
     q, v, a, tau = random_tree_state(tree, rng)
     v32 = v.astype(np.float32)
-    assert np.array_equal(td.inverse_dynamics(tree, list(q), v32, a[::-1][::-1]),
-                          td.inverse_dynamics(tree, q, v32.astype(np.float64), a))
+    assert np.array_equal(
+        td.inverse_dynamics(tree, list(q), v32, a[::-1][::-1]), td.inverse_dynamics(tree, q, v32.astype(np.float64), a)
+    )
     assert np.array_equal(td.forward_dynamics(tree, q.tolist(), v, tau), td.forward_dynamics(tree, q, v, tau))
     assert np.array_equal(td.mass_matrix(tree, np.asfortranarray(q)), td.mass_matrix(tree, q))
     with pytest.raises(so.SoarobotError, match="qd"):

@@ -31,8 +31,9 @@ def test_perturbed_links_stay_consistent_and_differ(irb):
             assert np.linalg.eigvalsh(pseudo_inertia(pi)).min() > 0
             assert abs(t.masses[k] / irb.masses[k] - 1) <= 0.3 + 1e-12
         assert not np.allclose(t.inertial_parameters(), irb.inertial_parameters(), rtol=1e-3)
-    np.testing.assert_array_equal(perturb_inertial(irb, 0.3, 7).inertial_parameters(),
-                                  perturb_inertial(irb, 0.3, 7).inertial_parameters())
+    np.testing.assert_array_equal(
+        perturb_inertial(irb, 0.3, 7).inertial_parameters(), perturb_inertial(irb, 0.3, 7).inertial_parameters()
+    )
 
 
 def test_tau_equals_Y_pi_with_payload_and_friction_on_the_perturbed_plant(irb):
@@ -130,15 +131,17 @@ def rated_payload_runs(irb, tmp_path_factory):
     masses0 = make_controller("slotine-li", irb, KD=g["KD"])
     payload = ConsistentSlotineLi(irb, "payload", KD=g["KD"])
     payload.gamma = rule_gamma(payload, traj, D, T)
-    controllers = {"ctc": make_controller("ctc", irb, Kp=g["Kp"], Kv=g["Kv"]),
-                   "masses": make_controller("slotine-li", irb, KD=g["KD"], gamma=mass_rule(masses0, traj, D, T)),
-                   "payload": payload}
+    controllers = {
+        "ctc": make_controller("ctc", irb, Kp=g["Kp"], Kv=g["Kv"]),
+        "masses": make_controller("slotine-li", irb, KD=g["KD"], gamma=mass_rule(masses0, traj, D, T)),
+        "payload": payload,
+    }
     out = {}
     for name, c in controllers.items():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             r = simulate(c, traj, PayloadPlant(irb, folder, payload="rated"), D, loop="python", allow_unstable=True)
-        E = r.error[len(r.error) // 2:]
+        E = r.error[len(r.error) // 2 :]
         out[name] = float(np.sqrt((E**2).mean()))
     return out, payload
 

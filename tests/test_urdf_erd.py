@@ -39,7 +39,8 @@ EXPECTED_UNCHECKED = {
     # (its link 'body', fixed to the base, is only a warning, as TIAGo's antenna is: TIAGo loads)
     "romeo_description/urdf/romeo_laas_small.urdf": {
         ("link 'LHipPitch_link': inertia has a negative principal moment", 13),
-        ("link 'RHipPitch_link': inertia has a negative principal moment", 13)},
+        ("link 'RHipPitch_link': inertia has a negative principal moment", 13),
+    },
     # a wrapper with no <link> (it includes the UR3 by xacro)
     "ur_description/urdf/ur3.urdf": {("* has no links", 1)},
 }
@@ -74,7 +75,7 @@ def pin_config(model, chain, q):
     for name, qk in zip(chain.joint_names, q):
         j = model.joints[model.getJointId(name)]
         if j.nq == 2:
-            x[j.idx_q:j.idx_q + 2] = np.cos(qk), np.sin(qk)
+            x[j.idx_q : j.idx_q + 2] = np.cos(qk), np.sin(qk)
         else:
             x[j.idx_q] = qk
         idx.append(j.idx_v)
@@ -121,8 +122,11 @@ def check_path(path, tree, leaf, model, data, rng):
         md.qacc[:] = qdd  # mj_forward overwrote it with its own accelerations
         mujoco.mj_inverse(mm, md)
         # mj_inverse gives the applied force, damping included, as our inverse dynamics does
-        worst["mujoco"] = max(worst["mujoco"], rel_err(dense_mass_matrix(mm, md), so.mass_matrix(plant, q)),
-                              rel_err(md.qfrc_inverse, so.inverse_dynamics(plant, q, qd, qdd)))
+        worst["mujoco"] = max(
+            worst["mujoco"],
+            rel_err(dense_mass_matrix(mm, md), so.mass_matrix(plant, q)),
+            rel_err(md.qfrc_inverse, so.inverse_dynamics(plant, q, qd, qdd)),
+        )
         worst["adjust"] = max(worst["adjust"], rel_err(so.mass_matrix(plant, q), M))
     return chain, notes, worst, warned
 
@@ -158,9 +162,11 @@ def test_every_serial_path_in_example_robot_data():
             warned += bool(w)
             checked += 1
     elapsed = time.perf_counter() - start
-    print(f"\nexample-robot-data: {len(files)} URDFs, {checked} serial paths checked against Pinocchio and MuJoCo "
-          f"({adjusted} with recorded MJCF adjustments, {warned} with a triangle-inequality warning), "
-          f"{len(unchecked)} not checked, {elapsed:.1f} s")
+    print(
+        f"\nexample-robot-data: {len(files)} URDFs, {checked} serial paths checked against Pinocchio and MuJoCo "
+        f"({adjusted} with recorded MJCF adjustments, {warned} with a triangle-inequality warning), "
+        f"{len(unchecked)} not checked, {elapsed:.1f} s"
+    )
     for key, reason in sorted(unchecked.items()):
         print(f"  not checked: {key[0]} -> {key[1]}: {reason}")
     assert checked > 100
@@ -174,11 +180,14 @@ def test_tiago_loads_with_a_warning_for_its_antenna():
     """TIAGo's antenna, fixed to the base off the arm, has a principal moment of −3.5e-8 kg·m²: a warning naming
     it (the chain's dynamics do not depend on it), and the arm agrees with Pinocchio."""
     path = erd_path("tiago_description/robots/tiago.urdf")
-    with pytest.warns(so.SoarobotWarning, match="link 'base_antenna_left_link': inertia has a negative principal "
-                                                "moment.*fixed to the base"):
+    with pytest.warns(
+        so.SoarobotWarning,
+        match="link 'base_antenna_left_link': inertia has a negative principal moment.*fixed to the base",
+    ):
         chain = so.SerialChain.from_urdf(path, tip_link="arm_tool_link")
     assert chain.dof == 8
     model = pin.buildModelFromUrdf(path)
-    _, _, worst, _ = check_path(path, parse_urdf(path), "arm_tool_link", model, model.createData(),
-                                np.random.default_rng(0))
+    _, _, worst, _ = check_path(
+        path, parse_urdf(path), "arm_tool_link", model, model.createData(), np.random.default_rng(0)
+    )
     assert worst["pin"] < 1e-9 and worst["mujoco"] < 1e-8, worst

@@ -47,15 +47,23 @@ def test_utf8_bom_is_read_and_its_doctype_refused(tmp_path):
 def chain_urdf(n_moving: int, n_fixed_tail: int = 0) -> str:
     parts = ['<link name="l0"/>']
     for k in range(1, n_moving + 1):
-        parts.append(f'<link name="l{k}"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" '
-                     'ixy="0" ixz="0" iyz="0"/></inertial></link>')
-        parts.append(f'<joint name="j{k}" type="revolute"><parent link="l{k - 1}"/><child link="l{k}"/>'
-                     f'<origin xyz="0 0 0.1"/><axis xyz="{k % 2} {(k + 1) % 2} 0"/></joint>')
+        parts.append(
+            f'<link name="l{k}"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" '
+            'ixy="0" ixz="0" iyz="0"/></inertial></link>'
+        )
+        parts.append(
+            f'<joint name="j{k}" type="revolute"><parent link="l{k - 1}"/><child link="l{k}"/>'
+            f'<origin xyz="0 0 0.1"/><axis xyz="{k % 2} {(k + 1) % 2} 0"/></joint>'
+        )
     for k in range(n_fixed_tail):
-        parts.append(f'<link name="t{k}"><inertial><mass value="0.01"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" '
-                     'ixy="0" ixz="0" iyz="0"/></inertial></link>')
-        parts.append(f'<joint name="f{k}" type="fixed"><parent link="{f"t{k - 1}" if k else f"l{n_moving}"}"/>'
-                     f'<child link="t{k}"/><origin xyz="0 0 0.01"/></joint>')
+        parts.append(
+            f'<link name="t{k}"><inertial><mass value="0.01"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" '
+            'ixy="0" ixz="0" iyz="0"/></inertial></link>'
+        )
+        parts.append(
+            f'<joint name="f{k}" type="fixed"><parent link="{f"t{k - 1}" if k else f"l{n_moving}"}"/>'
+            f'<child link="t{k}"/><origin xyz="0 0 0.01"/></joint>'
+        )
     return f'<robot name="big">{"".join(parts)}</robot>'
 
 
@@ -95,28 +103,43 @@ def test_long_fixed_tail_and_deepest_chain_load_and_compile(tmp_path):
     assert m.nv == MAX_DEPTH
 
 
-@pytest.mark.parametrize("body, match", [
-    (ARM + link("a"), "link 'a' is declared twice"),
-    (ARM + link("c") + joint("j1", "b", "c"), "joint 'j1' is declared twice"),
-    (ARM.replace('name="b"', 'name=""', 1), "a link has an empty name"),
-    (ARM.replace('name="j2"', 'name="  "'), "a joint has an empty name"),
-    (ARM.replace('<link name="base"/>', '<link name="ba&#10;se"/>').replace('link="base"', 'link="ba&#10;se"'),
-     "control characters"),
-    (ARM.replace('<child link="b"/>', '<child link=""/>'), "joint 'j2' has no child link"),
-    (ARM + link("c") + joint("j3", "c", "a"), "link 'a' is the child of two joints"),
-    (ARM.replace('axis xyz="1 0 0"/>', 'axis xyz="1 0 0"/><mimic joint="j1" multiplier="2"/>'),
-     "joint 'j2' on the chain mimics"),
-    (ARM + '<joint name="j3" type="revolute"><parent link="b"/><child link="nowhere"/></joint>',
-     "joint 'j3' refers to a link 'nowhere' that does not exist"),
-])
+@pytest.mark.parametrize(
+    "body, match",
+    [
+        (ARM + link("a"), "link 'a' is declared twice"),
+        (ARM + link("c") + joint("j1", "b", "c"), "joint 'j1' is declared twice"),
+        (ARM.replace('name="b"', 'name=""', 1), "a link has an empty name"),
+        (ARM.replace('name="j2"', 'name="  "'), "a joint has an empty name"),
+        (
+            ARM.replace('<link name="base"/>', '<link name="ba&#10;se"/>').replace('link="base"', 'link="ba&#10;se"'),
+            "control characters",
+        ),
+        (ARM.replace('<child link="b"/>', '<child link=""/>'), "joint 'j2' has no child link"),
+        (ARM + link("c") + joint("j3", "c", "a"), "link 'a' is the child of two joints"),
+        (
+            ARM.replace('axis xyz="1 0 0"/>', 'axis xyz="1 0 0"/><mimic joint="j1" multiplier="2"/>'),
+            "joint 'j2' on the chain mimics",
+        ),
+        (
+            ARM + '<joint name="j3" type="revolute"><parent link="b"/><child link="nowhere"/></joint>',
+            "joint 'j3' refers to a link 'nowhere' that does not exist",
+        ),
+    ],
+)
 def test_malformed_structure_is_refused_in_one_line(tmp_path, body, match):
     with pytest.raises(so.SoarobotError, match=match):
         so.SerialChain.from_urdf(write(tmp_path, body))
 
 
 def test_mimic_joint_off_the_chain_is_locked_like_the_others(tmp_path):
-    body = ARM + link("c") + ('<joint name="jm" type="revolute"><parent link="a"/><child link="c"/>'
-                              '<axis xyz="0 1 0"/><mimic joint="j1"/></joint>')
+    body = (
+        ARM
+        + link("c")
+        + (
+            '<joint name="jm" type="revolute"><parent link="a"/><child link="c"/>'
+            '<axis xyz="0 1 0"/><mimic joint="j1"/></joint>'
+        )
+    )
     chain = so.SerialChain.from_urdf(write(tmp_path, body), tip_link="b")
     assert chain.welded == ("jm",)
 
@@ -150,15 +173,21 @@ def test_robot_names_never_become_paths(tmp_path, monkeypatch, capsys, name):
 
 
 def test_a_comment_mentioning_doctype_is_read_and_a_real_doctype_refused(tmp_path):
-    body = ('<link name="base"/><link name="a"><inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1" '
-            'ixy="0" ixz="0" iyz="0"/></inertial></link><joint name="j1" type="revolute"><parent link="base"/>'
-            '<child link="a"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>')
+    body = (
+        '<link name="base"/><link name="a"><inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1" '
+        'ixy="0" ixz="0" iyz="0"/></inertial></link><joint name="j1" type="revolute"><parent link="base"/>'
+        '<child link="a"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+    )
     ok = tmp_path / "ok.urdf"
-    ok.write_text(f'<?xml version="1.0"?>\n<!-- generated; no <!DOCTYPE needed -->\n<robot name="r">{body}'
-                  '<!-- <!ENTITY x "y"> --></robot>')
+    ok.write_text(
+        f'<?xml version="1.0"?>\n<!-- generated; no <!DOCTYPE needed -->\n<robot name="r">{body}'
+        '<!-- <!ENTITY x "y"> --></robot>'
+    )
     assert so.SerialChain.from_urdf(ok).dof == 1
-    for text in (f'<!DOCTYPE robot>\n<robot name="r">{body}</robot>',
-                 f'<!-- a note --><!DOCTYPE robot [<!ENTITY e "x">]>\n<robot name="r">{body}</robot>'):
+    for text in (
+        f'<!DOCTYPE robot>\n<robot name="r">{body}</robot>',
+        f'<!-- a note --><!DOCTYPE robot [<!ENTITY e "x">]>\n<robot name="r">{body}</robot>',
+    ):
         bad = tmp_path / "bad.urdf"
         bad.write_text(text)
         with pytest.raises(so.SoarobotError, match="declares a DOCTYPE or entities"):
@@ -171,11 +200,13 @@ def test_inspect_escapes_control_and_bidirectional_characters(tmp_path, capsys):
 
     name = "arm\u009b2J\u202eevil"
     path = tmp_path / "r.urdf"
-    path.write_text(f'<robot name="r"><link name="base"/><link name="{name}"><inertial><mass value="1"/>'
-                    '<inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link>'
-                    f'<joint name="j1" type="revolute"><parent link="base"/><child link="{name}"/>'
-                    '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>',
-                    encoding="utf-8")
+    path.write_text(
+        f'<robot name="r"><link name="base"/><link name="{name}"><inertial><mass value="1"/>'
+        '<inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+        f'<joint name="j1" type="revolute"><parent link="base"/><child link="{name}"/>'
+        '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>',
+        encoding="utf-8",
+    )
     assert main(["inspect", str(path)]) == 0
     out = capsys.readouterr().out
     assert "\u009b" not in out and "\u202e" not in out

@@ -16,8 +16,10 @@ from soarobot.cli import main
 
 def inertial_link(name, m, I, c="0.05 -0.02 0.1", rpy="0.3 -0.2 0.5"):
     ixx, iyy, izz, ixy, ixz, iyz = I
-    return (f'<link name="{name}"><inertial><origin xyz="{c}" rpy="{rpy}"/><mass value="{m}"/>'
-            f'<inertia ixx="{ixx}" ixy="{ixy}" ixz="{ixz}" iyy="{iyy}" iyz="{iyz}" izz="{izz}"/></inertial></link>')
+    return (
+        f'<link name="{name}"><inertial><origin xyz="{c}" rpy="{rpy}"/><mass value="{m}"/>'
+        f'<inertia ixx="{ixx}" ixy="{ixy}" ixz="{ixz}" iyy="{iyy}" iyz="{iyz}" izz="{izz}"/></inertial></link>'
+    )
 
 
 SOUND = (0.3, 0.25, 0.2, 0.01, -0.02, 0.015)
@@ -25,8 +27,13 @@ SOUND = (0.3, 0.25, 0.2, 0.01, -0.02, 0.015)
 
 def three_link(tmp_path, second, third=None, extra="", name="robot.urdf"):
     """base -> a (sound) -> b (``second``) [-> c (``third``)], revolute joints on different axes."""
-    body = ('<link name="base"/>' + inertial_link("a", 2.0, SOUND) + second + joint("j1", "base", "a") +
-            joint("j2", "a", "b", axis="0.6 0 0.8"))
+    body = (
+        '<link name="base"/>'
+        + inertial_link("a", 2.0, SOUND)
+        + second
+        + joint("j1", "base", "a")
+        + joint("j2", "a", "b", axis="0.6 0 0.8")
+    )
     if third is not None:
         body += third + joint("j3", "b", "c", axis="1 0 0")
     return write(tmp_path, body + extra, name)
@@ -43,8 +50,11 @@ def agrees_with_pinocchio(path, chain, states=4):
         q, v, a = rng.normal(size=(3, chain.dof))
         Mp = pin.crba(model, data, q)
         Mp = np.triu(Mp) + np.triu(Mp, 1).T
-        worst = max(worst, rel_err(so.inverse_dynamics(chain, q, v, a), pin.rnea(model, data, q, v, a)),
-                    rel_err(so.mass_matrix(chain, q), Mp))
+        worst = max(
+            worst,
+            rel_err(so.inverse_dynamics(chain, q, v, a), pin.rnea(model, data, q, v, a)),
+            rel_err(so.mass_matrix(chain, q), Mp),
+        )
         pin.computeJointJacobians(model, data, q)
         pin.framesForwardKinematics(model, data, q)
         J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
@@ -61,11 +71,14 @@ def load_quietly(path, **kw):
     return chain, [str(w.message) for w in caught if issubclass(w.category, so.SoarobotWarning)]
 
 
-@pytest.mark.parametrize("second", [
-    inertial_link("b", 1.5, (0, 0, 0, 0, 0, 0)),                      # a point mass (tiago arm_tool_link)
-    inertial_link("b", 0.8, (0, 1.2e-4, 1.2e-4, 0, 0, 0)),            # a thin rod (finger_edu finger_lower_link)
-    inertial_link("b", 0.8, (1e-35, -1e-35, 2e-35, 1e-36, 0, 0)),     # CAD zeros (icub head)
-])
+@pytest.mark.parametrize(
+    "second",
+    [
+        inertial_link("b", 1.5, (0, 0, 0, 0, 0, 0)),  # a point mass (tiago arm_tool_link)
+        inertial_link("b", 0.8, (0, 1.2e-4, 1.2e-4, 0, 0, 0)),  # a thin rod (finger_edu finger_lower_link)
+        inertial_link("b", 0.8, (1e-35, -1e-35, 2e-35, 1e-36, 0, 0)),  # CAD zeros (icub head)
+    ],
+)
 def test_point_masses_and_degenerate_inertias_load_as_pinocchio_reads_them(tmp_path, second):
     path = three_link(tmp_path, second)
     chain, seen = load_quietly(path)
@@ -77,8 +90,9 @@ def test_zero_mass_link_with_inertia_is_kept_like_pinocchio(tmp_path):
     """The Panda's panda_link8: mass 0, inertia 0.1 kg·m², on a fixed joint. Dropping it (the old behaviour)
     changes 𝓜 by 1e-1; keeping it agrees with Pinocchio."""
     flange = inertial_link("flange", 0.0, (0.1, 0.1, 0.1, 0, 0, 0))
-    path = three_link(tmp_path, inertial_link("b", 1.0, SOUND),
-                      extra=flange + joint("fl", "b", "flange", "fixed", rpy="0.4 0.1 0.2"))
+    path = three_link(
+        tmp_path, inertial_link("b", 1.0, SOUND), extra=flange + joint("fl", "b", "flange", "fixed", rpy="0.4 0.1 0.2")
+    )
     chain, seen = load_quietly(path, tip_link="flange")
     assert seen == [] and chain.merged[2] == ("b", "flange")
     assert agrees_with_pinocchio(path, chain) < 1e-12
@@ -109,9 +123,12 @@ def test_triangle_inequality_is_judged_after_merging_and_not_off_the_path(tmp_pa
     # a broken link fixed to a heavy sound one, and a broken light link off the path (welded), each merge into a
     # sound body: only the merged bodies are judged
     heavy = inertial_link("b", 5.0, (0.5, 0.5, 0.5, 0, 0, 0), c="0 0 0", rpy="0 0 0")
-    extra = (inertial_link("bad_fixed", 0.01, BROKEN, c="0 0 0") + joint("f", "b", "bad_fixed", "fixed", xyz="0 0 0") +
-             inertial_link("side", 0.01, (0.005, 0.005, 0.05, 0, 0, 0), c="0 0 0") +
-             joint("side_j", "a", "side", axis="0 1 0"))
+    extra = (
+        inertial_link("bad_fixed", 0.01, BROKEN, c="0 0 0")
+        + joint("f", "b", "bad_fixed", "fixed", xyz="0 0 0")
+        + inertial_link("side", 0.01, (0.005, 0.005, 0.05, 0, 0, 0), c="0 0 0")
+        + joint("side_j", "a", "side", axis="0 1 0")
+    )
     path = three_link(tmp_path, heavy, extra=extra)
     chain, seen = load_quietly(path, tip_link="b")
     assert seen == [] and chain.welded == ("side_j",)
@@ -120,25 +137,39 @@ def test_triangle_inequality_is_judged_after_merging_and_not_off_the_path(tmp_pa
 
 
 @pytest.mark.parametrize("where", ["base", "off_path", "on_path"])
-@pytest.mark.parametrize("inertial, match", [
-    ((-1.0, SOUND), "mass must be ≥ 0"),
-    ((1.0, (-0.3, 0.25, 0.2, 0, 0, 0)), "negative principal moment"),
-    ((1.0, (0.1, 0.1, 0.1, 0.2, 0, 0)), "negative principal moment"),
-    (("nan", SOUND), "mass is not finite"),
-    ((1.0, (0.3, "inf", 0.2, 0, 0, 0)), "inertia iyy is not finite"),
-])
+@pytest.mark.parametrize(
+    "inertial, match",
+    [
+        ((-1.0, SOUND), "mass must be ≥ 0"),
+        ((1.0, (-0.3, 0.25, 0.2, 0, 0, 0)), "negative principal moment"),
+        ((1.0, (0.1, 0.1, 0.1, 0.2, 0, 0)), "negative principal moment"),
+        (("nan", SOUND), "mass is not finite"),
+        ((1.0, (0.3, "inf", 0.2, 0, 0, 0)), "inertia iyy is not finite"),
+    ],
+)
 def test_impossible_inertials_are_refused_where_they_move(tmp_path, where, inertial, match):
     """Refused on a body that moves with the chain (its own link, or a branch welded to it); on the fixed base
     a warning naming the link, since the chain's dynamics do not depend on it (numbers that are not finite
     are refused wherever they stand)."""
     bad = inertial_link("x", *inertial)
     if where == "base":  # the root link itself, which never moves
-        body = bad + inertial_link("a", 2.0, SOUND) + inertial_link("b", 1.0, SOUND) + \
-            joint("j1", "x", "a") + joint("j2", "a", "b", axis="1 0 0")
+        body = (
+            bad
+            + inertial_link("a", 2.0, SOUND)
+            + inertial_link("b", 1.0, SOUND)
+            + joint("j1", "x", "a")
+            + joint("j2", "a", "b", axis="1 0 0")
+        )
     else:
-        body = '<link name="base"/>' + inertial_link("a", 2.0, SOUND) + inertial_link("b", 1.0, SOUND) + bad + \
-            joint("j1", "base", "a") + joint("j2", "a", "b", axis="1 0 0") + \
-            (joint("jx", "a", "x", axis="0 1 0") if where == "off_path" else joint("jx", "b", "x", "fixed"))
+        body = (
+            '<link name="base"/>'
+            + inertial_link("a", 2.0, SOUND)
+            + inertial_link("b", 1.0, SOUND)
+            + bad
+            + joint("j1", "base", "a")
+            + joint("j2", "a", "b", axis="1 0 0")
+            + (joint("jx", "a", "x", axis="0 1 0") if where == "off_path" else joint("jx", "b", "x", "fixed"))
+        )
     path = write(tmp_path, body)
     if where == "base" and "finite" not in match:
         with pytest.warns(so.SoarobotWarning, match=f"link 'x'.*{match}.*fixed to the base"):
@@ -149,22 +180,32 @@ def test_impossible_inertials_are_refused_where_they_move(tmp_path, where, inert
 
 
 def test_lenient_accepts_a_negative_moment_on_a_moving_body(tmp_path):
-    body = '<link name="base"/>' + inertial_link("a", 2.0, SOUND) + \
-        inertial_link("b", 1.0, (-1e-4, 0.25, 0.2, 0, 0, 0)) + joint("j1", "base", "a") + \
-        joint("j2", "a", "b", axis="1 0 0")
+    body = (
+        '<link name="base"/>'
+        + inertial_link("a", 2.0, SOUND)
+        + inertial_link("b", 1.0, (-1e-4, 0.25, 0.2, 0, 0, 0))
+        + joint("j1", "base", "a")
+        + joint("j2", "a", "b", axis="1 0 0")
+    )
     path = write(tmp_path, body)
     with pytest.raises(so.SoarobotError, match="link 'b'.*negative principal moment.*--lenient accepts it"):
         so.SerialChain.from_urdf(path)
-    with pytest.warns(so.SoarobotWarning, match="link 'b'.*accepted with --lenient, negative principal moments "
-                                                "clipped to 0"):
+    with pytest.warns(
+        so.SoarobotWarning, match="link 'b'.*accepted with --lenient, negative principal moments clipped to 0"
+    ):
         chain = so.SerialChain.from_urdf(path, lenient=True)
     assert np.allclose(np.linalg.eigvalsh(chain.inertias[1]), [0.0, 0.2, 0.25], atol=1e-12)
 
 
 def test_undeclared_world_is_the_fixed_root(tmp_path, capsys):
-    body = (inertial_link("base_link", 3.0, SOUND) + inertial_link("a", 2.0, SOUND) + inertial_link("b", 1.0, SOUND) +
-            joint("world_joint", "world", "base_link", "fixed", xyz="0 0 0.5") + joint("j1", "base_link", "a") +
-            joint("j2", "a", "b", axis="1 0 0"))
+    body = (
+        inertial_link("base_link", 3.0, SOUND)
+        + inertial_link("a", 2.0, SOUND)
+        + inertial_link("b", 1.0, SOUND)
+        + joint("world_joint", "world", "base_link", "fixed", xyz="0 0 0.5")
+        + joint("j1", "base_link", "a")
+        + joint("j2", "a", "b", axis="1 0 0")
+    )
     path = write(tmp_path, body)
     chain = so.SerialChain.from_urdf(path)
     assert chain.link_names[0] == "world" and chain.merged[0] == ("world", "base_link")
@@ -174,8 +215,13 @@ def test_undeclared_world_is_the_fixed_root(tmp_path, capsys):
 
 
 def test_world_that_is_not_the_root_is_refused(tmp_path):
-    body = ('<link name="base"/>' + inertial_link("a", 2.0, SOUND) + '<link name="world"/>' +
-            joint("j1", "base", "a") + joint("j2", "a", "world", axis="1 0 0"))
+    body = (
+        '<link name="base"/>'
+        + inertial_link("a", 2.0, SOUND)
+        + '<link name="world"/>'
+        + joint("j1", "base", "a")
+        + joint("j2", "a", "world", axis="1 0 0")
+    )
     with pytest.raises(so.SoarobotError, match="link 'world' is the child of joint 'j2'"):
         so.SerialChain.from_urdf(write(tmp_path, body))
 
@@ -190,9 +236,13 @@ def test_singular_chain_refuses_forward_dynamics_only(tmp_path):
         chain.check_nonsingular("simulation")
     assert agrees_with_pinocchio(path, chain) < 1e-12
     z = np.zeros(chain.dof)
-    for refused in (lambda: so.forward_dynamics(chain, z, z, z), lambda: so.forward_dynamics(chain, z, z, z, [0, 0, -1]),
-                    lambda: so.forward_dynamics_batch(chain, z[None], z[None], z[None]),
-                    lambda: so.SoaPlant(chain), lambda: so.MujocoPlant(chain)):
+    for refused in (
+        lambda: so.forward_dynamics(chain, z, z, z),
+        lambda: so.forward_dynamics(chain, z, z, z, [0, 0, -1]),
+        lambda: so.forward_dynamics_batch(chain, z[None], z[None], z[None]),
+        lambda: so.SoaPlant(chain),
+        lambda: so.MujocoPlant(chain),
+    ):
         with pytest.raises(so.SoarobotError, match="needs a regular mass matrix, but joint 'j2' moves no mass") as e:
             refused()
         assert "\n" not in str(e.value)
@@ -201,20 +251,41 @@ def test_singular_chain_refuses_forward_dynamics_only(tmp_path):
     on_axis = three_link(tmp_path, inertial_link("b", 1.0, (0, 0, 0, 0, 0, 0), c="0 0 0"), name="axis.urdf")
     assert "joint 'j2'" in so.SerialChain.from_urdf(on_axis).singular_joint()
     # two coaxial joints where only the second carries inertia: each moves mass, but not independently
-    body = ('<link name="base"/><link name="a"/>' + inertial_link("b", 1.0, SOUND) +
-            joint("j1", "base", "a", xyz="0 0 0", rpy="0 0 0") + joint("j2", "a", "b", xyz="0 0 0", rpy="0 0 0"))
+    body = (
+        '<link name="base"/><link name="a"/>'
+        + inertial_link("b", 1.0, SOUND)
+        + joint("j1", "base", "a", xyz="0 0 0", rpy="0 0 0")
+        + joint("j2", "a", "b", xyz="0 0 0", rpy="0 0 0")
+    )
     coaxial = so.SerialChain.from_urdf(write(tmp_path, body, "coaxial.urdf"))
     assert "mass matrix is singular" in coaxial.singular_joint()
-    assert so.SerialChain.from_urdf(three_link(tmp_path, inertial_link("b", 1.0, SOUND), name="ok.urdf")).singular_joint() is None
+    assert (
+        so.SerialChain.from_urdf(three_link(tmp_path, inertial_link("b", 1.0, SOUND), name="ok.urdf")).singular_joint()
+        is None
+    )
 
 
 def test_inspect_shows_the_model(tmp_path, capsys):
     flange = inertial_link("flange", 0.2, (0, 0, 0, 0, 0, 0))
-    path = three_link(tmp_path, inertial_link("b", 1.0, BROKEN),
-                      extra=flange + joint("fl", "b", "flange", "fixed") + '<link name="tcp"/>' +
-                      joint("ftcp", "flange", "tcp", "fixed", xyz="0 0 0.1", rpy="0 0 0"))
+    path = three_link(
+        tmp_path,
+        inertial_link("b", 1.0, BROKEN),
+        extra=flange
+        + joint("fl", "b", "flange", "fixed")
+        + '<link name="tcp"/>'
+        + joint("ftcp", "flange", "tcp", "fixed", xyz="0 0 0.1", rpy="0 0 0"),
+    )
     assert main(["inspect", path, "--tip-link", "tcp"]) == 0
     out = capsys.readouterr().out
-    for text in ("j1", "revolute", "range [-2, 2]", "merged: flange, tcp", "tip 'tcp'", "total moving mass 3.2 kg",
-                 "mass matrix: regular", "warning: URDF", "A + B ≥ C"):
+    for text in (
+        "j1",
+        "revolute",
+        "range [-2, 2]",
+        "merged: flange, tcp",
+        "tip 'tcp'",
+        "total moving mass 3.2 kg",
+        "mass matrix: regular",
+        "warning: URDF",
+        "A + B ≥ C",
+    ):
         assert text in out, text

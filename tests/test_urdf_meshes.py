@@ -55,8 +55,13 @@ def test_package_uris_follow_the_search_path(tmp_path, monkeypatch):
 
 
 def test_missing_meshes_are_one_warning_with_the_count_and_places(tmp_path):
-    body = with_mesh("package://gone/meshes/a.stl").replace("</visual>", "</visual>" + "".join(
-        f'<visual><geometry><mesh filename="package://gone/meshes/{c}.stl"/></geometry></visual>' for c in "bcd"))
+    body = with_mesh("package://gone/meshes/a.stl").replace(
+        "</visual>",
+        "</visual>"
+        + "".join(
+            f'<visual><geometry><mesh filename="package://gone/meshes/{c}.stl"/></geometry></visual>' for c in "bcd"
+        ),
+    )
     path = urdf(tmp_path / "pkg" / "urdf" / "arm.urdf", body)
     with pytest.warns(so.SoarobotWarning) as seen:
         so.SerialChain.from_urdf(path)
@@ -74,18 +79,28 @@ def test_nothing_outside_the_roots_is_opened(tmp_path):
     pkg = tmp_path / "pkg"
     stl(pkg / "meshes" / "in.stl")
     os.symlink(secret / "s.stl", pkg / "meshes" / "link.stl")
-    body = with_mesh("../meshes/in.stl").replace("</visual>", "</visual>" + "".join(
-        f'<visual><geometry><mesh filename="{u}"/></geometry></visual>'
-        for u in ("../../secret/s.stl", str(secret / "s.stl"), "../meshes/link.stl", "package://secret/s.stl")))
+    body = with_mesh("../meshes/in.stl").replace(
+        "</visual>",
+        "</visual>"
+        + "".join(
+            f'<visual><geometry><mesh filename="{u}"/></geometry></visual>'
+            for u in ("../../secret/s.stl", str(secret / "s.stl"), "../meshes/link.stl", "package://secret/s.stl")
+        ),
+    )
     path = urdf(pkg / "urdf" / "arm.urdf", body)
     out = tmp_path / "out"
     out.mkdir()
-    script = ("import warnings, soarobot as so; from soarobot.recursions.export import mjcf_for_chain; "
-              "warnings.simplefilter('ignore'); "
-              f"mjcf_for_chain(so.SerialChain.from_urdf({path!r}), {str(out)!r})")
+    script = (
+        "import warnings, soarobot as so; from soarobot.recursions.export import mjcf_for_chain; "
+        "warnings.simplefilter('ignore'); "
+        f"mjcf_for_chain(so.SerialChain.from_urdf({path!r}), {str(out)!r})"
+    )
     log = tmp_path / "trace"
-    subprocess.run(["strace", "-f", "-e", "trace=open,openat,openat2", "-o", str(log), sys.executable, "-c", script],
-                   check=True, env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    subprocess.run(
+        ["strace", "-f", "-e", "trace=open,openat,openat2", "-o", str(log), sys.executable, "-c", script],
+        check=True,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
+    )
     opened = log.read_text()
     assert "meshes/in.stl" in opened
     assert str(secret) not in opened
@@ -115,6 +130,9 @@ def test_a_huge_sparse_mesh_is_not_read(tmp_path):
     with open(big, "wb") as f:
         f.truncate(MAX_MESH_BYTES + 1)  # sparse: no disk used
     chain = so.SerialChain.from_urdf(urdf(pkg / "urdf" / "arm.urdf", with_mesh("../meshes/big.stl")))
-    with pytest.warns(so.SoarobotWarning, match=rf"big.stl is {MAX_MESH_BYTES + 1} bytes, more than the "
-                                                rf"{MAX_MESH_BYTES} read"):
+    with pytest.warns(
+        so.SoarobotWarning,
+        match=rf"big.stl is {MAX_MESH_BYTES + 1} bytes, more than the "
+        rf"{MAX_MESH_BYTES} read",
+    ):
         mjcf_for_chain(chain, tmp_path)

@@ -18,8 +18,10 @@ ARM = '<link name="base"/>' + link("a") + link("b") + joint("j1", "base", "a") +
 
 
 def with_mesh(uri: str) -> str:
-    return ARM.replace('<link name="base"/>', f'<link name="base"><visual><geometry><mesh filename="{uri}"/>'
-                                              '</geometry></visual></link>')
+    return ARM.replace(
+        '<link name="base"/>',
+        f'<link name="base"><visual><geometry><mesh filename="{uri}"/></geometry></visual></link>',
+    )
 
 
 def urdf(path, body, decl='<?xml version="1.0"?>'):
@@ -38,8 +40,9 @@ def agrees_with_pinocchio(path, chain):
     assert rel_err(so.mass_matrix(chain, q), np.triu(M) + np.triu(M, 1).T) < 1e-9
 
 
-@pytest.mark.parametrize("decl", ['<?xml version="0.0" ?>', "<?xml version='2.0' encoding='utf-8'?>", "",
-                                  '\n\n\n<?xml version="1.0"?>'])
+@pytest.mark.parametrize(
+    "decl", ['<?xml version="0.0" ?>', "<?xml version='2.0' encoding='utf-8'?>", "", '\n\n\n<?xml version="1.0"?>']
+)
 def test_the_xml_declarations_version_is_not_read(tmp_path, decl):
     # pybullet_data declares version "0.0", or writes blank lines before the declaration: libxml2 refuses
     # both, Pinocchio's reader (TinyXML2) reads them
@@ -56,14 +59,17 @@ def test_a_declaration_after_markup_is_still_refused(tmp_path):
         so.SerialChain.from_urdf(path)
 
 
-@pytest.mark.parametrize("layout,uri,mesh", [
-    # gym-ignition-models: file:// followed by a path relative to the URDF's folder
-    ("flat", "file://meshes/base.stl", "meshes/base.stl"),
-    # pybullet_data: package://meshes/… for the meshes folder beside the URDF
-    ("flat", "package://meshes/base.stl", "meshes/base.stl"),
-    # rtb-data: PKG/urdf/arm.urdf names its meshes package://PKG_support/…, kept in the package root
-    ("ros", "package://arm_support/meshes/base.stl", "meshes/base.stl"),
-])
+@pytest.mark.parametrize(
+    "layout,uri,mesh",
+    [
+        # gym-ignition-models: file:// followed by a path relative to the URDF's folder
+        ("flat", "file://meshes/base.stl", "meshes/base.stl"),
+        # pybullet_data: package://meshes/… for the meshes folder beside the URDF
+        ("flat", "package://meshes/base.stl", "meshes/base.stl"),
+        # rtb-data: PKG/urdf/arm.urdf names its meshes package://PKG_support/…, kept in the package root
+        ("ros", "package://arm_support/meshes/base.stl", "meshes/base.stl"),
+    ],
+)
 def test_mesh_uris_of_public_packages_resolve_inside_the_model_folder(tmp_path, layout, uri, mesh):
     root = tmp_path / "arm_description"
     path = urdf(root / ("urdf" if layout == "ros" else "") / "arm.urdf", with_mesh(uri))
@@ -78,10 +84,13 @@ def test_mesh_uris_of_public_packages_resolve_inside_the_model_folder(tmp_path, 
     agrees_with_pinocchio(path, chain)
 
 
-@pytest.mark.parametrize("uri,match", [
-    ("file://localhost/etc/passwd", "scheme or host soarobot does not read"),
-    ("file://../outside.stl", "lie outside the package root"),
-])
+@pytest.mark.parametrize(
+    "uri,match",
+    [
+        ("file://localhost/etc/passwd", "scheme or host soarobot does not read"),
+        ("file://../outside.stl", "lie outside the package root"),
+    ],
+)
 def test_relative_file_uris_stay_inside_the_model_folder(tmp_path, uri, match):
     stl(tmp_path / "outside.stl")
     path = urdf(tmp_path / "m" / "arm.urdf", with_mesh(uri))
@@ -97,8 +106,11 @@ def test_package_fallback_reads_nothing_outside_the_package_root(tmp_path):
     with pytest.warns(so.SoarobotWarning, match="lie outside the package root"):
         assert so.SerialChain.from_urdf(path).visuals[0].path is None
     path = urdf(tmp_path / "pkg" / "urdf" / "arm.urdf", with_mesh("package://other/missing.stl"))
-    with pytest.warns(so.SoarobotWarning, match=r"1 mesh file\(s\) not found \('package://other/missing.stl'\); "
-                                                "looked in"):
+    with pytest.warns(
+        so.SoarobotWarning,
+        match=r"1 mesh file\(s\) not found \('package://other/missing.stl'\); "
+        "looked in",
+    ):
         so.SerialChain.from_urdf(path)
 
 
@@ -106,8 +118,11 @@ def test_lower_limit_above_upper_means_no_limit(tmp_path):
     # pybullet's cube_no_rotation.urdf: prismatic joints with lower 1, upper -1, i.e. unlimited
     body = ARM.replace('<limit lower="-2" upper="2"', '<limit lower="1" upper="-1"', 1)
     path = urdf(tmp_path / "free.urdf", body)
-    with pytest.warns(so.SoarobotWarning, match=r"joint 'j1' has lower limit 1 above upper limit -1; read as no "
-                                                r"position limit") as rec:
+    with pytest.warns(
+        so.SoarobotWarning,
+        match=r"joint 'j1' has lower limit 1 above upper limit -1; read as no "
+        r"position limit",
+    ) as rec:
         chain = so.SerialChain.from_urdf(path)
     assert len(rec) == 1
     assert chain.lower[0] == -np.inf and chain.upper[0] == np.inf and chain.upper[1] == 2.0
@@ -155,8 +170,11 @@ def test_inspect_names_a_damping_time_constant_near_the_control_period(tmp_path)
     # pybullet_data's iiwa: damping 0.5 N·m·s/rad on a wrist of about 1e-3 kg·m², a 2 ms time constant
     from soarobot.recursions.model_report import damping_time_constant, describe
 
-    light = link("b", m=0.05, ixx=1e-4, iyy=1e-4, izz=1e-4).replace('ixy="0.01" ixz="-0.02"', 'ixy="0" ixz="0"') \
+    light = (
+        link("b", m=0.05, ixx=1e-4, iyy=1e-4, izz=1e-4)
+        .replace('ixy="0.01" ixz="-0.02"', 'ixy="0" ixz="0"')
         .replace('iyz="0.015"', 'iyz="0"')
+    )
     body = ARM.replace(link("b"), light).replace("</joint>", '<dynamics damping="0.5"/></joint>')
     chain = so.SerialChain.from_urdf(urdf(tmp_path / "damped.urdf", body))
     name, tau = damping_time_constant(chain)
@@ -171,8 +189,11 @@ def test_a_malformed_mesh_scale_drops_that_mesh_only(tmp_path):
     stl(tmp_path / "a.stl")
     body = with_mesh("a.stl").replace('<mesh filename="a.stl"/>', '<mesh filename="a.stl" scale="1 1 1 1"/>')
     path = urdf(tmp_path / "arm.urdf", body)
-    with pytest.warns(so.SoarobotWarning, match=r"link 'base' mesh scale must be 3 numbers, got '1 1 1 1'; "
-                                                r"visual mesh 'a.stl' is not drawn"):
+    with pytest.warns(
+        so.SoarobotWarning,
+        match=r"link 'base' mesh scale must be 3 numbers, got '1 1 1 1'; "
+        r"visual mesh 'a.stl' is not drawn",
+    ):
         chain = so.SerialChain.from_urdf(path)
     assert chain.visuals == ()
     agrees_with_pinocchio(path, chain)

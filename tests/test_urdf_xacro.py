@@ -55,8 +55,26 @@ def test_xacro_arguments_on_the_command_line_and_the_run_folder(tmp_path, capsys
     assert main(["inspect", path, "--xacro-arg", "mass:=3.25"]) == 0
     assert "mass 3.25" in capsys.readouterr().out
     out = tmp_path / "run"
-    assert main(["--quiet", "simulate", "--robot", path, "--xacro-arg", "mass:=3.25", "--plant", "soa",
-                 "--duration", "0.05", "--out", str(out), "--no-figures"]) == 0
+    assert (
+        main(
+            [
+                "--quiet",
+                "simulate",
+                "--robot",
+                path,
+                "--xacro-arg",
+                "mass:=3.25",
+                "--plant",
+                "soa",
+                "--duration",
+                "0.05",
+                "--out",
+                str(out),
+                "--no-figures",
+            ]
+        )
+        == 0
+    )
     kept = out / "model" / "twolink.urdf"
     assert kept.is_file() and 'value="3.25"' in kept.read_text()
     config = json.loads((out / "config.json").read_text())
@@ -85,6 +103,9 @@ def test_model_files_have_a_size_limit(tmp_path, name):
     path = tmp_path / name
     with open(path, "wb") as f:
         f.truncate(MAX_URDF_BYTES + 1)  # sparse
-    with pytest.raises(so.SoarobotError, match=rf"{name} is {MAX_URDF_BYTES + 1} bytes, more than the "
-                                               rf"{MAX_URDF_BYTES} accepted"):
+    with pytest.raises(
+        so.SoarobotError,
+        match=rf"{name} is {MAX_URDF_BYTES + 1} bytes, more than the "
+        rf"{MAX_URDF_BYTES} accepted",
+    ):
         so.load_robot(path)

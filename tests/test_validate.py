@@ -26,8 +26,9 @@ def check(report):
 
 
 def test_shipped_irb6620_files():
-    report = validate(so.load_irb6620(), urdf_path=so.irb6620_urdf_path(), mjcf_path=so.irb6620_mjcf_path(),
-                      samples=4, seed=1)
+    report = validate(
+        so.load_irb6620(), urdf_path=so.irb6620_urdf_path(), mjcf_path=so.irb6620_mjcf_path(), samples=4, seed=1
+    )
     check(report)
 
 
@@ -48,8 +49,9 @@ def test_with_armature_damping_and_friction(robot, tmp_path):
         chain = so.SerialChain.from_urdf(urdf, tip_link=tip)
     rng = np.random.default_rng(5)
     n = chain.dof
-    chain = chain.replace(armature=rng.uniform(0.1, 2.0, n), damping=rng.uniform(0.5, 5.0, n),
-                          friction=rng.uniform(0.1, 1.0, n))
+    chain = chain.replace(
+        armature=rng.uniform(0.1, 2.0, n), damping=rng.uniform(0.5, 5.0, n), friction=rng.uniform(0.1, 1.0, n)
+    )
     mjcf, _ = write_mjcf(chain, tmp_path / "robot.xml")
     m = mujoco.MjModel.from_xml_path(mjcf)
     assert np.array_equal(m.dof_armature, chain.armature) and np.array_equal(m.dof_damping, chain.damping)

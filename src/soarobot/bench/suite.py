@@ -33,12 +33,14 @@ import sys
 import tempfile
 import textwrap
 import time
+import warnings
 import timeit
 from importlib import metadata
 
 import numpy as np
 from numba import njit
 
+from ..foundation.errors import SoarobotWarning
 from ..foundation.mujoco_compat import mj_call
 from ..plant.base import soa_advance as _soa_advance
 
@@ -100,16 +102,24 @@ def machine() -> dict:
     def commit():
         """The git commit of the soarobot sources, when they are a git checkout (None otherwise)."""
         try:
-            out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=os.path.dirname(__file__),
-                                 capture_output=True, text=True, timeout=10)
+            out = subprocess.run(
+                ["git", "rev-parse", "--short", "HEAD"],
+                cwd=os.path.dirname(__file__),
+                capture_output=True,
+                text=True,
+                timeout=10,
+            )
         except (OSError, subprocess.SubprocessError):
             return None
         return out.stdout.strip() or None if out.returncode == 0 else None
 
     affinity = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     return {
-        "cpu": runs_machine()["cpu"] or platform.machine(), "logical_cpus": os.cpu_count(), "cpus_available": affinity,
-        "numba_threads": numba.config.NUMBA_NUM_THREADS, "platform": platform.platform(),
+        "cpu": runs_machine()["cpu"] or platform.machine(),
+        "logical_cpus": os.cpu_count(),
+        "cpus_available": affinity,
+        "numba_threads": numba.config.NUMBA_NUM_THREADS,
+        "platform": platform.platform(),
         "python": platform.python_version(),
         "versions": {d: version(d) for d in ("soarobot", "numpy", "numba", "pin", "mujoco")},
         "soarobot_commit": commit(),
@@ -130,8 +140,10 @@ def pinocchio_model(chain, tmp_dir: str):
     # a fixed name in the caller's private temporary folder: no name from the model becomes a path
     model, _ = from_urdf(write_urdf(chain, os.path.join(tmp_dir, "robot.urdf")), chain)
     if model.nq != chain.dof:
-        raise SoarobotError(f"Pinocchio reads {chain.name!r} with nq = {model.nq}; the benchmark needs one coordinate "
-                            "per joint (give continuous joints position limits)")
+        raise SoarobotError(
+            f"Pinocchio reads {chain.name!r} with nq = {model.nq}; the benchmark needs one coordinate "
+            "per joint (give continuous joints position limits)"
+        )
     return model
 
 
@@ -153,10 +165,20 @@ def scaling_chain(n: int):
     tip = np.eye(4)
     tip[0, 3] = length
     return SerialChain.build(
-        name=f"snake{n}", joint_names=[f"j{k + 1}" for k in range(n)], link_names=[f"l{k}" for k in range(n + 1)],
-        joint_types=np.zeros(n, dtype=int), axes=axes, placements=placements, masses=np.full(n, m),
-        coms=np.tile([length / 2, 0.0, 0.0], (n, 1)), inertias=np.tile(box, (n, 1, 1)),
-        lower=np.full(n, -np.pi), upper=np.full(n, np.pi), tip=tip, tip_name="tip")
+        name=f"snake{n}",
+        joint_names=[f"j{k + 1}" for k in range(n)],
+        link_names=[f"l{k}" for k in range(n + 1)],
+        joint_types=np.zeros(n, dtype=int),
+        axes=axes,
+        placements=placements,
+        masses=np.full(n, m),
+        coms=np.tile([length / 2, 0.0, 0.0], (n, 1)),
+        inertias=np.tile(box, (n, 1, 1)),
+        lower=np.full(n, -np.pi),
+        upper=np.full(n, np.pi),
+        tip=tip,
+        tip_name="tip",
+    )
 
 
 def _state(chain, seed: int = 0):
@@ -169,6 +191,45 @@ def _state(chain, seed: int = 0):
 # ---------------------------------------------------------------------------------------------------------
 # sections
 # ---------------------------------------------------------------------------------------------------------
+def _timed(cases, repeat: int) -> list[dict]:
+    """Each (label, Pinocchio's name, ours, Pinocchio's, conversion of ours) timed side by side (:func:`paired`),
+    with the largest relative difference of the two results."""
+    rows = []
+    for label, pin_name, f_soa, f_pin, convert in cases:
+        t = paired({"soa": f_soa, "pin": f_pin}, repeat)
+        ours = f_soa()
+        ours = convert(ours) if convert is not None else ours
+        rows.append(
+            {
+                "quantity": label,
+                "pinocchio": pin_name,
+                "soa_us": t["soa"] * 1e6,
+                "pin_us": t["pin"] * 1e6,
+                "ratio": t["soa"] / t["pin"],
+                "max_rel_diff": _rel(ours, f_pin()),
+            }
+        )
+    return rows
+
+
+def _out_calls(chain, q, qd, qdd) -> dict:
+    """:func:`per_call`'s calls with ``out=``, by label; Pinocchio always returns its own data's arrays."""
+    from ..recursions import dynamics as dyn
+    from ..recursions import kinematics as kin
+
+    n = chain.dof
+    v, M, J = np.empty(n), np.empty((n, n)), np.empty((6, n))
+    return {
+        "inverse dynamics": lambda: dyn.inverse_dynamics(chain, q, qd, qdd, out=v),
+        "mass matrix": lambda: dyn.mass_matrix(chain, q, out=M),
+        "bias forces": lambda: dyn.bias_forces(chain, q, qd, out=v),
+        "forward dynamics": lambda: dyn.forward_dynamics(chain, q, qd, qdd, out=v),
+        "tip Jacobian": lambda: kin.jacobian(chain, q, out=J),
+        "mass regressor": lambda: dyn.mass_regressor(chain, q, qd, qdd, out=M),
+        "gravity torques": lambda: dyn.gravity_torques(chain, q, out=v),
+    }
+
+
 def per_call(chain, model, repeat: int) -> list[dict]:
     """SOA and Pinocchio on the same state, one call at a time from Python."""
     import pinocchio as pin
@@ -184,42 +245,64 @@ def per_call(chain, model, repeat: int) -> list[dict]:
     D = _mass_parameters(chain)
     world = pin.LOCAL_WORLD_ALIGNED
     cases = [
-        ("inverse dynamics", "rnea", lambda: dyn.inverse_dynamics(chain, q, qd, qdd),
-         lambda: pin.rnea(model, data, q, qd, qdd), None),
+        (
+            "inverse dynamics",
+            "rnea",
+            lambda: dyn.inverse_dynamics(chain, q, qd, qdd),
+            lambda: pin.rnea(model, data, q, qd, qdd),
+            None,
+        ),
         ("mass matrix", "crba", lambda: dyn.mass_matrix(chain, q), lambda: pin.crba(model, data, q), None),
-        ("bias forces", "nonLinearEffects", lambda: dyn.bias_forces(chain, q, qd),
-         lambda: pin.nonLinearEffects(model, data, q, qd), None),
-        ("forward dynamics", "aba", lambda: dyn.forward_dynamics(chain, q, qd, qdd),
-         lambda: pin.aba(model, data, q, qd, qdd), None),
-        ("tip Jacobian", "computeFrameJacobian", lambda: kin.jacobian(chain, q),
-         lambda: pin.computeFrameJacobian(model, data, q, fid, world), to_pinocchio_order),
-        ("mass regressor", "computeJointTorqueRegressor @ D", lambda: dyn.mass_regressor(chain, q, qd, qdd),
-         lambda: pin.computeJointTorqueRegressor(model, data, q, qd, qdd) @ D, None),
-        ("full regressor", "computeJointTorqueRegressor", lambda: regressors.regressor(chain, q, qd, qdd),
-         lambda: pin.computeJointTorqueRegressor(model, data, q, qd, qdd), None),
-        ("gravity torques", "computeGeneralizedGravity", lambda: dyn.gravity_torques(chain, q),
-         lambda: pin.computeGeneralizedGravity(model, data, q), None),
+        (
+            "bias forces",
+            "nonLinearEffects",
+            lambda: dyn.bias_forces(chain, q, qd),
+            lambda: pin.nonLinearEffects(model, data, q, qd),
+            None,
+        ),
+        (
+            "forward dynamics",
+            "aba",
+            lambda: dyn.forward_dynamics(chain, q, qd, qdd),
+            lambda: pin.aba(model, data, q, qd, qdd),
+            None,
+        ),
+        (
+            "tip Jacobian",
+            "computeFrameJacobian",
+            lambda: kin.jacobian(chain, q),
+            lambda: pin.computeFrameJacobian(model, data, q, fid, world),
+            to_pinocchio_order,
+        ),
+        (
+            "mass regressor",
+            "computeJointTorqueRegressor @ D",
+            lambda: dyn.mass_regressor(chain, q, qd, qdd),
+            lambda: pin.computeJointTorqueRegressor(model, data, q, qd, qdd) @ D,
+            None,
+        ),
+        (
+            "full regressor",
+            "computeJointTorqueRegressor",
+            lambda: regressors.regressor(chain, q, qd, qdd),
+            lambda: pin.computeJointTorqueRegressor(model, data, q, qd, qdd),
+            None,
+        ),
+        (
+            "gravity torques",
+            "computeGeneralizedGravity",
+            lambda: dyn.gravity_torques(chain, q),
+            lambda: pin.computeGeneralizedGravity(model, data, q),
+            None,
+        ),
     ]
-    # the same calls writing into the caller's arrays (out=); Pinocchio always returns its own data's arrays
-    n = chain.dof
-    v, M, J = np.empty(n), np.empty((n, n)), np.empty((6, n))
-    outs = {"inverse dynamics": lambda: dyn.inverse_dynamics(chain, q, qd, qdd, out=v),
-            "mass matrix": lambda: dyn.mass_matrix(chain, q, out=M),
-            "bias forces": lambda: dyn.bias_forces(chain, q, qd, out=v),
-            "forward dynamics": lambda: dyn.forward_dynamics(chain, q, qd, qdd, out=v),
-            "tip Jacobian": lambda: kin.jacobian(chain, q, out=J),
-            "mass regressor": lambda: dyn.mass_regressor(chain, q, qd, qdd, out=M),
-            "gravity torques": lambda: dyn.gravity_torques(chain, q, out=v)}
-    cases += [(label + " out=", pin_name, outs[label], f_pin, convert) for label, pin_name, _, f_pin, convert in cases
-              if label in outs]
-    rows = []
-    for label, pin_name, f_soa, f_pin, convert in cases:
-        t = paired({"soa": f_soa, "pin": f_pin}, repeat)
-        ours = f_soa()
-        ours = convert(ours) if convert is not None else ours
-        rows.append({"quantity": label, "pinocchio": pin_name, "soa_us": t["soa"] * 1e6, "pin_us": t["pin"] * 1e6,
-                     "ratio": t["soa"] / t["pin"], "max_rel_diff": _rel(ours, f_pin())})
-    return rows
+    outs = _out_calls(chain, q, qd, qdd)  # the same calls writing into the caller's arrays (out=)
+    cases += [
+        (label + " out=", pin_name, outs[label], f_pin, convert)
+        for label, pin_name, _, f_pin, convert in cases
+        if label in outs
+    ]
+    return _timed(cases, repeat)
 
 
 def batched(chain, model, N: int, repeat: int) -> list[dict]:
@@ -236,26 +319,47 @@ def batched(chain, model, N: int, repeat: int) -> list[dict]:
     Q = rng.uniform(lo, hi, size=(N, chain.dof))
     QD, QDD = rng.normal(size=(N, chain.dof)), rng.normal(size=(N, chain.dof))
     cases = [
-        ("inverse dynamics", lambda: dyn.inverse_dynamics_batch(chain, Q, QD, QDD),
-         lambda: [pin.rnea(model, data, Q[i], QD[i], QDD[i]) for i in range(N)],
-         lambda: [dyn.inverse_dynamics(chain, Q[i], QD[i], QDD[i]) for i in range(N)]),
-        ("mass matrix", lambda: dyn.mass_matrix_batch(chain, Q),
-         lambda: [pin.crba(model, data, Q[i]).copy() for i in range(N)],
-         lambda: [dyn.mass_matrix(chain, Q[i]) for i in range(N)]),
-        ("forward dynamics", lambda: dyn.forward_dynamics_batch(chain, Q, QD, QDD),
-         lambda: [pin.aba(model, data, Q[i], QD[i], QDD[i]) for i in range(N)],
-         lambda: [dyn.forward_dynamics(chain, Q[i], QD[i], QDD[i]) for i in range(N)]),
-        ("full regressor", lambda: regressors.regressor_batch(chain, Q, QD, QDD),
-         lambda: [pin.computeJointTorqueRegressor(model, data, Q[i], QD[i], QDD[i]).copy() for i in range(N)],
-         lambda: [regressors.regressor(chain, Q[i], QD[i], QDD[i]) for i in range(N)]),
+        (
+            "inverse dynamics",
+            lambda: dyn.inverse_dynamics_batch(chain, Q, QD, QDD),
+            lambda: [pin.rnea(model, data, Q[i], QD[i], QDD[i]) for i in range(N)],
+            lambda: [dyn.inverse_dynamics(chain, Q[i], QD[i], QDD[i]) for i in range(N)],
+        ),
+        (
+            "mass matrix",
+            lambda: dyn.mass_matrix_batch(chain, Q),
+            lambda: [pin.crba(model, data, Q[i]).copy() for i in range(N)],
+            lambda: [dyn.mass_matrix(chain, Q[i]) for i in range(N)],
+        ),
+        (
+            "forward dynamics",
+            lambda: dyn.forward_dynamics_batch(chain, Q, QD, QDD),
+            lambda: [pin.aba(model, data, Q[i], QD[i], QDD[i]) for i in range(N)],
+            lambda: [dyn.forward_dynamics(chain, Q[i], QD[i], QDD[i]) for i in range(N)],
+        ),
+        (
+            "full regressor",
+            lambda: regressors.regressor_batch(chain, Q, QD, QDD),
+            lambda: [pin.computeJointTorqueRegressor(model, data, Q[i], QD[i], QDD[i]).copy() for i in range(N)],
+            lambda: [regressors.regressor(chain, Q[i], QD[i], QDD[i]) for i in range(N)],
+        ),
     ]
     rows = []
     for label, f_batch, f_pin, f_loop in cases:
         f_batch()  # the thread pool starts on the first parallel call
         t = paired({"batch": f_batch, "pin": f_pin, "loop": f_loop}, repeat, target=0.05)
         err = _rel(f_batch(), np.array(f_pin()))
-        rows.append({"quantity": label, "N": N, "soa_batch_ms": t["batch"] * 1e3, "pin_loop_ms": t["pin"] * 1e3,
-                     "soa_loop_ms": t["loop"] * 1e3, "speedup_vs_pin": t["pin"] / t["batch"], "max_rel_diff": err})
+        rows.append(
+            {
+                "quantity": label,
+                "N": N,
+                "soa_batch_ms": t["batch"] * 1e3,
+                "pin_loop_ms": t["pin"] * 1e3,
+                "soa_loop_ms": t["loop"] * 1e3,
+                "speedup_vs_pin": t["pin"] / t["batch"],
+                "max_rel_diff": err,
+            }
+        )
     return rows
 
 
@@ -263,7 +367,7 @@ def _mass_parameters(chain) -> np.ndarray:
     """The 10n×n matrix D with θ = D m: link masses to Pinocchio's inertial parameters (shape per kg fixed)."""
     D = np.zeros((10 * chain.dof, chain.dof))
     for k, th in enumerate(chain.inertial_parameters()):
-        D[10 * k:10 * k + 10, k] = th / th[0]
+        D[10 * k : 10 * k + 10, k] = th / th[0]
     return D
 
 
@@ -303,28 +407,43 @@ def controller_step(chain, model, repeat: int) -> list[dict]:
 
     rows = []
     for label, f_soa, f_pin in (
-            ("computed torque", lambda: ctc.torque(q, qd, qdd, q_d, qd_d, qdd_d), pin_ctc),
-            ("adaptive computed torque", lambda: act.torque(q, qd, qdd, q_d, qd_d, qdd_d), pin_act),
-            ("Slotine-Li", lambda: sl.torque(q, qd, qdd, q_d, qd_d, qdd_d), None)):
+        ("computed torque", lambda: ctc.torque(q, qd, qdd, q_d, qd_d, qdd_d), pin_ctc),
+        ("adaptive computed torque", lambda: act.torque(q, qd, qdd, q_d, qd_d, qdd_d), pin_act),
+        ("Slotine-Li", lambda: sl.torque(q, qd, qdd, q_d, qd_d, qdd_d), None),
+    ):
         fns = {"soa": f_soa} if f_pin is None else {"soa": f_soa, "pin": f_pin}
         t = paired(fns, repeat)
-        rows.append({"controller": label, "soa_us": t["soa"] * 1e6,
-                     "pin_us": t["pin"] * 1e6 if "pin" in t else None,
-                     "ratio": t["soa"] / t["pin"] if "pin" in t else None})
+        rows.append(
+            {
+                "controller": label,
+                "soa_us": t["soa"] * 1e6,
+                "pin_us": t["pin"] * 1e6 if "pin" in t else None,
+                "ratio": t["soa"] / t["pin"] if "pin" in t else None,
+            }
+        )
     for k in range(chain.dof):
         model.inertias[k + 1] = base[k]
     return rows
 
 
 CLOSED_LOOP_CASES = (  # (controller, plant, integrator, loop)
-    ("ctc", "mujoco", "rk4", "compiled"), ("ctc", "mujoco", "rk4", "python"), ("act", "mujoco", "rk4", "compiled"),
-    ("slotine-li", "mujoco", "rk4", "compiled"), ("ctc", "mujoco", "euler", "compiled"),
-    ("ctc", "mujoco", "implicitfast", "compiled"), ("act", "mujoco", "implicitfast", "compiled"),
-    ("ctc", "soa", "rk4", "compiled"), ("ctc", "soa", "rk4", "python"), ("act", "soa", "rk4", "compiled"),
+    ("ctc", "mujoco", "rk4", "compiled"),
+    ("ctc", "mujoco", "rk4", "python"),
+    ("act", "mujoco", "rk4", "compiled"),
+    ("slotine-li", "mujoco", "rk4", "compiled"),
+    ("ctc", "mujoco", "euler", "compiled"),
+    ("ctc", "mujoco", "implicitfast", "compiled"),
+    ("act", "mujoco", "implicitfast", "compiled"),
+    ("ctc", "soa", "rk4", "compiled"),
+    ("ctc", "soa", "rk4", "python"),
+    ("act", "soa", "rk4", "compiled"),
     ("slotine-li", "soa", "rk4", "compiled"),
     # the realistic plant (issue 28 item 5) beside the ideal one: a fifth entry is the plant preset
-    ("ctc", "mujoco", "rk4", "compiled", "industrial"), ("act", "mujoco", "rk4", "compiled", "industrial"),
-    ("slotine-li", "mujoco", "rk4", "compiled", "industrial"), ("ctc", "mujoco", "rk4", "python", "industrial"))
+    ("ctc", "mujoco", "rk4", "compiled", "industrial"),
+    ("act", "mujoco", "rk4", "compiled", "industrial"),
+    ("slotine-li", "mujoco", "rk4", "compiled", "industrial"),
+    ("ctc", "mujoco", "rk4", "python", "industrial"),
+)
 
 
 @njit(cache=True)
@@ -372,21 +491,35 @@ def physics_alone(result, plant) -> float:
             from ..foundation.mujoco_compat import c_functions
 
             d = plant.d
-            index = tuple(np.ascontiguousarray(a, dtype=np.int64) for a in (plant._qadr, plant._dadr, plant._mqadr,
-                                                                             plant._mdadr, plant._act))
-            _mujoco_stepwise_physics_loop((c_functions()[0], plant.m._address, d._address), (Q, QD, TAU),
-                                          (d.qpos, d.qvel, d.ctrl), (*index, np.ascontiguousarray(plant.gear)),
-                                          plant.substeps)
+            index = tuple(
+                np.ascontiguousarray(a, dtype=np.int64)
+                for a in (plant._qadr, plant._dadr, plant._mqadr, plant._mdadr, plant._act)
+            )
+            _mujoco_stepwise_physics_loop(
+                (c_functions()[0], plant.m._address, d._address),
+                (Q, QD, TAU),
+                (d.qpos, d.qvel, d.ctrl),
+                (*index, np.ascontiguousarray(plant.gear)),
+                plant.substeps,
+            )
         elif plant.kind == "mujoco":
             from ..foundation.mujoco_compat import c_functions
 
             d = plant.d
-            _mujoco_physics_loop(c_functions()[0], plant.m._address, d._address, Q, QD, TAU, d.qpos, d.qvel,
-                                       d.ctrl)
+            _mujoco_physics_loop(c_functions()[0], plant.m._address, d._address, Q, QD, TAU, d.qpos, d.qvel, d.ctrl)
         else:
             n = plant.n
-            _soa_physics_loop(plant.model, Q, QD, TAU, plant.physics_dt,
-                                    plant.integrator == "rk4", np.empty(n), np.empty(n), np.empty(n))
+            _soa_physics_loop(
+                plant.model,
+                Q,
+                QD,
+                TAU,
+                plant.physics_dt,
+                plant.integrator == "rk4",
+                np.empty(n),
+                np.empty(n),
+                np.empty(n),
+            )
 
     replay()
     return min(timeit.repeat(replay, number=1, repeat=3)) / len(Q)
@@ -405,19 +538,33 @@ def closed_loop(duration: float, repeat: int, cases=CLOSED_LOOP_CASES) -> list[d
     for controller, plant, integrator, loop, *rest in cases:
         preset = rest[0] if rest else "ideal"  # a fifth entry: the plant preset (soarobot.plant.realistic)
         kw = {"plant": plant, "integrator": integrator, "loop": loop, "plant_preset": preset}
-        # a short run first loads (or compiles) the compiled code, which the timed runs should not pay
-        run_scenario(controller, "joint-sine", 1.5, 0.05, **kw)
-        best, result = float("inf"), None
-        for _ in range(repeat):
-            t = time.perf_counter()
-            result = run_scenario(controller, "joint-sine", 1.5, duration, **kw)
-            best = min(best, time.perf_counter() - t)
+        with warnings.catch_warnings():  # what the runs are timed for, not how they track (the realistic plant's
+            warnings.simplefilter("ignore", SoarobotWarning)  # masses ×1.5 saturates joint 1 now and then)
+            # a short run first loads (or compiles) the compiled code, which the timed runs should not pay
+            run_scenario(controller, "joint-sine", 1.5, 0.05, **kw)
+            best, result = float("inf"), None
+            for _ in range(repeat):
+                t = time.perf_counter()
+                result = run_scenario(controller, "joint-sine", 1.5, duration, **kw)
+                best = min(best, time.perf_counter() - t)
         physics = physics_alone(result, plant_from_preset(preset, truth, plant=plant, integrator=integrator))
         steps = len(result.time)
-        rows.append({"controller": controller, "plant": plant, "preset": preset, "integrator": integrator,
-                     "loop": loop, "substeps": result.config["plant"]["substeps"], "duration_s": duration,
-                     "steps": steps, "wall_s": best, "real_time_factor": duration / best,
-                     "us_per_step": best / steps * 1e6, "physics_us_per_step": physics * 1e6})
+        rows.append(
+            {
+                "controller": controller,
+                "plant": plant,
+                "preset": preset,
+                "integrator": integrator,
+                "loop": loop,
+                "substeps": result.config["plant"]["substeps"],
+                "duration_s": duration,
+                "steps": steps,
+                "wall_s": best,
+                "real_time_factor": duration / best,
+                "us_per_step": best / steps * 1e6,
+                "physics_us_per_step": physics * 1e6,
+            }
+        )
     return rows
 
 
@@ -441,33 +588,47 @@ def scaling(ns, dense_max_n: int, repeat: int, say=lambda msg: None) -> dict:
             model = pinocchio_model(chain, tmp)
             data = model.createData()
             q, qd, qdd = _state(chain, seed=n)
-            t = paired({
-                "soa_rnea": lambda: dyn.inverse_dynamics(chain, q, qd, qdd),
-                "pin_rnea": lambda: pin.rnea(model, data, q, qd, qdd),
-                "soa_aba": lambda: dyn.forward_dynamics(chain, q, qd, qdd),
-                "pin_aba": lambda: pin.aba(model, data, q, qd, qdd),
-                "soa_crba": lambda: dyn.mass_matrix(chain, q),
-                "pin_crba": lambda: pin.crba(model, data, q),
-            }, repeat, target=0.01)
+            t = paired(
+                {
+                    "soa_rnea": lambda: dyn.inverse_dynamics(chain, q, qd, qdd),
+                    "pin_rnea": lambda: pin.rnea(model, data, q, qd, qdd),
+                    "soa_aba": lambda: dyn.forward_dynamics(chain, q, qd, qdd),
+                    "pin_aba": lambda: pin.aba(model, data, q, qd, qdd),
+                    "soa_crba": lambda: dyn.mass_matrix(chain, q),
+                    "pin_crba": lambda: pin.crba(model, data, q),
+                },
+                repeat,
+                target=0.01,
+            )
             for k, v in t.items():
                 times[k].append(v * 1e6)
             if n <= dense_max_n:
+
                 def dense():
                     ops = dyn.operators(chain, q, qd)
                     return ops.mass_matrix @ qdd + ops.bias
+
                 dense_n.append(n)
                 dense_t.append(paired({"dense": dense}, max(3, repeat // 3), target=0.05)["dense"] * 1e6)
                 if _rel(dense(), dyn.inverse_dynamics(chain, q, qd, qdd)) > 1e-8:
                     raise AssertionError(f"dense operators and recursion disagree at n = {n}")
             say(f"scaling: n = {n} done")
-    fits = {k: {"all": _exponent(ns, v, 0), f"n>={FIT_FROM_N}": _exponent(ns, v, FIT_FROM_N)}
-            for k, v in times.items()}
+    fits = {k: {"all": _exponent(ns, v, 0), f"n>={FIT_FROM_N}": _exponent(ns, v, FIT_FROM_N)} for k, v in times.items()}
     if len(dense_n) >= 2:
-        fits["dense_inverse_dynamics"] = {"all": _exponent(dense_n, dense_t, 0),
-                                          f"n>={FIT_FROM_N}": _exponent(dense_n, dense_t, FIT_FROM_N)
-                                          if sum(n >= FIT_FROM_N for n in dense_n) >= 2 else None}
-    return {"n": list(ns), "us": times, "dense_n": dense_n, "dense_inverse_dynamics_us": dense_t, "exponents": fits,
-            "chain": SCALING_CHAIN}
+        fits["dense_inverse_dynamics"] = {
+            "all": _exponent(dense_n, dense_t, 0),
+            f"n>={FIT_FROM_N}": _exponent(dense_n, dense_t, FIT_FROM_N)
+            if sum(n >= FIT_FROM_N for n in dense_n) >= 2
+            else None,
+        }
+    return {
+        "n": list(ns),
+        "us": times,
+        "dense_n": dense_n,
+        "dense_inverse_dynamics_us": dense_t,
+        "exponents": fits,
+        "chain": SCALING_CHAIN,
+    }
 
 
 _STARTUP_SCRIPT = textwrap.dedent("""
@@ -508,10 +669,12 @@ def startup(robot: str) -> dict:
     """A fresh interpreter with an empty numba cache (what the first use after install pays), then one
     with the cache it left behind (every later start), each timing the first call of each function and
     then its steady-state cost (best of 5 × 200 calls)."""
+
     def run(cache_dir):
         env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
-        out = subprocess.run([sys.executable, "-c", _STARTUP_SCRIPT, robot], env=env, capture_output=True,
-                             text=True, check=True)
+        out = subprocess.run(
+            [sys.executable, "-c", _STARTUP_SCRIPT, robot], env=env, capture_output=True, text=True, check=True
+        )
         return json.loads(out.stdout)
 
     with tempfile.TemporaryDirectory() as cache:
@@ -524,34 +687,47 @@ def startup(robot: str) -> dict:
 # report
 # ---------------------------------------------------------------------------------------------------------
 def print_report(r: dict) -> None:
-    """Print the benchmark result ``r`` (:func:`run_all`) as the tables ``soarobot bench`` shows: the machine,
-    the per-call, batched and closed-loop timings and the scaling exponents."""
+    """Print the benchmark result ``r`` (:func:`run_all`) as the tables ``soarobot bench`` shows: the machine, the per-
+    call, batched and closed-loop timings and the scaling exponents.
+    """
     m = r["machine"]
-    print(f"machine: {m['cpu']}, {m['cpus_available']} CPUs available ({m['logical_cpus']} logical), "
-          f"{m['platform']}; soarobot {m['versions']['soarobot']} at commit {m['soarobot_commit']}")
+    print(
+        f"machine: {m['cpu']}, {m['cpus_available']} CPUs available ({m['logical_cpus']} logical), "
+        f"{m['platform']}; soarobot {m['versions']['soarobot']} at commit {m['soarobot_commit']}"
+    )
     v = m["versions"]
-    print(f"         Python {m['python']}, numpy {v['numpy']}, numba {v['numba']} ({m['numba_threads']} threads), "
-          f"pinocchio {v['pin']}, mujoco {v['mujoco']}; load average {r['load_average_start']} at start, "
-          f"{r['load_average_end']} at end")
+    print(
+        f"         Python {m['python']}, numpy {v['numpy']}, numba {v['numba']} ({m['numba_threads']} threads), "
+        f"pinocchio {v['pin']}, mujoco {v['mujoco']}; load average {r['load_average_start']} at start, "
+        f"{r['load_average_end']} at end"
+    )
     print(f"\nper call from Python, {r['robot']} ({r['dof']} joints), best of {r['repeat']} (µs):")
     print(f"  {'quantity':22s} {'SOA':>8s} {'Pinocchio':>10s} {'ratio':>6s}  {'max rel diff':>12s}  Pinocchio call")
     for row in r["per_call"]:
-        print(f"  {row['quantity']:22s} {row['soa_us']:8.2f} {row['pin_us']:10.2f} {row['ratio']:6.2f}  "
-              f"{row['max_rel_diff']:12.1e}  {row['pinocchio']}")
+        print(
+            f"  {row['quantity']:22s} {row['soa_us']:8.2f} {row['pin_us']:10.2f} {row['ratio']:6.2f}  "
+            f"{row['max_rel_diff']:12.1e}  {row['pinocchio']}"
+        )
     if r.get("batched"):
         print(f"\nbatched, N = {r['batched'][0]['N']} states (ms):")
         print(f"  {'quantity':18s} {'SOA batch':>10s} {'Pinocchio loop':>15s} {'SOA loop':>9s} {'speed-up':>9s}")
         for row in r["batched"]:
-            print(f"  {row['quantity']:18s} {row['soa_batch_ms']:10.2f} {row['pin_loop_ms']:15.2f} "
-                  f"{row['soa_loop_ms']:9.2f} {row['speedup_vs_pin']:8.1f}×")
+            print(
+                f"  {row['quantity']:18s} {row['soa_batch_ms']:10.2f} {row['pin_loop_ms']:15.2f} "
+                f"{row['soa_loop_ms']:9.2f} {row['speedup_vs_pin']:8.1f}×"
+            )
     s = r["scaling"]
     print(f"\nscaling on revolute chains ({s['chain']}) (µs per call):")
     keys = list(s["us"])
     print("  " + f"{'n':>5s}" + "".join(f"{k:>10s}" for k in keys) + f"{'dense ID':>12s}")
     for i, n in enumerate(s["n"]):
         dense = s["dense_inverse_dynamics_us"][s["dense_n"].index(n)] if n in s["dense_n"] else None
-        print("  " + f"{n:5d}" + "".join(f"{s['us'][k][i]:10.1f}" for k in keys)
-              + (f"{dense:12.0f}" if dense is not None else f"{'—':>12s}"))
+        print(
+            "  "
+            + f"{n:5d}"
+            + "".join(f"{s['us'][k][i]:10.1f}" for k in keys)
+            + (f"{dense:12.0f}" if dense is not None else f"{'—':>12s}")
+        )
     print(f"  fitted exponent p of t ∝ nᵖ (all n / n ≥ {FIT_FROM_N}):")
     for k, e in s["exponents"].items():
         upper = e[f"n>={FIT_FROM_N}"]
@@ -564,31 +740,49 @@ def print_report(r: dict) -> None:
             ratio = f"{row['ratio']:6.2f}" if row["ratio"] is not None else f"{'—':>6s}"
             print(f"  {row['controller']:26s} {row['soa_us']:8.2f} {pin_us} {ratio}")
     if r.get("closed_loop"):
-        print("\nclosed loop on the IRB 6620, joint-sine trajectory at 1 kHz, model masses ×1.5: wall time of the "
-              "whole run, best of runs; physics: the plant's own steps alone (a realistic plant: its substeps of "
-              "mj_step per period):")
-        print(f"  {'controller':11s} {'plant':7s} {'preset':10s} {'integrator':12s} {'loop':9s} {'wall s':>7s} "
-              f"{'× real time':>11s} {'µs/step':>8s} {'physics µs':>10s}")
+        print(
+            "\nclosed loop on the IRB 6620, joint-sine trajectory at 1 kHz, model masses ×1.5: wall time of the "
+            "whole run, best of runs; physics: the plant's own steps alone (a realistic plant: its substeps of "
+            "mj_step per period):"
+        )
+        print(
+            f"  {'controller':11s} {'plant':7s} {'preset':10s} {'integrator':12s} {'loop':9s} {'wall s':>7s} "
+            f"{'× real time':>11s} {'µs/step':>8s} {'physics µs':>10s}"
+        )
         for row in r["closed_loop"]:
-            print(f"  {row['controller']:11s} {row['plant']:7s} {row.get('preset', 'ideal'):10s} "
-                  f"{row['integrator']:12s} {row['loop']:9s} {row['wall_s']:7.3f} {row['real_time_factor']:10.0f}× "
-                  f"{row['us_per_step']:8.1f} {row['physics_us_per_step']:10.1f}")
+            print(
+                f"  {row['controller']:11s} {row['plant']:7s} {row.get('preset', 'ideal'):10s} "
+                f"{row['integrator']:12s} {row['loop']:9s} {row['wall_s']:7.3f} {row['real_time_factor']:10.0f}× "
+                f"{row['us_per_step']:8.1f} {row['physics_us_per_step']:10.1f}"
+            )
     if r.get("startup"):
-        st = r["startup"]
-        print("\nstart-up (fresh process; seconds):")
-        print(f"  import soarobot: {st['cold_cache']['import_s']:.2f} (empty cache), "
-              f"{st['warm_cache']['import_s']:.2f} (filled cache)")
-        print(f"  {'call':24s} {'1st, empty cache':>17s} {'1st, filled cache':>18s} {'later calls':>12s}")
-        for name, t in st["cold_cache"]["first_call_s"].items():
-            print(f"  {name:24s} {t:17.2f} {st['warm_cache']['first_call_s'][name]:18.4f} "
-                  f"{st['warm_cache']['later_call_s'][name] * 1e6:10.1f}µs")
-        total = sum(st["cold_cache"]["first_call_s"].values())
-        print(f"  all six first calls: {total:.1f} s with an empty cache, "
-              f"{sum(st['warm_cache']['first_call_s'].values()):.2f} s with the cache filled")
-        for plant, label in (("soa", "SOA"), ("mujoco", "MuJoCo")):
-            cold, warm = st["cold_cache"]["closed_loop_s"][plant], st["warm_cache"]["closed_loop_s"][plant]
-            print(f"  first 0.1 s closed-loop run (ctc, {label} plant): {cold[0]:.2f} s with an empty cache, "
-                  f"{warm[0]:.2f} s with the cache filled; the second run {warm[1] * 1e3:.1f} ms")
+        _print_startup(r["startup"])
+
+
+def _print_startup(st: dict) -> None:
+    """The start-up section of :func:`print_report`: import, first calls and a first closed loop, cold and warm."""
+    print("\nstart-up (fresh process; seconds):")
+    print(
+        f"  import soarobot: {st['cold_cache']['import_s']:.2f} (empty cache), "
+        f"{st['warm_cache']['import_s']:.2f} (filled cache)"
+    )
+    print(f"  {'call':24s} {'1st, empty cache':>17s} {'1st, filled cache':>18s} {'later calls':>12s}")
+    for name, t in st["cold_cache"]["first_call_s"].items():
+        print(
+            f"  {name:24s} {t:17.2f} {st['warm_cache']['first_call_s'][name]:18.4f} "
+            f"{st['warm_cache']['later_call_s'][name] * 1e6:10.1f}µs"
+        )
+    total = sum(st["cold_cache"]["first_call_s"].values())
+    print(
+        f"  all six first calls: {total:.1f} s with an empty cache, "
+        f"{sum(st['warm_cache']['first_call_s'].values()):.2f} s with the cache filled"
+    )
+    for plant, label in (("soa", "SOA"), ("mujoco", "MuJoCo")):
+        cold, warm = st["cold_cache"]["closed_loop_s"][plant], st["warm_cache"]["closed_loop_s"][plant]
+        print(
+            f"  first 0.1 s closed-loop run (ctc, {label} plant): {cold[0]:.2f} s with an empty cache, "
+            f"{warm[0]:.2f} s with the cache filled; the second run {warm[1] * 1e3:.1f} ms"
+        )
 
 
 def plot(r: dict, path: str) -> None:
@@ -606,12 +800,18 @@ def plot(r: dict, path: str) -> None:
         e_soa = s["exponents"][f"soa_{key}"][f"n>={FIT_FROM_N}"]
         e_pin = s["exponents"][f"pin_{key}"][f"n>={FIT_FROM_N}"]
         ax.loglog(s["n"], s["us"][f"soa_{key}"], "o-", color=color, label=f"SOA {label} (p = {e_soa:.2f})")
-        ax.loglog(s["n"], s["us"][f"pin_{key}"], "s--", color=color, mfc="none",
-                  label=f"Pinocchio {label} (p = {e_pin:.2f})")
+        ax.loglog(
+            s["n"], s["us"][f"pin_{key}"], "s--", color=color, mfc="none", label=f"Pinocchio {label} (p = {e_pin:.2f})"
+        )
     if s["dense_n"]:
         e = s["exponents"].get("dense_inverse_dynamics", {}).get(f"n>={FIT_FROM_N}")
-        ax.loglog(s["dense_n"], s["dense_inverse_dynamics_us"], "^:", color="C3",
-                  label="dense operators HᵀΦᵀMΦH q̈ + C" + (f" (p = {e:.2f})" if e else ""))
+        ax.loglog(
+            s["dense_n"],
+            s["dense_inverse_dynamics_us"],
+            "^:",
+            color="C3",
+            label="dense operators HᵀΦᵀMΦH q̈ + C" + (f" (p = {e:.2f})" if e else ""),
+        )
     ax.set_xlabel("joints n")
     ax.set_ylabel("time per call from Python (µs)")
     m = r["machine"]
@@ -632,8 +832,14 @@ def run_all(robot: str = "irb6620", quick: bool = False, batch: int | None = Non
     say = progress or (lambda msg: None)
     repeat = 5 if quick else 15
     chain = load_robot(robot)
-    r = {"robot": chain.name, "dof": chain.dof, "repeat": repeat, "quick": quick,
-         "load_average_start": [round(x, 2) for x in os.getloadavg()], "machine": machine()}
+    r = {
+        "robot": chain.name,
+        "dof": chain.dof,
+        "repeat": repeat,
+        "quick": quick,
+        "load_average_start": [round(x, 2) for x in os.getloadavg()],
+        "machine": machine(),
+    }
     with tempfile.TemporaryDirectory(prefix="soarobot-bench-") as tmp:
         model = pinocchio_model(chain, tmp)
         say("per call")
@@ -645,8 +851,9 @@ def run_all(robot: str = "irb6620", quick: bool = False, batch: int | None = Non
     say("closed loop")
     r["closed_loop"] = closed_loop(2.0 if quick else 10.0, 1 if quick else 3)
     say("scaling")
-    r["scaling"] = scaling(SCALING_N_QUICK if quick else SCALING_N, DENSE_MAX_N_QUICK if quick else DENSE_MAX_N,
-                           repeat, say)
+    r["scaling"] = scaling(
+        SCALING_N_QUICK if quick else SCALING_N, DENSE_MAX_N_QUICK if quick else DENSE_MAX_N, repeat, say
+    )
     if not quick:
         say("start-up (compiles everything in a fresh process)")
         r["startup"] = startup(robot)

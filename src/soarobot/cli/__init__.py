@@ -26,22 +26,53 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 # imported, so `soarobot --help` lists the commands from this table without loading MuJoCo or numba.
 COMMANDS: list[tuple[str, str, str]] = [
     ("export", "soarobot.cli.export", "write a robot as URDF and MJCF (robot file + scene) from one chain"),
-    ("inspect", "soarobot.cli.inspect", "show a robot file (URDF, xacro, MJCF) as soarobot reads it: joints, merged "
-                                        "bodies, tip, warnings"),
-    ("validate", "soarobot.cli.validate", "compare SOA, Pinocchio (URDF) and MuJoCo (MJCF) dynamics; exit 1 above 1e-8"),
-    ("simulate", "soarobot.cli.simulate", "run one closed-loop scenario (controller, trajectory, mass mismatch) on the "
-                                          "MuJoCo plant and save its record and metrics"),
-    ("animate", "soarobot.cli.animate", "render a run folder's motion to an MP4 or GIF, offscreen (no display needed), "
-                                        "or a run's or a study's to one self-contained HTML page (--html)"),
+    (
+        "inspect",
+        "soarobot.cli.inspect",
+        "show a robot file (URDF, xacro, MJCF) as soarobot reads it: joints, merged bodies, tip, warnings",
+    ),
+    (
+        "validate",
+        "soarobot.cli.validate",
+        "compare SOA, Pinocchio (URDF) and MuJoCo (MJCF) dynamics; exit 1 above 1e-8",
+    ),
+    (
+        "simulate",
+        "soarobot.cli.simulate",
+        "run one closed-loop scenario (controller, trajectory, mass mismatch) on the "
+        "MuJoCo plant and save its record and metrics",
+    ),
+    (
+        "animate",
+        "soarobot.cli.animate",
+        "render a run folder's motion to an MP4 or GIF, offscreen (no display needed), "
+        "or a run's or a study's to one self-contained HTML page (--html)",
+    ),
     ("view", "soarobot.cli.animate", "replay a run folder in MuJoCo's interactive viewer (needs a display)"),
-    ("study", "soarobot.cli.study", "run the study's scenarios on the IRB 6620 (chapter 6 by default; "
-                                    "--group uncertainty|all, --only NAME): runs, figures and comparison tables"),
-    ("sweep", "soarobot.cli.sweep", "robustness sweeps: thousands of closed-loop runs over sampled masses, gains, "
-                                    "trajectories and noise on Dask (a local cluster by default)"),
-    ("identify", "soarobot.cli.identify", "identify a robot's base parameters and a physically consistent model on "
-                                          "the MuJoCo plant or from a CSV, or a payload (--payload)"),
-    ("bench", "soarobot.cli.bench", "time SOA against Pinocchio side by side: per call, batched, scaling with n, "
-                                    "controller step, closed loop, start-up"),
+    (
+        "study",
+        "soarobot.cli.study",
+        "run the study's scenarios on the IRB 6620 (chapter 6 by default; "
+        "--group uncertainty|all, --only NAME): runs, figures and comparison tables",
+    ),
+    (
+        "sweep",
+        "soarobot.cli.sweep",
+        "robustness sweeps: thousands of closed-loop runs over sampled masses, gains, "
+        "trajectories and noise on Dask (a local cluster by default)",
+    ),
+    (
+        "identify",
+        "soarobot.cli.identify",
+        "identify a robot's base parameters and a physically consistent model on "
+        "the MuJoCo plant or from a CSV, or a payload (--payload)",
+    ),
+    (
+        "bench",
+        "soarobot.cli.bench",
+        "time SOA against Pinocchio side by side: per call, batched, scaling with n, "
+        "controller step, closed loop, start-up",
+    ),
 ]
 
 EXIT_CODES = """exit status:
@@ -50,13 +81,16 @@ EXIT_CODES = """exit status:
   2    bad input (usage, files, configuration, no GL backend for rendering)
   130  interrupted (Ctrl-C)"""
 
-EXAMPLES = """examples:
+EXAMPLES = (
+    """examples:
   soarobot validate                                    # check the shipped IRB 6620 three ways
   soarobot simulate --controller act --mass-factor 1.5 --out runs/act
   soarobot animate runs/act --out act.mp4
   soarobot --debug export --robot arm.urdf --mjcf out/arm.xml
 
-""" + EXIT_CODES
+"""
+    + EXIT_CODES
+)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -68,8 +102,9 @@ class _Parser(argparse.ArgumentParser):
 
 def _global_options(p: argparse.ArgumentParser, default) -> None:
     p.add_argument("--debug", action="store_true", default=default, help="show full tracebacks on errors")
-    p.add_argument("--quiet", "-q", action="store_true", default=default,
-                   help="print only results and errors (no progress)")
+    p.add_argument(
+        "--quiet", "-q", action="store_true", default=default, help="print only results and errors (no progress)"
+    )
 
 
 def _parser(command: str | None = None) -> argparse.ArgumentParser:
@@ -79,7 +114,7 @@ def _parser(command: str | None = None) -> argparse.ArgumentParser:
     p = _Parser(
         prog="soarobot",
         description="Spatial Operator Algebra models of serial robots, validated against Pinocchio and MuJoCo, "
-                    "with computed-torque and adaptive control on a MuJoCo plant.",
+        "with computed-torque and adaptive control on a MuJoCo plant.",
         epilog=EXAMPLES + "\n\nRun 'soarobot COMMAND --help' for the options and examples of each command.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -97,8 +132,14 @@ def _parser(command: str | None = None) -> argparse.ArgumentParser:
         key = name.replace("-", "_")
         epilog = getattr(mod, f"{key.upper()}_EXAMPLES", None) or getattr(mod, "EXAMPLES", "")
         epilog = epilog if "exit status" in epilog else (epilog + "\n\n" if epilog else "") + EXIT_CODES
-        sp = sub.add_parser(name, help=help_text, description=help_text, parents=[common], epilog=epilog,
-                            formatter_class=argparse.RawDescriptionHelpFormatter)
+        sp = sub.add_parser(
+            name,
+            help=help_text,
+            description=help_text,
+            parents=[common],
+            epilog=epilog,
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
         (getattr(mod, f"add_{key}_arguments", None) or mod.add_arguments)(sp)
         sp.set_defaults(_run=getattr(mod, f"run_{key}", None) or mod.run)
     return p
@@ -132,7 +173,11 @@ def main(argv=None) -> int:
         parser.print_help()
         return EXIT_BAD_INPUT
     from ..foundation.runs import (
-        clear_interrupt, ignore_interrupts, install_interrupt_handlers, interrupted, restore_interrupt_handlers,
+        clear_interrupt,
+        ignore_interrupts,
+        install_interrupt_handlers,
+        interrupted,
+        restore_interrupt_handlers,
     )
 
     previous = install_interrupt_handlers()  # Ctrl-C and SIGTERM alike
@@ -159,8 +204,11 @@ def main(argv=None) -> int:
             return _interrupted(args.command)
         if args.debug:
             raise
-        print(f"soarobot {args.command}: internal error: {type(e).__name__}: {one_line(e)} "
-              "(rerun with --debug for the traceback)", file=sys.stderr)
+        print(
+            f"soarobot {args.command}: internal error: {type(e).__name__}: {one_line(e)} "
+            "(rerun with --debug for the traceback)",
+            file=sys.stderr,
+        )
         return EXIT_FAILED
     finally:
         clear_interrupt()
@@ -227,8 +275,8 @@ def progress_printer(label: str, quiet: bool = False):
     def progress(fraction: float) -> None:
         raise_if_interrupted()
         if not quiet:
-            print(f"  {label} {100 * fraction:5.1f} %  ({time.perf_counter() - start:.1f} s)",
-                  file=sys.stderr, flush=True)
+            print(
+                f"  {label} {100 * fraction:5.1f} %  ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True
+            )
 
     return progress
-

@@ -42,8 +42,11 @@ exit status:
 
 
 def _common_arguments(p, study: bool = False) -> None:
-    p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder written by 'soarobot simulate'"
-                   + (" (with --html also a study's folder)" if study else ""))
+    p.add_argument(
+        "run_dir",
+        metavar="RUN_DIR",
+        help="a run folder written by 'soarobot simulate'" + (" (with --html also a study's folder)" if study else ""),
+    )
     p.add_argument("--mjcf", help="MJCF to show the run on (default: the run's own, or the shipped IRB 6620)")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed, 1 = real time (default: 1)")
 
@@ -76,14 +79,27 @@ def run_html(args) -> int:
             raise SoarobotError(f"--{name} is for a video; the page fills the browser window")
     if not args.quiet:
         print(f"writing {args.run_dir} -> {args.html}", file=sys.stderr, flush=True)
-    page = write_html(args.run_dir, args.html, fps=50 if args.fps is None else args.fps, mjcf=args.mjcf,
-                      speed=args.speed, azimuth=args.azimuth, elevation=args.elevation, force=args.force,
-                      progress=progress_printer("runs", args.quiet))
+    page = write_html(
+        args.run_dir,
+        args.html,
+        fps=50 if args.fps is None else args.fps,
+        mjcf=args.mjcf,
+        speed=args.speed,
+        azimuth=args.azimuth,
+        elevation=args.elevation,
+        force=args.force,
+        progress=progress_printer("runs", args.quiet),
+    )
     for run in page.model_changed:
-        print(f"soarobot animate: warning: the MJCF of {run} has changed since the run (its SHA-256 differs from the "
-              "one recorded in run.json); the page shows the run's motion on the current model", file=sys.stderr)
-    print(f"wrote {page.path}: {page.runs} run{'s' if page.runs != 1 else ''}, {page.frames} frames, "
-          f"{page.size / 1e6:.1f} MB")
+        print(
+            f"soarobot animate: warning: the MJCF of {run} has changed since the run (its SHA-256 differs from the "
+            "one recorded in run.json); the page shows the run's motion on the current model",
+            file=sys.stderr,
+        )
+    print(
+        f"wrote {page.path}: {page.runs} run{'s' if page.runs != 1 else ''}, {page.frames} frames, "
+        f"{page.size / 1e6:.1f} MB"
+    )
     return 0
 
 
@@ -96,16 +112,29 @@ def run_animate(args) -> int:
     quiet = args.quiet
     if not quiet:
         print(f"rendering {args.run_dir} -> {args.out}", file=sys.stderr, flush=True)
-    a = animate(args.run_dir, args.out, fps=25 if args.fps is None else args.fps,
-                width=640 if args.width is None else args.width, height=480 if args.height is None else args.height,
-                speed=args.speed,
-                mjcf=args.mjcf, azimuth=args.azimuth, elevation=args.elevation, force=args.force,
-                progress=progress_printer("frames", quiet))
+    a = animate(
+        args.run_dir,
+        args.out,
+        fps=25 if args.fps is None else args.fps,
+        width=640 if args.width is None else args.width,
+        height=480 if args.height is None else args.height,
+        speed=args.speed,
+        mjcf=args.mjcf,
+        azimuth=args.azimuth,
+        elevation=args.elevation,
+        force=args.force,
+        progress=progress_printer("frames", quiet),
+    )
     if a.model_changed:
-        print(f"soarobot animate: warning: {a.mjcf} has changed since the run (its SHA-256 differs from the one "
-              "recorded in run.json); the video shows the run's motion on the current model", file=sys.stderr)
-    print(f"wrote {a.path}: {a.frames} frames, {a.width}x{a.height} at {a.fps:g} fps "
-          f"({a.frames / a.fps:.1f} s; OpenGL {a.backend}; model {a.mjcf})")
+        print(
+            f"soarobot animate: warning: {a.mjcf} has changed since the run (its SHA-256 differs from the one "
+            "recorded in run.json); the video shows the run's motion on the current model",
+            file=sys.stderr,
+        )
+    print(
+        f"wrote {a.path}: {a.frames} frames, {a.width}x{a.height} at {a.fps:g} fps "
+        f"({a.frames / a.fps:.1f} s; OpenGL {a.backend}; model {a.mjcf})"
+    )
     return 0
 
 

@@ -15,16 +15,26 @@ EXAMPLES = """examples:
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--robot", default="irb6620",
-                   help="robot for the per-call and batched sections: 'irb6620', a URDF or a .toml parameter file")
-    p.add_argument("--quick", action="store_true",
-                   help="fewer repeats, fewer chain lengths, a smaller batch, a 2 s closed loop, no start-up "
-                        "section (about 10 s)")
+    p.add_argument(
+        "--robot",
+        default="irb6620",
+        help="robot for the per-call and batched sections: 'irb6620', a URDF or a .toml parameter file",
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="fewer repeats, fewer chain lengths, a smaller batch, a 2 s closed loop, no start-up section (about 10 s)",
+    )
     p.add_argument("--json", action="store_true", help="print the results as JSON instead of tables")
     p.add_argument("--output", metavar="JSON", help="also write the results to this JSON file")
     p.add_argument("--plot", metavar="PNG", help="write a plot of cost against n (SOA and Pinocchio) to this file")
-    p.add_argument("--batch", type=int, default=None, metavar="N",
-                   help="number of states in the batched section (default 10000, 2000 with --quick)")
+    p.add_argument(
+        "--batch",
+        type=int,
+        default=None,
+        metavar="N",
+        help="number of states in the batched section (default 10000, 2000 with --quick)",
+    )
 
 
 def run(args) -> int:

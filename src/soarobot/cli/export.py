@@ -28,10 +28,12 @@ def add_arguments(parser) -> None:
     add_robot_arguments(parser, default=None)
     parser.add_argument("--urdf", default=None, metavar="OUT", help="write the URDF here")
     parser.add_argument("--mjcf", default=None, metavar="OUT", help="write the MJCF robot file here")
-    parser.add_argument("--scene", default=None, metavar="OUT",
-                        help="write the MuJoCo scene here (default: scene.xml next to --mjcf)")
-    parser.add_argument("--no-visuals", action="store_true",
-                        help="leave the visual geometry (meshes or capsules) out of the MJCF")
+    parser.add_argument(
+        "--scene", default=None, metavar="OUT", help="write the MuJoCo scene here (default: scene.xml next to --mjcf)"
+    )
+    parser.add_argument(
+        "--no-visuals", action="store_true", help="leave the visual geometry (meshes or capsules) out of the MJCF"
+    )
     parser.add_argument("--force", action="store_true", help="overwrite files that exist")
 
 
@@ -54,8 +56,10 @@ def run(args) -> int:
     if not args.force:
         exists = [p for p in files if os.path.exists(p)]
         if exists:
-            raise SoarobotError(f"{exists[0]} exists; pass --force to overwrite"
-                                + (f" ({len(exists) - 1} more files exist)" if len(exists) > 1 else ""))
+            raise SoarobotError(
+                f"{exists[0]} exists; pass --force to overwrite"
+                + (f" ({len(exists) - 1} more files exist)" if len(exists) > 1 else "")
+            )
     made = _make_folders(p for p in files if not os.path.dirname(p).endswith("_meshes"))
     try:
         written = write_files(files)
@@ -67,7 +71,11 @@ def run(args) -> int:
     if not args.quiet:
         shown = [p for p in written if not os.path.dirname(p).endswith("_meshes")]
         more = len(written) - len(shown)
-        print(f"{chain!r}: wrote " + ", ".join(shown) + (f" and {more} mesh file{'s' if more > 1 else ''}" if more else ""))
+        print(
+            f"{chain!r}: wrote "
+            + ", ".join(shown)
+            + (f" and {more} mesh file{'s' if more > 1 else ''}" if more else "")
+        )
     return 0
 
 

@@ -19,34 +19,64 @@ too little excited, with its condition number)"""
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--robot", default="irb6620", help="irb6620 (default), a .urdf or a .toml parameter file: the "
-                                                       "nominal (CAD) model")
+    p.add_argument(
+        "--robot",
+        default="irb6620",
+        help="irb6620 (default), a .urdf or a .toml parameter file: the nominal (CAD) model",
+    )
     p.add_argument("--tip-link", metavar="LINK", help="the link that ends the chain")
-    p.add_argument("--from-csv", metavar="FILE", help="identify from recorded data instead of a plant run: a joint "
-                                                      "CSV (t [s], <joint> q [rad], <joint> tau [Nm], ...; the "
-                                                      "format of 'simulate --csv', docs/command-line.md)")
-    p.add_argument("--from-run", metavar="DIR", help="identify from the record of a 'soarobot simulate' run folder "
-                                                     "(the plant's q and applied torque)")
-    p.add_argument("--payload", action="store_true",
-                   help="identify a payload at the tip, the arm's model known (on a plant run: the arm identified "
-                        "first, in arm/, and the payload estimated with the exact, identified and CAD arm)")
+    p.add_argument(
+        "--from-csv",
+        metavar="FILE",
+        help="identify from recorded data instead of a plant run: a joint "
+        "CSV (t [s], <joint> q [rad], <joint> tau [Nm], ...; the "
+        "format of 'simulate --csv', docs/command-line.md)",
+    )
+    p.add_argument(
+        "--from-run",
+        metavar="DIR",
+        help="identify from the record of a 'soarobot simulate' run folder (the plant's q and applied torque)",
+    )
+    p.add_argument(
+        "--payload",
+        action="store_true",
+        help="identify a payload at the tip, the arm's model known (on a plant run: the arm identified "
+        "first, in arm/, and the payload estimated with the exact, identified and CAD arm)",
+    )
     p.add_argument("--out", metavar="DIR", default="runs/identify", help="run folder (default runs/identify)")
     p.add_argument("--seed", type=int, default=0, help="seed of the excitation search and the plant's noise")
     p.add_argument("--noise", type=float, default=1e-5, help="σ of the position measurement noise, rad (1e-5)")
     p.add_argument("--torque-noise", type=float, default=0.0, help="σ of the torque measurement noise, N·m (0)")
     p.add_argument("--periods", type=int, default=1, help="excitation periods recorded after a settling one (1)")
     p.add_argument("--cutoff", type=float, default=None, help="the zero-phase filter's cutoff, Hz (default 10)")
-    p.add_argument("--compare", action="store_true",
-                   help="then track on the measured robot with the CAD model, the identified model and the identified "
-                        "model with its friction fed forward, under computed torque and Slotine-Li (comparison.json)")
-    p.add_argument("--plant-preset", choices=["ideal", "industrial"], default=None,
-                   help="measure as a robot's controller would, on this realistic plant (soarobot.plant.realistic): q from "
-                        "its sensing chain, τ from the drives' currents; the drives' inertia is identified too")
-    p.add_argument("--torque-constant-error", type=float, default=0.0, metavar="E",
-                   help="with --plant-preset: each drive's torque constant off by a seeded factor in [1-E, 1+E] (0)")
-    p.add_argument("--min-speed", type=float, default=None, metavar="V",
-                   help="leave each joint's samples slower than V rad/s out of the fits, where Coulomb friction is "
-                        "not F_c sign(q̇) (default 0.2; 0 keeps every sample)")
+    p.add_argument(
+        "--compare",
+        action="store_true",
+        help="then track on the measured robot with the CAD model, the identified model and the identified "
+        "model with its friction fed forward, under computed torque and Slotine-Li (comparison.json)",
+    )
+    p.add_argument(
+        "--plant-preset",
+        choices=["ideal", "industrial"],
+        default=None,
+        help="measure as a robot's controller would, on this realistic plant (soarobot.plant.realistic): q from "
+        "its sensing chain, τ from the drives' currents; the drives' inertia is identified too",
+    )
+    p.add_argument(
+        "--torque-constant-error",
+        type=float,
+        default=0.0,
+        metavar="E",
+        help="with --plant-preset: each drive's torque constant off by a seeded factor in [1-E, 1+E] (0)",
+    )
+    p.add_argument(
+        "--min-speed",
+        type=float,
+        default=None,
+        metavar="V",
+        help="leave each joint's samples slower than V rad/s out of the fits, where Coulomb friction is "
+        "not F_c sign(q̇) (default 0.2; 0 keeps every sample)",
+    )
     p.add_argument("--quick", action="store_true", help="a shorter excitation search (for tests)")
 
 
@@ -60,8 +90,14 @@ def run(args) -> int:
     from ..model.robots import load_robot
     from ..foundation.runs import LOCK, folder_lock
 
-    check_options(seed=args.seed, noise=args.noise, torque_noise=args.torque_noise, periods=args.periods,
-                  cutoff=args.cutoff, min_speed=args.min_speed)
+    check_options(
+        seed=args.seed,
+        noise=args.noise,
+        torque_noise=args.torque_noise,
+        periods=args.periods,
+        cutoff=args.cutoff,
+        min_speed=args.min_speed,
+    )
     _check_out(args.out)
     chain = load_robot(args.robot, args.tip_link)
     made = not os.path.exists(args.out)
@@ -69,13 +105,24 @@ def run(args) -> int:
     try:
         with folder_lock(args.out, "soarobot identify"):
             _check_out(args.out)  # again, now that no other identify can write here
-            run_identification(chain, args.out, from_csv=args.from_csv, from_run=args.from_run,
-                               payload=args.payload, seed=args.seed, noise=args.noise,
-                               torque_noise=args.torque_noise, periods=args.periods,
-                               quick=args.quick, cutoff=args.cutoff, compare=args.compare,
-                               plant_preset=args.plant_preset, torque_constant_error=args.torque_constant_error,
-                               min_speed=args.min_speed,
-                               progress=None if getattr(args, "quiet", False) else print)
+            run_identification(
+                chain,
+                args.out,
+                from_csv=args.from_csv,
+                from_run=args.from_run,
+                payload=args.payload,
+                seed=args.seed,
+                noise=args.noise,
+                torque_noise=args.torque_noise,
+                periods=args.periods,
+                quick=args.quick,
+                cutoff=args.cutoff,
+                compare=args.compare,
+                plant_preset=args.plant_preset,
+                torque_constant_error=args.torque_constant_error,
+                min_speed=args.min_speed,
+                progress=None if getattr(args, "quiet", False) else print,
+            )
     finally:
         if made and set(os.listdir(args.out)) <= {LOCK}:  # refused before any output: leave nothing
             _remove_empty(args.out, LOCK)

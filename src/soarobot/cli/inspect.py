@@ -17,9 +17,12 @@ def add_arguments(parser) -> None:
     from .robot_args import add_robot_arguments
 
     add_robot_arguments(parser, positional=True, tip_help="tip link of the chain (needed where the chain branches)")
-    parser.add_argument("--strict", action="store_true",
-                        help="refuse what is otherwise a warning (principal moments breaking A + B ≥ C, a lower "
-                             "position limit above the upper one)")
+    parser.add_argument(
+        "--strict",
+        action="store_true",
+        help="refuse what is otherwise a warning (principal moments breaking A + B ≥ C, a lower "
+        "position limit above the upper one)",
+    )
 
 
 def run(args) -> int:

@@ -16,23 +16,46 @@ def _xacro_arg(text: str) -> tuple[str, str]:
     return name, value
 
 
-def add_robot_arguments(p, *, default: str | None = "irb6620", positional: bool = False,
-                        tip_help: str = "tip link of the chain (default: the robot's own tip)") -> None:
+def add_robot_arguments(
+    p,
+    *,
+    default: str | None = "irb6620",
+    positional: bool = False,
+    tip_help: str = "tip link of the chain (default: the robot's own tip)",
+) -> None:
     """Add the robot options to parser ``p``; ``positional`` takes the robot as the first argument (inspect)."""
     if positional:
         p.add_argument("path", metavar="ROBOT", help=ROBOT_HELP)
     else:
-        p.add_argument("--robot", default=default, required=default is None,
-                       help=ROBOT_HELP + (f" (default: {default})" if default else ""))
+        p.add_argument(
+            "--robot",
+            default=default,
+            required=default is None,
+            help=ROBOT_HELP + (f" (default: {default})" if default else ""),
+        )
     p.add_argument("--tip-link", default=None, metavar="LINK", help=tip_help)
-    p.add_argument("--xacro-arg", action="append", type=_xacro_arg, default=[], metavar="NAME:=VALUE",
-                   help="an argument of a .xacro robot, as xacro's NAME:=VALUE (repeatable)")
-    p.add_argument("--package-path", action="append", default=[], metavar="DIR",
-                   help="a folder holding ROS packages, searched first for package:// meshes (repeatable; then "
-                        "ROS_PACKAGE_PATH, then the robot file's own package root)")
-    p.add_argument("--lenient", action="store_true",
-                   help="accept an impossible inertia (a negative principal moment) on a moving body, clipped to "
-                        "0 with a warning; it is refused otherwise")
+    p.add_argument(
+        "--xacro-arg",
+        action="append",
+        type=_xacro_arg,
+        default=[],
+        metavar="NAME:=VALUE",
+        help="an argument of a .xacro robot, as xacro's NAME:=VALUE (repeatable)",
+    )
+    p.add_argument(
+        "--package-path",
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="a folder holding ROS packages, searched first for package:// meshes (repeatable; then "
+        "ROS_PACKAGE_PATH, then the robot file's own package root)",
+    )
+    p.add_argument(
+        "--lenient",
+        action="store_true",
+        help="accept an impossible inertia (a negative principal moment) on a moving body, clipped to "
+        "0 with a warning; it is refused otherwise",
+    )
 
 
 def robot_spec(args) -> str:

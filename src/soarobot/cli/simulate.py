@@ -44,95 +44,195 @@ exit status:
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--controller", choices=list(CONTROLLERS), default="ctc",
-                   help="computed torque (eq. 4.13), Craig's adaptive computed torque (eqs. 5.24-5.25), "
-                        "Slotine-Li adaptive, PD + gravity, or Slotine-Li's law not adaptive (default: ctc)")
-    p.add_argument("--trajectory", choices=list(TRAJECTORIES), default="joint-sine",
-                   help="joint sinusoid, tip ellipse, quintic point-to-point move, or a path through the points of "
-                        "a CSV file (--csv-path); parameters below (default: joint-sine)")
-    p.add_argument("--mass-factor", type=float, default=1.0, metavar="K",
-                   help="the controller's model has every link's mass and inertia times K (default: 1, exact)")
+    p.add_argument(
+        "--controller",
+        choices=list(CONTROLLERS),
+        default="ctc",
+        help="computed torque (eq. 4.13), Craig's adaptive computed torque (eqs. 5.24-5.25), "
+        "Slotine-Li adaptive, PD + gravity, or Slotine-Li's law not adaptive (default: ctc)",
+    )
+    p.add_argument(
+        "--trajectory",
+        choices=list(TRAJECTORIES),
+        default="joint-sine",
+        help="joint sinusoid, tip ellipse, quintic point-to-point move, or a path through the points of "
+        "a CSV file (--csv-path); parameters below (default: joint-sine)",
+    )
+    p.add_argument(
+        "--mass-factor",
+        type=float,
+        default=1.0,
+        metavar="K",
+        help="the controller's model has every link's mass and inertia times K (default: 1, exact)",
+    )
     p.add_argument("--duration", type=float, default=10.0, metavar="T", help="seconds (default: 10)")
-    p.add_argument("--out", metavar="DIR", help="run folder to write (default: runs/simulate-CONTROLLER-TRAJECTORY-"
-                                                "<date>-<time>)")
+    p.add_argument(
+        "--out", metavar="DIR", help="run folder to write (default: runs/simulate-CONTROLLER-TRAJECTORY-<date>-<time>)"
+    )
     p.add_argument("--force", action="store_true", help="overwrite an existing run folder")
     p.add_argument("--csv", action="store_true", help="also write results.csv (one row per control period)")
     p.add_argument("--no-figures", action="store_true", help="skip figures/tracking.png")
     from .robot_args import add_robot_arguments
 
-    add_robot_arguments(p, tip_help="the link that ends the chain (default: the robot's own tip; needed where a "
-                                    "URDF branches)")
-    p.add_argument("--plant", choices=list(PLANTS), default="mujoco",
-                   help="mujoco: the MJCF in MuJoCo (default); soa: the SOA model with RK4")
-    p.add_argument("--mjcf", help="MJCF of the robot for the mujoco plant (default: the shipped one for irb6620; for "
-                                  "another robot one exported from it into RUN_DIR/model/)")
-    p.add_argument("--model", metavar="FILE",
-                   help="the controller's model: a parameter TOML or URDF (e.g. from 'soarobot identify') instead of "
-                        "the robot itself; --mass-factor still scales it (default: the robot)")
-    p.add_argument("--plant-model", metavar="FILE",
-                   help="the plant's robot: a parameter TOML or URDF with the robot's joints (e.g. measured_robot.toml "
-                        "from 'soarobot identify') instead of the robot itself, which stays the controller's model "
-                        "unless --model is given (default: the robot)")
-    p.add_argument("--friction-feedforward", choices=["none", "viscous", "full"], default="viscous",
-                   help="the controller's friction compensation from its model: none, viscous (the laws' own "
-                        "damping term on the measured velocity; default) or full (viscous and Coulomb friction fed "
-                        "forward from the desired velocity)")
+    add_robot_arguments(
+        p, tip_help="the link that ends the chain (default: the robot's own tip; needed where a URDF branches)"
+    )
+    p.add_argument(
+        "--plant",
+        choices=list(PLANTS),
+        default="mujoco",
+        help="mujoco: the MJCF in MuJoCo (default); soa: the SOA model with RK4",
+    )
+    p.add_argument(
+        "--mjcf",
+        help="MJCF of the robot for the mujoco plant (default: the shipped one for irb6620; for "
+        "another robot one exported from it into RUN_DIR/model/)",
+    )
+    p.add_argument(
+        "--model",
+        metavar="FILE",
+        help="the controller's model: a parameter TOML or URDF (e.g. from 'soarobot identify') instead of "
+        "the robot itself; --mass-factor still scales it (default: the robot)",
+    )
+    p.add_argument(
+        "--plant-model",
+        metavar="FILE",
+        help="the plant's robot: a parameter TOML or URDF with the robot's joints (e.g. measured_robot.toml "
+        "from 'soarobot identify') instead of the robot itself, which stays the controller's model "
+        "unless --model is given (default: the robot)",
+    )
+    p.add_argument(
+        "--friction-feedforward",
+        choices=["none", "viscous", "full"],
+        default="viscous",
+        help="the controller's friction compensation from its model: none, viscous (the laws' own "
+        "damping term on the measured velocity; default) or full (viscous and Coulomb friction fed "
+        "forward from the desired velocity)",
+    )
+    _plant_arguments(p)
+    _trajectory_arguments(p)
+    _controller_arguments(p)
+
+
+def _plant_arguments(p) -> None:
+    """The plant's timing, integrator, measurement and realistic parts, and the loop."""
     p.add_argument("--control-dt", type=float, default=1e-3, help="control period, s (default: 0.001)")
     p.add_argument("--physics-dt", type=float, default=1e-3, help="physics timestep, s (default: 0.001)")
     p.add_argument("--integrator", default="rk4", help="rk4 (default), euler; mujoco also implicit, implicitfast")
-    p.add_argument("--acceleration", choices=["ideal", "filtered"], default="ideal",
-                   help="q̈ given to Craig's law: the plant's true acceleration, or filtered finite differences")
+    p.add_argument(
+        "--acceleration",
+        choices=["ideal", "filtered"],
+        default="ideal",
+        help="q̈ given to Craig's law: the plant's true acceleration, or filtered finite differences",
+    )
     p.add_argument("--filter-cutoff", type=float, default=100.0, help="finite-difference filter cutoff, Hz")
-    p.add_argument("--noise", type=float, nargs=3, metavar=("SQ", "SQD", "SQDD"),
-                   help="measurement noise standard deviations on q, q̇, q̈ (rad, rad/s, rad/s²)")
+    p.add_argument(
+        "--noise",
+        type=float,
+        nargs=3,
+        metavar=("SQ", "SQD", "SQDD"),
+        help="measurement noise standard deviations on q, q̇, q̈ (rad, rad/s, rad/s²)",
+    )
     p.add_argument("--seed", type=_seed, default=0, help="noise seed, a whole number ≥ 0 (default: 0)")
-    p.add_argument("--allow-unstable", action="store_true",
-                   help="run even if the gains make the sampled loop clearly unstable at --control-dt "
-                        "(refused otherwise; an unstable loop is always warned about)")
-    p.add_argument("--plant-preset", choices=["ideal", "industrial"], default="ideal",
-                   help="the measurement and actuation chain: ideal (exact q, q̇, torque at once; default) or "
-                        "industrial (encoder, filtered differences, delay, torque lag, noise and ripple, elastic "
-                        "joints, Stribeck friction; runs in the Python loop)")
-    p.add_argument("--plant-set", action="append", default=[], metavar="PART=VALUE",
-                   help="change one part of the preset, e.g. delay=2, elastic=off, velocity_filter=none, "
-                        "stiffness=2e6,2e6,1e6,2e5,2e5,1e5 (repeatable; the parts: docs/command-line.md)")
-    p.add_argument("--loop", choices=list(LOOPS), default="auto",
-                   help="run the control periods in compiled code (the built-in controllers and plants) or in "
-                        "Python; both give the same record (default: auto, compiled when possible)")
-    _trajectory_arguments(p)
-    _controller_arguments(p)
+    p.add_argument(
+        "--allow-unstable",
+        action="store_true",
+        help="run even if the gains make the sampled loop clearly unstable at --control-dt "
+        "(refused otherwise; an unstable loop is always warned about)",
+    )
+    p.add_argument(
+        "--plant-preset",
+        choices=["ideal", "industrial"],
+        default="ideal",
+        help="the measurement and actuation chain: ideal (exact q, q̇, torque at once; default) or "
+        "industrial (encoder, filtered differences, delay, torque lag, noise and ripple, elastic "
+        "joints, Stribeck friction; runs in the Python loop)",
+    )
+    p.add_argument(
+        "--plant-set",
+        action="append",
+        default=[],
+        metavar="PART=VALUE",
+        help="change one part of the preset, e.g. delay=2, elastic=off, velocity_filter=none, "
+        "stiffness=2e6,2e6,1e6,2e5,2e5,1e5 (repeatable; the parts: docs/command-line.md)",
+    )
+    p.add_argument(
+        "--loop",
+        choices=list(LOOPS),
+        default="auto",
+        help="run the control periods in compiled code (the built-in controllers and plants) or in "
+        "Python; both give the same record (default: auto, compiled when possible)",
+    )
 
 
 def _trajectory_arguments(p) -> None:
     """The trajectory's parameters (a group of their own in --help)."""
     t = p.add_argument_group(
         "trajectory parameters (one number for every joint or one per joint; poses one per joint; defaults: the "
-        "IRB 6620's thesis numbers, for another robot derived from its joint ranges, speed limits and reach)")
+        "IRB 6620's thesis numbers, for another robot derived from its joint ranges, speed limits and reach)"
+    )
     vec = {"type": float, "nargs": "+"}
-    t.add_argument("--offset", metavar="Q", **vec,
-                   help="joint-sine: centre of the motion, rad (default: mid-range, or a pose near it that is not "
-                        "degenerate)")
-    t.add_argument("--amplitude", metavar="A", **vec,
-                   help="joint-sine: amplitude, rad (default: a quarter of each half-range, at most 0.5)")
-    t.add_argument("--frequency", metavar="F", **vec,
-                   help="joint-sine: Hz (default: 0.25, lower if a joint would pass half its speed limit)")
+    t.add_argument(
+        "--offset",
+        metavar="Q",
+        **vec,
+        help="joint-sine: centre of the motion, rad (default: mid-range, or a pose near it that is not degenerate)",
+    )
+    t.add_argument(
+        "--amplitude",
+        metavar="A",
+        **vec,
+        help="joint-sine: amplitude, rad (default: a quarter of each half-range, at most 0.5)",
+    )
+    t.add_argument(
+        "--frequency",
+        metavar="F",
+        **vec,
+        help="joint-sine: Hz (default: 0.25, lower if a joint would pass half its speed limit)",
+    )
     t.add_argument("--phase", metavar="P", **vec, help="joint-sine: phase, rad (default: 0)")
-    t.add_argument("--start", metavar="Q", **vec, help="ellipse, point-to-point: start pose, rad (default: as --offset)")
-    t.add_argument("--goal", metavar="Q", **vec,
-                   help="point-to-point: end pose, rad (default: the start moved by the sinusoid's default amplitude, "
-                        "alternately up and down)")
-    t.add_argument("--move-time", type=float, metavar="T",
-                   help="point-to-point: seconds for the move (default: half the speed limits at its peak)")
-    t.add_argument("--semi-axes", type=float, nargs=2, metavar=("A", "B"),
-                   help="ellipse: semi-axes, m (default: a tenth and a fifteenth of the arm's reach)")
-    t.add_argument("--centre", type=float, nargs=3, metavar=("X", "Y", "Z"),
-                   help="ellipse: centre, m, world (default: the ellipse starts at the tip of --start)")
+    t.add_argument(
+        "--start", metavar="Q", **vec, help="ellipse, point-to-point: start pose, rad (default: as --offset)"
+    )
+    t.add_argument(
+        "--goal",
+        metavar="Q",
+        **vec,
+        help="point-to-point: end pose, rad (default: the start moved by the sinusoid's default amplitude, "
+        "alternately up and down)",
+    )
+    t.add_argument(
+        "--move-time",
+        type=float,
+        metavar="T",
+        help="point-to-point: seconds for the move (default: half the speed limits at its peak)",
+    )
+    t.add_argument(
+        "--semi-axes",
+        type=float,
+        nargs=2,
+        metavar=("A", "B"),
+        help="ellipse: semi-axes, m (default: a tenth and a fifteenth of the arm's reach)",
+    )
+    t.add_argument(
+        "--centre",
+        type=float,
+        nargs=3,
+        metavar=("X", "Y", "Z"),
+        help="ellipse: centre, m, world (default: the ellipse starts at the tip of --start)",
+    )
     t.add_argument("--plane", choices=["xy", "yz", "xz"], help="ellipse: world plane (default: yz)")
     t.add_argument("--period", type=float, metavar="T", help="ellipse: seconds per turn (default: 4)")
-    t.add_argument("--csv-path", metavar="FILE",
-                   help="csv: time (s) and one position per joint on each row, interpolated by a C² cubic spline")
-    t.add_argument("--boundary", choices=["rest", "natural"],
-                   help="csv: the spline starts and ends at rest (default) or with zero acceleration")
+    t.add_argument(
+        "--csv-path",
+        metavar="FILE",
+        help="csv: time (s) and one position per joint on each row, interpolated by a C² cubic spline",
+    )
+    t.add_argument(
+        "--boundary",
+        choices=["rest", "natural"],
+        help="csv: the spline starts and ends at rest (default) or with zero acceleration",
+    )
 
 
 def _controller_arguments(p) -> None:
@@ -143,10 +243,13 @@ def _controller_arguments(p) -> None:
     g.add_argument("--gamma", type=float, help="act/slotine-li: adaptation gain Γ per link (default 500)")
     g.add_argument("--lam", type=float, help="slotine-li/passivity: Λ in rad/s (default 10)")
     g.add_argument("--regressor", choices=["soa", "thesis"], help="act: SOA regressor (default) or eq. 5.27")
-    g.add_argument("--saturation", choices=list(SATURATION),
-                   help="act/slotine-li: the estimates after a period whose torque was clipped: none (adapt as "
-                        "always, the thesis's law; default), freeze (no update), project (only along directions "
-                        "that do not raise a clipped joint's demand; act with --regressor soa)")
+    g.add_argument(
+        "--saturation",
+        choices=list(SATURATION),
+        help="act/slotine-li: the estimates after a period whose torque was clipped: none (adapt as "
+        "always, the thesis's law; default), freeze (no update), project (only along directions "
+        "that do not raise a clipped joint's demand; act with --regressor soa)",
+    )
 
 
 def _seed(text: str) -> int:
@@ -182,26 +285,39 @@ def _controller_params(args) -> dict:
         out["regressor"] = args.regressor
     if args.controller in ("act", "slotine-li") and args.saturation is not None:
         out["saturation"] = args.saturation
-    unused = [f for f, ok in (("--kp", args.kp is None or args.controller in ("ctc", "act", "pdg")),
-                              ("--kv", args.kv is None or args.controller in ("ctc", "act", "pdg")),
-                              ("--gamma", args.gamma is None or args.controller in ("act", "slotine-li")),
-                              ("--lam", args.lam is None or args.controller in ("slotine-li", "passivity")),
-                              ("--regressor", args.regressor is None or args.controller == "act"),
-                              ("--saturation", args.saturation is None or args.controller in ("act", "slotine-li")))
-              if not ok]
+    unused = [
+        f
+        for f, ok in (
+            ("--kp", args.kp is None or args.controller in ("ctc", "act", "pdg")),
+            ("--kv", args.kv is None or args.controller in ("ctc", "act", "pdg")),
+            ("--gamma", args.gamma is None or args.controller in ("act", "slotine-li")),
+            ("--lam", args.lam is None or args.controller in ("slotine-li", "passivity")),
+            ("--regressor", args.regressor is None or args.controller == "act"),
+            ("--saturation", args.saturation is None or args.controller in ("act", "slotine-li")),
+        )
+        if not ok
+    ]
     if unused:
         raise SoarobotError(f"{', '.join(unused)} do not apply to controller {args.controller!r}")
     return out
 
 
 # (command-line option, trajectory parameter, the trajectories it applies to)
-TRAJECTORY_OPTIONS = (("--offset", "offset", ("joint-sine",)), ("--amplitude", "amplitude", ("joint-sine",)),
-                      ("--frequency", "frequency", ("joint-sine",)), ("--phase", "phase", ("joint-sine",)),
-                      ("--start", "q_start", ("ellipse", "point-to-point")), ("--goal", "q_end", ("point-to-point",)),
-                      ("--move-time", "move_time", ("point-to-point",)), ("--semi-axes", "semi_axes", ("ellipse",)),
-                      ("--centre", "centre", ("ellipse",)), ("--plane", "plane", ("ellipse",)),
-                      ("--period", "period", ("ellipse",)), ("--csv-path", "path", ("csv",)),
-                      ("--boundary", "boundary", ("csv",)))
+TRAJECTORY_OPTIONS = (
+    ("--offset", "offset", ("joint-sine",)),
+    ("--amplitude", "amplitude", ("joint-sine",)),
+    ("--frequency", "frequency", ("joint-sine",)),
+    ("--phase", "phase", ("joint-sine",)),
+    ("--start", "q_start", ("ellipse", "point-to-point")),
+    ("--goal", "q_end", ("point-to-point",)),
+    ("--move-time", "move_time", ("point-to-point",)),
+    ("--semi-axes", "semi_axes", ("ellipse",)),
+    ("--centre", "centre", ("ellipse",)),
+    ("--plane", "plane", ("ellipse",)),
+    ("--period", "period", ("ellipse",)),
+    ("--csv-path", "path", ("csv",)),
+    ("--boundary", "boundary", ("csv",)),
+)
 
 
 def _trajectory_params(args) -> dict:
@@ -230,14 +346,34 @@ def scenario_from_args(args, model_dir=None):
 
     options = robot_options(args)
     options.pop("xacro_args", None)  # expanded by run() into the run folder, which the scenario then names
-    return Scenario(args.controller, args.trajectory, args.mass_factor, args.duration, robot=args.robot,
-                    tip_link=args.tip_link, plant=args.plant, mjcf=args.mjcf, model_dir=model_dir,
-                    control_dt=args.control_dt, physics_dt=args.physics_dt, integrator=args.integrator,
-                    acceleration=args.acceleration, filter_cutoff=args.filter_cutoff, noise=args.noise, seed=args.seed,
-                    controller_params=_controller_params(args), trajectory_params=_trajectory_params(args),
-                    allow_unstable=args.allow_unstable, loop=args.loop, model=args.model, robot_options=options,
-                    plant_preset=args.plant_preset, plant_set=_plant_set(args.plant_set),
-                    plant_model=args.plant_model, friction_feedforward=args.friction_feedforward)
+    return Scenario(
+        args.controller,
+        args.trajectory,
+        args.mass_factor,
+        args.duration,
+        robot=args.robot,
+        tip_link=args.tip_link,
+        plant=args.plant,
+        mjcf=args.mjcf,
+        model_dir=model_dir,
+        control_dt=args.control_dt,
+        physics_dt=args.physics_dt,
+        integrator=args.integrator,
+        acceleration=args.acceleration,
+        filter_cutoff=args.filter_cutoff,
+        noise=args.noise,
+        seed=args.seed,
+        controller_params=_controller_params(args),
+        trajectory_params=_trajectory_params(args),
+        allow_unstable=args.allow_unstable,
+        loop=args.loop,
+        model=args.model,
+        robot_options=options,
+        plant_preset=args.plant_preset,
+        plant_set=_plant_set(args.plant_set),
+        plant_model=args.plant_model,
+        friction_feedforward=args.friction_feedforward,
+    )
 
 
 def _plant_set(items) -> dict:
@@ -269,8 +405,11 @@ def run(args) -> int:
         elif args.xacro_arg:
             raise SoarobotError(f"--xacro-arg applies to a .xacro robot, not {args.robot!r}")
         # a robot without an MJCF of its own gets one exported into the run folder, where `animate` finds it again
-        exported = args.plant == "mujoco" and args.mjcf is None and (kind not in ("shipped", "mjcf")
-                                                                     or args.plant_model is not None)
+        exported = (
+            args.plant == "mujoco"
+            and args.mjcf is None
+            and (kind not in ("shipped", "mjcf") or args.plant_model is not None)
+        )
         scenario = scenario_from_args(args, model_dir=os.path.join(out, "model") if exported else None)
         if exported or kind == "xacro":
             with _removed_unless_saved(out, os.path.join(out, "model")):
@@ -309,8 +448,11 @@ def _run(args, scenario, out, force: bool) -> int:
     quiet = getattr(args, "quiet", False)
     progress = progress_printer("simulate", quiet)
     if not quiet:
-        print(f"simulating {args.controller} on {args.plant}, {args.trajectory}, masses ×{args.mass_factor:g}, "
-              f"{args.duration:g} s", file=sys.stderr)
+        print(
+            f"simulating {args.controller} on {args.plant}, {args.trajectory}, masses ×{args.mass_factor:g}, "
+            f"{args.duration:g} s",
+            file=sys.stderr,
+        )
         announce_compilation("simulate", extra=("control.trajectories",) if args.trajectory == "ellipse" else ())
     # the compiled loop says when it compiles a law's loop for the first time (never with --quiet: a quiet run
     # after a loud one in the same process, as in the tests, must not inherit its listener)
@@ -324,8 +466,10 @@ def _run(args, scenario, out, force: bool) -> int:
         return 1
     result.save(out, force=force, csv=args.csv, figures=not args.no_figures)
     m = result.metrics
-    print(f"rms error {m['rms']:.3e} rad (second half {m['rms_second_half']:.3e}), tip {m['tip_position_rms_mm']:.3f} mm "
-          f"rms, saturated {100 * m['saturated_fraction']:.1f} % -> {out}")
+    print(
+        f"rms error {m['rms']:.3e} rad (second half {m['rms_second_half']:.3e}), tip {m['tip_position_rms_mm']:.3f} mm "
+        f"rms, saturated {100 * m['saturated_fraction']:.1f} % -> {out}"
+    )
     if "mass_error_relative" in m:
         print("final mass errors: " + ", ".join(f"{100 * x:+.1f} %" for x in m["mass_error_relative"]))
     return 0

@@ -21,16 +21,20 @@ The shipped scenarios: python -c "import soarobot.study as s; print(s.DEFAULT_CO
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--group", choices=["thesis", "uncertainty", "realistic", "disturbance", "all"],
-                   help="thesis: chapter 6 (the default without --only); uncertainty: the rated payload unknown or "
-                        "picked up, CAD inertias ±30 %%, friction, all three, each run with computed torque and the "
-                        "mass-only and full-vector adaptive laws (the reference Python loop: about 2 min for its 30 "
-                        "runs on 2 cores); realistic: the thesis, payload and friction scenarios with measurement noise and filtered "
-                        "q̈ over 10 noise seeds, ratios as means with 95 %% intervals; disturbance: tip push, step "
-                        "and bounded random load torques (eqs. 3.42, 4.1, 4.8); all: every group")
+    p.add_argument(
+        "--group",
+        choices=["thesis", "uncertainty", "realistic", "disturbance", "all"],
+        help="thesis: chapter 6 (the default without --only); uncertainty: the rated payload unknown or "
+        "picked up, CAD inertias ±30 %%, friction, all three, each run with computed torque and the "
+        "mass-only and full-vector adaptive laws (the reference Python loop: about 2 min for its 30 "
+        "runs on 2 cores); realistic: the thesis, payload and friction scenarios with measurement noise and filtered "
+        "q̈ over 10 noise seeds, ratios as means with 95 %% intervals; disturbance: tip push, step "
+        "and bounded random load torques (eqs. 3.42, 4.1, 4.8); all: every group",
+    )
     p.add_argument("--out", metavar="DIR", help="output folder (default: study-<date>-<time>)")
-    p.add_argument("--only", nargs="+", metavar="NAME",
-                   help="run only these scenarios, of any group (not together with --group)")
+    p.add_argument(
+        "--only", nargs="+", metavar="NAME", help="run only these scenarios, of any group (not together with --group)"
+    )
     p.add_argument("--quick", action="store_true", help="every scenario shortened to [run] quick_duration (4 s)")
     p.add_argument("--config", metavar="FILE", help="a scenarios TOML file (default: the shipped one)")
     p.add_argument("--jobs", type=int, metavar="N", help="processes (default: one per core)")
@@ -54,9 +58,17 @@ def run(args) -> int:
     if not args.quiet:
         announce_compilation("study")
     from ..simulation.scenario import loop_compiled_beside  # after the announcement: it loads numba
+
     compiled = any(not runner._uncertain(s) for s in config.scenarios)  # the uncertainty runs are Python loops
     # the study runs several laws: one compiled loop for all, not one each, compiled beside the pre-flight check
     with compile_laws_together(), loop_compiled_beside(config.run.get("plant", "mujoco") if compiled else None):
-        summary = runner.run_study(config, args.out, jobs=args.jobs, resume=args.resume, force=args.force,
-                                   figures=not args.no_figures, quiet=args.quiet)
+        summary = runner.run_study(
+            config,
+            args.out,
+            jobs=args.jobs,
+            resume=args.resume,
+            force=args.force,
+            figures=not args.no_figures,
+            quiet=args.quiet,
+        )
     return 1 if summary["diverged"] else 0

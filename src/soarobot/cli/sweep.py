@@ -25,21 +25,38 @@ exit status:
 
 
 def add_arguments(p) -> None:
-    p.add_argument("config", nargs="?", metavar="CONFIG.toml",
-                   help="the sweep file (default: the shipped irb6620-uncertainty.toml)")
+    p.add_argument(
+        "config",
+        nargs="?",
+        metavar="CONFIG.toml",
+        help="the sweep file (default: the shipped irb6620-uncertainty.toml)",
+    )
     p.add_argument("--out", metavar="DIR", help="output folder (default: sweep-<date>-<time>)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="run on the Dask cluster of this scheduler (tcp://host:8786) instead of a LocalCluster")
-    p.add_argument("--workers", type=int, metavar="N",
-                   help="worker processes of the LocalCluster (default: one per core); 0 runs in this process "
-                        "without Dask")
-    p.add_argument("--dashboard", metavar="HOST:PORT", default="127.0.0.1:0",
-                   help="where the LocalCluster's Dask dashboard listens (default 127.0.0.1:0, loopback on a free "
-                        "port; 0.0.0.0:8787 serves it to the network, without a login)")
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on the Dask cluster of this scheduler (tcp://host:8786) instead of a LocalCluster",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="worker processes of the LocalCluster (default: one per core); 0 runs in this process without Dask",
+    )
+    p.add_argument(
+        "--dashboard",
+        metavar="HOST:PORT",
+        default="127.0.0.1:0",
+        help="where the LocalCluster's Dask dashboard listens (default 127.0.0.1:0, loopback on a free "
+        "port; 0.0.0.0:8787 serves it to the network, without a login)",
+    )
     p.add_argument("--resume", action="store_true", help="keep the finished batches in --out, run the rest")
     p.add_argument("--force", action="store_true", help="delete the sweep outputs in a non-empty --out first")
-    p.add_argument("--quick", action="store_true",
-                   help="short runs ([sweep] quick_duration, 2 s) and at most quick_draws (10) random draws")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="short runs ([sweep] quick_duration, 2 s) and at most quick_draws (10) random draws",
+    )
     p.add_argument("--no-figures", action="store_true", help="skip figures/")
 
 
@@ -70,8 +87,17 @@ def run(args) -> int:
     say = None if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
     sweep = load_sweep(args.config, quick=args.quick, progress=say)  # refused here, in one line, before anything runs
     out = args.out or time.strftime("sweep-%Y%m%d-%H%M%S")
-    summary = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers, resume=args.resume,
-                        force=args.force, figures=not args.no_figures, quiet=args.quiet, dashboard=args.dashboard)
+    summary = run_sweep(
+        sweep,
+        out,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        resume=args.resume,
+        force=args.force,
+        figures=not args.no_figures,
+        quiet=args.quiet,
+        dashboard=args.dashboard,
+    )
     print(_headline(summary))
     return 1 if summary["statuses"].get("error") else 0
 
@@ -82,8 +108,9 @@ def _headline(summary: dict) -> str:
     for c, row in summary["controllers"].items():
         for m, s in row["metrics"].items():
             if c != "ctc" and s["ratio_n"]:
-                lines.append(f"  {c:<11} {m}: ÷ ctc median {s['ratio_median']:.3g} (5-95 % {s['ratio_p5']:.3g}-"
-                             f"{s['ratio_p95']:.3g}), beats ctc in {100 * s['beats_reference']:.1f} % of "
-                             f"{s['ratio_n']} draws")
+                lines.append(
+                    f"  {c:<11} {m}: ÷ ctc median {s['ratio_median']:.3g} (5-95 % {s['ratio_p5']:.3g}-"
+                    f"{s['ratio_p95']:.3g}), beats ctc in {100 * s['beats_reference']:.1f} % of "
+                    f"{s['ratio_n']} draws"
+                )
     return "\n".join(lines)
-

@@ -36,20 +36,21 @@ def run(args) -> int:
         from ..foundation.warmup import announce_compilation
 
         announce_compilation("validate")
-    report = validate(chain, urdf_path=urdf, mjcf_path=mjcf, samples=args.samples, seed=args.seed,
-                      urdf_fallback=True)
+    report = validate(chain, urdf_path=urdf, mjcf_path=mjcf, samples=args.samples, seed=args.seed, urdf_fallback=True)
     if report.urdf_fallback and not args.quiet:
-        print(f"note: Pinocchio does not read {chain.source} ({report.urdf_fallback}); it reads the chain written "
-              "as URDF instead")
+        print(
+            f"note: Pinocchio does not read {chain.source} ({report.urdf_fallback}); it reads the chain written "
+            "as URDF instead"
+        )
     if report.adjustments and not args.quiet and not args.json:
-        print(f"note: MuJoCo needs {len(report.adjustments)} change(s) to compile this chain; the MJCF records "
-              "each as a comment")
+        print(
+            f"note: MuJoCo needs {len(report.adjustments)} change(s) to compile this chain; the MJCF records "
+            "each as a comment"
+        )
     if args.json:
         print(json.dumps(report.to_dict(), indent=2))
     else:
         if not args.quiet:
-            print(f"{chain!r}: SOA vs Pinocchio ({report.urdf}) and MuJoCo ({report.mjcf}); "
-                  "max relative difference")
+            print(f"{chain!r}: SOA vs Pinocchio ({report.urdf}) and MuJoCo ({report.mjcf}); max relative difference")
         print(report.table())
     return 0 if report.passed else 1
-

@@ -30,8 +30,24 @@ CONTROLLERS = {c.name: c for c in BUILT_IN}  # what make_controller finds by nam
 # the laws' numbers before the registry, kept for code that named them: their index in registry.LAWS
 LAW_CTC, LAW_CRAIG, LAW_SLOTINE_LI, LAW_PDG = (LAWS.index(m) for m in ("ctc", "craig", "slotine_li", "pdg"))
 
-__all__ = ["AdaptiveComputedTorque", "BUILT_IN", "CLEARLY_UNSTABLE", "CONTROLLERS", "ComputedTorque", "Controller",
-           "LAW_CRAIG", "LAW_CTC", "LAW_PDG", "LAW_SLOTINE_LI", "PDGravity", "Passivity", "SlotineLi", "check_loop", "loop_poles", "make_controller"]
+__all__ = [
+    "AdaptiveComputedTorque",
+    "BUILT_IN",
+    "CLEARLY_UNSTABLE",
+    "CONTROLLERS",
+    "ComputedTorque",
+    "Controller",
+    "LAW_CRAIG",
+    "LAW_CTC",
+    "LAW_PDG",
+    "LAW_SLOTINE_LI",
+    "PDGravity",
+    "Passivity",
+    "SlotineLi",
+    "check_loop",
+    "loop_poles",
+    "make_controller",
+]
 
 
 def make_controller(name: str, model, **params) -> Controller:

@@ -75,8 +75,10 @@ def parameter_set(name: str) -> tuple[bool, bool, bool]:
     parts = GROUPS if name == "full" else tuple(name.split("+"))
     bad = [p for p in parts if p not in GROUPS]
     if bad:
-        raise SoarobotError(f"parameter set {name!r}: unknown group {bad[0]!r}; choose from {list(GROUPS)} or "
-                            "'full' ('masses' is the link-mass law, control.SlotineLi)")
+        raise SoarobotError(
+            f"parameter set {name!r}: unknown group {bad[0]!r}; choose from {list(GROUPS)} or "
+            "'full' ('masses' is the link-mass law, control.SlotineLi)"
+        )
     return tuple(g in parts for g in GROUPS)
 
 
@@ -162,8 +164,22 @@ class ConsistentSlotineLi(Controller):
 
     name = "slotine-li-full"
 
-    def __init__(self, model: SerialChain, params: str = "payload+friction", lam=10.0, KD=None, gamma=1.0, *,
-                 payload0=None, payload_ref="rated", eps: float = EPS, saturation: str = "freeze", history: bool = True, dt: float = 1e-3, gravity=None):
+    def __init__(
+        self,
+        model: SerialChain,
+        params: str = "payload+friction",
+        lam=10.0,
+        KD=None,
+        gamma=1.0,
+        *,
+        payload0=None,
+        payload_ref="rated",
+        eps: float = EPS,
+        saturation: str = "freeze",
+        history: bool = True,
+        dt: float = 1e-3,
+        gravity=None,
+    ):
         super().__init__(model, dt, gravity)
         self.params = params
         self.adapt_inertial, self.adapt_payload, self.adapt_friction = parameter_set(params)
@@ -181,9 +197,13 @@ class ConsistentSlotineLi(Controller):
         n = self.n
         self.layout = parameter_layout(n, payload=True, friction=True)
         p0 = payload_parameters(PAYLOAD0 if payload0 is None else payload0)
-        self._pi0 = np.concatenate([model.inertial_parameters().reshape(-1),
-                                    p0 if self.adapt_payload else np.zeros(10),
-                                    np.column_stack([model.damping, model.friction]).reshape(-1)])
+        self._pi0 = np.concatenate(
+            [
+                model.inertial_parameters().reshape(-1),
+                p0 if self.adapt_payload else np.zeros(10),
+                np.column_stack([model.damping, model.friction]).reshape(-1),
+            ]
+        )
         fv, fc = assumed_friction(model)
         self.friction_scale = np.column_stack([fv, fc]).reshape(-1)
         self.bodies = ([*range(n)] if self.adapt_inertial else []) + ([n] if self.adapt_payload else [])
@@ -196,7 +216,7 @@ class ConsistentSlotineLi(Controller):
     @property
     def phi_hat(self) -> np.ndarray:
         """The link-mass estimates (what the shared record holds); the full vector is ``pi_hat``."""
-        return self.pi_hat[0:10 * self.n:10].copy()
+        return self.pi_hat[0 : 10 * self.n : 10].copy()
 
     def _kd(self, d):
         return self._KD_given if self._KD_given is not None else self._lam * d
@@ -217,11 +237,11 @@ class ConsistentSlotineLi(Controller):
         can become, so the rule bounds the fastest rate the law can reach (module docstring); S_f for friction."""
         blocks = [np.linalg.inv(self._H_ref[b]) for b in self.bodies]
         if self.adapt_friction:
-            blocks.append(np.diag(self.friction_scale ** 2))
+            blocks.append(np.diag(self.friction_scale**2))
         P = sum(len(b) for b in blocks)
         S, i = np.zeros((P, P)), 0
         for b in blocks:
-            S[i:i + len(b), i:i + len(b)] = b
+            S[i : i + len(b), i : i + len(b)] = b
             i += len(b)
         return S
 
@@ -240,8 +260,17 @@ class ConsistentSlotineLi(Controller):
         e, ed = q_des - q, qd_des - qd
         s = ed + lam * e
         qd_r, qdd_r = qd_des + lam * e, qdd_des + lam * ed
-        Y = regressor(self.model, q, qd, qdd_r, qd_ref=qd_r, payload=True, friction=True, smooth=self.eps,
-                      gravity=self.gravity if hasattr(self, "gravity") else None)
+        Y = regressor(
+            self.model,
+            q,
+            qd,
+            qdd_r,
+            qd_ref=qd_r,
+            payload=True,
+            friction=True,
+            smooth=self.eps,
+            gravity=self.gravity if hasattr(self, "gravity") else None,
+        )
         self._update(Y.T @ s)
         if self.keep_history:
             self.history.append(self.pi_hat.copy())
@@ -260,7 +289,7 @@ class ConsistentSlotineLi(Controller):
                 raise SoarobotError(f"{self.name}: body {b + 1} estimate lost positive definiteness")
         if self.adapt_friction:
             fs = self.layout.friction_slice
-            step = rate * self.friction_factor * self.friction_scale ** 2 * w[fs]
+            step = rate * self.friction_factor * self.friction_scale**2 * w[fs]
             self.pi_hat[fs] = np.maximum(self.pi_hat[fs] + step, 0.0)
 
     def payload_estimate(self) -> tuple[float, np.ndarray]:
@@ -269,8 +298,18 @@ class ConsistentSlotineLi(Controller):
         return float(p[0]), p[1:4] / p[0] if p[0] > 0 else np.zeros(3)
 
     def config(self) -> dict:
-        return {**super().config(), "params": self.params, "lam": self._lam.tolist(), "KD": self._KD.tolist(),
-                "gamma": self.gamma, "payload0": self._pi0[10 * self.n:10 * self.n + 10].tolist(), "eps": self.eps, "saturation": self.saturation, "update": "log-det barrier mirror descent (bodies), projected (friction)", "kappa": KAPPA}
+        return {
+            **super().config(),
+            "params": self.params,
+            "lam": self._lam.tolist(),
+            "KD": self._KD.tolist(),
+            "gamma": self.gamma,
+            "payload0": self._pi0[10 * self.n : 10 * self.n + 10].tolist(),
+            "eps": self.eps,
+            "saturation": self.saturation,
+            "update": "log-det barrier mirror descent (bodies), projected (friction)",
+            "kappa": KAPPA,
+        }
 
 
 # The initial payload estimate of a payload-adaptive controller: 10 % of the rated 150 kg at the flange centre, a
@@ -278,8 +317,9 @@ class ConsistentSlotineLi(Controller):
 PAYLOAD0 = (15.0, (0.0, 0.0, 0.0), np.eye(3) * 0.4 * 15.0 * 0.1**2)
 
 
-def rule_gamma(controller: ConsistentSlotineLi, trajectory, duration: float, time_constant: float, *,
-               per_group: bool = False) -> float:
+def rule_gamma(
+    controller: ConsistentSlotineLi, trajectory, duration: float, time_constant: float, *, per_group: bool = False
+) -> float:
     """γ by the module docstring's rule for this controller, model and trajectory (T = ``time_constant`` s).
     ``per_group``: also set ``controller.friction_factor`` so that the friction block's own fastest mode has
     time constant T (the bodies' γ alone leaves friction slow; measured in docs/uncertainty.md)."""
@@ -309,8 +349,9 @@ def excitation_matrix(controller: ConsistentSlotineLi, trajectory, duration: flo
     R = np.zeros((len(cols), len(cols)))
     craig = isinstance(controller, ConsistentCraig)
     for q, qd, qdd in zip(Q, QD, QDD):
-        Y = regressor(controller.model, q, qd, qdd, qd_ref=qd, payload=True, friction=True,
-                      smooth=controller.eps)[:, cols]
+        Y = regressor(controller.model, q, qd, qdd, qd_ref=qd, payload=True, friction=True, smooth=controller.eps)[
+            :, cols
+        ]
         if craig:  # gains.py's Craig form: R = P₂ ⟨Xᵀ K_p⁻¹ X⟩, X = M̂⁻¹ Y
             X = np.linalg.solve(controller.mass_matrix_hat(q), Y)
             R += controller.P2 * X.T @ (X / controller._Kp[:, None])
@@ -326,7 +367,7 @@ def excitation_matrix(controller: ConsistentSlotineLi, trajectory, duration: flo
 def consistency_margins(controller: ConsistentSlotineLi, pi=None) -> np.ndarray:
     """The smallest pseudo-inertia eigenvalue of every adapted body, and the smallest friction estimate."""
     pi = controller.pi_hat if pi is None else pi
-    out = [check_consistent(pi[10 * b:10 * b + 10], f"body {b + 1}", -np.inf) for b in controller.bodies]
+    out = [check_consistent(pi[10 * b : 10 * b + 10], f"body {b + 1}", -np.inf) for b in controller.bodies]
     if controller.adapt_friction:
         out.append(float(pi[controller.layout.friction_slice].min()))
     return np.array(out)

@@ -85,8 +85,10 @@ NONE, FREEZE, PROJECT = 0, 1, 2
 def saturation_policy(policy, allowed=SATURATION) -> int:
     """The code (an index into :data:`SATURATION`) of ``policy``, one of ``allowed``; else the error naming it."""
     if not isinstance(policy, str) or policy not in allowed:
-        raise SoarobotError(f"saturation must be one of {list(allowed)} (what the estimates do while the torque is "
-                            f"clipped), got {policy!r}")
+        raise SoarobotError(
+            f"saturation must be one of {list(allowed)} (what the estimates do while the torque is "
+            f"clipped), got {policy!r}"
+        )
     return SATURATION.index(policy)
 
 
@@ -319,18 +321,36 @@ class Controller(ABC):
         f8 = _F8
         try:
             if q.dtype is f8 and qd.dtype is f8 and q_des.dtype is f8 and qd_des.dtype is f8 and qdd_des.dtype is f8:
-                a, b, c, d, e = (_asarray(q, _F64, "C"), _asarray(qd, _F64, "C"), _asarray(q_des, _F64, "C"),
-                                 _asarray(qd_des, _F64, "C"), _asarray(qdd_des, _F64, "C"))
-                if a.shape == s and b.shape == s and c.shape == s and d.shape == s and e.shape == s and \
-                        type(q) is _nd and type(qd) is _nd and type(q_des) is _nd and type(qd_des) is _nd and \
-                        type(qdd_des) is _nd:
+                a, b, c, d, e = (
+                    _asarray(q, _F64, "C"),
+                    _asarray(qd, _F64, "C"),
+                    _asarray(q_des, _F64, "C"),
+                    _asarray(qd_des, _F64, "C"),
+                    _asarray(qdd_des, _F64, "C"),
+                )
+                if (
+                    a.shape == s
+                    and b.shape == s
+                    and c.shape == s
+                    and d.shape == s
+                    and e.shape == s
+                    and type(q) is _nd
+                    and type(qd) is _nd
+                    and type(q_des) is _nd
+                    and type(qd_des) is _nd
+                    and type(qdd_des) is _nd
+                ):
                     return a, b, c, d, e
         except AttributeError:  # not arrays
             pass
         # soarobot.foundation.checks converts them (lists, other dtypes, strided), and refuses what is not n real numbers
         # (strings, complex, masked arrays), naming it
-        return tuple(np.array(as_vector(x, self.n, name)) for x, name in zip(
-            (q, qd, q_des, qd_des, qdd_des), ("measured q", "measured qd", "q_des", "qd_des", "qdd_des")))
+        return tuple(
+            np.array(as_vector(x, self.n, name))
+            for x, name in zip(
+                (q, qd, q_des, qd_des, qdd_des), ("measured q", "measured qd", "q_des", "qd_des", "qdd_des")
+            )
+        )
 
     def inputs(self, q, qd, q_des, qd_des, qdd_des) -> tuple:
         """The inputs of :meth:`torque` (measured q, q̇ and desired q, q̇, q̈) as float64 arrays of n numbers,
@@ -369,8 +389,13 @@ class Controller(ABC):
 
     def config(self) -> dict:
         """The resolved parameters, JSON-ready."""
-        return {"type": self.name, "dt": self.dt, "model": self.model.name,
-                "model_masses": self.model.masses.tolist(), "effort_limits": self.limits.tolist()}
+        return {
+            "type": self.name,
+            "dt": self.dt,
+            "model": self.model.name,
+            "model_masses": self.model.masses.tolist(),
+            "effort_limits": self.limits.tolist(),
+        }
 
 
 class MassAdaptive(Controller):
@@ -382,10 +407,13 @@ class MassAdaptive(Controller):
         super().__init__(model, dt, gravity)
         m0 = model.masses
         self.saturation = saturation
-        self._adapted = dict(gamma=gain(gamma, self.n, "gamma"),
-                             m_min=gain(0.1 * m0 if m_min is None else m_min, self.n, "m_min"),
-                             m_max=gain(10.0 * m0 if m_max is None else m_max, self.n, "m_max"),
-                             m_hat=np.array(m0, dtype=np.float64), saturation=saturation_policy(saturation))
+        self._adapted = dict(
+            gamma=gain(gamma, self.n, "gamma"),
+            m_min=gain(0.1 * m0 if m_min is None else m_min, self.n, "m_min"),
+            m_max=gain(10.0 * m0 if m_max is None else m_max, self.n, "m_max"),
+            m_hat=np.array(m0, dtype=np.float64),
+            saturation=saturation_policy(saturation),
+        )
         lo, hi = self._adapted["m_min"], self._adapted["m_max"]
         bad = np.flatnonzero(lo >= hi)
         if bad.size:
@@ -411,8 +439,13 @@ class MassAdaptive(Controller):
 
     def config(self) -> dict:
         s = self.state
-        return {**super().config(), "gamma": s.gamma.tolist(), "m_min": s.m_min.tolist(), "m_max": s.m_max.tolist(),
-                "saturation": self.saturation}
+        return {
+            **super().config(),
+            "gamma": s.gamma.tolist(),
+            "m_min": s.m_min.tolist(),
+            "m_max": s.m_max.tolist(),
+            "saturation": self.saturation,
+        }
 
 
 class SlidingGains:
@@ -441,8 +474,12 @@ class SlidingGains:
         return lam * kd, lam + kd
 
     def config(self) -> dict:
-        return {**super().config(), "lam": self.state.lam.tolist(), "KD": self.state.KD.tolist(),
-                "KD_rule": "given" if self._KD_given is not None else "lam * diag(M_model(q0))"}
+        return {
+            **super().config(),
+            "lam": self.state.lam.tolist(),
+            "KD": self.state.KD.tolist(),
+            "KD_rule": "given" if self._KD_given is not None else "lam * diag(M_model(q0))",
+        }
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -493,9 +530,18 @@ def check_loop(controller: Controller, q0) -> dict:
     message = None
     if status != "stable":
         joint = controller.model.joint_names[worst]
-        message = (f"{controller.name} loop is {status} at control period {controller.dt:g} s: joint {joint!r} "
-                   f"with error gains Kp = {Kp[worst]:.4g}, Kv = {Kv[worst]:.4g} has discrete poles of modulus "
-                   f"{r:.4g} (≥ 1; stable needs Kp·h²/2 < Kv·h < 2, here Kp·h²/2 = "
-                   f"{0.5 * Kp[worst] * controller.dt ** 2:.4g}, Kv·h = {Kv[worst] * controller.dt:.4g})")
-    return {"dt": controller.dt, "Kp": Kp.tolist(), "Kv": Kv.tolist(), "spectral_radius": rho.tolist(),
-            "max_spectral_radius": r, "status": status, "message": message}
+        message = (
+            f"{controller.name} loop is {status} at control period {controller.dt:g} s: joint {joint!r} "
+            f"with error gains Kp = {Kp[worst]:.4g}, Kv = {Kv[worst]:.4g} has discrete poles of modulus "
+            f"{r:.4g} (≥ 1; stable needs Kp·h²/2 < Kv·h < 2, here Kp·h²/2 = "
+            f"{0.5 * Kp[worst] * controller.dt**2:.4g}, Kv·h = {Kv[worst] * controller.dt:.4g})"
+        )
+    return {
+        "dt": controller.dt,
+        "Kp": Kp.tolist(),
+        "Kv": Kv.tolist(),
+        "spectral_radius": rho.tolist(),
+        "max_spectral_radius": r,
+        "status": status,
+        "message": message,
+    }

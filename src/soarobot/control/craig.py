@@ -19,43 +19,55 @@ from ..recursions.dynamics import rnea_data as _rnea_data
 from ..recursions.dynamics import rnea_in as _rnea_in
 from ..foundation.errors import SoarobotError
 from ..recursions.kinematics import with_masses as _with_masses
-from .base import (FREEZE, PROJECT, MassAdaptive, cholesky_solve, clipped, gain, gradient_step, outer_loop,
-                   project_masses, projected_step, saturate)
+from .base import (
+    FREEZE,
+    PROJECT,
+    MassAdaptive,
+    cholesky_solve,
+    clipped,
+    gain,
+    gradient_step,
+    outer_loop,
+    project_masses,
+    projected_step,
+    saturate,
+)
 
 _nd, _F8 = np.ndarray, np.dtype(np.float64)
 
 
 class State(NamedTuple):
     """Craig's law's arrays and settings, the controller's own (not copies)."""
-    model0: np.ndarray     # the model believed in, at its own masses (kinematics.compiled_model)
-    model: np.ndarray      # model0 at the masses m_hat, which the law evaluates
-    Kp: np.ndarray         # position gain K_p, 1/s²
-    Kv: np.ndarray         # velocity gain K_v, 1/s
-    gamma: np.ndarray      # adaptation gain Γ, per link
-    m_min: np.ndarray      # projection bounds on m_hat
+
+    model0: np.ndarray  # the model believed in, at its own masses (kinematics.compiled_model)
+    model: np.ndarray  # model0 at the masses m_hat, which the law evaluates
+    Kp: np.ndarray  # position gain K_p, 1/s²
+    Kv: np.ndarray  # velocity gain K_v, 1/s
+    gamma: np.ndarray  # adaptation gain Γ, per link
+    m_min: np.ndarray  # projection bounds on m_hat
     m_max: np.ndarray
-    P2: float              # Bᵀ P = [P₂ I, P₃ I] of eq. 5.29
+    P2: float  # Bᵀ P = [P₂ I, P₃ I] of eq. 5.29
     P3: float
-    thesis: bool           # the thesis's rank-one regressor (eq. 5.27) instead of the SOA one
-    dt: float              # the control period (s)
-    saturation: int        # the policy while the torque is clipped: base.NONE, FREEZE or PROJECT (base.SATURATION)
-    m_hat: np.ndarray      # the link-mass estimates, updated in place
-    limits: np.ndarray     # effort limits the demand is saturated at
-    demand: np.ndarray     # out: the unsaturated torque
-    tau: np.ndarray        # out: the saturated torque
+    thesis: bool  # the thesis's rank-one regressor (eq. 5.27) instead of the SOA one
+    dt: float  # the control period (s)
+    saturation: int  # the policy while the torque is clipped: base.NONE, FREEZE or PROJECT (base.SATURATION)
+    m_hat: np.ndarray  # the link-mass estimates, updated in place
+    limits: np.ndarray  # effort limits the demand is saturated at
+    demand: np.ndarray  # out: the unsaturated torque
+    tau: np.ndarray  # out: the saturated torque
     saturated: np.ndarray  # out: per-joint saturation flags
 
 
 class Work(NamedTuple):
-    W: np.ndarray       # the regressor (n, n)
-    M_hat: np.ndarray   # 𝓜̂(q) (n, n), then its Cholesky factor
-    v: np.ndarray       # Bᵀ P ψ, then M̂⁻¹ of it, then the outer loop's acceleration
-    rd: RneaData        # the Newton–Euler workspace
-    cd: CrbaData        # the composite-rigid-body workspace
-    D: np.ndarray       # (n, n): the demand's sensitivity to m̂ (policy "project")
-    a: np.ndarray       # (n,): the outer loop's acceleration before the update (policy "project")
-    E: np.ndarray       # (n, n): the projection's orthonormal constraint rows (base.projected_step)
-    u: np.ndarray       # (n,): the projected update
+    W: np.ndarray  # the regressor (n, n)
+    M_hat: np.ndarray  # 𝓜̂(q) (n, n), then its Cholesky factor
+    v: np.ndarray  # Bᵀ P ψ, then M̂⁻¹ of it, then the outer loop's acceleration
+    rd: RneaData  # the Newton–Euler workspace
+    cd: CrbaData  # the composite-rigid-body workspace
+    D: np.ndarray  # (n, n): the demand's sensitivity to m̂ (policy "project")
+    a: np.ndarray  # (n,): the outer loop's acceleration before the update (policy "project")
+    E: np.ndarray  # (n, n): the projection's orthonormal constraint rows (base.projected_step)
+    u: np.ndarray  # (n,): the projected update
     active: np.ndarray  # (n,) bool: the projection's active constraints
 
 
@@ -63,8 +75,18 @@ class Work(NamedTuple):
 def work(s):
     """The work arrays of :func:`step`, made once per stretch of the compiled loop."""
     n = s.Kp.shape[0]
-    return Work(np.empty((n, n)), np.empty((n, n)), np.empty(n), _rnea_data(n), _crba_data(n), np.empty((n, n)),
-                np.empty(n), np.empty((n, n)), np.empty(n), np.zeros(n, dtype=np.bool_))
+    return Work(
+        np.empty((n, n)),
+        np.empty((n, n)),
+        np.empty(n),
+        _rnea_data(n),
+        _crba_data(n),
+        np.empty((n, n)),
+        np.empty(n),
+        np.empty((n, n)),
+        np.empty(n),
+        np.zeros(n, dtype=np.bool_),
+    )
 
 
 @njit(cache=True, inline="always")
@@ -128,12 +150,52 @@ def _update(s, w, q, qd, qdd, q_des, qd_des, qdd_des, project):
 
 
 @njit(cache=True)
-def python_step(model0, model, Kp, Kv, gamma, m_min, m_max, P2, P3, thesis, dt, saturation, m_hat, limits, demand,
-                tau, saturated, q, qd, qdd, q_des, qd_des, qdd_des):
+def python_step(
+    model0,
+    model,
+    Kp,
+    Kv,
+    gamma,
+    m_min,
+    m_max,
+    P2,
+    P3,
+    thesis,
+    dt,
+    saturation,
+    m_hat,
+    limits,
+    demand,
+    tau,
+    saturated,
+    q,
+    qd,
+    qdd,
+    q_des,
+    qd_des,
+    qdd_des,
+):
     """:func:`step` called from Python (:meth:`AdaptiveComputedTorque.torque`): the state's arrays one by one,
     which numba's dispatcher passes faster than the named tuple (docs/performance.md)."""
-    s = State(model0, model, Kp, Kv, gamma, m_min, m_max, P2, P3, thesis, dt, saturation, m_hat, limits, demand, tau,
-              saturated)
+    s = State(
+        model0,
+        model,
+        Kp,
+        Kv,
+        gamma,
+        m_min,
+        m_max,
+        P2,
+        P3,
+        thesis,
+        dt,
+        saturation,
+        m_hat,
+        limits,
+        demand,
+        tau,
+        saturated,
+    )
     return step(s, work(s), q, qd, qdd, q_des, qd_des, qdd_des)
 
 
@@ -160,8 +222,20 @@ class AdaptiveComputedTorque(MassAdaptive):
     needs_acceleration = True
     compile_seconds = 25  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
 
-    def __init__(self, model: SerialChain, Kp=100.0, Kv=20.0, gamma=500.0, *, regressor: str = "soa",
-                 m_min=None, m_max=None, saturation: str = "none", dt: float = 1e-3, gravity=None):
+    def __init__(
+        self,
+        model: SerialChain,
+        Kp=100.0,
+        Kv=20.0,
+        gamma=500.0,
+        *,
+        regressor: str = "soa",
+        m_min=None,
+        m_max=None,
+        saturation: str = "none",
+        dt: float = 1e-3,
+        gravity=None,
+    ):
         super().__init__(model, gamma, m_min, m_max, dt, gravity, saturation)
         if regressor not in ("soa", "thesis"):
             raise SoarobotError(f"regressor must be 'soa' or 'thesis', got {regressor!r}")
@@ -169,14 +243,28 @@ class AdaptiveComputedTorque(MassAdaptive):
         if regressor == "thesis" and saturation == "project":
             # measured (2 s of the study's joint-sine-fast, masses ×1.5, SOA plant): the estimates ran to their
             # bounds, 13.8× and 0.15× the truth, and the joint error grew 25-fold against "none"
-            raise SoarobotError("saturation 'project' needs regressor 'soa': eq. 5.27's update moves m̂ only along "
-                                "Γ m̂ (every link by one factor), and the projection's directions leave that line, "
-                                "which the rank-one W then follows to the mass bounds; use 'freeze'")
+            raise SoarobotError(
+                "saturation 'project' needs regressor 'soa': eq. 5.27's update moves m̂ only along "
+                "Γ m̂ (every link by one factor), and the projection's directions leave that line, "
+                "which the rank-one W then follows to the mass bounds; use 'freeze'"
+            )
         # eq. 5.29: P = ¼ [[(2k_p + k_v) I, I], [I, 2 I]]; only Bᵀ P = [P₂ I, P₃ I] enters the law
         self.P2, self.P3 = 0.25, 0.5
-        self.state = State(self.compiled, self.compiled.copy(), gain(Kp, self.n, "Kp"), gain(Kv, self.n, "Kv"),
-                           P2=self.P2, P3=self.P3, thesis=regressor == "thesis", dt=self.dt, limits=self.limits,
-                           demand=self.demand, tau=self.tau, saturated=self.saturated, **self.adaptation())
+        self.state = State(
+            self.compiled,
+            self.compiled.copy(),
+            gain(Kp, self.n, "Kp"),
+            gain(Kv, self.n, "Kv"),
+            P2=self.P2,
+            P3=self.P3,
+            thesis=regressor == "thesis",
+            dt=self.dt,
+            limits=self.limits,
+            demand=self.demand,
+            tau=self.tau,
+            saturated=self.saturated,
+            **self.adaptation(),
+        )
 
     def error_gains(self, q0):
         return self.state.Kp.copy(), self.state.Kv.copy()
@@ -194,8 +282,14 @@ class AdaptiveComputedTorque(MassAdaptive):
         return self._stepped(python_step(*self.state, q, qd, qdd, q_des, qd_des, qdd_des), q, qd, qdd)
 
     def config(self) -> dict:
-        return {**super().config(), "Kp": self.state.Kp.tolist(), "Kv": self.state.Kv.tolist(),
-                "regressor": self.regressor, "P2": self.P2, "P3": self.P3}
+        return {
+            **super().config(),
+            "Kp": self.state.Kp.tolist(),
+            "Kv": self.state.Kv.tolist(),
+            "regressor": self.regressor,
+            "P2": self.P2,
+            "P3": self.P3,
+        }
 
 
 CONTROLLER = AdaptiveComputedTorque

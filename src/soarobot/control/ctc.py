@@ -16,18 +16,19 @@ from .base import Controller, gain, outer_loop, saturate
 
 class State(NamedTuple):
     """Computed torque's arrays, the controller's own (not copies)."""
-    model: np.ndarray      # the model believed in (kinematics.compiled_model, gravity included)
-    Kp: np.ndarray         # position gain K_p, 1/s²
-    Kv: np.ndarray         # velocity gain K_v, 1/s
-    limits: np.ndarray     # effort limits the demand is saturated at
-    demand: np.ndarray     # out: the unsaturated torque
-    tau: np.ndarray        # out: the saturated torque
+
+    model: np.ndarray  # the model believed in (kinematics.compiled_model, gravity included)
+    Kp: np.ndarray  # position gain K_p, 1/s²
+    Kv: np.ndarray  # velocity gain K_v, 1/s
+    limits: np.ndarray  # effort limits the demand is saturated at
+    demand: np.ndarray  # out: the unsaturated torque
+    tau: np.ndarray  # out: the saturated torque
     saturated: np.ndarray  # out: per-joint saturation flags
 
 
 class Work(NamedTuple):
-    v: np.ndarray   # the outer loop's acceleration q̈_des + K_v ė + K_p e
-    rd: RneaData    # the Newton–Euler workspace
+    v: np.ndarray  # the outer loop's acceleration q̈_des + K_v ė + K_p e
+    rd: RneaData  # the Newton–Euler workspace
 
 
 @njit(cache=True)
@@ -67,8 +68,15 @@ class ComputedTorque(Controller):
 
     def __init__(self, model: SerialChain, Kp=100.0, Kv=20.0, dt: float = 1e-3, gravity=None):
         super().__init__(model, dt, gravity)
-        self.state = State(self.compiled, gain(Kp, self.n, "Kp"), gain(Kv, self.n, "Kv"), self.limits, self.demand,
-                           self.tau, self.saturated)
+        self.state = State(
+            self.compiled,
+            gain(Kp, self.n, "Kp"),
+            gain(Kv, self.n, "Kv"),
+            self.limits,
+            self.demand,
+            self.tau,
+            self.saturated,
+        )
 
     def error_gains(self, q0):
         return self.state.Kp.copy(), self.state.Kv.copy()

@@ -36,8 +36,10 @@ class FrictionFeedForward(Controller):
         d, f = (np.asarray(x, dtype=np.float64).reshape(-1) for x in (damping, friction))
         for name, x, given in (("damping", d, damping), ("friction", f, friction)):
             if x.shape != (inner.n,) or not (np.isfinite(x).all() and (x >= 0).all()):
-                raise SoarobotError(f"friction feed-forward: {name} must be {inner.n} finite numbers ≥ 0, got "
-                                    f"{np.asarray(given).tolist()}")
+                raise SoarobotError(
+                    f"friction feed-forward: {name} must be {inner.n} finite numbers ≥ 0, got "
+                    f"{np.asarray(given).tolist()}"
+                )
         if not (np.isfinite(smoothing) and smoothing > 0):
             raise SoarobotError(f"friction feed-forward: smoothing must be > 0 rad/s, got {smoothing}")
         self.inner, self.damping, self.friction, self.smoothing = inner, d, f, float(smoothing)
@@ -63,9 +65,14 @@ class FrictionFeedForward(Controller):
         return self._finish(True, q, qd, qdd)
 
     def config(self) -> dict:
-        return {**self.inner.config(), "friction_feedforward": {"damping": self.damping.tolist(),
-                                                                "friction": self.friction.tolist(),
-                                                                "smoothing": self.smoothing}}
+        return {
+            **self.inner.config(),
+            "friction_feedforward": {
+                "damping": self.damping.tolist(),
+                "friction": self.friction.tolist(),
+                "smoothing": self.smoothing,
+            },
+        }
 
 
 MODES = ("none", "viscous", "full")
@@ -83,5 +90,6 @@ def controller_with_friction(name: str, model, mode: str = "viscous", **params) 
         return make_controller(name, model.replace(damping=zero, friction=zero), **params)
     if mode == "viscous":
         return make_controller(name, model, **params)
-    return FrictionFeedForward(make_controller(name, model.replace(damping=zero), **params), model.damping,
-                               model.friction)
+    return FrictionFeedForward(
+        make_controller(name, model.replace(damping=zero), **params), model.damping, model.friction
+    )

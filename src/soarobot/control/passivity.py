@@ -21,13 +21,14 @@ from .slotine_li import Work, work  # noqa: F401 - the same work arrays (q̇_r, 
 
 class State(NamedTuple):
     """The law's arrays, the controller's own (not copies)."""
-    model: np.ndarray      # the model believed in (kinematics.compiled_model, gravity included)
-    lam: np.ndarray        # Λ of s = ė + Λe, 1/s
-    KD: np.ndarray         # K_D, N·m·s/rad (set at reset)
-    masses: np.ndarray     # the model's link masses, which the mass regressor multiplies
-    limits: np.ndarray     # effort limits the demand is saturated at
-    demand: np.ndarray     # out: the unsaturated torque
-    tau: np.ndarray        # out: the saturated torque
+
+    model: np.ndarray  # the model believed in (kinematics.compiled_model, gravity included)
+    lam: np.ndarray  # Λ of s = ė + Λe, 1/s
+    KD: np.ndarray  # K_D, N·m·s/rad (set at reset)
+    masses: np.ndarray  # the model's link masses, which the mass regressor multiplies
+    limits: np.ndarray  # effort limits the demand is saturated at
+    demand: np.ndarray  # out: the unsaturated torque
+    tau: np.ndarray  # out: the saturated torque
     saturated: np.ndarray  # out: per-joint saturation flags
 
 
@@ -62,8 +63,16 @@ class Passivity(SlidingGains, Controller):
     def __init__(self, model: SerialChain, lam=10.0, KD=None, dt: float = 1e-3, gravity=None):
         super().__init__(model, dt, gravity)
         self._sliding_gains(KD)
-        self.state = State(self.compiled, gain(lam, self.n, "lam"), np.zeros(self.n),
-                           np.array(model.masses, dtype=np.float64), self.limits, self.demand, self.tau, self.saturated)
+        self.state = State(
+            self.compiled,
+            gain(lam, self.n, "lam"),
+            np.zeros(self.n),
+            np.array(model.masses, dtype=np.float64),
+            self.limits,
+            self.demand,
+            self.tau,
+            self.saturated,
+        )
 
     def torque(self, q, qd, qdd, q_des, qd_des, qdd_des) -> np.ndarray:
         q, qd, q_des, qd_des, qdd_des = self._vectors(q, qd, q_des, qd_des, qdd_des)

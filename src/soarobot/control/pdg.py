@@ -19,18 +19,19 @@ from .base import Controller, gain, saturate
 
 class State(NamedTuple):
     """PD + gravity's arrays, the controller's own (not copies)."""
-    model: np.ndarray      # the model believed in (kinematics.compiled_model, gravity included)
-    Kp: np.ndarray         # proportional gain, N·m/rad (set at reset)
-    Kd: np.ndarray         # derivative gain, N·m·s/rad (set at reset)
-    limits: np.ndarray     # effort limits the demand is saturated at
-    demand: np.ndarray     # out: the unsaturated torque
-    tau: np.ndarray        # out: the saturated torque
+
+    model: np.ndarray  # the model believed in (kinematics.compiled_model, gravity included)
+    Kp: np.ndarray  # proportional gain, N·m/rad (set at reset)
+    Kd: np.ndarray  # derivative gain, N·m·s/rad (set at reset)
+    limits: np.ndarray  # effort limits the demand is saturated at
+    demand: np.ndarray  # out: the unsaturated torque
+    tau: np.ndarray  # out: the saturated torque
     saturated: np.ndarray  # out: per-joint saturation flags
 
 
 class Work(NamedTuple):
     zero: np.ndarray  # n zeros (only read): the Newton–Euler pass at rest
-    rd: RneaData      # the Newton–Euler workspace
+    rd: RneaData  # the Newton–Euler workspace
 
 
 @njit(cache=True)
@@ -43,8 +44,9 @@ def work(s):
 @njit(cache=True, inline="always")
 def step(s, w, q, qd, qdd, q_des, qd_des, qdd_des):
     """τ = K_p e + K_d ė + g(q), g by a Newton–Euler pass at rest, then the saturation."""
-    if not (_finite(qd) and _finite(q_des) and _finite(qd_des) and _rnea_in(s.model, w.rd, q, w.zero, w.zero,
-                                                                            s.demand)):
+    if not (
+        _finite(qd) and _finite(q_des) and _finite(qd_des) and _rnea_in(s.model, w.rd, q, w.zero, w.zero, s.demand)
+    ):
         return False
     for i in range(q.shape[0]):
         s.demand[i] += s.Kp[i] * (q_des[i] - q[i]) + s.Kd[i] * (qd_des[i] - qd[i])
@@ -76,12 +78,15 @@ class PDGravity(Controller):
             raise SoarobotError(f"omega must be a finite number > 0 rad/s, got {omega}")
         self.omega = float(omega)
         self._given = (None if Kp is None else gain(Kp, self.n, "Kp"), None if Kd is None else gain(Kd, self.n, "Kd"))
-        self.state = State(self.compiled, np.zeros(self.n), np.zeros(self.n), self.limits, self.demand, self.tau,
-                           self.saturated)
+        self.state = State(
+            self.compiled, np.zeros(self.n), np.zeros(self.n), self.limits, self.demand, self.tau, self.saturated
+        )
 
     def _gains(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return (self._given[0] if self._given[0] is not None else self.omega**2 * d,
-                self._given[1] if self._given[1] is not None else 2 * self.omega * d)
+        return (
+            self._given[0] if self._given[0] is not None else self.omega**2 * d,
+            self._given[1] if self._given[1] is not None else 2 * self.omega * d,
+        )
 
     def reset(self, q0, qd0) -> None:
         super().reset(q0, qd0)

@@ -25,11 +25,11 @@ from . import base
 
 # The modules of the built-in laws, in the order of Together's states. A new law is one module and one line here.
 LAWS = (
-    "ctc",         # computed torque
-    "craig",       # Craig's adaptive computed torque
+    "ctc",  # computed torque
+    "craig",  # Craig's adaptive computed torque
     "slotine_li",  # Slotine–Li, adaptive
-    "pdg",         # PD + gravity
-    "passivity",   # Slotine–Li's passivity-based law, not adaptive
+    "pdg",  # PD + gravity
+    "passivity",  # Slotine–Li's passivity-based law, not adaptive
 )
 MODULES = tuple(importlib.import_module(f"{__package__}.{name}") for name in LAWS)
 BUILT_IN = tuple(m.CONTROLLER for m in MODULES)
@@ -41,6 +41,7 @@ FILES = tuple(os.path.abspath(f) for f in (*(m.__file__ for m in MODULES), base.
 class Together(NamedTuple):
     """The state of the one loop of all laws: ``which`` (an index into LAWS) runs, with ``states`` one state of
     every law (the others' placeholders, never stepped)."""
+
     which: int
     states: tuple
 
@@ -51,8 +52,10 @@ def state_for(controller, together: bool):
     if not together:
         return controller.state
     which = BUILT_IN.index(type(controller))
-    states = tuple(controller.state if i == which else cls(controller.model, dt=controller.dt).state
-                   for i, cls in enumerate(BUILT_IN))
+    states = tuple(
+        controller.state if i == which else cls(controller.model, dt=controller.dt).state
+        for i, cls in enumerate(BUILT_IN)
+    )
     return Together(which, states)
 
 
@@ -83,8 +86,10 @@ def _is_together(state_type) -> bool:
 def _each_law(body: str, fallback: str) -> str:
     """impl source for a Together state: ``body`` for law i = state.which (``fallback`` after the last law, never
     reached, so that every path returns the same type)."""
-    lines = [f"    {'if' if i == 0 else 'elif'} state.which == {i}:\n        return {body.format(i=i)}"
-             for i in range(len(MODULES))]
+    lines = [
+        f"    {'if' if i == 0 else 'elif'} state.which == {i}:\n        return {body.format(i=i)}"
+        for i in range(len(MODULES))
+    ]
     return "\n".join(lines) + f"\n    return {fallback}\n"
 
 
@@ -111,8 +116,9 @@ def _law_step(state, work, q, qd, qdd, q_des, qd_des, qdd_des):
     m = _module(state)
     if m is not None:
         step = m.step
-        return lambda state, work, q, qd, qdd, q_des, qd_des, qdd_des: step(state, work, q, qd, qdd, q_des, qd_des,
-                                                                            qdd_des)
+        return lambda state, work, q, qd, qdd, q_des, qd_des, qdd_des: step(
+            state, work, q, qd, qdd, q_des, qd_des, qdd_des
+        )
     if _is_together(state):
         src = _each_law("law_step(state.states[{i}], work[{i}], q, qd, qdd, q_des, qd_des, qdd_des)", "False")
         return _compile("(state, work, q, qd, qdd, q_des, qd_des, qdd_des)", src, {"law_step": law_step})

@@ -9,32 +9,45 @@ from numba import njit
 
 from ..model.chain import SerialChain
 from ..recursions.dynamics import mass_regressor_kernel as _mass_regressor
-from .base import (NONE, PROJECT, MassAdaptive, SlidingGains, clipped, gain, gradient_step, project_masses,
-                   projected_step, saturate, sliding, sliding_torque)
+from .base import (
+    NONE,
+    PROJECT,
+    MassAdaptive,
+    SlidingGains,
+    clipped,
+    gain,
+    gradient_step,
+    project_masses,
+    projected_step,
+    saturate,
+    sliding,
+    sliding_torque,
+)
 
 
 class State(NamedTuple):
     """Slotine–Li's arrays, the controller's own (not copies)."""
-    model: np.ndarray      # the model believed in (kinematics.compiled_model, gravity included)
-    lam: np.ndarray        # Λ of the sliding variable s = ė + Λe, 1/s
-    KD: np.ndarray         # K_D, N·m·s/rad (set at reset)
-    gamma: np.ndarray      # adaptation gain Γ, per link
-    m_min: np.ndarray      # projection bounds on m_hat
+
+    model: np.ndarray  # the model believed in (kinematics.compiled_model, gravity included)
+    lam: np.ndarray  # Λ of the sliding variable s = ė + Λe, 1/s
+    KD: np.ndarray  # K_D, N·m·s/rad (set at reset)
+    gamma: np.ndarray  # adaptation gain Γ, per link
+    m_min: np.ndarray  # projection bounds on m_hat
     m_max: np.ndarray
-    dt: float              # the control period (s)
-    saturation: int        # the policy while the torque is clipped: base.NONE, FREEZE or PROJECT (base.SATURATION)
-    m_hat: np.ndarray      # the link-mass estimates, updated in place
-    limits: np.ndarray     # effort limits the demand is saturated at
-    demand: np.ndarray     # out: the unsaturated torque
-    tau: np.ndarray        # out: the saturated torque
+    dt: float  # the control period (s)
+    saturation: int  # the policy while the torque is clipped: base.NONE, FREEZE or PROJECT (base.SATURATION)
+    m_hat: np.ndarray  # the link-mass estimates, updated in place
+    limits: np.ndarray  # effort limits the demand is saturated at
+    demand: np.ndarray  # out: the unsaturated torque
+    tau: np.ndarray  # out: the saturated torque
     saturated: np.ndarray  # out: per-joint saturation flags
 
 
 class Work(NamedTuple):
-    rows: np.ndarray    # (3, n): q̇_r, q̈_r, s
-    Y: np.ndarray       # the regressor Y(q, q̇, q̇_r, q̈_r) (n, n)
-    E: np.ndarray       # (n, n): the projection's orthonormal constraint rows (base.projected_step)
-    u: np.ndarray       # (n,): the projected update
+    rows: np.ndarray  # (3, n): q̇_r, q̈_r, s
+    Y: np.ndarray  # the regressor Y(q, q̇, q̇_r, q̈_r) (n, n)
+    E: np.ndarray  # (n, n): the projection's orthonormal constraint rows (base.projected_step)
+    u: np.ndarray  # (n,): the projected update
     active: np.ndarray  # (n,) bool: the projection's active constraints
 
 
@@ -67,8 +80,26 @@ def step(s, w, q, qd, qdd, q_des, qd_des, qdd_des):
 
 
 @njit(cache=True)
-def python_step(model, lam, KD, gamma, m_min, m_max, dt, saturation, m_hat, limits, demand, tau, saturated, q, qd, q_des,
-                qd_des, qdd_des):
+def python_step(
+    model,
+    lam,
+    KD,
+    gamma,
+    m_min,
+    m_max,
+    dt,
+    saturation,
+    m_hat,
+    limits,
+    demand,
+    tau,
+    saturated,
+    q,
+    qd,
+    q_des,
+    qd_des,
+    qdd_des,
+):
     """:func:`step` called from Python (:meth:`SlotineLi.torque`): the state's arrays one by one, which numba's
     dispatcher passes faster than the named tuple (docs/performance.md)."""
     s = State(model, lam, KD, gamma, m_min, m_max, dt, saturation, m_hat, limits, demand, tau, saturated)
@@ -97,12 +128,32 @@ class SlotineLi(SlidingGains, MassAdaptive):
     name = "slotine-li"
     compile_seconds = 15  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
 
-    def __init__(self, model: SerialChain, lam=10.0, KD=None, gamma=500.0, *, m_min=None, m_max=None,
-                 saturation: str = "none", dt: float = 1e-3, gravity=None):
+    def __init__(
+        self,
+        model: SerialChain,
+        lam=10.0,
+        KD=None,
+        gamma=500.0,
+        *,
+        m_min=None,
+        m_max=None,
+        saturation: str = "none",
+        dt: float = 1e-3,
+        gravity=None,
+    ):
         super().__init__(model, gamma, m_min, m_max, dt, gravity, saturation)
         self._sliding_gains(KD)
-        self.state = State(self.compiled, gain(lam, self.n, "lam"), np.zeros(self.n), dt=self.dt, limits=self.limits,
-                           demand=self.demand, tau=self.tau, saturated=self.saturated, **self.adaptation())
+        self.state = State(
+            self.compiled,
+            gain(lam, self.n, "lam"),
+            np.zeros(self.n),
+            dt=self.dt,
+            limits=self.limits,
+            demand=self.demand,
+            tau=self.tau,
+            saturated=self.saturated,
+            **self.adaptation(),
+        )
 
     def torque(self, q, qd, qdd, q_des, qd_des, qdd_des) -> np.ndarray:
         q, qd, q_des, qd_des, qdd_des = self._vectors(q, qd, q_des, qd_des, qdd_des)

@@ -160,8 +160,13 @@ class JointSine(Trajectory):
         return self.offset + self.amplitude * s, self.amplitude * w * c, -self.amplitude * w * w * s
 
     def config(self) -> dict:
-        return {"type": self.name, "offset": self.offset.tolist(), "amplitude": self.amplitude.tolist(),
-                "frequency": self.frequency.tolist(), "phase": self.phase.tolist()}
+        return {
+            "type": self.name,
+            "offset": self.offset.tolist(),
+            "amplitude": self.amplitude.tolist(),
+            "frequency": self.frequency.tolist(),
+            "phase": self.phase.tolist(),
+        }
 
     def sample_key(self) -> tuple | None:
         return (self.offset, self.amplitude, self.frequency, self.phase) if type(self) is JointSine else None
@@ -194,8 +199,13 @@ class Quintic(Trajectory):
         return self.q_start + d * pos, d * vel, d * acc
 
     def config(self) -> dict:
-        return {"type": self.name, "q_start": self.q_start.tolist(), "q_end": self.q_end.tolist(),
-                "duration": self.duration, "t0": self.t0}
+        return {
+            "type": self.name,
+            "q_start": self.q_start.tolist(),
+            "q_end": self.q_end.tolist(),
+            "duration": self.duration,
+            "t0": self.t0,
+        }
 
     def sample_key(self) -> tuple | None:
         return (self.q_start, self.q_end, [self.duration, self.t0]) if type(self) is Quintic else None
@@ -206,12 +216,30 @@ def _hermite5(h, s, q0, v0, a0, q1, v1, a1):
     time derivatives, matching (q, q̇, q̈) at both ends."""
     s2, s3, s4, s5 = s * s, s**3, s**4, s**5
     # basis polynomials and their s-derivatives
-    H = [1 - 10 * s3 + 15 * s4 - 6 * s5, s - 6 * s3 + 8 * s4 - 3 * s5, 0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5,
-         10 * s3 - 15 * s4 + 6 * s5, -4 * s3 + 7 * s4 - 3 * s5, 0.5 * s3 - s4 + 0.5 * s5]
-    dH = [-30 * s2 + 60 * s3 - 30 * s4, 1 - 18 * s2 + 32 * s3 - 15 * s4, s - 4.5 * s2 + 6 * s3 - 2.5 * s4,
-          30 * s2 - 60 * s3 + 30 * s4, -12 * s2 + 28 * s3 - 15 * s4, 1.5 * s2 - 4 * s3 + 2.5 * s4]
-    ddH = [-60 * s + 180 * s2 - 120 * s3, -36 * s + 96 * s2 - 60 * s3, 1 - 9 * s + 18 * s2 - 10 * s3,
-           60 * s - 180 * s2 + 120 * s3, -24 * s + 84 * s2 - 60 * s3, 3 * s - 12 * s2 + 10 * s3]
+    H = [
+        1 - 10 * s3 + 15 * s4 - 6 * s5,
+        s - 6 * s3 + 8 * s4 - 3 * s5,
+        0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5,
+        10 * s3 - 15 * s4 + 6 * s5,
+        -4 * s3 + 7 * s4 - 3 * s5,
+        0.5 * s3 - s4 + 0.5 * s5,
+    ]
+    dH = [
+        -30 * s2 + 60 * s3 - 30 * s4,
+        1 - 18 * s2 + 32 * s3 - 15 * s4,
+        s - 4.5 * s2 + 6 * s3 - 2.5 * s4,
+        30 * s2 - 60 * s3 + 30 * s4,
+        -12 * s2 + 28 * s3 - 15 * s4,
+        1.5 * s2 - 4 * s3 + 2.5 * s4,
+    ]
+    ddH = [
+        -60 * s + 180 * s2 - 120 * s3,
+        -36 * s + 96 * s2 - 60 * s3,
+        1 - 9 * s + 18 * s2 - 10 * s3,
+        60 * s - 180 * s2 + 120 * s3,
+        -24 * s + 84 * s2 - 60 * s3,
+        3 * s - 12 * s2 + 10 * s3,
+    ]
     coef = [q0, h * v0, h * h * a0, q1, h * v1, h * h * a1]
     q = sum(b * c for b, c in zip(H, coef))
     qd = sum(b * c for b, c in zip(dH, coef)) / h
@@ -236,9 +264,20 @@ class TipEllipse(Trajectory):
     name = "ellipse"
     _PLANES = {"xy": ((1, 0, 0), (0, 1, 0)), "yz": ((0, 1, 0), (0, 0, 1)), "xz": ((1, 0, 0), (0, 0, 1))}
 
-    def __init__(self, chain: SerialChain, q_start, semi_axes, period: float, duration: float, *,
-                 centre=None, plane="yz", orientation=None, grid_dt: float = 5e-3,
-                 min_singular_value: float = MIN_SINGULAR_VALUE):
+    def __init__(
+        self,
+        chain: SerialChain,
+        q_start,
+        semi_axes,
+        period: float,
+        duration: float,
+        *,
+        centre=None,
+        plane="yz",
+        orientation=None,
+        grid_dt: float = 5e-3,
+        min_singular_value: float = MIN_SINGULAR_VALUE,
+    ):
         n = chain.dof
         self.dof = n
         self.chain = chain
@@ -300,14 +339,18 @@ class TipEllipse(Trajectory):
             self._t, self._Q, self._Qd, self._Qdd = t, *_GRIDS[key]
             return
         info = np.empty(1)
-        status, k = _ellipse_grid(model, R, P, Pd, Pdd, self.q_start, lo, hi, self.grid_dt, self.min_singular_value,
-                                  Q, Qd, Qdd, info)
+        status, k = _ellipse_grid(
+            model, R, P, Pd, Pdd, self.q_start, lo, hi, self.grid_dt, self.min_singular_value, Q, Qd, Qdd, info
+        )
         if status == GRID_UNREACHABLE:
-            raise SoarobotError(f"ellipse: the tip pose at t = {t[k]:.3f} s is not reachable: "
-                                f"{ik_failure(chain, info[0], IK_MAX_ITER)}")
+            raise SoarobotError(
+                f"ellipse: the tip pose at t = {t[k]:.3f} s is not reachable: {ik_failure(chain, info[0], IK_MAX_ITER)}"
+            )
         if status == GRID_SINGULAR:
-            raise SoarobotError(f"ellipse passes too close to a singularity of {chain.name!r} at t = {t[k]:.3f} s: "
-                                f"smallest singular value of the tip Jacobian {info[0]:.4f} < {self.min_singular_value}")
+            raise SoarobotError(
+                f"ellipse passes too close to a singularity of {chain.name!r} at t = {t[k]:.3f} s: "
+                f"smallest singular value of the tip Jacobian {info[0]:.4f} < {self.min_singular_value}"
+            )
         for a in (Q, Qd, Qdd):
             a.flags.writeable = False  # shared by every ellipse of this key
         if len(_GRIDS) >= _GRIDS_KEPT:
@@ -318,19 +361,27 @@ class TipEllipse(Trajectory):
     def sample(self, times):
         t = _times(times)
         if (t < -1e-12).any() or (t > self._t[-1] + 1e-9).any():
-            raise SoarobotError(f"ellipse was precomputed on [0, {self._t[-1]:.6g}] s; asked for t in "
-                                f"[{t.min():.6g}, {t.max():.6g}] s")
+            raise SoarobotError(
+                f"ellipse was precomputed on [0, {self._t[-1]:.6g}] s; asked for t in [{t.min():.6g}, {t.max():.6g}] s"
+            )
         h = self.grid_dt
         k = np.clip(np.floor(t / h + 1e-9).astype(np.int64), 0, len(self._t) - 2)
         s = np.clip((t - self._t[k]) / h, 0.0, 1.0)[:, None]
         return _hermite5(h, s, self._Q[k], self._Qd[k], self._Qdd[k], self._Q[k + 1], self._Qd[k + 1], self._Qdd[k + 1])
 
     def config(self) -> dict:
-        return {"type": self.name, "q_start": self.q_start.tolist(), "semi_axes": self.semi_axes.tolist(),
-                "period": self.period, "duration": self.duration, "centre": self.centre.tolist(),
-                "plane": self.plane_name or [self.u.tolist(), self.v.tolist()],
-                "orientation": self.orientation.tolist(), "grid_dt": self.grid_dt,
-                "min_singular_value": self.min_singular_value}
+        return {
+            "type": self.name,
+            "q_start": self.q_start.tolist(),
+            "semi_axes": self.semi_axes.tolist(),
+            "period": self.period,
+            "duration": self.duration,
+            "centre": self.centre.tolist(),
+            "plane": self.plane_name or [self.u.tolist(), self.v.tolist()],
+            "orientation": self.orientation.tolist(),
+            "grid_dt": self.grid_dt,
+            "min_singular_value": self.min_singular_value,
+        }
 
 
 class TableTrajectory(Trajectory):
@@ -361,8 +412,9 @@ class TableTrajectory(Trajectory):
         step = np.diff(t)
         if (step <= 0).any():
             k = int(np.flatnonzero(step <= 0)[0])
-            raise SoarobotError(f"{source}: time {t[k + 1]:g} s at point {k + 2} is not after {t[k]:g} s: times "
-                                "must increase strictly")
+            raise SoarobotError(
+                f"{source}: time {t[k + 1]:g} s at point {k + 2} is not after {t[k]:g} s: times must increase strictly"
+            )
         if boundary not in self.BOUNDARIES:
             raise SoarobotError(f"{source}: boundary {boundary!r} is not one of {list(self.BOUNDARIES)}")
         self.dof, self.boundary, self.source = Q.shape[1], boundary, source
@@ -387,16 +439,23 @@ class TableTrajectory(Trajectory):
         t = _times(times)
         t0, t1 = self.times[0], self.times[-1]
         if self.boundary == "natural" and ((t < t0 - 1e-12).any() or (t > t1 + 1e-9).any()):
-            raise SoarobotError(f"{self.source}: the path is defined on [{t0:g}, {t1:g}] s; asked for t in "
-                                f"[{t.min():.6g}, {t.max():.6g}] s (boundary 'rest' holds the end points)")
+            raise SoarobotError(
+                f"{self.source}: the path is defined on [{t0:g}, {t1:g}] s; asked for t in "
+                f"[{t.min():.6g}, {t.max():.6g}] s (boundary 'rest' holds the end points)"
+            )
         tc = np.clip(t, t0, t1)
         q, qd, qdd = self._spline(tc), self._spline(tc, 1), self._spline(tc, 2)
         outside = ((t < t0) | (t > t1))[:, None]  # held at the end points (boundary "rest")
         return q, np.where(outside, 0.0, qd), np.where(outside, 0.0, qdd)
 
     def config(self) -> dict:
-        return {"type": self.name, "source": self.source, "boundary": self.boundary, "times": self.times.tolist(),
-                "positions": self.positions.tolist()}
+        return {
+            "type": self.name,
+            "source": self.source,
+            "boundary": self.boundary,
+            "times": self.times.tolist(),
+            "positions": self.positions.tolist(),
+        }
 
 
 MAX_TABLE_BYTES = 64 << 20  # 64 MiB: a trajectory table of about 400 000 rows (stated in docs/command-line.md)
@@ -411,8 +470,9 @@ def read_csv_table(path, chain: SerialChain) -> tuple[np.ndarray, np.ndarray]:
     try:
         size = os.path.getsize(path)
         if size > MAX_TABLE_BYTES:
-            raise SoarobotError(f"trajectory table {path}: {size} bytes, more than the {MAX_TABLE_BYTES >> 20} MiB "
-                                "limit")
+            raise SoarobotError(
+                f"trajectory table {path}: {size} bytes, more than the {MAX_TABLE_BYTES >> 20} MiB limit"
+            )
         with open(path, newline="", encoding="utf-8-sig") as f:
             lines = [(i + 1, row) for i, row in enumerate(csv.reader(f)) if row and not row[0].lstrip().startswith("#")]
     except OSError as e:
@@ -433,22 +493,31 @@ def read_csv_table(path, chain: SerialChain) -> tuple[np.ndarray, np.ndarray]:
             import warnings
 
             from ..foundation.errors import SoarobotWarning
-            warnings.warn(SoarobotWarning(f"trajectory table {path}: an older header (time, <joint names>), read; "
-                                          f"the format is now 't [s]', '{names[0]} q [rad]', … "
-                                          "(docs/command-line.md)"), stacklevel=2)
+
+            warnings.warn(
+                SoarobotWarning(
+                    f"trajectory table {path}: an older header (time, <joint names>), read; "
+                    f"the format is now 't [s]', '{names[0]} q [rad]', … "
+                    "(docs/command-line.md)"
+                ),
+                stacklevel=2,
+            )
     if len(lines) < 2:
         raise SoarobotError(f"trajectory table {path}: {len(lines)} data row(s); a path needs at least 2")
     data = np.empty((len(lines), n + 1))
     for r, (line, row) in enumerate(lines):
         if len(row) != n + 1:
-            raise SoarobotError(f"trajectory table {path} row {line}: {len(row)} columns, expected {n + 1} (time and "
-                                f"the {n} joints of {chain.name!r})")
+            raise SoarobotError(
+                f"trajectory table {path} row {line}: {len(row)} columns, expected {n + 1} (time and "
+                f"the {n} joints of {chain.name!r})"
+            )
         for c, cell in enumerate(row):
             try:
                 v = float(cell)
             except ValueError:
-                raise SoarobotError(f"trajectory table {path} row {line} column {c + 1}: {cell.strip()!r} is not a "
-                                    "number") from None
+                raise SoarobotError(
+                    f"trajectory table {path} row {line} column {c + 1}: {cell.strip()!r} is not a number"
+                ) from None
             if not math.isfinite(v):
                 raise SoarobotError(f"trajectory table {path} row {line} column {c + 1}: {cell.strip()} is not finite")
             data[r, c] = v
@@ -467,14 +536,18 @@ def _checked_table(path, chain: SerialChain, t, Q, rows, order) -> tuple[np.ndar
     bad = np.flatnonzero(np.diff(t) <= 0)
     if bad.size:
         r = int(bad[0]) + 1
-        raise SoarobotError(f"trajectory table {path} row {rows[r]} column 1: time {t[r]:g} s is not after the "
-                            f"previous row's {t[r - 1]:g} s (times must increase strictly)")
+        raise SoarobotError(
+            f"trajectory table {path} row {rows[r]} column 1: time {t[r]:g} s is not after the "
+            f"previous row's {t[r - 1]:g} s (times must increase strictly)"
+        )
     out = (Q < chain.lower) | (Q > chain.upper)
     if out.any():
         r, k = (int(i[0]) for i in np.nonzero(out))
         column = f"column {order[k] + 2}" if order is not None else f"column '{names[k]} q'"
-        raise SoarobotError(f"trajectory table {path} row {rows[r]} {column} (joint {names[k]!r}): "
-                            f"{Q[r, k]:g} is outside the joint's range [{chain.lower[k]:.4g}, {chain.upper[k]:.4g}]")
+        raise SoarobotError(
+            f"trajectory table {path} row {rows[r]} {column} (joint {names[k]!r}): "
+            f"{Q[r, k]:g} is outside the joint's range [{chain.lower[k]:.4g}, {chain.upper[k]:.4g}]"
+        )
     return t, Q
 
 
@@ -587,8 +660,10 @@ def sample_count(duration: float, dt: float) -> int:
             raise SoarobotError(f"{name} must be a finite number > 0 s, got {v!r}")
     ratio = duration / dt + 1e-9
     if not ratio < MAX_SAMPLES + 1:  # also when the ratio overflows
-        raise SoarobotError(f"duration {duration:g} s is {ratio:.3g} periods of {dt:g} s, more than the "
-                            f"{MAX_SAMPLES:.0e} a run can record; shorten it or lengthen the control period")
+        raise SoarobotError(
+            f"duration {duration:g} s is {ratio:.3g} periods of {dt:g} s, more than the "
+            f"{MAX_SAMPLES:.0e} a run can record; shorten it or lengthen the control period"
+        )
     return math.floor(ratio)
 
 
@@ -626,9 +701,14 @@ def checked_samples(chain: SerialChain, trajectory: Trajectory, duration: float,
 
 def _within(chain: SerialChain, q, qd, qdd) -> bool:
     """Whether every sample is finite, inside the joint ranges and within the speed limits (NaN is not)."""
-    return bool(np.isfinite(q).all() and np.isfinite(qd).all() and np.isfinite(qdd).all()
-                and (q >= chain.lower).all() and (q <= chain.upper).all()
-                and (np.abs(qd) <= chain.velocity_limits).all())
+    return bool(
+        np.isfinite(q).all()
+        and np.isfinite(qd).all()
+        and np.isfinite(qdd).all()
+        and (q >= chain.lower).all()
+        and (q <= chain.upper).all()
+        and (np.abs(qd) <= chain.velocity_limits).all()
+    )
 
 
 def _check_samples(chain: SerialChain, trajectory: Trajectory, t, q, qd, qdd) -> None:
@@ -637,17 +717,23 @@ def _check_samples(chain: SerialChain, trajectory: Trajectory, t, q, qd, qdd) ->
         bad = np.argwhere(~np.isfinite(a))
         if bad.size:
             i, k = bad[0]
-            raise SoarobotError(f"{trajectory.name} trajectory's {what} of joint {chain.joint_names[k]!r} is not finite "
-                                f"at t = {t[i]:.3f} s")
+            raise SoarobotError(
+                f"{trajectory.name} trajectory's {what} of joint {chain.joint_names[k]!r} is not finite "
+                f"at t = {t[i]:.3f} s"
+            )
     for k, name in enumerate(chain.joint_names):
         lo, hi, vmax = chain.lower[k], chain.upper[k], chain.velocity_limits[k]
         out = np.flatnonzero((q[:, k] < lo) | (q[:, k] > hi))
         if out.size:
             i = out[0]
-            raise SoarobotError(f"{trajectory.name} trajectory leaves the range of joint {name!r} at t = {t[i]:.3f} s: "
-                                f"q = {q[i, k]:.4f} rad, range [{lo:.4f}, {hi:.4f}] rad")
+            raise SoarobotError(
+                f"{trajectory.name} trajectory leaves the range of joint {name!r} at t = {t[i]:.3f} s: "
+                f"q = {q[i, k]:.4f} rad, range [{lo:.4f}, {hi:.4f}] rad"
+            )
         fast = np.flatnonzero(np.abs(qd[:, k]) > vmax)
         if fast.size:
             i = fast[0]
-            raise SoarobotError(f"{trajectory.name} trajectory exceeds the maximum speed of joint {name!r} at "
-                                f"t = {t[i]:.3f} s: |q̇| = {abs(qd[i, k]):.4f} rad/s > {vmax:.4f} rad/s")
+            raise SoarobotError(
+                f"{trajectory.name} trajectory exceeds the maximum speed of joint {name!r} at "
+                f"t = {t[i]:.3f} s: |q̇| = {abs(qd[i, k]):.4f} rad/s > {vmax:.4f} rad/s"
+            )

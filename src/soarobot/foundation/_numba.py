@@ -40,11 +40,13 @@ def api_kernel(*arrays: str):
     (numba's type strings): compiled (or loaded from numba's cache) on its first call through :func:`prime`,
     and never for other types, so that a wrong array is a TypeError at the dispatcher rather than a new
     compilation."""
+
     def wrap(fn):
         kernel = njit(cache=True, _nrt=False)(fn)
         kernel._can_compile = False  # what disable_compile() sets; it refuses a dispatcher with no signature yet
         kernel._api_signature = f"boolean({', '.join(arrays)})"
         return kernel
+
     return wrap
 
 
@@ -67,10 +69,12 @@ def lazy_entry(kernel, namespace: dict, name: str):
     """A stand-in for the entry point of ``kernel`` (an :func:`api_kernel`), bound to ``name`` in ``namespace``
     (a module's globals): its first call compiles the kernel (or loads it from the cache) and binds the entry
     point itself to ``name`` in its place, so that the public function looks it up as one global."""
+
     def first_call(*args):
         prime(kernel)
         entry = namespace[name] = kernel.overloads[kernel.signatures[0]].entry_point
         return entry(*args)
+
     return first_call
 
 
@@ -79,8 +83,13 @@ def view(typingctx, w, start, shape):
     """The C-contiguous array of ``shape`` (a tuple of integers) that starts at entry ``start`` (in memory order)
     of the C-contiguous array w, without a copy and without a check (the caller checks that w is large enough).
     numba's reshape of a slice calls a helper in C for each view: a fifth of the mass-matrix kernel at n = 6."""
-    if not (isinstance(w, types.Array) and w.layout == "C" and isinstance(start, types.Integer)
-            and isinstance(shape, types.UniTuple) and isinstance(shape.dtype, types.Integer)):
+    if not (
+        isinstance(w, types.Array)
+        and w.layout == "C"
+        and isinstance(start, types.Integer)
+        and isinstance(shape, types.UniTuple)
+        and isinstance(shape.dtype, types.Integer)
+    ):
         return None
     view = w.copy(ndim=shape.count, layout="C")
 
@@ -93,8 +102,9 @@ def view(typingctx, w, start, shape):
             strides.insert(0, step)
             step = builder.mul(step, d)
         data = builder.gep(src.data, [context.cast(builder, args[1], sig.args[1], types.intp)])
-        populate_array(out, data=data, shape=dims, strides=strides, itemsize=src.itemsize, meminfo=src.meminfo,
-                       parent=None)
+        populate_array(
+            out, data=data, shape=dims, strides=strides, itemsize=src.itemsize, meminfo=src.meminfo, parent=None
+        )
         return impl_ret_borrowed(context, builder, sig.return_type, out._getvalue())
 
     return view(w, start, shape), codegen
@@ -148,10 +158,20 @@ def checked_call(kernel, A, named, out, shape):
     args = [np.array(as_vector(x, n, name), dtype=np.float64, order="C") for x, name in named]
     if out is None:
         out = np.empty(shape)
-    elif not (type(out) is nd and out.dtype == np.float64 and out.shape == shape and out.flags.c_contiguous
-              and out.flags.writeable):
-        what = type(out).__name__ if not isinstance(out, np.ndarray) else f"{out.dtype} {out.shape}" + \
-            ("" if out.flags.c_contiguous else " not contiguous") + ("" if out.flags.writeable else " read-only")
+    elif not (
+        type(out) is nd
+        and out.dtype == np.float64
+        and out.shape == shape
+        and out.flags.c_contiguous
+        and out.flags.writeable
+    ):
+        what = (
+            type(out).__name__
+            if not isinstance(out, np.ndarray)
+            else f"{out.dtype} {out.shape}"
+            + ("" if out.flags.c_contiguous else " not contiguous")
+            + ("" if out.flags.writeable else " read-only")
+        )
         raise SoarobotError(f"out must be a writable, contiguous float64 numpy array of shape {shape}, got {what}")
     prime(kernel)
     if not kernel(A, *args, out):
@@ -206,9 +226,19 @@ def {name}{params}:
 _HELPERS = {"_nd": nd, "_empty": empty, "_checked_call": checked_call, "_F64_DTYPE": F64_DTYPE}
 
 
-def public_call(kernel: str, inputs: str = "", *, model: str = "_api_model", key: str = "api", gravity: bool = True,
-                shape: str = "vector", call: str | None = None, named: str | None = None, before: str = "",
-                entry: str | None = None) -> Callable[[_F], _F]:
+def public_call(
+    kernel: str,
+    inputs: str = "",
+    *,
+    model: str = "_api_model",
+    key: str = "api",
+    gravity: bool = True,
+    shape: str = "vector",
+    call: str | None = None,
+    named: str | None = None,
+    before: str = "",
+    entry: str | None = None,
+) -> Callable[[_F], _F]:
     """Decorator: the public function whose signature and docstring are the decorated stub's, over the API
     kernel named ``kernel`` (a global of the stub's module, as are ``model`` and ``entry``, looked up at call time
     as a hand-written function would; the code is compiled in the module's globals, where lazy_entry rebinds an
@@ -225,24 +255,30 @@ def public_call(kernel: str, inputs: str = "", *, model: str = "_api_model", key
 
     def make(stub: _F) -> _F:
         sig = inspect.signature(stub)
-        bare = sig.replace(parameters=[p.replace(annotation=inspect.Parameter.empty) for p in sig.parameters.values()],
-                           return_annotation=inspect.Signature.empty)
+        bare = sig.replace(
+            parameters=[p.replace(annotation=inspect.Parameter.empty) for p in sig.parameters.values()],
+            return_annotation=inspect.Signature.empty,
+        )
         fields = dict(name=stub.__name__, params=bare, key=key, model=model, alloc=alloc, kernel=kernel, entry=entry)
         if entry is not None:
             src = _ENTRY_CALL.format(**fields)
         else:
             src = _VECTOR_CALL.format(
-                **fields, gravity=f" if gravity is None else {model}(chain, gravity)" if gravity else "",
+                **fields,
+                gravity=f" if gravity is None else {model}(chain, gravity)" if gravity else "",
                 before=f"    {before}\n" if before else "",
-                exact=" and ".join(f"type({x}) is _nd" for x in names), call=call or ", ".join(names),
+                exact=" and ".join(f"type({x}) is _nd" for x in names),
+                call=call or ", ".join(names),
                 named=named or "(" + "".join(f"({x}, {x!r}), " for x in names) + ")",
-                shape="(n,)" if shape == "vector" else alloc)
+                shape="(n,)" if shape == "vector" else alloc,
+            )
         namespace = stub.__globals__
         for k, v in _HELPERS.items():
             if namespace.setdefault(k, v) is not v:
                 raise AssertionError(f"{stub.__module__}.{k} is not the helper public_call binds under that name")
         exec(compile(src, f"<public_call {stub.__module__}.{stub.__name__}>", "exec"), namespace)  # noqa: S102
         return functools.wraps(stub)(namespace[stub.__name__])
+
     return make
 
 

@@ -47,8 +47,14 @@ def real_array(x, name: str) -> np.ndarray:
                 raise SoarobotError(f"{name} must be real numbers, got an element {_short(v)}")
         a = a.astype(np.float64)
     elif a.dtype.kind not in "biuf":
-        what = {"c": "complex numbers", "U": "strings", "S": "bytes", "M": "dates", "m": "time spans",
-                "V": "records"}.get(a.dtype.kind, f"dtype {a.dtype}")
+        what = {
+            "c": "complex numbers",
+            "U": "strings",
+            "S": "bytes",
+            "M": "dates",
+            "m": "time spans",
+            "V": "records",
+        }.get(a.dtype.kind, f"dtype {a.dtype}")
         raise SoarobotError(f"{name} must be real numbers, got {what} {_short(x)}")
     return np.asarray(a, dtype=np.float64)
 
@@ -67,8 +73,11 @@ def _check_entries(a: np.ndarray, name: str) -> np.ndarray:
         idx = tuple(int(i[0]) for i in np.nonzero(bad))
         where = f"{name}[{', '.join(map(str, idx))}]" if idx else name
         v = a[idx]
-        rule = ("every entry must be finite" if not np.isfinite(v)
-                else f"every entry must be at most {MAX_ABS:g} in magnitude")
+        rule = (
+            "every entry must be finite"
+            if not np.isfinite(v)
+            else f"every entry must be at most {MAX_ABS:g} in magnitude"
+        )
         raise SoarobotError(f"{where} is {v}: {rule}")
     return a
 
@@ -125,8 +134,7 @@ def as_pose(T, name: str) -> np.ndarray:
     return T
 
 
-def positive_number(x, name: str, *, allow_zero: bool = False, at_least: float | None = None,
-                    unit: str = "") -> float:
+def positive_number(x, name: str, *, allow_zero: bool = False, at_least: float | None = None, unit: str = "") -> float:
     """A real, finite number > 0 (≥ 0 with ``allow_zero``; ≥ ``at_least`` if given), or raise naming ``name``
     (and the ``unit`` the bound is in, e.g. "s")."""
     if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
@@ -152,14 +160,17 @@ def check_file_name(name, what: str, reserved=()) -> str:
     if not isinstance(name, str):
         raise SoarobotError(f"{what} must be a string, got {_short(name)}")
     if len(name) > NAME_MAX_LENGTH or not NAME_PATTERN.fullmatch(name):
-        raise SoarobotError(f"{what} {name!r} cannot be a folder name: use 1 to {NAME_MAX_LENGTH} letters, digits, "
-                            "'.', '_' or '-', starting with a letter or digit")
+        raise SoarobotError(
+            f"{what} {name!r} cannot be a folder name: use 1 to {NAME_MAX_LENGTH} letters, digits, "
+            "'.', '_' or '-', starting with a letter or digit"
+        )
     folded = name.lower()
     if folded.split(".")[0] in _DEVICE_NAMES or folded.endswith("."):
         raise SoarobotError(f"{what} {name!r} is a name Windows reserves (or ends in '.'); choose another")
     if folded in {r.lower() for r in reserved}:
-        raise SoarobotError(f"{what} {name!r} is reserved (soarobot writes {', '.join(sorted(reserved))} there); "
-                            "choose another")
+        raise SoarobotError(
+            f"{what} {name!r} is reserved (soarobot writes {', '.join(sorted(reserved))} there); choose another"
+        )
     return name
 
 
@@ -171,8 +182,9 @@ def unique_file_names(names, what: str, reserved=()) -> list[str]:
         check_file_name(name, what, reserved)
         other = seen.get(name.lower())
         if other is not None:
-            raise SoarobotError(f"{what}s {other!r} and {name!r} would share one folder; names must differ "
-                                "(ignoring case)")
+            raise SoarobotError(
+                f"{what}s {other!r} and {name!r} would share one folder; names must differ (ignoring case)"
+            )
         seen[name.lower()] = name
     return list(names)
 
@@ -211,8 +223,12 @@ def read_text_file(path, what: str, max_bytes: int = MAX_TEXT_BYTES) -> str:
             data = f.read(max_bytes + 1)
     except OSError as e:
         raise SoarobotError(f"cannot read {what} {p}: {e.strerror}") from None
-    for bom, name in ((b"\xff\xfe\x00\x00", "UTF-32"), (b"\x00\x00\xfe\xff", "UTF-32"), (b"\xff\xfe", "UTF-16"),
-                      (b"\xfe\xff", "UTF-16")):
+    for bom, name in (
+        (b"\xff\xfe\x00\x00", "UTF-32"),
+        (b"\x00\x00\xfe\xff", "UTF-32"),
+        (b"\xff\xfe", "UTF-16"),
+        (b"\xfe\xff", "UTF-16"),
+    ):
         if data.startswith(bom):
             raise SoarobotError(f"{what} {p} is {name}; save it as UTF-8")
     if b"\x00" in data:
@@ -222,7 +238,7 @@ def read_text_file(path, what: str, max_bytes: int = MAX_TEXT_BYTES) -> str:
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as e:
-        raise SoarobotError(f"{what} {p} is not UTF-8 text (byte {e.start}: {data[e.start:e.start + 1]!r})") from None
+        raise SoarobotError(f"{what} {p} is not UTF-8 text (byte {e.start}: {data[e.start : e.start + 1]!r})") from None
     return text[1:] if text.startswith("\ufeff") else text
 
 

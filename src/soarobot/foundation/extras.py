@@ -26,5 +26,6 @@ def require(extra: str, what: str) -> None:
     """Raise, naming the extra and the command to install it, when a module of ``extra`` is missing for ``what``."""
     absent = missing(extra)
     if absent:
-        raise SoarobotError(f"{what} needs the {extra!r} extra ({', '.join(absent)} not installed): "
-                            f"pip install 'soarobot[{extra}]'")
+        raise SoarobotError(
+            f"{what} needs the {extra!r} extra ({', '.join(absent)} not installed): pip install 'soarobot[{extra}]'"
+        )

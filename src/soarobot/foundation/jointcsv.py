@@ -46,8 +46,16 @@ SIGNALS = ("q", "qd", "qdd", "tau")
 TIME = "t [s]"
 UNITS = {"revolute": ("rad", "rad/s", "rad/s^2", "Nm"), "prismatic": ("m", "m/s", "m/s^2", "N")}
 # other spellings a reader accepts for the same unit
-UNIT_ALIASES = {"N·m": "Nm", "N m": "Nm", "N*m": "Nm", "N.m": "Nm", "rad/s²": "rad/s^2", "rad/s2": "rad/s^2",
-                "m/s²": "m/s^2", "m/s2": "m/s^2"}
+UNIT_ALIASES = {
+    "N·m": "Nm",
+    "N m": "Nm",
+    "N*m": "Nm",
+    "N.m": "Nm",
+    "rad/s²": "rad/s^2",
+    "rad/s2": "rad/s^2",
+    "m/s²": "m/s^2",
+    "m/s2": "m/s^2",
+}
 COLUMN = re.compile(r"^(?P<joint>.+) (?P<signal>q|qd|qdd|tau) \[(?P<unit>[^\]]*)\]$")
 
 # What a file may hold (stated in docs/command-line.md)
@@ -61,6 +69,7 @@ class JointTable:
     """A record read from a joint CSV: ``time`` (N,), and (N, n) arrays ``q``, ``qd``, ``qdd``, ``tau`` (None
     where the file has no such columns), in the robot's joint order. ``rows`` holds each sample's line number
     in the file (for messages), ``legacy`` the old header's kind if the file had one."""
+
     time: np.ndarray
     q: np.ndarray | None
     qd: np.ndarray | None
@@ -76,6 +85,7 @@ class JointTable:
 class Joints:
     """The joints a CSV is written for when no chain is at hand (a saved run knows its joints' names and
     types): ``names`` and ``types`` ("revolute" or "prismatic")."""
+
     names: tuple
     types: tuple
     name: str = "robot"
@@ -93,8 +103,9 @@ class Joints:
 
 
 def _types(chain) -> list[str]:
-    return ["prismatic" if t == "prismatic" else "revolute" for t in (chain.joint_type_name(k)
-                                                                       for k in range(chain.dof))]
+    return [
+        "prismatic" if t == "prismatic" else "revolute" for t in (chain.joint_type_name(k) for k in range(chain.dof))
+    ]
 
 
 def header(chain, signals=SIGNALS) -> list[str]:
@@ -180,13 +191,16 @@ def _columns_new(head, chain, where) -> dict:
             continue  # a column of something else (a temperature, a note): not ours to read
         joint, signal, unit = m["joint"], m["signal"], m["unit"].strip()
         if joint not in names:
-            raise SoarobotError(f"{where} column {c + 1} {cell!r}: {chain.name!r} has no joint {joint!r} (its "
-                                f"joints: {', '.join(names)})")
+            raise SoarobotError(
+                f"{where} column {c + 1} {cell!r}: {chain.name!r} has no joint {joint!r} (its "
+                f"joints: {', '.join(names)})"
+            )
         k = names.index(joint)
         want = UNITS[types[k]][SIGNALS.index(signal)]
         if UNIT_ALIASES.get(unit, unit) != want:
-            raise SoarobotError(f"{where} column {c + 1} {cell!r}: unit {unit!r}, expected {want!r} (SI units and "
-                                "radians)")
+            raise SoarobotError(
+                f"{where} column {c + 1} {cell!r}: unit {unit!r}, expected {want!r} (SI units and radians)"
+            )
         if (signal, k) in found:
             raise SoarobotError(f"{where} column {c + 1} {cell!r} appears more than once")
         found[(signal, k)] = c
@@ -240,11 +254,15 @@ def read(path, chain, *, need=("q",), what: str = "CSV") -> JointTable:
     elif head and head[0] == "time":
         found, legacy, held = _columns_legacy(head, chain, where)
         if not legacy:
-            raise SoarobotError(f"{where} line {line}: header {','.join(head[:4])}… is no joint CSV; the first "
-                                f"column is {TIME!r}, then e.g. {header(chain)[1]!r} (docs/command-line.md)")
+            raise SoarobotError(
+                f"{where} line {line}: header {','.join(head[:4])}… is no joint CSV; the first "
+                f"column is {TIME!r}, then e.g. {header(chain)[1]!r} (docs/command-line.md)"
+            )
     else:
-        raise SoarobotError(f"{where} line {line}: the first column is {head[0] if head else ''!r}, expected "
-                            f"{TIME!r}; columns e.g. {header(chain)[1]!r}, {header(chain)[-1]!r}")
+        raise SoarobotError(
+            f"{where} line {line}: the first column is {head[0] if head else ''!r}, expected "
+            f"{TIME!r}; columns e.g. {header(chain)[1]!r}, {header(chain)[-1]!r}"
+        )
     signals = {}
     for s in SIGNALS:
         have = [k for k in range(n) if (s, k) in found]
@@ -256,8 +274,13 @@ def read(path, chain, *, need=("q",), what: str = "CSV") -> JointTable:
         if have:
             signals[s] = [found[(s, k)] for k in range(n)]
     if legacy:
-        warnings.warn(SoarobotWarning(f"{where}: an older header ({legacy}), read; the format is now {TIME!r}, "
-                                      f"{header(chain)[1]!r}, … (docs/command-line.md)"), stacklevel=2)
+        warnings.warn(
+            SoarobotWarning(
+                f"{where}: an older header ({legacy}), read; the format is now {TIME!r}, "
+                f"{header(chain)[1]!r}, … (docs/command-line.md)"
+            ),
+            stacklevel=2,
+        )
     data_rows = rows[1:]
     cols = [0] + [c for s in SIGNALS if s in signals for c in signals[s]]
     heads = [head[c] for c in cols]
@@ -271,17 +294,18 @@ def read(path, chain, *, need=("q",), what: str = "CSV") -> JointTable:
     bad = np.flatnonzero(np.diff(t) <= 0)
     if bad.size:
         r = int(bad[0]) + 1
-        raise SoarobotError(f"{where} row {lines[r]} column 1 {heads[0]!r}: time {float(t[r])!r} s is not after the "
-                            f"previous row's {float(t[r - 1])!r} s (time must increase strictly)")
+        raise SoarobotError(
+            f"{where} row {lines[r]} column 1 {heads[0]!r}: time {float(t[r])!r} s is not after the "
+            f"previous row's {float(t[r - 1])!r} s (time must increase strictly)"
+        )
     out, j = {}, 1
     for s in SIGNALS:
         if s in signals:
-            out[s] = data[:, j:j + n]
+            out[s] = data[:, j : j + n]
             j += n
     if held and "tau" in out:
         out["tau"] = torque_at_samples(out["tau"])
-    return JointTable(t, out.get("q"), out.get("qd"), out.get("qdd"), out.get("tau"), tuple(names), path, lines,
-                      legacy)
+    return JointTable(t, out.get("q"), out.get("qd"), out.get("qdd"), out.get("tau"), tuple(names), path, lines, legacy)
 
 
 def _value(cell, where: str, line: int, c: int, column: str, bound: float) -> float:

@@ -38,6 +38,7 @@ def dense_mass_matrix(model, data) -> np.ndarray:
 # Pointers travel as int64, which the 64-bit calling conventions pass exactly like pointers.
 def _call_codegen(ints: int):
     """The code of a call ``function(model, data, *ints)``: two pointers (int64) and ``ints`` C ints (int32)."""
+
     def codegen(context, builder, signature, args):
         address, m, d, *rest = args
         i64, i32 = ir.IntType(64), ir.IntType(32)
@@ -157,8 +158,12 @@ def c_functions_unavailable() -> str | None:
 
 # mj_step is mj_checkPos, mj_checkVel, mj_forward, mj_checkAcc, then the integrator (MuJoCo's documentation gives
 # its implementation): its parts, to call with the forward pass's position and velocity stages skipped.
-_INTEGRATORS = {"rk4": ("mj_RungeKutta", 4), "euler": ("mj_Euler", 0), "implicit": ("mj_implicit", 0),
-                "implicitfast": ("mj_implicit", 0)}
+_INTEGRATORS = {
+    "rk4": ("mj_RungeKutta", 4),
+    "euler": ("mj_Euler", 0),
+    "implicit": ("mj_implicit", 0),
+    "implicitfast": ("mj_implicit", 0),
+}
 _STEP_PARTS: dict = {}
 
 
@@ -174,8 +179,9 @@ def c_step_parts(integrator: str) -> tuple:
         if c_functions() is not None and integrator in _INTEGRATORS:
             name, stages = _INTEGRATORS[integrator]
             try:
-                *checks, skip, integrate = _addresses(("mj_checkPos", "mj_checkVel", "mj_checkAcc", "mj_forwardSkip",
-                                                       name))
+                *checks, skip, integrate = _addresses(
+                    ("mj_checkPos", "mj_checkVel", "mj_checkAcc", "mj_forwardSkip", name)
+                )
                 parts = (*checks, skip, int(mujoco.mjtStage.mjSTAGE_VEL), integrate, stages)
             except AttributeError:
                 pass

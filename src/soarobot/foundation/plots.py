@@ -46,12 +46,14 @@ def write_png(fig, file, compress_level: int = 2) -> None:
     rows = np.zeros((h, 1 + 4 * w), np.uint8)  # each row: its filter type (0, none), then its bytes
     rows[:, 1:] = rgba.reshape(h, 4 * w)
     per_metre = round(fig.dpi / 0.0254)
-    file.write(b"\x89PNG\r\n\x1a\n"
-               + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0))  # 8-bit RGBA, not interlaced
-               + chunk(b"tEXt", f"Software\0Matplotlib version{mpl.__version__}, https://matplotlib.org/".encode(
-                   "latin-1"))
-               + chunk(b"pHYs", struct.pack(">IIB", per_metre, per_metre, 1))  # pixels per metre
-               + chunk(b"IDAT", zlib.compress(rows, compress_level)) + chunk(b"IEND", b""))
+    file.write(
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0))  # 8-bit RGBA, not interlaced
+        + chunk(b"tEXt", f"Software\0Matplotlib version{mpl.__version__}, https://matplotlib.org/".encode("latin-1"))
+        + chunk(b"pHYs", struct.pack(">IIB", per_metre, per_metre, 1))  # pixels per metre
+        + chunk(b"IDAT", zlib.compress(rows, compress_level))
+        + chunk(b"IEND", b"")
+    )
 
 
 def envelope(y, buckets: int) -> np.ndarray:

@@ -246,9 +246,15 @@ def _versions(names: tuple) -> tuple:
 def machine() -> dict:
     """The machine a run ran on: OS, architecture, CPU model, logical cores and whether the CPU has
     AVX-512 (MuJoCo's results can differ in the last digits between CPUs with and without it)."""
-    info = {"system": platform.system(), "release": platform.release(), "platform": platform.platform(),
-            "architecture": platform.machine(), "cpu": platform.processor() or None, "cores": os.cpu_count(),
-            "avx512": None}
+    info = {
+        "system": platform.system(),
+        "release": platform.release(),
+        "platform": platform.platform(),
+        "architecture": platform.machine(),
+        "cpu": platform.processor() or None,
+        "cores": os.cpu_count(),
+        "avx512": None,
+    }
     with contextlib.suppress(OSError):
         with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
             text = f.read()
@@ -306,8 +312,10 @@ def check_run_dir(path, force: bool = False) -> Path:
     if held and not force:
         shown = ", ".join(held[:4]) + (", …" if len(held) > 4 else "")
         what = "already holds a run" if set(held) & set(RUN_FILES) else "is not empty"
-        raise SoarobotError(f"{path} {what} ({shown}); choose another folder, omit --out for a new timestamped "
-                            "one, or pass --force to overwrite it")
+        raise SoarobotError(
+            f"{path} {what} ({shown}); choose another folder, omit --out for a new timestamped "
+            "one, or pass --force to overwrite it"
+        )
     return path
 
 
@@ -336,8 +344,10 @@ def folder_lock(folder, what: str = "soarobot"):
         except OSError:
             holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
             pid = f"process {holder}" if holder.isdigit() else "another process"
-            raise SoarobotError(f"{folder} is being written by another {what} ({pid} holds {path}); wait for it "
-                                "to finish or choose another folder") from None
+            raise SoarobotError(
+                f"{folder} is being written by another {what} ({pid} holds {path}); wait for it "
+                "to finish or choose another folder"
+            ) from None
         with contextlib.suppress(OSError):  # the holder's id, for the message above
             os.ftruncate(fd, 0)
             os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
@@ -435,12 +445,20 @@ class RunWriter:
                 self.models.append(model_file_record(path))
 
     def manifest(self, status: str) -> dict:
-        return {"kind": self.kind, "status": status,
-                "created": time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(self.started)),
-                "wall_time_s": round(time.time() - self.started, 3),
-                "command": self.command, "cwd": os.getcwd(), "model_files": self.models,
-                "versions": package_versions(), "machine": machine(), **self.extra,
-                "files": sorted(self.files), "sha256": dict(sorted(self.hashes.items()))}
+        return {
+            "kind": self.kind,
+            "status": status,
+            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(self.started)),
+            "wall_time_s": round(time.time() - self.started, 3),
+            "command": self.command,
+            "cwd": os.getcwd(),
+            "model_files": self.models,
+            "versions": package_versions(),
+            "machine": machine(),
+            **self.extra,
+            "files": sorted(self.files),
+            "sha256": dict(sorted(self.hashes.items())),
+        }
 
     def finish(self, status: str | None = None) -> Path:
         """Write the manifest ``run.json`` with ``status`` (default: :attr:`status`, "complete" unless the
@@ -538,8 +556,9 @@ def read_json(path, what: str | None = None, kind=dict):
     except (OSError, ValueError, RecursionError) as e:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
         raise SoarobotError(f"{p} could not be read: {one_line(e)}") from None
     if not isinstance(obj, kind):
-        raise SoarobotError(f"{p} must hold a JSON {'object' if kind is dict else kind.__name__}, "
-                            f"got {type(obj).__name__}")
+        raise SoarobotError(
+            f"{p} must hold a JSON {'object' if kind is dict else kind.__name__}, got {type(obj).__name__}"
+        )
     return obj
 
 
@@ -566,8 +585,10 @@ def load_npz(path, max_inflated: int | None = None) -> dict:
             if stored > size:
                 raise SoarobotError(f"{p}: its zip headers claim {stored} bytes of data in a {size}-byte file")
             if inflated > limit:
-                raise SoarobotError(f"{p} would inflate to {inflated} bytes, more than the {limit}-byte limit "
-                                    "for compressed members (a zip bomb?)")
+                raise SoarobotError(
+                    f"{p} would inflate to {inflated} bytes, more than the {limit}-byte limit "
+                    "for compressed members (a zip bomb?)"
+                )
             out = {}
             for info in infos:
                 if not info.filename.endswith(".npy") or "/" in info.filename:
@@ -586,17 +607,42 @@ def load_npz(path, max_inflated: int | None = None) -> dict:
             return out
     except SoarobotError:
         raise
-    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zipfile.LargeZipFile, TypeError,
-            SyntaxError, NotImplementedError, OverflowError, MemoryError) as e:
-        raise SoarobotError(f"{p} could not be read (damaged or not an .npz file): {type(e).__name__}: "
-                            f"{one_line(e)}") from None
+    except (
+        OSError,
+        ValueError,
+        EOFError,
+        KeyError,
+        zipfile.BadZipFile,
+        zipfile.LargeZipFile,
+        TypeError,
+        SyntaxError,
+        NotImplementedError,
+        OverflowError,
+        MemoryError,
+    ) as e:
+        raise SoarobotError(
+            f"{p} could not be read (damaged or not an .npz file): {type(e).__name__}: {one_line(e)}"
+        ) from None
 
 
 # The result arrays of one run and their shapes: N samples, n joints, L links with a mass (any sizes).
-RECORD_SHAPES = {"time": ("N",), "q": ("N", "n"), "qd": ("N", "n"), "q_des": ("N", "n"), "qd_des": ("N", "n"),
-                 "qdd_des": ("N", "n"), "tau_demand": ("N", "n"), "tau": ("N", "n"), "tau_applied": ("N", "n"),
-                 "saturated": ("N", "n"), "phi_hat": ("N", "L"), "tip_des": ("N", 4, 4), "tip": ("N", 4, 4),
-                 "true_masses": ("L",), "initial_masses": ("L",)}
+RECORD_SHAPES = {
+    "time": ("N",),
+    "q": ("N", "n"),
+    "qd": ("N", "n"),
+    "q_des": ("N", "n"),
+    "qd_des": ("N", "n"),
+    "qdd_des": ("N", "n"),
+    "tau_demand": ("N", "n"),
+    "tau": ("N", "n"),
+    "tau_applied": ("N", "n"),
+    "saturated": ("N", "n"),
+    "phi_hat": ("N", "L"),
+    "tip_des": ("N", 4, 4),
+    "tip": ("N", 4, 4),
+    "true_masses": ("L",),
+    "initial_masses": ("L",),
+}
 
 
 def check_record(arrays: dict, where, required=("time", "q")) -> dict:
@@ -615,8 +661,9 @@ def check_record(arrays: dict, where, required=("time", "q")) -> dict:
     for name, a in arrays.items():
         kinds = "b" if name == "saturated" else "biuf"
         if a.dtype.kind not in kinds:
-            raise SoarobotError(f"{where}: {name} must be {'booleans' if kinds == 'b' else 'real numbers'}, "
-                                f"got dtype {a.dtype}")
+            raise SoarobotError(
+                f"{where}: {name} must be {'booleans' if kinds == 'b' else 'real numbers'}, got dtype {a.dtype}"
+            )
         shape = RECORD_SHAPES[name]
         if a.ndim != len(shape):
             raise SoarobotError(f"{where}: {name} must have {len(shape)} dimensions, got shape {a.shape}")
@@ -625,8 +672,9 @@ def check_record(arrays: dict, where, required=("time", "q")) -> dict:
                 if dim != want:
                     raise SoarobotError(f"{where}: {name} must have shape {shape}, got {a.shape}")
             elif sizes.setdefault(want, dim) != dim:
-                raise SoarobotError(f"{where}: {name} has shape {a.shape}, but other arrays have {want} = "
-                                    f"{sizes[want]}")
+                raise SoarobotError(
+                    f"{where}: {name} has shape {a.shape}, but other arrays have {want} = {sizes[want]}"
+                )
     t = arrays.get("time")
     if t is not None:
         if len(t) < 1 or not np.isfinite(t).all() or (len(t) > 1 and not (np.diff(t) > 0).all()):
@@ -710,13 +758,17 @@ def read_run(path) -> RunFolder:
         return read_json(p) if p.is_file() else {}
 
     run = RunFolder(path=path, config=load("config.json"), metrics=load("metrics.json"), manifest=load(MANIFEST))
-    _check_types(path / "config.json", run.config,
-                 {"robot": str, "plant": dict, "diverged": str, "joint_names": list, "warnings": list})
+    _check_types(
+        path / "config.json",
+        run.config,
+        {"robot": str, "plant": dict, "diverged": str, "joint_names": list, "warnings": list},
+    )
     names = run.config.get("joint_names")
     if names is not None and not all(isinstance(n, str) for n in names):
         raise SoarobotError(f"{path / 'config.json'}: joint_names must be a list of names")
-    _check_types(path / MANIFEST, run.manifest,
-                 {"status": str, "cwd": str, "files": list, "model_files": list, "sha256": dict})
+    _check_types(
+        path / MANIFEST, run.manifest, {"status": str, "cwd": str, "files": list, "model_files": list, "sha256": dict}
+    )
     for m in run.manifest.get("model_files", []):
         if not isinstance(m, dict) or not isinstance(m.get("path"), str) or not isinstance(m.get("sha256"), str):
             raise SoarobotError(f"{path / MANIFEST}: each model_files entry must have a path and a sha256")

@@ -40,11 +40,24 @@ import tempfile
 # only a few small kernels (the records' tip poses, a law's set-up), under a second together.
 COMMAND_MODULES = {
     "simulate": (),
-    "study": ("recursions.kinematics", "recursions.dynamics", "control", "plant", "simulation.loop",
-              "simulation.simulator", "control.trajectories"),
+    "study": (
+        "recursions.kinematics",
+        "recursions.dynamics",
+        "control",
+        "plant",
+        "simulation.loop",
+        "simulation.simulator",
+        "control.trajectories",
+    ),
     "validate": ("recursions.kinematics", "recursions.dynamics"),
-    "bench": ("recursions.kinematics", "recursions.dynamics", "control", "plant", "simulation.loop",
-              "simulation.simulator"),
+    "bench": (
+        "recursions.kinematics",
+        "recursions.dynamics",
+        "control",
+        "plant",
+        "simulation.loop",
+        "simulation.simulator",
+    ),
 }
 
 
@@ -53,10 +66,19 @@ def _cached_kernels(module) -> list:
     from numba.core.caching import NullCache
     from numba.core.registry import CPUDispatcher
 
-    inside = [m for name, m in sorted(sys.modules.items()) if name.startswith(module.__name__ + ".")] \
-        if hasattr(module, "__path__") else []
-    return [v for m in (module, *inside) for v in vars(m).values() if isinstance(v, CPUDispatcher)
-            and getattr(v, "_cache", None) is not None and not isinstance(v._cache, NullCache)]
+    inside = (
+        [m for name, m in sorted(sys.modules.items()) if name.startswith(module.__name__ + ".")]
+        if hasattr(module, "__path__")
+        else []
+    )
+    return [
+        v
+        for m in (module, *inside)
+        for v in vars(m).values()
+        if isinstance(v, CPUDispatcher)
+        and getattr(v, "_cache", None) is not None
+        and not isinstance(v._cache, NullCache)
+    ]
 
 
 def _cached_signatures(kernel, magic) -> list:
@@ -79,7 +101,9 @@ def cold_modules(modules) -> list[str]:
     (another numba's layout): then nothing is announced rather than something wrong."""
     cold = []
     # a name that is no module is a mistake of the caller's, not an unreadable cache: it raises
-    loaded = [(name, importlib.import_module(f"soarobot.{name}") if isinstance(name, str) else name) for name in modules]
+    loaded = [
+        (name, importlib.import_module(f"soarobot.{name}") if isinstance(name, str) else name) for name in modules
+    ]
     try:
         magic = None
         for name, module in loaded:
@@ -101,8 +125,12 @@ def announce_compilation(command: str, extra=(), file=None) -> bool:
     cold = cold_modules(tuple(COMMAND_MODULES.get(command, ())) + tuple(extra))
     if not cold:
         return False
-    print(f"soarobot {command}: compiling the numerical kernels ({', '.join(cold)}) for their first use; this takes "
-          "10-20 s once, later runs load them from numba's cache", file=file or sys.stderr, flush=True)
+    print(
+        f"soarobot {command}: compiling the numerical kernels ({', '.join(cold)}) for their first use; this takes "
+        "10-20 s once, later runs load them from numba's cache",
+        file=file or sys.stderr,
+        flush=True,
+    )
     return True
 
 
@@ -180,6 +208,7 @@ def compiled_beside(compile, *args):
     the command compiles as before."""
     try:
         import fcntl
+
         context = multiprocessing.get_context("fork")
     except (ImportError, ValueError):
         yield None
@@ -250,8 +279,12 @@ def together_cached(kernel, plant: str) -> bool:
         signatures = _cached_signatures(kernel, kernel.targetctx.codegen().magic_tuple())
     except (AttributeError, KeyError, OSError, EOFError, ValueError, TypeError):
         return True
-    return any(isinstance(sig, tuple) and getattr(getattr(sig[law], "instance_class", None), "__name__", None)
-               == "Together" and sig[physics] != types.none for sig in signatures)
+    return any(
+        isinstance(sig, tuple)
+        and getattr(getattr(sig[law], "instance_class", None), "__name__", None) == "Together"
+        and sig[physics] != types.none
+        for sig in signatures
+    )
 
 
 def source_stamp(path: str) -> tuple:

@@ -8,5 +8,19 @@ from .estimate import consistent, ols, wls
 from .excitation import FourierExcitation, optimise_excitation
 from .pipeline import identify, identify_payload, record_on_plant
 
-__all__ = ["BaseMap", "base_parameters", "Record", "filtfilt", "prepare", "read_csv", "consistent", "ols", "wls",
-           "FourierExcitation", "optimise_excitation", "identify", "identify_payload", "record_on_plant"]
+__all__ = [
+    "BaseMap",
+    "base_parameters",
+    "Record",
+    "filtfilt",
+    "prepare",
+    "read_csv",
+    "consistent",
+    "ols",
+    "wls",
+    "FourierExcitation",
+    "optimise_excitation",
+    "identify",
+    "identify_payload",
+    "record_on_plant",
+]

@@ -26,6 +26,7 @@ BASE_SAMPLES = 150  # random states stacked; each gives n rows
 class BaseMap:
     """Full → base parameters: ``beta = full[independent] + K @ full[dependent]``; ``E`` the (r × P) matrix with
     β = E π. ``names`` are the full parameters' names (:class:`ParameterLayout`)."""
+
     layout: ParameterLayout
     independent: np.ndarray
     dependent: np.ndarray
@@ -58,9 +59,11 @@ class BaseMap:
 
     def describe(self) -> str:
         """The map in words, one base parameter a line."""
-        lines = [f"{self.rank} base parameters of {self.layout.size} "
-                 f"(rank of the stacked regressor; smallest kept singular value "
-                 f"{self.singular_values[self.rank - 1] / self.singular_values[0]:.1e} of the largest)"]
+        lines = [
+            f"{self.rank} base parameters of {self.layout.size} "
+            f"(rank of the stacked regressor; smallest kept singular value "
+            f"{self.singular_values[self.rank - 1] / self.singular_values[0]:.1e} of the largest)"
+        ]
         for i, b in enumerate(self.independent):
             terms = [(self.K[i, j], self.names[d]) for j, d in enumerate(self.dependent) if abs(self.K[i, j]) > 1e-8]
             name = self.names[b]
@@ -76,10 +79,15 @@ class BaseMap:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        return {"rank": self.rank, "size": self.layout.size, "names": list(self.names),
-                "independent": [self.names[i] for i in self.independent],
-                "dependent": [self.names[i] for i in self.dependent], "K": self.K.tolist(),
-                "unidentifiable": self.unidentifiable()}
+        return {
+            "rank": self.rank,
+            "size": self.layout.size,
+            "names": list(self.names),
+            "independent": [self.names[i] for i in self.independent],
+            "dependent": [self.names[i] for i in self.dependent],
+            "K": self.K.tolist(),
+            "unidentifiable": self.unidentifiable(),
+        }
 
 
 def random_regressor(chain: SerialChain, samples: int, seed: int, **groups) -> np.ndarray:
@@ -110,13 +118,20 @@ def pivoted_qr(W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         vn = v @ v
         if vn > 0:
             A[k:, k:] -= np.outer(v, (2.0 / vn) * (v @ A[k:, k:]))
-        norms[k + 1:] = (A[k + 1:, k + 1:] ** 2).sum(axis=0)
+        norms[k + 1 :] = (A[k + 1 :, k + 1 :] ** 2).sum(axis=0)
     return np.triu(A[:n]), perm
 
 
 @serial_kernels()
-def base_parameters(chain: SerialChain, *, samples: int = BASE_SAMPLES, seed: int = 2024, payload: bool = False,
-                    friction: bool = False, armature: bool = False) -> BaseMap:
+def base_parameters(
+    chain: SerialChain,
+    *,
+    samples: int = BASE_SAMPLES,
+    seed: int = 2024,
+    payload: bool = False,
+    friction: bool = False,
+    armature: bool = False,
+) -> BaseMap:
     """The base-parameter map of ``chain`` with the given column groups (module docstring)."""
     groups = dict(payload=payload, friction=friction, armature=armature)
     layout = parameter_layout(chain.dof, **groups)
@@ -135,6 +150,8 @@ def base_parameters(chain: SerialChain, *, samples: int = BASE_SAMPLES, seed: in
     K[np.abs(K) < 1e-10 * max(1.0, np.abs(K).max(initial=0.0))] = 0.0
     order = np.argsort(ind)  # base parameters in the full vector's order
     if np.linalg.norm(W[:, dep] - W[:, ind] @ K) > 1e-8 * np.linalg.norm(W):
-        raise SoarobotError(f"chain {chain.name!r}: the base-parameter map does not reproduce the regressor "
-                            "(numerically ill-conditioned model)")
+        raise SoarobotError(
+            f"chain {chain.name!r}: the base-parameter map does not reproduce the regressor "
+            "(numerically ill-conditioned model)"
+        )
     return BaseMap(layout, ind[order], dep, K[order], tuple(layout.names), s)

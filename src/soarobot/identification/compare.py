@@ -31,12 +31,23 @@ from ..model.chain import SerialChain
 DURATION = 10.0  # s
 CONTROLLERS = ("ctc", "slotine-li")
 # model name -> (which chain, friction mode of soarobot.control.feedforward.controller_with_friction)
-MODELS = {"CAD": ("nominal", "viscous"), "identified": ("identified", "none"),
-          "identified + friction": ("identified", "full"), "measured robot": ("measured", "full")}
+MODELS = {
+    "CAD": ("nominal", "viscous"),
+    "identified": ("identified", "none"),
+    "identified + friction": ("identified", "full"),
+    "measured robot": ("measured", "full"),
+}
 
 
-def tracking_comparison(nominal: SerialChain, identified: SerialChain, measured: SerialChain, *,
-                        duration: float = DURATION, controllers=CONTROLLERS, progress=None) -> dict:
+def tracking_comparison(
+    nominal: SerialChain,
+    identified: SerialChain,
+    measured: SerialChain,
+    *,
+    duration: float = DURATION,
+    controllers=CONTROLLERS,
+    progress=None,
+) -> dict:
     """Every (controller, model) run of the module docstring on the MuJoCo plant of ``measured``: RMS joint error
     (pooled and per joint) and the margin over CAD."""
     from ..recursions.export import mjcf_for_chain
@@ -57,29 +68,41 @@ def tracking_comparison(nominal: SerialChain, identified: SerialChain, measured:
                 ctrl = controller_with_friction(c, chains[which], mode, dt=1e-3)
                 res = simulate(ctrl, traj, MujocoPlant(measured, mjcf), duration)
                 m = res.metrics
-                rows[name] = {"rms": m["rms"], "joint_rms": m["joint_rms"], "max": m["max"],
-                              "saturated_fraction": m["saturated_fraction"]}
+                rows[name] = {
+                    "rms": m["rms"],
+                    "joint_rms": m["joint_rms"],
+                    "max": m["max"],
+                    "saturated_fraction": m["saturated_fraction"],
+                }
                 say(f"tracking on the measured robot, {c}, {name}: RMS joint error {m['rms']:.3e} rad")
             for r in rows.values():
                 r["margin_over_CAD"] = rows["CAD"]["rms"] / r["rms"]
-                r["joint_margin_over_CAD"] = (np.asarray(rows["CAD"]["joint_rms"]) / np.asarray(r["joint_rms"])).tolist()
+                r["joint_margin_over_CAD"] = (
+                    np.asarray(rows["CAD"]["joint_rms"]) / np.asarray(r["joint_rms"])
+                ).tolist()
             out["controllers"][c] = rows
     return out
 
 
 def describe(comparison: dict) -> list[str]:
     """The comparison as lines of text (summary.txt)."""
-    lines = [f"tracking on the measured robot (joint-sine {comparison['duration']:g} s, default gains): RMS joint "
-             "error in rad, and the CAD model's over it"]
+    lines = [
+        f"tracking on the measured robot (joint-sine {comparison['duration']:g} s, default gains): RMS joint "
+        "error in rad, and the CAD model's over it"
+    ]
     for c, rows in comparison["controllers"].items():
         for name, r in rows.items():
             per = " ".join(f"{x:.2e}" for x in r["joint_rms"])
-            lines.append(f"  {c:10s} {name:22s} {r['rms']:.3e} (×{r['margin_over_CAD']:.3g}); per joint {per} "
-                         f"(×{' ×'.join(f'{m:.3g}' for m in r['joint_margin_over_CAD'])})")
+            lines.append(
+                f"  {c:10s} {name:22s} {r['rms']:.3e} (×{r['margin_over_CAD']:.3g}); per joint {per} "
+                f"(×{' ×'.join(f'{m:.3g}' for m in r['joint_margin_over_CAD'])})"
+            )
     return lines
 
 
 def margins(comparison: dict) -> dict:
     """{controller: {model: margin over CAD}}."""
-    return {c: {k: float(np.round(r["margin_over_CAD"], 6)) for k, r in rows.items()}
-            for c, rows in comparison["controllers"].items()}
+    return {
+        c: {k: float(np.round(r["margin_over_CAD"], 6)) for k, r in rows.items()}
+        for c, rows in comparison["controllers"].items()
+    }

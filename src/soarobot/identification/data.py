@@ -30,6 +30,7 @@ MIN_SAMPLES = 200
 class Record:
     """Samples of one run: ``time`` (N), ``q`` and ``tau`` (N × n); ``qd``, ``qdd`` after :func:`prepare`;
     ``saturated`` (N × n flags: the torque was clipped at the effort limit) from a plant run."""
+
     time: np.ndarray
     q: np.ndarray
     tau: np.ndarray
@@ -74,10 +75,10 @@ def filtfilt(x: np.ndarray, cutoff: float, dt: float, pad: int | None = None) ->
     b, a = butterworth2(cutoff, dt)
     x = np.asarray(x, dtype=np.float64)
     pad = min(len(x) - 1, int(3 / (cutoff * dt)) if pad is None else pad)
-    ext = np.concatenate([2 * x[0] - x[pad:0:-1], x, 2 * x[-1] - x[-2:-pad - 2:-1]])
+    ext = np.concatenate([2 * x[0] - x[pad:0:-1], x, 2 * x[-1] - x[-2 : -pad - 2 : -1]])
     y = _lfilter(b, a, ext)
     y = _lfilter(b, a, np.ascontiguousarray(y[::-1]))[::-1]
-    return y[pad:pad + len(x)]
+    return y[pad : pad + len(x)]
 
 
 def prepare(rec: Record, cutoff: float = DEFAULT_CUTOFF, trim: int | None = None) -> Record:
@@ -89,8 +90,10 @@ def prepare(rec: Record, cutoff: float = DEFAULT_CUTOFF, trim: int | None = None
     tf = filtfilt(rec.tau, cutoff, dt)
     trim = int(round(2 / (cutoff * dt))) if trim is None else trim
     if len(rec.time) - 2 * trim < MIN_SAMPLES:
-        raise SoarobotError(f"too few samples: {len(rec.time)} leave {len(rec.time) - 2 * trim} after trimming the "
-                            f"filter's ends ({trim} at each), at least {MIN_SAMPLES} are needed")
+        raise SoarobotError(
+            f"too few samples: {len(rec.time)} leave {len(rec.time) - 2 * trim} after trimming the "
+            f"filter's ends ({trim} at each), at least {MIN_SAMPLES} are needed"
+        )
     s = slice(trim, len(rec.time) - trim)
     return Record(rec.time[s], qf[s], tf[s], qd[s], qdd[s])
 
@@ -108,12 +111,15 @@ def check_cutoff(cutoff: float, dt: float, samples: int, what: str = "--cutoff")
     than MIN_SAMPLES. Checked before anything runs or is written."""
     nyquist = 0.5 / dt
     if isinstance(cutoff, bool) or not isinstance(cutoff, (int, float)) or not 0 < cutoff < nyquist:
-        raise SoarobotError(f"{what} must be a number between 0 and the Nyquist frequency {nyquist:g} Hz, got "
-                            f"{cutoff!r}")
+        raise SoarobotError(
+            f"{what} must be a number between 0 and the Nyquist frequency {nyquist:g} Hz, got {cutoff!r}"
+        )
     trim = int(round(2 / (cutoff * dt)))
     if samples - 2 * trim < MIN_SAMPLES:
-        raise SoarobotError(f"{what} {cutoff:g} Hz trims {trim} samples at each end of {samples}, leaving fewer "
-                            f"than the {MIN_SAMPLES} needed; raise it or record longer")
+        raise SoarobotError(
+            f"{what} {cutoff:g} Hz trims {trim} samples at each end of {samples}, leaving fewer "
+            f"than the {MIN_SAMPLES} needed; raise it or record longer"
+        )
     return float(cutoff)
 
 
@@ -150,8 +156,10 @@ def record_from_run(folder, chain) -> Record:
     res = SimulationResult.load(folder)
     joints = res.config.get("joint_names")
     if joints is not None and list(joints) != list(chain.joint_names):
-        raise SoarobotError(f"{where}: its robot has joints {list(joints)}, {chain.name!r} has "
-                            f"{list(chain.joint_names)}; pass the run's robot with --robot")
+        raise SoarobotError(
+            f"{where}: its robot has joints {list(joints)}, {chain.name!r} has "
+            f"{list(chain.joint_names)}; pass the run's robot with --robot"
+        )
     if res.diverged:
         raise SoarobotError(f"{where}: the run diverged ({res.diverged}); its record is no measurement")
     if len(res.time) < MIN_SAMPLES:
@@ -164,9 +172,11 @@ def _check_time(t: np.ndarray, rows: np.ndarray, where: str) -> None:
     dts = np.diff(t)
     if dts.min() < MIN_DT:
         i = int(np.argmin(dts))
-        raise SoarobotError(f"{where} row {rows[i + 1]} column 1: a time step of {dts[i]:g} s, shorter than "
-                            f"{MIN_DT:g} s")
+        raise SoarobotError(
+            f"{where} row {rows[i + 1]} column 1: a time step of {dts[i]:g} s, shorter than {MIN_DT:g} s"
+        )
     if dts.max() > 1.5 * np.median(dts):
         i = int(np.argmax(dts))
-        raise SoarobotError(f"{where} row {rows[i + 1]} column 1: a gap of {dts[i]:g} s in time; the filter needs "
-                            "evenly spaced samples")
+        raise SoarobotError(
+            f"{where} row {rows[i + 1]} column 1: a gap of {dts[i]:g} s in time; the filter needs evenly spaced samples"
+        )

@@ -32,11 +32,26 @@ from .threads import serial_kernels
 # J(π_b) = [[Ī_tr − Ī, h], [hᵀ, m]] with Ī_tr = ½ tr(Ī) 1 (Wensing et al. 2018): its 16 entries, row by row, as
 # a linear map of a body's 10 parameters (m, h_x, h_y, h_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz)
 PSEUDO_INERTIA_MAP = np.zeros((16, 10))
-for _i, _row in enumerate([
-        [(4, 0.5), (6, 0.5), (9, 0.5), (4, -1.0)], [(5, -1.0)], [(7, -1.0)], [(1, 1.0)],
-        [(5, -1.0)], [(4, 0.5), (6, 0.5), (9, 0.5), (6, -1.0)], [(8, -1.0)], [(2, 1.0)],
-        [(7, -1.0)], [(8, -1.0)], [(4, 0.5), (6, 0.5), (9, 0.5), (9, -1.0)], [(3, 1.0)],
-        [(1, 1.0)], [(2, 1.0)], [(3, 1.0)], [(0, 1.0)]]):
+for _i, _row in enumerate(
+    [
+        [(4, 0.5), (6, 0.5), (9, 0.5), (4, -1.0)],
+        [(5, -1.0)],
+        [(7, -1.0)],
+        [(1, 1.0)],
+        [(5, -1.0)],
+        [(4, 0.5), (6, 0.5), (9, 0.5), (6, -1.0)],
+        [(8, -1.0)],
+        [(2, 1.0)],
+        [(7, -1.0)],
+        [(8, -1.0)],
+        [(4, 0.5), (6, 0.5), (9, 0.5), (9, -1.0)],
+        [(3, 1.0)],
+        [(1, 1.0)],
+        [(2, 1.0)],
+        [(3, 1.0)],
+        [(0, 1.0)],
+    ]
+):
     for _k, _c in _row:
         PSEUDO_INERTIA_MAP[_i, _k] += _c
 del _i, _row, _k, _c
@@ -46,6 +61,7 @@ del _i, _row, _k, _c
 class Fit:
     """An estimate: ``beta`` (base), ``full`` (full parameters, consistent fit only), covariance of beta,
     residual standard deviation per joint, and notes."""
+
     method: str
     beta: np.ndarray
     cov: np.ndarray | None = None
@@ -95,8 +111,8 @@ def ols(Wb: np.ndarray, tau: np.ndarray, n: int, joint=None) -> Fit:
     dof = max(len(tau) - Wb.shape[1], 1)
     if joint is None:  # whole samples: the residual as (samples × joints)
         r = (tau - Wb @ beta).reshape(-1, n)
-        sigma = np.sqrt((r ** 2).sum(axis=0) / (dof / n))
-        return Fit("OLS", beta, (r ** 2).sum() / dof * inv, sigma)
+        sigma = np.sqrt((r**2).sum(axis=0) / (dof / n))
+        return Fit("OLS", beta, (r**2).sum() / dof * inv, sigma)
     r = tau - Wb @ beta
     ss, count = _per_joint(r, row_joints(len(tau), n, joint), n)
     sigma = np.sqrt(ss / np.maximum(count * dof / len(tau), 1e-300))
@@ -118,8 +134,9 @@ def wls(Wb: np.ndarray, tau: np.ndarray, n: int, sigma=None, joint=None) -> Fit:
     ss, count = _per_joint(r, rows, n)
     s1 = np.bincount(rows, r, minlength=n)
     mean = s1 / np.maximum(count, 1)
-    return Fit("WLS", beta, inv, np.sqrt(np.maximum(ss / np.maximum(count, 1) - mean ** 2, 0.0)),
-               {"weights": sigma.tolist()})
+    return Fit(
+        "WLS", beta, inv, np.sqrt(np.maximum(ss / np.maximum(count, 1) - mean**2, 0.0)), {"weights": sigma.tolist()}
+    )
 
 
 def solver_name() -> str:
@@ -133,11 +150,41 @@ def solver_name() -> str:
     raise SoarobotError(f"the consistent fit needs an SDP solver (Clarabel or SCS) in cvxpy; installed: {have}")
 
 
-def consistent(W: np.ndarray, tau: np.ndarray, n: int, layout: ParameterLayout, prior: np.ndarray, *,
-               sigma=None, prior_weight: float = 1e-3, fixed=None, joint=None) -> Fit:
+def _scales(layout: ParameterLayout, prior: np.ndarray, Wt: np.ndarray, scale: float) -> tuple:
+    """(s, each body's (mass, size)) of :func:`consistent`'s scaling π = s ⊙ x: each CAD body's mass (m),
+    mass·size (h) and mass·size² (Ī); ‖τ̃‖/‖W̃ column‖ for friction and armature."""
+    P = layout.size
+    s = np.ones(P)
+    sizes = []
+    for b in range(layout.bodies):
+        pb = prior[layout.body_slice(b)]
+        m = max(pb[0], 1e-3)
+        size = max(np.sqrt(max(pb[4] + pb[6] + pb[9], 1e-12) / m), 1e-2)
+        sizes.append((m, size))
+        s[layout.body_slice(b)] = np.array([m] + [m * size] * 3 + [m * size**2] * 6)
+    cols = np.linalg.norm(Wt, axis=0)
+    for sl in (layout.friction_slice, layout.armature_slice):
+        if sl is not None:
+            s[sl] = scale / np.maximum(cols[sl], 1e-12 * scale)
+    return s, sizes
+
+
+def consistent(
+    W: np.ndarray,
+    tau: np.ndarray,
+    n: int,
+    layout: ParameterLayout,
+    prior: np.ndarray,
+    *,
+    sigma=None,
+    prior_weight: float = 1e-3,
+    fixed=None,
+    joint=None,
+) -> Fit:
     """The physically consistent fit (module docstring) of the full parameters from the full stacked regressor W.
     ``fixed``: a boolean mask of parameters held at ``prior`` (e.g. the known arm in payload identification);
-    ``joint``: the joint of each row (:func:`row_joints`)."""
+    ``joint``: the joint of each row (:func:`row_joints`).
+    """
     import cvxpy as cp
 
     P = layout.size
@@ -155,18 +202,7 @@ def consistent(W: np.ndarray, tau: np.ndarray, n: int, layout: ParameterLayout, 
     # Scaling, so that the solver sees numbers near 1: π = s ⊙ x with s each CAD body's mass (m), mass·size (h)
     # and mass·size² (Ī), and ‖τ̃‖/‖W̃ column‖ for friction and armature; each pseudo-inertia is congruence-scaled
     # by D = diag(1/size, 1/size, 1/size, 1)/√m (D J Dᵀ ⪰ 0 exactly when J ⪰ 0).
-    s = np.ones(P)
-    sizes = []
-    for b in range(layout.bodies):
-        pb = prior[layout.body_slice(b)]
-        m = max(pb[0], 1e-3)
-        size = max(np.sqrt(max(pb[4] + pb[6] + pb[9], 1e-12) / m), 1e-2)
-        sizes.append((m, size))
-        s[layout.body_slice(b)] = np.array([m] + [m * size] * 3 + [m * size ** 2] * 6)
-    cols = np.linalg.norm(Wt, axis=0)
-    for sl in (layout.friction_slice, layout.armature_slice):
-        if sl is not None:
-            s[sl] = scale / np.maximum(cols[sl], 1e-12 * scale)
+    s, sizes = _scales(layout, prior, Wt, scale)
     x = cp.Variable(P)
     cons = []
     for b, (m, size) in enumerate(sizes):
@@ -189,8 +225,9 @@ def consistent(W: np.ndarray, tau: np.ndarray, n: int, layout: ParameterLayout, 
     wprior[layout.links] = 1.0
     if layout.payload_slice is not None:
         wprior[layout.payload_slice] = 1.0
-    cost = cp.sum_squares((R11 * s[None, :]) @ x - r) / scale ** 2 + prior_weight * cp.sum_squares(
-        cp.multiply(wprior, x - x0))
+    cost = cp.sum_squares((R11 * s[None, :]) @ x - r) / scale**2 + prior_weight * cp.sum_squares(
+        cp.multiply(wprior, x - x0)
+    )
     prob = cp.Problem(cp.Minimize(cost), cons)
     name = solver_name()
     try:
@@ -201,8 +238,12 @@ def consistent(W: np.ndarray, tau: np.ndarray, n: int, layout: ParameterLayout, 
     if prob.status not in ("optimal", "optimal_inaccurate") or x.value is None:
         raise SoarobotError(f"the consistent fit failed: {name} reports {prob.status}")
     full = s * np.asarray(x.value)
-    notes = {"solver": name, "status": prob.status, "prior_weight": prior_weight,
-             "min_pseudo_inertia_eigenvalue": min_pseudo_eigenvalues(full, layout).min().item()}
+    notes = {
+        "solver": name,
+        "status": prob.status,
+        "prior_weight": prior_weight,
+        "min_pseudo_inertia_eigenvalue": min_pseudo_eigenvalues(full, layout).min().item(),
+    }
     if name != "CLARABEL":
         notes["solver_note"] = "Clarabel is not installed; SCS (first-order, lower accuracy) was used"
     return Fit("consistent", np.array([]), None, None, full, notes)
@@ -210,5 +251,6 @@ def consistent(W: np.ndarray, tau: np.ndarray, n: int, layout: ParameterLayout, 
 
 def min_pseudo_eigenvalues(full: np.ndarray, layout: ParameterLayout) -> np.ndarray:
     """The smallest eigenvalue of each body's pseudo-inertia (≥ 0 for a physical body)."""
-    return np.array([np.linalg.eigvalsh(pseudo_inertia(full[layout.body_slice(b)])).min()
-                     for b in range(layout.bodies)])
+    return np.array(
+        [np.linalg.eigvalsh(pseudo_inertia(full[layout.body_slice(b)])).min() for b in range(layout.bodies)]
+    )

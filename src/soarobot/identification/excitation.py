@@ -58,23 +58,34 @@ class FourierExcitation(Trajectory):
         return q, qd, qdd
 
     def config(self) -> dict:
-        return {"type": self.name, "centre": self.centre.tolist(), "a": self.a.tolist(), "b": self.b.tolist(),
-                "frequency": self.f}
+        return {
+            "type": self.name,
+            "centre": self.centre.tolist(),
+            "a": self.a.tolist(),
+            "b": self.b.tolist(),
+            "frequency": self.f,
+        }
 
 
 def limits(chain: SerialChain, centre) -> dict:
     """The bounds an excitation keeps: per joint the largest excursion from ``centre`` (the range less
     RANGE_MARGIN at each end, at most MAX_AMPLITUDE), speed, acceleration and effort."""
-    lo, hi = np.where(np.isfinite(chain.lower), chain.lower, -np.pi), np.where(np.isfinite(chain.upper), chain.upper, np.pi)
+    lo, hi = (
+        np.where(np.isfinite(chain.lower), chain.lower, -np.pi),
+        np.where(np.isfinite(chain.upper), chain.upper, np.pi),
+    )
     margin = RANGE_MARGIN * (hi - lo)
     room = np.minimum(centre - (lo + margin), (hi - margin) - centre)
     if (room <= 0).any():
         k = int(np.flatnonzero(room <= 0)[0])
         raise SoarobotError(f"excitation centre of joint {chain.joint_names[k]!r} is outside its range less the margin")
     vmax = np.where(np.isfinite(chain.velocity_limits), chain.velocity_limits, 2.0)
-    return {"excursion": np.minimum(room, MAX_AMPLITUDE), "speed": SPEED_FRACTION * vmax,
-            "acceleration": SPEED_FRACTION * vmax / ACCELERATION_TIME,
-            "effort": EFFORT_FRACTION * np.asarray(chain.effort_limits)}
+    return {
+        "excursion": np.minimum(room, MAX_AMPLITUDE),
+        "speed": SPEED_FRACTION * vmax,
+        "acceleration": SPEED_FRACTION * vmax / ACCELERATION_TIME,
+        "effort": EFFORT_FRACTION * np.asarray(chain.effort_limits),
+    }
 
 
 def _fit_into_limits(chain, traj, times, lim, joints, groups=None):
@@ -91,15 +102,21 @@ def _fit_into_limits(chain, traj, times, lim, joints, groups=None):
     links = parameter_vector(chain)
     for _ in range(30):
         q, qd, qdd = traj.sample(times)
-        ratio = np.max([np.abs(q - traj.centre).max(axis=0) / lim["excursion"],
-                        np.abs(qd).max(axis=0) / lim["speed"], np.abs(qdd).max(axis=0) / lim["acceleration"]], axis=0)
+        ratio = np.max(
+            [
+                np.abs(q - traj.centre).max(axis=0) / lim["excursion"],
+                np.abs(qd).max(axis=0) / lim["speed"],
+                np.abs(qdd).max(axis=0) / lim["acceleration"],
+            ],
+            axis=0,
+        )
         scale = np.where(ratio > 0, 1.0 / np.maximum(ratio, 1e-300), 1.0)
         if (scale < 1).any() or (scale > 1.05).any():
             s = np.minimum(scale, 1.0)[:, None]
             traj = FourierExcitation(traj.centre, traj.a * s, traj.b * s, traj.f)
             q, qd, qdd = traj.sample(times)
         Y = regressor_batch(chain, q, qd, qdd, **(groups or {}))
-        tau = Y[..., :10 * n] @ links + chain.damping * qd + chain.armature * qdd
+        tau = Y[..., : 10 * n] @ links + chain.damping * qd + chain.armature * qdd
         # a held joint's torque (gravity, mostly) is not the excitation's to shrink: it keeps the limit itself
         effort = np.where(joints, lim["effort"], lim["effort"] / EFFORT_FRACTION)
         over = (np.abs(tau).max(axis=0) / effort).max()
@@ -128,9 +145,21 @@ def score(chain, traj, times, base, groups, Y=None) -> float:
 
 
 @serial_kernels()
-def optimise_excitation(chain: SerialChain, base, *, joints=None, harmonics: int = 5, frequency: float = 0.1,
-                        centre=None, candidates: int = 40, refinements: int = 60, points: int = 200, seed: int = 0,
-                        groups=None, progress=None) -> tuple[FourierExcitation, float]:
+def optimise_excitation(
+    chain: SerialChain,
+    base,
+    *,
+    joints=None,
+    harmonics: int = 5,
+    frequency: float = 0.1,
+    centre=None,
+    candidates: int = 40,
+    refinements: int = 60,
+    points: int = 200,
+    seed: int = 0,
+    groups=None,
+    progress=None,
+) -> tuple[FourierExcitation, float]:
     """A seeded Fourier excitation with a small base-regressor condition number (module docstring); returns it
     and that condition number (from ``points`` samples over one period). ``joints``: indices that move (default
     all; the others hold ``centre``, default :func:`soarobot.control.trajectories.home_pose`)."""

@@ -39,6 +39,8 @@ MAX_CONDITION = 1e3  # a run whose normalised base regressor is worse conditione
 # joints 1-5; on joint 6, 28 % at 0.03-0.05, 54 % at 0.05-0.1, 87 % at 0.1-0.15, 99.5 % at 0.15-0.2 rad/s), so
 # F_c sign(q̇) is wrong below it, and a fit over all rows made F_v up to 80 % too large and F_c 30 % too small
 FRICTION_MIN_SPEED = 0.2  # rad/s
+
+
 # The load data the recording controller is given in payload identification (ours): the rated mass at the
 # flange, its centre of mass and inertia unknown (what the identification finds). Without it computed torque on
 # the arm alone lacks the payload's 2270 N·m of gravity at joint 3 of the IRB 6620, the arm sags up to 0.7 rad
@@ -52,18 +54,46 @@ def declared_load(payload) -> tuple:
 RATED_PAYLOAD = (150.0, np.array([0.0, 0.0, 0.2]), np.diag([1.5, 1.5, 1.0]))  # IRB 6620 preset (see README)
 
 
-def record_on_plant(truth: SerialChain, model: SerialChain, traj, periods: int, *, mjcf=None, noise=(0.0, 0.0, 0.0),
-                    torque_noise=0.0, seed: int = 0, dt: float = 1e-3, progress=None, preset=None, plant_set=None,
-                    torque_constant_error: float = 0.0) -> Record:
-    """Run ``traj`` for one settling period plus ``periods`` periods (module docstring) and return the record of
-    the last ``periods``.
+def _check_clear_of_limits(truth: SerialChain, res) -> None:
+    """Refuse a run in which a joint came within LIMIT_CLEARANCE of its range limit: there it feels the limit's
+    constraint force, which no torque sensor records."""
+    near = (res.q < truth.lower + LIMIT_CLEARANCE) | (res.q > truth.upper - LIMIT_CLEARANCE)
+    if near.any():
+        k = int(np.flatnonzero(near.any(axis=0))[0])
+        i = int(np.flatnonzero(near[:, k])[0])
+        raise SoarobotError(
+            f"joint {truth.joint_names[k]!r} reached its range limit at t = {res.time[i]:.3f} s "
+            f"(q = {res.q[i, k]:.4f} rad): the limit's force is not in the torques; the tracking "
+            "error is too large for this excitation (a payload the controller does not know?)"
+        )
+
+
+def record_on_plant(
+    truth: SerialChain,
+    model: SerialChain,
+    traj,
+    periods: int,
+    *,
+    mjcf=None,
+    noise=(0.0, 0.0, 0.0),
+    torque_noise=0.0,
+    seed: int = 0,
+    dt: float = 1e-3,
+    progress=None,
+    preset=None,
+    plant_set=None,
+    torque_constant_error: float = 0.0,
+) -> Record:
+    """Run ``traj`` for one settling period plus ``periods`` periods (module docstring) and return the record of the
+    last ``periods``.
 
     With a realistic ``preset`` (soarobot.plant.realistic, ``plant_set`` its overrides) the record is what a robot's
-    controller logs instead (ours, issue 29 item 3): q as its sensing chain measures it (the encoder, on the
-    rotor where the joints are elastic), and the torque from the motor currents: the output of the drives'
-    current loop at each sample instant (the delayed command through the torque lag; the ripple and the torque
-    noise the motors exert are in no current), clipped at the effort limits and scaled by a torque constant
-    off by a seeded factor 1 + ε_j, ε_j uniform in ±``torque_constant_error``, plus ``torque_noise``."""
+    controller logs instead (ours, issue 29 item 3): q as its sensing chain measures it (the encoder, on the rotor
+    where the joints are elastic), and the torque from the motor currents: the output of the drives' current loop at
+    each sample instant (the delayed command through the torque lag; the ripple and the torque noise the motors
+    exert are in no current), clipped at the effort limits and scaled by a torque constant off by a seeded factor 1
+    + ε_j, ε_j uniform in ±``torque_constant_error``, plus ``torque_noise``.
+    """
     from ..control import ComputedTorque
     from ..recursions.export import mjcf_for_chain
     from ..foundation.jointcsv import torque_at_samples
@@ -75,8 +105,9 @@ def record_on_plant(truth: SerialChain, model: SerialChain, traj, periods: int, 
             return MujocoPlant(truth, path, control_dt=dt, noise=noise, seed=seed)
         from ..simulation.scenario import plant_from_preset
 
-        return plant_from_preset(preset, truth, plant_set, mjcf=path, robot=truth.name, control_dt=dt, noise=noise,
-                                 seed=seed)
+        return plant_from_preset(
+            preset, truth, plant_set, mjcf=path, robot=truth.name, control_dt=dt, noise=noise, seed=seed
+        )
 
     if mjcf is None:  # the plant's model in a temporary folder, removed once the plant has read it
         with tempfile.TemporaryDirectory(prefix="soarobot-ident-") as folder:
@@ -85,6 +116,7 @@ def record_on_plant(truth: SerialChain, model: SerialChain, traj, periods: int, 
         plant = build(mjcf)
     period = traj.period
     duration = round((periods + 1) * period / dt) * dt
+
     def every_quarter(f):
         if progress is not None and round(20 * f) % 5 == 0:
             progress(f"plant run {100 * f:.0f} %")
@@ -95,14 +127,7 @@ def record_on_plant(truth: SerialChain, model: SerialChain, traj, periods: int, 
     res = simulate(controller, traj, plant, duration, check=False, progress=every_quarter)
     if res.diverged:
         raise SoarobotError(f"the excitation run diverged: {res.diverged}")
-    # a joint at its range limit feels the limit's constraint force, which no torque sensor records
-    near = (res.q < truth.lower + LIMIT_CLEARANCE) | (res.q > truth.upper - LIMIT_CLEARANCE)
-    if near.any():
-        k = int(np.flatnonzero(near.any(axis=0))[0])
-        i = int(np.flatnonzero(near[:, k])[0])
-        raise SoarobotError(f"joint {truth.joint_names[k]!r} reached its range limit at t = {res.time[i]:.3f} s "
-                            f"(q = {res.q[i, k]:.4f} rad): the limit's force is not in the torques; the tracking "
-                            "error is too large for this excitation (a payload the controller does not know?)")
+    _check_clear_of_limits(truth, res)
     keep = res.time >= period - 1e-12
     rng = np.random.default_rng(seed + 1)
     if realism is None:
@@ -112,8 +137,7 @@ def record_on_plant(truth: SerialChain, model: SerialChain, traj, periods: int, 
     else:  # the sensing chain's q (its noise included) and the drives' currents
         limits = np.asarray(plant.limits, dtype=np.float64)
         q = np.array(controller.q_log)[keep]
-        gain = 1.0 + np.random.default_rng([seed, 29]).uniform(-torque_constant_error, torque_constant_error,
-                                                                  truth.dof)
+        gain = 1.0 + np.random.default_rng([seed, 29]).uniform(-torque_constant_error, torque_constant_error, truth.dof)
         tau = np.clip(np.array(controller.current_log), -limits, limits)[keep] * gain
     tau = tau + rng.normal(scale=1.0, size=tau.shape) * np.asarray(torque_noise)
     return Record(res.time[keep] - res.time[keep][0], q, tau, saturated=np.array(res.saturated[keep]))
@@ -148,6 +172,7 @@ def _groups(friction: bool, armature: bool) -> dict:
 @dataclass
 class Identification:
     """Everything one identification produced."""
+
     base: BaseMap
     condition: float
     ols: Fit
@@ -163,8 +188,10 @@ def check_excitation(Wb: np.ndarray, max_condition: float = MAX_CONDITION) -> fl
     little excited."""
     c = condition_number(Wb)
     if not c <= max_condition:
-        raise SoarobotError(f"the run is too little excited: the base regressor's condition number is {c:.3g} "
-                            f"(at most {max_condition:g}); run a longer or richer excitation")
+        raise SoarobotError(
+            f"the run is too little excited: the base regressor's condition number is {c:.3g} "
+            f"(at most {max_condition:g}); run a longer or richer excitation"
+        )
     return c
 
 
@@ -180,9 +207,19 @@ def slow_rows(qd: np.ndarray, min_speed) -> np.ndarray | None:
     return (np.abs(qd) >= v).reshape(-1)
 
 
-def identify(nominal: SerialChain, rec: Record, base: BaseMap, *, friction=True, armature=False,
-             consistent_fit=True, prior_weight=1e-3, max_condition=MAX_CONDITION, min_speed=None,
-             progress=None) -> Identification:
+def identify(
+    nominal: SerialChain,
+    rec: Record,
+    base: BaseMap,
+    *,
+    friction=True,
+    armature=False,
+    consistent_fit=True,
+    prior_weight=1e-3,
+    max_condition=MAX_CONDITION,
+    min_speed=None,
+    progress=None,
+) -> Identification:
     """OLS, WLS and the consistent fit from a prepared record (q̇, q̈ set).
 
     ``min_speed`` (rad/s, default FRICTION_MIN_SPEED with ``friction``, else 0): a joint's rows at samples where
@@ -203,10 +240,12 @@ def identify(nominal: SerialChain, rec: Record, base: BaseMap, *, friction=True,
         count = np.bincount(joint, minlength=n)
         if count.min() < W.shape[1]:
             k = int(np.argmin(count))
-            raise SoarobotError(f"the run is too little excited: joint {nominal.joint_names[k]!r} moves at "
-                                f"{np.broadcast_to(speed, (n,))[k]:g} rad/s or faster (min_speed, --min-speed) in "
-                                f"only {count[k]} of {len(rec.time)} samples, fewer than the {W.shape[1]} "
-                                "parameters")
+            raise SoarobotError(
+                f"the run is too little excited: joint {nominal.joint_names[k]!r} moves at "
+                f"{np.broadcast_to(speed, (n,))[k]:g} rad/s or faster (min_speed, --min-speed) in "
+                f"only {count[k]} of {len(rec.time)} samples, fewer than the {W.shape[1]} "
+                "parameters"
+            )
     Wb = base.columns(W)
     t1 = _time.perf_counter()
     try:
@@ -214,26 +253,40 @@ def identify(nominal: SerialChain, rec: Record, base: BaseMap, *, friction=True,
     except SoarobotError as e:
         if keep is None:
             raise
-        raise SoarobotError(f"{e} (each joint's rows slower than {speed} rad/s left out: min_speed, --min-speed; "
-                            "0 keeps them)") from None
+        raise SoarobotError(
+            f"{e} (each joint's rows slower than {speed} rad/s left out: min_speed, --min-speed; 0 keeps them)"
+        ) from None
     f_ols = ols(Wb, tau, n, joint)
     f_wls = wls(Wb, tau, n, f_ols.sigma, joint)
     t2 = _time.perf_counter()
     left = "" if keep is None else f" ({100 * (1 - keep.mean()):.1f} % of the rows, the slow ones, left out)"
-    say(f"least squares on {len(rec.time)} samples{left}: condition number {cond:.1f}, residual σ per joint "
-        f"{np.array2string(f_wls.sigma, precision=3)} N·m ({t2 - t0:.2f} s)")
+    say(
+        f"least squares on {len(rec.time)} samples{left}: condition number {cond:.1f}, residual σ per joint "
+        f"{np.array2string(f_wls.sigma, precision=3)} N·m ({t2 - t0:.2f} s)"
+    )
     f_con = None
     if consistent_fit:
         prior = parameter_vector(nominal, **groups)
-        f_con = consistent(W, tau, n, base.layout, prior, sigma=f_ols.sigma, prior_weight=prior_weight,
-                           joint=joint)
+        f_con = consistent(W, tau, n, base.layout, prior, sigma=f_ols.sigma, prior_weight=prior_weight, joint=joint)
         f_con.beta = base.base(f_con.full)
-        say(f"consistent fit ({f_con.notes['solver']}): smallest pseudo-inertia eigenvalue "
-            f"{f_con.notes['min_pseudo_inertia_eigenvalue']:.3g} ({_time.perf_counter() - t2:.2f} s)")
-    return Identification(base, cond, f_ols, f_wls, f_con,
-                          {"regressor_s": t1 - t0, "least_squares_s": t2 - t0,
-                           "consistent_s": _time.perf_counter() - t2 if consistent_fit else None},
-                          np.asarray(speed, dtype=np.float64).tolist(), 1.0 if keep is None else float(keep.mean()))
+        say(
+            f"consistent fit ({f_con.notes['solver']}): smallest pseudo-inertia eigenvalue "
+            f"{f_con.notes['min_pseudo_inertia_eigenvalue']:.3g} ({_time.perf_counter() - t2:.2f} s)"
+        )
+    return Identification(
+        base,
+        cond,
+        f_ols,
+        f_wls,
+        f_con,
+        {
+            "regressor_s": t1 - t0,
+            "least_squares_s": t2 - t0,
+            "consistent_s": _time.perf_counter() - t2 if consistent_fit else None,
+        },
+        np.asarray(speed, dtype=np.float64).tolist(),
+        1.0 if keep is None else float(keep.mean()),
+    )
 
 
 def chain_from_full(nominal: SerialChain, full: np.ndarray, friction=True, armature=False) -> SerialChain:
@@ -260,7 +313,7 @@ def validation(nominal: SerialChain, rec: Record, base: BaseMap, fits: dict, fri
     torque; and the predictions for the figure."""
     Y = regressor_batch(nominal, rec.q, rec.qd, rec.qdd, **_groups(friction, armature))
     Yb = base.columns(Y)
-    rms_tau = np.sqrt((rec.tau ** 2).mean(axis=0))
+    rms_tau = np.sqrt((rec.tau**2).mean(axis=0))
     out = {"rms_torque": rms_tau.tolist(), "fits": {}, "predicted": {}}
     for name, beta in fits.items():
         pred = Yb @ beta
@@ -301,6 +354,7 @@ def plot_validation(rec: Record, val: dict, path, joint_names) -> str:
 class PayloadEstimate:
     """The payload's 10 parameters about the tip frame with their covariance, and mass, centre of mass and
     inertia about the centre of mass with standard deviations (first-order propagation)."""
+
     pi: np.ndarray
     cov: np.ndarray
     mass: float
@@ -311,9 +365,16 @@ class PayloadEstimate:
     condition: float
 
     def to_dict(self) -> dict:
-        return {"parameters": self.pi.tolist(), "covariance": self.cov.tolist(), "mass": self.mass,
-                "mass_std": self.mass_std, "com": self.com.tolist(), "com_std": self.com_std.tolist(),
-                "inertia_about_com": self.inertia.tolist(), "condition_number": self.condition}
+        return {
+            "parameters": self.pi.tolist(),
+            "covariance": self.cov.tolist(),
+            "mass": self.mass,
+            "mass_std": self.mass_std,
+            "com": self.com.tolist(),
+            "com_std": self.com_std.tolist(),
+            "inertia_about_com": self.inertia.tolist(),
+            "condition_number": self.condition,
+        }
 
 
 @serial_kernels()
@@ -336,15 +397,16 @@ def identify_payload(arm: SerialChain, rec: Record, *, friction=False, max_condi
     c = pi[1:4] / m
     # c = h/m: ∂c/∂m = −h/m², ∂c/∂h = I/m
     J = np.zeros((3, 10))
-    J[:, 0] = -pi[1:4] / m ** 2
+    J[:, 0] = -pi[1:4] / m**2
     J[:, 1:4] = np.eye(3) / m
     com_cov = J @ cov @ J.T
     _, _, I = body_from_parameters(pi)
     return PayloadEstimate(pi, cov, m, c, I, float(np.sqrt(cov[0, 0])), np.sqrt(np.diag(com_cov)), cond)
 
 
-def wrist_excitation(arm: SerialChain, *, seed=0, frequency=0.2, payload=None,
-                     progress=None) -> tuple[FourierExcitation, float]:
+def wrist_excitation(
+    arm: SerialChain, *, seed=0, frequency=0.2, payload=None, progress=None
+) -> tuple[FourierExcitation, float]:
     """A short excitation of the wrist axes (the last three joints; the others hold the home pose) optimised for
     the payload columns' condition number with the arm known; its torques kept within the effort limits with
     ``payload`` (mass, centre of mass, inertia: the load the controller is told of) at the tip."""
@@ -355,8 +417,20 @@ def wrist_excitation(arm: SerialChain, *, seed=0, frequency=0.2, payload=None,
     n = arm.dof
     layout = parameter_layout(n, payload=True)
     # the payload columns form the "base" here: all 10 are identifiable from a moving wrist under gravity
-    pay = BaseMap(layout, np.arange(layout.payload_slice.start, layout.payload_slice.stop),
-                  np.arange(0, layout.payload_slice.start), np.zeros((10, layout.payload_slice.start)),
-                  tuple(layout.names), np.ones(10))
-    return optimise_excitation(arm, pay, joints=range(max(0, n - 3), n), frequency=frequency, seed=seed,
-                               groups={"payload": True}, progress=progress)
+    pay = BaseMap(
+        layout,
+        np.arange(layout.payload_slice.start, layout.payload_slice.stop),
+        np.arange(0, layout.payload_slice.start),
+        np.zeros((10, layout.payload_slice.start)),
+        tuple(layout.names),
+        np.ones(10),
+    )
+    return optimise_excitation(
+        arm,
+        pay,
+        joints=range(max(0, n - 3), n),
+        frequency=frequency,
+        seed=seed,
+        groups={"payload": True},
+        progress=progress,
+    )

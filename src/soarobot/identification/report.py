@@ -24,14 +24,14 @@ FRICTION_PREFIXES = ("Fv", "Fc")
 
 
 def parameter_group(name: str) -> str:
-    """"friction" for a base parameter named for a joint's friction (Fv1, Fc2, …), else "inertial"."""
+    """ "friction" for a base parameter named for a joint's friction (Fv1, Fc2, …), else "inertial"."""
     return "friction" if name.startswith(FRICTION_PREFIXES) and name[2:].isdigit() else "inertial"
 
 
 def torque_shares(Yb: np.ndarray, x: np.ndarray, rms_tau: np.ndarray) -> np.ndarray:
     """max_j RMS_t(Yb[t, j, i] x_i) / rms_tau_j for each i: column i's torque times x_i, as a share of the
     joints' RMS torques. ``Yb`` (N, n, r)."""
-    rms_col = np.sqrt((Yb ** 2).mean(axis=0))  # (n, r)
+    rms_col = np.sqrt((Yb**2).mean(axis=0))  # (n, r)
     return (rms_col * np.abs(x)[None, :] / np.maximum(rms_tau, 1e-300)[:, None]).max(axis=0)
 
 
@@ -39,12 +39,10 @@ def _stats(values: np.ndarray, names: list) -> dict:
     if values.size == 0:
         return {"count": 0}
     i = int(np.argmax(values))
-    return {"count": int(values.size), "median": float(np.median(values)), "max": float(values[i]),
-            "worst": names[i]}
+    return {"count": int(values.size), "median": float(np.median(values)), "max": float(values[i]), "worst": names[i]}
 
 
-def base_parameter_errors(names: list, fits: dict, beta_true: np.ndarray, Yb: np.ndarray,
-                          rms_tau: np.ndarray) -> dict:
+def base_parameter_errors(names: list, fits: dict, beta_true: np.ndarray, Yb: np.ndarray, rms_tau: np.ndarray) -> dict:
     """The table and its summary (module docstring): ``fits`` name -> β̂; ``Yb`` the validation base regressor."""
     beta_true = np.asarray(beta_true, dtype=np.float64)
     share = torque_shares(Yb, beta_true, rms_tau)
@@ -55,11 +53,23 @@ def base_parameter_errors(names: list, fits: dict, beta_true: np.ndarray, Yb: np
     err_share = {k: torque_shares(Yb, np.asarray(b) - beta_true, rms_tau) for k, b in fits.items()}
     rows = []
     for i, name in enumerate(names):
-        rows.append({"name": name, "group": str(group[i]), "true": float(beta_true[i]),
-                     "torque_share": float(share[i]), "significant": bool(significant[i]),
-                     **{k: {"estimate": float(fits[k][i]),
-                            "relative_error": float(rel[k][i]) if np.isfinite(rel[k][i]) else None,
-                            "torque_share_of_error": float(err_share[k][i])} for k in fits}})
+        rows.append(
+            {
+                "name": name,
+                "group": str(group[i]),
+                "true": float(beta_true[i]),
+                "torque_share": float(share[i]),
+                "significant": bool(significant[i]),
+                **{
+                    k: {
+                        "estimate": float(fits[k][i]),
+                        "relative_error": float(rel[k][i]) if np.isfinite(rel[k][i]) else None,
+                        "torque_share_of_error": float(err_share[k][i]),
+                    }
+                    for k in fits
+                },
+            }
+        )
     summary = {}
     for k in fits:
         summary[k] = {}
@@ -67,37 +77,50 @@ def base_parameter_errors(names: list, fits: dict, beta_true: np.ndarray, Yb: np
             sig = significant & (group == g)
             neg = ~significant & (group == g)
             idx_s, idx_n = np.flatnonzero(sig), np.flatnonzero(neg)
-            summary[k][g] = {"relative_error": _stats(rel[k][idx_s], [names[i] for i in idx_s]),
-                             "negligible": {"count": int(idx_n.size),
-                                            "torque_share_of_error": _stats(err_share[k][idx_n],
-                                                                            [names[i] for i in idx_n])}}
+            summary[k][g] = {
+                "relative_error": _stats(rel[k][idx_s], [names[i] for i in idx_s]),
+                "negligible": {
+                    "count": int(idx_n.size),
+                    "torque_share_of_error": _stats(err_share[k][idx_n], [names[i] for i in idx_n]),
+                },
+            }
     return {"significant_share": SIGNIFICANT_SHARE, "summary": summary, "parameters": rows}
 
 
 def describe_errors(table: dict) -> list[str]:
     """The summary as lines of text (summary.txt)."""
-    out = [f"base-parameter error |β̂ − β| / |β| against the true robot (plain relative; over the parameters whose "
-           f"torque share is at least {100 * table['significant_share']:g} %):"]
+    out = [
+        f"base-parameter error |β̂ − β| / |β| against the true robot (plain relative; over the parameters whose "
+        f"torque share is at least {100 * table['significant_share']:g} %):"
+    ]
     for k, groups in table["summary"].items():
         parts = []
         for g, v in groups.items():
             r = v["relative_error"]
             if r["count"]:
-                parts.append(f"{g} ({r['count']}) median {100 * r['median']:.3g} %, largest {100 * r['max']:.3g} % "
-                             f"({r['worst']})")
+                parts.append(
+                    f"{g} ({r['count']}) median {100 * r['median']:.3g} %, largest {100 * r['max']:.3g} % "
+                    f"({r['worst']})"
+                )
         neg = [v["negligible"] for v in groups.values()]
         count = sum(n["count"] for n in neg)
         worst = max((n["torque_share_of_error"] for n in neg if n["count"]), key=lambda s: s["max"], default=None)
-        tail = (f"; {count} negligible, their error at most {100 * worst['max']:.2g} % of a joint's RMS torque"
-                if worst else "")
+        tail = (
+            f"; {count} negligible, their error at most {100 * worst['max']:.2g} % of a joint's RMS torque"
+            if worst
+            else ""
+        )
         out.append(f"  {k:22s} " + "; ".join(parts) + tail)
     return out
 
 
 def parameter_lines(table: dict) -> list[str]:
     """Every base parameter: its true value, torque share, and each model's estimate and relative error."""
-    models = [k for k in table["parameters"][0] if isinstance(table["parameters"][0][k], dict)] if table[
-        "parameters"] else []
+    models = (
+        [k for k in table["parameters"][0] if isinstance(table["parameters"][0][k], dict)]
+        if table["parameters"]
+        else []
+    )
     head = f"{'β':10s} {'group':9s} {'true':>12s} {'share':>8s}  " + "  ".join(f"{m:>22s}" for m in models)
     out = [head]
     for row in table["parameters"]:
@@ -106,8 +129,11 @@ def parameter_lines(table: dict) -> list[str]:
             r = row[m]["relative_error"]
             cells.append(f"{row[m]['estimate']:12.5g} {('—' if r is None else f'{100 * r:8.3g} %'):>9s}")
         flag = "" if row["significant"] else "  (negligible)"
-        out.append(f"{row['name']:10s} {row['group']:9s} {row['true']:12.5g} {100 * row['torque_share']:7.3g}%  "
-                   + "  ".join(cells) + flag)
+        out.append(
+            f"{row['name']:10s} {row['group']:9s} {row['true']:12.5g} {100 * row['torque_share']:7.3g}%  "
+            + "  ".join(cells)
+            + flag
+        )
     return out
 
 
@@ -119,18 +145,25 @@ def payload_errors(est, truth) -> dict:
     the mass error relative to the true mass, the centre of mass's distance (m) and the inertia about the centre
     of mass's error relative to the true one (Frobenius norms)."""
     m, c, I = float(truth[0]), np.asarray(truth[1], dtype=np.float64), np.asarray(truth[2], dtype=np.float64)
-    return {"mass_error_relative": (est.mass - m) / m, "com_error_m": float(np.linalg.norm(est.com - c)),
-            "inertia_error_relative": float(np.linalg.norm(est.inertia - I) / np.linalg.norm(I))}
+    return {
+        "mass_error_relative": (est.mass - m) / m,
+        "com_error_m": float(np.linalg.norm(est.com - c)),
+        "inertia_error_relative": float(np.linalg.norm(est.inertia - I) / np.linalg.norm(I)),
+    }
 
 
 def payload_lines(arms: dict) -> list[str]:
     """The payload estimated with each arm model (payload.json's "arms") as lines of text (summary.txt)."""
-    out = ["payload with each arm model (mass, its error; centre of mass error; inertia error about the centre of "
-           "mass, Frobenius):"]
+    out = [
+        "payload with each arm model (mass, its error; centre of mass error; inertia error about the centre of "
+        "mass, Frobenius):"
+    ]
     for name, a in arms.items():
         line = f"  {name:10s} {a['mass']:.4f} ± {a['mass_std']:.2g} kg"
         if "mass_error_relative" in a:
-            line += (f" ({100 * a['mass_error_relative']:+.3g} %), centre of mass {1e3 * a['com_error_m']:.3g} mm "
-                     f"off, inertia {100 * a['inertia_error_relative']:.3g} % off")
+            line += (
+                f" ({100 * a['mass_error_relative']:+.3g} %), centre of mass {1e3 * a['com_error_m']:.3g} mm "
+                f"off, inertia {100 * a['inertia_error_relative']:.3g} % off"
+            )
         out.append(line + f"  [{a['arm']}]")
     return out

@@ -26,9 +26,11 @@ import functools
 import glob
 import os
 
-_OPENBLAS_NAMES = (("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
-                   ("scipy_openblas_get_num_threads", "scipy_openblas_set_num_threads"),
-                   ("openblas_get_num_threads", "openblas_set_num_threads"))
+_OPENBLAS_NAMES = (
+    ("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
+    ("scipy_openblas_get_num_threads", "scipy_openblas_set_num_threads"),
+    ("openblas_get_num_threads", "openblas_set_num_threads"),
+)
 
 
 def _loaded_openblas() -> list[str]:
@@ -36,8 +38,11 @@ def _loaded_openblas() -> list[str]:
     loaded (cvxpy loads it; its threads spin as numpy's do), from /proc/self/maps where there is one."""
     import numpy
 
-    paths = glob.glob(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(numpy.__file__))),
-                                   "numpy.libs", "lib*openblas*.so*"))
+    paths = glob.glob(
+        os.path.join(
+            os.path.dirname(os.path.dirname(os.path.abspath(numpy.__file__))), "numpy.libs", "lib*openblas*.so*"
+        )
+    )
     try:
         with open("/proc/self/maps", encoding="utf-8", errors="replace") as f:
             mapped = {line.split()[-1] for line in f if line.rstrip().split()[-1].startswith("/")}

@@ -50,17 +50,22 @@ def check_link_inertia(link: str, mass: float, inertia, *, strict: bool = False)
     if I.shape != (3, 3) or not np.isfinite(I).all():
         raise SoarobotError(f"link {link!r}: inertia must be a finite 3×3 matrix, got {I.tolist()}")
     if np.abs(I).max() > MAX_INERTIA:
-        raise SoarobotError(f"link {link!r}: inertia {I.tolist()} is beyond the {MAX_INERTIA:g} kg·m² a robot link can have")
+        raise SoarobotError(
+            f"link {link!r}: inertia {I.tolist()} is beyond the {MAX_INERTIA:g} kg·m² a robot link can have"
+        )
     tol = _roundoff(I)
     if np.abs(I - I.T).max() > tol:
         raise SoarobotError(f"link {link!r}: inertia is not symmetric: {I.tolist()}")
     eig = principal_moments(I)
     if eig[0] < -tol:
-        raise SoarobotError(f"link {link!r}: inertia has a negative principal moment (principal moments "
-                            f"{eig.tolist()} kg·m²)")
+        raise SoarobotError(
+            f"link {link!r}: inertia has a negative principal moment (principal moments {eig.tolist()} kg·m²)"
+        )
     if eig[0] + eig[1] < eig[2] - tol:
-        msg = (f"link {link!r}: principal moments {[float(f'{e:.6g}') for e in eig]} kg·m² break the triangle "
-               "inequality A + B ≥ C")
+        msg = (
+            f"link {link!r}: principal moments {[float(f'{e:.6g}') for e in eig]} kg·m² break the triangle "
+            "inequality A + B ≥ C"
+        )
         if strict:
             raise SoarobotError(msg + " (refused in strict mode)")
         return msg
@@ -75,6 +80,7 @@ def check_link_inertia(link: str, mass: float, inertia, *, strict: bool = False)
 @dataclass
 class Body:
     """A rigid body being assembled from URDF links: mass, COM and inertia about the COM, in one frame."""
+
     mass: float = 0.0
     com: np.ndarray = field(default_factory=lambda: np.zeros(3))
     inertia: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
@@ -87,8 +93,10 @@ class Body:
         # added one's (a lone zero-mass link keeps its own, so a URDF reads back as written), else it stays.
         empty = self.mass == 0 and not self.inertia.any()
         c = (self.mass * self.com + mass * com) / total if total > 0 else (com if empty else self.com)
+
         def shift(m, r):
             d = r - c
             return m * (d @ d * np.eye(3) - np.outer(d, d))
+
         self.inertia = self.inertia + shift(self.mass, self.com) + inertia + shift(mass, com)
         self.mass, self.com = total, c

@@ -86,10 +86,33 @@ class SerialChain:
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
-    def build(cls, *, name, joint_names, link_names, joint_types, axes, placements, masses, coms, inertias,
-              lower=None, upper=None, velocity_limits=None, effort_limits=None, armature=None, damping=None,
-              friction=None, tip=None, tip_name="tip", welded=(), source="", merged=(),
-              visuals=(), frames=()) -> "SerialChain":
+    def build(
+        cls,
+        *,
+        name,
+        joint_names,
+        link_names,
+        joint_types,
+        axes,
+        placements,
+        masses,
+        coms,
+        inertias,
+        lower=None,
+        upper=None,
+        velocity_limits=None,
+        effort_limits=None,
+        armature=None,
+        damping=None,
+        friction=None,
+        tip=None,
+        tip_name="tip",
+        welded=(),
+        source="",
+        merged=(),
+        visuals=(),
+        frames=(),
+    ) -> "SerialChain":
         """Construct and validate a chain; optional per-joint arrays default to no limit and zero."""
         n = len(joint_names)
         inf = np.full(n, np.inf)
@@ -102,15 +125,28 @@ class SerialChain:
             if t not in (REVOLUTE, PRISMATIC):
                 raise SoarobotError(f"joint {j!r}: type {t!r} is not modelled (revolute or prismatic only)")
         return cls(
-            name=str(name), joint_names=tuple(joint_names), link_names=tuple(link_names),
-            joint_types=_frozen(types, np.int64), axes=_frozen(axes), placements=_frozen(placements),
-            masses=_frozen(masses), coms=_frozen(coms), inertias=_frozen(inertias),
-            lower=_frozen(opt(lower, -inf)), upper=_frozen(opt(upper, inf)),
-            velocity_limits=_frozen(opt(velocity_limits, inf)), effort_limits=_frozen(opt(effort_limits, inf)),
-            armature=_frozen(opt(armature, np.zeros(n))), damping=_frozen(opt(damping, np.zeros(n))),
-            friction=_frozen(opt(friction, np.zeros(n))), tip=_frozen(np.eye(4) if tip is None else tip),
-            tip_name=str(tip_name), welded=tuple(welded), source=str(source),
-            merged=tuple(tuple(m) for m in merged), visuals=tuple(visuals),
+            name=str(name),
+            joint_names=tuple(joint_names),
+            link_names=tuple(link_names),
+            joint_types=_frozen(types, np.int64),
+            axes=_frozen(axes),
+            placements=_frozen(placements),
+            masses=_frozen(masses),
+            coms=_frozen(coms),
+            inertias=_frozen(inertias),
+            lower=_frozen(opt(lower, -inf)),
+            upper=_frozen(opt(upper, inf)),
+            velocity_limits=_frozen(opt(velocity_limits, inf)),
+            effort_limits=_frozen(opt(effort_limits, inf)),
+            armature=_frozen(opt(armature, np.zeros(n))),
+            damping=_frozen(opt(damping, np.zeros(n))),
+            friction=_frozen(opt(friction, np.zeros(n))),
+            tip=_frozen(np.eye(4) if tip is None else tip),
+            tip_name=str(tip_name),
+            welded=tuple(welded),
+            source=str(source),
+            merged=tuple(tuple(m) for m in merged),
+            visuals=tuple(visuals),
             frames=tuple((str(f), int(b), _frozen(T)) for f, b, T in frames),
         )
 
@@ -124,39 +160,65 @@ class SerialChain:
             raise SoarobotError(f"chain {self.name!r} has no moving joints")
         if len(self.link_names) != n + 1:
             raise SoarobotError(f"chain {self.name!r}: {n} joints need {n + 1} link names, got {len(self.link_names)}")
-        shapes = {"joint_types": (n,), "axes": (n, 3), "placements": (n, 4, 4), "masses": (n,), "coms": (n, 3),
-                  "inertias": (n, 3, 3), "lower": (n,), "upper": (n,), "velocity_limits": (n,),
-                  "effort_limits": (n,), "armature": (n,), "damping": (n,), "friction": (n,), "tip": (4, 4)}
+        shapes = {
+            "joint_types": (n,),
+            "axes": (n, 3),
+            "placements": (n, 4, 4),
+            "masses": (n,),
+            "coms": (n, 3),
+            "inertias": (n, 3, 3),
+            "lower": (n,),
+            "upper": (n,),
+            "velocity_limits": (n,),
+            "effort_limits": (n,),
+            "armature": (n,),
+            "damping": (n,),
+            "friction": (n,),
+            "tip": (4, 4),
+        }
         for key, shape in shapes.items():
             if getattr(self, key).shape != shape:
-                raise SoarobotError(f"chain {self.name!r}: {key} must have shape {shape}, got {getattr(self, key).shape}")
+                raise SoarobotError(
+                    f"chain {self.name!r}: {key} must have shape {shape}, got {getattr(self, key).shape}"
+                )
         for key in ("axes", "placements", "masses", "coms", "inertias", "armature", "damping", "friction", "tip"):
             a = getattr(self, key)
             if not np.isfinite(a).all():
                 k = int(np.flatnonzero(~np.isfinite(a.reshape(len(a), -1)).all(axis=1))[0]) if key != "tip" else 0
-                raise SoarobotError(f"chain {self.name!r}: {key} has a value that is not finite (at index {k}): {a[k] if key != 'tip' else a}")
+                raise SoarobotError(
+                    f"chain {self.name!r}: {key} has a value that is not finite (at index {k}): {a[k] if key != 'tip' else a}"
+                )
         for k, jn in enumerate(self.joint_names):
             norm = float(np.linalg.norm(self.axes[k]))
             if abs(norm - 1.0) > 1e-9:
-                raise SoarobotError(f"joint {jn!r}: axis {self.axes[k].tolist()} is not a unit vector (norm {norm:.12g})")
+                raise SoarobotError(
+                    f"joint {jn!r}: axis {self.axes[k].tolist()} is not a unit vector (norm {norm:.12g})"
+                )
             try:
                 check_transform(self.placements[k], f"joint {jn!r} placement")
             except SoarobotError as e:
                 raise SoarobotError(str(e)) from None
             if np.isnan(self.lower[k]) or np.isnan(self.upper[k]) or self.lower[k] > self.upper[k]:
-                raise SoarobotError(f"joint {jn!r}: position limits [{self.lower[k]}, {self.upper[k]}] are not an interval")
+                raise SoarobotError(
+                    f"joint {jn!r}: position limits [{self.lower[k]}, {self.upper[k]}] are not an interval"
+                )
             for key in ("velocity_limits", "effort_limits", "armature", "damping", "friction"):
                 v = getattr(self, key)[k]
                 if not v >= 0:
                     raise SoarobotError(f"joint {jn!r}: {key[:-1] if key.endswith('s') else key} must be ≥ 0, got {v}")
         check_transform(self.tip, f"tip frame {self.tip_name!r}")
-        for key, values in (("placement offset", self.placements[:, :3, 3]), ("centre of mass", self.coms),
-                            ("tip offset", self.tip[None, :3, 3])):
+        for key, values in (
+            ("placement offset", self.placements[:, :3, 3]),
+            ("centre of mass", self.coms),
+            ("tip offset", self.tip[None, :3, 3]),
+        ):
             far = np.abs(values).max(axis=1)
             if far.max() > MAX_LENGTH:
                 k = int(np.argmax(far))
                 name = self.tip_name if key == "tip offset" else self.link_names[k + 1]
-                raise SoarobotError(f"{key} of {name!r} is {values[k].tolist()} m, beyond the {MAX_LENGTH:g} m a robot can have")
+                raise SoarobotError(
+                    f"{key} of {name!r} is {values[k].tolist()} m, beyond the {MAX_LENGTH:g} m a robot can have"
+                )
         for k in range(n):
             check_link_inertia(self.link_names[k + 1], self.masses[k], self.inertias[k])
 
@@ -191,8 +253,13 @@ class SerialChain:
         """Contiguous arrays for the compiled recursions: types, axes, placements, m, m·c and the rotational
         inertia about the link origin (all in the link frame), armature, damping."""
         first = self.masses[:, None] * self.coms
-        Jo = np.array([self.inertias[k] + self.masses[k] * (self.coms[k] @ self.coms[k] * np.eye(3)
-                       - np.outer(self.coms[k], self.coms[k])) for k in range(self.dof)])
+        Jo = np.array(
+            [
+                self.inertias[k]
+                + self.masses[k] * (self.coms[k] @ self.coms[k] * np.eye(3) - np.outer(self.coms[k], self.coms[k]))
+                for k in range(self.dof)
+            ]
+        )
         arrays = (self.joint_types, self.axes, self.placements, self.masses, first, Jo, self.armature, self.damping)
         return tuple(np.ascontiguousarray(a) for a in arrays)
 
@@ -200,21 +267,32 @@ class SerialChain:
     def replace(self, **changes) -> "SerialChain":
         """A copy with some fields changed (validated again)."""
         changes.setdefault("_cache", {})
-        return dataclasses.replace(self, **{k: (_frozen(v, getattr(self, k).dtype) if isinstance(getattr(self, k), np.ndarray) else v)
-                                            for k, v in changes.items()})
+        return dataclasses.replace(
+            self,
+            **{
+                k: (_frozen(v, getattr(self, k).dtype) if isinstance(getattr(self, k), np.ndarray) else v)
+                for k, v in changes.items()
+            },
+        )
 
     def scaled(self, factor) -> "SerialChain":
         """The same chain with every link's mass, first moment and rotational inertia multiplied by ``factor``
         (a scalar, or one factor per link): the same shape at another density, so torque stays linear in
         the masses (eq. 5.1). ``scaled(1.5)`` is the thesis's "masses presumed 1.5 times heavier"."""
-        f = np.broadcast_to(np.asarray(factor, dtype=np.float64), (self.dof,)) if np.ndim(factor) == 0 \
+        f = (
+            np.broadcast_to(np.asarray(factor, dtype=np.float64), (self.dof,))
+            if np.ndim(factor) == 0
             else np.asarray(factor, dtype=np.float64)
+        )
         if f.shape != (self.dof,):
             raise SoarobotError(f"scaled: need a scalar or {self.dof} factors, got shape {f.shape}")
         for k, fk in enumerate(f):
             if not (np.isfinite(fk) and fk > 0):
-                raise SoarobotError(f"scaled: factor for link {self.link_names[k + 1]!r} must be a finite number > 0, got {fk}")
+                raise SoarobotError(
+                    f"scaled: factor for link {self.link_names[k + 1]!r} must be a finite number > 0, got {fk}"
+                )
         return self.replace(masses=self.masses * f, inertias=self.inertias * f[:, None, None])
+
     def own_copy(self) -> "SerialChain":
         """A new SerialChain object with this one's fields (read-only arrays and strings, so shared) and a cache of
         its own. It starts with what this one's holds of the singular-mass-matrix check (immutable, so shared)
@@ -235,8 +313,9 @@ class SerialChain:
         if m.shape != (self.dof,):
             raise SoarobotError(f"with_masses: need {self.dof} masses, got shape {m.shape}")
         for k in np.flatnonzero(self.masses == 0):
-            raise SoarobotError(f"with_masses: link {self.link_names[k + 1]!r} has no mass, so it has no density "
-                                "shape to scale")
+            raise SoarobotError(
+                f"with_masses: link {self.link_names[k + 1]!r} has no mass, so it has no density shape to scale"
+            )
         return self.scaled(m / self.masses)
 
     def singular_joint(self) -> str | None:
@@ -254,8 +333,17 @@ class SerialChain:
 
     # -- import -----------------------------------------------------------------------------------------
     @classmethod
-    def from_urdf(cls, path, base_link: str | None = None, tip_link: str | None = None, *,
-                  strict: bool = False, lenient: bool = False, package_path=(), mesh_base=None) -> "SerialChain":
+    def from_urdf(
+        cls,
+        path,
+        base_link: str | None = None,
+        tip_link: str | None = None,
+        *,
+        strict: bool = False,
+        lenient: bool = False,
+        package_path=(),
+        mesh_base=None,
+    ) -> "SerialChain":
         """Read a fixed-base serial chain from a URDF file.
 
         Fixed joints are merged into their parent link (inertias combined in the parent frame, rotations
@@ -279,8 +367,9 @@ class SerialChain:
         be used is a warning, never a refusal; ``mesh_base`` is the file they are relative to (default: the
         URDF; a xacro file's expansion names the xacro file).
         """
-        return _chain_from_urdf(path, base_link, tip_link, strict=strict, lenient=lenient,
-                                package_path=package_path, mesh_base=mesh_base)
+        return _chain_from_urdf(
+            path, base_link, tip_link, strict=strict, lenient=lenient, package_path=package_path, mesh_base=mesh_base
+        )
 
     @classmethod
     def from_mjcf(cls, path, tip_link: str | None = None, *, lenient: bool = False) -> "SerialChain":
@@ -356,8 +445,10 @@ def singular_joint(chain: SerialChain) -> str | None:
     kind, k = found[0]
     joint = chain.joint_names[k]
     if kind == "empty":
-        return (f"joint {joint!r} moves no mass: its link and every link below it carry no mass or inertia "
-                "about its axis, and its armature is 0")
+        return (
+            f"joint {joint!r} moves no mass: its link and every link below it carry no mass or inertia "
+            "about its axis, and its armature is 0"
+        )
     return f"the mass matrix is singular; joint {joint!r} moves no inertia of its own (its motion duplicates others')"
 
 
@@ -369,6 +460,7 @@ class Visual:
     """A mesh drawn on a body: ``body`` indexes ``chain.link_names`` (0 the base), ``pose`` is the mesh frame in
     the body frame, ``path`` the resolved file (None when it could not be found), ``uri`` as the URDF wrote it,
     ``scale`` per axis, ``link`` the URDF link it came from and ``kind`` "visual" or "collision"."""
+
     body: int
     uri: str
     path: str | None
@@ -383,10 +475,10 @@ class Visual:
 class _Link:
     name: str
     mass: float
-    com: np.ndarray       # in the link frame
-    inertia: np.ndarray   # about the COM, in the link frame's axes
-    meshes: list          # (kind, uri, pose in the link frame, scale, rgba)
-    problem: str = ""     # why its inertia is impossible, judged where the link stands
+    com: np.ndarray  # in the link frame
+    inertia: np.ndarray  # about the COM, in the link frame's axes
+    meshes: list  # (kind, uri, pose in the link frame, scale, rgba)
+    problem: str = ""  # why its inertia is impossible, judged where the link stands
 
 
 @dataclass
@@ -409,6 +501,7 @@ class _Joint:
 @dataclass
 class UrdfTree:
     """A URDF read into plain numbers: links (inertials rotated into the link axes), joints, the tree."""
+
     path: str
     name: str
     links: dict
@@ -440,8 +533,12 @@ def _read_urdf_root(path):
         raise SoarobotError(f"URDF {path} is {size} bytes, more than the {MAX_URDF_BYTES} accepted")
     with open(path, "rb") as f:
         data = f.read(MAX_URDF_BYTES + 1)
-    for bom, enc in ((b"\xff\xfe\x00\x00", "UTF-32"), (b"\x00\x00\xfe\xff", "UTF-32"), (b"\xff\xfe", "UTF-16"),
-                     (b"\xfe\xff", "UTF-16")):
+    for bom, enc in (
+        (b"\xff\xfe\x00\x00", "UTF-32"),
+        (b"\x00\x00\xfe\xff", "UTF-32"),
+        (b"\xff\xfe", "UTF-16"),
+        (b"\xfe\xff", "UTF-16"),
+    ):
         if data.startswith(bom):
             raise SoarobotError(f"URDF {path} is {enc} text; only UTF-8 is accepted")
     try:
@@ -458,8 +555,15 @@ def _read_urdf_root(path):
     markup = re.sub(r"<!--.*?-->", "", text, flags=re.S).upper()
     if "<!DOCTYPE" in markup or "<!ENTITY" in markup:
         raise SoarobotError(f"URDF {path} declares a DOCTYPE or entities, which are not accepted")
-    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, dtd_validation=False,
-                             huge_tree=False, remove_comments=True, remove_pis=True)
+    parser = etree.XMLParser(
+        resolve_entities=False,
+        no_network=True,
+        load_dtd=False,
+        dtd_validation=False,
+        huge_tree=False,
+        remove_comments=True,
+        remove_pis=True,
+    )
     # The leading XML declaration has done its work (the encoding is checked above). It is dropped, with
     # blank lines before it: Pinocchio's parser (TinyXML2) reads both, and pybullet_data's files declare
     # version "0.0" or start with blank lines, which libxml2 refuses. A declaration after other markup
@@ -528,8 +632,9 @@ def parse_urdf(path) -> UrdfTree:
     for m in root.iterchildren("material"):
         color = m.find("color")
         if m.get("name") and color is not None:
-            colors[m.get("name")] = tuple(_floats(color.get("rgba"), f"material {m.get('name')!r} color", path, 4,
-                                                  [0.7, 0.7, 0.7, 1]))
+            colors[m.get("name")] = tuple(
+                _floats(color.get("rgba"), f"material {m.get('name')!r} color", path, 4, [0.7, 0.7, 0.7, 1])
+            )
     links: dict[str, _Link] = {}
     for el in root.iterchildren("link"):
         name = _name(el, "link", path)
@@ -557,10 +662,13 @@ def _urdf_inertial(el, name: str, path: str) -> tuple:
         mass = float(_floats(m_el.get("value") if m_el is not None else None, f"link {name!r} mass", path, 1, [0.0])[0])
         I = np.zeros((3, 3))
         if i_el is not None:
-            v = {k: float(_floats(i_el.get(k), f"link {name!r} inertia {k}", path, 1, [0.0])[0])
-                 for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
-            I = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]],
-                          [v["ixz"], v["iyz"], v["izz"]]])
+            v = {
+                k: float(_floats(i_el.get(k), f"link {name!r} inertia {k}", path, 1, [0.0])[0])
+                for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+            }
+            I = np.array(
+                [[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]], [v["ixz"], v["iyz"], v["izz"]]]
+            )
         T = _origin(inert.find("origin"), f"link {name!r} inertial", path)
         try:
             check_link_inertia(name, mass, I)
@@ -586,8 +694,11 @@ def _urdf_meshes(el, name: str, path: str, colors: dict) -> list:
                 warnings.warn(f"{e}; {kind} mesh {uri!r} is not drawn", SoarobotWarning, stacklevel=4)
                 continue
             color, material = v_el.find("material/color"), v_el.find("material")
-            rgba = tuple(_floats(color.get("rgba"), f"link {name!r} color", path, 4, [0.7, 0.7, 0.7, 1])) \
-                if color is not None else colors.get(material.get("name") if material is not None else None)
+            rgba = (
+                tuple(_floats(color.get("rgba"), f"link {name!r} color", path, 4, [0.7, 0.7, 0.7, 1]))
+                if color is not None
+                else colors.get(material.get("name") if material is not None else None)
+            )
             meshes.append((kind, uri, _origin(v_el.find("origin"), f"link {name!r} {kind}", path), scale, rgba))
     return meshes
 
@@ -617,9 +728,21 @@ def _urdf_joint(el, name: str, path: str) -> "_Joint":
         friction = float(_floats(dyn.get("friction"), f"{what} friction", path, 1, [0.0])[0])
     ax = el.find("axis")
     axis = _floats(ax.get("xyz") if ax is not None else None, f"{what} axis", path, 3, [1.0, 0.0, 0.0])
-    return _Joint(name, jtype, ends[0], ends[1], _origin(el.find("origin"), what, path), axis,
-                  -np.inf if lower is None else lower, np.inf if upper is None else upper,
-                  velocity, effort, damping, friction, el.find("mimic") is not None)
+    return _Joint(
+        name,
+        jtype,
+        ends[0],
+        ends[1],
+        _origin(el.find("origin"), what, path),
+        axis,
+        -np.inf if lower is None else lower,
+        np.inf if upper is None else upper,
+        velocity,
+        effort,
+        damping,
+        friction,
+        el.find("mimic") is not None,
+    )
 
 
 def _tree(path, name, links, joints) -> UrdfTree:
@@ -639,14 +762,18 @@ def _tree(path, name, links, joints) -> UrdfTree:
         children[j.parent].append(j)
         parent_joint[j.child] = j
     if "world" in parent_joint:
-        raise SoarobotError(f"URDF {path}: link 'world' is the child of joint {parent_joint['world'].name!r}; "
-                            "'world' names the fixed ground and can only be the root")
+        raise SoarobotError(
+            f"URDF {path}: link 'world' is the child of joint {parent_joint['world'].name!r}; "
+            "'world' names the fixed ground and can only be the root"
+        )
     roots = [n for n in links if n not in parent_joint]
     if not links:
         raise SoarobotError(f"URDF {path}: has no links")
     if len(roots) != 1:
-        raise SoarobotError(f"URDF {path}: expected one root link, found {roots[:10]}" +
-                            (" (the joints form a loop)" if not roots else ""))
+        raise SoarobotError(
+            f"URDF {path}: expected one root link, found {roots[:10]}"
+            + (" (the joints form a loop)" if not roots else "")
+        )
     # Depth of every link, iteratively (a long fixed tail must not recurse); a link never reached lies on a loop.
     depth, stack = {roots[0]: 0}, [roots[0]]
     while stack:
@@ -654,8 +781,10 @@ def _tree(path, name, links, joints) -> UrdfTree:
         for j in children[link]:
             depth[j.child] = depth[link] + 1
             if depth[j.child] > MAX_DEPTH:
-                raise SoarobotError(f"URDF {path}: link {j.child!r} is {depth[j.child]} joints below the root, "
-                                    f"more than the {MAX_DEPTH} accepted")
+                raise SoarobotError(
+                    f"URDF {path}: link {j.child!r} is {depth[j.child]} joints below the root, "
+                    f"more than the {MAX_DEPTH} accepted"
+                )
             stack.append(j.child)
     if len(depth) != len(links):
         loop = sorted(set(links) - set(depth))[:5]
@@ -705,8 +834,10 @@ def select_path(tree: UrdfTree, base_link=None, tip_link=None) -> tuple[str, str
             if not nxt:
                 break
             if len(nxt) > 1:
-                raise SoarobotError(f"URDF {path}: the chain branches at link {link!r}; pass tip_link, one of "
-                                    f"{sorted(_leaves(tree, link))}")
+                raise SoarobotError(
+                    f"URDF {path}: the chain branches at link {link!r}; pass tip_link, one of "
+                    f"{sorted(_leaves(tree, link))}"
+                )
             link = nxt[0].child
         while link != base_link and not _movable(parent_joint[link]):
             link = parent_joint[link].parent
@@ -722,11 +853,15 @@ def select_path(tree: UrdfTree, base_link=None, tip_link=None) -> tuple[str, str
     joints.reverse()
     for j in joints:
         if j.type not in ("fixed", "revolute", "continuous", "prismatic"):
-            raise SoarobotError(f"URDF {path}: joint {j.name!r} is of type {j.type!r}, which is not modelled "
-                                "(revolute, continuous, prismatic and fixed only)")
+            raise SoarobotError(
+                f"URDF {path}: joint {j.name!r} is of type {j.type!r}, which is not modelled "
+                "(revolute, continuous, prismatic and fixed only)"
+            )
         if j.mimic:
-            raise SoarobotError(f"URDF {path}: joint {j.name!r} on the chain mimics another joint; mimic joints "
-                                "are not modelled (choose a tip_link whose path has none)")
+            raise SoarobotError(
+                f"URDF {path}: joint {j.name!r} on the chain mimics another joint; mimic joints "
+                "are not modelled (choose a tip_link whose path has none)"
+            )
     if not any(_movable(j) for j in joints):
         raise SoarobotError(f"URDF {path}: no movable joint between {base_link!r} and {tip_link!r}")
     return base_link, tip_link, joints
@@ -765,7 +900,9 @@ def merge_fixed_links(tree: UrdfTree, base_link: str, path_joints: list) -> dict
             bodies[b].add(link.mass, R @ link.com + T[:3, 3], R @ link.inertia @ R.T)
             merged[b].append(link_name)
             frames.append((link_name, b, T))
-            meshes[b].extend((kind, uri, T @ pose, scale, rgba, link_name) for kind, uri, pose, scale, rgba in link.meshes)
+            meshes[b].extend(
+                (kind, uri, T @ pose, scale, rgba, link_name) for kind, uri, pose, scale, rgba in link.meshes
+            )
             for j in tree.children[link_name]:
                 if j.name in on_path:
                     continue
@@ -775,13 +912,23 @@ def merge_fixed_links(tree: UrdfTree, base_link: str, path_joints: list) -> dict
     return {"bodies": bodies, "merged": merged, "meshes": meshes, "welded": welded, "tip": tip, "frames": frames}
 
 
-def _chain_from_urdf(path, base_link, tip_link, *, strict: bool = False, lenient: bool = False,
-                     package_path=(), mesh_base=None) -> SerialChain:
+def _chain_from_urdf(
+    path, base_link, tip_link, *, strict: bool = False, lenient: bool = False, package_path=(), mesh_base=None
+) -> SerialChain:
     tree = parse_urdf(path)
     base_link, tip_link, path_joints = select_path(tree, base_link, tip_link)
     groups = merge_fixed_links(tree, base_link, path_joints)
-    return build_chain(tree, base_link, tip_link, path_joints, groups, strict=strict, lenient=lenient,
-                       package_path=package_path, mesh_base=mesh_base)
+    return build_chain(
+        tree,
+        base_link,
+        tip_link,
+        path_joints,
+        groups,
+        strict=strict,
+        lenient=lenient,
+        package_path=package_path,
+        mesh_base=mesh_base,
+    )
 
 
 def _judge_bodies(tree: UrdfTree, link_names: list, groups: dict, *, strict: bool, lenient: bool) -> list:
@@ -795,12 +942,18 @@ def _judge_bodies(tree: UrdfTree, link_names: list, groups: dict, *, strict: boo
     for name, link in tree.links.items():
         if link.problem and name not in carried:
             where = "is fixed to the base" if name in in_base else "is not on the chain"
-            warnings.warn(f"URDF {path}: {link.problem}; the link {where}, so the chain's dynamics do not depend "
-                          "on it", SoarobotWarning, stacklevel=5)
+            warnings.warn(
+                f"URDF {path}: {link.problem}; the link {where}, so the chain's dynamics do not depend on it",
+                SoarobotWarning,
+                stacklevel=5,
+            )
     inertias = []
     for k, b in enumerate(bodies[1:], start=1):
-        where = link_names[k] if len(groups["merged"][k]) == 1 else \
-            f"{link_names[k]} (merged with {', '.join(groups['merged'][k][1:])})"
+        where = (
+            link_names[k]
+            if len(groups["merged"][k]) == 1
+            else f"{link_names[k]} (merged with {', '.join(groups['merged'][k][1:])})"
+        )
         bad = [tree.links[l].problem for l in groups["merged"][k] if tree.links[l].problem]
         try:
             if bad:
@@ -828,15 +981,24 @@ def _visuals(tree: UrdfTree, groups: dict, package_path, mesh_base=None) -> list
             found, problem, looked = resolve_mesh(mesh_base or tree.path, uri, package_path)
             if problem:
                 problems[problem].append((uri, looked))
-            visuals.append(Visual(body=k, uri=uri, path=found, pose=pose, scale=scale, link=link, kind=kind,
-                                  rgba=rgba))
+            visuals.append(Visual(body=k, uri=uri, path=found, pose=pose, scale=scale, link=link, kind=kind, rgba=rgba))
     for msg in mesh_warnings(mesh_base or tree.path, problems):
         warnings.warn(msg, SoarobotWarning, stacklevel=5)
     return visuals
 
 
-def build_chain(tree: UrdfTree, base_link: str, tip_link: str, path_joints: list, groups: dict, *,
-                strict: bool = False, lenient: bool = False, package_path=(), mesh_base=None) -> SerialChain:
+def build_chain(
+    tree: UrdfTree,
+    base_link: str,
+    tip_link: str,
+    path_joints: list,
+    groups: dict,
+    *,
+    strict: bool = False,
+    lenient: bool = False,
+    package_path=(),
+    mesh_base=None,
+) -> SerialChain:
     """The SerialChain of the merged bodies: joint data from the path's movable joints, inertias from the
     bodies (judged by :func:`_judge_bodies`), meshes resolved (:func:`_visuals`)."""
     path = tree.path
@@ -861,8 +1023,10 @@ def build_chain(tree: UrdfTree, base_link: str, tip_link: str, path_joints: list
     for k, j in enumerate(movable):
         if lower[k] > upper[k]:
             # pybullet's convention (its cube_no_rotation.urdf): a lower limit above the upper one means none
-            msg = (f"URDF {path}: joint {j.name!r} has lower limit {lower[k]:g} above upper limit {upper[k]:g}; "
-                   "read as no position limit (pybullet's convention)")
+            msg = (
+                f"URDF {path}: joint {j.name!r} has lower limit {lower[k]:g} above upper limit {upper[k]:g}; "
+                "read as no position limit (pybullet's convention)"
+            )
             if strict:
                 raise SoarobotError(msg + " (refused in strict mode)")
             warnings.warn(msg, SoarobotWarning, stacklevel=4)
@@ -873,14 +1037,27 @@ def build_chain(tree: UrdfTree, base_link: str, tip_link: str, path_joints: list
     name = tree.name or os.path.splitext(os.path.basename(path))[0]
     moving = bodies[1:]
     return SerialChain.build(
-        name=name, joint_names=[j.name for j in movable], link_names=link_names,
-        joint_types=[PRISMATIC if j.type == "prismatic" else REVOLUTE for j in movable], axes=axes,
-        placements=placements, masses=[b.mass for b in moving], coms=[b.com for b in moving],
+        name=name,
+        joint_names=[j.name for j in movable],
+        link_names=link_names,
+        joint_types=[PRISMATIC if j.type == "prismatic" else REVOLUTE for j in movable],
+        axes=axes,
+        placements=placements,
+        masses=[b.mass for b in moving],
+        coms=[b.com for b in moving],
         inertias=inertias,
-        lower=lower, upper=upper,
+        lower=lower,
+        upper=upper,
         # URDF has no "no limit": 0 (or an absent attribute) stands for it
         velocity_limits=[j.velocity if j.velocity else np.inf for j in movable],
         effort_limits=[j.effort if j.effort else np.inf for j in movable],
-        damping=[j.damping for j in movable], friction=[j.friction for j in movable], tip=groups["tip"],
-        tip_name=tip_link, welded=groups["welded"], source=os.path.abspath(path),
-        merged=groups["merged"], visuals=visuals, frames=groups.get("frames", ()))
+        damping=[j.damping for j in movable],
+        friction=[j.friction for j in movable],
+        tip=groups["tip"],
+        tip_name=tip_link,
+        welded=groups["welded"],
+        source=os.path.abspath(path),
+        merged=groups["merged"],
+        visuals=visuals,
+        frames=groups.get("frames", ()),
+    )

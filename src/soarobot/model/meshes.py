@@ -42,8 +42,9 @@ def check_mesh_file(path: str) -> None:
         except (zipfile.BadZipFile, OSError) as e:
             raise SoarobotError(f"mesh {path} is not a readable zip file: {e}") from None
         if inflated > MAX_INFLATED_BYTES:
-            raise SoarobotError(f"mesh {path} inflates to {inflated} bytes, more than the {MAX_INFLATED_BYTES} "
-                                "accepted")
+            raise SoarobotError(
+                f"mesh {path} inflates to {inflated} bytes, more than the {MAX_INFLATED_BYTES} accepted"
+            )
 
 
 def check_mjcf_sizes(path: str, limit: int) -> None:
@@ -121,10 +122,16 @@ def resolve_mesh(tree_path: str, uri: str, package_path=()) -> tuple[str | None,
     root = package_root(folder)
     if uri.startswith("package://"):
         # package:///pkg/... (an empty host) names the same package as package://pkg/...
-        pkg, _, rest = uri[len("package://"):].lstrip("/").partition("/")
+        pkg, _, rest = uri[len("package://") :].lstrip("/").partition("/")
         inside = os.path.normpath(rest) if rest else ""
-        if not pkg or pkg in (".", "..") or not rest or os.path.isabs(inside) or inside == ".." \
-                or inside.startswith(".." + os.sep):
+        if (
+            not pkg
+            or pkg in (".", "..")
+            or not rest
+            or os.path.isabs(inside)
+            or inside == ".."
+            or inside.startswith(".." + os.sep)
+        ):
             return None, "outside", []
         looked = []
         for allowed, candidate in _package_candidates(folder, root, pkg, inside, package_search_path(package_path)):
@@ -137,7 +144,7 @@ def resolve_mesh(tree_path: str, uri: str, package_path=()) -> tuple[str | None,
         return None, "missing", looked
     local = uri
     if uri.startswith("file://"):
-        rest = uri[len("file://"):]
+        rest = uri[len("file://") :]
         if rest.partition("/")[0].lower() == "localhost":
             return None, "scheme", []
         # file:///abs is absolute; file://meshes/a.stl is relative to the URDF's folder, as Gazebo's and
@@ -148,8 +155,11 @@ def resolve_mesh(tree_path: str, uri: str, package_path=()) -> tuple[str | None,
     candidate = os.path.realpath(os.path.join(folder, local))
     if not _inside(root, candidate):
         return None, "outside", []
-    return (candidate, "", [os.path.dirname(candidate)]) if os.path.isfile(candidate) else \
-        (None, "missing", [os.path.dirname(candidate)])
+    return (
+        (candidate, "", [os.path.dirname(candidate)])
+        if os.path.isfile(candidate)
+        else (None, "missing", [os.path.dirname(candidate)])
+    )
 
 
 def mesh_warnings(tree_path: str, problems: dict) -> list[str]:
@@ -163,15 +173,22 @@ def mesh_warnings(tree_path: str, problems: dict) -> list[str]:
         shown = ", ".join(repr(u) for u in uris[:3]) + (f" and {len(uris) - 3} more" if len(uris) > 3 else "")
         if kind == "missing":
             looked = sorted({p for _, places in items for p in places})
-            out.append(f"URDF {tree_path}: {len(uris)} mesh file(s) not found ({shown}); looked in "
-                       + ", ".join(looked[:4]) + (f" and {len(looked) - 4} more folders" if len(looked) > 4 else "")
-                       + " (give the package's parent folder with --package-path or ROS_PACKAGE_PATH); "
-                       "capsules are drawn instead")
+            out.append(
+                f"URDF {tree_path}: {len(uris)} mesh file(s) not found ({shown}); looked in "
+                + ", ".join(looked[:4])
+                + (f" and {len(looked) - 4} more folders" if len(looked) > 4 else "")
+                + " (give the package's parent folder with --package-path or ROS_PACKAGE_PATH); "
+                "capsules are drawn instead"
+            )
         elif kind == "outside":
-            out.append(f"URDF {tree_path}: {len(uris)} mesh file(s) lie outside the package root "
-                       f"{package_root(os.path.realpath(os.path.dirname(os.path.abspath(tree_path))))} and the "
-                       f"package search path, and are not read ({shown}); capsules are drawn instead")
+            out.append(
+                f"URDF {tree_path}: {len(uris)} mesh file(s) lie outside the package root "
+                f"{package_root(os.path.realpath(os.path.dirname(os.path.abspath(tree_path))))} and the "
+                f"package search path, and are not read ({shown}); capsules are drawn instead"
+            )
         else:
-            out.append(f"URDF {tree_path}: {len(uris)} mesh URI(s) use a scheme or host soarobot does not read "
-                       f"({shown}); capsules are drawn instead")
+            out.append(
+                f"URDF {tree_path}: {len(uris)} mesh URI(s) use a scheme or host soarobot does not read "
+                f"({shown}); capsules are drawn instead"
+            )
     return out

@@ -68,24 +68,37 @@ def _check_model(m, where: str) -> None:
     import mujoco
 
     if np.abs(np.asarray(m.opt.gravity) - _GRAVITY).max() > 1e-12:
-        raise SoarobotError(f"{where}: gravity is {np.asarray(m.opt.gravity).tolist()} m/s²; soarobot's models use "
-                            f"{_GRAVITY.tolist()}")
+        raise SoarobotError(
+            f"{where}: gravity is {np.asarray(m.opt.gravity).tolist()} m/s²; soarobot's models use {_GRAVITY.tolist()}"
+        )
     for t in range(m.ntendon):
         name = _name(m, mujoco.mjtObj.mjOBJ_TENDON, t) or f"#{t}"
-        acts = [a for a in range(m.nu) if int(m.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_TENDON)
-                and int(m.actuator_trnid[a, 0]) == t]
+        acts = [
+            a
+            for a in range(m.nu)
+            if int(m.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_TENDON) and int(m.actuator_trnid[a, 0]) == t
+        ]
         if m.tendon_stiffness[t] or m.tendon_damping[t] or m.tendon_limited[t] or acts:
-            raise SoarobotError(f"{where}: tendon {name!r} couples joints (stiffness, damping, a limit or an "
-                                "actuator); tendons are not modelled")
-        warnings.warn(f"{where}: tendon {name!r} is ignored: it has no stiffness, damping, limit or actuator, so "
-                      "the dynamics do not depend on it", SoarobotWarning, stacklevel=4)
+            raise SoarobotError(
+                f"{where}: tendon {name!r} couples joints (stiffness, damping, a limit or an "
+                "actuator); tendons are not modelled"
+            )
+        warnings.warn(
+            f"{where}: tendon {name!r} is ignored: it has no stiffness, damping, limit or actuator, so "
+            "the dynamics do not depend on it",
+            SoarobotWarning,
+            stacklevel=4,
+        )
     for e in range(m.neq):
         name = _name(m, mujoco.mjtObj.mjOBJ_EQUALITY, e) or f"#{e}"
         if m.eq_active0[e]:
-            raise SoarobotError(f"{where}: equality constraint {name!r} is active; equality constraints (closed "
-                                "loops, coupled joints) are not modelled")
-        warnings.warn(f"{where}: equality constraint {name!r} is inactive at start and ignored", SoarobotWarning,
-                      stacklevel=4)
+            raise SoarobotError(
+                f"{where}: equality constraint {name!r} is active; equality constraints (closed "
+                "loops, coupled joints) are not modelled"
+            )
+        warnings.warn(
+            f"{where}: equality constraint {name!r} is inactive at start and ignored", SoarobotWarning, stacklevel=4
+        )
 
 
 def _joints_of(m, b: int) -> list[int]:
@@ -111,8 +124,10 @@ def _path_bodies(m, where: str, tip_link) -> list[int]:
                 break
             if len(nxt) > 1:
                 leaves = [_body_name(m, c) for c in range(m.nbody) if not children[c] and _is_below(m, c, b)]
-                raise SoarobotError(f"{where}: the chain branches at body {_body_name(m, b)!r}; pass tip_link, one "
-                                    f"of {sorted(leaves)[:20]}")
+                raise SoarobotError(
+                    f"{where}: the chain branches at body {_body_name(m, b)!r}; pass tip_link, one "
+                    f"of {sorted(leaves)[:20]}"
+                )
             b = nxt[0]
         while b != 0 and m.body_jntnum[b] == 0:
             b = int(m.body_parentid[b])
@@ -152,22 +167,29 @@ def _check_path_body(m, where: str, b: int) -> None:
         jname = _name(m, mujoco.mjtObj.mjOBJ_JOINT, j)
         kind = int(m.jnt_type[j])
         if kind == int(mujoco.mjtJoint.mjJNT_FREE):
-            raise SoarobotError(f"{where}: body {body!r} has a free joint (a floating base); soarobot models "
-                                "fixed-base chains")
+            raise SoarobotError(
+                f"{where}: body {body!r} has a free joint (a floating base); soarobot models fixed-base chains"
+            )
         if kind == int(mujoco.mjtJoint.mjJNT_BALL):
             raise SoarobotError(f"{where}: joint {jname or body!r} is a ball joint; hinge and slide joints only")
         if not jname:
-            raise SoarobotError(f"{where}: the joint of body {body!r} has no name; the chain and its plant "
-                                "match joints by name")
+            raise SoarobotError(
+                f"{where}: the joint of body {body!r} has no name; the chain and its plant match joints by name"
+            )
         if m.qpos0[m.jnt_qposadr[j]] != 0:
-            raise SoarobotError(f"{where}: joint {jname!r} has ref {m.qpos0[m.jnt_qposadr[j]]:g}; a chain joint "
-                                "needs ref 0 (q is then MuJoCo's qpos)")
+            raise SoarobotError(
+                f"{where}: joint {jname!r} has ref {m.qpos0[m.jnt_qposadr[j]]:g}; a chain joint "
+                "needs ref 0 (q is then MuJoCo's qpos)"
+            )
         if m.jnt_stiffness[j]:
-            raise SoarobotError(f"{where}: joint {jname!r} has a spring (stiffness {m.jnt_stiffness[j]:g}); "
-                                "joint springs are not modelled")
+            raise SoarobotError(
+                f"{where}: joint {jname!r} has a spring (stiffness {m.jnt_stiffness[j]:g}); "
+                "joint springs are not modelled"
+            )
     if m.body_gravcomp[b]:
-        raise SoarobotError(f"{where}: body {body!r} has gravcomp {m.body_gravcomp[b]:g}; gravity compensation "
-                            "is not modelled")
+        raise SoarobotError(
+            f"{where}: body {body!r} has gravcomp {m.body_gravcomp[b]:g}; gravity compensation is not modelled"
+        )
 
 
 def _check_off_path(m, where: str, bodies: list[int]) -> None:
@@ -187,14 +209,19 @@ def _check_off_path(m, where: str, bodies: list[int]) -> None:
             carrier = int(m.body_parentid[carrier])
         names = [_name(m, mujoco.mjtObj.mjOBJ_JOINT, j) or f"of body {_body_name(m, b)!r}" for j in _joints_of(m, b)]
         if carrier in moving:
-            raise SoarobotError(f"{where}: joint {names[0]!r} is off the chain to {_body_name(m, bodies[-1])!r} but "
-                                f"moves with body {_body_name(m, carrier)!r}; the chain's dynamics would depend on it "
-                                "(choose another tip_link, or remove it)")
+            raise SoarobotError(
+                f"{where}: joint {names[0]!r} is off the chain to {_body_name(m, bodies[-1])!r} but "
+                f"moves with body {_body_name(m, carrier)!r}; the chain's dynamics would depend on it "
+                "(choose another tip_link, or remove it)"
+            )
         ignored.extend(names)
     if ignored:
-        warnings.warn(f"{where}: {len(ignored)} joint(s) off the chain, on bodies fixed to the world, are not part of "
-                      f"it and do not change its dynamics: {', '.join(ignored[:8])}"
-                      + (" …" if len(ignored) > 8 else ""), SoarobotWarning, stacklevel=4)
+        warnings.warn(
+            f"{where}: {len(ignored)} joint(s) off the chain, on bodies fixed to the world, are not part of "
+            f"it and do not change its dynamics: {', '.join(ignored[:8])}" + (" …" if len(ignored) > 8 else ""),
+            SoarobotWarning,
+            stacklevel=4,
+        )
 
 
 def _pose(pos, quat) -> np.ndarray:
@@ -270,16 +297,26 @@ def _build(m, where: str, path: str, bodies: list[int], lenient: bool) -> dict:
     dofs = [int(m.jnt_dofadr[j]) for j in joints]
     limited = [bool(m.jnt_limited[j]) for j in joints]
     return dict(
-        name=bytes(m.names[:bytes(m.names).index(b"\0")]).decode() or os.path.splitext(os.path.basename(path))[0],
-        joint_names=names, link_names=link_names,
+        name=bytes(m.names[: bytes(m.names).index(b"\0")]).decode() or os.path.splitext(os.path.basename(path))[0],
+        joint_names=names,
+        link_names=link_names,
         joint_types=[PRISMATIC if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_SLIDE) else REVOLUTE for j in joints],
-        axes=[m.jnt_axis[j] / np.linalg.norm(m.jnt_axis[j]) for j in joints], placements=placements,
-        masses=[a.mass for a in acc[1:]], coms=[a.com for a in acc[1:]], inertias=[a.inertia for a in acc[1:]],
+        axes=[m.jnt_axis[j] / np.linalg.norm(m.jnt_axis[j]) for j in joints],
+        placements=placements,
+        masses=[a.mass for a in acc[1:]],
+        coms=[a.com for a in acc[1:]],
+        inertias=[a.inertia for a in acc[1:]],
         lower=[m.jnt_range[j, 0] if lim else -np.inf for j, lim in zip(joints, limited)],
         upper=[m.jnt_range[j, 1] if lim else np.inf for j, lim in zip(joints, limited)],
         effort_limits=[_effort_limit(m, where, j) for j in joints],
-        armature=m.dof_armature[dofs], damping=m.dof_damping[dofs], friction=m.dof_frictionloss[dofs],
-        tip=tip, tip_name=_body_name(m, bodies[-1]), source=os.path.abspath(path), merged=merged)
+        armature=m.dof_armature[dofs],
+        damping=m.dof_damping[dofs],
+        friction=m.dof_frictionloss[dofs],
+        tip=tip,
+        tip_name=_body_name(m, bodies[-1]),
+        source=os.path.abspath(path),
+        merged=merged,
+    )
 
 
 def _has_joint_below(m, b: int, children) -> bool:
@@ -303,13 +340,19 @@ def _effort_limit(m, where: str, j: int) -> float:
     for a in range(m.nu):
         if int(m.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT) or int(m.actuator_trnid[a, 0]) != j:
             continue
-        motor = (int(m.actuator_gaintype[a]) == int(mujoco.mjtGain.mjGAIN_FIXED)
-                 and int(m.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_NONE) and m.actuator_gainprm[a, 0] == 1)
+        motor = (
+            int(m.actuator_gaintype[a]) == int(mujoco.mjtGain.mjGAIN_FIXED)
+            and int(m.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_NONE)
+            and m.actuator_gainprm[a, 0] == 1
+        )
         name = _name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or f"#{a}"
         if not motor:
-            warnings.warn(f"{where}: actuator {name!r} on joint {_name(m, mujoco.mjtObj.mjOBJ_JOINT, j)!r} is not a "
-                          "torque motor; soarobot's MuJoCo plant applies torques through motors", SoarobotWarning,
-                          stacklevel=5)
+            warnings.warn(
+                f"{where}: actuator {name!r} on joint {_name(m, mujoco.mjtObj.mjOBJ_JOINT, j)!r} is not a "
+                "torque motor; soarobot's MuJoCo plant applies torques through motors",
+                SoarobotWarning,
+                stacklevel=5,
+            )
             continue
         gear = abs(m.actuator_gear[a, 0])
         if m.actuator_ctrllimited[a]:

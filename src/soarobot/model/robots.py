@@ -27,8 +27,25 @@ else:
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
 ROBOTS = ("irb6620",)
 
-_JOINT_KEYS = {"name", "parent", "child", "type", "xyz", "rpy", "rpy_deg", "axis", "range", "range_deg",
-               "max_speed", "max_speed_deg_s", "effort", "armature", "damping", "friction", "source"}
+_JOINT_KEYS = {
+    "name",
+    "parent",
+    "child",
+    "type",
+    "xyz",
+    "rpy",
+    "rpy_deg",
+    "axis",
+    "range",
+    "range_deg",
+    "max_speed",
+    "max_speed_deg_s",
+    "effort",
+    "armature",
+    "damping",
+    "friction",
+    "source",
+}
 _TOOL_KEYS = {"name", "parent", "xyz", "rpy", "rpy_deg", "source"}
 _LINK_KEYS = {"mass", "com", "inertia", "source"}
 _INERTIA_KEYS = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
@@ -71,13 +88,16 @@ def robot_kind(spec) -> str:
     ext = os.path.splitext(spec)[1].lower()
     kinds = {".urdf": "urdf", ".xacro": "xacro", ".toml": "parameters", **{e: "mjcf" for e in MJCF_SUFFIXES}}
     if ext not in kinds:
-        raise SoarobotError(f"robot {spec!r}: expected one of {list(ROBOTS)}, a .urdf, .xacro or MJCF (.xml) file "
-                            "or a .toml parameter file")
+        raise SoarobotError(
+            f"robot {spec!r}: expected one of {list(ROBOTS)}, a .urdf, .xacro or MJCF (.xml) file "
+            "or a .toml parameter file"
+        )
     return kinds[ext]
 
 
-def load_robot(spec, tip_link: str | None = None, *, lenient: bool = False, package_path=(), xacro_args=None,
-               xacro_out=None) -> SerialChain:
+def load_robot(
+    spec, tip_link: str | None = None, *, lenient: bool = False, package_path=(), xacro_args=None, xacro_out=None
+) -> SerialChain:
     """Resolve a robot argument: a shipped robot's name (``"irb6620"``), a URDF, a xacro file (expanded first,
     :func:`expand_xacro`, with ``xacro_args`` into ``xacro_out``), an MJCF file (.xml) or a parameter file
     (``.toml``). ``tip_link`` picks another tip link of the robot (``None``: the robot's own tip).
@@ -98,14 +118,17 @@ def load_robot(spec, tip_link: str | None = None, *, lenient: bool = False, pack
         return SerialChain.from_urdf(spec, tip_link=tip_link, lenient=lenient, package_path=package_path)
     if kind == "xacro":
         urdf = expand_xacro(spec, xacro_args or {}, xacro_out)
-        return SerialChain.from_urdf(urdf, tip_link=tip_link, lenient=lenient, package_path=package_path,
-                                     mesh_base=spec)
+        return SerialChain.from_urdf(
+            urdf, tip_link=tip_link, lenient=lenient, package_path=package_path, mesh_base=spec
+        )
     if kind == "mjcf":
         return SerialChain.from_mjcf(spec, tip_link=tip_link, lenient=lenient)
     chain = chain_from_parameters(spec)
     if tip_link is not None and tip_link != chain.tip_name:
-        raise SoarobotError(f"robot {spec!r}: a parameter file has one tip, {chain.tip_name!r}; "
-                            f"export it to URDF to choose tip {tip_link!r}")
+        raise SoarobotError(
+            f"robot {spec!r}: a parameter file has one tip, {chain.tip_name!r}; "
+            f"export it to URDF to choose tip {tip_link!r}"
+        )
     return chain
 
 
@@ -124,8 +147,9 @@ def expand_xacro(path, args: dict, out=None) -> str:
         doc = xacro.process_file(path, mappings={str(k): str(v) for k, v in args.items()})
         text = doc.toprettyxml(indent="  ")
     except Exception as e:  # xacro raises its own types, ValueError, NameError, XML errors, …
-        raise SoarobotError(f"xacro {path}: cannot be expanded: {type(e).__name__}: {' '.join(str(e).split())}") \
-            from None
+        raise SoarobotError(
+            f"xacro {path}: cannot be expanded: {type(e).__name__}: {' '.join(str(e).split())}"
+        ) from None
     if out is None:
         import atexit
         import shutil
@@ -133,8 +157,7 @@ def expand_xacro(path, args: dict, out=None) -> str:
 
         folder = tempfile.mkdtemp(prefix="soarobot-xacro-")
         atexit.register(shutil.rmtree, folder, ignore_errors=True)
-        out = os.path.join(folder, os.path.basename(path)[: -len(".xacro")].removesuffix(".urdf")
-                           + ".urdf")
+        out = os.path.join(folder, os.path.basename(path)[: -len(".xacro")].removesuffix(".urdf") + ".urdf")
     from ..foundation.runs import write_atomic
 
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
@@ -165,7 +188,9 @@ def chain_from_parameters(path) -> SerialChain:
     try:
         doc = tomllib.loads(data.decode("utf-8"))
     except UnicodeDecodeError as e:
-        raise SoarobotError(f"parameter file {path}: not valid TOML: not UTF-8 ({e.reason} at byte {e.start})") from None
+        raise SoarobotError(
+            f"parameter file {path}: not valid TOML: not UTF-8 ({e.reason} at byte {e.start})"
+        ) from None
     except tomllib.TOMLDecodeError as e:
         raise SoarobotError(f"parameter file {path}: not valid TOML: {e}") from None
     chain = _chain_from_document(doc, path, key)
@@ -193,8 +218,10 @@ def _chain_from_document(doc: dict, path: Path, resolved: Path) -> SerialChain:
         names.append(_get(j, "name", jw, str))
         parent, child = _get(j, "parent", jw, str), _get(j, "child", jw, str)
         if parent != link_names[-1]:
-            raise SoarobotError(f"{jw}: parent {parent!r} must be the previous joint's child {link_names[-1]!r} "
-                                "(a serial chain, listed from the base)")
+            raise SoarobotError(
+                f"{jw}: parent {parent!r} must be the previous joint's child {link_names[-1]!r} "
+                "(a serial chain, listed from the base)"
+            )
         link_names.append(child)
         types.append(_get(j, "type", jw, str))
         placements.append(_frame(j, jw))
@@ -220,10 +247,26 @@ def _chain_from_document(doc: dict, path: Path, resolved: Path) -> SerialChain:
     if _get(tool, "parent", tw, str) != link_names[-1]:
         raise SoarobotError(f"{tw}: parent must be the last link {link_names[-1]!r}")
     return SerialChain.build(
-        name=_get(robot, "name", where + " [robot]", str), joint_names=names, link_names=link_names,
-        joint_types=types, axes=axes, placements=placements, masses=masses, coms=coms, inertias=inertias,
-        lower=lower, upper=upper, velocity_limits=vel, effort_limits=eff, armature=arm, damping=damp,
-        friction=fric, tip=_frame(tool, tw), tip_name=_get(tool, "name", tw, str), source=str(resolved))
+        name=_get(robot, "name", where + " [robot]", str),
+        joint_names=names,
+        link_names=link_names,
+        joint_types=types,
+        axes=axes,
+        placements=placements,
+        masses=masses,
+        coms=coms,
+        inertias=inertias,
+        lower=lower,
+        upper=upper,
+        velocity_limits=vel,
+        effort_limits=eff,
+        armature=arm,
+        damping=damp,
+        friction=fric,
+        tip=_frame(tool, tw),
+        tip_name=_get(tool, "name", tw, str),
+        source=str(resolved),
+    )
 
 
 def _check_size(path, what: str) -> None:

@@ -266,9 +266,11 @@ def offset(p, k):
 @njit(cache=True)
 def matvec(X, k, x):
     """X_k x for a stack of 3×3 matrices X (m, 3, 3)."""
-    return (X[k, 0, 0] * x[0] + X[k, 0, 1] * x[1] + X[k, 0, 2] * x[2],
-            X[k, 1, 0] * x[0] + X[k, 1, 1] * x[1] + X[k, 1, 2] * x[2],
-            X[k, 2, 0] * x[0] + X[k, 2, 1] * x[1] + X[k, 2, 2] * x[2])
+    return (
+        X[k, 0, 0] * x[0] + X[k, 0, 1] * x[1] + X[k, 0, 2] * x[2],
+        X[k, 1, 0] * x[0] + X[k, 1, 1] * x[1] + X[k, 1, 2] * x[2],
+        X[k, 2, 0] * x[0] + X[k, 2, 1] * x[1] + X[k, 2, 2] * x[2],
+    )
 
 
 @njit(cache=True)
@@ -280,9 +282,11 @@ def rotate(R, k, x):
 @njit(cache=True)
 def rotate_back(R, k, x):
     """R_kᵀ x."""
-    return (R[k, 0, 0] * x[0] + R[k, 1, 0] * x[1] + R[k, 2, 0] * x[2],
-            R[k, 0, 1] * x[0] + R[k, 1, 1] * x[1] + R[k, 2, 1] * x[2],
-            R[k, 0, 2] * x[0] + R[k, 1, 2] * x[1] + R[k, 2, 2] * x[2])
+    return (
+        R[k, 0, 0] * x[0] + R[k, 1, 0] * x[1] + R[k, 2, 0] * x[2],
+        R[k, 0, 1] * x[0] + R[k, 1, 1] * x[1] + R[k, 2, 1] * x[2],
+        R[k, 0, 2] * x[0] + R[k, 1, 2] * x[1] + R[k, 2, 2] * x[2],
+    )
 
 
 @njit(cache=True)

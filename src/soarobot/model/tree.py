@@ -63,9 +63,27 @@ class KinematicTree:
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
-    def build(cls, *, name, joint_names, link_names, parent, joint_types, axes, placements, masses, coms,
-              inertias, lower=None, upper=None, damping=None, armature=None, frames=None, mimic=(),
-              source="") -> "KinematicTree":
+    def build(
+        cls,
+        *,
+        name,
+        joint_names,
+        link_names,
+        parent,
+        joint_types,
+        axes,
+        placements,
+        masses,
+        coms,
+        inertias,
+        lower=None,
+        upper=None,
+        damping=None,
+        armature=None,
+        frames=None,
+        mimic=(),
+        source="",
+    ) -> "KinematicTree":
         """Construct and validate a tree; limits default to none, damping and armature to zero, ``frames`` to
         the body frames themselves."""
         n = len(joint_names)
@@ -79,14 +97,25 @@ class KinematicTree:
         def opt(x, default):
             return default if x is None else x
 
-        return cls(name=str(name), joint_names=tuple(joint_names), link_names=tuple(link_names),
-                   parent=_frozen(parent, np.int64), joint_types=_frozen(types, np.int64), axes=_frozen(axes),
-                   placements=_frozen(placements), masses=_frozen(masses), coms=_frozen(coms),
-                   inertias=_frozen(inertias), lower=_frozen(opt(lower, np.full(n, -np.inf))),
-                   upper=_frozen(opt(upper, np.full(n, np.inf))), damping=_frozen(opt(damping, np.zeros(n))),
-                   armature=_frozen(opt(armature, np.zeros(n))),
-                   frames=tuple((str(f), int(b), _frozen(T)) for f, b, T in frames), mimic=tuple(mimic),
-                   source=str(source))
+        return cls(
+            name=str(name),
+            joint_names=tuple(joint_names),
+            link_names=tuple(link_names),
+            parent=_frozen(parent, np.int64),
+            joint_types=_frozen(types, np.int64),
+            axes=_frozen(axes),
+            placements=_frozen(placements),
+            masses=_frozen(masses),
+            coms=_frozen(coms),
+            inertias=_frozen(inertias),
+            lower=_frozen(opt(lower, np.full(n, -np.inf))),
+            upper=_frozen(opt(upper, np.full(n, np.inf))),
+            damping=_frozen(opt(damping, np.zeros(n))),
+            armature=_frozen(opt(armature, np.zeros(n))),
+            frames=tuple((str(f), int(b), _frozen(T)) for f, b, T in frames),
+            mimic=tuple(mimic),
+            source=str(source),
+        )
 
     def __post_init__(self):
         n = self.dof
@@ -94,19 +123,35 @@ class KinematicTree:
             raise SoarobotError(f"tree {self.name!r} has no moving joints")
         if len(self.link_names) != n + 1:
             raise SoarobotError(f"tree {self.name!r}: {n} joints need {n + 1} link names, got {len(self.link_names)}")
-        shapes = {"parent": (n,), "joint_types": (n,), "axes": (n, 3), "placements": (n, 4, 4), "masses": (n,),
-                  "coms": (n, 3), "inertias": (n, 3, 3), "lower": (n,), "upper": (n,), "damping": (n,),
-                  "armature": (n,)}
+        shapes = {
+            "parent": (n,),
+            "joint_types": (n,),
+            "axes": (n, 3),
+            "placements": (n, 4, 4),
+            "masses": (n,),
+            "coms": (n, 3),
+            "inertias": (n, 3, 3),
+            "lower": (n,),
+            "upper": (n,),
+            "damping": (n,),
+            "armature": (n,),
+        }
         for key, shape in shapes.items():
             if getattr(self, key).shape != shape:
-                raise SoarobotError(f"tree {self.name!r}: {key} must have shape {shape}, got {getattr(self, key).shape}")
+                raise SoarobotError(
+                    f"tree {self.name!r}: {key} must have shape {shape}, got {getattr(self, key).shape}"
+                )
         for k, jn in enumerate(self.joint_names):
             if not -1 <= self.parent[k] < k:
-                raise SoarobotError(f"joint {jn!r}: parent {int(self.parent[k])} must be −1 (the base) or a joint "
-                                    f"before it (0 … {k - 1}): a parent array lists parents first")
+                raise SoarobotError(
+                    f"joint {jn!r}: parent {int(self.parent[k])} must be −1 (the base) or a joint "
+                    f"before it (0 … {k - 1}): a parent array lists parents first"
+                )
             norm = float(np.linalg.norm(self.axes[k]))
             if abs(norm - 1.0) > 1e-9:
-                raise SoarobotError(f"joint {jn!r}: axis {self.axes[k].tolist()} is not a unit vector (norm {norm:.12g})")
+                raise SoarobotError(
+                    f"joint {jn!r}: axis {self.axes[k].tolist()} is not a unit vector (norm {norm:.12g})"
+                )
             check_transform(self.placements[k], f"joint {jn!r} placement")
             for key in ("damping", "armature"):
                 v = getattr(self, key)[k]
@@ -158,46 +203,18 @@ class KinematicTree:
         """Read a fixed-base tree from a URDF, keeping every revolute, continuous and prismatic joint.
 
         Fixed joints are merged into their parent body as :meth:`SerialChain.from_urdf` merges them
-        (:class:`~soarobot.model.bodies.Body`, the inertias Pinocchio reads). Continuous joints are revolute
-        joints without limits. Any other joint type (floating, planar) is refused, naming it. A joint that
-        mimics another is refused unless ``mimic_independent``, which models it as an independent joint (what
-        Pinocchio's URDF reader does unless told ``mimic=True``); ``tree.mimic`` then names them. A moving body
-        whose inertia is impossible is refused; one whose principal moments break the triangle inequality is a
-        warning naming it."""
+        (:class:`~soarobot.model.bodies.Body`, the inertias Pinocchio reads). Continuous joints are revolute joints
+        without limits. Any other joint type (floating, planar) is refused, naming it. A joint that mimics another
+        is refused unless ``mimic_independent``, which models it as an independent joint (what Pinocchio's URDF
+        reader does unless told ``mimic=True``); ``tree.mimic`` then names them. A moving body whose inertia is
+        impossible is refused; one whose principal moments break the triangle inequality is a warning naming it.
+        """
         from .chain import parse_urdf
 
         tree = parse_urdf(path)
         urdf = tree.path
         mimic = _checked_joints(tree, mimic_independent)
-        bodies, link_body = [Body()], []
-        joints, parents, placements, frames = [], [], [], []
-        # Depth-first from the root, children in file order: (link, its body, its pose in that body, the joint
-        # index of the body's joint (−1 for the base)).
-        stack = [(tree.root, 0, np.eye(4))]
-        with np.errstate(over="ignore", invalid="ignore"):
-            while stack:
-                link_name, b, T = stack.pop()
-                link = tree.links[link_name]
-                R = T[:3, :3]
-                bodies[b].add(link.mass, R @ link.com + T[:3, 3], R @ link.inertia @ R.T)
-                frames.append((link_name, b, T))
-                link_body.append((link_name, b))
-                if link.problem and b > 0:
-                    raise SoarobotError(f"URDF {urdf}: {link.problem}")
-                if link.problem:
-                    warnings.warn(f"URDF {urdf}: {link.problem}; the link is fixed to the base, so the tree's "
-                                  "dynamics do not depend on it", SoarobotWarning, stacklevel=2)
-                pushed = []
-                for j in tree.children[link_name]:
-                    if j.type == "fixed":
-                        pushed.append((j.child, b, T @ j.origin))
-                        continue
-                    joints.append(j)
-                    parents.append(b - 1)
-                    placements.append(T @ j.origin)
-                    bodies.append(Body())
-                    pushed.append((j.child, len(joints), np.eye(4)))
-                stack.extend(reversed(pushed))
+        bodies, joints, parents, placements, frames = _walk(tree)
         if not joints:
             raise SoarobotError(f"URDF {urdf}: has no movable joint")
         # The joints were numbered when their parent link was reached, which is not yet depth-first across
@@ -222,12 +239,24 @@ class KinematicTree:
         lower = [-np.inf if j.type == "continuous" else j.lower for j in joints]
         upper = [np.inf if j.type == "continuous" else j.upper for j in joints]
         name = tree.name or os.path.splitext(os.path.basename(urdf))[0]
-        return cls.build(name=name, joint_names=[j.name for j in joints], link_names=[tree.root] + [j.child for j in joints],
-                         parent=parents, joint_types=[_KINDS[j.type] for j in joints], axes=axes,
-                         placements=placements, masses=[b.mass for b in moving], coms=[b.com for b in moving],
-                         inertias=[b.inertia for b in moving], lower=lower, upper=upper,
-                         damping=[j.damping for j in joints], frames=frames, mimic=mimic,
-                         source=os.path.abspath(urdf))
+        return cls.build(
+            name=name,
+            joint_names=[j.name for j in joints],
+            link_names=[tree.root] + [j.child for j in joints],
+            parent=parents,
+            joint_types=[_KINDS[j.type] for j in joints],
+            axes=axes,
+            placements=placements,
+            masses=[b.mass for b in moving],
+            coms=[b.com for b in moving],
+            inertias=[b.inertia for b in moving],
+            lower=lower,
+            upper=upper,
+            damping=[j.damping for j in joints],
+            frames=frames,
+            mimic=mimic,
+            source=os.path.abspath(urdf),
+        )
 
 
 def _depth_first(parents: list) -> list:
@@ -243,16 +272,61 @@ def _depth_first(parents: list) -> list:
         stack.extend(reversed(kids.get(k, [])))
     return out
 
+
 def _checked_joints(tree, mimic_independent: bool) -> list[str]:
     """The names of the URDF's mimic joints, after refusing a joint type a fixed-base tree does not model and,
     unless ``mimic_independent``, any mimic joint (KinematicTree.from_urdf)."""
     urdf = tree.path
     bad = [j for j in tree.joints if j.type not in ("fixed", "revolute", "continuous", "prismatic")]
     if bad:
-        raise SoarobotError(f"URDF {urdf}: joint {bad[0].name!r} is of type {bad[0].type!r}, which a fixed-base "
-                            "tree does not model (revolute, continuous, prismatic and fixed only)")
+        raise SoarobotError(
+            f"URDF {urdf}: joint {bad[0].name!r} is of type {bad[0].type!r}, which a fixed-base "
+            "tree does not model (revolute, continuous, prismatic and fixed only)"
+        )
     mimic = [j.name for j in tree.joints if j.mimic and j.type != "fixed"]
     if mimic and not mimic_independent:
-        raise SoarobotError(f"URDF {urdf}: joints {mimic} mimic another joint; pass mimic_independent=True to "
-                            "model them as independent joints (as Pinocchio does by default)")
+        raise SoarobotError(
+            f"URDF {urdf}: joints {mimic} mimic another joint; pass mimic_independent=True to "
+            "model them as independent joints (as Pinocchio does by default)"
+        )
     return mimic
+
+
+def _walk(tree) -> tuple:
+    """Depth-first through the URDF ``tree`` from its root: the bodies (fixed joints merged into their parent's),
+    the movable joints with their parent joints and placements, and every link's (name, body, pose in the body)."""
+    urdf = tree.path
+    bodies, link_body = [Body()], []
+    joints, parents, placements, frames = [], [], [], []
+    # Depth-first from the root, children in file order: (link, its body, its pose in that body, the joint
+    # index of the body's joint (−1 for the base)).
+    stack = [(tree.root, 0, np.eye(4))]
+    with np.errstate(over="ignore", invalid="ignore"):
+        while stack:
+            link_name, b, T = stack.pop()
+            link = tree.links[link_name]
+            R = T[:3, :3]
+            bodies[b].add(link.mass, R @ link.com + T[:3, 3], R @ link.inertia @ R.T)
+            frames.append((link_name, b, T))
+            link_body.append((link_name, b))
+            if link.problem and b > 0:
+                raise SoarobotError(f"URDF {urdf}: {link.problem}")
+            if link.problem:
+                warnings.warn(
+                    f"URDF {urdf}: {link.problem}; the link is fixed to the base, so the tree's "
+                    "dynamics do not depend on it",
+                    SoarobotWarning,
+                    stacklevel=4,
+                )
+            pushed = []
+            for j in tree.children[link_name]:
+                if j.type == "fixed":
+                    pushed.append((j.child, b, T @ j.origin))
+                    continue
+                joints.append(j)
+                parents.append(b - 1)
+                placements.append(T @ j.origin)
+                bodies.append(Body())
+                pushed.append((j.child, len(joints), np.eye(4)))
+            stack.extend(reversed(pushed))
+    return bodies, joints, parents, placements, frames

@@ -14,5 +14,13 @@ from .mujoco import MujocoPlant
 from .payload import PayloadEvent, PayloadPlant
 from .soa import SoaPlant
 
-__all__ = ["Measurement", "MujocoPlant", "PayloadEvent", "PayloadPlant", "Plant", "PlantDiverged", "PlantState",
-           "SoaPlant"]
+__all__ = [
+    "Measurement",
+    "MujocoPlant",
+    "PayloadEvent",
+    "PayloadPlant",
+    "Plant",
+    "PlantDiverged",
+    "PlantState",
+    "SoaPlant",
+]

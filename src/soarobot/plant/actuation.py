@@ -27,15 +27,16 @@ from ..foundation.errors import SoarobotError
 
 class ActuationState(NamedTuple):
     """The actuation chain's settings and memory (n joints)."""
-    queue: np.ndarray    # (d + 1, n) ring of commanded torques, the oldest applied next
-    head: np.ndarray     # (1,) int: the ring slot written next
-    lag: np.ndarray      # (n,) the torque loop's output now
-    decay: float         # e^(−h/T_c) per physics step, 0 without a lag
-    mean_gain: float     # (T_c/h)(1 − e^(−h/T_c)), the step mean's share of (τ − u); 0 without a lag
-    sigma: np.ndarray    # (n,) torque noise standard deviation (N·m)
-    ripple: np.ndarray   # (n,) ripple amplitude (N·m)
-    turns: np.ndarray    # (n,) ripple periods per joint radian: p·N
-    limits: np.ndarray   # (n,) the actuators' effort limits
+
+    queue: np.ndarray  # (d + 1, n) ring of commanded torques, the oldest applied next
+    head: np.ndarray  # (1,) int: the ring slot written next
+    lag: np.ndarray  # (n,) the torque loop's output now
+    decay: float  # e^(−h/T_c) per physics step, 0 without a lag
+    mean_gain: float  # (T_c/h)(1 − e^(−h/T_c)), the step mean's share of (τ − u); 0 without a lag
+    sigma: np.ndarray  # (n,) torque noise standard deviation (N·m)
+    ripple: np.ndarray  # (n,) ripple amplitude (N·m)
+    turns: np.ndarray  # (n,) ripple periods per joint radian: p·N
+    limits: np.ndarray  # (n,) the actuators' effort limits
 
 
 def lag_coefficients(bandwidth: float | None, h: float) -> tuple[float, float]:
@@ -93,8 +94,14 @@ def torque_over_step(a: ActuationState, u: np.ndarray, theta: np.ndarray, z: np.
     n = a.lag.shape[0]
     tau = np.empty(n)
     noisy = z is not None
-    torque_kernel(a, np.ascontiguousarray(u, dtype=np.float64), np.ascontiguousarray(theta, dtype=np.float64),
-                  np.ascontiguousarray(z, dtype=np.float64) if noisy else np.zeros(n), noisy, tau)
+    torque_kernel(
+        a,
+        np.ascontiguousarray(u, dtype=np.float64),
+        np.ascontiguousarray(theta, dtype=np.float64),
+        np.ascontiguousarray(z, dtype=np.float64) if noisy else np.zeros(n),
+        noisy,
+        tau,
+    )
     return tau
 
 

@@ -116,12 +116,15 @@ def _steps(control_dt: float, physics_dt: float) -> int:
             raise SoarobotError(f"{name} must be a finite number > 0 s, got {v}")
     r = control_dt / physics_dt
     if not r <= MAX_SUBSTEPS:
-        raise SoarobotError(f"physics_dt {physics_dt} s gives {r:.3g} physics steps per control period of "
-                            f"{control_dt} s, more than {MAX_SUBSTEPS}")
+        raise SoarobotError(
+            f"physics_dt {physics_dt} s gives {r:.3g} physics steps per control period of "
+            f"{control_dt} s, more than {MAX_SUBSTEPS}"
+        )
     steps = int(round(r))
     if steps < 1 or abs(r - steps) > 1e-9 * max(1.0, r):
-        raise SoarobotError(f"control_dt {control_dt} s must be an integer multiple of physics_dt {physics_dt} s "
-                            f"(ratio {r:.6g})")
+        raise SoarobotError(
+            f"control_dt {control_dt} s must be an integer multiple of physics_dt {physics_dt} s (ratio {r:.6g})"
+        )
     return steps
 
 
@@ -130,53 +133,57 @@ def _steps(control_dt: float, physics_dt: float) -> int:
 # ---------------------------------------------------------------------------------------------------------
 class PlantState(NamedTuple):
     """The true state and the torque: what every plant shares with the loop."""
-    q: np.ndarray        # joint positions (n,)
-    qd: np.ndarray       # joint velocities (n,)
-    qdd: np.ndarray      # joint accelerations (n,), kept up to date when the plant tracks them
+
+    q: np.ndarray  # joint positions (n,)
+    qd: np.ndarray  # joint velocities (n,)
+    qdd: np.ndarray  # joint accelerations (n,), kept up to date when the plant tracks them
     applied: np.ndarray  # the torque the actuators exerted over the last period (n,)
-    limits: np.ndarray   # the actuators' effort limits (n,)
-    clock: np.ndarray    # the plant's time (1,)
+    limits: np.ndarray  # the actuators' effort limits (n,)
+    clock: np.ndarray  # the plant's time (1,)
 
 
 class Measurement(NamedTuple):
     """The measurement model of :func:`_measure` and its buffers."""
-    sigma: np.ndarray    # noise standard deviations (σ_q, σ_q̇, σ_q̈)
-    mode: int            # MEASURE_NO_QDD, MEASURE_IDEAL or MEASURE_FILTERED
-    alpha: float         # the low-pass filter's coefficient 1 − exp(−2π f_c dt)
-    dt: float            # the control period (s)
-    q: np.ndarray        # measured q (n,)
-    qd: np.ndarray       # measured q̇ (n,)
-    qdd: np.ndarray      # measured q̈ (n,)
+
+    sigma: np.ndarray  # noise standard deviations (σ_q, σ_q̇, σ_q̈)
+    mode: int  # MEASURE_NO_QDD, MEASURE_IDEAL or MEASURE_FILTERED
+    alpha: float  # the low-pass filter's coefficient 1 − exp(−2π f_c dt)
+    dt: float  # the control period (s)
+    q: np.ndarray  # measured q (n,)
+    qd: np.ndarray  # measured q̇ (n,)
+    qdd: np.ndarray  # measured q̈ (n,)
     qd_prev: np.ndarray  # the measured q̇ of the period before, for the filter (n,)
 
 
 class SoaPhysics(NamedTuple):
     """What the loop needs to take :meth:`SoaPlant._advance` itself."""
-    model: np.ndarray    # the true chain as kinematics.compiled_model, gravity included
-    dt: float            # the physics step (s)
-    steps: int           # physics steps per control period
-    rk4: bool            # RK4, else semi-implicit Euler
-    track: bool          # compute q̈ at the end of each period
+
+    model: np.ndarray  # the true chain as kinematics.compiled_model, gravity included
+    dt: float  # the physics step (s)
+    steps: int  # physics steps per control period
+    rk4: bool  # RK4, else semi-implicit Euler
+    track: bool  # compute q̈ at the end of each period
 
 
 class MujocoPhysics(NamedTuple):
     """What the loop needs to take :meth:`MujocoPlant._advance` itself: the mjModel/mjData addresses, views of
     the mjData arrays it reads and writes, and where the chain's joints and motors sit in them."""
-    model: int           # mjModel*
-    data: int            # mjData*
+
+    model: int  # mjModel*
+    data: int  # mjData*
     qpos: np.ndarray
     qvel: np.ndarray
     qacc: np.ndarray
     ctrl: np.ndarray
-    qfrc: np.ndarray     # qfrc_actuator
+    qfrc: np.ndarray  # qfrc_actuator
     warnings: np.ndarray  # warning counters (mjData.warning.number)
-    bad: np.ndarray      # the mjtWarning numbers that mean an unstable simulation
-    qadr: np.ndarray     # joint k's qpos address
-    dadr: np.ndarray     # joint k's dof address
-    act: np.ndarray      # joint k's motor
-    gear: np.ndarray     # joint k's motor gear
-    steps: int           # MuJoCo steps per control period
-    track: bool          # compute q̈ (mj_forward) at the end of each period
+    bad: np.ndarray  # the mjtWarning numbers that mean an unstable simulation
+    qadr: np.ndarray  # joint k's qpos address
+    dadr: np.ndarray  # joint k's dof address
+    act: np.ndarray  # joint k's motor
+    gear: np.ndarray  # joint k's motor gear
+    steps: int  # MuJoCo steps per control period
+    track: bool  # compute q̈ (mj_forward) at the end of each period
 
 
 class Plant(ABC):
@@ -184,9 +191,20 @@ class Plant(ABC):
 
     kind = "plant"
 
-    def __init__(self, chain: SerialChain, *, control_dt: float = 1e-3, physics_dt: float = 1e-3,
-                 integrator: str = "rk4", acceleration: str = "ideal", filter_cutoff: float = 100.0,
-                 noise=None, seed: int = 0, integrators=INTEGRATORS_SOA, disturbance=None):
+    def __init__(
+        self,
+        chain: SerialChain,
+        *,
+        control_dt: float = 1e-3,
+        physics_dt: float = 1e-3,
+        integrator: str = "rk4",
+        acceleration: str = "ideal",
+        filter_cutoff: float = 100.0,
+        noise=None,
+        seed: int = 0,
+        integrators=INTEGRATORS_SOA,
+        disturbance=None,
+    ):
         if not isinstance(chain, SerialChain):
             raise SoarobotError(f"plant chain must be a SerialChain, got {type(chain).__name__}")
         chain.check_nonsingular("a simulation")  # the plant integrates 𝓜⁻¹(τ − C); cached on the chain
@@ -237,10 +255,19 @@ class Plant(ABC):
         self.realism = RealisticChain(realism, self, "custom" if preset is None else str(preset))
 
     def config(self) -> dict:
-        out = {"type": self.kind, "robot": self.chain.name, "control_dt": self.control_dt,
-               "physics_dt": self.physics_dt, "substeps": self.substeps, "integrator": self.integrator,
-               "acceleration": self.acceleration, "filter_cutoff": self.filter_cutoff,
-               "noise": self.noise.tolist(), "seed": self.seed, "effort_limits": self.limits.tolist()}
+        out = {
+            "type": self.kind,
+            "robot": self.chain.name,
+            "control_dt": self.control_dt,
+            "physics_dt": self.physics_dt,
+            "substeps": self.substeps,
+            "integrator": self.integrator,
+            "acceleration": self.acceleration,
+            "filter_cutoff": self.filter_cutoff,
+            "noise": self.noise.tolist(),
+            "seed": self.seed,
+            "effort_limits": self.limits.tolist(),
+        }
         if self.realism is not None:
             out["realism"] = self.realism.config()
         if self.disturbance is not None:
@@ -277,8 +304,20 @@ class Plant(ABC):
         for row, active in enumerate(self.noise_rows(mode)):
             if active:
                 z[row] = self._rng.standard_normal(self.n)
-        _measure(self.q, self.qd, self.qdd, z, self.noise, mode, self._alpha, self.control_dt,
-                 self._qm, self._qdm, self._qddm, self._qd_prev)
+        _measure(
+            self.q,
+            self.qd,
+            self.qdd,
+            z,
+            self.noise,
+            mode,
+            self._alpha,
+            self.control_dt,
+            self._qm,
+            self._qdm,
+            self._qddm,
+            self._qd_prev,
+        )
         return self._qm, self._qdm, self._qddm
 
     def measure_mode(self, need_acceleration: bool) -> int:
@@ -317,8 +356,11 @@ class Plant(ABC):
     def not_finite(self) -> PlantDiverged:
         """The error for a state that stopped being finite during the period that ends at time + control_dt."""
         t = self.time + self.control_dt
-        return PlantDiverged(f"{self.kind} plant diverged at t = {t:.4f} s: the state is not finite (physics_dt "
-                             f"{self.physics_dt} s, integrator {self.integrator})", t)
+        return PlantDiverged(
+            f"{self.kind} plant diverged at t = {t:.4f} s: the state is not finite (physics_dt "
+            f"{self.physics_dt} s, integrator {self.integrator})",
+            t,
+        )
 
     def _disturbance_now(self):
         """(F_t, τ_d) of the disturbance (soarobot.plant.disturbances) at the start of the physics step about to be

@@ -164,8 +164,9 @@ class Disturbance:
         self.terms = tuple(terms)
         for term in self.terms:
             if term.target == "joint" and len(term.value) not in (1, self.n):
-                raise SoarobotError(f"a joint disturbance's value has one number or one per joint ({self.n}), "
-                                    f"got {len(term.value)}")
+                raise SoarobotError(
+                    f"a joint disturbance's value has one number or one per joint ({self.n}), got {len(term.value)}"
+                )
         self._tip = tuple(t for t in self.terms if t.target == "tip")
         self._joint = tuple(t for t in self.terms if t.target == "joint")
 

@@ -31,7 +31,7 @@ from ..foundation.errors import SoarobotError
 
 # The name of an elastic joint's rotor hinge: the link joint's name and this (written here, found by the MuJoCo plant)
 ROTOR_SUFFIX = "_rotor"
-ROTOR_MASS = 1e-3          # kg, the rotor body's own mass (MuJoCo needs a moving body to have one)
+ROTOR_MASS = 1e-3  # kg, the rotor body's own mass (MuJoCo needs a moving body to have one)
 ROTOR_BODY_INERTIA = 1e-6  # kg·m², its own principal moments
 STRIBECK_SMOOTHING = 0.01  # v_ε / v_s
 # The friction-loss constraint made nearly hard (ours): with MuJoCo's defaults (solref 0.02 s, solimp 0.9-0.95) a
@@ -44,16 +44,20 @@ FRICTION_SOLIMP = [0.9999, 0.9999, 0.001, 0.5, 2.0]
 def stribeck_friction(v, coulomb, static, stribeck_velocity, viscous, exponent: float = 2.0) -> np.ndarray:
     """The Stribeck friction torque τ_f(v) of Armstrong-Hélouvry et al. (1994), exact sign, per joint."""
     v = np.asarray(v, dtype=np.float64)
-    return (coulomb + (static - coulomb) * np.exp(-(np.abs(v) / stribeck_velocity) ** exponent)) * np.sign(v) \
-        + viscous * v
+    return (coulomb + (static - coulomb) * np.exp(-((np.abs(v) / stribeck_velocity) ** exponent))) * np.sign(
+        v
+    ) + viscous * v
 
 
 def stribeck_excess(v, coulomb, static, stribeck_velocity, exponent: float = 2.0) -> np.ndarray:
     """The force the plant adds to MuJoCo's Coulomb and viscous friction: −(F_s − F_c) e^(−(|v|/v_s)^δ) ·
     tanh(v/v_ε) (it opposes the motion)."""
     v = np.asarray(v, dtype=np.float64)
-    return -(static - coulomb) * np.exp(-(np.abs(v) / stribeck_velocity) ** exponent) * \
-        np.tanh(v / (STRIBECK_SMOOTHING * stribeck_velocity))
+    return (
+        -(static - coulomb)
+        * np.exp(-((np.abs(v) / stribeck_velocity) ** exponent))
+        * np.tanh(v / (STRIBECK_SMOOTHING * stribeck_velocity))
+    )
 
 
 @njit(cache=True)
@@ -66,8 +70,9 @@ def stribeck_kernel(v, coulomb, static, stribeck_velocity, out):
         out[i] = -(static[i] - coulomb[i]) * np.exp(-(r * r)) * np.tanh(v[i] / smooth)
 
 
-def realistic_model(path: str, joint_names, *, stiffness=None, damping=None, rotor_inertia=None, viscous=None,
-                    coulomb=None):
+def realistic_model(
+    path: str, joint_names, *, stiffness=None, damping=None, rotor_inertia=None, viscous=None, coulomb=None
+):
     """(mjModel, note): the MJCF ``path`` with, for every joint of ``joint_names``, an elastic gear (with
     ``stiffness`` N·m/rad, ``damping`` N·m·s/rad and reflected ``rotor_inertia`` kg·m², all per joint; None for
     a rigid joint, which still takes ``rotor_inertia`` as armature) and joint friction (``viscous``, ``coulomb`` per joint; None leaves the MJCF's). Visual geoms
@@ -82,8 +87,13 @@ def realistic_model(path: str, joint_names, *, stiffness=None, damping=None, rot
     spec.compiler.discardvisual = True
     n = len(joint_names)
     per = {}
-    for key, v in (("stiffness", stiffness), ("damping", damping), ("rotor_inertia", rotor_inertia),
-                   ("viscous", viscous), ("coulomb", coulomb)):
+    for key, v in (
+        ("stiffness", stiffness),
+        ("damping", damping),
+        ("rotor_inertia", rotor_inertia),
+        ("viscous", viscous),
+        ("coulomb", coulomb),
+    ):
         if v is not None:
             a = np.broadcast_to(np.asarray(v, dtype=np.float64), (n,))
             if not (np.isfinite(a).all() and (a >= 0).all()):
@@ -132,8 +142,7 @@ def _add_rotor(spec, joint, name: str, k: float, c: float, inertia: float):
     rotor.ipos = joint.pos
     rotor.inertia = [ROTOR_BODY_INERTIA] * 3
     rotor.explicitinertial = True
-    hinge = rotor.add_joint(name=name + ROTOR_SUFFIX, type=mujoco.mjtJoint.mjJNT_HINGE, axis=joint.axis,
-                            pos=joint.pos)
+    hinge = rotor.add_joint(name=name + ROTOR_SUFFIX, type=mujoco.mjtJoint.mjJNT_HINGE, axis=joint.axis, pos=joint.pos)
     hinge.armature = float(inertia) + float(joint.armature)
     hinge.damping = _coefficient(joint.damping, _first(joint.damping))
     hinge.frictionloss = float(joint.frictionloss)

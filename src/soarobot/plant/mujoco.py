@@ -14,7 +14,6 @@ from ..foundation.errors import SoarobotError
 from .base import INTEGRATORS_MUJOCO, MujocoPhysics, Plant, PlantDiverged
 
 
-
 # The MJCF models compiled in this process, by everything each is made of (:func:`_inputs`): (the physics model,
 # its note). A robot exported from its URDF is written to a new folder for every run, so the key is the content,
 # not the path: compiling an MJCF with meshes costs far more than reading and hashing its files
@@ -71,11 +70,16 @@ def _inputs(path: str) -> bytes | None:
             spec = mujoco.MjSpec.from_file(path)
         except ValueError:
             return None
-        if spec.strippath or any(h.file for h in spec.hfields) or any(k.file for k in spec.skins) \
-                or any(any(getattr(t, "cubefiles", ())) for t in spec.textures):
+        if (
+            spec.strippath
+            or any(h.file for h in spec.hfields)
+            or any(k.file for k in spec.skins)
+            or any(any(getattr(t, "cubefiles", ())) for t in spec.textures)
+        ):
             return None
-        files = [os.path.join(spec.modelfiledir, spec.meshdir, m.file) for m in spec.meshes if m.file] + \
-            [os.path.join(spec.modelfiledir, spec.texturedir, t.file) for t in spec.textures if t.file]
+        files = [os.path.join(spec.modelfiledir, spec.meshdir, m.file) for m in spec.meshes if m.file] + [
+            os.path.join(spec.modelfiledir, spec.texturedir, t.file) for t in spec.textures if t.file
+        ]
         if len(files) != named:
             return None
         for f in files:
@@ -91,8 +95,24 @@ def _inputs(path: str) -> bytes | None:
 # leaves out: their arrays and names, the bodies' geom and bounding-volume ranges (collision only), the material
 # other elements are drawn with (site_matid, tendon_matid, …), and the size statistics (stat, dof_length, from
 # the bodies' geoms), which are copied from the full model.
-_VISUAL_ARRAYS = ("geom_", "mesh_", "bvh_", "oct_", "mat_", "tex_", "hfield_", "name_", "names", "paths", "_sizes",
-                  "body_geomadr", "body_geomnum", "body_bvhadr", "body_bvhnum", "dof_length")
+_VISUAL_ARRAYS = (
+    "geom_",
+    "mesh_",
+    "bvh_",
+    "oct_",
+    "mat_",
+    "tex_",
+    "hfield_",
+    "name_",
+    "names",
+    "paths",
+    "_sizes",
+    "body_geomadr",
+    "body_geomnum",
+    "body_bvhadr",
+    "body_bvhnum",
+    "dof_length",
+)
 _VISUAL_SUFFIXES = ("_matid",)
 
 
@@ -112,10 +132,14 @@ def _physics_model(path: str, full):
 
     if not ((full.geom_contype == 0) & (full.geom_conaffinity == 0)).any():
         return full, "the MJCF as compiled (no visual geoms)"
-    if (full.geom_plugin >= 0).any() or (full.geom_fluid[:, 0] != 0).any() or \
-            (full.sensor_type == int(mujoco.mjtSensor.mjSENS_RANGEFINDER)).any():
-        return full, ("the MJCF as compiled, visual geoms included (it has a rangefinder, a geom plugin or fluid "
-                      "forces on geoms)")
+    if (
+        (full.geom_plugin >= 0).any()
+        or (full.geom_fluid[:, 0] != 0).any()
+        or (full.sensor_type == int(mujoco.mjtSensor.mjSENS_RANGEFINDER)).any()
+    ):
+        return full, (
+            "the MJCF as compiled, visual geoms included (it has a rangefinder, a geom plugin or fluid forces on geoms)"
+        )
     try:
         spec = mujoco.MjSpec.from_file(path)
         spec.compiler.discardvisual = True
@@ -125,13 +149,19 @@ def _physics_model(path: str, full):
     model.dof_length[:] = full.dof_length
     for name in ("center", "extent", "meaninertia", "meanmass", "meansize"):
         setattr(model.stat, name, getattr(full.stat, name))
-    differ = [name for name in dir(full) if not name.startswith(_VISUAL_ARRAYS) and not name.endswith(_VISUAL_SUFFIXES)
-              and isinstance(getattr(full, name, None), np.ndarray)
-              and not np.array_equal(getattr(full, name), getattr(model, name, None), equal_nan=True)]
+    differ = [
+        name
+        for name in dir(full)
+        if not name.startswith(_VISUAL_ARRAYS)
+        and not name.endswith(_VISUAL_SUFFIXES)
+        and isinstance(getattr(full, name, None), np.ndarray)
+        and not np.array_equal(getattr(full, name), getattr(model, name, None), equal_nan=True)
+    ]
     if differ:
         return full, f"the MJCF as compiled, visual geoms included (without them {', '.join(differ[:4])} would differ)"
-    return model, (f"the MJCF without its {full.ngeom - model.ngeom} visual geoms (contype = conaffinity = 0), "
-                   "same physics")
+    return model, (
+        f"the MJCF without its {full.ngeom - model.ngeom} visual geoms (contype = conaffinity = 0), same physics"
+    )
 
 
 def _realistic_mjcf(path: str, chain: SerialChain, parts):
@@ -175,6 +205,49 @@ def own_mjcf(chain: SerialChain) -> str | None:
     return None
 
 
+def _joint_addresses(m, chain: SerialChain) -> tuple:
+    """(qpos and dof address of each of ``chain``'s joints in the MuJoCo model ``m``, its motor, and the qpos and
+    dof address the motor drives: the joint's own, or its rotor hinge when the joint is elastic)."""
+    import mujoco
+
+    qadr, dadr, act, mqadr, mdadr = [], [], [], [], []
+    trntype, trnid = np.array(m.actuator_trntype), np.array(m.actuator_trnid[:, 0])  # each read makes a view
+    for name in chain.joint_names:
+        j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+        if j < 0:
+            raise SoarobotError(f"MJCF has no joint {name!r} (chain {chain.name!r})")
+        if int(m.jnt_type[j]) not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
+            raise SoarobotError(f"MJCF joint {name!r} is not a hinge or slide joint")
+        qadr.append(int(m.jnt_qposadr[j]))
+        dadr.append(int(m.jnt_dofadr[j]))
+        # an elastic joint's motor drives its rotor hinge (soarobot.plant.elastic), which the encoder reads
+        r = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name + ROTOR_SUFFIX)
+        driven = j if r < 0 else r
+        mqadr.append(int(m.jnt_qposadr[driven]))
+        mdadr.append(int(m.jnt_dofadr[driven]))
+        motors = np.flatnonzero((trntype == int(mujoco.mjtTrn.mjTRN_JOINT)) & (trnid == driven)).tolist()
+        if len(motors) != 1:
+            raise SoarobotError(
+                f"MJCF joint {m.joint(driven).name!r} needs exactly one motor acting on it, found {len(motors)}"
+            )
+        act.append(motors[0])
+    return qadr, dadr, act, mqadr, mdadr
+
+
+def _actuator_limits(m, act, gear) -> np.ndarray:
+    """The joint torque limit of each motor ``act``: its control range times its gear, or its force range, or
+    none (inf)."""
+    limits = []
+    for k, a in enumerate(act):
+        if m.actuator_ctrllimited[a]:
+            limits.append(min(abs(m.actuator_ctrlrange[a, 0]), abs(m.actuator_ctrlrange[a, 1])) * abs(gear[k]))
+        elif m.actuator_forcelimited[a]:
+            limits.append(min(abs(m.actuator_forcerange[a, 0]), abs(m.actuator_forcerange[a, 1])))
+        else:
+            limits.append(np.inf)
+    return np.array(limits)
+
+
 class MujocoPlant(Plant):
     """The MJCF robot in MuJoCo, the true robot. ``chain`` is the SOA description of the same robot: its joint
     names pick the MuJoCo joints and motors (one motor per joint acting on it), and it scores tip poses.
@@ -196,8 +269,10 @@ class MujocoPlant(Plant):
         super().__init__(chain, integrators=INTEGRATORS_MUJOCO, **kw)
         if model is None:
             if mjcf is None:
-                raise SoarobotError(f"MujocoPlant needs an MJCF path or a loaded mujoco.MjModel; "
-                                    f"MujocoPlant.from_chain(chain) builds the plant of any chain ({chain.name!r})")
+                raise SoarobotError(
+                    f"MujocoPlant needs an MJCF path or a loaded mujoco.MjModel; "
+                    f"MujocoPlant.from_chain(chain) builds the plant of any chain ({chain.name!r})"
+                )
             path = os.fspath(mjcf)
             if realism is not None and realism.changes_mjcf:
                 model, self.physics_model = _realistic_mjcf(path, chain, realism)
@@ -208,58 +283,44 @@ class MujocoPlant(Plant):
             self.mjcf, self.physics_model = None, "the mjModel given, as it is"
         m = self.m = model
         m.opt.timestep = self.physics_dt
-        m.opt.integrator = {"rk4": mujoco.mjtIntegrator.mjINT_RK4, "euler": mujoco.mjtIntegrator.mjINT_EULER,
-                            "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-                            "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}[self.integrator]
+        m.opt.integrator = {
+            "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+            "euler": mujoco.mjtIntegrator.mjINT_EULER,
+            "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+            "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+        }[self.integrator]
         # When no pair of geoms can touch (no explicit pairs, and no geom with a contype, or none with a
         # conaffinity, as in the shipped MJCF whose geoms are visual only), contact detection finds nothing
         # and only costs time (docs/performance.md, "Caches kept in a process"). It is then switched off.
-        self.contacts = bool(m.npair > 0 or getattr(m, "nflex", 0) > 0
-                             or (m.geom_contype.any() and m.geom_conaffinity.any()))
+        self.contacts = bool(
+            m.npair > 0 or getattr(m, "nflex", 0) > 0 or (m.geom_contype.any() and m.geom_conaffinity.any())
+        )
         if not self.contacts:
             m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         self.d = mujoco.MjData(m)
         self._mj = mujoco
-        qadr, dadr, act, mqadr, mdadr = [], [], [], [], []
-        trntype, trnid = np.array(m.actuator_trntype), np.array(m.actuator_trnid[:, 0])  # each read makes a view
-        for name in chain.joint_names:
-            j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
-            if j < 0:
-                raise SoarobotError(f"MJCF has no joint {name!r} (chain {chain.name!r})")
-            if int(m.jnt_type[j]) not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
-                raise SoarobotError(f"MJCF joint {name!r} is not a hinge or slide joint")
-            qadr.append(int(m.jnt_qposadr[j]))
-            dadr.append(int(m.jnt_dofadr[j]))
-            # an elastic joint's motor drives its rotor hinge (soarobot.plant.elastic), which the encoder reads
-            r = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name + ROTOR_SUFFIX)
-            driven = j if r < 0 else r
-            mqadr.append(int(m.jnt_qposadr[driven]))
-            mdadr.append(int(m.jnt_dofadr[driven]))
-            motors = np.flatnonzero((trntype == int(mujoco.mjtTrn.mjTRN_JOINT)) & (trnid == driven)).tolist()
-            if len(motors) != 1:
-                raise SoarobotError(f"MJCF joint {m.joint(driven).name!r} needs exactly one motor acting on it, "
-                                    f"found {len(motors)}")
-            act.append(motors[0])
+        qadr, dadr, act, mqadr, mdadr = _joint_addresses(m, chain)
         self._qadr, self._dadr, self._act = np.array(qadr), np.array(dadr), np.array(act)
         self._mqadr, self._mdadr = np.array(mqadr), np.array(mdadr)
         self.elastic = not np.array_equal(self._mdadr, self._dadr)
         if self.elastic:
             self.motor_q, self.motor_qd = np.zeros(self.n), np.zeros(self.n)
         self.gear = np.array(m.actuator_gear[self._act, 0])
-        limits = []
-        for k, a in enumerate(self._act):
-            if m.actuator_ctrllimited[a]:
-                limits.append(min(abs(m.actuator_ctrlrange[a, 0]), abs(m.actuator_ctrlrange[a, 1])) * abs(self.gear[k]))
-            elif m.actuator_forcelimited[a]:
-                limits.append(min(abs(m.actuator_forcerange[a, 0]), abs(m.actuator_forcerange[a, 1])))
-            else:
-                limits.append(np.inf)
-        self.limits = np.array(limits)
-        self._bad = [int(mujoco.mjtWarning.mjWARN_BADQACC), int(mujoco.mjtWarning.mjWARN_BADQVEL),
-                     int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADCTRL)]
-        contiguous = (np.array_equal(self._qadr, np.arange(self.n)) and np.array_equal(self._dadr, np.arange(self.n))
-                      and np.array_equal(self._act, np.arange(self.n)) and m.nq == self.n and m.nv == self.n
-                      and m.nu == self.n)
+        self.limits = _actuator_limits(m, self._act, self.gear)
+        self._bad = [
+            int(mujoco.mjtWarning.mjWARN_BADQACC),
+            int(mujoco.mjtWarning.mjWARN_BADQVEL),
+            int(mujoco.mjtWarning.mjWARN_BADQPOS),
+            int(mujoco.mjtWarning.mjWARN_BADCTRL),
+        ]
+        contiguous = (
+            np.array_equal(self._qadr, np.arange(self.n))
+            and np.array_equal(self._dadr, np.arange(self.n))
+            and np.array_equal(self._act, np.arange(self.n))
+            and m.nq == self.n
+            and m.nv == self.n
+            and m.nu == self.n
+        )
         self._contiguous = contiguous
         self._unit_gear = bool(np.all(self.gear == 1.0))
         self._ctrl = np.zeros(m.nu)
@@ -299,7 +360,8 @@ class MujocoPlant(Plant):
                     raise SoarobotError(
                         f"MujocoPlant.from_chain: link {chain.link_names[k + 1]!r} of chain {chain.name!r} has mass "
                         f"{chain.masses[k]:.9g} kg, its MJCF {mjcf} {masses[k]:.9g} kg (the chain was changed after "
-                        "it was read): give mjcf=, or export the chain's own MJCF with chain.replace(source='')")
+                        "it was read): give mjcf=, or export the chain's own MJCF with chain.replace(source='')"
+                    )
                 return plant
             from ..recursions.export import mjcf_for_chain
 
@@ -326,8 +388,12 @@ class MujocoPlant(Plant):
         """Mass of each joint's body plus the bodies welded to it (no joint of their own), from the MJCF."""
         m = self.m
         owner = np.full(m.nbody, -1)
-        jbody = {int(m.jnt_bodyid[mj]): k for k, mj in enumerate(
-            [self._mj.mj_name2id(m, self._mj.mjtObj.mjOBJ_JOINT, nm) for nm in self.chain.joint_names])}
+        jbody = {
+            int(m.jnt_bodyid[mj]): k
+            for k, mj in enumerate(
+                [self._mj.mj_name2id(m, self._mj.mjtObj.mjOBJ_JOINT, nm) for nm in self.chain.joint_names]
+            )
+        }
         out = np.zeros(self.n)
         for b in range(1, m.nbody):
             if b in jbody:
@@ -345,20 +411,35 @@ class MujocoPlant(Plant):
             if warn[w]:
                 # MuJoCo resets its data (and d.time) when it meets a bad state: the run's clock tells when
                 t = self.time + self.control_dt
-                return PlantDiverged(f"MuJoCo reported an unstable simulation at t = {t:.4f} s "
-                                     f"({self._mj.mjtWarning(w).name}; physics_dt {self.physics_dt} s, integrator "
-                                     f"{self.integrator}): reduce the timestep or the gains", t)
+                return PlantDiverged(
+                    f"MuJoCo reported an unstable simulation at t = {t:.4f} s "
+                    f"({self._mj.mjtWarning(w).name}; physics_dt {self.physics_dt} s, integrator "
+                    f"{self.integrator}): reduce the timestep or the gains",
+                    t,
+                )
         return None
 
     def compiled_physics(self) -> "MujocoPhysics":
         """What the compiled closed loop (:mod:`soarobot.simulation.loop`) needs to take :meth:`_advance` itself: the
         mjModel and mjData addresses, views of the mjData arrays it reads and writes, the index maps."""
         d = self.d
-        return MujocoPhysics(self.m._address, d._address, d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_actuator,
-                             d.warning.number, np.array(self._bad, dtype=np.int64), self._qadr.astype(np.int64),
-                             self._dadr.astype(np.int64), self._act.astype(np.int64),
-                             np.ascontiguousarray(self.gear, dtype=np.float64), self.substeps,
-                             self.track_acceleration)
+        return MujocoPhysics(
+            self.m._address,
+            d._address,
+            d.qpos,
+            d.qvel,
+            d.qacc,
+            d.ctrl,
+            d.qfrc_actuator,
+            d.warning.number,
+            np.array(self._bad, dtype=np.int64),
+            self._qadr.astype(np.int64),
+            self._dadr.astype(np.int64),
+            self._act.astype(np.int64),
+            np.ascontiguousarray(self.gear, dtype=np.float64),
+            self.substeps,
+            self.track_acceleration,
+        )
 
     def _read(self) -> None:
         d = self.d
@@ -385,8 +466,9 @@ class MujocoPlant(Plant):
         if self.disturbance.has_tip_force:
             mj.mj_kinematics(m, d)  # the pose at this step's start: mj_step left the one before it
             mj.mj_comPos(m, d)
-            mj.mj_applyFT(m, d, -F[3:], -F[:3], d.site_xpos[self._tip_site], int(m.site_bodyid[self._tip_site]),
-                          d.qfrc_applied)
+            mj.mj_applyFT(
+                m, d, -F[3:], -F[:3], d.site_xpos[self._tip_site], int(m.site_bodyid[self._tip_site]), d.qfrc_applied
+            )
 
     def _reset_physics(self) -> None:
         mj, m, d = self._mj, self.m, self.d

@@ -17,6 +17,7 @@ from .mujoco import MujocoPlant
 @dataclass(frozen=True)
 class PayloadEvent:
     """At ``time`` s the payload becomes ``payload`` (10 parameters in the tip frame), or is dropped (None)."""
+
     time: float
     payload: np.ndarray | None
 
@@ -56,8 +57,9 @@ class PayloadPlant(MujocoPlant):
         super().__init__(truth, mjcf_for_chain(truth, folder, visuals=False), **kw)
         import mujoco
 
-        self._tip_body = int(self.m.jnt_bodyid[mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_JOINT,
-                                                                 truth.joint_names[-1])])
+        self._tip_body = int(
+            self.m.jnt_bodyid[mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_JOINT, truth.joint_names[-1])]
+        )
         self._next = 0
         self.true_payload = self.payload0
 
@@ -97,6 +99,9 @@ class PayloadPlant(MujocoPlant):
             self._next += 1
 
     def config(self) -> dict:
-        return {**super().config(), "payload": None if self.payload0 is None else self.payload0.tolist(),
-                "payload_events": [[e.time, None if e.payload is None else e.payload.tolist()] for e in self.events],
-                "friction": {"viscous": self.bare.damping.tolist(), "coulomb": self.bare.friction.tolist()}}
+        return {
+            **super().config(),
+            "payload": None if self.payload0 is None else self.payload0.tolist(),
+            "payload_events": [[e.time, None if e.payload is None else e.payload.tolist()] for e in self.events],
+            "friction": {"viscous": self.bare.damping.tolist(), "coulomb": self.bare.friction.tolist()},
+        }

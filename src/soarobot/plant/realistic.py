@@ -47,6 +47,7 @@ from .sensing import group_delay, quantisation_step, sense_kernel, sensing_reset
 @dataclass(frozen=True)
 class PlantParts:
     """Every part of the realistic plant and its setting; the defaults are the ideal plant (all off)."""
+
     encoder_counts: int | None = None
     gear_ratio: tuple | None = None
     velocity_filter: float | None = None
@@ -70,15 +71,24 @@ class PlantParts:
     @property
     def is_ideal(self) -> bool:
         """No part is on: the plant of before."""
-        return (self.encoder_counts is None and self.velocity_filter is None and self.acceleration_filter is None
-                and self.delay == 0 and self.current_loop is None and self.torque_noise == 0
-                and self.torque_ripple == 0 and not self.elastic and not self.friction)
+        return (
+            self.encoder_counts is None
+            and self.velocity_filter is None
+            and self.acceleration_filter is None
+            and self.delay == 0
+            and self.current_loop is None
+            and self.torque_noise == 0
+            and self.torque_ripple == 0
+            and not self.elastic
+            and not self.friction
+        )
 
     @property
     def changes_mjcf(self) -> bool:
         """The parts that are the MuJoCo model's own: elastic joints, friction, the motors' inertia."""
-        return not self.is_ideal and (self.elastic or self.friction or
-                                      (self.motor_inertia is not None and self.gear_ratio is not None))
+        return not self.is_ideal and (
+            self.elastic or self.friction or (self.motor_inertia is not None and self.gear_ratio is not None)
+        )
 
     def to_dict(self) -> dict:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
@@ -86,13 +96,26 @@ class PlantParts:
 
 # The IRB 6620's realistic values, joints 1-6; each one's source is in models/irb6620/README.md, "Realistic plant".
 INDUSTRIAL = PlantParts(
-    encoder_counts=2**20, gear_ratio=(200.0, 200.0, 200.0, 150.0, 150.0, 100.0),
-    velocity_filter=250.0, acceleration_filter=50.0, delay=1, current_loop=1000.0,
-    torque_noise=0.005, torque_ripple=0.01, ripple_harmonic=6,
-    elastic=True, stiffness=(2.0e6, 2.0e6, 1.0e6, 2.0e5, 2.0e5, 1.0e5),
-    motor_inertia=(4e-3, 4e-3, 2e-3, 5e-4, 5e-4, 3e-4), gear_damping=0.05,
-    friction=True, coulomb_share=0.02, viscous_share=0.02, static_ratio=1.5, stribeck_velocity=0.01,
-    physics_dt=2.5e-4)
+    encoder_counts=2**20,
+    gear_ratio=(200.0, 200.0, 200.0, 150.0, 150.0, 100.0),
+    velocity_filter=250.0,
+    acceleration_filter=50.0,
+    delay=1,
+    current_loop=1000.0,
+    torque_noise=0.005,
+    torque_ripple=0.01,
+    ripple_harmonic=6,
+    elastic=True,
+    stiffness=(2.0e6, 2.0e6, 1.0e6, 2.0e5, 2.0e5, 1.0e5),
+    motor_inertia=(4e-3, 4e-3, 2e-3, 5e-4, 5e-4, 3e-4),
+    gear_damping=0.05,
+    friction=True,
+    coulomb_share=0.02,
+    viscous_share=0.02,
+    static_ratio=1.5,
+    stribeck_velocity=0.01,
+    physics_dt=2.5e-4,
+)
 PRESETS = {"ideal": PlantParts(), "industrial": INDUSTRIAL}
 _PER_JOINT = ("gear_ratio", "stiffness", "motor_inertia")
 _OFF = ("none", "off", "false", "no")
@@ -123,8 +146,15 @@ def _value(key: str, value, default):
     if isinstance(value, str):
         text = value.strip().lower()
         if text in _OFF:
-            return False if isinstance(default, bool) else 0 if key == "delay" else \
-                0.0 if isinstance(default, float) and key in ("torque_noise", "torque_ripple") else None
+            return (
+                False
+                if isinstance(default, bool)
+                else 0
+                if key == "delay"
+                else 0.0
+                if isinstance(default, float) and key in ("torque_noise", "torque_ripple")
+                else None
+            )
         if text in ("true", "on", "yes"):
             return True
         try:
@@ -143,12 +173,14 @@ def _value(key: str, value, default):
 
 def _check(p: PlantParts) -> None:
     """Each setting in its range, in one line that names the part."""
+
     def positive(key, allow_none=True):
         v = getattr(p, key)
         if v is None and allow_none:
             return
         if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise SoarobotError(f"plant part {key} must be a finite number > 0 or none, got {v!r}")
+
     for key in ("velocity_filter", "acceleration_filter", "current_loop", "physics_dt"):
         positive(key)
     for key in ("gear_damping", "coulomb_share", "viscous_share", "stribeck_velocity"):
@@ -158,14 +190,20 @@ def _check(p: PlantParts) -> None:
         if not (isinstance(v, (int, float)) and math.isfinite(v) and 0 <= v < 1):
             raise SoarobotError(f"plant part {key} must be a fraction of the rated torque in [0, 1), got {v!r}")
     if not (isinstance(p.static_ratio, (int, float)) and p.static_ratio >= 1):
-        raise SoarobotError(f"plant part static_ratio must be ≥ 1 (static friction at least Coulomb's), got "
-                            f"{p.static_ratio!r}")
+        raise SoarobotError(
+            f"plant part static_ratio must be ≥ 1 (static friction at least Coulomb's), got {p.static_ratio!r}"
+        )
     if p.encoder_counts is not None and p.encoder_counts <= 0:
         raise SoarobotError(f"plant part encoder_counts must be > 0 or none, got {p.encoder_counts}")
     if p.delay < 0:
         raise SoarobotError(f"plant part delay must be a whole number of control periods ≥ 0, got {p.delay}")
-    needs = [("encoder_counts", "gear_ratio"), ("torque_ripple", "gear_ratio"), ("elastic", "stiffness"),
-             ("elastic", "motor_inertia"), ("elastic", "gear_ratio")]
+    needs = [
+        ("encoder_counts", "gear_ratio"),
+        ("torque_ripple", "gear_ratio"),
+        ("elastic", "stiffness"),
+        ("elastic", "motor_inertia"),
+        ("elastic", "gear_ratio"),
+    ]
     for part, need in needs:
         if getattr(p, part) and getattr(p, need) is None:
             raise SoarobotError(f"plant part {part} needs {need} (one value per joint)")
@@ -218,33 +256,51 @@ class RealisticChain:
         cutoff_a = parts.acceleration_filter if parts.acceleration_filter is not None else plant.filter_cutoff
         if diff_a:
             plant.acceleration = "filtered"
-        self.sensing = sensing_state(n, dt, step, parts.velocity_filter, cutoff_a, parts.velocity_filter is not None,
-                                     diff_a)
+        self.sensing = sensing_state(
+            n, dt, step, parts.velocity_filter, cutoff_a, parts.velocity_filter is not None, diff_a
+        )
         rated = np.asarray(plant.limits, dtype=np.float64)
         if (parts.torque_noise or parts.torque_ripple) and not np.isfinite(rated).all():
-            raise SoarobotError("torque_noise and torque_ripple are fractions of the rated torque: every joint needs "
-                                "a finite effort limit")
+            raise SoarobotError(
+                "torque_noise and torque_ripple are fractions of the rated torque: every joint needs "
+                "a finite effort limit"
+            )
         rated = np.where(np.isfinite(rated), rated, 0.0)
-        self.actuation = actuation_state(n, parts.delay, h, parts.current_loop, parts.torque_noise * rated,
-                                         parts.torque_ripple * rated, parts.ripple_harmonic * gear, plant.limits)
+        self.actuation = actuation_state(
+            n,
+            parts.delay,
+            h,
+            parts.current_loop,
+            parts.torque_noise * rated,
+            parts.torque_ripple * rated,
+            parts.ripple_harmonic * gear,
+            plant.limits,
+        )
         self.stiffness = elastic_constants(parts, n)[0] if parts.elastic else None
         self.stribeck = None
         if parts.friction:
             _, fc, fs = friction_constants(parts, plant.chain)
-            self.stribeck = (np.ascontiguousarray(fc, dtype=np.float64), np.ascontiguousarray(fs, dtype=np.float64),
-                             float(parts.stribeck_velocity))
+            self.stribeck = (
+                np.ascontiguousarray(fc, dtype=np.float64),
+                np.ascontiguousarray(fs, dtype=np.float64),
+                float(parts.stribeck_velocity),
+            )
         self.seed = plant.seed
         # the kernels' buffers: σ_q noise, the held command, a step's torque, the Stribeck excess
         self._q_noise, self._u, self._tau, self._friction = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
 
     def config(self) -> dict:
         s = self.sensing
-        out = {"preset": self.preset, "parts": self.parts.to_dict(),
-               "encoder_step": s.step.tolist(),
-               "q_from": "encoder on the rotor (motor side)" if self.parts.elastic else
-               ("encoder" if self.parts.encoder_counts is not None else "exact"),
-               "qd_from": "filtered differences" if s.diff_v else "exact",
-               "qdd_from": "filtered differences" if s.diff_a else "exact (ideal)"}
+        out = {
+            "preset": self.preset,
+            "parts": self.parts.to_dict(),
+            "encoder_step": s.step.tolist(),
+            "q_from": "encoder on the rotor (motor side)"
+            if self.parts.elastic
+            else ("encoder" if self.parts.encoder_counts is not None else "exact"),
+            "qd_from": "filtered differences" if s.diff_v else "exact",
+            "qdd_from": "filtered differences" if s.diff_a else "exact (ideal)",
+        }
         if s.diff_v:
             out["qd_group_delay"] = group_delay(s.alpha_v, s.dt)
         if s.diff_a:
@@ -307,8 +363,10 @@ def check_scenario_parts(preset: str, overrides, plant: str) -> dict:
         raise SoarobotError(f"plant_set must be a dict of plant parts and values, got {overrides!r}")
     parts = plant_parts(preset, overrides)
     if plant == "soa" and parts.changes_mjcf:
-        raise SoarobotError(f"plant preset {preset!r}: elastic joints, motor inertia and friction need the mujoco "
-                            "plant (set elastic, friction and motor_inertia to none for the soa plant)")
+        raise SoarobotError(
+            f"plant preset {preset!r}: elastic joints, motor inertia and friction need the mujoco "
+            "plant (set elastic, friction and motor_inertia to none for the soa plant)"
+        )
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in overrides.items()}
 
 

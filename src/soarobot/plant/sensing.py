@@ -33,8 +33,10 @@ def quantisation_step(counts: int, gear) -> np.ndarray:
     """The joint-side encoder step Δ = 2π / (counts · |N|) rad per joint (counts per motor turn, gear ratios N)."""
     N = np.abs(np.asarray(gear, dtype=np.float64))
     if not (isinstance(counts, (int, np.integer)) and counts > 0) or not (np.isfinite(N).all() and (N > 0).all()):
-        raise SoarobotError(f"encoder: counts per motor turn must be a whole number > 0 and gear ratios finite and "
-                            f"> 0, got {counts!r} and {N.tolist()}")
+        raise SoarobotError(
+            f"encoder: counts per motor turn must be a whole number > 0 and gear ratios finite and "
+            f"> 0, got {counts!r} and {N.tolist()}"
+        )
     return 2.0 * math.pi / (counts * N)
 
 
@@ -62,26 +64,38 @@ def group_delay(alpha: float, dt: float) -> float:
 
 class SensingState(NamedTuple):
     """The sensing chain's settings and memory (n joints)."""
-    step: np.ndarray     # encoder step Δ at the joint (n,), 0 where exact
-    alpha_v: float       # q̇ low-pass coefficient (1: the bare difference)
-    alpha_a: float       # q̈ low-pass coefficient
-    diff_v: bool         # q̇ from differences (else the true motor-side q̇)
-    diff_a: bool         # q̈ from differences (else the plant's true q̈)
-    dt: float            # control period T (s)
-    q: np.ndarray        # measured q of this period (n,)
-    q_prev: np.ndarray   # measured q of the period before (n,)
-    qd: np.ndarray       # filtered q̇ (n,)
+
+    step: np.ndarray  # encoder step Δ at the joint (n,), 0 where exact
+    alpha_v: float  # q̇ low-pass coefficient (1: the bare difference)
+    alpha_a: float  # q̈ low-pass coefficient
+    diff_v: bool  # q̇ from differences (else the true motor-side q̇)
+    diff_a: bool  # q̈ from differences (else the plant's true q̈)
+    dt: float  # control period T (s)
+    q: np.ndarray  # measured q of this period (n,)
+    q_prev: np.ndarray  # measured q of the period before (n,)
+    qd: np.ndarray  # filtered q̇ (n,)
     qd_prev: np.ndarray  # filtered q̇ of the period before (n,)
-    qdd: np.ndarray      # filtered q̈ (n,)
+    qdd: np.ndarray  # filtered q̈ (n,)
 
 
-def sensing_state(n: int, dt: float, step, velocity_cutoff, acceleration_cutoff, diff_v: bool,
-                  diff_a: bool) -> SensingState:
+def sensing_state(
+    n: int, dt: float, step, velocity_cutoff, acceleration_cutoff, diff_v: bool, diff_a: bool
+) -> SensingState:
     """A :class:`SensingState` for n joints at period ``dt`` (cutoffs in Hz, None for a bare difference)."""
     step = np.zeros(n) if step is None else np.asarray(step, dtype=np.float64)
-    return SensingState(step, lowpass_alpha(velocity_cutoff, dt), lowpass_alpha(acceleration_cutoff, dt),
-                        bool(diff_v), bool(diff_a), float(dt), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n),
-                        np.zeros(n))
+    return SensingState(
+        step,
+        lowpass_alpha(velocity_cutoff, dt),
+        lowpass_alpha(acceleration_cutoff, dt),
+        bool(diff_v),
+        bool(diff_a),
+        float(dt),
+        np.zeros(n),
+        np.zeros(n),
+        np.zeros(n),
+        np.zeros(n),
+        np.zeros(n),
+    )
 
 
 def sensing_reset(s: SensingState, theta: np.ndarray, theta_dot: np.ndarray) -> None:
@@ -93,16 +107,23 @@ def sensing_reset(s: SensingState, theta: np.ndarray, theta_dot: np.ndarray) -> 
     s.qdd[:] = 0.0
 
 
-def sense(s: SensingState, theta: np.ndarray, theta_dot: np.ndarray, qdd_true: np.ndarray,
-          q_noise: np.ndarray | None) -> None:
+def sense(
+    s: SensingState, theta: np.ndarray, theta_dot: np.ndarray, qdd_true: np.ndarray, q_noise: np.ndarray | None
+) -> None:
     """One period's reading of the motor-side angle ``theta`` (plus ``q_noise`` if given) into s.q, s.qd and
     s.qdd; where a quantity is not from differences, the plant's true one (``theta_dot``, ``qdd_true``).
     Through :func:`sense_kernel`, which the compiled closed loop calls too (the same bits in both loops)."""
     n = s.q.shape[0]
     noisy = q_noise is not None
     z = np.ascontiguousarray(q_noise, dtype=np.float64) if noisy else np.zeros(n)
-    sense_kernel(s, np.ascontiguousarray(theta, dtype=np.float64), np.ascontiguousarray(theta_dot, dtype=np.float64),
-                 np.ascontiguousarray(qdd_true, dtype=np.float64), z, noisy)
+    sense_kernel(
+        s,
+        np.ascontiguousarray(theta, dtype=np.float64),
+        np.ascontiguousarray(theta_dot, dtype=np.float64),
+        np.ascontiguousarray(qdd_true, dtype=np.float64),
+        z,
+        noisy,
+    )
 
 
 @njit(cache=True)

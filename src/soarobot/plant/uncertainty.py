@@ -27,8 +27,11 @@ from ..recursions.regressors import body_parameters, pseudo_inertia
 # of the flange): its centre of mass 0.3 m out along the flange axis, the placement irb6620.md §7.6 suggests;
 # its inertia about the centre of mass that of a uniform 0.4 × 0.4 × 0.2 m block (x, y, z of tool0), an
 # assumption (ABB's load-diagram inertia J0 is in the product specification, which is not available to us).
-RATED_PAYLOAD = (150.0, (0.0, 0.0, 0.3), np.diag([150.0 / 12 * (0.4**2 + 0.2**2), 150.0 / 12 * (0.4**2 + 0.2**2),
-                                                  150.0 / 12 * (0.4**2 + 0.4**2)]))
+RATED_PAYLOAD = (
+    150.0,
+    (0.0, 0.0, 0.3),
+    np.diag([150.0 / 12 * (0.4**2 + 0.2**2), 150.0 / 12 * (0.4**2 + 0.2**2), 150.0 / 12 * (0.4**2 + 0.4**2)]),
+)
 PAYLOADS = {"rated": RATED_PAYLOAD}
 
 # Assumed joint friction, our own assumption: ABB publishes none for the IRB 6620, and no published identification
@@ -63,13 +66,16 @@ def check_consistent(pi, what: str, tol: float = 0.0) -> float:
     """The smallest eigenvalue of the pseudo-inertia of 10 parameters; raises naming ``what`` if it is ≤ tol."""
     lam = float(np.linalg.eigvalsh(pseudo_inertia(pi)).min())
     if not lam > tol:
-        raise SoarobotError(f"{what}: inertial parameters are not physically consistent (pseudo-inertia's smallest "
-                            f"eigenvalue {lam:.3e})")
+        raise SoarobotError(
+            f"{what}: inertial parameters are not physically consistent (pseudo-inertia's smallest "
+            f"eigenvalue {lam:.3e})"
+        )
     return lam
 
 
-def assumed_friction(chain: SerialChain, coulomb_share: float = COULOMB_SHARE,
-                     viscous_share: float = VISCOUS_SHARE) -> tuple[np.ndarray, np.ndarray]:
+def assumed_friction(
+    chain: SerialChain, coulomb_share: float = COULOMB_SHARE, viscous_share: float = VISCOUS_SHARE
+) -> tuple[np.ndarray, np.ndarray]:
     """(viscous N·m·s/rad, Coulomb N·m) per joint by the documented assumption: Coulomb = coulomb_share × the
     effort limit, viscous = viscous_share × the effort limit / the maximum speed."""
     lim = np.asarray(chain.effort_limits, float)
@@ -130,8 +136,10 @@ def perturb_inertial(chain: SerialChain, spread: float = 0.3, seed: int = 0) -> 
             if (d2 > 0).all() and (2 * d2.max() < d2.sum()):  # strict triangle inequality
                 break
         else:
-            raise SoarobotError(f"perturb_inertial: link {chain.link_names[k + 1]!r} has principal moments "
-                                f"{d.tolist()} that no draw keeps physical")
+            raise SoarobotError(
+                f"perturb_inertial: link {chain.link_names[k + 1]!r} has principal moments "
+                f"{d.tolist()} that no draw keeps physical"
+            )
         ax = rng.standard_normal(3)
         Rq = _rotation(ax / np.linalg.norm(ax) * rng.uniform(0, spread)) @ R
         masses[k], coms[k], inertias[k] = m2, c2, Rq @ np.diag(d2) @ Rq.T

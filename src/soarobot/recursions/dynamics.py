@@ -55,7 +55,18 @@ from .kinematics import poses as _poses
 from .kinematics import revolute as _revolute
 from .kinematics import tip_offsets as _tip_offsets
 from ..model.spatial import (
-    add, cross, dot, force_to_parent, load6, matvec, motion_from_parent, offset, rotate, rotate_back, row, scale,
+    add,
+    cross,
+    dot,
+    force_to_parent,
+    load6,
+    matvec,
+    motion_from_parent,
+    offset,
+    rotate,
+    rotate_back,
+    row,
+    scale,
     store6,
 )
 
@@ -69,6 +80,7 @@ from ..model.spatial import (
 # ---------------------------------------------------------------------------------------------------------
 class RneaData(NamedTuple):
     """The work arrays of the Newton–Euler recursion :func:`_rnea_in`."""
+
     R: np.ndarray  # (n, 3, 3) world rotation of each link frame
     p: np.ndarray  # (n, 3) world origin O_k
     h: np.ndarray  # (n, 3) joint axis, world axes
@@ -77,6 +89,7 @@ class RneaData(NamedTuple):
 
 class CrbaData(NamedTuple):
     """The work arrays of the composite-body recursion :func:`_crba_in`."""
+
     R: np.ndarray  # (n, 3, 3), p, h: the link poses, as in RneaData
     p: np.ndarray
     h: np.ndarray
@@ -85,21 +98,22 @@ class CrbaData(NamedTuple):
 
 class AbaData(NamedTuple):
     """The work arrays of the articulated-body recursion :func:`_aba_in`."""
-    R: np.ndarray       # (n, 3, 3), p, h: the link poses; c, J: the inertias, as in CrbaData
+
+    R: np.ndarray  # (n, 3, 3), p, h: the link poses; c, J: the inertias, as in CrbaData
     p: np.ndarray
     h: np.ndarray
     c: np.ndarray
     J: np.ndarray
-    V: np.ndarray       # (n, 6) spatial velocities V_k
-    a: np.ndarray       # (n, 6) bias accelerations a_k (eq. 3.30)
-    b: np.ndarray       # (n, 6) bias forces b_k (eq. 3.40)
-    G: np.ndarray       # (n, 6) gains G_k = P_k H_k / D_k
-    nu: np.ndarray      # (n,) ε_k / D_k
-    P: np.ndarray       # (6, 6) articulated inertia P_k of the link at hand
+    V: np.ndarray  # (n, 6) spatial velocities V_k
+    a: np.ndarray  # (n, 6) bias accelerations a_k (eq. 3.30)
+    b: np.ndarray  # (n, 6) bias forces b_k (eq. 3.40)
+    G: np.ndarray  # (n, 6) gains G_k = P_k H_k / D_k
+    nu: np.ndarray  # (n,) ε_k / D_k
+    P: np.ndarray  # (6, 6) articulated inertia P_k of the link at hand
     P_plus: np.ndarray  # (6, 6) P⁺_k = P_k − G_k D_k G_kᵀ, passed to the parent
-    z: np.ndarray       # (6,) residual force z_k, then z⁺_k
-    PH: np.ndarray      # (6,) P_k H_k
-    alpha: np.ndarray   # (6,) acceleration α_k of the base-to-tip pass
+    z: np.ndarray  # (6,) residual force z_k, then z⁺_k
+    PH: np.ndarray  # (6,) P_k H_k
+    alpha: np.ndarray  # (6,) acceleration α_k of the base-to-tip pass
 
 
 @njit(cache=True, inline="always")
@@ -119,10 +133,30 @@ def _crba_data(n):
 
 @njit(cache=True, inline="always")
 def _aba_data(n):
-    RJ, phc, VabG, PP, vec = np.empty((2, n, 3, 3)), np.empty((3, n, 3)), np.empty((4, n, 6)), np.empty((2, 6, 6)), \
-        np.empty((3, 6))
-    return AbaData(RJ[0], phc[0], phc[1], phc[2], RJ[1], VabG[0], VabG[1], VabG[2], VabG[3], np.empty(n), PP[0],
-                   PP[1], vec[0], vec[1], vec[2])
+    RJ, phc, VabG, PP, vec = (
+        np.empty((2, n, 3, 3)),
+        np.empty((3, n, 3)),
+        np.empty((4, n, 6)),
+        np.empty((2, 6, 6)),
+        np.empty((3, 6)),
+    )
+    return AbaData(
+        RJ[0],
+        phc[0],
+        phc[1],
+        phc[2],
+        RJ[1],
+        VabG[0],
+        VabG[1],
+        VabG[2],
+        VabG[3],
+        np.empty(n),
+        PP[0],
+        PP[1],
+        vec[0],
+        vec[1],
+        vec[2],
+    )
 
 
 # The same workspaces as views of the flat workspace w of the _api kernels (kinematics._api_parts), which
@@ -143,9 +177,23 @@ def _crba_work(w, n):
 def _aba_work(w, n):
     o = 52 * n
     R, p, h = _pose_work(w, n)
-    return AbaData(R, p, h, _block(w, 15 * n, n, 3), _block3(w, 18 * n, n), _block(w, 27 * n, n, 6),
-                   _block(w, 33 * n, n, 6), _block(w, 39 * n, n, 6), _block(w, 45 * n, n, 6), w[51 * n:52 * n],
-                   _block(w, o, 6, 6), _block(w, o + 36, 6, 6), w[o + 72:o + 78], w[o + 78:o + 84], w[o + 84:o + 90])
+    return AbaData(
+        R,
+        p,
+        h,
+        _block(w, 15 * n, n, 3),
+        _block3(w, 18 * n, n),
+        _block(w, 27 * n, n, 6),
+        _block(w, 33 * n, n, 6),
+        _block(w, 39 * n, n, 6),
+        _block(w, 45 * n, n, 6),
+        w[51 * n : 52 * n],
+        _block(w, o, 6, 6),
+        _block(w, o + 36, 6, 6),
+        w[o + 72 : o + 78],
+        w[o + 78 : o + 84],
+        w[o + 84 : o + 90],
+    )
 
 
 @njit(cache=True)
@@ -154,12 +202,27 @@ def _world_inertias(L, R, c, J):
     n = R.shape[0]
     for k in range(n):
         for i in range(3):
-            c[k, i] = R[k, i, 0] * _first_moment(L, k, 0) + R[k, i, 1] * _first_moment(L, k, 1) \
+            c[k, i] = (
+                R[k, i, 0] * _first_moment(L, k, 0)
+                + R[k, i, 1] * _first_moment(L, k, 1)
                 + R[k, i, 2] * _first_moment(L, k, 2)
+            )
             # row i of R J_o, then its products with the rows of R
-            t0 = R[k, i, 0] * _inertia(L, k, 0, 0) + R[k, i, 1] * _inertia(L, k, 1, 0) + R[k, i, 2] * _inertia(L, k, 2, 0)
-            t1 = R[k, i, 0] * _inertia(L, k, 0, 1) + R[k, i, 1] * _inertia(L, k, 1, 1) + R[k, i, 2] * _inertia(L, k, 2, 1)
-            t2 = R[k, i, 0] * _inertia(L, k, 0, 2) + R[k, i, 1] * _inertia(L, k, 1, 2) + R[k, i, 2] * _inertia(L, k, 2, 2)
+            t0 = (
+                R[k, i, 0] * _inertia(L, k, 0, 0)
+                + R[k, i, 1] * _inertia(L, k, 1, 0)
+                + R[k, i, 2] * _inertia(L, k, 2, 0)
+            )
+            t1 = (
+                R[k, i, 0] * _inertia(L, k, 0, 1)
+                + R[k, i, 1] * _inertia(L, k, 1, 1)
+                + R[k, i, 2] * _inertia(L, k, 2, 1)
+            )
+            t2 = (
+                R[k, i, 0] * _inertia(L, k, 0, 2)
+                + R[k, i, 1] * _inertia(L, k, 1, 2)
+                + R[k, i, 2] * _inertia(L, k, 2, 2)
+            )
             for j in range(3):
                 J[k, i, j] = t0 * R[k, j, 0] + t1 * R[k, j, 1] + t2 * R[k, j, 2]
 
@@ -269,8 +332,14 @@ def _shift_composite(m, c, J, l):
     u0, u1, u2 = c[0] + half * l[0], c[1] + half * l[1], c[2] + half * l[2]
     l0, l1, l2 = l
     p0, p1, p2 = u0 * l0, u1 * l1, u2 * l2  # J'_ii = J_ii + 2(u·l − u_i l_i)
-    J = (J[0] + 2.0 * (p1 + p2), J[1] - (u0 * l1 + l0 * u1), J[2] - (u0 * l2 + l0 * u2),
-         J[3] + 2.0 * (p0 + p2), J[4] - (u1 * l2 + l1 * u2), J[5] + 2.0 * (p0 + p1))
+    J = (
+        J[0] + 2.0 * (p1 + p2),
+        J[1] - (u0 * l1 + l0 * u1),
+        J[2] - (u0 * l2 + l0 * u2),
+        J[3] + 2.0 * (p0 + p2),
+        J[4] - (u1 * l2 + l1 * u2),
+        J[5] + 2.0 * (p0 + p1),
+    )
     return (u0 + half * l0, u1 + half * l1, u2 + half * l2), J
 
 
@@ -288,8 +357,10 @@ def _world_inertia(L, R, k):
     u0 = (r0[0] * sxx + r0[1] * sxy + r0[2] * sxz, r0[0] * sxy + r0[1] * syy + r0[2] * syz, r0[0] * sxz + r0[1] * syz)
     u1 = (r1[0] * sxx + r1[1] * sxy + r1[2] * sxz, r1[0] * sxy + r1[1] * syy + r1[2] * syz, r1[0] * sxz + r1[1] * syz)
     s00, s11 = dot(u0, r0), dot(u1, r1)
-    return (rotate(R, k, _first_moments(L, k)),
-            (s00 + zz, dot(u0, r1), dot(u0, r2), s11 + zz, dot(u1, r2), ((sxx + syy) - s00 - s11) + zz))
+    return (
+        rotate(R, k, _first_moments(L, k)),
+        (s00 + zz, dot(u0, r1), dot(u0, r2), s11 + zz, dot(u1, r2), ((sxx + syy) - s00 - s11) + zz),
+    )
 
 
 @njit(cache=True)
@@ -326,8 +397,11 @@ def _crba_in(L, d, q, Mq):
         # R_k H_k about O_k, 𝓜_kk = H_kᵀ R_k H_k, and S_k
         h_k, o = row(h, k), (p[k, 0] - o1[0], p[k, 1] - o1[1], p[k, 2] - o1[2])
         if _revolute(L, k):
-            f_ang = (J[0] * h_k[0] + J[1] * h_k[1] + J[2] * h_k[2], J[1] * h_k[0] + J[3] * h_k[1] + J[4] * h_k[2],
-                     J[2] * h_k[0] + J[4] * h_k[1] + J[5] * h_k[2])
+            f_ang = (
+                J[0] * h_k[0] + J[1] * h_k[1] + J[2] * h_k[2],
+                J[1] * h_k[0] + J[3] * h_k[1] + J[4] * h_k[2],
+                J[2] * h_k[0] + J[4] * h_k[1] + J[5] * h_k[2],
+            )
             f_lin = cross(h_k, c)
             Mq[k, k] = dot(h_k, f_ang) + _armature(L, k)
             s_ang, s_lin = h_k, cross(o, h_k)
@@ -337,8 +411,14 @@ def _crba_in(L, d, q, Mq):
             s_ang, s_lin = (0.0, 0.0, 0.0), h_k
         store6(F, k, add(f_ang, cross(o, f_lin)), f_lin)  # F_k: [n + (O_k − O_1) × f; f]
         for j in range(k + 1, n):
-            Mq[k, j] = Mq[j, k] = (s_ang[0] * F[j, 0] + s_ang[1] * F[j, 1] + s_ang[2] * F[j, 2]
-                                   + s_lin[0] * F[j, 3] + s_lin[1] * F[j, 4] + s_lin[2] * F[j, 5])
+            Mq[k, j] = Mq[j, k] = (
+                s_ang[0] * F[j, 0]
+                + s_ang[1] * F[j, 1]
+                + s_ang[2] * F[j, 2]
+                + s_lin[0] * F[j, 3]
+                + s_lin[1] * F[j, 4]
+                + s_lin[2] * F[j, 5]
+            )
     return True
 
 
@@ -460,9 +540,22 @@ def _per_kg(x, m):
 def _mass_regressor(L, q, qd, qd_r, qdd_r, Y):
     """:func:`_mass_regressor_in` in work arrays of its own."""
     n = q.shape[0]
-    return _mass_regressor_in(L, q, qd, qd_r, qdd_r, Y, np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)),
-                              np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 3)),
-                              np.empty((n, 3, 3)))
+    return _mass_regressor_in(
+        L,
+        q,
+        qd,
+        qd_r,
+        qdd_r,
+        Y,
+        np.empty((n, 3, 3)),
+        np.empty((n, 3)),
+        np.empty((n, 3)),
+        np.empty((n, 6)),
+        np.empty((n, 6)),
+        np.empty((n, 6)),
+        np.empty((n, 3)),
+        np.empty((n, 3, 3)),
+    )
 
 
 @njit(cache=True, inline="always")
@@ -605,8 +698,16 @@ def _aba_batch(L, Q, QD, TAU, QDD, runs):
 @_api_kernel(_F64_2D, _F64_1D, _F64_1D, _F64_1D, _F64_1D)
 def _rnea_api(A, q, qd, qdd, tau):
     L, w, n = _api_parts(A)
-    if not (n > 0 and _fits(q, n) and _fits(qd, n) and _fits(qdd, n) and tau.shape[0] == n and _apart(tau, q)
-            and _apart(tau, qd) and _apart(tau, qdd)):
+    if not (
+        n > 0
+        and _fits(q, n)
+        and _fits(qd, n)
+        and _fits(qdd, n)
+        and tau.shape[0] == n
+        and _apart(tau, q)
+        and _apart(tau, qd)
+        and _apart(tau, qdd)
+    ):
         return False
     return _rnea_in(L, _rnea_work(w, n), q, qd, qdd, tau)
 
@@ -625,8 +726,16 @@ _crba_entry = _lazy_entry(_crba_api, globals(), "_crba_entry")
 @_api_kernel(_F64_2D, _F64_1D, _F64_1D, _F64_1D, _F64_1D)
 def _aba_api(A, q, qd, tau, qdd):
     L, w, n = _api_parts(A)
-    if not (n > 0 and _fits(q, n) and _fits(qd, n) and _fits(tau, n) and qdd.shape[0] == n and _apart(qdd, q)
-            and _apart(qdd, qd) and _apart(qdd, tau)):
+    if not (
+        n > 0
+        and _fits(q, n)
+        and _fits(qd, n)
+        and _fits(tau, n)
+        and qdd.shape[0] == n
+        and _apart(qdd, q)
+        and _apart(qdd, qd)
+        and _apart(qdd, tau)
+    ):
         return False
     return _aba_in(L, _aba_work(w, n), q, qd, tau, qdd)
 
@@ -634,12 +743,37 @@ def _aba_api(A, q, qd, tau, qdd):
 @_api_kernel(_F64_2D, _F64_1D, _F64_1D, _F64_1D, _F64_1D, _F64_2D)
 def _mass_regressor_api(A, q, qd, qd_r, qdd_r, Y):
     L, w, n = _api_parts(A)
-    if not (n > 0 and _fits(q, n) and _fits(qd, n) and _fits(qd_r, n) and _fits(qdd_r, n) and Y.shape[0] == n
-            and Y.shape[1] == n and _apart(Y, q) and _apart(Y, qd) and _apart(Y, qd_r) and _apart(Y, qdd_r)):
+    if not (
+        n > 0
+        and _fits(q, n)
+        and _fits(qd, n)
+        and _fits(qd_r, n)
+        and _fits(qdd_r, n)
+        and Y.shape[0] == n
+        and Y.shape[1] == n
+        and _apart(Y, q)
+        and _apart(Y, qd)
+        and _apart(Y, qd_r)
+        and _apart(Y, qdd_r)
+    ):
         return False
     R, p, h = _pose_work(w, n)
-    return _mass_regressor_in(L, q, qd, qd_r, qdd_r, Y, R, p, h, _block(w, 15 * n, n, 6), _block(w, 21 * n, n, 6),
-                              _block(w, 27 * n, n, 6), _block(w, 33 * n, n, 3), _block3(w, 36 * n, n))
+    return _mass_regressor_in(
+        L,
+        q,
+        qd,
+        qd_r,
+        qdd_r,
+        Y,
+        R,
+        p,
+        h,
+        _block(w, 15 * n, n, 6),
+        _block(w, 21 * n, n, 6),
+        _block(w, 27 * n, n, 6),
+        _block(w, 33 * n, n, 3),
+        _block3(w, 36 * n, n),
+    )
 
 
 @_api_kernel(_F64_2D, _F64_1D, _F64_1D)
@@ -708,8 +842,11 @@ def _with_tip_force(chain: SerialChain, q, qd, qdd, gravity, out, f_tip) -> np.n
     return tau
 
 
-@_public_call("_rnea_api", "q qd qdd",
-              before="if f_tip is not None:\n        return _with_tip_force(chain, q, qd, qdd, gravity, out, f_tip)")
+@_public_call(
+    "_rnea_api",
+    "q qd qdd",
+    before="if f_tip is not None:\n        return _with_tip_force(chain, q, qd, qdd, gravity, out, f_tip)",
+)
 def inverse_dynamics(chain: SerialChain, q, qd, qdd, gravity=None, *, out=None, f_tip=None) -> np.ndarray:
     """Joint torques τ = 𝓜(q)θ̈ + C(q, θ̇) + 𝒥ᵀ F_t (eq. 3.42 on a fixed base), by the O(n) SOA Newton–Euler
     recursion (eqs. 3.29, 3.32, 3.35), plus armature and damping. ``f_tip``: the spatial tip force F_t of
@@ -735,8 +872,13 @@ def gravity_torques(chain: SerialChain, q, gravity=None, *, out=None) -> np.ndar
     sum of the link masses and first moments."""
 
 
-@_public_call("_aba_api", "q qd tau", model="_fd_model", key="api_fd",
-              before="if f_tip is not None:\n        tau = as_vector(tau, n, 'tau') - tip_force_torques(chain, q, f_tip)")
+@_public_call(
+    "_aba_api",
+    "q qd tau",
+    model="_fd_model",
+    key="api_fd",
+    before="if f_tip is not None:\n        tau = as_vector(tau, n, 'tau') - tip_force_torques(chain, q, f_tip)",
+)
 def forward_dynamics(chain: SerialChain, q, qd, tau, gravity=None, *, out=None, f_tip=None) -> np.ndarray:
     """Joint accelerations θ̈ = 𝓜⁻¹(τ − C − 𝒥ᵀ F_t) by the O(n) innovations factorization (Jain 2011), the
     inverse of :func:`inverse_dynamics` with the same ``f_tip`` (eq. 3.42). ``out``: an (n,) float64 array to
@@ -744,10 +886,15 @@ def forward_dynamics(chain: SerialChain, q, qd, tau, gravity=None, *, out=None, 
     carries no mass)."""
 
 
-@_public_call("_mass_regressor_api", "q qd qdd qdr", shape="matrix", call="q, qd, qdr, qdd",
-              before="if f_tip is not None:\n        return (mass_regressor(chain, q, qd, qdd, qd_ref, gravity, out=out), "
-                     "tip_force_torques(chain, q, f_tip))\n    qdr = qd if qd_ref is None else qd_ref",
-              named='((q, "q"), (qd, "qd"), (qdr, "qd" if qd_ref is None else "qd_ref"), (qdd, "qdd"))')
+@_public_call(
+    "_mass_regressor_api",
+    "q qd qdd qdr",
+    shape="matrix",
+    call="q, qd, qdr, qdd",
+    before="if f_tip is not None:\n        return (mass_regressor(chain, q, qd, qdd, qd_ref, gravity, out=out), "
+    "tip_force_torques(chain, q, f_tip))\n    qdr = qd if qd_ref is None else qd_ref",
+    named='((q, "q"), (qd, "qd"), (qdr, "qd" if qd_ref is None else "qd_ref"), (qdd, "qdd"))',
+)
 def mass_regressor(chain: SerialChain, q, qd, qdd, qd_ref=None, gravity=None, *, out=None, f_tip=None):
     """The n×n regressor W with W·m = τ for the link masses m (eq. 5.1).
 
@@ -807,8 +954,7 @@ def coriolis_matrix(chain: SerialChain, q, qd) -> np.ndarray:
     n = chain.dof
     zero, eye = np.zeros(n), np.eye(n)
     nog = np.zeros(3)
-    return np.column_stack([mass_regressor(chain, q, qd, zero, eye[j], gravity=nog) @ chain.masses
-                            for j in range(n)])
+    return np.column_stack([mass_regressor(chain, q, qd, zero, eye[j], gravity=nog) @ chain.masses for j in range(n)])
 
 
 def kinetic_energy(chain: SerialChain, q, qd) -> float:
@@ -889,6 +1035,7 @@ class Operators(OperatorAlgebra):
     ``a`` (6n, eq. 3.30/3.31, with the base's gravity acceleration added to a_1), ``b`` (6n, eq. 3.40/3.41),
     ``phi_t`` (6×6n, eq. 3.20). These exist to show and test the algebra; the recursions are the fast path.
     """
+
     Phi: np.ndarray
     H: np.ndarray
     M: np.ndarray
@@ -923,7 +1070,7 @@ def operators(chain: SerialChain, q, qd, gravity=None) -> Operators:
     Phi = np.zeros((6 * n, 6 * n))
     for i in range(n):
         for j in range(i + 1):
-            Phi[6 * i:6 * i + 6, 6 * j:6 * j + 6] = phi(p[i] - p[j])
+            Phi[6 * i : 6 * i + 6, 6 * j : 6 * j + 6] = phi(p[i] - p[j])
     Hs = spatial_axes(chain, h)
     H = np.zeros((6 * n, n))
     M = np.zeros((6 * n, 6 * n))
@@ -932,17 +1079,17 @@ def operators(chain: SerialChain, q, qd, gravity=None) -> Operators:
     _world_inertias(L, R, c, J)
     mass = chain.masses
     for k in range(n):
-        H[6 * k:6 * k + 6, k] = Hs[k]
+        H[6 * k : 6 * k + 6, k] = Hs[k]
         Ck = np.array([[0.0, -c[k, 2], c[k, 1]], [c[k, 2], 0.0, -c[k, 0]], [-c[k, 1], c[k, 0], 0.0]])
         Mk = np.zeros((6, 6))
         Mk[:3, :3], Mk[:3, 3:], Mk[3:, :3], Mk[3:, 3:] = J[k], Ck, -Ck, mass[k] * np.eye(3)
-        M[6 * k:6 * k + 6, 6 * k:6 * k + 6] = Mk
+        M[6 * k : 6 * k + 6, 6 * k : 6 * k + 6] = Mk
         w = V[k, :3]
-        b[6 * k:6 * k + 3] = np.cross(w, J[k] @ w)
-        b[6 * k + 3:6 * k + 6] = np.cross(w, np.cross(w, c[k]))
+        b[6 * k : 6 * k + 3] = np.cross(w, J[k] @ w)
+        b[6 * k + 3 : 6 * k + 6] = np.cross(w, np.cross(w, c[k]))
     tip_offset = R[-1] @ chain.tip[:3, 3]
     phi_t = np.zeros((6, 6 * n))
-    phi_t[:, 6 * (n - 1):] = phi(tip_offset)
+    phi_t[:, 6 * (n - 1) :] = phi(tip_offset)
     return Operators(Phi, H, M, a.reshape(-1), b, phi_t, qd, chain.armature.copy(), chain.damping.copy(), tip_offset)
 
 

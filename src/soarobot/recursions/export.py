@@ -50,8 +50,11 @@ def urdf_string(chain: SerialChain, *, extra_links: str = "") -> str:
     """The chain as a URDF document. Link frames are the joint frames; each inertial sits at the centre
     of mass with the inertia in the link's axes (rpy 0); the tip is a massless link on a fixed joint.
     ``extra_links`` is inserted verbatim inside <robot> (visual geometry, for instance)."""
-    out = ['<?xml version="1.0"?>', f"<robot name={quoteattr(chain.name)}>",
-           f"  <link name={quoteattr(chain.link_names[0])}/>"]
+    out = [
+        '<?xml version="1.0"?>',
+        f"<robot name={quoteattr(chain.name)}>",
+        f"  <link name={quoteattr(chain.link_names[0])}/>",
+    ]
     for k in range(chain.dof):
         I = chain.inertias[k]
         out += [
@@ -65,10 +68,11 @@ def urdf_string(chain: SerialChain, *, extra_links: str = "") -> str:
             "  </link>",
         ]
         X = chain.placements[k]
-        lim_type = "prismatic" if chain.joint_types[k] == 1 else (
-            "revolute" if np.isfinite(chain.lower[k]) else "continuous")
+        lim_type = (
+            "prismatic" if chain.joint_types[k] == 1 else ("revolute" if np.isfinite(chain.lower[k]) else "continuous")
+        )
         out += [
-            f"  <joint name={quoteattr(chain.joint_names[k])} type=\"{lim_type}\">",
+            f'  <joint name={quoteattr(chain.joint_names[k])} type="{lim_type}">',
             f"    <parent link={quoteattr(chain.link_names[k])}/>",
             f"    <child link={quoteattr(chain.link_names[k + 1])}/>",
             f'    <origin xyz="{fmt(X[:3, 3])}" rpy="{fmt(matrix_to_rpy(X[:3, :3]))}"/>',
@@ -82,12 +86,14 @@ def urdf_string(chain: SerialChain, *, extra_links: str = "") -> str:
         tip_joint = chain.tip_name + "_joint"
         while tip_joint in chain.joint_names:  # joint names must stay unique
             tip_joint += "_"
-        out += [f"  <link name={quoteattr(chain.tip_name)}/>",
-                f"  <joint name={quoteattr(tip_joint)} type=\"fixed\">",
-                f"    <parent link={quoteattr(chain.link_names[-1])}/>",
-                f"    <child link={quoteattr(chain.tip_name)}/>",
-                f'    <origin xyz="{fmt(chain.tip[:3, 3])}" rpy="{fmt(matrix_to_rpy(chain.tip[:3, :3]))}"/>',
-                "  </joint>"]
+        out += [
+            f"  <link name={quoteattr(chain.tip_name)}/>",
+            f'  <joint name={quoteattr(tip_joint)} type="fixed">',
+            f"    <parent link={quoteattr(chain.link_names[-1])}/>",
+            f"    <child link={quoteattr(chain.tip_name)}/>",
+            f'    <origin xyz="{fmt(chain.tip[:3, 3])}" rpy="{fmt(matrix_to_rpy(chain.tip[:3, :3]))}"/>',
+            "  </joint>",
+        ]
     if extra_links:
         out.append(extra_links)
     out.append("</robot>")
@@ -204,8 +210,9 @@ def mujoco_ready(chain: SerialChain) -> tuple[SerialChain, list[str]]:
         floor = max(MIN_MOMENT, RELATIVE_MOMENT * max(e[2], 0.0))
         if e[0] < floor:
             e = np.maximum(e, floor)
-            changes.append(f"principal moments {_g(w)} -> at least {floor:.3g} kg·m² (MuJoCo needs inertia on a "
-                           "moving body)")
+            changes.append(
+                f"principal moments {_g(w)} -> at least {floor:.3g} kg·m² (MuJoCo needs inertia on a moving body)"
+            )
         if e[0] + e[1] < e[2] * (1 + BALANCE_MARGIN):
             d = e[2] * (1 + BALANCE_MARGIN) - e[0] - e[1]
             before = e.copy()
@@ -246,12 +253,15 @@ def _visual_geoms(chain: SerialChain, k: int) -> list[str]:
     """Capsules along link k's legs and a short cylinder on its joint axis that marks the drive."""
     axis = chain.axes[k]
     legs, r = _visual_legs(chain, k)
-    out = [f'<geom class="visual" type="cylinder" fromto="{fmt(-0.6 * r * axis)} {fmt(0.6 * r * axis)}" '
-           f'size="{fmt(1.1 * r)}" rgba="{_GREY}"/>']
+    out = [
+        f'<geom class="visual" type="cylinder" fromto="{fmt(-0.6 * r * axis)} {fmt(0.6 * r * axis)}" '
+        f'size="{fmt(1.1 * r)}" rgba="{_GREY}"/>'
+    ]
     for a, b in legs:
         if np.linalg.norm(b - a) > 1e-9:
-            out.append(f'<geom class="visual" type="capsule" fromto="{fmt(a)} {fmt(b)}" size="{fmt(r)}" '
-                       f'rgba="{_ORANGE}"/>')
+            out.append(
+                f'<geom class="visual" type="capsule" fromto="{fmt(a)} {fmt(b)}" size="{fmt(r)}" rgba="{_ORANGE}"/>'
+            )
     return out
 
 
@@ -276,9 +286,11 @@ def mjcf_string(chain: SerialChain, *, visuals: bool = True, meshes: dict | None
     out.append("  <worldbody>")
 
     def mesh_geoms(k: int) -> list[str]:
-        return [f'<geom class="visual" type="mesh" mesh="mesh_{k}_{i}" {_pose_attrs(pose)} '
-                f'rgba="{fmt(rgba if rgba is not None else [0.7, 0.7, 0.7, 1.0])}"/>'
-                for i, (_, pose, _, rgba) in enumerate(meshes[k])]
+        return [
+            f'<geom class="visual" type="mesh" mesh="mesh_{k}_{i}" {_pose_attrs(pose)} '
+            f'rgba="{fmt(rgba if rgba is not None else [0.7, 0.7, 0.7, 1.0])}"/>'
+            for i, (_, pose, _, rgba) in enumerate(meshes[k])
+        ]
 
     # MuJoCo reserves the name "world": a base link called so is the world body itself.
     base_body = chain.link_names[0] != "world"
@@ -291,13 +303,19 @@ def mjcf_string(chain: SerialChain, *, visuals: bool = True, meshes: dict | None
     elif visuals:
         # A plinth from the base plane up to the first joint (at least 0.1 high), wider than the first link.
         x, y, z = chain.placements[0][:3, 3]
-        out.append(f'{indent}<geom class="visual" type="cylinder" fromto="{fmt([x, y, 0.0])} {fmt([x, y, max(z, 0.1)])}" '
-                   f'size="{fmt(1.6 * _visual_legs(chain, 0)[1])}" rgba="{_GREY}"/>')
+        out.append(
+            f'{indent}<geom class="visual" type="cylinder" fromto="{fmt([x, y, 0.0])} {fmt([x, y, max(z, 0.1)])}" '
+            f'size="{fmt(1.6 * _visual_legs(chain, 0)[1])}" rgba="{_GREY}"/>'
+        )
     for k in range(n):
-        out += _mjcf_link(chain, k, indent, mesh_geoms(k + 1) if visuals and k + 1 in meshes else
-                          _visual_geoms(chain, k) if visuals else [])
+        out += _mjcf_link(
+            chain,
+            k,
+            indent,
+            mesh_geoms(k + 1) if visuals and k + 1 in meshes else _visual_geoms(chain, k) if visuals else [],
+        )
         indent += "  "
-    out.append(f"{indent}<site name={quoteattr(chain.tip_name)} {_pose_attrs(chain.tip)} size=\"0.01\"/>")
+    out.append(f'{indent}<site name={quoteattr(chain.tip_name)} {_pose_attrs(chain.tip)} size="0.01"/>')
     while len(indent) > 4:
         indent = indent[:-2]
         out.append(f"{indent}</body>")
@@ -305,11 +323,17 @@ def mjcf_string(chain: SerialChain, *, visuals: bool = True, meshes: dict | None
     for k in range(n):
         e = chain.effort_limits[k]
         rng = f' ctrlrange="{fmt([-e, e])}"' if np.isfinite(e) else ' ctrllimited="false"'
-        out.append(f"    <motor name={quoteattr(chain.joint_names[k])} joint={quoteattr(chain.joint_names[k])} "
-                   f'gear="1"{rng}/>')
+        out.append(
+            f'    <motor name={quoteattr(chain.joint_names[k])} joint={quoteattr(chain.joint_names[k])} gear="1"{rng}/>'
+        )
     home = np.clip(np.zeros(n), chain.lower, chain.upper)
-    out += ["  </actuator>", "  <keyframe>", f'    <key name="home" qpos="{fmt(home)}" ctrl="{fmt(np.zeros(n))}"/>',
-            "  </keyframe>", "</mujoco>"]
+    out += [
+        "  </actuator>",
+        "  <keyframe>",
+        f'    <key name="home" qpos="{fmt(home)}" ctrl="{fmt(np.zeros(n))}"/>',
+        "  </keyframe>",
+        "</mujoco>",
+    ]
     return "\n".join(out) + "\n"
 
 
@@ -317,23 +341,26 @@ def _mjcf_header(chain: SerialChain, notes, meshes: dict) -> list[str]:
     """The MJCF's lines before <worldbody>: the changes made for MuJoCo as comments, the compiler, gravity, the
     defaults (visual geoms neither collide nor carry mass) and the mesh assets."""
     name = quoteattr(chain.name)
-    out = [f"<mujoco model={name}>", *(f"  {_comment('soarobot changed ' + note)}" for note in notes),
-           '  <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>',
-           f'  <option gravity="{fmt(GRAVITY)}"/>',
-           "  <default>",
-           # MuJoCo reserves "main" and our own "visual", and refuses an empty class name
-           f"    <default class={quoteattr(chain.name if chain.name not in ('', 'main', 'visual') else 'robot')}>",
-           '      <default class="visual">',
-           '        <geom contype="0" conaffinity="0" group="2" mass="0"/>',
-           "      </default>",
-           "    </default>",
-           "  </default>"]
+    out = [
+        f"<mujoco model={name}>",
+        *(f"  {_comment('soarobot changed ' + note)}" for note in notes),
+        '  <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>',
+        f'  <option gravity="{fmt(GRAVITY)}"/>',
+        "  <default>",
+        # MuJoCo reserves "main" and our own "visual", and refuses an empty class name
+        f"    <default class={quoteattr(chain.name if chain.name not in ('', 'main', 'visual') else 'robot')}>",
+        '      <default class="visual">',
+        '        <geom contype="0" conaffinity="0" group="2" mass="0"/>',
+        "      </default>",
+        "    </default>",
+        "  </default>",
+    ]
     assets = [(k, i, item) for k, items in sorted(meshes.items()) for i, item in enumerate(items)]
     if assets:
         out.append("  <asset>")
         for k, i, (file, _, scale, _) in assets:
             # visual meshes carry no mass; "shell" keeps MuJoCo from refusing open or flat meshes for their volume
-            out.append(f"    <mesh name=\"mesh_{k}_{i}\" file={quoteattr(file)} scale=\"{fmt(scale)}\" inertia=\"shell\"/>")
+            out.append(f'    <mesh name="mesh_{k}_{i}" file={quoteattr(file)} scale="{fmt(scale)}" inertia="shell"/>')
         out.append("  </asset>")
     return out
 
@@ -343,17 +370,22 @@ def _mjcf_link(chain: SerialChain, k: int, indent: str, geoms: list[str]) -> lis
     and ``geoms``."""
     I = chain.inertias[k]
     lo, hi = chain.lower[k], chain.upper[k]
-    joint = [f"name={quoteattr(chain.joint_names[k])}", f'type="{"slide" if chain.joint_types[k] == 1 else "hinge"}"',
-             f'axis="{fmt(chain.axes[k])}"']
+    joint = [
+        f"name={quoteattr(chain.joint_names[k])}",
+        f'type="{"slide" if chain.joint_types[k] == 1 else "hinge"}"',
+        f'axis="{fmt(chain.axes[k])}"',
+    ]
     if np.isfinite(lo) or np.isfinite(hi):
         joint.append(f'range="{fmt(_finite_range(lo, hi))}"')
     for key, attr in (("armature", "armature"), ("damping", "damping"), ("friction", "frictionloss")):
         joint.append(f'{attr}="{fmt(getattr(chain, key)[k])}"')
-    return [f"{indent}<body name={quoteattr(chain.link_names[k + 1])} {_pose_attrs(chain.placements[k])}>",
-            f"{indent}  <joint {' '.join(joint)}/>",
-            f'{indent}  <inertial pos="{fmt(chain.coms[k])}" mass="{fmt(chain.masses[k])}" '
-            f'fullinertia="{fmt([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])}"/>',
-            *(f"{indent}  {g}" for g in geoms)]
+    return [
+        f"{indent}<body name={quoteattr(chain.link_names[k + 1])} {_pose_attrs(chain.placements[k])}>",
+        f"{indent}  <joint {' '.join(joint)}/>",
+        f'{indent}  <inertial pos="{fmt(chain.coms[k])}" mass="{fmt(chain.masses[k])}" '
+        f'fullinertia="{fmt([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])}"/>',
+        *(f"{indent}  {g}" for g in geoms),
+    ]
 
 
 def _finite_range(lo: float, hi: float) -> list[float]:
@@ -363,26 +395,31 @@ def _finite_range(lo: float, hi: float) -> list[float]:
 
 def scene_string(robot_file: str, model: str) -> str:
     """A MuJoCo scene (Menagerie layout) that includes ``robot_file`` and adds a floor, sky and light."""
-    return "\n".join([
-        f"<mujoco model={quoteattr(model + ' scene')}>",
-        f"  <include file={quoteattr(robot_file)}/>",
-        '  <statistic center="0.6 0 1" extent="2.5"/>',
-        "  <visual>",
-        '    <headlight diffuse="0.6 0.6 0.6" ambient="0.3 0.3 0.3" specular="0 0 0"/>',
-        '    <global azimuth="150" elevation="-20"/>',
-        "  </visual>",
-        "  <asset>",
-        '    <texture type="skybox" builtin="gradient" rgb1="0.3 0.5 0.7" rgb2="0 0 0" width="512" height="3072"/>',
-        '    <texture type="2d" name="groundplane" builtin="checker" mark="edge" rgb1="0.2 0.3 0.4" '
-        'rgb2="0.1 0.2 0.3" markrgb="0.8 0.8 0.8" width="300" height="300"/>',
-        '    <material name="groundplane" texture="groundplane" texuniform="true" texrepeat="5 5" reflectance="0.2"/>',
-        "  </asset>",
-        "  <worldbody>",
-        '    <light pos="0 0 4" dir="0 0 -1" directional="true"/>',
-        '    <geom name="floor" size="0 0 0.05" type="plane" material="groundplane"/>',
-        "  </worldbody>",
-        "</mujoco>",
-    ]) + "\n"
+    return (
+        "\n".join(
+            [
+                f"<mujoco model={quoteattr(model + ' scene')}>",
+                f"  <include file={quoteattr(robot_file)}/>",
+                '  <statistic center="0.6 0 1" extent="2.5"/>',
+                "  <visual>",
+                '    <headlight diffuse="0.6 0.6 0.6" ambient="0.3 0.3 0.3" specular="0 0 0"/>',
+                '    <global azimuth="150" elevation="-20"/>',
+                "  </visual>",
+                "  <asset>",
+                '    <texture type="skybox" builtin="gradient" rgb1="0.3 0.5 0.7" rgb2="0 0 0" width="512" height="3072"/>',
+                '    <texture type="2d" name="groundplane" builtin="checker" mark="edge" rgb1="0.2 0.3 0.4" '
+                'rgb2="0.1 0.2 0.3" markrgb="0.8 0.8 0.8" width="300" height="300"/>',
+                '    <material name="groundplane" texture="groundplane" texuniform="true" texrepeat="5 5" reflectance="0.2"/>',
+                "  </asset>",
+                "  <worldbody>",
+                '    <light pos="0 0 4" dir="0 0 -1" directional="true"/>',
+                '    <geom name="floor" size="0 0 0.05" type="plane" material="groundplane"/>',
+                "  </worldbody>",
+                "</mujoco>",
+            ]
+        )
+        + "\n"
+    )
 
 
 # Formats copied as they are; others (and ASCII STL, which MuJoCo does not read) are converted to binary STL
@@ -478,8 +515,11 @@ def plan_meshes(chain: SerialChain, mesh_folder: str, rel_folder: str) -> tuple[
                     data, ext = _mesh_bytes(v)
                 except (SoarobotError, OSError) as e:
                     then = "its collision meshes are used" if kind == "visual" else "capsules are drawn"
-                    warnings.warn(f"link {v.link!r}: {kind} mesh {v.uri!r} cannot be used ({e}); {then} where "
-                                  "no mesh is left", SoarobotWarning, stacklevel=3)
+                    warnings.warn(
+                        f"link {v.link!r}: {kind} mesh {v.uri!r} cannot be used ({e}); {then} where no mesh is left",
+                        SoarobotWarning,
+                        stacklevel=3,
+                    )
                     continue
                 name = f"body{k}_{len(usable)}{ext}"
                 files[os.path.join(mesh_folder, name)] = data
@@ -505,11 +545,20 @@ def mjcf_files(chain: SerialChain, path, *, scene_path=None, visuals: bool = Tru
         # MuJoCo reads mesh files relative to the file it loads: relative paths when the scene sits next to the
         # robot file (a folder that can be moved whole), absolute ones when it does not.
         same = os.path.dirname(os.path.abspath(scene_path)) == folder
-        meshes, mesh_files = plan_meshes(chain, os.path.join(folder, stem), stem if same else os.path.join(folder, stem))
+        meshes, mesh_files = plan_meshes(
+            chain, os.path.join(folder, stem), stem if same else os.path.join(folder, stem)
+        )
         files.update(mesh_files)
     text = mjcf_string(chain, visuals=visuals, meshes=meshes)
-    _check_compiles(path, text, {file: files[os.path.join(os.path.dirname(os.path.abspath(path)), file)]
-                                 for items in meshes.values() for file, *_ in items})
+    _check_compiles(
+        path,
+        text,
+        {
+            file: files[os.path.join(os.path.dirname(os.path.abspath(path)), file)]
+            for items in meshes.values()
+            for file, *_ in items
+        },
+    )
     out = {path: text, scene_path: scene_string(rel, chain.name)}
     out.update(files)
     return out
@@ -549,6 +598,7 @@ def mjcf_for_chain(chain: SerialChain, folder, *, visuals: bool = True, named: b
     elif not os.path.isdir(folder):
         raise SoarobotError(f"mjcf_for_chain: folder {folder} does not exist")
     stem = ("".join(c if c.isalnum() or c in "-_" else "_" for c in chain.name) or "robot") if named else "robot"
-    robot, scene = write_mjcf(chain, os.path.join(folder, f"{stem}.xml"),
-                              scene_path=os.path.join(folder, "scene.xml"), visuals=visuals)
+    robot, scene = write_mjcf(
+        chain, os.path.join(folder, f"{stem}.xml"), scene_path=os.path.join(folder, "scene.xml"), visuals=visuals
+    )
     return robot if named else scene

@@ -61,8 +61,10 @@ def _frame(robot, frame: str):
     frames = _frames(robot)
     if frame not in frames:
         names = sorted(frames)
-        raise SoarobotError(f"{type(robot).__name__} {robot.name!r} has no frame {frame!r} (frames: "
-                            f"{names[:30]}{' …' if len(names) > 30 else ''})")
+        raise SoarobotError(
+            f"{type(robot).__name__} {robot.name!r} has no frame {frame!r} (frames: "
+            f"{names[:30]}{' …' if len(names) > 30 else ''})"
+        )
     return frames[frame]
 
 

@@ -211,12 +211,21 @@ IK_TOL, IK_MAX_ITER = 1e-10, 200
 
 def ik_failure(chain: SerialChain, residual: float, max_iter: int) -> SoarobotError:
     """The error of an inverse kinematics that did not converge."""
-    return SoarobotError(f"inverse kinematics: no solution within the joint limits of {chain.name!r} (residual "
-                         f"{residual:.3e} after {max_iter} iterations): the target is unreachable from this start")
+    return SoarobotError(
+        f"inverse kinematics: no solution within the joint limits of {chain.name!r} (residual "
+        f"{residual:.3e} after {max_iter} iterations): the target is unreachable from this start"
+    )
 
 
-def inverse_kinematics(chain: SerialChain, T_target, q0=None, *, position_only: bool = False,
-                       tol: float = IK_TOL, max_iter: int = IK_MAX_ITER) -> np.ndarray:
+def inverse_kinematics(
+    chain: SerialChain,
+    T_target,
+    q0=None,
+    *,
+    position_only: bool = False,
+    tol: float = IK_TOL,
+    max_iter: int = IK_MAX_ITER,
+) -> np.ndarray:
     """Joint positions that put the tip at ``T_target`` (4×4, world), within the joint limits.
 
     Damped Newton steps ``Δq = J⁺ e`` on the pose error e (:func:`pose_error`), each clipped to the joint
@@ -239,8 +248,19 @@ def inverse_kinematics(chain: SerialChain, T_target, q0=None, *, position_only: 
         q = np.clip(as_vector(q0, chain.dof, "q0"), lo, hi)
     q = np.ascontiguousarray(q, dtype=np.float64)
     err = np.empty(1)
-    if ik_kernel(compiled_model(chain), np.ascontiguousarray(T_target[:3, :3]), np.ascontiguousarray(T_target[:3, 3]), q,
-           np.ascontiguousarray(lo, dtype=np.float64), np.ascontiguousarray(hi, dtype=np.float64),
-           bool(position_only), float(tol), int(max_iter), SIGMA_MIN, DAMPING_MAX, err):
+    if ik_kernel(
+        compiled_model(chain),
+        np.ascontiguousarray(T_target[:3, :3]),
+        np.ascontiguousarray(T_target[:3, 3]),
+        q,
+        np.ascontiguousarray(lo, dtype=np.float64),
+        np.ascontiguousarray(hi, dtype=np.float64),
+        bool(position_only),
+        float(tol),
+        int(max_iter),
+        SIGMA_MIN,
+        DAMPING_MAX,
+        err,
+    ):
         return q
     raise ik_failure(chain, float(err[0]), max_iter)

@@ -93,22 +93,22 @@ def _build_model(chain: SerialChain, gravity: np.ndarray) -> np.ndarray:
     table = np.zeros((n + 1, LINK_WIDTH))
     table[:n, _TYPE] = types
     table[n, _TYPE] = -1.0
-    table[:n, _AXIS:_AXIS + 3] = axes
-    table[:, _ROT:_ROT + 9] = frames[:, :3, :3].reshape(n + 1, 9)
-    table[:, _POS:_POS + 3] = frames[:, :3, 3]
+    table[:n, _AXIS : _AXIS + 3] = axes
+    table[:, _ROT : _ROT + 9] = frames[:, :3, :3].reshape(n + 1, 9)
+    table[:, _POS : _POS + 3] = frames[:, :3, 3]
     table[:n, _MASS] = mass
-    table[:n, _FIRST:_FIRST + 3] = first
-    table[:n, _INERTIA:_INERTIA + 9] = Jo.reshape(n, 9)
+    table[:n, _FIRST : _FIRST + 3] = first
+    table[:n, _INERTIA : _INERTIA + 9] = Jo.reshape(n, 9)
     table[:n, _ARMATURE] = armature
     table[:n, _DAMPING] = damping
     for k in range(n):
         w = np.array([[0.0, -axes[k, 2], axes[k, 1]], [axes[k, 2], 0.0, -axes[k, 0]], [-axes[k, 1], axes[k, 0], 0.0]])
         X = placements[k, :3, :3]
-        table[k, _XW:_XW + 9] = (X @ w).reshape(9)
-        table[k, _XWW:_XWW + 9] = (X @ w @ w).reshape(9)
-        table[k, _XAXIS:_XAXIS + 3] = X @ axes[k]
+        table[k, _XW : _XW + 9] = (X @ w).reshape(9)
+        table[k, _XWW : _XWW + 9] = (X @ w @ w).reshape(9)
+        table[k, _XAXIS : _XAXIS + 3] = X @ axes[k]
         table[k, _KIND] = _joint_kind(types[k], axes[k], X)
-    table[n, _GRAVITY:_GRAVITY + 3] = gravity
+    table[n, _GRAVITY : _GRAVITY + 3] = gravity
     return table
 
 
@@ -125,7 +125,7 @@ def _joint_kind(joint_type, axis: np.ndarray, X: np.ndarray) -> float:
 
 def model_gravity(L: np.ndarray) -> np.ndarray:
     """The gravity vector a compiled model was built with."""
-    return np.array(L[-1, _GRAVITY:_GRAVITY + 3])
+    return np.array(L[-1, _GRAVITY : _GRAVITY + 3])
 
 
 # Accessors of the model for the kernels in other modules (small compiled functions, which LLVM inlines).
@@ -163,9 +163,11 @@ def first_moments(L, k):
 def inertia_times(L, k, x):
     """J_o x for link k's rotational inertia about O_k (link frame)."""
     I = _INERTIA
-    return (L[k, I] * x[0] + L[k, I + 1] * x[1] + L[k, I + 2] * x[2],
-            L[k, I + 3] * x[0] + L[k, I + 4] * x[1] + L[k, I + 5] * x[2],
-            L[k, I + 6] * x[0] + L[k, I + 7] * x[1] + L[k, I + 8] * x[2])
+    return (
+        L[k, I] * x[0] + L[k, I + 1] * x[1] + L[k, I + 2] * x[2],
+        L[k, I + 3] * x[0] + L[k, I + 4] * x[1] + L[k, I + 5] * x[2],
+        L[k, I + 6] * x[0] + L[k, I + 7] * x[1] + L[k, I + 8] * x[2],
+    )
 
 
 @njit(cache=True)
@@ -209,18 +211,33 @@ def with_masses(L0, m_hat, L):
 @njit(cache=True)
 def _matrix(L, k, col):
     """The 3×3 matrix in entries col … col + 8 of row k of the model, as a row-major 9-tuple."""
-    return (L[k, col], L[k, col + 1], L[k, col + 2], L[k, col + 3], L[k, col + 4], L[k, col + 5], L[k, col + 6],
-            L[k, col + 7], L[k, col + 8])
+    return (
+        L[k, col],
+        L[k, col + 1],
+        L[k, col + 2],
+        L[k, col + 3],
+        L[k, col + 4],
+        L[k, col + 5],
+        L[k, col + 6],
+        L[k, col + 7],
+        L[k, col + 8],
+    )
 
 
 @njit(cache=True)
 def _times(a, m):
     """The product a m of two 3×3 matrices given as row-major 9-tuples."""
-    return (a[0] * m[0] + a[1] * m[3] + a[2] * m[6], a[0] * m[1] + a[1] * m[4] + a[2] * m[7],
-            a[0] * m[2] + a[1] * m[5] + a[2] * m[8], a[3] * m[0] + a[4] * m[3] + a[5] * m[6],
-            a[3] * m[1] + a[4] * m[4] + a[5] * m[7], a[3] * m[2] + a[4] * m[5] + a[5] * m[8],
-            a[6] * m[0] + a[7] * m[3] + a[8] * m[6], a[6] * m[1] + a[7] * m[4] + a[8] * m[7],
-            a[6] * m[2] + a[7] * m[5] + a[8] * m[8])
+    return (
+        a[0] * m[0] + a[1] * m[3] + a[2] * m[6],
+        a[0] * m[1] + a[1] * m[4] + a[2] * m[7],
+        a[0] * m[2] + a[1] * m[5] + a[2] * m[8],
+        a[3] * m[0] + a[4] * m[3] + a[5] * m[6],
+        a[3] * m[1] + a[4] * m[4] + a[5] * m[7],
+        a[3] * m[2] + a[4] * m[5] + a[5] * m[8],
+        a[6] * m[0] + a[7] * m[3] + a[8] * m[6],
+        a[6] * m[1] + a[7] * m[4] + a[8] * m[7],
+        a[6] * m[2] + a[7] * m[5] + a[8] * m[8],
+    )
 
 
 @njit(cache=True)
@@ -238,9 +255,17 @@ def _turned(a, c, s, b0, b1, b2):
 def _folded(L, k, s, v):
     """X exp(ŵθ) = X + sin θ X ŵ + (1 − cos θ) X ŵ² for joint k (s = sin θ, v = 1 − cos θ), a 9-tuple."""
     X, XW, XWW = _matrix(L, k, _ROT), _matrix(L, k, _XW), _matrix(L, k, _XWW)
-    return (X[0] + s * XW[0] + v * XWW[0], X[1] + s * XW[1] + v * XWW[1], X[2] + s * XW[2] + v * XWW[2],
-            X[3] + s * XW[3] + v * XWW[3], X[4] + s * XW[4] + v * XWW[4], X[5] + s * XW[5] + v * XWW[5],
-            X[6] + s * XW[6] + v * XWW[6], X[7] + s * XW[7] + v * XWW[7], X[8] + s * XW[8] + v * XWW[8])
+    return (
+        X[0] + s * XW[0] + v * XWW[0],
+        X[1] + s * XW[1] + v * XWW[1],
+        X[2] + s * XW[2] + v * XWW[2],
+        X[3] + s * XW[3] + v * XWW[3],
+        X[4] + s * XW[4] + v * XWW[4],
+        X[5] + s * XW[5] + v * XWW[5],
+        X[6] + s * XW[6] + v * XWW[6],
+        X[7] + s * XW[7] + v * XWW[7],
+        X[8] + s * XW[8] + v * XWW[8],
+    )
 
 
 @njit(cache=True)
@@ -276,12 +301,18 @@ def poses(L, q, R, p, h):
                 Rk = _times(A, _matrix(L, k, _ROT))
             # h_k = R_{k−1} X w
             x0, x1, x2 = L[k, _XAXIS], L[k, _XAXIS + 1], L[k, _XAXIS + 2]
-            h0, h1, h2 = A[0] * x0 + A[1] * x1 + A[2] * x2, A[3] * x0 + A[4] * x1 + A[5] * x2, \
-                A[6] * x0 + A[7] * x1 + A[8] * x2
+            h0, h1, h2 = (
+                A[0] * x0 + A[1] * x1 + A[2] * x2,
+                A[3] * x0 + A[4] * x1 + A[5] * x2,
+                A[6] * x0 + A[7] * x1 + A[8] * x2,
+            )
         # O_k = O_{k−1} + R_{k−1} t (+ h_k θ_k for a prismatic joint)
         t0, t1, t2 = L[k, _POS], L[k, _POS + 1], L[k, _POS + 2]
-        o0, o1, o2 = o0 + A[0] * t0 + A[1] * t1 + A[2] * t2, o1 + A[3] * t0 + A[4] * t1 + A[5] * t2, \
-            o2 + A[6] * t0 + A[7] * t1 + A[8] * t2
+        o0, o1, o2 = (
+            o0 + A[0] * t0 + A[1] * t1 + A[2] * t2,
+            o1 + A[3] * t0 + A[4] * t1 + A[5] * t2,
+            o2 + A[6] * t0 + A[7] * t1 + A[8] * t2,
+        )
         if not revolute:
             o0, o1, o2 = o0 + h0 * q[k], o1 + h1 * q[k], o2 + h2 * q[k]
         R[k, 0, 0], R[k, 0, 1], R[k, 0, 2] = Rk[0], Rk[1], Rk[2]
@@ -335,10 +366,12 @@ def jacobian_in(L, q, R, p, h, J):
         return False
     n = q.shape[0]
     poses(L, q, R, p, h)
-    t = L[n, _POS:_POS + 3]
-    pt = (p[n - 1, 0] + R[n - 1, 0, 0] * t[0] + R[n - 1, 0, 1] * t[1] + R[n - 1, 0, 2] * t[2],
-          p[n - 1, 1] + R[n - 1, 1, 0] * t[0] + R[n - 1, 1, 1] * t[1] + R[n - 1, 1, 2] * t[2],
-          p[n - 1, 2] + R[n - 1, 2, 0] * t[0] + R[n - 1, 2, 1] * t[1] + R[n - 1, 2, 2] * t[2])
+    t = L[n, _POS : _POS + 3]
+    pt = (
+        p[n - 1, 0] + R[n - 1, 0, 0] * t[0] + R[n - 1, 0, 1] * t[1] + R[n - 1, 0, 2] * t[2],
+        p[n - 1, 1] + R[n - 1, 1, 0] * t[0] + R[n - 1, 1, 1] * t[1] + R[n - 1, 1, 2] * t[2],
+        p[n - 1, 2] + R[n - 1, 2, 0] * t[0] + R[n - 1, 2, 1] * t[1] + R[n - 1, 2, 2] * t[2],
+    )
     for k in range(n):
         if L[k, _TYPE] == 0:
             d0, d1, d2 = pt[0] - p[k, 0], pt[1] - p[k, 1], pt[2] - p[k, 2]
@@ -359,10 +392,17 @@ def tip_pose_kernel(L, R, p, Rt, pt):
     n = L.shape[0] - 1
     for i in range(3):
         for j in range(3):
-            Rt[i, j] = R[n - 1, i, 0] * L[n, _ROT + j] + R[n - 1, i, 1] * L[n, _ROT + 3 + j] \
+            Rt[i, j] = (
+                R[n - 1, i, 0] * L[n, _ROT + j]
+                + R[n - 1, i, 1] * L[n, _ROT + 3 + j]
                 + R[n - 1, i, 2] * L[n, _ROT + 6 + j]
-        pt[i] = p[n - 1, i] + R[n - 1, i, 0] * L[n, _POS] + R[n - 1, i, 1] * L[n, _POS + 1] \
+            )
+        pt[i] = (
+            p[n - 1, i]
+            + R[n - 1, i, 0] * L[n, _POS]
+            + R[n - 1, i, 1] * L[n, _POS + 1]
             + R[n - 1, i, 2] * L[n, _POS + 2]
+        )
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -372,6 +412,7 @@ def tip_pose_kernel(L, R, p, Rt, pt):
 class Kinematics:
     """Poses of all link frames for one configuration: ``R[k]`` (world rotation), ``p[k]`` (origin O_k),
     ``h[k]`` (joint axis in world axes), and the tip frame ``tip`` (4×4) in world."""
+
     R: np.ndarray
     p: np.ndarray
     h: np.ndarray
@@ -431,7 +472,7 @@ def api_model(chain: SerialChain, gravity=None) -> tuple:
     if entry is None:
         n = chain.dof
         A = np.zeros((api_rows(n), LINK_WIDTH))
-        A[:n + 1] = compiled_model(chain, gravity)
+        A[: n + 1] = compiled_model(chain, gravity)
         A[-1, -1] = n
         entry = chain._cache[key] = (A, n, np.zeros(n), (n, n), (6, n))
     return entry
@@ -494,5 +535,3 @@ def jacobian(chain: SerialChain, q, *, out=None) -> np.ndarray:
     Column k is φ_{t,k} H_k, which for a revolute joint is ``[h_k; h_k × (p_t − O_k)]`` and for a prismatic
     joint ``[0; h_k]``. ``out``: a (6, n) float64 array to write J into.
     """
-
-

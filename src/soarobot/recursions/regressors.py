@@ -70,6 +70,7 @@ class ParameterLayout:
     """Where each group of the full parameter vector lies: ``links`` (10n), then ``payload`` (10, when present),
     then ``friction`` (2 per joint: viscous, Coulomb), then ``armature`` (1 per joint). Slices are None for groups
     that are absent. ``names`` are human names, e.g. ``m3``, ``Izz6``, ``m_payload``, ``Fv2``, ``Fc2``, ``Ia1``."""
+
     dof: int
     payload: bool
     friction: bool
@@ -118,8 +119,9 @@ class ParameterLayout:
         return out
 
 
-def parameter_layout(dof: int, *, payload: bool = False, friction: bool = False,
-                     armature: bool = False) -> ParameterLayout:
+def parameter_layout(
+    dof: int, *, payload: bool = False, friction: bool = False, armature: bool = False
+) -> ParameterLayout:
     """The order of the full parameter vector (see the module docstring): links, payload, friction per joint
     (viscous, Coulomb), armature per joint."""
     return ParameterLayout(int(dof), bool(payload), bool(friction), bool(armature))
@@ -161,8 +163,9 @@ def pseudo_inertia(pi) -> np.ndarray:
     return J
 
 
-def parameter_vector(chain: SerialChain, *, payload=None, friction: bool = False, armature: bool = False,
-                     viscous=None, coulomb=None) -> np.ndarray:
+def parameter_vector(
+    chain: SerialChain, *, payload=None, friction: bool = False, armature: bool = False, viscous=None, coulomb=None
+) -> np.ndarray:
     """The full parameter vector of a chain in :func:`parameter_layout`'s order.
 
     ``payload``: None (no payload columns), or the payload's 10 parameters, or (mass, com, inertia about the
@@ -192,8 +195,9 @@ def _payload_parameters(payload) -> np.ndarray:
             except (TypeError, ValueError):
                 a = np.array(np.nan)
             if a.shape != shape or not np.isfinite(a).all():
-                raise SoarobotError(f"payload: {what} must be {shape[0]}{'×3' if len(shape) > 1 else ''} finite "
-                                    f"numbers, got {v!r}")
+                raise SoarobotError(
+                    f"payload: {what} must be {shape[0]}{'×3' if len(shape) > 1 else ''} finite numbers, got {v!r}"
+                )
         return body_parameters(float(m), c, inertia)
     p = np.asarray(payload, dtype=np.float64)
     if p.shape != (10,) or not np.isfinite(p).all():
@@ -235,9 +239,9 @@ def _build_joint_table(chain: SerialChain) -> np.ndarray:
     table = np.zeros((n + 1, _T_WIDTH))
     table[:n, _T_TYPE] = chain.joint_types
     table[n, _T_TYPE] = -1.0
-    table[:n, _T_AXIS:_T_AXIS + 3] = chain.axes
-    table[:, _T_ROT:_T_ROT + 9] = frames[:, :3, :3].reshape(n + 1, 9)
-    table[:, _T_POS:_T_POS + 3] = frames[:, :3, 3]
+    table[:n, _T_AXIS : _T_AXIS + 3] = chain.axes
+    table[:, _T_ROT : _T_ROT + 9] = frames[:, :3, :3].reshape(n + 1, 9)
+    table[:, _T_POS : _T_POS + 3] = frames[:, :3, 3]
     return table
 
 
@@ -480,11 +484,11 @@ _PAYLOAD, _FRICTION, _ARMATURE = 1, 2, 4
 def _full(T, q, qd, qdr, qddr, g, flags, smooth, Y):
     """Y: the inertial, payload, friction and armature columns (``flags``); False when an input is not finite."""
     payload = (flags & _PAYLOAD) != 0
-    if not _regressor(T, q, qd, qdr, qddr, g, payload, Y, np.empty((q.shape[0] + 2, _W_WIDTH)),
-                      np.empty((6, 10)), np.empty(6)):
+    if not _regressor(
+        T, q, qd, qdr, qddr, g, payload, Y, np.empty((q.shape[0] + 2, _W_WIDTH)), np.empty((6, 10)), np.empty(6)
+    ):
         return False
-    _joint_columns(qd, qddr, smooth, (flags & _FRICTION) != 0, (flags & _ARMATURE) != 0,
-                   10 * (q.shape[0] + payload), Y)
+    _joint_columns(qd, qddr, smooth, (flags & _FRICTION) != 0, (flags & _ARMATURE) != 0, 10 * (q.shape[0] + payload), Y)
     return True
 
 
@@ -501,12 +505,21 @@ def _regressor_api(T, w, q, qd, qdr, qddr, g, flags, smooth, Y):
     n = T.shape[0] - 1
     payload = (flags & _PAYLOAD) != 0
     width = 10 * (n + payload) + 2 * n * ((flags & _FRICTION) != 0) + n * ((flags & _ARMATURE) != 0)
-    if not (_fits(q, n) and _fits(qd, n) and _fits(qdr, n) and _fits(qddr, n) and _fits(g, 3) and Y.shape[0] == n
-            and Y.shape[1] == width and w.shape[0] >= _work_entries(n)):
+    if not (
+        _fits(q, n)
+        and _fits(qd, n)
+        and _fits(qdr, n)
+        and _fits(qddr, n)
+        and _fits(g, 3)
+        and Y.shape[0] == n
+        and Y.shape[1] == width
+        and w.shape[0] >= _work_entries(n)
+    ):
         return False
     o = (n + 2) * _W_WIDTH
-    _regressor(T, q, qd, qdr, qddr, g, payload, Y, _view(w, 0, (n + 2, _W_WIDTH)), _view(w, o, (6, 10)),
-               _view(w, o + 60, (6,)))
+    _regressor(
+        T, q, qd, qdr, qddr, g, payload, Y, _view(w, 0, (n + 2, _W_WIDTH)), _view(w, o, (6, 10)), _view(w, o + 60, (6,))
+    )
     _joint_columns(qd, qddr, smooth, (flags & _FRICTION) != 0, (flags & _ARMATURE) != 0, 10 * (n + payload), Y)
     return True
 
@@ -529,8 +542,20 @@ def _smooth(smooth) -> float:
     return s
 
 
-def regressor(chain: SerialChain, q, qd, qdd, *, qd_ref=None, payload: bool = False, friction: bool = False,
-              armature: bool = False, smooth=None, gravity=None, f_tip=None):
+def regressor(
+    chain: SerialChain,
+    q,
+    qd,
+    qdd,
+    *,
+    qd_ref=None,
+    payload: bool = False,
+    friction: bool = False,
+    armature: bool = False,
+    smooth=None,
+    gravity=None,
+    f_tip=None,
+):
     """The full regressor Y (n × :func:`parameter_layout`.size) with τ = Y π.
 
     Without ``qd_ref``: Y(q, q̇, q̈), the inverse dynamics (equal to Pinocchio's ``computeJointTorqueRegressor``
@@ -540,8 +565,18 @@ def regressor(chain: SerialChain, q, qd, qdd, *, qd_ref=None, payload: bool = Fa
     F_t, as :func:`soarobot.inverse_dynamics` takes it) returns ``(Y, τ_t)``, τ_t = 𝒥ᵀF_t the torques of the tip
     force, which multiply no parameter: Y π + τ_t is the inverse dynamics with that tip force."""
     if f_tip is not None:
-        Y = regressor(chain, q, qd, qdd, qd_ref=qd_ref, payload=payload, friction=friction, armature=armature,
-                      smooth=smooth, gravity=gravity)
+        Y = regressor(
+            chain,
+            q,
+            qd,
+            qdd,
+            qd_ref=qd_ref,
+            payload=payload,
+            friction=friction,
+            armature=armature,
+            smooth=smooth,
+            gravity=gravity,
+        )
         return Y, tip_force_torques(chain, q, f_tip)
     T, w, n = kept(chain, "regressor_api", lambda: _regressor_workspace(chain))  # table and workspace
     if payload or friction or armature:
@@ -553,11 +588,26 @@ def regressor(chain: SerialChain, q, qd, qdd, *, qd_ref=None, payload: bool = Fa
     # they refuse, and any error on the way, goes to the checked path below, which decides as it always did;
     # a kernel that refuses writes nothing, so Y is the checked path's too.
     try:
-        if not (type(q) is _nd and type(qd) is _nd and type(qdd) is _nd and (qd_ref is None or type(qd_ref) is _nd)
-                and (gravity is None or type(gravity) is _nd)):
+        if not (
+            type(q) is _nd
+            and type(qd) is _nd
+            and type(qdd) is _nd
+            and (qd_ref is None or type(qd_ref) is _nd)
+            and (gravity is None or type(gravity) is _nd)
+        ):
             raise TypeError
-        if _regressor_api(T, w, q, qd, qd if qd_ref is None else qd_ref, qdd, GRAVITY if gravity is None else gravity,
-                          flags, 0.0 if smooth is None else _smooth(smooth), Y):
+        if _regressor_api(
+            T,
+            w,
+            q,
+            qd,
+            qd if qd_ref is None else qd_ref,
+            qdd,
+            GRAVITY if gravity is None else gravity,
+            flags,
+            0.0 if smooth is None else _smooth(smooth),
+            Y,
+        ):
             return Y
     except (TypeError, ValueError, OverflowError, MemoryError):
         pass
@@ -571,15 +621,28 @@ def regressor(chain: SerialChain, q, qd, qdd, *, qd_ref=None, payload: bool = Fa
     return Y
 
 
-def regressor_batch(chain: SerialChain, Q, QD, QDD, *, QD_ref=None, payload: bool = False,
-                    friction: bool = False, armature: bool = False, smooth=None, gravity=None) -> np.ndarray:
+def regressor_batch(
+    chain: SerialChain,
+    Q,
+    QD,
+    QDD,
+    *,
+    QD_ref=None,
+    payload: bool = False,
+    friction: bool = False,
+    armature: bool = False,
+    smooth=None,
+    gravity=None,
+) -> np.ndarray:
     """:func:`regressor` for N states at once: (N, n) arrays in, (N, n, P) out, in parallel on all cores."""
     n = chain.dof
     Q, QD, QDD = as_batch(Q, n, "Q"), as_batch(QD, n, "QD"), as_batch(QDD, n, "QDD")
     QDR = QD if QD_ref is None else as_batch(QD_ref, n, "QD_ref")
     if not (len(Q) == len(QD) == len(QDD) == len(QDR)):
-        raise SoarobotError(f"the batches must have the same number of rows, got Q {len(Q)}, QD {len(QD)}, "
-                            f"QDD {len(QDD)}, QD_ref {len(QDR)}")
+        raise SoarobotError(
+            f"the batches must have the same number of rows, got Q {len(Q)}, QD {len(QD)}, "
+            f"QDD {len(QDD)}, QD_ref {len(QDR)}"
+        )
     g = GRAVITY if gravity is None else as_vector(gravity, 3, "gravity")
     width = 10 * n + 10 * payload + 2 * n * friction + n * armature
     Y = np.empty((len(Q), n, width))

@@ -61,12 +61,12 @@ def compiled_tree(tree: KinematicTree, gravity=None) -> np.ndarray:
             Jo = Ic + m * (c @ c * np.eye(3) - np.outer(c, c))
             table[k, _TYPE] = tree.joint_types[k]
             table[k, _PARENT] = tree.parent[k]
-            table[k, _AXIS:_AXIS + 3] = tree.axes[k]
-            table[k, _ROT:_ROT + 9] = tree.placements[k][:3, :3].reshape(-1)
-            table[k, _POS:_POS + 3] = tree.placements[k][:3, 3]
+            table[k, _AXIS : _AXIS + 3] = tree.axes[k]
+            table[k, _ROT : _ROT + 9] = tree.placements[k][:3, :3].reshape(-1)
+            table[k, _POS : _POS + 3] = tree.placements[k][:3, 3]
             table[k, _MASS] = m
-            table[k, _FIRST:_FIRST + 3] = m * c
-            table[k, _INERTIA:_INERTIA + 9] = Jo.reshape(-1)
+            table[k, _FIRST : _FIRST + 3] = m * c
+            table[k, _INERTIA : _INERTIA + 9] = Jo.reshape(-1)
             table[k, _ARMATURE] = tree.armature[k]
             table[k, _DAMPING] = tree.damping[k]
         table[n, :3] = g
@@ -93,14 +93,21 @@ def tree_poses(T, q, R, p, h):
                 if par < 0:
                     A[i, j] = T[k, _ROT + 3 * i + j]
                 else:
-                    A[i, j] = R[par, i, 0] * T[k, _ROT + j] + R[par, i, 1] * T[k, _ROT + 3 + j] \
+                    A[i, j] = (
+                        R[par, i, 0] * T[k, _ROT + j]
+                        + R[par, i, 1] * T[k, _ROT + 3 + j]
                         + R[par, i, 2] * T[k, _ROT + 6 + j]
+                    )
         for i in range(3):
             if par < 0:
                 p[k, i] = T[k, _POS + i]
             else:
-                p[k, i] = p[par, i] + R[par, i, 0] * T[k, _POS] + R[par, i, 1] * T[k, _POS + 1] \
+                p[k, i] = (
+                    p[par, i]
+                    + R[par, i, 0] * T[k, _POS]
+                    + R[par, i, 1] * T[k, _POS + 1]
                     + R[par, i, 2] * T[k, _POS + 2]
+                )
         w0, w1, w2 = T[k, _AXIS], T[k, _AXIS + 1], T[k, _AXIS + 2]
         for i in range(3):
             h[k, i] = A[i, 0] * w0 + A[i, 1] * w1 + A[i, 2] * w2
@@ -153,22 +160,39 @@ def _world_body(T, R, k):
     """Body k's first moment c = R m·l_c (a 3-tuple) and rotational inertia about O_k, J = R J_o Rᵀ (a
     row-major 9-tuple), in world axes."""
     I = _INERTIA
-    c = (R[k, 0, 0] * T[k, _FIRST] + R[k, 0, 1] * T[k, _FIRST + 1] + R[k, 0, 2] * T[k, _FIRST + 2],
-         R[k, 1, 0] * T[k, _FIRST] + R[k, 1, 1] * T[k, _FIRST + 1] + R[k, 1, 2] * T[k, _FIRST + 2],
-         R[k, 2, 0] * T[k, _FIRST] + R[k, 2, 1] * T[k, _FIRST + 1] + R[k, 2, 2] * T[k, _FIRST + 2])
+    c = (
+        R[k, 0, 0] * T[k, _FIRST] + R[k, 0, 1] * T[k, _FIRST + 1] + R[k, 0, 2] * T[k, _FIRST + 2],
+        R[k, 1, 0] * T[k, _FIRST] + R[k, 1, 1] * T[k, _FIRST + 1] + R[k, 1, 2] * T[k, _FIRST + 2],
+        R[k, 2, 0] * T[k, _FIRST] + R[k, 2, 1] * T[k, _FIRST + 1] + R[k, 2, 2] * T[k, _FIRST + 2],
+    )
     # rows of R J_o
-    a0 = (R[k, 0, 0] * T[k, I] + R[k, 0, 1] * T[k, I + 3] + R[k, 0, 2] * T[k, I + 6],
-          R[k, 0, 0] * T[k, I + 1] + R[k, 0, 1] * T[k, I + 4] + R[k, 0, 2] * T[k, I + 7],
-          R[k, 0, 0] * T[k, I + 2] + R[k, 0, 1] * T[k, I + 5] + R[k, 0, 2] * T[k, I + 8])
-    a1 = (R[k, 1, 0] * T[k, I] + R[k, 1, 1] * T[k, I + 3] + R[k, 1, 2] * T[k, I + 6],
-          R[k, 1, 0] * T[k, I + 1] + R[k, 1, 1] * T[k, I + 4] + R[k, 1, 2] * T[k, I + 7],
-          R[k, 1, 0] * T[k, I + 2] + R[k, 1, 1] * T[k, I + 5] + R[k, 1, 2] * T[k, I + 8])
-    a2 = (R[k, 2, 0] * T[k, I] + R[k, 2, 1] * T[k, I + 3] + R[k, 2, 2] * T[k, I + 6],
-          R[k, 2, 0] * T[k, I + 1] + R[k, 2, 1] * T[k, I + 4] + R[k, 2, 2] * T[k, I + 7],
-          R[k, 2, 0] * T[k, I + 2] + R[k, 2, 1] * T[k, I + 5] + R[k, 2, 2] * T[k, I + 8])
+    a0 = (
+        R[k, 0, 0] * T[k, I] + R[k, 0, 1] * T[k, I + 3] + R[k, 0, 2] * T[k, I + 6],
+        R[k, 0, 0] * T[k, I + 1] + R[k, 0, 1] * T[k, I + 4] + R[k, 0, 2] * T[k, I + 7],
+        R[k, 0, 0] * T[k, I + 2] + R[k, 0, 1] * T[k, I + 5] + R[k, 0, 2] * T[k, I + 8],
+    )
+    a1 = (
+        R[k, 1, 0] * T[k, I] + R[k, 1, 1] * T[k, I + 3] + R[k, 1, 2] * T[k, I + 6],
+        R[k, 1, 0] * T[k, I + 1] + R[k, 1, 1] * T[k, I + 4] + R[k, 1, 2] * T[k, I + 7],
+        R[k, 1, 0] * T[k, I + 2] + R[k, 1, 1] * T[k, I + 5] + R[k, 1, 2] * T[k, I + 8],
+    )
+    a2 = (
+        R[k, 2, 0] * T[k, I] + R[k, 2, 1] * T[k, I + 3] + R[k, 2, 2] * T[k, I + 6],
+        R[k, 2, 0] * T[k, I + 1] + R[k, 2, 1] * T[k, I + 4] + R[k, 2, 2] * T[k, I + 7],
+        R[k, 2, 0] * T[k, I + 2] + R[k, 2, 1] * T[k, I + 5] + R[k, 2, 2] * T[k, I + 8],
+    )
     r0, r1, r2 = row(R[k], 0), row(R[k], 1), row(R[k], 2)
-    J = (dot(a0, r0), dot(a0, r1), dot(a0, r2), dot(a1, r0), dot(a1, r1), dot(a1, r2),
-         dot(a2, r0), dot(a2, r1), dot(a2, r2))
+    J = (
+        dot(a0, r0),
+        dot(a0, r1),
+        dot(a0, r2),
+        dot(a1, r0),
+        dot(a1, r1),
+        dot(a1, r2),
+        dot(a2, r0),
+        dot(a2, r1),
+        dot(a2, r2),
+    )
     return c, J
 
 
@@ -191,8 +215,11 @@ def _spatial_inertia(T, R, k, M):
 @njit(cache=True)
 def _times3(J, x):
     """J x for a row-major 9-tuple J."""
-    return (J[0] * x[0] + J[1] * x[1] + J[2] * x[2], J[3] * x[0] + J[4] * x[1] + J[5] * x[2],
-            J[6] * x[0] + J[7] * x[1] + J[8] * x[2])
+    return (
+        J[0] * x[0] + J[1] * x[1] + J[2] * x[2],
+        J[3] * x[0] + J[4] * x[1] + J[5] * x[2],
+        J[6] * x[0] + J[7] * x[1] + J[8] * x[2],
+    )
 
 
 @njit(cache=True)
@@ -327,9 +354,11 @@ def tree_crba(T, q, Mq):
         m, c, h_k = Cm[k], row(Cc, k), row(h, k)
         # F = R_k H_k: [J h; h × c] (revolute) or [c × h; m h] (prismatic)
         if T[k, _TYPE] == 0:
-            f_ang = (CJ[k, 0] * h_k[0] + CJ[k, 1] * h_k[1] + CJ[k, 2] * h_k[2],
-                     CJ[k, 3] * h_k[0] + CJ[k, 4] * h_k[1] + CJ[k, 5] * h_k[2],
-                     CJ[k, 6] * h_k[0] + CJ[k, 7] * h_k[1] + CJ[k, 8] * h_k[2])
+            f_ang = (
+                CJ[k, 0] * h_k[0] + CJ[k, 1] * h_k[1] + CJ[k, 2] * h_k[2],
+                CJ[k, 3] * h_k[0] + CJ[k, 4] * h_k[1] + CJ[k, 5] * h_k[2],
+                CJ[k, 6] * h_k[0] + CJ[k, 7] * h_k[1] + CJ[k, 8] * h_k[2],
+            )
             f_lin = cross(h_k, c)
         else:
             f_ang, f_lin = cross(c, h_k), scale(h_k, m)
@@ -351,8 +380,13 @@ def tree_crba(T, q, Mq):
             cl, ll = dot(c, l), dot(l, l)
             for i in range(3):
                 for j2 in range(3):
-                    CJ[par, 3 * i + j2] += CJ[k, 3 * i + j2] - c[i] * l[j2] - l[i] * c[j2] - m * l[i] * l[j2] \
+                    CJ[par, 3 * i + j2] += (
+                        CJ[k, 3 * i + j2]
+                        - c[i] * l[j2]
+                        - l[i] * c[j2]
+                        - m * l[i] * l[j2]
                         + ((2.0 * cl + m * ll) if i == j2 else 0.0)
+                    )
                 Cc[par, i] += c[i] + m * l[i]
             Cm[par] += m
     return True
@@ -422,8 +456,14 @@ def tree_aba(T, q, qd, tau, qdd):
         else:
             A_ang, A_lin = load6(alpha, par)
         A_lin = add(A_lin, cross(A_ang, _l(p, k, par)))
-        s = nu[k] - (G[k, 0] * A_ang[0] + G[k, 1] * A_ang[1] + G[k, 2] * A_ang[2]
-                     + G[k, 3] * A_lin[0] + G[k, 4] * A_lin[1] + G[k, 5] * A_lin[2])
+        s = nu[k] - (
+            G[k, 0] * A_ang[0]
+            + G[k, 1] * A_ang[1]
+            + G[k, 2] * A_ang[2]
+            + G[k, 3] * A_lin[0]
+            + G[k, 4] * A_lin[1]
+            + G[k, 5] * A_lin[2]
+        )
         qdd[k] = s
         x = scale(row(h, k), s)
         if T[k, _TYPE] == 0:
@@ -443,7 +483,9 @@ def tree_mass_regressor(T, q, qd, qd_r, qdd_r, Y):
     H_jᵀ φ_{k,j}ᵀ f_k for the joints j supporting body k, zero elsewhere. With q̇_r = q̇ and q̈_r = q̈, Y·m is the
     inverse dynamics without armature and damping. O(n · depth). Returns False when an input is not finite."""
     n = T.shape[0] - 1
-    if not (_fits(q, n) and _fits(qd, n) and _fits(qd_r, n) and _fits(qdd_r, n) and Y.shape[0] == n and Y.shape[1] == n):
+    if not (
+        _fits(q, n) and _fits(qd, n) and _fits(qd_r, n) and _fits(qdd_r, n) and Y.shape[0] == n and Y.shape[1] == n
+    ):
         return False
     if not (_finite(q) and _finite(qd) and _finite(qd_r) and _finite(qdd_r)):
         return False
@@ -595,11 +637,15 @@ def forward_dynamics(tree: KinematicTree, q, qd, tau, gravity=None) -> np.ndarra
         d = np.diag(mass_matrix(tree, q))
         k = int(np.argmin(d))
         if d[k] <= 1e-12 * max(float(d.max()), 1e-300):
-            raise SoarobotError(f"tree {tree.name!r}: forward dynamics needs a regular mass matrix, but joint "
-                                f"{tree.joint_names[k]!r} moves no inertia (𝓜_kk = {d[k]:.3g}: its body and every "
-                                "body below carry no mass or inertia about its axis, and its armature is 0)")
-        raise SoarobotError(f"tree {tree.name!r}: forward dynamics needs a regular mass matrix, but it is singular "
-                            "(a joint's motion duplicates others')")
+            raise SoarobotError(
+                f"tree {tree.name!r}: forward dynamics needs a regular mass matrix, but joint "
+                f"{tree.joint_names[k]!r} moves no inertia (𝓜_kk = {d[k]:.3g}: its body and every "
+                "body below carry no mass or inertia about its axis, and its armature is 0)"
+            )
+        raise SoarobotError(
+            f"tree {tree.name!r}: forward dynamics needs a regular mass matrix, but it is singular "
+            "(a joint's motion duplicates others')"
+        )
     return qdd
 
 
@@ -610,8 +656,10 @@ def mass_regressor(tree: KinematicTree, q, qd, qdd, qd_ref=None, gravity=None) -
     moving body without mass has no inertia per kilogram and is refused, naming it."""
     massless = np.flatnonzero(tree.masses == 0)
     if massless.size:
-        raise SoarobotError(f"mass_regressor: body {tree.link_names[massless[0] + 1]!r} has no mass, so it has no "
-                            "inertia per kilogram to regress on")
+        raise SoarobotError(
+            f"mass_regressor: body {tree.link_names[massless[0] + 1]!r} has no mass, so it has no "
+            "inertia per kilogram to regress on"
+        )
     q, qd, qdd = _vec(tree, q, "q"), _vec(tree, qd, "qd"), _vec(tree, qdd, "qdd")
     qdr = qd if qd_ref is None else _vec(tree, qd_ref, "qd_ref")
     Y = np.empty((tree.dof, tree.dof))
@@ -626,6 +674,7 @@ class TreeOperators(OperatorAlgebra):
     (i, j) = φ_{i,j} when j ⪯ i, else 0), ``H`` (6n×n), ``M`` (block-diagonal, eq. 3.38), ``a`` (eq. 3.30, with
     the base's gravity acceleration added to every a_k of a joint on the base), ``b`` (eq. 3.40). They exist to
     show and test the algebra; the recursions above are the fast path."""
+
     Phi: np.ndarray
     H: np.ndarray
     M: np.ndarray
@@ -656,17 +705,17 @@ def operators(tree: KinematicTree, q, qd, gravity=None) -> TreeOperators:
     Phi = np.zeros((6 * n, 6 * n))
     for i in range(n):
         for j in tree.ancestors(i):
-            Phi[6 * i:6 * i + 6, 6 * j:6 * j + 6] = phi(p[i] - p[j])
+            Phi[6 * i : 6 * i + 6, 6 * j : 6 * j + 6] = phi(p[i] - p[j])
     H = np.zeros((6 * n, n))
     M = np.zeros((6 * n, 6 * n))
     b = np.zeros(6 * n)
     Mk = np.empty((6, 6))
     for k in range(n):
-        H[6 * k + (0 if tree.joint_types[k] == 0 else 3):6 * k + (3 if tree.joint_types[k] == 0 else 6), k] = h[k]
+        H[6 * k + (0 if tree.joint_types[k] == 0 else 3) : 6 * k + (3 if tree.joint_types[k] == 0 else 6), k] = h[k]
         _spatial_inertia(T, R, k, Mk)
-        M[6 * k:6 * k + 6, 6 * k:6 * k + 6] = Mk
+        M[6 * k : 6 * k + 6, 6 * k : 6 * k + 6] = Mk
         w = V[k, :3]
         J, c = Mk[:3, :3], np.array([Mk[2, 4], Mk[0, 5], Mk[1, 3]])
-        b[6 * k:6 * k + 3] = np.cross(w, J @ w)
-        b[6 * k + 3:6 * k + 6] = np.cross(w, np.cross(w, c))
+        b[6 * k : 6 * k + 3] = np.cross(w, J @ w)
+        b[6 * k + 3 : 6 * k + 6] = np.cross(w, np.cross(w, c))
     return TreeOperators(Phi, H, M, a.reshape(-1), b, qd, tree.armature.copy(), tree.damping.copy())

@@ -24,14 +24,22 @@ from .export import mujoco_ready, write_mjcf, write_urdf
 from .kinematics import forward_kinematics
 
 TOLERANCE = 1e-8
-QUANTITIES = ("link poses", "tip pose", "mass matrix", "bias forces", "gravity torques", "inverse dynamics",
-              "compiled inertia")
+QUANTITIES = (
+    "link poses",
+    "tip pose",
+    "mass matrix",
+    "bias forces",
+    "gravity torques",
+    "inverse dynamics",
+    "compiled inertia",
+)
 ENGINES = ("pinocchio", "mujoco")
 
 
 @dataclass(frozen=True)
 class ValidationReport:
     """Maximum relative differences per quantity and engine (SOA is the reference), and the verdict."""
+
     robot: str
     samples: int
     seed: int
@@ -66,18 +74,32 @@ class ValidationReport:
         for note in self.adjustments:
             rows.append(f"MJCF adjustment: {note}")
         if self.adjustments:
-            rows.append(f"the MJCF adjustments change the mass matrix and inverse dynamics by {self.adjustment_effect:.2e} "
-                        "(model vs plant)")
+            rows.append(
+                f"the MJCF adjustments change the mass matrix and inverse dynamics by {self.adjustment_effect:.2e} "
+                "(model vs plant)"
+            )
         verdict = "PASS" if self.passed else "FAIL"
-        rows.append(f"{verdict}: worst {self.worst:.2e} (tolerance {self.tolerance:.0e}), {self.samples} samples, "
-                    f"seed {self.seed}")
+        rows.append(
+            f"{verdict}: worst {self.worst:.2e} (tolerance {self.tolerance:.0e}), {self.samples} samples, "
+            f"seed {self.seed}"
+        )
         return "\n".join(rows)
 
     def to_dict(self) -> dict:
-        return {"robot": self.robot, "samples": self.samples, "seed": self.seed, "tolerance": self.tolerance,
-                "urdf": self.urdf, "mjcf": self.mjcf, "errors": self.errors, "worst": self.worst,
-                "passed": self.passed, "adjustments": list(self.adjustments),
-                "adjustment_effect": self.adjustment_effect, "urdf_fallback": self.urdf_fallback}
+        return {
+            "robot": self.robot,
+            "samples": self.samples,
+            "seed": self.seed,
+            "tolerance": self.tolerance,
+            "urdf": self.urdf,
+            "mjcf": self.mjcf,
+            "errors": self.errors,
+            "worst": self.worst,
+            "passed": self.passed,
+            "adjustments": list(self.adjustments),
+            "adjustment_effect": self.adjustment_effect,
+            "urdf_fallback": self.urdf_fallback,
+        }
 
 
 def random_states(chain: SerialChain, samples: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -104,8 +126,9 @@ def pinocchio_model(urdf_path, chain: SerialChain, model=None):
     if lock:
         model = pin.buildReducedModel(model, lock, pin.neutral(model))
     if list(model.names[1:]) != list(chain.joint_names):
-        raise SoarobotError(f"URDF {urdf_path}: joint order {list(model.names[1:])} differs from the chain's "
-                            f"{list(chain.joint_names)}")
+        raise SoarobotError(
+            f"URDF {urdf_path}: joint order {list(model.names[1:])} differs from the chain's {list(chain.joint_names)}"
+        )
     model.armature = np.array(chain.armature)
     two = [j.nq == 2 for j in model.joints[1:]]
 
@@ -120,8 +143,16 @@ def _rel(a, b) -> float:
     return float(np.abs(a - b).max() / max(1.0, np.abs(b).max()))
 
 
-def validate(chain: SerialChain, *, urdf_path=None, mjcf_path=None, samples: int = 5, seed: int = 0,
-             tolerance: float = TOLERANCE, urdf_fallback: bool = False) -> ValidationReport:
+def validate(
+    chain: SerialChain,
+    *,
+    urdf_path=None,
+    mjcf_path=None,
+    samples: int = 5,
+    seed: int = 0,
+    tolerance: float = TOLERANCE,
+    urdf_fallback: bool = False,
+) -> ValidationReport:
     """Compare SOA with Pinocchio (loading ``urdf_path``; default: the chain written as URDF) and MuJoCo
     (loading ``mjcf_path``; default: the chain written as MJCF) at ``samples`` seeded states.
 
@@ -144,9 +175,18 @@ def validate(chain: SerialChain, *, urdf_path=None, mjcf_path=None, samples: int
             plant, notes = mujoco_ready(chain)
             effect = adjustment_effect(chain, plant, *states) if notes else 0.0
         errors = _compare(chain, urdf_path, mjcf_path, *states, plant=plant, pin_model=pin_model)
-    return ValidationReport(robot=chain.name, samples=samples, seed=seed, tolerance=tolerance,
-                            urdf=os.fspath(urdf_path), mjcf=os.fspath(mjcf_path), errors=errors,
-                            adjustments=tuple(notes), adjustment_effect=effect, urdf_fallback=why)
+    return ValidationReport(
+        robot=chain.name,
+        samples=samples,
+        seed=seed,
+        tolerance=tolerance,
+        urdf=os.fspath(urdf_path),
+        mjcf=os.fspath(mjcf_path),
+        errors=errors,
+        adjustments=tuple(notes),
+        adjustment_effect=effect,
+        urdf_fallback=why,
+    )
 
 
 def _read_with_pinocchio(urdf_path):
@@ -169,8 +209,11 @@ def adjustment_effect(chain: SerialChain, plant: SerialChain, Q, QD, QDD) -> flo
     mass matrix and inverse dynamics at the given states: the model-vs-plant difference they cause."""
     worst = 0.0
     for q, qd, qdd in zip(Q, QD, QDD):
-        worst = max(worst, _rel(mass_matrix(plant, q), mass_matrix(chain, q)),
-                    _rel(inverse_dynamics(plant, q, qd, qdd), inverse_dynamics(chain, q, qd, qdd)))
+        worst = max(
+            worst,
+            _rel(mass_matrix(plant, q), mass_matrix(chain, q)),
+            _rel(inverse_dynamics(plant, q, qd, qdd), inverse_dynamics(chain, q, qd, qdd)),
+        )
     return worst
 
 

@@ -26,5 +26,19 @@ from .replay import Replay, load_replay
 from .video import MAX_TRAIL_POINTS, VIDEO_SUFFIXES, Animation, animate, frame_count, frames
 from .viewer import view
 
-__all__ = ["BACKENDS", "HTML_FPS", "MAX_TRAIL_POINTS", "VIDEO_SUFFIXES", "Animation", "HtmlPage", "Replay", "animate",
-           "frame_count", "frames", "gl_backend", "load_replay", "view", "write_html"]
+__all__ = [
+    "BACKENDS",
+    "HTML_FPS",
+    "MAX_TRAIL_POINTS",
+    "VIDEO_SUFFIXES",
+    "Animation",
+    "HtmlPage",
+    "Replay",
+    "animate",
+    "frame_count",
+    "frames",
+    "gl_backend",
+    "load_replay",
+    "view",
+    "write_html",
+]

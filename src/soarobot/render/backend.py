@@ -32,8 +32,9 @@ def _probe(backend: str) -> str | None:
     env = {**os.environ, "MUJOCO_GL": backend}
     env.pop("PYOPENGL_PLATFORM", None)
     try:
-        r = subprocess.run([sys.executable, "-c", _PROBE.format(backend=backend)], env=env, capture_output=True,
-                           text=True, timeout=60)
+        r = subprocess.run(
+            [sys.executable, "-c", _PROBE.format(backend=backend)], env=env, capture_output=True, text=True, timeout=60
+        )
     except subprocess.TimeoutExpired:
         return "timed out after 60 s"
     if r.returncode == 0:
@@ -52,8 +53,10 @@ def gl_backend() -> str:
         return _backend
     asked = os.environ.get("MUJOCO_GL", "").strip().lower()
     if asked and asked not in BACKENDS:
-        raise SoarobotError(f"MUJOCO_GL={asked!r} cannot render offscreen; set it to one of {list(BACKENDS)} or "
-                            "unset it (soarobot then tries egl, then osmesa)")
+        raise SoarobotError(
+            f"MUJOCO_GL={asked!r} cannot render offscreen; set it to one of {list(BACKENDS)} or "
+            "unset it (soarobot then tries egl, then osmesa)"
+        )
     failures = []
     for backend in [asked] if asked else BACKENDS:
         why = _probe(backend)
@@ -64,10 +67,14 @@ def gl_backend() -> str:
             return backend
         failures.append(f"{backend}: {why}")
     if asked:
-        raise SoarobotError(f"offscreen rendering with MUJOCO_GL={asked} does not work here ({why}); unset "
-                            "MUJOCO_GL to let soarobot try egl, then osmesa")
-    raise SoarobotError("no OpenGL backend for offscreen rendering works (" + "; ".join(failures) + "). "
-                        "Install an EGL driver (e.g. Mesa's libegl1 / libgl1-mesa-dri) or OSMesa (libosmesa6)")
+        raise SoarobotError(
+            f"offscreen rendering with MUJOCO_GL={asked} does not work here ({why}); unset "
+            "MUJOCO_GL to let soarobot try egl, then osmesa"
+        )
+    raise SoarobotError(
+        "no OpenGL backend for offscreen rendering works (" + "; ".join(failures) + "). "
+        "Install an EGL driver (e.g. Mesa's libegl1 / libgl1-mesa-dri) or OSMesa (libosmesa6)"
+    )
 
 
 def gl_context(backend: str, width: int, height: int):
@@ -81,6 +88,8 @@ def gl_context(backend: str, width: int, height: int):
         ctx = GLContext(width, height)
         ctx.make_current()
     except (ImportError, RuntimeError, OSError) as e:
-        raise SoarobotError(f"the {backend} OpenGL backend could not be started in this process ({e}); set "
-                            f"MUJOCO_GL={backend} before anything imports MuJoCo or PyOpenGL") from None
+        raise SoarobotError(
+            f"the {backend} OpenGL backend could not be started in this process ({e}); set "
+            f"MUJOCO_GL={backend} before anything imports MuJoCo or PyOpenGL"
+        ) from None
     return ctx

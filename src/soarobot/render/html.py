@@ -51,8 +51,10 @@ def _web_file(name: str) -> str:
     try:
         return path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise SoarobotError(f"the page's script {name} is missing from soarobot/render/web/; the installation is "
-                            "incomplete (bash scripts/vendor_web.sh fetches it)") from None
+        raise SoarobotError(
+            f"the page's script {name} is missing from soarobot/render/web/; the installation is "
+            "incomplete (bash scripts/vendor_web.sh fetches it)"
+        ) from None
 
 
 def _data_url(js: str) -> str:
@@ -65,23 +67,34 @@ def _import_map() -> str:
     module = _web_file("three.module.min.js")
     relative = 'from"./three.core.min.js"'
     if module.count(relative) != 2:
-        raise SoarobotError(f"soarobot/render/web/three.module.min.js: expected two imports {relative}, found "
-                            f"{module.count(relative)}; the vendored three.js is not the version the page is made for")
+        raise SoarobotError(
+            f"soarobot/render/web/three.module.min.js: expected two imports {relative}, found "
+            f"{module.count(relative)}; the vendored three.js is not the version the page is made for"
+        )
     module = module.replace(relative, 'from"three/core"')
-    return json.dumps({"imports": {
-        "three": _data_url(module),
-        "three/core": _data_url(_web_file("three.core.min.js")),
-        "three/addons/controls/OrbitControls.js": _data_url(_web_file("OrbitControls.js")),
-    }})
+    return json.dumps(
+        {
+            "imports": {
+                "three": _data_url(module),
+                "three/core": _data_url(_web_file("three.core.min.js")),
+                "three/addons/controls/OrbitControls.js": _data_url(_web_file("OrbitControls.js")),
+            }
+        }
+    )
 
 
 def _shown_geoms(model) -> list[int]:
     """The geoms MuJoCo shows by default: groups 0 to 2, not fully transparent, of a type the page draws,
     on a body other than the world (the floor is the page's own)."""
     rgba = _geom_rgba(model)
-    return [g for g in range(model.ngeom)
-            if int(model.geom_group[g]) <= 2 and rgba[g, 3] > 0 and int(model.geom_type[g]) in _GEOM_KINDS
-            and int(model.geom_bodyid[g]) > 0]
+    return [
+        g
+        for g in range(model.ngeom)
+        if int(model.geom_group[g]) <= 2
+        and rgba[g, 3] > 0
+        and int(model.geom_type[g]) in _GEOM_KINDS
+        and int(model.geom_bodyid[g]) > 0
+    ]
 
 
 def _geom_rgba(model) -> np.ndarray:
@@ -101,17 +114,26 @@ def _robot_scene(replay: Replay) -> dict:
     rgba = _geom_rgba(m)
     for g in shown:
         kind = _GEOM_KINDS[int(m.geom_type[g])]
-        entry = {"body": int(m.geom_bodyid[g]), "kind": kind, "size": [float(s) for s in m.geom_size[g]],
-                 "pos": [float(v) for v in m.geom_pos[g]], "quat": [float(v) for v in m.geom_quat[g]],
-                 "rgba": [float(v) for v in rgba[g]]}
+        entry = {
+            "body": int(m.geom_bodyid[g]),
+            "kind": kind,
+            "size": [float(s) for s in m.geom_size[g]],
+            "pos": [float(v) for v in m.geom_pos[g]],
+            "quat": [float(v) for v in m.geom_quat[g]],
+            "rgba": [float(v) for v in rgba[g]],
+        }
         if kind == "mesh":
             mid = int(m.geom_dataid[g])
             if mid not in mesh_index:
                 v0, nv = int(m.mesh_vertadr[mid]), int(m.mesh_vertnum[mid])
                 f0, nf = int(m.mesh_faceadr[mid]), int(m.mesh_facenum[mid])
                 mesh_index[mid] = len(meshes)
-                meshes.append({"vert": _b64(m.mesh_vert[v0:v0 + nv], np.float32),
-                               "face": _b64(m.mesh_face[f0:f0 + nf], np.uint32)})
+                meshes.append(
+                    {
+                        "vert": _b64(m.mesh_vert[v0 : v0 + nv], np.float32),
+                        "face": _b64(m.mesh_face[f0 : f0 + nf], np.uint32),
+                    }
+                )
             entry["mesh"] = mesh_index[mid]
         geoms.append(entry)
     with_geom = {int(m.geom_bodyid[g]) for g in shown}
@@ -138,8 +160,10 @@ def _frames(replay: Replay, fps: float):
 
     n = int(math.floor((replay.time[-1] - replay.time[0]) * fps + 1e-9)) + 1
     if n > MAX_HTML_FRAMES:
-        raise SoarobotError(f"a {replay.duration:g} s run at {fps:g} fps would make {n} frames, more than the "
-                            f"{MAX_HTML_FRAMES} a page may hold; lower --fps")
+        raise SoarobotError(
+            f"a {replay.duration:g} s run at {fps:g} fps would make {n} frames, more than the "
+            f"{MAX_HTML_FRAMES} a page may hold; lower --fps"
+        )
     times = replay.time[0] + np.arange(n) / fps
     m, d = replay.model, mujoco.MjData(replay.model)
     pos = np.empty((n, m.nbody, 3))
@@ -170,8 +194,9 @@ def _plots(arrays: dict, joint_names: list[str]) -> list[dict]:
     if "q_des" in arrays:
         e = np.degrees(np.asarray(arrays["q_des"], float) - np.asarray(arrays["q"], float))
         plots.append(("joint error e = q_d − q [deg]", {name: e[:, k] for k, name in enumerate(joint_names)}))
-    tip_err = 1e3 * np.linalg.norm(np.asarray(arrays["tip_des"], float)[:, :3, 3]
-                                   - np.asarray(arrays["tip"], float)[:, :3, 3], axis=1)
+    tip_err = 1e3 * np.linalg.norm(
+        np.asarray(arrays["tip_des"], float)[:, :3, 3] - np.asarray(arrays["tip"], float)[:, :3, 3], axis=1
+    )
     plots.append(("tip position error [mm]", {"|p_d − p|": tip_err}))
     if "tau" in arrays:
         tau = np.asarray(arrays["tau"], float)
@@ -179,8 +204,13 @@ def _plots(arrays: dict, joint_names: list[str]) -> list[dict]:
     out = []
     for title, columns in plots:
         ts, ys = _series(t, columns)
-        out.append({"title": title, "t": _b64(ts, np.float64),
-                    "series": [{"label": k, "y": _b64(y, np.float32)} for k, y in ys.items()]})
+        out.append(
+            {
+                "title": title,
+                "t": _b64(ts, np.float64),
+                "series": [{"label": k, "y": _b64(y, np.float32)} for k, y in ys.items()],
+            }
+        )
     return out
 
 
@@ -193,8 +223,12 @@ def _camera(replay: Replay, azimuth, elevation) -> dict:
     az, el = math.radians(cam.azimuth), math.radians(cam.elevation)
     forward = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
     eye = np.asarray(cam.lookat) - cam.distance * forward
-    return {"target": [float(v) for v in cam.lookat], "eye": [float(v) for v in eye],
-            "fovy": float(replay.model.vis.global_.fovy), "distance": float(cam.distance)}
+    return {
+        "target": [float(v) for v in cam.lookat],
+        "eye": [float(v) for v in eye],
+        "fovy": float(replay.model.vis.global_.fovy),
+        "distance": float(cam.distance),
+    }
 
 
 def _run_entry(run_dir, mjcf, fps: float, label: str, azimuth, elevation) -> tuple[dict, Replay]:
@@ -208,10 +242,19 @@ def _run_entry(run_dir, mjcf, fps: float, label: str, azimuth, elevation) -> tup
     times, pos, quat, tips = _frames(replay, fps)
     floor_z = float(min(0.0, np.min(pos[:, 1:, 2]) - 0.05))
     entry = {
-        "label": label, "title": run_label(replay.config), "mjcf": replay.mjcf,
-        "t0": float(times[0]), "fps": fps, "frames": len(times), "nbody": int(replay.model.nbody),
-        "pos": _b64(pos, np.float32), "quat": _b64(quat, np.float32), "tips": _b64(tips, np.float32),
-        "camera": _camera(replay, azimuth, elevation), "floor": floor_z, "plots": _plots(arrays, names),
+        "label": label,
+        "title": run_label(replay.config),
+        "mjcf": replay.mjcf,
+        "t0": float(times[0]),
+        "fps": fps,
+        "frames": len(times),
+        "nbody": int(replay.model.nbody),
+        "pos": _b64(pos, np.float32),
+        "quat": _b64(quat, np.float32),
+        "tips": _b64(tips, np.float32),
+        "camera": _camera(replay, azimuth, elevation),
+        "floor": floor_z,
+        "plots": _plots(arrays, names),
         "model_changed": bool(replay.changed_files),
     }
     return entry, replay
@@ -243,9 +286,14 @@ def page_html(entries: list[dict], scenes: list[dict], title: str, speed: float 
     data = json.dumps({"title": title, "runs": entries, "scenes": scenes, "speed": speed}, separators=(",", ":"))
     data = data.replace("</", "<\\/")  # nothing in the data may close its <script>
     html = _web_file(_TEMPLATE_FILE)
-    parts = {"@TITLE@": title.replace("&", "&amp;").replace("<", "&lt;"), "@IMPORTMAP@": _import_map(),
-             "@UPLOT_CSS@": _web_file("uPlot.min.css"), "@UPLOT_JS@": _web_file("uPlot.iife.min.js"),
-             "@APP_JS@": _web_file("replay.js"), "@DATA@": data}
+    parts = {
+        "@TITLE@": title.replace("&", "&amp;").replace("<", "&lt;"),
+        "@IMPORTMAP@": _import_map(),
+        "@UPLOT_CSS@": _web_file("uPlot.min.css"),
+        "@UPLOT_JS@": _web_file("uPlot.iife.min.js"),
+        "@APP_JS@": _web_file("replay.js"),
+        "@DATA@": data,
+    }
     for key, text in parts.items():
         if html.count(key) != 1:
             raise SoarobotError(f"soarobot/render/web/{_TEMPLATE_FILE}: expected one {key}, found {html.count(key)}")
@@ -257,12 +305,22 @@ def page_html(entries: list[dict], scenes: list[dict], title: str, speed: float 
             break
         at, key = min(hits)
         out += [rest[:at], parts[key]]
-        rest = rest[at + len(key):]
+        rest = rest[at + len(key) :]
     return "".join(out) + rest
 
 
-def write_html(path, out, *, fps: float = HTML_FPS, mjcf=None, speed: float = 1.0, azimuth: float | None = None,
-               elevation: float | None = None, force: bool = False, progress=None) -> HtmlPage:
+def write_html(
+    path,
+    out,
+    *,
+    fps: float = HTML_FPS,
+    mjcf=None,
+    speed: float = 1.0,
+    azimuth: float | None = None,
+    elevation: float | None = None,
+    force: bool = False,
+    progress=None,
+) -> HtmlPage:
     """Write ``out``, one self-contained HTML page replaying the run folder ``path``, or every run folder under
     ``path`` (a study's folder, or any folder holding run folders), with a run selector. Each run is shown on its own MJCF (or
     ``mjcf`` for all); ``fps`` is the replay's frames per second of run time; ``speed`` the playback speed
@@ -298,5 +356,10 @@ def write_html(path, out, *, fps: float = HTML_FPS, mjcf=None, speed: float = 1.
     text = page_html(entries, scenes, title, speed)
     with atomic_path(out, suffix=".html") as tmp:
         Path(tmp).write_text(text, encoding="utf-8")
-    return HtmlPage(path=out, runs=len(entries), frames=sum(e["frames"] for e in entries),
-                    size=len(text.encode("utf-8")), model_changed=changed)
+    return HtmlPage(
+        path=out,
+        runs=len(entries),
+        frames=sum(e["frames"] for e in entries),
+        size=len(text.encode("utf-8")),
+        model_changed=changed,
+    )

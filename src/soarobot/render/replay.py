@@ -41,7 +41,7 @@ class Replay:
         if k == len(T) - 1:
             return self.q[k], self.tip_des[k], self.tip[k]
         w = (t - T[k]) / (T[k + 1] - T[k])
-        lerp = (lambda a: (1 - w) * a[k] + w * a[k + 1])
+        lerp = lambda a: (1 - w) * a[k] + w * a[k + 1]
         return lerp(self.q), lerp(self.tip_des), lerp(self.tip)
 
 
@@ -105,18 +105,35 @@ def _dress(spec, width: int, height: int, floor_z: float):
     import mujoco
 
     if not any(g.type == mujoco.mjtGeom.mjGEOM_PLANE for g in spec.geoms):
-        spec.add_texture(name="soarobot_floor", type=mujoco.mjtTexture.mjTEXTURE_2D,
-                         builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, mark=mujoco.mjtMark.mjMARK_EDGE,
-                         width=300, height=300, rgb1=[0.82, 0.84, 0.86], rgb2=[0.72, 0.74, 0.77],
-                         markrgb=[0.55, 0.57, 0.6])
-        spec.add_material(name="soarobot_floor", textures=["", "soarobot_floor"], texrepeat=[1, 1],
-                          texuniform=True, reflectance=0.0)
-        spec.worldbody.add_geom(name="soarobot_floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
-                                pos=[0, 0, floor_z], material="soarobot_floor", contype=0, conaffinity=0)
-        spec.worldbody.add_light(name="soarobot_key", pos=[2.0, -2.0, 4.0], dir=[-0.4, 0.4, -1.0],
-                                 diffuse=[0.6, 0.6, 0.6], castshadow=True)
-        spec.worldbody.add_light(name="soarobot_fill", pos=[-2.0, 3.0, 3.0], dir=[0.4, -0.6, -0.6],
-                                 diffuse=[0.3, 0.3, 0.3], castshadow=False)
+        spec.add_texture(
+            name="soarobot_floor",
+            type=mujoco.mjtTexture.mjTEXTURE_2D,
+            builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+            mark=mujoco.mjtMark.mjMARK_EDGE,
+            width=300,
+            height=300,
+            rgb1=[0.82, 0.84, 0.86],
+            rgb2=[0.72, 0.74, 0.77],
+            markrgb=[0.55, 0.57, 0.6],
+        )
+        spec.add_material(
+            name="soarobot_floor", textures=["", "soarobot_floor"], texrepeat=[1, 1], texuniform=True, reflectance=0.0
+        )
+        spec.worldbody.add_geom(
+            name="soarobot_floor",
+            type=mujoco.mjtGeom.mjGEOM_PLANE,
+            size=[0, 0, 0.05],
+            pos=[0, 0, floor_z],
+            material="soarobot_floor",
+            contype=0,
+            conaffinity=0,
+        )
+        spec.worldbody.add_light(
+            name="soarobot_key", pos=[2.0, -2.0, 4.0], dir=[-0.4, 0.4, -1.0], diffuse=[0.6, 0.6, 0.6], castshadow=True
+        )
+        spec.worldbody.add_light(
+            name="soarobot_fill", pos=[-2.0, 3.0, 3.0], dir=[0.4, -0.6, -0.6], diffuse=[0.3, 0.3, 0.3], castshadow=False
+        )
     vis = spec.visual
     vis.global_.offwidth = max(int(vis.global_.offwidth), width)
     vis.global_.offheight = max(int(vis.global_.offheight), height)
@@ -143,8 +160,10 @@ def _qpos_addresses(model, joint_names, n: int, mjcf: str) -> np.ndarray:
         return np.array(adr)
     joints = [j for j in range(model.njnt) if int(model.jnt_type[j]) in one_dof]
     if len(joints) != n or model.njnt != n:
-        raise SoarobotError(f"the run records {n} joints without their names and MJCF {mjcf} has {model.njnt} "
-                            "joints; give the robot's own MJCF with --mjcf")
+        raise SoarobotError(
+            f"the run records {n} joints without their names and MJCF {mjcf} has {model.njnt} "
+            "joints; give the robot's own MJCF with --mjcf"
+        )
     return np.array([int(model.jnt_qposadr[j]) for j in joints])
 
 
@@ -157,12 +176,12 @@ def read_record(run_dir):
     a = run.arrays(required=("time", "q", "tip_des", "tip"))  # shapes checked
     for k in ("q", "tip_des", "tip"):
         if not np.isfinite(a[k]).all():
-            raise SoarobotError(f"{run.path}/results.npz: {k} has values that are not finite; there is no motion "
-                                "to show")
+            raise SoarobotError(
+                f"{run.path}/results.npz: {k} has values that are not finite; there is no motion to show"
+            )
     names = run.config.get("joint_names")
     if names is not None and len(names) != a["q"].shape[1]:
-        raise SoarobotError(f"{run.path}: config.json names {len(names)} joints, results.npz records "
-                            f"{a['q'].shape[1]}")
+        raise SoarobotError(f"{run.path}: config.json names {len(names)} joints, results.npz records {a['q'].shape[1]}")
     return run, a
 
 
@@ -180,9 +199,18 @@ def load_replay(run_dir, mjcf=None, width: int = 640, height: int = 480, record=
     floor_z = min(0.0, _lowest_point(bare, adr, q) - 0.05)
     model = _compile(_dress(spec, width, height, floor_z), path)
     changed = [p for p in run.changed_model_files() if p == os.path.abspath(path)]
-    return Replay(run_dir=os.fspath(run_dir), mjcf=path, model=model, qpos_adr=adr, time=time, q=q,
-                  tip_des=np.asarray(a["tip_des"], float)[:, :3, 3], tip=np.asarray(a["tip"], float)[:, :3, 3],
-                  config=run.config, changed_files=changed)
+    return Replay(
+        run_dir=os.fspath(run_dir),
+        mjcf=path,
+        model=model,
+        qpos_adr=adr,
+        time=time,
+        q=q,
+        tip_des=np.asarray(a["tip_des"], float)[:, :3, 3],
+        tip=np.asarray(a["tip"], float)[:, :3, 3],
+        config=run.config,
+        changed_files=changed,
+    )
 
 
 def check_output(out, suffixes: tuple[str, ...], kind: str, force: bool) -> str:
@@ -197,4 +225,3 @@ def check_output(out, suffixes: tuple[str, ...], kind: str, force: bool) -> str:
     if not os.path.isdir(folder):
         raise SoarobotError(f"folder {folder} for the {kind} does not exist")
     return out
-

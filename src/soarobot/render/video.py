@@ -29,16 +29,26 @@ def frame_count(duration: float, fps: float, speed: float) -> int:
     round(duration·fps/speed), at least 1, at most MAX_FRAMES. Frame i shows run time i·speed/fps."""
     n = duration * fps / speed
     if not n <= MAX_FRAMES:  # also NaN
-        raise SoarobotError(f"a {duration:g} s run at {fps:g} fps and speed {speed:g} would take {n:.3g} frames, "
-                            f"more than the {MAX_FRAMES} a video may have; raise --speed or lower --fps")
+        raise SoarobotError(
+            f"a {duration:g} s run at {fps:g} fps and speed {speed:g} would take {n:.3g} frames, "
+            f"more than the {MAX_FRAMES} a video may have; raise --speed or lower --fps"
+        )
     return max(1, int(round(n)))
 
 
 def _check_video_settings(fps, width, height, speed) -> None:
-    if not (isinstance(width, int) and isinstance(height, int) and 16 <= width <= 4096 and 16 <= height <= 4096
-            and width % 2 == 0 and height % 2 == 0):
-        raise SoarobotError(f"video size {width}x{height}: width and height must be even whole numbers of pixels "
-                            "from 16 to 4096 (H.264 needs even sizes)")
+    if not (
+        isinstance(width, int)
+        and isinstance(height, int)
+        and 16 <= width <= 4096
+        and 16 <= height <= 4096
+        and width % 2 == 0
+        and height % 2 == 0
+    ):
+        raise SoarobotError(
+            f"video size {width}x{height}: width and height must be even whole numbers of pixels "
+            "from 16 to 4096 (H.264 needs even sizes)"
+        )
     if not (math.isfinite(fps) and 1 <= fps <= 120):
         raise SoarobotError(f"fps must be between 1 and 120, got {fps}")
     if not (math.isfinite(speed) and speed > 0):
@@ -160,8 +170,14 @@ class Scene:
                 mj.mjv_connector(g, mj.mjtGeom.mjGEOM_CAPSULE, radius, a, b)
 
     def _ball(self, scene, p, radius, rgba) -> None:
-        self.mj.mjv_initGeom(self._geom(scene), self.mj.mjtGeom.mjGEOM_SPHERE, np.full(3, radius),
-                             np.asarray(p, float), np.eye(3).ravel(), np.asarray(rgba, np.float32))
+        self.mj.mjv_initGeom(
+            self._geom(scene),
+            self.mj.mjtGeom.mjGEOM_SPHERE,
+            np.full(3, radius),
+            np.asarray(p, float),
+            np.eye(3).ravel(),
+            np.asarray(rgba, np.float32),
+        )
 
     def pose(self, i: int) -> None:
         """Put the model in frame ``i``'s configuration (positions only: nothing here needs dynamics)."""
@@ -185,8 +201,19 @@ class Scene:
         self._ball(scene, self.frame_tip[i], 1.8 * r, RED)
 
 
-def frames(run_dir, *, fps: float = 25, width: int = 640, height: int = 480, speed: float = 1.0, mjcf=None,
-           azimuth: float | None = None, elevation: float | None = None, overlay: bool = True, replay=None):
+def frames(
+    run_dir,
+    *,
+    fps: float = 25,
+    width: int = 640,
+    height: int = 480,
+    speed: float = 1.0,
+    mjcf=None,
+    azimuth: float | None = None,
+    elevation: float | None = None,
+    overlay: bool = True,
+    replay=None,
+):
     """Iterate over the video frames of a run: RGB uint8 arrays of shape (height, width, 3), one per
     :func:`frame_count`, rendered offscreen one at a time. ``azimuth``/``elevation`` (degrees) turn the
     camera (default: see :func:`_default_azimuth`, elevation −20); ``overlay`` writes the run time and a legend into the picture."""
@@ -208,16 +235,34 @@ def frames(run_dir, *, fps: float = 25, width: int = 640, height: int = 480, spe
         label = _wrapped(run_label(replay.config), width, scale)
         for i in range(drawing.n_frames):
             drawing.pose(i)
-            mujoco.mjv_updateScene(replay.model, drawing.data, drawing.option, drawing.perturb, drawing.camera,
-                                   mujoco.mjtCatBit.mjCAT_ALL, drawing.scene)
+            mujoco.mjv_updateScene(
+                replay.model,
+                drawing.data,
+                drawing.option,
+                drawing.perturb,
+                drawing.camera,
+                mujoco.mjtCatBit.mjCAT_ALL,
+                drawing.scene,
+            )
             drawing.add_trails(i, drawing.scene)
             mujoco.mjr_render(rect, drawing.scene, con)
             if overlay:
-                mujoco.mjr_overlay(mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_TOPLEFT, rect,
-                                   f"t = {drawing.frame_times[i]:.2f} s", label, con)
-                mujoco.mjr_overlay(mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_BOTTOMLEFT, rect,
-                                   "green: desired tip path\nred: actual tip" if height >= 360 else "green: desired\nred: actual",
-                                   "", con)
+                mujoco.mjr_overlay(
+                    mujoco.mjtFont.mjFONT_NORMAL,
+                    mujoco.mjtGridPos.mjGRID_TOPLEFT,
+                    rect,
+                    f"t = {drawing.frame_times[i]:.2f} s",
+                    label,
+                    con,
+                )
+                mujoco.mjr_overlay(
+                    mujoco.mjtFont.mjFONT_NORMAL,
+                    mujoco.mjtGridPos.mjGRID_BOTTOMLEFT,
+                    rect,
+                    "green: desired tip path\nred: actual tip" if height >= 360 else "green: desired\nred: actual",
+                    "",
+                    con,
+                )
             mujoco.mjr_readPixels(rgb, None, rect, con)
             yield np.ascontiguousarray(rgb[::-1])  # OpenGL's rows run bottom to top
     finally:
@@ -269,11 +314,21 @@ def _encoder(path: str, width: int, height: int, fps: float):
     except ImportError:
         raise SoarobotError("writing video needs imageio-ffmpeg: pip install 'soarobot[video]'") from None
     if path.lower().endswith(".gif"):
-        kw = dict(codec="gif", pix_fmt_out="pal8", quality=None, macro_block_size=1,
-                  output_params=["-vf", "split[a][b];[a]palettegen=stats_mode=single[p];[b][p]paletteuse=new=1"])
+        kw = dict(
+            codec="gif",
+            pix_fmt_out="pal8",
+            quality=None,
+            macro_block_size=1,
+            output_params=["-vf", "split[a][b];[a]palettegen=stats_mode=single[p];[b][p]paletteuse=new=1"],
+        )
     else:
-        kw = dict(codec="libx264", pix_fmt_out="yuv420p", quality=7, macro_block_size=2,
-                  output_params=["-movflags", "+faststart"])
+        kw = dict(
+            codec="libx264",
+            pix_fmt_out="yuv420p",
+            quality=7,
+            macro_block_size=2,
+            output_params=["-movflags", "+faststart"],
+        )
     w = imageio_ffmpeg.write_frames(path, (width, height), fps=fps, ffmpeg_log_level="error", **kw)
     w.send(None)  # start ffmpeg
     return w
@@ -282,9 +337,20 @@ def _encoder(path: str, width: int, height: int, fps: float):
 VIDEO_SUFFIXES = (".mp4", ".gif")
 
 
-def animate(run_dir, out, *, fps: float = 25, width: int = 640, height: int = 480, speed: float = 1.0, mjcf=None,
-            azimuth: float | None = None, elevation: float | None = None, force: bool = False,
-            progress=None) -> Animation:
+def animate(
+    run_dir,
+    out,
+    *,
+    fps: float = 25,
+    width: int = 640,
+    height: int = 480,
+    speed: float = 1.0,
+    mjcf=None,
+    azimuth: float | None = None,
+    elevation: float | None = None,
+    force: bool = False,
+    progress=None,
+) -> Animation:
     """Render the run folder ``run_dir`` to the video ``out`` (.mp4 or .gif) and return what was written.
 
     Refuses an existing ``out`` unless ``force``. The video is written to a temporary file beside ``out``
@@ -299,12 +365,30 @@ def animate(run_dir, out, *, fps: float = 25, width: int = 640, height: int = 48
     with atomic_path(out, suffix=os.path.splitext(out)[1].lower()) as tmp:  # ffmpeg picks the format by the extension
         writer = _encoder(tmp, width, height, fps)
         try:
-            for i, img in enumerate(frames(run_dir, fps=fps, width=width, height=height, speed=speed,
-                                           azimuth=azimuth, elevation=elevation, replay=replay)):
+            for i, img in enumerate(
+                frames(
+                    run_dir,
+                    fps=fps,
+                    width=width,
+                    height=height,
+                    speed=speed,
+                    azimuth=azimuth,
+                    elevation=elevation,
+                    replay=replay,
+                )
+            ):
                 writer.send(img)
                 if progress is not None and ((i + 1) % every == 0 or i + 1 == n):
                     progress((i + 1) / n)
         finally:
             writer.close()
-    return Animation(path=out, frames=n, fps=fps, width=width, height=height, backend=backend, mjcf=replay.mjcf,
-                     model_changed=bool(replay.changed_files))
+    return Animation(
+        path=out,
+        frames=n,
+        fps=fps,
+        width=width,
+        height=height,
+        backend=backend,
+        mjcf=replay.mjcf,
+        model_changed=bool(replay.changed_files),
+    )

@@ -47,8 +47,10 @@ def view(run_dir, *, speed: float = 1.0, mjcf=None, loop: bool = True) -> None:
     record = read_record(run_dir)  # a bad folder is refused before the display is looked at
     why = _display_problem()
     if why is not None:
-        raise SoarobotError(f"cannot open the viewer: {why}. Render a video instead: "
-                            f"soarobot animate {os.fspath(run_dir)} --out run.mp4")
+        raise SoarobotError(
+            f"cannot open the viewer: {why}. Render a video instead: "
+            f"soarobot animate {os.fspath(run_dir)} --out run.mp4"
+        )
     if not (math.isfinite(speed) and speed > 0):
         raise SoarobotError(f"speed must be a finite number > 0 (1 = real time), got {speed}")
     replay = load_replay(run_dir, mjcf, record=record)

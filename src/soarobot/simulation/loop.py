@@ -71,6 +71,7 @@ _CHECKED = set()
 
 class Desired(NamedTuple):
     """The desired trajectory sampled at every period k: rows of (N, n) arrays."""
+
     q: np.ndarray
     qd: np.ndarray
     qdd: np.ndarray
@@ -78,6 +79,7 @@ class Desired(NamedTuple):
 
 class Records(NamedTuple):
     """The record arrays of ``simulate`` (N, n), written at period k; ``m_hat`` is (0, n) when not adaptive."""
+
     q: np.ndarray
     qd: np.ndarray
     tau_demand: np.ndarray
@@ -189,28 +191,29 @@ class Stepwise(NamedTuple):
     disturbance's values at every physics step of the stretch (when ``disturbed``), with the stretch's noise
     draws. Without a chain the measurement is the ideal plant's (``meas``) and the held torque the clipped
     command."""
-    chain: bool                # the plant has realistic parts
-    meas: Measurement          # the ideal measurement model (without a chain)
-    sensing: SensingState      # encoder, filtered differences (the chain's own; a placeholder without one)
+
+    chain: bool  # the plant has realistic parts
+    meas: Measurement  # the ideal measurement model (without a chain)
+    sensing: SensingState  # encoder, filtered differences (the chain's own; a placeholder without one)
     actuation: ActuationState  # delay line, torque lag, ripple, torque noise (likewise)
-    need_qdd: bool             # the law takes q̈ (else the chain's measured q̈ is 0)
-    Z: np.ndarray              # (periods, 3, n): the stretch's measurement draws (standard normals), rows as drawn
-    TZ: np.ndarray             # (periods, substeps, n): the torque noise's draws (the chain's own generator)
-    noisy_torque: bool         # any σ_τ > 0
-    friction: bool             # the Stribeck excess is on (MuJoCo only)
-    stribeck: tuple            # (F_c per joint, F_s per joint, v_s)
-    motor_q: np.ndarray        # the encoder side's angle (the rotor's when elastic, else the plant's own q)
-    motor_qd: np.ndarray       # its velocity
-    mqadr: np.ndarray          # the encoder side's qpos address per joint (MuJoCo; empty on the SOA plant)
-    mdadr: np.ndarray          # its dof address, where the motor and the friction act
-    qfrc_applied: np.ndarray   # mjData.qfrc_applied (MuJoCo; empty on the SOA plant)
-    disturbed: bool            # the plant has a disturbance
-    tip: bool                  # ... with a tip force
-    tau_d: np.ndarray          # (periods · substeps, n): τ_d at each physics step's start
-    tip_force: np.ndarray      # (periods · substeps, 6) F_t likewise on the SOA plant; (…, 3) −f on MuJoCo
-    tip_torque: np.ndarray     # (periods · substeps, 3): −n on MuJoCo (unused on the SOA plant)
-    tip_at: tuple              # MuJoCo: (mj_kinematics, mj_comPos, mj_applyFT, site_xpos, tip site, its body)
-    kin_model: np.ndarray      # SOA: the chain's compiled model, as tip_force_torques takes it
+    need_qdd: bool  # the law takes q̈ (else the chain's measured q̈ is 0)
+    Z: np.ndarray  # (periods, 3, n): the stretch's measurement draws (standard normals), rows as drawn
+    TZ: np.ndarray  # (periods, substeps, n): the torque noise's draws (the chain's own generator)
+    noisy_torque: bool  # any σ_τ > 0
+    friction: bool  # the Stribeck excess is on (MuJoCo only)
+    stribeck: tuple  # (F_c per joint, F_s per joint, v_s)
+    motor_q: np.ndarray  # the encoder side's angle (the rotor's when elastic, else the plant's own q)
+    motor_qd: np.ndarray  # its velocity
+    mqadr: np.ndarray  # the encoder side's qpos address per joint (MuJoCo; empty on the SOA plant)
+    mdadr: np.ndarray  # its dof address, where the motor and the friction act
+    qfrc_applied: np.ndarray  # mjData.qfrc_applied (MuJoCo; empty on the SOA plant)
+    disturbed: bool  # the plant has a disturbance
+    tip: bool  # ... with a tip force
+    tau_d: np.ndarray  # (periods · substeps, n): τ_d at each physics step's start
+    tip_force: np.ndarray  # (periods · substeps, 6) F_t likewise on the SOA plant; (…, 3) −f on MuJoCo
+    tip_torque: np.ndarray  # (periods · substeps, 3): −n on MuJoCo (unused on the SOA plant)
+    tip_at: tuple  # MuJoCo: (mj_kinematics, mj_comPos, mj_applyFT, site_xpos, tip site, its body)
+    kin_model: np.ndarray  # SOA: the chain's compiled model, as tip_force_torques takes it
 
 
 @njit(cache=True)
@@ -346,8 +349,16 @@ def _mujoco_substep(real, mujoco, u, draws, row, scratch):
             kinematics, com_pos, apply_ft, site_xpos, site, body = real.tip_at
             mj_call(kinematics, mj.model, mj.data)
             mj_call(com_pos, mj.model, mj.data)
-            mj_call_ft(apply_ft, mj.model, mj.data, real.tip_force[row].ctypes.data,
-                       real.tip_torque[row].ctypes.data, site_xpos[site].ctypes.data, body, qfrc.ctypes.data)
+            mj_call_ft(
+                apply_ft,
+                mj.model,
+                mj.data,
+                real.tip_force[row].ctypes.data,
+                real.tip_torque[row].ctypes.data,
+                site_xpos[site].ctypes.data,
+                body,
+                qfrc.ctypes.data,
+            )
     mj_call(mj_step, mj.model, mj.data)
 
 
@@ -405,12 +416,16 @@ def _soa_acceleration(real, soa, state, applied, scratch):
 
 # numba's cache of _run is keyed by loop.py's source alone; the laws' steps are compiled into it, so a change in
 # a law's file (or the registry) must make the cached loop stale too: its stamp covers those files.
-_run._cache._cache_file._source_stamp = (_run._cache._cache_file._source_stamp,
-                                         *(warmup.source_stamp(f) for f in FILES))
+_run._cache._cache_file._source_stamp = (
+    _run._cache._cache_file._source_stamp,
+    *(warmup.source_stamp(f) for f in FILES),
+)
 # _run_stepwise holds the realistic parts' kernels too
 _REALISTIC_FILES = tuple(os.path.abspath(m.__file__) for m in (_actuation, _elastic, _sensing, _plant_base, _dynamics))
-_run_stepwise._cache._cache_file._source_stamp = (_run_stepwise._cache._cache_file._source_stamp,
-                                                   *(warmup.source_stamp(f) for f in FILES + _REALISTIC_FILES))
+_run_stepwise._cache._cache_file._source_stamp = (
+    _run_stepwise._cache._cache_file._source_stamp,
+    *(warmup.source_stamp(f) for f in FILES + _REALISTIC_FILES),
+)
 
 
 def unavailable(controller: Controller, plant: Plant) -> str | None:
@@ -420,8 +435,10 @@ def unavailable(controller: Controller, plant: Plant) -> str | None:
     if type(plant) not in (SoaPlant, MujocoPlant):
         return f"plant class {type(plant).__name__} is not one of the built-in ones"
     if plant.realism is None and getattr(plant, "elastic", False):
-        return ("the MuJoCo model has elastic joints (rotor hinges) but the plant no realistic parts: its compiled "
-                "loop is the realistic plant's")
+        return (
+            "the MuJoCo model has elastic joints (rotor hinges) but the plant no realistic parts: its compiled "
+            "loop is the realistic plant's"
+        )
     if type(plant) is MujocoPlant:
         from ..foundation.mujoco_compat import c_force_functions, c_functions, c_functions_unavailable
 
@@ -448,8 +465,9 @@ class CompiledLoop:
         self.desired, self.rec, self.adaptive = desired, rec, adaptive
         self.mode = plant.measure_mode(controller.needs_acceleration)
         self.rows = np.flatnonzero(plant.noise_rows(self.mode))
-        self.meas = Measurement(plant.noise, self.mode, plant._alpha, plant.control_dt, plant._qm, plant._qdm,
-                                plant._qddm, plant._qd_prev)
+        self.meas = Measurement(
+            plant.noise, self.mode, plant._alpha, plant.control_dt, plant._qm, plant._qdm, plant._qddm, plant._qd_prev
+        )
         self.clock = np.array([plant.time])
         self.plant_state = PlantState(plant.q, plant.qd, plant.qdd, plant.applied, plant.limits, self.clock)
         self.physics = plant.compiled_physics()
@@ -496,13 +514,30 @@ class CompiledLoop:
             from ..recursions.kinematics import compiled_model
 
             kin_model = compiled_model(plant.chain)  # as tip_force_torques takes it
-        return Stepwise(r is not None, self.meas, sensing, actuation, bool(controller.needs_acceleration),
-                        self.zeros, self.torque_zeros, bool(actuation.sigma.any()) and r is not None,
-                        stribeck is not None,
-                        stribeck if stribeck is not None else (np.zeros(n), np.zeros(n), 1.0),
-                        plant.motor_q, plant.motor_qd, mq, md, qfrc, plant.disturbance is not None,
-                        plant.disturbance is not None and plant.disturbance.has_tip_force and type(plant) is MujocoPlant,
-                        empty, np.zeros((0, 6)), np.zeros((0, 3)), tip_at, kin_model)
+        return Stepwise(
+            r is not None,
+            self.meas,
+            sensing,
+            actuation,
+            bool(controller.needs_acceleration),
+            self.zeros,
+            self.torque_zeros,
+            bool(actuation.sigma.any()) and r is not None,
+            stribeck is not None,
+            stribeck if stribeck is not None else (np.zeros(n), np.zeros(n), 1.0),
+            plant.motor_q,
+            plant.motor_qd,
+            mq,
+            md,
+            qfrc,
+            plant.disturbance is not None,
+            plant.disturbance is not None and plant.disturbance.has_tip_force and type(plant) is MujocoPlant,
+            empty,
+            np.zeros((0, 6)),
+            np.zeros((0, 3)),
+            tip_at,
+            kin_model,
+        )
 
     def _disturbance_values(self, periods: int) -> tuple:
         """(τ_d, tip force, tip torque) at the start of every physics step of the next ``periods`` periods: the
@@ -549,8 +584,14 @@ class CompiledLoop:
                 tau_d, force, torque = self._disturbance_values(k1 - k0)
                 meas = meas._replace(tau_d=tau_d, tip_force=force, tip_torque=torque)
         noisy = len(self.rows) > 0
-        head = ((k0, k1, Z, noisy, self.adaptive), state_for(c, together), self.desired, meas,
-                self.plant_state, self.rec)
+        head = (
+            (k0, k1, Z, noisy, self.adaptive),
+            state_for(c, together),
+            self.desired,
+            meas,
+            self.plant_state,
+            self.rec,
+        )
         if type(p) is SoaPlant:
             args = (*head, self.physics, None)
         else:
@@ -562,8 +603,10 @@ class CompiledLoop:
             _CHECKED.add(key)
             if not compiled_for(run, args):
                 laws, seconds = ("all laws", COMPILE_SECONDS_TOGETHER) if together else (c.name, c.compile_seconds)
-                announce(f"compiling the closed loop for {laws} on the {p.kind} plant (first run only, up to "
-                         f"~{seconds} s); later runs load it from numba's cache")
+                announce(
+                    f"compiling the closed loop for {laws} on the {p.kind} plant (first run only, up to "
+                    f"~{seconds} s); later runs load it from numba's cache"
+                )
         k, status = run(*args)
         p.time = float(self.clock[0])
         if status == LAW_FAILED:

@@ -29,12 +29,19 @@ from ..control.trajectories import JointSine, TipEllipse, Trajectory
 # same numbers): the joint sinusoid's q0, amplitudes (rad) and 0.25 Hz, and a vertical ellipse (world y–z
 # plane) started at the tip of that q0, tool orientation held. Any other robot gets defaults derived from
 # its own joint ranges, speed limits and reach (soarobot.control.trajectories.home_pose and the functions after it).
-SINE_DEFAULTS = {"offset": [0.0, 0.3, -0.3, 0.0, 0.6, 0.0], "amplitude": [0.5, 0.4, 0.4, 0.8, 0.6, 1.0],
-                 "frequency": 0.25}
-ELLIPSE_DEFAULTS = {"q_start": [0.0, 0.3, -0.3, 0.0, 0.6, 0.0], "semi_axes": [0.3, 0.2], "period": 4.0,
-                    "plane": "yz"}
-SHIPPED_DEFAULTS = {"irb6620": {"joint-sine": SINE_DEFAULTS, "ellipse": ELLIPSE_DEFAULTS,
-                                "point-to-point": {"q_start": SINE_DEFAULTS["offset"]}}}
+SINE_DEFAULTS = {
+    "offset": [0.0, 0.3, -0.3, 0.0, 0.6, 0.0],
+    "amplitude": [0.5, 0.4, 0.4, 0.8, 0.6, 1.0],
+    "frequency": 0.25,
+}
+ELLIPSE_DEFAULTS = {"q_start": [0.0, 0.3, -0.3, 0.0, 0.6, 0.0], "semi_axes": [0.3, 0.2], "period": 4.0, "plane": "yz"}
+SHIPPED_DEFAULTS = {
+    "irb6620": {
+        "joint-sine": SINE_DEFAULTS,
+        "ellipse": ELLIPSE_DEFAULTS,
+        "point-to-point": {"q_start": SINE_DEFAULTS["offset"]},
+    }
+}
 TRAJECTORIES = ("joint-sine", "ellipse", "point-to-point", "csv")
 # The parameters each trajectory takes (in the study TOML's [trajectory.NAME] and in trajectory_params).
 TRAJECTORY_PARAMETERS = {
@@ -68,16 +75,24 @@ def make_trajectory(name: str, chain: SerialChain, duration: float, **params) ->
     reach (:func:`soarobot.control.trajectories.home_pose`, :func:`~soarobot.control.trajectories.default_amplitude`, …).
     A parameter of the wrong length is refused naming it and the robot's number of joints."""
     from ..control.trajectories import (
-        ELLIPSE_FRACTION, ELLIPSE_PERIOD, Quintic, TableTrajectory, default_amplitude, default_frequency,
-        default_move_time, home_pose, reach,
+        ELLIPSE_FRACTION,
+        ELLIPSE_PERIOD,
+        Quintic,
+        TableTrajectory,
+        default_amplitude,
+        default_frequency,
+        default_move_time,
+        home_pose,
+        reach,
     )
 
     if name not in TRAJECTORIES:
         raise SoarobotError(f"unknown trajectory {name!r}; choose one of {list(TRAJECTORIES)}")
     unknown = sorted(set(params) - set(TRAJECTORY_PARAMETERS[name]))
     if unknown:
-        raise SoarobotError(f"trajectory {name!r} has no parameter(s) {unknown}; it takes "
-                            f"{list(TRAJECTORY_PARAMETERS[name])}")
+        raise SoarobotError(
+            f"trajectory {name!r} has no parameter(s) {unknown}; it takes {list(TRAJECTORY_PARAMETERS[name])}"
+        )
     n = chain.dof
     p = {**SHIPPED_DEFAULTS.get(chain.name, {}).get(name, {}), **params} if chain.dof == 6 else dict(params)
 
@@ -116,8 +131,10 @@ def model_with_mass_factor(truth: SerialChain, mass_factor) -> SerialChain:
     factor per link), each factor a finite number > 0."""
     factor = as_flat_vector(mass_factor, "mass_factor")
     if not (factor > 0).all():
-        raise SoarobotError(f"mass_factor must be > 0 (the model's masses are the true ones times it), got "
-                            f"{np.asarray(mass_factor).tolist()}")
+        raise SoarobotError(
+            f"mass_factor must be > 0 (the model's masses are the true ones times it), got "
+            f"{np.asarray(mass_factor).tolist()}"
+        )
     return truth.scaled(factor if np.ndim(mass_factor) else float(factor[0]))
 
 
@@ -131,8 +148,10 @@ def controller_model(truth: SerialChain, mass_factor=1.0, model=None, tip_link=N
 
     base = load_robot(model, tip_link=tip_link)
     if base.joint_names != truth.joint_names:
-        raise SoarobotError(f"the model {model} has joints {list(base.joint_names)}, the robot "
-                            f"{list(truth.joint_names)}: a controller's model must describe the same joints")
+        raise SoarobotError(
+            f"the model {model} has joints {list(base.joint_names)}, the robot "
+            f"{list(truth.joint_names)}: a controller's model must describe the same joints"
+        )
     return model_with_mass_factor(base, mass_factor)
 
 
@@ -143,8 +162,10 @@ def plant_model(robot: SerialChain, path, tip_link=None) -> SerialChain:
 
     chain = load_robot(path, tip_link=tip_link)
     if chain.joint_names != robot.joint_names:
-        raise SoarobotError(f"the plant model {path} has joints {list(chain.joint_names)}, the robot "
-                            f"{list(robot.joint_names)}: a plant model must describe the same joints")
+        raise SoarobotError(
+            f"the plant model {path} has joints {list(chain.joint_names)}, the robot "
+            f"{list(robot.joint_names)}: a plant model must describe the same joints"
+        )
     return chain
 
 
@@ -168,8 +189,9 @@ def _private_model_dir() -> str:
     return folder
 
 
-def make_plant(plant: str, truth: SerialChain, robot: str = "irb6620", mjcf=None, *, model_dir=None,
-               **settings) -> Plant:
+def make_plant(
+    plant: str, truth: SerialChain, robot: str = "irb6620", mjcf=None, *, model_dir=None, **settings
+) -> Plant:
     """The plant ``plant`` for the true robot ``truth``, with the plant ``settings`` (control_dt, physics_dt,
     integrator, …). "mujoco": ``mjcf`` if given, else the shipped MJCF for irb6620, else the MJCF exported
     from ``truth`` into ``model_dir`` (default: a private temporary folder removed at exit); "soa": the SOA
@@ -183,15 +205,23 @@ def make_plant(plant: str, truth: SerialChain, robot: str = "irb6620", mjcf=None
             elif truth.source.lower().endswith(MJCF_SUFFIXES):
                 mjcf = truth.source  # a robot read from an MJCF runs on that same file
         # else the MJCF exported from truth (MujocoPlant.from_chain, export_plant_model's file)
-        return MujocoPlant.from_chain(truth, mjcf=mjcf, folder=_private_model_dir() if model_dir is None else model_dir,
-                                      **settings)
+        return MujocoPlant.from_chain(
+            truth, mjcf=mjcf, folder=_private_model_dir() if model_dir is None else model_dir, **settings
+        )
     if plant == "soa":
         return SoaPlant(truth, **settings)
     raise SoarobotError(f"unknown plant {plant!r}; choose one of {list(PLANTS)}")
 
 
-def plant_from_preset(preset: str, truth, overrides: dict | None = None, plant: str = "mujoco", mjcf=None,
-                      robot: str = "irb6620", **settings):
+def plant_from_preset(
+    preset: str,
+    truth,
+    overrides: dict | None = None,
+    plant: str = "mujoco",
+    mjcf=None,
+    robot: str = "irb6620",
+    **settings,
+):
     """A plant (``plant``: "mujoco" or "soa", as :func:`make_plant`) of the robot ``truth`` with the parts of
     ``preset`` and ``overrides`` (:func:`soarobot.plant.realistic.plant_parts`); ``robot`` and ``mjcf`` pick its MJCF
     as for make_plant; ``settings`` as the plant takes them. The physics step is bounded by the parts'
@@ -273,9 +303,13 @@ class Scenario:
             object.__setattr__(self, key, positive_number(getattr(self, key), key, unit=unit))
         factor = as_flat_vector(self.mass_factor, "mass_factor")
         if not (factor > 0).all():
-            raise SoarobotError(f"mass_factor must be > 0 (the model's masses are the true ones times it), got "
-                                f"{np.asarray(self.mass_factor).tolist()}")
-        object.__setattr__(self, "mass_factor", tuple(factor.tolist()) if np.ndim(self.mass_factor) else float(factor[0]))
+            raise SoarobotError(
+                f"mass_factor must be > 0 (the model's masses are the true ones times it), got "
+                f"{np.asarray(self.mass_factor).tolist()}"
+            )
+        object.__setattr__(
+            self, "mass_factor", tuple(factor.tolist()) if np.ndim(self.mass_factor) else float(factor[0])
+        )
         for key in ("robot", "mjcf", "model_dir", "model", "plant_model"):
             v = getattr(self, key)
             if v is not None:
@@ -283,7 +317,9 @@ class Scenario:
         if isinstance(self.noise, (list, np.ndarray)):  # checked by the plant
             object.__setattr__(self, "noise", tuple(np.asarray(self.noise).tolist()))
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise SoarobotError(f"seed must be a whole number ≥ 0 (numpy's generators take no other), got {self.seed!r}")
+            raise SoarobotError(
+                f"seed must be a whole number ≥ 0 (numpy's generators take no other), got {self.seed!r}"
+            )
         if not isinstance(self.robot_options, dict) or set(self.robot_options) - {"lenient", "package_path"}:
             raise SoarobotError(f"robot_options must be a dict of lenient and package_path, got {self.robot_options!r}")
         for key in ("controller_params", "trajectory_params"):
@@ -296,16 +332,21 @@ class Scenario:
                 object.__setattr__(self, key, dict(v))
         unknown = sorted(set(self.trajectory_params) - set(TRAJECTORY_PARAMETERS[self.trajectory]))
         if unknown:
-            raise SoarobotError(f"trajectory {self.trajectory!r} has no parameter(s) {unknown}; it takes "
-                                f"{list(TRAJECTORY_PARAMETERS[self.trajectory])}")
+            raise SoarobotError(
+                f"trajectory {self.trajectory!r} has no parameter(s) {unknown}; it takes "
+                f"{list(TRAJECTORY_PARAMETERS[self.trajectory])}"
+            )
         if self.disturbance is not None:  # the joint count is checked when the plant is built
             from ..plant.disturbances import terms_from_config
+
             terms = terms_from_config(self.disturbance)
             object.__setattr__(self, "disturbance", tuple(t.config() for t in terms) or None)
         _choice(self.friction_feedforward, FRICTION_FEEDFORWARD, "friction_feedforward")
         if self.plant_model is not None and self.mjcf is not None:
-            raise SoarobotError(f"plant_model ({self.plant_model}) and mjcf ({self.mjcf}) both name the plant; "
-                                "give one (the plant model's MJCF is exported from it)")
+            raise SoarobotError(
+                f"plant_model ({self.plant_model}) and mjcf ({self.mjcf}) both name the plant; "
+                "give one (the plant model's MJCF is exported from it)"
+            )
         if self.mjcf is not None and self.plant != "mujoco":
             raise SoarobotError(f"an MJCF ({self.mjcf}) is for the mujoco plant, not {self.plant!r}")
 
@@ -339,21 +380,47 @@ def simulate_scenario(scenario: Scenario, progress=None) -> SimulationResult:
     from ..control.feedforward import controller_with_friction
 
     model = with_known_motors(controller_model(truth, s.mass_factor, s.model, s.tip_link), parts)
-    ctrl = controller_with_friction(s.controller, model, s.friction_feedforward, dt=s.control_dt,
-                                    **s.controller_params)
+    ctrl = controller_with_friction(s.controller, model, s.friction_feedforward, dt=s.control_dt, **s.controller_params)
     traj = make_trajectory(s.trajectory, truth, s.duration, **s.trajectory_params)
     plant_robot = truth if s.plant_model is None else plant_model(truth, s.plant_model, s.tip_link)
     # the plant last: it may export an MJCF, which bad input above should not leave behind
-    the_plant = make_plant(s.plant, plant_robot, s.robot if s.plant_model is None else s.plant_model, s.mjcf,
-                           model_dir=s.model_dir, control_dt=s.control_dt,
-                           physics_dt=realistic_physics_dt(parts, s.physics_dt), integrator=s.integrator,
-                           acceleration=s.acceleration, filter_cutoff=s.filter_cutoff, noise=s.noise, seed=s.seed,
-                           realism=parts, preset=s.plant_preset, disturbance=from_config(s.disturbance, truth.dof))
+    the_plant = make_plant(
+        s.plant,
+        plant_robot,
+        s.robot if s.plant_model is None else s.plant_model,
+        s.mjcf,
+        model_dir=s.model_dir,
+        control_dt=s.control_dt,
+        physics_dt=realistic_physics_dt(parts, s.physics_dt),
+        integrator=s.integrator,
+        acceleration=s.acceleration,
+        filter_cutoff=s.filter_cutoff,
+        noise=s.noise,
+        seed=s.seed,
+        realism=parts,
+        preset=s.plant_preset,
+        disturbance=from_config(s.disturbance, truth.dof),
+    )
     mass_factor = list(s.mass_factor) if isinstance(s.mass_factor, tuple) else s.mass_factor
-    config = {"robot": s.robot, "mass_factor": mass_factor, "duration": s.duration, "controller_name": s.controller,
-              "trajectory_name": s.trajectory, "plant_name": s.plant, "scenario": s.to_dict()}
-    return simulate(ctrl, traj, the_plant, s.duration, allow_unstable=s.allow_unstable, progress=progress,
-                    config=config, loop=s.loop)
+    config = {
+        "robot": s.robot,
+        "mass_factor": mass_factor,
+        "duration": s.duration,
+        "controller_name": s.controller,
+        "trajectory_name": s.trajectory,
+        "plant_name": s.plant,
+        "scenario": s.to_dict(),
+    }
+    return simulate(
+        ctrl,
+        traj,
+        the_plant,
+        s.duration,
+        allow_unstable=s.allow_unstable,
+        progress=progress,
+        config=config,
+        loop=s.loop,
+    )
 
 
 def run_scenario(*args, progress=None, **kwargs) -> SimulationResult:

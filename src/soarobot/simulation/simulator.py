@@ -29,8 +29,23 @@ from .loop import unavailable as loop_unavailable
 from ..plant.base import Plant, PlantDiverged
 from ..control.trajectories import Trajectory, checked_samples, sample_count
 
-RESULT_ARRAYS = ("time", "q", "qd", "q_des", "qd_des", "qdd_des", "tau_demand", "tau", "tau_applied", "saturated",
-                 "phi_hat", "tip_des", "tip", "true_masses", "initial_masses")
+RESULT_ARRAYS = (
+    "time",
+    "q",
+    "qd",
+    "q_des",
+    "qd_des",
+    "qdd_des",
+    "tau_demand",
+    "tau",
+    "tau_applied",
+    "saturated",
+    "phi_hat",
+    "tip_des",
+    "tip",
+    "true_masses",
+    "initial_masses",
+)
 
 
 @dataclass
@@ -105,8 +120,10 @@ class SimulationResult:
         from ..foundation.jointcsv import Joints, to_text, torque_at_samples
 
         if "joint_names" not in self.config or "joint_types" not in self.config:
-            raise SoarobotError("the run's config names no joint_names and joint_types (a run from an older "
-                                "soarobot?): its CSV's columns and units are unknown")
+            raise SoarobotError(
+                "the run's config names no joint_names and joint_types (a run from an older "
+                "soarobot?): its CSV's columns and units are unknown"
+            )
         joints = Joints(tuple(self.config["joint_names"]), tuple(self.config["joint_types"]))
         qdd = np.gradient(self.qd, self.time, axis=0) if len(self.time) > 1 else np.zeros_like(self.qd)
         return to_text(joints, self.time, self.q, self.qd, qdd, torque_at_samples(self.tau_applied))
@@ -168,14 +185,20 @@ def compute_metrics(r: SimulationResult) -> dict:
     m = {
         "samples": int(len(e)),
         "duration": duration,
-        "rms": float(_rms(e.ravel())), "max": float(np.abs(e).max()),
-        "rms_second_half": float(_rms(eh.ravel())), "max_second_half": float(np.abs(eh).max()),
-        "joint_rms": _rms(e).tolist(), "joint_max": np.abs(e).max(axis=0).tolist(),
-        "joint_rms_second_half": _rms(eh).tolist(), "joint_max_second_half": np.abs(eh).max(axis=0).tolist(),
-        "tip_position_rms_mm": float(_rms(dp)), "tip_position_max_mm": float(dp.max()),
+        "rms": float(_rms(e.ravel())),
+        "max": float(np.abs(e).max()),
+        "rms_second_half": float(_rms(eh.ravel())),
+        "max_second_half": float(np.abs(eh).max()),
+        "joint_rms": _rms(e).tolist(),
+        "joint_max": np.abs(e).max(axis=0).tolist(),
+        "joint_rms_second_half": _rms(eh).tolist(),
+        "joint_max_second_half": np.abs(eh).max(axis=0).tolist(),
+        "tip_position_rms_mm": float(_rms(dp)),
+        "tip_position_max_mm": float(dp.max()),
         "tip_position_rms_mm_second_half": float(_rms(dp[half])),
         "tip_position_max_mm_second_half": float(dp[half].max()),
-        "tip_orientation_rms_rad": float(_rms(ang)), "tip_orientation_max_rad": float(ang.max()),
+        "tip_orientation_rms_rad": float(_rms(ang)),
+        "tip_orientation_max_rad": float(ang.max()),
         "saturated_fraction": float(r.saturated.any(axis=1).mean()),
         "saturated_fraction_per_joint": r.saturated.mean(axis=0).tolist(),
         "max_abs_tau": np.abs(r.tau).max(axis=0).tolist(),
@@ -184,8 +207,14 @@ def compute_metrics(r: SimulationResult) -> dict:
     if r.phi_hat is not None:
         final = r.phi_hat[-1]
         rel = (final - r.true_masses) / r.true_masses
-        m.update({"final_masses": final.tolist(), "true_masses": r.true_masses.tolist(),
-                  "mass_error_relative": rel.tolist(), "mass_error_relative_max": float(np.abs(rel).max())})
+        m.update(
+            {
+                "final_masses": final.tolist(),
+                "true_masses": r.true_masses.tolist(),
+                "mass_error_relative": rel.tolist(),
+                "mass_error_relative_max": float(np.abs(rel).max()),
+            }
+        )
     return m
 
 
@@ -243,8 +272,10 @@ def _desired(chain: SerialChain, trajectory: Trajectory, duration: float, dt: fl
     desired = [np.ascontiguousarray(a, dtype=np.float64) for a in samples]
     for name, a in zip(("q_des", "qd_des", "qdd_des"), desired):
         if a.shape != (len(t), chain.dof):  # the compiled loop reads these rows unchecked
-            raise SoarobotError(f"{trajectory.name} trajectory's sample() gave {name} of shape {a.shape} for "
-                                f"{len(t)} times, expected {(len(t), chain.dof)}")
+            raise SoarobotError(
+                f"{trajectory.name} trajectory's sample() gave {name} of shape {a.shape} for "
+                f"{len(t)} times, expected {(len(t), chain.dof)}"
+            )
     if key is None:
         return (*desired, None)
     desired.append(_tip_poses(chain, desired[0]))
@@ -258,8 +289,9 @@ def _desired(chain: SerialChain, trajectory: Trajectory, duration: float, dt: fl
     return tuple(desired)
 
 
-def _python_loop(controller: Controller, plant: Plant, desired: Desired, rec: Records, adaptive: bool, N: int,
-                 every: int, progress) -> None:
+def _python_loop(
+    controller: Controller, plant: Plant, desired: Desired, rec: Records, adaptive: bool, N: int, every: int, progress
+) -> None:
     """The reference closed loop: periods 0 … N−1 through the public interfaces alone (``plant.measure``,
     ``controller.torque``, ``plant.step``), recorded into ``rec``. Any controller and plant run here; the
     compiled loop (:mod:`soarobot.simulation.loop`) takes the same steps in the same order for the built-in ones and
@@ -287,8 +319,10 @@ def _periods(controller: Controller, trajectory: Trajectory, plant: Plant, durat
     period, a whole number of periods, the loop asked for)."""
     n = plant.n
     if controller.n != n or trajectory.dof != n:
-        raise SoarobotError(f"controller ({controller.n}), trajectory ({trajectory.dof}) and plant ({n}) must have "
-                            "the same number of joints")
+        raise SoarobotError(
+            f"controller ({controller.n}), trajectory ({trajectory.dof}) and plant ({n}) must have "
+            "the same number of joints"
+        )
     dt = plant.control_dt
     if abs(controller.dt - dt) > 1e-12:
         raise SoarobotError(f"controller period {controller.dt} s differs from the plant's control period {dt} s")
@@ -304,8 +338,9 @@ def _periods(controller: Controller, trajectory: Trajectory, plant: Plant, durat
     return N, loop != "python" and why_not is None, why_not
 
 
-def _run_periods(controller, plant, desired: Desired, rec: Records, adaptive: bool, N: int, compiled: bool,
-                 progress) -> None:
+def _run_periods(
+    controller, plant, desired: Desired, rec: Records, adaptive: bool, N: int, compiled: bool, progress
+) -> None:
     """Periods 0 … N−1 in the compiled loop or the Python one, ``progress`` called every 5 %."""
     every = max(1, N // 20)
     if not compiled:
@@ -322,46 +357,100 @@ def _run_periods(controller, plant, desired: Desired, rec: Records, adaptive: bo
             progress(k1 / N)
 
 
-def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, duration: float, *, q0=None, qd0=None,
-             check: bool = True, allow_unstable: bool = False, progress=None, config: dict | None = None,
-             loop: str = "auto") -> SimulationResult:
+def _loop_check(controller: Controller, q0, allow_unstable: bool) -> tuple[dict, list]:
+    """The sampled loop's check at ``q0`` (:func:`soarobot.control.check_loop`): a clearly unstable loop refused
+    unless ``allow_unstable``, any other than stable warned about; (the check, the run's notes so far)."""
+    loop_check, notes = check_loop(controller, q0), []
+    if loop_check["status"] != "stable":
+        if loop_check["status"] == "clearly unstable" and not allow_unstable:
+            raise SoarobotError(
+                loop_check["message"] + "; lower the gains or the control period, or allow it "
+                "(allow_unstable=True, --allow-unstable) to watch it diverge"
+            )
+        notes.append(loop_check["message"])
+        warnings.warn(SoarobotWarning(loop_check["message"]), stacklevel=3)
+    return loop_check, notes
+
+
+def _empty_records(N: int, n: int, adaptive: bool) -> Records:
+    """The run's records, NaN (False for the saturation flags) until a period writes them."""
+    nan = lambda: np.full((N, n), np.nan)  # noqa: E731
+    return Records(
+        q=nan(),
+        qd=nan(),
+        tau_demand=nan(),
+        tau=nan(),
+        saturated=np.zeros((N, n), dtype=bool),
+        m_hat=nan() if adaptive else np.zeros((0, n)),
+        tau_applied=nan(),
+    )
+
+
+def _saturation_warning(sat: np.ndarray, joint_names, notes: list) -> None:
+    """Warn (and add to ``notes``) when any period's torque was saturated, with each joint's share."""
+    if sat.any():
+        share = sat.mean(axis=0)
+        joints = ", ".join(f"{name} {100 * f:.1f} %" for name, f in zip(joint_names, share) if f > 0)
+        notes.append(
+            f"torque saturated at the effort limits in {100 * sat.any(axis=1).mean():.1f} % of the "
+            f"control periods ({joints})"
+        )
+        warnings.warn(SoarobotWarning(notes[-1]), stacklevel=3)
+
+
+def _run_config(config, duration: float, controller: Controller, trajectory: Trajectory, plant: Plant) -> dict:
+    """The run's config: ``config``'s entries, then what the run was (duration, joints, controller, trajectory,
+    plant) where ``config`` does not say."""
+    cfg = dict(config or {})
+    cfg.setdefault("duration", float(duration))
+    cfg.setdefault("joint_names", list(plant.chain.joint_names))
+    cfg.setdefault("joint_types", [plant.chain.joint_type_name(k) for k in range(plant.n)])
+    cfg.setdefault("controller", controller.config())
+    cfg.setdefault("trajectory", trajectory.config())
+    cfg.setdefault("plant", plant.config())
+    return cfg
+
+
+def simulate(
+    controller: Controller,
+    trajectory: Trajectory,
+    plant: Plant,
+    duration: float,
+    *,
+    q0=None,
+    qd0=None,
+    check: bool = True,
+    allow_unstable: bool = False,
+    progress=None,
+    config: dict | None = None,
+    loop: str = "auto",
+) -> SimulationResult:
     """Run ``controller`` on ``plant`` tracking ``trajectory`` for ``duration`` seconds.
 
-    The robot starts at (q0, q̇0), by default on the trajectory, (q_des(0), q̇_des(0)). The controller's period
-    must equal the plant's control period. With ``check`` the trajectory is first checked against the
-    plant robot's joint ranges and speeds (:func:`check_trajectory`). Before the run the sampled loop's
-    stability is checked (:func:`soarobot.control.check_loop`, recorded as ``config["loop_check"]``): an
-    unstable loop is warned about, a clearly unstable one refused unless ``allow_unstable``. After it,
-    saturated torques are warned about. Warnings are :class:`SoarobotWarning` and are listed in
-    ``config["warnings"]``. ``progress(fraction)`` is called about every 5 %. A divergence raises
-    :class:`PlantDiverged` with the record so far as its ``result``.
+    The robot starts at (q0, q̇0), by default on the trajectory, (q_des(0), q̇_des(0)). The controller's period must
+    equal the plant's control period. With ``check`` the trajectory is first checked against the plant robot's joint
+    ranges and speeds (:func:`check_trajectory`). Before the run the sampled loop's stability is checked
+    (:func:`soarobot.control.check_loop`, recorded as ``config["loop_check"]``): an unstable loop is warned about, a
+    clearly unstable one refused unless ``allow_unstable``. After it, saturated torques are warned about. Warnings
+    are :class:`SoarobotWarning` and are listed in ``config["warnings"]``. ``progress(fraction)`` is called about
+    every 5 %. A divergence raises :class:`PlantDiverged` with the record so far as its ``result``.
 
     ``loop``: "compiled" runs the periods in :mod:`soarobot.simulation.loop` (built-in controllers and plants only,
     refused otherwise), "python" in the reference loop :func:`_python_loop`, which calls ``plant.measure``,
-    ``controller.torque`` and ``plant.step``; both give the same record to the last bit. "auto" (default)
-    takes the compiled loop when it can. ``config["loop"]`` says which ran, and why not the compiled one.
+    ``controller.torque`` and ``plant.step``; both give the same record to the last bit. "auto" (default) takes the
+    compiled loop when it can. ``config["loop"]`` says which ran, and why not the compiled one.
     """
     n, dt = plant.n, plant.control_dt
     N, compiled, why_not = _periods(controller, trajectory, plant, duration, loop)
     t = np.arange(N) * dt
     Q_des, QD_des, QDD_des, tip_des = _desired(plant.chain, trajectory, duration, dt, t, check)
-    q0 = Q_des[0] if q0 is None else q0
-    qd0 = QD_des[0] if qd0 is None else qd0
-    loop_check = check_loop(controller, q0)
-    notes = []
-    if loop_check["status"] != "stable":
-        if loop_check["status"] == "clearly unstable" and not allow_unstable:
-            raise SoarobotError(loop_check["message"] + "; lower the gains or the control period, or allow it "
-                                "(allow_unstable=True, --allow-unstable) to watch it diverge")
-        notes.append(loop_check["message"])
-        warnings.warn(SoarobotWarning(loop_check["message"]), stacklevel=2)
+    q0, qd0 = (Q_des[0] if q0 is None else q0), (QD_des[0] if qd0 is None else qd0)
+    loop_check, notes = _loop_check(controller, q0, allow_unstable)
     need_qdd = controller.needs_acceleration
     plant.reset(q0, qd0, track_acceleration=need_qdd and plant.acceleration == "ideal")
     controller.reset(plant.q.copy(), plant.qd.copy())
-    nan = lambda: np.full((N, n), np.nan)  # noqa: E731
     adaptive = controller.phi_hat is not None
-    rec = Records(q=nan(), qd=nan(), tau_demand=nan(), tau=nan(), saturated=np.zeros((N, n), dtype=bool),
-                  m_hat=nan() if adaptive else np.zeros((0, n)), tau_applied=nan())
+    rec = _empty_records(N, n, adaptive)
     desired = Desired(Q_des, QD_des, QDD_des)
     diverged, done, err = None, N, None
     try:
@@ -369,31 +458,35 @@ def simulate(controller: Controller, trajectory: Trajectory, plant: Plant, durat
     except PlantDiverged as e:
         diverged, done, err = str(e), e.period + 1, e
     sl, sat = slice(0, done), rec.saturated
-    if sat[sl].any():
-        share = sat[sl].mean(axis=0)
-        joints = ", ".join(f"{name} {100 * f:.1f} %" for name, f in zip(plant.chain.joint_names, share) if f > 0)
-        notes.append(f"torque saturated at the effort limits in {100 * sat[sl].any(axis=1).mean():.1f} % of the "
-                     f"control periods ({joints})")
-        warnings.warn(SoarobotWarning(notes[-1]), stacklevel=2)
-    cfg = dict(config or {})
-    cfg.setdefault("duration", float(duration))
-    cfg.setdefault("joint_names", list(plant.chain.joint_names))
-    cfg.setdefault("joint_types", [plant.chain.joint_type_name(k) for k in range(n)])
-    cfg.setdefault("controller", controller.config())
-    cfg.setdefault("trajectory", trajectory.config())
-    cfg.setdefault("plant", plant.config())
+    _saturation_warning(sat[sl], plant.chain.joint_names, notes)
+    cfg = _run_config(config, duration, controller, trajectory, plant)
     cfg["loop_check"] = loop_check
     cfg["loop"] = "compiled" if compiled else "python" if loop == "python" else f"python ({why_not})"
     cfg["warnings"] = notes
     target = trajectory.tip_target(t[sl])
     result = SimulationResult(
-        time=t[sl], q=rec.q[sl], qd=rec.qd[sl], q_des=Q_des[sl], qd_des=QD_des[sl], qdd_des=QDD_des[sl],
-        tau_demand=rec.tau_demand[sl], tau=rec.tau[sl], tau_applied=rec.tau_applied[sl], saturated=sat[sl],
+        time=t[sl],
+        q=rec.q[sl],
+        qd=rec.qd[sl],
+        q_des=Q_des[sl],
+        qd_des=QD_des[sl],
+        qdd_des=QDD_des[sl],
+        tau_demand=rec.tau_demand[sl],
+        tau=rec.tau[sl],
+        tau_applied=rec.tau_applied[sl],
+        saturated=sat[sl],
         phi_hat=rec.m_hat[sl] if adaptive else None,
-        tip_des=target if target is not None else tip_des[sl] if tip_des is not None else
-        _tip_poses(plant.chain, Q_des[sl]),
-        tip=_tip_poses(plant.chain, rec.q[sl]), true_masses=plant.true_masses,
-        initial_masses=np.array(controller.model.masses), config=cfg, diverged=diverged)
+        tip_des=target
+        if target is not None
+        else _tip_poses(plant.chain, Q_des[sl])
+        if tip_des is None
+        else tip_des[sl],
+        tip=_tip_poses(plant.chain, rec.q[sl]),
+        true_masses=plant.true_masses,
+        initial_masses=np.array(controller.model.masses),
+        config=cfg,
+        diverged=diverged,
+    )
     if diverged is not None:
         err.result = result
         raise err

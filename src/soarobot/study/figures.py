@@ -6,7 +6,9 @@ import os
 
 import numpy as np
 
-from ..foundation.plots import plot_envelope as _plot  # one run of samples a pixel column of the axes: about 300 of 10^4
+from ..foundation.plots import (
+    plot_envelope as _plot,
+)  # one run of samples a pixel column of the axes: about 300 of 10^4
 from ..foundation.plots import write_png
 from ..foundation.plots import pyplot as _pyplot
 from .scenarios import DONE, Scenario
@@ -52,8 +54,9 @@ def _reused(key, make):
 
     fig = _FIGURES[key][0]
     # the margins a new figure starts from: the layout is measured on them (the tick count depends on the size)
-    fig.subplots_adjust(**{k: mpl.rcParams[f"figure.subplot.{k}"]
-                           for k in ("left", "right", "bottom", "top", "wspace", "hspace")})
+    fig.subplots_adjust(
+        **{k: mpl.rcParams[f"figure.subplot.{k}"] for k in ("left", "right", "bottom", "top", "wspace", "hspace")}
+    )
     for ax in fig.axes:
         for artist in (*ax.lines, *ax.collections, *ax.texts):
             artist.remove()
@@ -68,8 +71,12 @@ def _reused(key, make):
 def _grid(plt, title: str, ylabel: str, n: int, names, sharey=False):
     cols = 3 if n > 3 else n
     rows = int(np.ceil(n / cols))
-    fig, axes = _reused(("grid", n, sharey), lambda: plt.subplots(
-        rows, cols, figsize=(4.2 * cols, 2.8 * rows + 0.6), dpi=DPI, sharex=True, sharey=sharey, squeeze=False))
+    fig, axes = _reused(
+        ("grid", n, sharey),
+        lambda: plt.subplots(
+            rows, cols, figsize=(4.2 * cols, 2.8 * rows + 0.6), dpi=DPI, sharex=True, sharey=sharey, squeeze=False
+        ),
+    )
     fig.suptitle(title, fontsize=12)
     for k, ax in enumerate(axes.flat):
         if k >= n:
@@ -162,14 +169,24 @@ def _place_grid(fig, axes) -> bool:
         bottom[i, j] = box.y0 - tight.y0 if i == rows - 1 else max(box.y0 - tight.y0, tick)
     w, h = fig.get_size_inches() * inch
     suptitle = sum(t.get_window_extent(renderer).height + pad for t in fig.texts)  # the suptitle, above the axes
-    margins = dict(left=left[:, 0].max() + pad, right=right[:, -1].max() + pad,
-                   top=top[0].max() + pad + suptitle, bottom=bottom[-1].max() + pad)
+    margins = dict(
+        left=left[:, 0].max() + pad,
+        right=right[:, -1].max() + pad,
+        top=top[0].max() + pad + suptitle,
+        bottom=bottom[-1].max() + pad,
+    )
     wgap = (right[:, :-1] + left[:, 1:]).max() + pad if cols > 1 else 0.0
     hgap = (bottom[:-1] + top[1:]).max() + pad if rows > 1 else 0.0
     ax_w = (w - margins["left"] - margins["right"] - (cols - 1) * wgap) / cols
     ax_h = (h - margins["top"] - margins["bottom"] - (rows - 1) * hgap) / rows
-    fig.subplots_adjust(left=margins["left"] / w, right=1 - margins["right"] / w, bottom=margins["bottom"] / h,
-                        top=1 - margins["top"] / h, wspace=wgap / ax_w, hspace=hgap / ax_h)
+    fig.subplots_adjust(
+        left=margins["left"] / w,
+        right=1 - margins["right"] / w,
+        bottom=margins["bottom"] / h,
+        top=1 - margins["top"] / h,
+        wspace=wgap / ax_w,
+        hspace=hgap / ax_h,
+    )
     return True
 
 
@@ -218,8 +235,10 @@ def scenario_figures(s: Scenario, folder: str, only=None) -> list[str]:
 
     want = set(FIGURES if only is None else only)
     plt = _pyplot()
-    runs = {c: _load(SimulationResult, os.path.join(folder, c))
-            for c in (("ctc",) if want == {"desired"} else s.controllers)}
+    runs = {
+        c: _load(SimulationResult, os.path.join(folder, c))
+        for c in (("ctc",) if want == {"desired"} else s.controllers)
+    }
     ref = runs["ctc"]
     n = ref.q.shape[1]
     joints = [f"joint {k + 1}" for k in range(n)]
@@ -255,8 +274,13 @@ def _desired(plt, head: str, ref, joints: list, folder: str) -> str:
 def _torques(plt, head: str, s: Scenario, runs: dict, joints: list, folder: str) -> str:
     n = len(joints)
     limits = np.asarray(runs["ctc"].config["plant"]["effort_limits"], float)
-    fig, axes = _grid(plt, f"{head}: commanded torque (clipped at the Table 6.2 limits, dashed) and, dotted, the "
-                           "demand beyond them", "τ (N·m)", n, joints)
+    fig, axes = _grid(
+        plt,
+        f"{head}: commanded torque (clipped at the Table 6.2 limits, dashed) and, dotted, the demand beyond them",
+        "τ (N·m)",
+        n,
+        joints,
+    )
     _per_controller(axes, s, runs, lambda r: r.tau, legend=n - 1)  # the wrist's panel has room
     for k, ax in enumerate(axes):
         for sign in (1, -1):
@@ -282,9 +306,11 @@ def _demand_beyond_limits(axes, s: Scenario, runs: dict) -> None:
 
 # The ticks of the masses' log axes (φ̂ / true mass, kept within 0.1×–10×): the coarsest of these ladders that puts
 # at least three ticks on an axis. Every axis spans at least 0.8–1.25, where the finest one has five.
-RATIO_TICKS = ((0.1, 0.2, 0.5, 1, 2, 5, 10),
-               (0.1, 0.2, 0.3, 0.5, 0.7, 1, 1.5, 2, 3, 5, 7, 10),
-               (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1, 1.1, 1.2, 1.5, 2, 3, 4, 5, 7, 10))
+RATIO_TICKS = (
+    (0.1, 0.2, 0.5, 1, 2, 5, 10),
+    (0.1, 0.2, 0.3, 0.5, 0.7, 1, 1.5, 2, 3, 5, 7, 10),
+    (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1, 1.1, 1.2, 1.5, 2, 3, 4, 5, 7, 10),
+)
 
 
 def ratio_ticks(lo: float, hi: float) -> list:
@@ -315,8 +341,10 @@ def true_link_masses(s: Scenario, ref, folder: str) -> np.ndarray:
 # Why eq. 5.27's one scalar swings early (measured on sine-x2: 2× → 0.48× at 54 ms, 1.37× at 0.1 s, within 3 % by
 # 0.3 s): the gain rule puts the averaged estimate's mode at T = 0.1 s, the PD loop's own time constant, where the
 # averaging it rests on does not hold, so estimate and error ring together before they settle.
-RANK_ONE_NOTE = ("eq. 5.27 with Γ by rule: its one scalar overshoots the truth and rings (period ≈ 0.1 s) in the first "
-                 "0.3 s, the rule having set its mode at the PD loop's own T = 0.1 s; the errors are scored from half-way")
+RANK_ONE_NOTE = (
+    "eq. 5.27 with Γ by rule: its one scalar overshoots the truth and rings (period ≈ 0.1 s) in the first "
+    "0.3 s, the rule having set its mode at the PD loop's own T = 0.1 s; the errors are scored from half-way"
+)
 
 
 def _rank_one_overshoots(s: Scenario, c: str, r, true) -> bool:
@@ -333,8 +361,7 @@ def _masses(plt, head: str, s: Scenario, adaptive: dict, ref, folder: str) -> st
     n = ref.q.shape[1]
     sine = (s.trajectory_type or s.trajectory) == "joint-sine"
     true = true_link_masses(s, ref, folder)
-    names = [f"link {k + 1}, {true[k]:.3g} kg" + (" (little excited)" if sine and k < 2 else "")
-             for k in range(n)]
+    names = [f"link {k + 1}, {true[k]:.3g} kg" + (" (little excited)" if sine and k < 2 else "") for k in range(n)]
     title = f"{head}: link-mass estimates (model starts at {factor_text(s.mass_factor)})"
     if any(_rank_one_overshoots(s, c, r, true) for c, r in adaptive.items()):
         title += "\n" + RANK_ONE_NOTE

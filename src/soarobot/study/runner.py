@@ -13,8 +13,15 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from ..foundation.checks import positive_number, unique_file_names, whole_periods
 from ..foundation.errors import SoarobotError
 from ..foundation.runs import (
-    LOCK, folder_lock, interrupts_deferred, new_run_dir, raise_if_interrupted, read_json, read_run,
-    remove_temporary_files, seal,
+    LOCK,
+    folder_lock,
+    interrupts_deferred,
+    new_run_dir,
+    raise_if_interrupted,
+    read_json,
+    read_run,
+    remove_temporary_files,
+    seal,
 )
 from .scenarios import DONE, Scenario, StudyConfig, load_config
 from .summary import saturation_metrics
@@ -26,8 +33,21 @@ RESERVED_NAMES = ("summary.json", "summary.md", "model")  # model/: plant MJCFs 
 # then SIGKILL. So any number of Ctrl-C (or a SIGTERM) ends the study within about this time.
 STOP_SECONDS = 5.0
 MAX_SCENARIOS = 1000  # a study's stated limit, checked before anything runs (each has up to four runs)
-PLANT_KEYS = ("robot", "tip_link", "plant", "mjcf", "control_dt", "physics_dt", "integrator", "acceleration",
-              "filter_cutoff", "noise", "seed", "plant_preset", "plant_set")
+PLANT_KEYS = (
+    "robot",
+    "tip_link",
+    "plant",
+    "mjcf",
+    "control_dt",
+    "physics_dt",
+    "integrator",
+    "acceleration",
+    "filter_cutoff",
+    "noise",
+    "seed",
+    "plant_preset",
+    "plant_set",
+)
 # The pre-flight check builds the ellipse on this coarser grid: enough to find a target out of reach, a
 # singularity or a joint range left, at a tenth of the cost of the runs' grid.
 PREFLIGHT_GRID_DT = 0.05
@@ -36,10 +56,17 @@ PREFLIGHT_GRID_DT = 0.05
 def _job_spec(config: StudyConfig, s: Scenario, controller: str) -> dict:
     """Everything that determines one run's result (used to resume safely)."""
     run = {**{k: v for k, v in config.run.items() if k not in ("controllers", "quick_duration")}, **s.plant_settings}
-    spec = {"scenario": s.name, "controller": controller, "law": s.law(controller),
-            "trajectory": s.trajectory_type or s.trajectory,
-            "trajectory_params": s.trajectory_params, "mass_factor": s.mass_factor, "duration": s.duration,
-            "controller_params": s.controller_params.get(controller, {}), "run": run}
+    spec = {
+        "scenario": s.name,
+        "controller": controller,
+        "law": s.law(controller),
+        "trajectory": s.trajectory_type or s.trajectory,
+        "trajectory_params": s.trajectory_params,
+        "mass_factor": s.mass_factor,
+        "duration": s.duration,
+        "controller_params": s.controller_params.get(controller, {}),
+        "run": run,
+    }
     if _uncertain(s):  # the true robot and gains of an uncertainty scenario (soarobot.study.uncertain)
         spec.update(truth=s.truth, gains=s.gains)
     return spec
@@ -140,8 +167,17 @@ def _kernels_cached() -> bool:
     return not cold_modules(COMMAND_MODULES["study"])
 
 
-def _runs_and_figures(config, out_dir: str, todo: list, jobs: int, finish, metrics: dict, figures: bool,
-                      times: dict, pool: ProcessPoolExecutor | None = None) -> None:
+def _runs_and_figures(
+    config,
+    out_dir: str,
+    todo: list,
+    jobs: int,
+    finish,
+    metrics: dict,
+    figures: bool,
+    times: dict,
+    pool: ProcessPoolExecutor | None = None,
+) -> None:
     """The runs of ``todo`` and, with ``figures``, each scenario's figures, in one pool of ``jobs`` workers (no
     second pool starts its workers and imports matplotlib anew). The pool is handed two tasks a worker at a
     time, so that a scenario's figures, due as soon as its last run is in, start after at most one more run
@@ -233,12 +269,20 @@ def job_scenario(spec: dict):
     from ..simulation.scenario import Scenario
 
     run = spec["run"]
-    return Scenario(spec.get("law", spec["controller"]), spec["trajectory"], spec["mass_factor"], spec["duration"],
-                    controller_params=spec["controller_params"], trajectory_params=spec["trajectory_params"],
-                    allow_unstable=run.get("allow_unstable", False), model=run.get("model"),
-                    disturbance=run.get("disturbance"), plant_model=run.get("plant_model"),
-                    friction_feedforward=run.get("friction_feedforward", "viscous"),
-                    **{k: run[k] for k in PLANT_KEYS if k in run})
+    return Scenario(
+        spec.get("law", spec["controller"]),
+        spec["trajectory"],
+        spec["mass_factor"],
+        spec["duration"],
+        controller_params=spec["controller_params"],
+        trajectory_params=spec["trajectory_params"],
+        allow_unstable=run.get("allow_unstable", False),
+        model=run.get("model"),
+        disturbance=run.get("disturbance"),
+        plant_model=run.get("plant_model"),
+        friction_feedforward=run.get("friction_feedforward", "viscous"),
+        **{k: run[k] for k in PLANT_KEYS if k in run},
+    )
 
 
 def run_job(spec: dict, out_dir: str) -> dict:
@@ -292,9 +336,12 @@ def preflight(config: StudyConfig) -> StudyConfig:
     from ..simulation.scenario import controller_model, make_trajectory
 
     # the gains of the rule go into copies of the controllers' parameters
-    config = replace(config, scenarios=tuple(replace(s, controller_params={c: dict(p) for c, p in
-                                                                         s.controller_params.items()})
-                                             for s in config.scenarios))
+    config = replace(
+        config,
+        scenarios=tuple(
+            replace(s, controller_params={c: dict(p) for c, p in s.controller_params.items()}) for s in config.scenarios
+        ),
+    )
     run = config.run
     truth, plant = _preflight_run(config)
     dt = plant.control_dt
@@ -303,8 +350,10 @@ def preflight(config: StudyConfig) -> StudyConfig:
         params = dict(s.trajectory_params)
         try:
             if (s.trajectory_type or s.trajectory) == "ellipse":
-                params["grid_dt"] = max(positive_number(params.get("grid_dt", PREFLIGHT_GRID_DT),
-                                                        "[trajectory.ellipse] grid_dt"), PREFLIGHT_GRID_DT)
+                params["grid_dt"] = max(
+                    positive_number(params.get("grid_dt", PREFLIGHT_GRID_DT), "[trajectory.ellipse] grid_dt"),
+                    PREFLIGHT_GRID_DT,
+                )
             whole_periods(s.duration, dt)
             sample_count(s.duration, dt)
             model = controller_model(truth, s.mass_factor, run.get("model"), run.get("tip_link"))
@@ -315,11 +364,14 @@ def preflight(config: StudyConfig) -> StudyConfig:
         q0 = trajectory.evaluate(0.0)[0]
         uncertain = _uncertain(s)
         if uncertain and (run.get("plant_model") or run.get("friction_feedforward", "viscous") != "viscous"):
-            raise SoarobotError(f"{where}: an uncertainty scenario makes its own true robot and laws; [run] "
-                                "plant_model and friction_feedforward are for the others")
+            raise SoarobotError(
+                f"{where}: an uncertainty scenario makes its own true robot and laws; [run] "
+                "plant_model and friction_feedforward are for the others"
+            )
         if uncertain and run.get("plant", "mujoco") != "mujoco":
-            raise SoarobotError(f"{where}: an uncertainty scenario runs on the MuJoCo plant, not [run] plant = "
-                                f"{run['plant']!r}")
+            raise SoarobotError(
+                f"{where}: an uncertainty scenario runs on the MuJoCo plant, not [run] plant = {run['plant']!r}"
+            )
         T = run.get("adaptation_time", 0.1)
         for c in s.controllers:
             _preflight_controller(config, s, c, model, trajectory, q0, T, dt)
@@ -339,8 +391,13 @@ def _preflight_run(config: StudyConfig) -> tuple:
             from ..simulation.scenario import plant_model
 
             plant_model(truth, run["plant_model"], run.get("tip_link"))  # the same joints, or refused
-        plant = make_plant(run.get("plant", "mujoco"), truth, robot, run.get("mjcf"),
-                           **{k: run[k] for k in PLANT_KEYS[4:8] if k in run})  # the ideal plant: checks the paths
+        plant = make_plant(
+            run.get("plant", "mujoco"),
+            truth,
+            robot,
+            run.get("mjcf"),
+            **{k: run[k] for k in PLANT_KEYS[4:8] if k in run},
+        )  # the ideal plant: checks the paths
     except SoarobotError as e:
         raise SoarobotError(f"{config.source}: [run]: {e}") from None
     return truth, plant
@@ -374,10 +431,10 @@ def _preflight_controller(config: StudyConfig, s, c: str, model, trajectory, q0,
         raise SoarobotError(f"{where}, controller {c!r}: {_problem(e)}") from None
     # the rated-load gains are checked against the payload-free model, which calls them unstable; with
     # the payload carried they are not (soarobot.control.adaptive.rated_load_gains)
-    if (loop["status"] == "clearly unstable" and not run.get("allow_unstable", False)
-            and s.gains != "rated-load"):
-        raise SoarobotError(f"{where}: {loop['message']}; lower the gains or the control period, or set "
-                            "[run] allow_unstable = true")
+    if loop["status"] == "clearly unstable" and not run.get("allow_unstable", False) and s.gains != "rated-load":
+        raise SoarobotError(
+            f"{where}: {loop['message']}; lower the gains or the control period, or set [run] allow_unstable = true"
+        )
 
 
 def _with_plant_model(config: StudyConfig, out_dir: str) -> StudyConfig:
@@ -386,8 +443,12 @@ def _with_plant_model(config: StudyConfig, out_dir: str) -> StudyConfig:
     from dataclasses import replace
 
     run = config.run
-    if (run.get("plant", "mujoco") != "mujoco" or run.get("mjcf") or run.get("robot", "irb6620") == "irb6620"
-            or run.get("plant_model")):  # a plant model: each run exports its MJCF (Scenario.plant_model)
+    if (
+        run.get("plant", "mujoco") != "mujoco"
+        or run.get("mjcf")
+        or run.get("robot", "irb6620") == "irb6620"
+        or run.get("plant_model")
+    ):  # a plant model: each run exports its MJCF (Scenario.plant_model)
         return config
     from ..model.robots import load_robot
     from ..simulation.scenario import export_plant_model
@@ -452,8 +513,10 @@ class _Progress:
             return
         width = 30
         filled = int(width * self.done / max(1, self.total))
-        line = (f"[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} runs  "
-                f"{time.perf_counter() - self.start:5.1f} s  {label}")
+        line = (
+            f"[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} runs  "
+            f"{time.perf_counter() - self.start:5.1f} s  {label}"
+        )
         if self.tty:
             print(f"\r{line:<100}", end="", file=sys.stderr, flush=True)
         else:
@@ -473,12 +536,19 @@ def _count_text(scenarios) -> str:
     counts = sorted({len(s.controllers) for s in scenarios}) or [0]
     per = f"{counts[0]}" if len(counts) == 1 else f"{counts[0]}–{counts[-1]}"
     n = len(scenarios)
-    return (f"{n} scenario{'' if n == 1 else 's'} × {per} controller"
-            f"{'' if len(counts) == 1 and counts[0] == 1 else 's'}")
+    return f"{n} scenario{'' if n == 1 else 's'} × {per} controller{'' if len(counts) == 1 and counts[0] == 1 else 's'}"
 
 
-def run_study(config: StudyConfig | None = None, out_dir=None, *, jobs: int | None = None, resume: bool = False,
-              force: bool = False, figures: bool = True, quiet: bool = False) -> dict:
+def run_study(
+    config: StudyConfig | None = None,
+    out_dir=None,
+    *,
+    jobs: int | None = None,
+    resume: bool = False,
+    force: bool = False,
+    figures: bool = True,
+    quiet: bool = False,
+) -> dict:
     """Run every scenario of ``config`` (default: the shipped one) with each of its controllers.
 
     Each run gets a folder ``out_dir/<scenario>/<controller>/`` (results.npz, metrics.json, config.json, done.json);
@@ -495,16 +565,22 @@ def run_study(config: StudyConfig | None = None, out_dir=None, *, jobs: int | No
     named = out_dir is not None
     out_dir = os.fspath(out_dir) if named else None
     if len(config.scenarios) > MAX_SCENARIOS:
-        raise SoarobotError(f"{config.source} defines {len(config.scenarios)} scenarios, more than the "
-                            f"{MAX_SCENARIOS} a study runs")
+        raise SoarobotError(
+            f"{config.source} defines {len(config.scenarios)} scenarios, more than the {MAX_SCENARIOS} a study runs"
+        )
     unique_file_names([s.name for s in config.scenarios], f"{config.source}: scenario name", RESERVED_NAMES)
     if named and os.path.exists(out_dir) and not os.path.isdir(out_dir):
         raise SoarobotError(f"output {out_dir} exists and is not a folder")
     if named and os.path.isdir(out_dir) and set(os.listdir(out_dir)) - {LOCK} and not (resume or force):
-        raise SoarobotError(f"{out_dir} is not empty; pass --resume to finish an interrupted study there, "
-                            "or --force to overwrite it")
-    rules = {(s.name, c) for s in config.scenarios for c in s.controllers
-             if s.controller_params.get(c, {}).get("gamma") == "rule"}
+        raise SoarobotError(
+            f"{out_dir} is not empty; pass --resume to finish an interrupted study there, or --force to overwrite it"
+        )
+    rules = {
+        (s.name, c)
+        for s in config.scenarios
+        for c in s.controllers
+        if s.controller_params.get(c, {}).get("gamma") == "rule"
+    }
     # Without resume every run is to do, so the pool's size is known now: its workers get ready while the
     # scenarios are checked. With resume it is started once the runs left are known; and when numba has kernels
     # to compile, after the check, so that the workers inherit those it compiles rather than compile them again.
@@ -520,8 +596,7 @@ def run_study(config: StudyConfig | None = None, out_dir=None, *, jobs: int | No
         except OSError as e:
             raise SoarobotError(f"cannot create {out_dir}: {e.strerror}") from None
         with folder_lock(out_dir, "soarobot study"):
-            return _study(config, out_dir, rules, jobs=jobs, resume=resume, figures=figures, quiet=quiet,
-                          pool=pool)
+            return _study(config, out_dir, rules, jobs=jobs, resume=resume, figures=figures, quiet=quiet, pool=pool)
     except BaseException:
         if pool is not None:  # stopped, if _study has not already (stopping twice is harmless)
             _stop_pool(pool)
@@ -540,23 +615,21 @@ def _excitation(config: StudyConfig) -> dict:
             if robot is None:  # the study's one robot, loaded once
                 robot = load_robot(config.run.get("robot", "irb6620"), tip_link=config.run.get("tip_link"))
             traj = make_trajectory(s.trajectory_type or s.trajectory, robot, s.duration, **s.trajectory_params)
-            gains = next(({k: v for k, v in s.controller_params[c].items() if k in ("KD", "lam")}
-                          for c in s.controllers if s.law(c) == "slotine-li-full"), {})
+            gains = next(
+                (
+                    {k: v for k, v in s.controller_params[c].items() if k in ("KD", "lam")}
+                    for c in s.controllers
+                    if s.law(c) == "slotine-li-full"
+                ),
+                {},
+            )
             out[s.name] = excitation(robot, traj, s.duration, config.run.get("control_dt", 1e-3), **gains)
     return out
 
 
-def _study(config: StudyConfig, out_dir: str, rules: set, *, jobs, resume: bool, figures: bool, quiet: bool,
-           pool: ProcessPoolExecutor | None = None) -> dict:
-    """:func:`run_study` once its output folder is checked and locked; ``rules`` names the (scenario,
-    controller) pairs whose Γ comes from the study's rule; ``pool`` is the pool :func:`run_study` started (of
-    as many workers as ``jobs`` comes to here), or None."""
-    from .summary import build_summary, print_table, write_summary
-
-    config = _with_plant_model(config, out_dir)
-    pairs = [(s, c) for s in config.scenarios for c in s.controllers]
-    progress = _Progress(len(pairs), quiet)
-    metrics: dict[str, dict] = {s.name: {} for s in config.scenarios}
+def _to_do(config: StudyConfig, out_dir: str, pairs, resume: bool, progress, metrics: dict) -> list:
+    """The (scenario, controller, job spec, folder) still to run; with ``resume`` the finished runs' metrics go
+    into ``metrics`` (an interrupted run's temporary files removed, a changed one redone, each said)."""
     todo = []
     if resume:
         for p in remove_temporary_files(out_dir):
@@ -572,10 +645,39 @@ def _study(config: StudyConfig, out_dir: str, rules: set, *, jobs, resume: bool,
             if why is not None:
                 progress.line(f"  redoing {s.name}/{c}: {why}")
             todo.append((s, c, spec, folder))
+    return todo
+
+
+def _study(
+    config: StudyConfig,
+    out_dir: str,
+    rules: set,
+    *,
+    jobs,
+    resume: bool,
+    figures: bool,
+    quiet: bool,
+    pool: ProcessPoolExecutor | None = None,
+) -> dict:
+    """:func:`run_study` once its output folder is checked and locked; ``rules`` names the (scenario, controller) pairs
+    whose Γ comes from the study's rule; ``pool`` is the pool :func:`run_study` started (of as many workers as
+    ``jobs`` comes to here), or None.
+    """
+    from .summary import build_summary, print_table, write_summary
+
+    config = _with_plant_model(config, out_dir)
+    pairs = [(s, c) for s in config.scenarios for c in s.controllers]
+    progress = _Progress(len(pairs), quiet)
+    metrics: dict[str, dict] = {s.name: {} for s in config.scenarios}
+    todo = _to_do(config, out_dir, pairs, resume, progress, metrics)
     if not quiet:
         kept = len(pairs) - len(todo)
-        print(f"soarobot study: {_count_text(config.scenarios)} = {len(pairs)} runs"
-              + (f" ({kept} already done)" if kept else "") + f", writing to {out_dir}", file=sys.stderr)
+        print(
+            f"soarobot study: {_count_text(config.scenarios)} = {len(pairs)} runs"
+            + (f" ({kept} already done)" if kept else "")
+            + f", writing to {out_dir}",
+            file=sys.stderr,
+        )
     jobs = max(1, min(jobs or os.cpu_count() or 1, max(1, len(todo))))
     by_name = {s.name: s for s in config.scenarios}
 
@@ -607,14 +709,21 @@ def _study(config: StudyConfig, out_dir: str, rules: set, *, jobs, resume: bool,
     fig_time = times["figures"]
     raise_if_interrupted()  # an interrupt swallowed during the figures still stops the study here
     summary = build_summary(config, metrics, rules, _excitation(config))
-    summary["timing"] = {"simulation_s": sim_time, "figures_s": fig_time,
-                         "total_s": time.perf_counter() - progress.start, "jobs": jobs}
+    summary["timing"] = {
+        "simulation_s": sim_time,
+        "figures_s": fig_time,
+        "total_s": time.perf_counter() - progress.start,
+        "jobs": jobs,
+    }
     write_summary(summary, out_dir)
     if not quiet:
         progress.line("")
     print_table(summary)  # the results, printed under --quiet too
     if not quiet:
         t = summary["timing"]
-        print(f"\ndone in {t['total_s']:.1f} s (simulation {t['simulation_s']:.1f} s, figures {t['figures_s']:.1f} s, "
-              f"{jobs} processes); results in {out_dir}/", file=sys.stderr)
+        print(
+            f"\ndone in {t['total_s']:.1f} s (simulation {t['simulation_s']:.1f} s, figures {t['figures_s']:.1f} s, "
+            f"{jobs} processes); results in {out_dir}/",
+            file=sys.stderr,
+        )
     return summary

@@ -23,8 +23,14 @@ DEFAULT_CONFIG = Path(__file__).with_name("scenarios.toml")
 # (act-full: Craig, slotine-li-full: Slotine–Li, on the parameter set `params`)
 LAWS = ("ctc", "act", "slotine-li", "pdg", "act-full", "slotine-li-full")
 FULL_VECTOR_LAWS = ("act-full", "slotine-li-full")
-CONTROLLER_LABELS = {"ctc": "computed torque", "act": "adaptive (Craig)", "slotine-li": "adaptive (Slotine–Li)",
-                     "pdg": "PD + gravity", "act-full": "Craig, full vector", "slotine-li-full": "Slotine–Li, full vector"}
+CONTROLLER_LABELS = {
+    "ctc": "computed torque",
+    "act": "adaptive (Craig)",
+    "slotine-li": "adaptive (Slotine–Li)",
+    "pdg": "PD + gravity",
+    "act-full": "Craig, full vector",
+    "slotine-li-full": "Slotine–Li, full vector",
+}
 # A scenario's group: `soarobot study` runs "thesis" by default, --group uncertainty or all the others.
 GROUPS = ("thesis", "uncertainty", "realistic", "disturbance")
 GAINS = ("as-given", "rated-load")  # a scenario's feedback gains: the [controller] tables' own, or for the rated load
@@ -35,10 +41,25 @@ TRAJECTORY_NAMES = ("joint-sine", "ellipse", "point-to-point", "csv")  # the typ
 # relative to the study file's folder, as in a sweep file. plant_model: a parameter file or URDF the plant runs
 # instead of the robot (e.g. identify's measured_robot.toml); friction_feedforward: none, viscous (default) or full
 # (soarobot.simulation.scenario.FRICTION_FEEDFORWARD).
-RUN_KEYS = {"robot": str, "tip_link": str, "model": str, "plant": str, "mjcf": str, "control_dt": float, "physics_dt": float,
-            "integrator": str, "acceleration": str, "controllers": list, "quick_duration": float,
-            "allow_unstable": bool, "adaptation_time": float, "plant_preset": str, "plant_set": dict,
-            "plant_model": str, "friction_feedforward": str}
+RUN_KEYS = {
+    "robot": str,
+    "tip_link": str,
+    "model": str,
+    "plant": str,
+    "mjcf": str,
+    "control_dt": float,
+    "physics_dt": float,
+    "integrator": str,
+    "acceleration": str,
+    "controllers": list,
+    "quick_duration": float,
+    "allow_unstable": bool,
+    "adaptation_time": float,
+    "plant_preset": str,
+    "plant_set": dict,
+    "plant_model": str,
+    "friction_feedforward": str,
+}
 # the true robot of an uncertainty scenario: `payload` (a preset of soarobot.plant.uncertainty, carried from
 # `pickup_time` s on), every link's 10 parameters perturbed by `inertia_spread` with `inertia_seed`, and
 # `friction` ("assumed": soarobot.plant.uncertainty.assumed_friction); `gains` as GAINS
@@ -48,8 +69,20 @@ TRUTH_KEYS = ("payload", "pickup_time", "inertia_spread", "inertia_seed", "frict
 # per-part overrides (soarobot.plant.realistic: plant_preset, plant_set); `seeds` = N runs it over the noise
 # seeds 0 … N − 1 (scenarios NAME-s0 … NAME-sN−1, summarised as means with 95 % intervals)
 PLANT_SETTINGS = ("noise", "acceleration", "filter_cutoff", "disturbance", "plant_preset", "plant_set")
-SCENARIO_KEYS = {"name", "group", "thesis", "title", "trajectory", "mass_factor", "duration", "controllers", "gains",
-                 "seeds", *TRUTH_KEYS, *PLANT_SETTINGS}
+SCENARIO_KEYS = {
+    "name",
+    "group",
+    "thesis",
+    "title",
+    "trajectory",
+    "mass_factor",
+    "duration",
+    "controllers",
+    "gains",
+    "seeds",
+    *TRUTH_KEYS,
+    *PLANT_SETTINGS,
+}
 # keys that name or describe rather than set: they need no provenance tag
 UNTAGGED = {"label", "law", "type", "name", "title", "thesis", "trajectory", "group"}
 TAG_KINDS = ("thesis", "chosen")
@@ -61,6 +94,7 @@ class Scenario:
     """One scenario: a trajectory tracked by each of ``controllers`` with the model's masses ×``mass_factor``
     (one factor, or one per link). ``laws`` maps each controller name to the soarobot.control law it runs,
     ``labels`` to its label in tables and figures."""
+
     name: str
     title: str
     thesis: str
@@ -173,8 +207,9 @@ def _named_sections(raw: dict, kind: str, known, path, kind_key: str) -> dict:
         for k, v in params.items():
             _finite_numbers(v, f"{path}: [{kind}.{name}] {k}")
         if isinstance(params.get("gamma"), str) and params["gamma"] != "rule":
-            raise SoarobotError(f"{path}: [{kind}.{name}] gamma must be a number, a list or \"rule\", "
-                                f"got {params['gamma']!r}")
+            raise SoarobotError(
+                f'{path}: [{kind}.{name}] gamma must be a number, a list or "rule", got {params["gamma"]!r}'
+            )
         out[name] = (of, params, label)
     return out
 
@@ -187,8 +222,9 @@ def _check_provenance(raw: dict, path) -> dict:
         return {}
     for key, tag in tags.items():
         if not isinstance(tag, str) or not tag.startswith(TAG_KINDS) or ":" not in tag:
-            raise SoarobotError(f"{path}: [provenance] {key!r} must be a string \"thesis <where>: …\" or "
-                                f"\"chosen: <reason>\", got {tag!r}")
+            raise SoarobotError(
+                f'{path}: [provenance] {key!r} must be a string "thesis <where>: …" or "chosen: <reason>", got {tag!r}'
+            )
     settings = [f"run.{k}" for k in _table(raw.get("run", {}), f"{path}: [run]")]
     for kind in ("controller", "trajectory"):
         for name, params in _table(raw.get(kind, {}), f"{path}: [{kind}]").items():
@@ -199,8 +235,10 @@ def _check_provenance(raw: dict, path) -> dict:
             settings += [f"scenario.{s.get('name')}.{k}" for k in s if k not in UNTAGGED]
     missing = [k for k in settings if k not in tags]
     if missing:
-        raise SoarobotError(f"{path}: [provenance] has no tag for {missing[0]!r}"
-                            + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""))
+        raise SoarobotError(
+            f"{path}: [provenance] has no tag for {missing[0]!r}"
+            + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else "")
+        )
     stale = sorted(set(tags) - set(settings))
     if stale:
         raise SoarobotError(f"{path}: [provenance] tags {stale[0]!r}, which is no setting in the file")
@@ -223,8 +261,9 @@ def _truth(s: dict, where: str, duration: float, quick: bool) -> dict:
         out["payload"] = s["payload"]
         t = s.get("pickup_time", 0.0)
         if isinstance(t, bool) or not isinstance(t, (int, float)) or not (0 <= t < (math.inf if quick else duration)):
-            raise SoarobotError(f"{where}: pickup_time must be a number of seconds in [0, duration {duration:g}), "
-                                f"got {t!r}")
+            raise SoarobotError(
+                f"{where}: pickup_time must be a number of seconds in [0, duration {duration:g}), got {t!r}"
+            )
         out["pickup_time"] = min(float(t), duration / 2) if quick else float(t)
     elif "pickup_time" in s:
         raise SoarobotError(f"{where}: pickup_time needs a payload")
@@ -240,8 +279,10 @@ def _truth(s: dict, where: str, duration: float, quick: bool) -> dict:
         raise SoarobotError(f"{where}: inertia_seed needs an inertia_spread")
     if "friction" in s:
         if s["friction"] != "assumed":
-            raise SoarobotError(f"{where}: friction must be \"assumed\" (soarobot.plant.uncertainty.assumed_friction), "
-                                f"got {s['friction']!r}")
+            raise SoarobotError(
+                f'{where}: friction must be "assumed" (soarobot.plant.uncertainty.assumed_friction), '
+                f"got {s['friction']!r}"
+            )
         out["friction"] = "assumed"
         if "friction_scale" in s:  # per joint (or one for all), on both the viscous and the Coulomb coefficient
             out["friction_scale"] = _mass_factor(s["friction_scale"], f"{where} friction_scale")
@@ -256,8 +297,11 @@ def _checked_plant_set(table: dict, run: dict, where: str) -> dict:
     from ..plant.realistic import check_scenario_parts
 
     try:
-        return check_scenario_parts(table.get("plant_preset", run.get("plant_preset", "ideal")),
-                                    table.get("plant_set", run.get("plant_set", {})), run.get("plant", "mujoco"))
+        return check_scenario_parts(
+            table.get("plant_preset", run.get("plant_preset", "ideal")),
+            table.get("plant_set", run.get("plant_set", {})),
+            run.get("plant", "mujoco"),
+        )
     except SoarobotError as e:
         raise SoarobotError(f"{where}: {e}") from None
 
@@ -278,11 +322,14 @@ def _plant_settings(s: dict, run: dict, where: str, time_scale: float = 1.0) -> 
         except SoarobotError as e:
             raise SoarobotError(f"{where}: {e}") from None
     if "acceleration" in out and out["acceleration"] not in ("ideal", "filtered"):
-        raise SoarobotError(f"{where}: acceleration must be \"ideal\" or \"filtered\", got {out['acceleration']!r}")
+        raise SoarobotError(f'{where}: acceleration must be "ideal" or "filtered", got {out["acceleration"]!r}')
     if "noise" in out:
         v = out["noise"]
-        if not (isinstance(v, list) and len(v) == 3 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                            and math.isfinite(x) and x >= 0 for x in v)):
+        if not (
+            isinstance(v, list)
+            and len(v) == 3
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x >= 0 for x in v)
+        ):
             raise SoarobotError(f"{where}: noise must be three standard deviations ≥ 0 (q, q̇, q̈), got {v!r}")
         out["noise"] = [float(x) for x in v]
     if "plant_preset" in out or "plant_set" in out:  # soarobot.plant.realistic's parts
@@ -300,8 +347,10 @@ def _over_seeds(s: Scenario, seeds, where: str) -> list:
         raise SoarobotError(f"{where}: seeds must be a whole number in [2, 1000], got {seeds!r}")
     from dataclasses import replace
 
-    return [replace(s, name=f"{s.name}-s{k}", base=s.name, plant_settings={**s.plant_settings, "seed": k})
-            for k in range(seeds)]
+    return [
+        replace(s, name=f"{s.name}-s{k}", base=s.name, plant_settings={**s.plant_settings, "seed": k})
+        for k in range(seeds)
+    ]
 
 
 def load_config(path=None, *, quick: bool = False, only=None, group: str | None = "thesis") -> StudyConfig:
@@ -334,8 +383,9 @@ def load_config(path=None, *, quick: bool = False, only=None, group: str | None 
         raise SoarobotError(f"{path} defines no [[scenario]]")
     config = StudyConfig(run=run, scenarios=tuple(scenarios), source=str(path), provenance=provenance)
     if only:
-        return StudyConfig(run=run, scenarios=tuple(config.scenario(n) for n in only), source=str(path),
-                           provenance=provenance)
+        return StudyConfig(
+            run=run, scenarios=tuple(config.scenario(n) for n in only), source=str(path), provenance=provenance
+        )
     if group not in (None, "all", *GROUPS):
         raise SoarobotError(f"group must be one of {[*GROUPS, 'all']}, got {group!r}")
     if group in GROUPS:
@@ -419,11 +469,19 @@ def _scenario(path: Path, i: int, s, run: dict, controllers: dict, trajectories:
     sections = {c: controllers.get(c, (c, {}, None)) for c in names}
     truth = _truth(s, where, float(duration), quick)
     one = Scenario(
-        name=s["name"], title=str(s.get("title", s["name"])), thesis=str(s.get("thesis", "")),
-        trajectory=s["trajectory"], trajectory_params=tparams,
-        mass_factor=_mass_factor(s.get("mass_factor", 1.0), f"{where} mass_factor"), duration=float(duration),
-        controllers=names, controller_params={c: dict(sections[c][1]) for c in names}, trajectory_type=ttype,
+        name=s["name"],
+        title=str(s.get("title", s["name"])),
+        thesis=str(s.get("thesis", "")),
+        trajectory=s["trajectory"],
+        trajectory_params=tparams,
+        mass_factor=_mass_factor(s.get("mass_factor", 1.0), f"{where} mass_factor"),
+        duration=float(duration),
+        controllers=names,
+        controller_params={c: dict(sections[c][1]) for c in names},
+        trajectory_type=ttype,
         laws={c: sections[c][0] for c in names},
         labels={c: sections[c][2] or CONTROLLER_LABELS.get(c, c) for c in names},
-        plant_settings=_plant_settings(s, run, where, float(duration) / full), **truth)
+        plant_settings=_plant_settings(s, run, where, float(duration) / full),
+        **truth,
+    )
     return _over_seeds(one, s.get("seeds"), where)

@@ -88,7 +88,9 @@ def _row(m: dict, params: dict, rule: bool) -> dict:
         "saturated_percent": 100.0 * m["saturated_fraction"],
         "saturated_percent_per_joint": [100.0 * x for x in m.get("saturated_fraction_per_joint", [])],
         "demand_over_limit": m.get("demand_over_limit"),
-        "diverged": m.get("diverged"), "wall_time_s": m.get("wall_time_s"), "warnings": m.get("warnings", []),
+        "diverged": m.get("diverged"),
+        "wall_time_s": m.get("wall_time_s"),
+        "warnings": m.get("warnings", []),
     }
     if "mass_error_relative" in m:
         row["mass_error_percent"] = [100.0 * x for x in m["mass_error_relative"]]
@@ -137,8 +139,9 @@ def build_summary(config: StudyConfig, metrics: dict, rules=None, excitation=Non
     rules = rules or set()
     scenarios, diverged, beats = [], [], {}
     for s in config.scenarios:
-        rows = {c: _row(metrics[s.name][c], s.controller_params.get(c, {}), (s.name, c) in rules)
-                for c in s.controllers}
+        rows = {
+            c: _row(metrics[s.name][c], s.controller_params.get(c, {}), (s.name, c) in rules) for c in s.controllers
+        }
         ref = rows["ctc"]
         for c, row in rows.items():
             row["label"] = s.label(c)
@@ -150,24 +153,42 @@ def build_summary(config: StudyConfig, metrics: dict, rules=None, excitation=Non
         factor = list(s.mass_factor) if isinstance(s.mass_factor, tuple) else s.mass_factor
         if factor != 1.0:
             beats[s.name] = {c: rows[c]["ratio_to_ctc"] < 1.0 for c in rows if "mass_error_percent" in rows[c]}
-        entry = {"name": s.name, "thesis": s.thesis, "title": s.title, "trajectory": s.trajectory,
-                 "mass_factor": factor, "uniform": s.uniform, "duration": s.duration, "controllers": rows}
+        entry = {
+            "name": s.name,
+            "thesis": s.thesis,
+            "title": s.title,
+            "trajectory": s.trajectory,
+            "mass_factor": factor,
+            "uniform": s.uniform,
+            "duration": s.duration,
+            "controllers": rows,
+        }
         if s.group != "thesis" or s.truth:
             entry.update(group=s.group, truth=s.truth, gains=s.gains)
             if excitation and s.name in excitation:
                 entry["excitation"] = excitation[s.name]
         scenarios.append(entry)
-    out = {"config": config.source, "run": config.run, "scenarios": scenarios, "diverged": diverged,
-           "adaptive_beats_ctc": beats, "provenance": dict(config.provenance),
-           "errors_over": HALF, "ratios": "the row's value ÷ computed torque's in the same scenario"}
+    out = {
+        "config": config.source,
+        "run": config.run,
+        "scenarios": scenarios,
+        "diverged": diverged,
+        "adaptive_beats_ctc": beats,
+        "provenance": dict(config.provenance),
+        "errors_over": HALF,
+        "ratios": "the row's value ÷ computed torque's in the same scenario",
+    }
     spreads = seed_spreads(config, scenarios)
     if spreads:
         out["spreads"] = spreads
     return out
 
 
-SPREAD_RATIOS = (("ratio_to_ctc", "joint RMS ÷ CTC"), ("tip_rms_ratio", "tip RMS ÷ CTC"),
-                 ("tip_max_ratio", "tip max ÷ CTC"))
+SPREAD_RATIOS = (
+    ("ratio_to_ctc", "joint RMS ÷ CTC"),
+    ("tip_rms_ratio", "tip RMS ÷ CTC"),
+    ("tip_max_ratio", "tip max ÷ CTC"),
+)
 INTERVAL = "95 % t-interval of the mean over the noise seeds (Student's t, N − 1 degrees of freedom)"
 
 
@@ -194,11 +215,18 @@ def seed_spreads(config: StudyConfig, scenarios: list) -> dict:
     out = {}
     for base, entries in rows_of.items():
         first = entries[0]
-        out[base] = {"title": first["title"].rsplit(" (seed", 1)[0], "thesis": first["thesis"], "seeds": len(entries),
-                     "interval": INTERVAL, "controllers": {}}
+        out[base] = {
+            "title": first["title"].rsplit(" (seed", 1)[0],
+            "thesis": first["thesis"],
+            "seeds": len(entries),
+            "interval": INTERVAL,
+            "controllers": {},
+        }
         for c, row in first["controllers"].items():
-            out[base]["controllers"][c] = {"label": row["label"], **{
-                key: mean_interval([e["controllers"][c][key] for e in entries]) for key, _ in SPREAD_RATIOS}}
+            out[base]["controllers"][c] = {
+                "label": row["label"],
+                **{key: mean_interval([e["controllers"][c][key] for e in entries]) for key, _ in SPREAD_RATIOS},
+            }
     return out
 
 
@@ -207,10 +235,13 @@ def _spread_lines(summary: dict) -> list[str]:
     if not spreads:
         return []
     seeds = sorted({v["seeds"] for v in spreads.values()})
-    lines = ["", f"Ratios to computed torque over {'/'.join(map(str, seeds))} noise seeds: mean [95 % interval] "
-             f"({INTERVAL}):", "",
-             "| scenario | § | controller | " + " | ".join(t for _, t in SPREAD_RATIOS) + " |",
-             "|---|---|---|" + "---|" * len(SPREAD_RATIOS)]
+    lines = [
+        "",
+        f"Ratios to computed torque over {'/'.join(map(str, seeds))} noise seeds: mean [95 % interval] ({INTERVAL}):",
+        "",
+        "| scenario | § | controller | " + " | ".join(t for _, t in SPREAD_RATIOS) + " |",
+        "|---|---|---|" + "---|" * len(SPREAD_RATIOS),
+    ]
     for base, v in spreads.items():
         for c, r in v["controllers"].items():
             if c == "ctc":
@@ -230,8 +261,11 @@ def _cells(row: dict) -> list[str]:
 
 def _scenario_cells(s: dict) -> list[str]:
     model = factor_text(s["mass_factor"]) + (f"; true: {truth_text(s)}" if s.get("truth") else "")
-    return [s["name"] + (" (diverged)" if any(r["diverged"] for r in s["controllers"].values()) else ""),
-            s["thesis"] or "–", model]
+    return [
+        s["name"] + (" (diverged)" if any(r["diverged"] for r in s["controllers"].values()) else ""),
+        s["thesis"] or "–",
+        model,
+    ]
 
 
 def _max_abs(x):
@@ -271,11 +305,15 @@ def _uncertainty_lines(summary: dict) -> list[str]:
     for s in summary["scenarios"]:
         if "truth" not in s:
             continue
-        lines += ["", f"### {s['name']}: final parameter estimates (true: {truth_text(s) or 'the model'}; gains: "
-                  f"{s['gains']})", "",
-                  "| controller | payload mass kg (true) | payload COM error (mm) | payload inertia error (%) | "
-                  "link mass error max (%) | link inertia error max (%) | Coulomb error max (%) | viscous error "
-                  "max (%) |", "|---|---|---|---|---|---|---|---|"]
+        lines += [
+            "",
+            f"### {s['name']}: final parameter estimates (true: {truth_text(s) or 'the model'}; gains: {s['gains']})",
+            "",
+            "| controller | payload mass kg (true) | payload COM error (mm) | payload inertia error (%) | "
+            "link mass error max (%) | link inertia error max (%) | Coulomb error max (%) | viscous error "
+            "max (%) |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
         for c, r in s["controllers"].items():
             if r.get("estimates"):
                 lines.append(f"| {r['label']} | " + " | ".join(_estimate_cells(r["estimates"])) + " |")
@@ -284,24 +322,37 @@ def _uncertainty_lines(summary: dict) -> list[str]:
             lines += ["", f"What the trajectory excites: as in {said[tuple(words)]} (the same trajectory and gains)."]
         elif words:
             said[tuple(words)] = s["name"]
-            lines += ["", "What the trajectory excites (the adaptation rule's S^½ R S^½ for Slotine–Li on the full "
-                      "vector with this scenario's gains, each parameter in its own relative unit, ÷ the "
-                      "best-excited one of its group):", ""] + words
+            lines += [
+                "",
+                "What the trajectory excites (the adaptation rule's S^½ R S^½ for Slotine–Li on the full "
+                "vector with this scenario's gains, each parameter in its own relative unit, ÷ the "
+                "best-excited one of its group):",
+                "",
+            ] + words
     if lines:
-        lines = ["", "## Uncertainty scenarios: parameter estimates per group", "",
-                 "Errors at the end of the run: payload centre of mass as a distance, payload and link inertias "
-                 "about their centres of mass as ‖Î − I‖_F / ‖I‖_F, masses and friction coefficients relative to the "
-                 "truth (links: the bare links, without the payload; mass-only laws can only absorb the payload into "
-                 "the wrist links' masses). Where the truth is 0 (no payload carried, no friction) the estimate "
-                 "itself is shown."] + lines
+        lines = [
+            "",
+            "## Uncertainty scenarios: parameter estimates per group",
+            "",
+            "Errors at the end of the run: payload centre of mass as a distance, payload and link inertias "
+            "about their centres of mass as ‖Î − I‖_F / ‖I‖_F, masses and friction coefficients relative to the "
+            "truth (links: the bare links, without the payload; mass-only laws can only absorb the payload into "
+            "the wrist links' masses). Where the truth is 0 (no payload carried, no friction) the estimate "
+            "itself is shown.",
+        ] + lines
     return lines
 
 
 def _provenance_lines(provenance: dict) -> list[str]:
     if not provenance:
         return ["", "The configuration has no [provenance] table: the settings' origins are not stated."]
-    lines = ["", "Where each setting comes from (scenarios.toml [provenance]):", "",
-             "| setting | origin |", "|---|---|"]
+    lines = [
+        "",
+        "Where each setting comes from (scenarios.toml [provenance]):",
+        "",
+        "| setting | origin |",
+        "|---|---|",
+    ]
     for key, tag in provenance.items():
         lines.append(f"| `{key}` | {tag.replace('|', '/')} |")
     for key, tag in CODE_DEFAULTS.items():
@@ -313,9 +364,9 @@ def _provenance_lines(provenance: dict) -> list[str]:
 # belong in the provenance table as much as the file's own.
 CODE_DEFAULTS = {
     "adaptive laws: m_min, m_max": "chosen: m̂ projected into [0.1×, 10×] the model's link masses, wide enough for "
-                                   "the ×0.5-×2 mismatches, and keeping 𝓜̂ positive definite",
+    "the ×0.5-×2 mismatches, and keeping 𝓜̂ positive definite",
     "controller.slotine-li.KD": "chosen: K_D = Λ·diag 𝓜̂(q₀) at the start pose, so that with the exact model s and e "
-                                "decay at about Λ = 10 rad/s, the computed-torque loop's double pole",
+    "decay at about Λ = 10 rad/s, the computed-torque loop's double pole",
 }
 
 
@@ -323,37 +374,55 @@ def markdown(summary: dict) -> str:
     """summary.md: the comparison table, the per-link mass-estimate errors of the adaptive controllers, what the
     laws do at the torque limits, and the settings' provenance."""
     head = ["scenario", "§", "masses"] + ["controller"] + [t for _, t, _ in COLUMNS]
-    lines = [f"Errors over the {summary['errors_over']} (joint: degrees, tip: mm); ÷ CTC: {summary['ratios']}. "
-             "§: the thesis section the scenario reproduces (– : beyond the thesis); masses: the controller's "
-             "model masses ÷ the true ones.", "",
-             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines = [
+        f"Errors over the {summary['errors_over']} (joint: degrees, tip: mm); ÷ CTC: {summary['ratios']}. "
+        "§: the thesis section the scenario reproduces (– : beyond the thesis); masses: the controller's "
+        "model masses ÷ the true ones.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
     for s in summary["scenarios"]:
         for c, row in s["controllers"].items():
             lines.append("| " + " | ".join(_scenario_cells(s) + [row["label"]] + _cells(row)) + " |")
-    adaptive = [(s, c, r) for s in summary["scenarios"] for c, r in s["controllers"].items() if "mass_error_percent" in r]
+    adaptive = [
+        (s, c, r) for s in summary["scenarios"] for c, r in s["controllers"].items() if "mass_error_percent" in r
+    ]
     if adaptive:
         n = len(adaptive[0][2]["mass_error_percent"])
-        lines += ["", "Final link-mass estimate error (φ̂ − m)/m, %:", "",
-                  "| scenario | controller | " + " | ".join(f"link {k + 1}" for k in range(n)) + " |",
-                  "|" + "---|" * (n + 2)]
+        lines += [
+            "",
+            "Final link-mass estimate error (φ̂ − m)/m, %:",
+            "",
+            "| scenario | controller | " + " | ".join(f"link {k + 1}" for k in range(n)) + " |",
+            "|" + "---|" * (n + 2),
+        ]
         for s, c, r in adaptive:
-            lines.append(f"| {s['name']} | {r['label']} | " + " | ".join(f"{x:+.1f}" for x in r["mass_error_percent"])
-                         + " |")
+            lines.append(
+                f"| {s['name']} | {r['label']} | " + " | ".join(f"{x:+.1f}" for x in r["mass_error_percent"]) + " |"
+            )
     saturating = [s for s in summary["scenarios"] if any(r["saturated_percent"] > 0 for r in s["controllers"].values())]
     if saturating:
-        lines += ["", "At the torque limits (Table 6.2): the share of control periods saturated, the largest "
-                  "demanded torque ÷ its limit, and how the mass estimates' errors changed while saturated and "
-                  "while not (Σ Δ|φ̂ − m|/m over those periods, the link that changed most, in %; > 0: away from "
-                  "the true mass):", "",
-                  "| scenario | controller | saturated (%) | peak demand ÷ limit | estimate error change, saturated "
-                  "(%) | unsaturated (%) |", "|---|---|---|---|---|---|"]
+        lines += [
+            "",
+            "At the torque limits (Table 6.2): the share of control periods saturated, the largest "
+            "demanded torque ÷ its limit, and how the mass estimates' errors changed while saturated and "
+            "while not (Σ Δ|φ̂ − m|/m over those periods, the link that changed most, in %; > 0: away from "
+            "the true mass):",
+            "",
+            "| scenario | controller | saturated (%) | peak demand ÷ limit | estimate error change, saturated "
+            "(%) | unsaturated (%) |",
+            "|---|---|---|---|---|---|",
+        ]
         for s in saturating:
             for c, r in s["controllers"].items():
                 peak = max(r["demand_over_limit"]) if r.get("demand_over_limit") else math.nan
                 sat = _farthest(r.get("estimate_error_change_saturated_percent"))
                 uns = _farthest(r.get("estimate_error_change_unsaturated_percent"))
-                lines.append(f"| {s['name']} | {r['label']} | {r['saturated_percent']:.1f} | {peak:.2f} | "
-                             f"{'–' if sat is None else f'{sat:+.0f}'} | {'–' if uns is None else f'{uns:+.0f}'} |")
+                lines.append(
+                    f"| {s['name']} | {r['label']} | {r['saturated_percent']:.1f} | {peak:.2f} | "
+                    f"{'–' if sat is None else f'{sat:+.0f}'} | {'–' if uns is None else f'{uns:+.0f}'} |"
+                )
     lines += _uncertainty_lines(summary)
     lines += _spread_lines(summary)
     lines += _provenance_lines(summary.get("provenance", {}))
@@ -362,8 +431,10 @@ def markdown(summary: dict) -> str:
 
 def write_summary(summary: dict, out_dir: str) -> None:
     """Write ``summary`` into ``out_dir`` as summary.json and summary.md (:func:`markdown`), each atomically."""
-    for name, text in (("summary.json", json.dumps(summary, indent=2, default=float) + "\n"),
-                       ("summary.md", markdown(summary))):
+    for name, text in (
+        ("summary.json", json.dumps(summary, indent=2, default=float) + "\n"),
+        ("summary.md", markdown(summary)),
+    ):
         with atomic_open(os.path.join(out_dir, name)) as f:
             f.write(text)
 
@@ -380,8 +451,10 @@ def scenario_line(s, metrics: dict) -> str:
         elif c == "ctc":
             parts.append(f"ctc {m['rms_second_half'] * DEG:.3g} deg / {m['tip_position_rms_mm_second_half']:.3g} mm")
         else:
-            parts.append(f"{c} {_ratio(m['rms_second_half'], ref['rms_second_half']):.3f}× / "
-                         f"{_ratio(m['tip_position_rms_mm_second_half'], ref['tip_position_rms_mm_second_half']):.3f}×")
+            parts.append(
+                f"{c} {_ratio(m['rms_second_half'], ref['rms_second_half']):.3f}× / "
+                f"{_ratio(m['tip_position_rms_mm_second_half'], ref['tip_position_rms_mm_second_half']):.3f}×"
+            )
     return f"  {s.name:<15} §{s.thesis or '–':<6} joint / tip RMS, 2nd half: " + ", ".join(parts)
 
 

@@ -26,8 +26,13 @@ from .scenarios import FULL_VECTOR_LAWS
 
 ESTIMATES = "estimates.npz"  # in a run folder: the full-vector estimate π̂ every ESTIMATE_EVERY periods
 ESTIMATE_EVERY = 10
-GAIN_KEYS = {"ctc": ("Kp", "Kv"), "act": ("Kp", "Kv"), "act-full": ("Kp", "Kv"),
-             "slotine-li": ("KD", "lam"), "slotine-li-full": ("KD", "lam")}
+GAIN_KEYS = {
+    "ctc": ("Kp", "Kv"),
+    "act": ("Kp", "Kv"),
+    "act-full": ("Kp", "Kv"),
+    "slotine-li": ("KD", "lam"),
+    "slotine-li-full": ("KD", "lam"),
+}
 PARAMETER_NAMES = ("m", "m·cx", "m·cy", "m·cz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
 
 
@@ -52,22 +57,34 @@ def plant_for(robot, truth: dict, folder: str, run: dict):
     from ..plant.payload import PayloadPlant
 
     if run.get("plant", "mujoco") != "mujoco":
-        raise SoarobotError(f"an uncertainty scenario runs on the MuJoCo plant (the payload is a MuJoCo body), "
-                            f"not [run] plant = {run['plant']!r}")
+        raise SoarobotError(
+            f"an uncertainty scenario runs on the MuJoCo plant (the payload is a MuJoCo body), "
+            f"not [run] plant = {run['plant']!r}"
+        )
     payload, pick = truth.get("payload"), float(truth.get("pickup_time", 0.0))
     from ..plant.disturbances import from_config
 
-    kw = {k: run[k] for k in ("control_dt", "physics_dt", "integrator", "acceleration", "filter_cutoff", "noise",
-                              "seed") if k in run}
+    kw = {
+        k: run[k]
+        for k in ("control_dt", "physics_dt", "integrator", "acceleration", "filter_cutoff", "noise", "seed")
+        if k in run
+    }
     kw["disturbance"] = from_config(run.get("disturbance"), robot.dof)
-    if run.get("plant_preset", "ideal") != "ideal" or run.get("plant_set"):  # the realistic parts (soarobot.plant.realistic)
+    if run.get("plant_preset", "ideal") != "ideal" or run.get(
+        "plant_set"
+    ):  # the realistic parts (soarobot.plant.realistic)
         from ..plant.realistic import plant_parts, realistic_physics_dt
 
         kw["realism"] = plant_parts(run.get("plant_preset", "ideal"), run.get("plant_set"))
         kw["preset"] = run.get("plant_preset", "ideal")
         kw["physics_dt"] = realistic_physics_dt(kw["realism"], kw.get("physics_dt", 1e-3))
-    return PayloadPlant(robot, folder, payload=payload if payload and pick == 0.0 else None,
-                        events=[(pick, payload)] if payload and pick > 0.0 else (), **kw)
+    return PayloadPlant(
+        robot,
+        folder,
+        payload=payload if payload and pick == 0.0 else None,
+        events=[(pick, payload)] if payload and pick > 0.0 else (),
+        **kw,
+    )
 
 
 def make_law(law: str, model, params: dict, dt: float):
@@ -80,8 +97,12 @@ def make_law(law: str, model, params: dict, dt: float):
     params = dict(params)
     factor = params.pop("friction_factor", None)
     if law == "act-full":  # ConsistentCraig passes its other keywords on to ConsistentSlotineLi
-        check_parameters(ConsistentSlotineLi, {k: v for k, v in params.items() if k not in ("Kp", "Kv")},
-                         f"controller {law!r}", skip=("self", "model", "lam", "KD"))
+        check_parameters(
+            ConsistentSlotineLi,
+            {k: v for k, v in params.items() if k not in ("Kp", "Kv")},
+            f"controller {law!r}",
+            skip=("self", "model", "lam", "KD"),
+        )
         c = ConsistentCraig(model, dt=dt, **params)
     else:
         c = make_controller(law, model, dt=dt, **params)
@@ -105,7 +126,7 @@ def rated_load(law: str, params: dict, model, q0) -> dict:
     from ..control.adaptive import rated_load_gains
 
     if law not in GAIN_KEYS:
-        raise SoarobotError(f"gains = \"rated-load\" has no gains for law {law!r}")
+        raise SoarobotError(f'gains = "rated-load" has no gains for law {law!r}')
     g = rated_load_gains(model, q0)
     if law in ("act", "act-full"):
         g = {"Kp": g["lam"] ** 2, "Kv": 2.0 * g["lam"]}
@@ -116,8 +137,9 @@ def rated_load(law: str, params: dict, model, q0) -> dict:
     return out
 
 
-def full_vector_rule(law: str, model, params: dict, trajectory, duration: float, time_constant: float,
-                     dt: float) -> dict:
+def full_vector_rule(
+    law: str, model, params: dict, trajectory, duration: float, time_constant: float, dt: float
+) -> dict:
     """``params`` with γ (and the friction block's factor) by :func:`soarobot.control.adaptive.rule_gamma` with
     ``per_group``: the fastest mode of the bodies and, on its own, of friction decays with ``time_constant``."""
     from ..control.adaptive import rule_gamma
@@ -148,16 +170,29 @@ def simulate_job(spec: dict, out_dir: str):
         model = with_known_motors(model, plant.realism.parts)
     c = make_law(spec["law"], model, spec["controller_params"], plant.control_dt)
     traj = make_trajectory(spec["trajectory"], nominal, spec["duration"], **spec["trajectory_params"])
-    config = {"robot": run.get("robot", "irb6620"), "mass_factor": spec["mass_factor"], "duration": spec["duration"],
-              "controller_name": spec["law"], "trajectory_name": spec["trajectory"], "plant_name": "mujoco",
-              "truth": truth}
+    config = {
+        "robot": run.get("robot", "irb6620"),
+        "mass_factor": spec["mass_factor"],
+        "duration": spec["duration"],
+        "controller_name": spec["law"],
+        "trajectory_name": spec["trajectory"],
+        "plant_name": "mujoco",
+        "truth": truth,
+    }
     try:
-        result = simulate(c, traj, plant, spec["duration"], loop="python", config=config,
-                          allow_unstable=run.get("allow_unstable", False) or spec.get("gains") == "rated-load")
+        result = simulate(
+            c,
+            traj,
+            plant,
+            spec["duration"],
+            loop="python",
+            config=config,
+            allow_unstable=run.get("allow_unstable", False) or spec.get("gains") == "rated-load",
+        )
         diverged = None
     except PlantDiverged as e:
         result, diverged = e.result, str(e)
-    history = np.array(c.history[ESTIMATE_EVERY - 1::ESTIMATE_EVERY]) if getattr(c, "history", None) else None
+    history = np.array(c.history[ESTIMATE_EVERY - 1 :: ESTIMATE_EVERY]) if getattr(c, "history", None) else None
     return result, diverged, estimate_errors(c, plant, robot), history
 
 
@@ -195,15 +230,22 @@ def estimate_errors(c, plant, robot) -> dict:
         true = plant.true_payload
         if true is not None:
             mt, ct, It = body_from_parameters(true)
-            p.update(true_mass=mt, true_com=ct.tolist(), mass_error_relative=(m - mt) / mt,
-                     com_error_mm=1e3 * float(np.linalg.norm(com - ct)),
-                     inertia_error_relative=float(np.linalg.norm(Ic - It) / np.linalg.norm(It)))
+            p.update(
+                true_mass=mt,
+                true_com=ct.tolist(),
+                mass_error_relative=(m - mt) / mt,
+                com_error_mm=1e3 * float(np.linalg.norm(com - ct)),
+                inertia_error_relative=float(np.linalg.norm(Ic - It) / np.linalg.norm(It)),
+            )
         out["payload"] = p
     if c.adapt_inertial:
-        links = {"mass_error_relative": _relative(pi[0:10 * n:10], robot.masses), "inertia_error_relative": [],
-                 "com_error_mm": []}
+        links = {
+            "mass_error_relative": _relative(pi[0 : 10 * n : 10], robot.masses),
+            "inertia_error_relative": [],
+            "com_error_mm": [],
+        }
         for k, true in enumerate(robot.inertial_parameters()):
-            _, ce, Ie = body_from_parameters(pi[10 * k:10 * k + 10])
+            _, ce, Ie = body_from_parameters(pi[10 * k : 10 * k + 10])
             _, ct, It = body_from_parameters(true)
             links["inertia_error_relative"].append(float(np.linalg.norm(Ie - It) / np.linalg.norm(It)))
             links["com_error_mm"].append(1e3 * float(np.linalg.norm(ce - ct)))
@@ -212,8 +254,10 @@ def estimate_errors(c, plant, robot) -> dict:
         f = pi[c.layout.friction_slice].reshape(n, 2)
         fr = {"viscous": f[:, 0].tolist(), "coulomb": f[:, 1].tolist()}
         if np.any(robot.friction) or np.any(robot.damping):
-            fr.update(viscous_error_relative=_relative(f[:, 0], robot.damping),
-                      coulomb_error_relative=_relative(f[:, 1], robot.friction))
+            fr.update(
+                viscous_error_relative=_relative(f[:, 0], robot.damping),
+                coulomb_error_relative=_relative(f[:, 1], robot.friction),
+            )
         out["friction"] = fr
     return out
 
@@ -238,18 +282,27 @@ def excitation(model, trajectory, duration: float, dt: float, **gains) -> dict:
 
     A = excitation_matrix(ConsistentSlotineLi(model, "full", dt=dt, **gains), trajectory, duration)
     n = model.dof
-    groups = {"links": slice(0, 10 * n), "payload": slice(10 * n, 10 * n + 10),
-              "friction": slice(10 * n + 10, A.shape[0])}
-    names = {"links": [f"link {k + 1} {p}" for k in range(n) for p in PARAMETER_NAMES],
-             "payload": list(PARAMETER_NAMES),
-             "friction": [f"joint {k + 1} {p}" for k in range(n) for p in ("viscous", "Coulomb")]}
+    groups = {
+        "links": slice(0, 10 * n),
+        "payload": slice(10 * n, 10 * n + 10),
+        "friction": slice(10 * n + 10, A.shape[0]),
+    }
+    names = {
+        "links": [f"link {k + 1} {p}" for k in range(n) for p in PARAMETER_NAMES],
+        "payload": list(PARAMETER_NAMES),
+        "friction": [f"joint {k + 1} {p}" for k in range(n) for p in ("viscous", "Coulomb")],
+    }
     out = {}
     for g, sl in groups.items():
         block = A[sl, sl]
         d = np.diag(block)
         ev = np.linalg.eigvalsh(block)
-        out[g] = {"relative": (d / d.max()).tolist(), "names": names[g],
-                  "directions": int((ev >= 0.01 * ev.max()).sum()), "of": len(d)}
+        out[g] = {
+            "relative": (d / d.max()).tolist(),
+            "names": names[g],
+            "directions": int((ev >= 0.01 * ev.max()).sum()),
+            "of": len(d),
+        }
     return out
 
 
@@ -262,11 +315,16 @@ def excitation_words(ex: dict) -> list[str]:
         strong = [f"{e['names'][i]} ({rel[i]:.2g})" for i in order if rel[i] >= 0.1]
         weak = [e["names"][i] for i in order if 1e-3 <= rel[i] < 0.1]
         none = [e["names"][i] for i in order if rel[i] < 1e-3]
-        text = (f"- {g}: {e['directions']} of {e['of']} independent directions excited to at least 1 % of the "
-                f"strongest. Well excited (≥ 0.1 of the group's best): {', '.join(strong[:8])}"
-                + (" …" if len(strong) > 8 else "") + ".")
+        text = (
+            f"- {g}: {e['directions']} of {e['of']} independent directions excited to at least 1 % of the "
+            f"strongest. Well excited (≥ 0.1 of the group's best): {', '.join(strong[:8])}"
+            + (" …" if len(strong) > 8 else "")
+            + "."
+        )
         if weak:
-            text += f" Weakly (10⁻³–0.1): {len(weak)} parameters" + (f", e.g. {', '.join(weak[:4])}" if weak else "") + "."
+            text += (
+                f" Weakly (10⁻³–0.1): {len(weak)} parameters" + (f", e.g. {', '.join(weak[:4])}" if weak else "") + "."
+            )
         if none:
             text += f" Hardly at all (< 10⁻³): {len(none)}, e.g. {', '.join(none[:4])}."
         lines.append(text)

@@ -49,8 +49,9 @@ def payload_figure(s: Scenario, folder: str) -> str | None:
     axes[0].plot(t, np.where(held, m0, 0.0), "k--", lw=1.2, label="truth")
     for k, name in enumerate("xyz"):
         axes[k + 1].plot(t, np.where(held, c0[k], np.nan), "k--", lw=1.2, label="truth")
-        axes[k + 1].set(ylabel=f"centre of mass {name} (m)", title=f"payload COM {name}"
-                        + (" (flange axis)" if name == "z" else ""))
+        axes[k + 1].set(
+            ylabel=f"centre of mass {name} (m)", title=f"payload COM {name}" + (" (flange axis)" if name == "z" else "")
+        )
     axes[0].set(ylabel="mass (kg)", title="payload mass")
     for ax in axes:
         ax.set_xlabel("time (s)")

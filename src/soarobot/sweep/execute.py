@@ -55,8 +55,14 @@ def run_one(sweep: Sweep, spec: dict) -> dict:
     from ..plant.base import PlantDiverged
     from ..simulation.scenario import run_scenario
 
-    row = {"run": spec["run"], "draw": spec["draw"], "controller": spec["controller"], "status": "ok",
-           "message": None, "metrics": None}
+    row = {
+        "run": spec["run"],
+        "draw": spec["draw"],
+        "controller": spec["controller"],
+        "status": "ok",
+        "message": None,
+        "metrics": None,
+    }
     try:
         result = run_scenario(**scenario_kwargs(sweep, spec["controller"], spec["settings"]))
         row["metrics"] = {k: result.metrics.get(k) for k in sweep.metrics}
@@ -92,8 +98,10 @@ def warm(sweep: Sweep) -> dict:
         warnings.simplefilter("ignore")
         for d in range(0, sweep.n_draws, sweep.draws):
             settings = sweep.draw(d)
-            kind = tuple(str(settings.get(k)) for k in ("trajectory", "integrator", "acceleration", "noise_q",
-                                                        "noise_qd", "noise_qdd"))
+            kind = tuple(
+                str(settings.get(k))
+                for k in ("trajectory", "integrator", "acceleration", "noise_q", "noise_qd", "noise_qdd")
+            )
             if kind in kinds:
                 continue
             kinds.add(kind)
@@ -150,8 +158,10 @@ class Progress:
         width = 24
         filled = int(width * self.done / max(1, self.total))
         failed = ", ".join(f"{n} {s}" for s, n in sorted(self.counts.items()) if s != "ok")
-        return (f"[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} runs  {rate:6.1f} runs/s  "
-                f"ETA {_duration(left)}" + (f"  ({failed})" if failed else "")).ljust(96)
+        return (
+            f"[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} runs  {rate:6.1f} runs/s  "
+            f"ETA {_duration(left)}" + (f"  ({failed})" if failed else "")
+        ).ljust(96)
 
     def close(self) -> None:
         if self.tty and not self.quiet:
@@ -179,18 +189,23 @@ def _check_out(out_dir: str, manifest: dict, resume: bool, force: bool) -> None:
             raise SoarobotError(f"{out_dir} holds no {MANIFEST}: it is not a sweep folder to resume")
         old = read_json(path)
         if old.get("fingerprint") != manifest["fingerprint"]:
-            raise SoarobotError(f"{out_dir} holds another sweep (its settings, batch size or the content of its "
-                                f"sweep, robot or mesh files differ from {manifest['source']}'s); use a new --out, "
-                                "or --force to start over")
+            raise SoarobotError(
+                f"{out_dir} holds another sweep (its settings, batch size or the content of its "
+                f"sweep, robot or mesh files differ from {manifest['source']}'s); use a new --out, "
+                "or --force to start over"
+            )
         then, now = old.get("versions", {}), manifest["versions"]
         then = then if isinstance(then, dict) else {}
         changed = [f"{k} {then.get(k)} -> {now[k]}" for k in ("soarobot", "mujoco") if then.get(k) != now[k]]
         if changed:
-            raise SoarobotError(f"{out_dir} was started with other versions ({', '.join(changed)}): its batches "
-                                "and new ones would not be one sweep; use a new --out, or --force to start over")
+            raise SoarobotError(
+                f"{out_dir} was started with other versions ({', '.join(changed)}): its batches "
+                "and new ones would not be one sweep; use a new --out, or --force to start over"
+            )
     elif entries and not force:
-        raise SoarobotError(f"{out_dir} is not empty; pass --resume to finish an interrupted sweep there, or "
-                            "--force to overwrite it")
+        raise SoarobotError(
+            f"{out_dir} is not empty; pass --resume to finish an interrupted sweep there, or --force to overwrite it"
+        )
 
 
 def _prepare(out_dir: str, manifest: dict, force: bool) -> None:
@@ -253,25 +268,40 @@ def _warm_workers(client, sweep: Sweep) -> int:
     """Warm every worker once (numba's compile or cache load) and check it runs the same versions."""
     client.wait_for_workers(1, timeout=120)
     addresses = sorted(client.run(os.getpid))  # every worker's address (scheduler_info lists only some)
-    futures = [client.submit(warm, sweep, workers=[a], allow_other_workers=False, pure=False, key=f"warm-{a}")
-               for a in addresses]
+    futures = [
+        client.submit(warm, sweep, workers=[a], allow_other_workers=False, pure=False, key=f"warm-{a}")
+        for a in addresses
+    ]
     mine = versions()
     for a, f in zip(addresses, futures):
         try:
             theirs = f.result()
         except (ImportError, AttributeError, TypeError) as e:  # no soarobot there, or another one
-            raise SoarobotError(f"worker {a} cannot run the sweep ({type(e).__name__}: {e}); install soarobot "
-                                f"{mine['soarobot']} on every worker") from None
+            raise SoarobotError(
+                f"worker {a} cannot run the sweep ({type(e).__name__}: {e}); install soarobot "
+                f"{mine['soarobot']} on every worker"
+            ) from None
         for name in ("soarobot", "mujoco"):
             if theirs[name] != mine[name]:
-                raise SoarobotError(f"worker {a} has {name} {theirs[name]}, this process {mine[name]}: install the "
-                                    "same versions on every worker (MuJoCo's numbers differ across versions)")
+                raise SoarobotError(
+                    f"worker {a} has {name} {theirs[name]}, this process {mine[name]}: install the "
+                    "same versions on every worker (MuJoCo's numbers differ across versions)"
+                )
     return len(addresses)
 
 
-def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: int | None = None,
-              resume: bool = False, force: bool = False, figures: bool = True, quiet: bool = False,
-              dashboard: str = f"{dask_link.LOOPBACK}:0") -> dict:
+def run_sweep(
+    sweep: Sweep,
+    out_dir,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    resume: bool = False,
+    force: bool = False,
+    figures: bool = True,
+    quiet: bool = False,
+    dashboard: str = f"{dask_link.LOOPBACK}:0",
+) -> dict:
     """Run every run of ``sweep`` that ``out_dir`` does not hold yet, then write ``results.parquet``,
     ``summary.md``/``summary.json`` and the figures there; returns the summary.
 
@@ -292,50 +322,93 @@ def run_sweep(sweep: Sweep, out_dir, *, scheduler: str | None = None, workers: i
     _check_out(out_dir, manifest, resume, force)
     with folder.locked(out_dir):
         _check_out(out_dir, manifest, resume, force)  # again, now that no other sweep can write here
-        return _run_locked(sweep, out_dir, manifest, batches, scheduler=scheduler, workers=workers,
-                           resume=resume, force=force, figures=figures, quiet=quiet, dashboard=dashboard)
+        return _run_locked(
+            sweep,
+            out_dir,
+            manifest,
+            batches,
+            scheduler=scheduler,
+            workers=workers,
+            resume=resume,
+            force=force,
+            figures=figures,
+            quiet=quiet,
+            dashboard=dashboard,
+        )
 
 
 def _manifest(sweep: Sweep, batch_size: int, n_batches: int) -> dict:
     """sweep.json: the sweep, its input files' SHA-256 and the fingerprint --resume compares."""
     inputs = folder.input_files(sweep)
-    text = json.dumps({**sweep.describe(), "batch_size": batch_size, "inputs": sorted(inputs.values())},
-                      sort_keys=True)
-    return {"source": sweep.source, "fingerprint": hashlib.sha256(text.encode()).hexdigest(),
-            "batch_size": batch_size, "runs": sweep.n_runs, "draws": sweep.n_draws, "batches": n_batches,
-            "inputs": inputs, "sweep": sweep.describe(), "versions": versions()}
+    text = json.dumps({**sweep.describe(), "batch_size": batch_size, "inputs": sorted(inputs.values())}, sort_keys=True)
+    return {
+        "source": sweep.source,
+        "fingerprint": hashlib.sha256(text.encode()).hexdigest(),
+        "batch_size": batch_size,
+        "runs": sweep.n_runs,
+        "draws": sweep.n_draws,
+        "batches": n_batches,
+        "inputs": inputs,
+        "sweep": sweep.describe(),
+        "versions": versions(),
+    }
 
 
-def _run_locked(sweep, out_dir, manifest, batches, *, scheduler, workers, resume, force, figures, quiet,
-                dashboard) -> dict:
+def _run_locked(
+    sweep, out_dir, manifest, batches, *, scheduler, workers, resume, force, figures, quiet, dashboard
+) -> dict:
     from .report import write_report
 
     done = _finished(out_dir, manifest, batches) if resume else set()
     pending = [i for i in range(len(batches)) if i not in done]
     done_runs = sweep.n_runs - sum(len(batches[i]) for i in pending)
     say = (lambda text: None) if quiet else (lambda text: print(text, file=sys.stderr, flush=True))
-    say(f"soarobot sweep: {sweep.n_draws} draws × {len(sweep.controllers)} controller(s) = {sweep.n_runs} runs "
+    say(
+        f"soarobot sweep: {sweep.n_draws} draws × {len(sweep.controllers)} controller(s) = {sweep.n_runs} runs "
         f"in {len(batches)} batches of {manifest['batch_size']}"
-        + (f" ({done_runs} runs already done)" if done_runs else "") + f", writing to {out_dir}")
+        + (f" ({done_runs} runs already done)" if done_runs else "")
+        + f", writing to {out_dir}"
+    )
     start = time.perf_counter()
     timing = {"workers": 0, "warm_s": 0.0}
     if not pending:
         _prepare(out_dir, manifest, force)
     else:
-        _run_pending(sweep, out_dir, manifest, batches, pending, done_runs, timing, say,
-                     scheduler=scheduler, workers=workers, force=force, quiet=quiet, dashboard=dashboard)
+        _run_pending(
+            sweep,
+            out_dir,
+            manifest,
+            batches,
+            pending,
+            done_runs,
+            timing,
+            say,
+            scheduler=scheduler,
+            workers=workers,
+            force=force,
+            quiet=quiet,
+            dashboard=dashboard,
+        )
     timing["run_s"] = time.perf_counter() - start
     table = read_batches([_batch_path(out_dir, i) for i in range(len(batches))])
     write_results(sweep, table, os.path.join(out_dir, "results.parquet"))
-    summary = write_report(sweep, os.path.join(out_dir, "results.parquet"), out_dir, figures=figures,
-                           timing={**timing, "batch_size": manifest["batch_size"]})
-    say(f"done in {time.perf_counter() - start:.1f} s; results in {out_dir}/ (results.parquet, summary.md"
-        + (", figures/)" if figures else ")"))
+    summary = write_report(
+        sweep,
+        os.path.join(out_dir, "results.parquet"),
+        out_dir,
+        figures=figures,
+        timing={**timing, "batch_size": manifest["batch_size"]},
+    )
+    say(
+        f"done in {time.perf_counter() - start:.1f} s; results in {out_dir}/ (results.parquet, summary.md"
+        + (", figures/)" if figures else ")")
+    )
     return summary
 
 
-def _run_pending(sweep, out_dir, manifest, batches, pending, done_runs, timing, say, *, scheduler, workers,
-                 force, quiet, dashboard) -> None:
+def _run_pending(
+    sweep, out_dir, manifest, batches, pending, done_runs, timing, say, *, scheduler, workers, force, quiet, dashboard
+) -> None:
     """Warm up, start (or reach) the cluster, then run the pending batches, each written as it finishes."""
     t = time.perf_counter()
     warm(sweep)  # numba compiles into its cache once, here, rather than in every worker process at once
@@ -382,8 +455,7 @@ def _run_distributed(client, sweep, out_dir, batches, pending, progress, fingerp
     def submit(n: int) -> None:
         for i in itertools.islice(todo, n):
             # retries: a batch whose worker died is run again elsewhere (the scheduler reschedules it too)
-            f = client.submit(run_batch, sweep, sweep_runs(sweep, batches[i]), key=f"sweep-{tag}-batch-{i}",
-                              retries=3)
+            f = client.submit(run_batch, sweep, sweep_runs(sweep, batches[i]), key=f"sweep-{tag}-batch-{i}", retries=3)
             by_key[f.key] = i
             running.add(f)
             queue.add(f)

@@ -64,8 +64,9 @@ def check_batch(path: str, fingerprint: str, runs: list[int]) -> None:
 
     name = os.path.basename(path)
     if os.path.islink(path):
-        raise SoarobotError(f"{path} is a symbolic link; a sweep's batches are files it wrote itself: remove it "
-                            "and --resume again")
+        raise SoarobotError(
+            f"{path} is a symbolic link; a sweep's batches are files it wrote itself: remove it and --resume again"
+        )
     size = os.path.getsize(path)
     if size > MAX_BATCH_BYTES:
         raise SoarobotError(f"{path} is {size} bytes, more than the {MAX_BATCH_BYTES >> 20} MiB a batch may be")
@@ -74,14 +75,17 @@ def check_batch(path: str, fingerprint: str, runs: list[int]) -> None:
         meta = f.schema_arrow.metadata or {}
         held = f.read(columns=["run"]).column("run").to_pylist()
     except Exception as e:  # noqa: BLE001 - pyarrow raises many kinds for a damaged file
-        raise SoarobotError(f"{path} is damaged ({type(e).__name__}: {one_line(e)}); remove it and --resume "
-                            "again") from None
+        raise SoarobotError(
+            f"{path} is damaged ({type(e).__name__}: {one_line(e)}); remove it and --resume again"
+        ) from None
     if meta.get(BATCH_KEY, b"").decode("ascii", "replace") != fingerprint:
-        raise SoarobotError(f"{path} was not written by this sweep (its fingerprint differs); remove it and "
-                            "--resume again")
+        raise SoarobotError(
+            f"{path} was not written by this sweep (its fingerprint differs); remove it and --resume again"
+        )
     if held != runs:
-        raise SoarobotError(f"{path} holds runs {held[:3]}… but {name} is runs {runs[0]}-{runs[-1]}; remove it "
-                            "and --resume again")
+        raise SoarobotError(
+            f"{path} holds runs {held[:3]}… but {name} is runs {runs[0]}-{runs[-1]}; remove it and --resume again"
+        )
 
 
 def remove_outputs(out_dir: str, outputs, figure_names) -> None:
@@ -93,8 +97,11 @@ def remove_outputs(out_dir: str, outputs, figure_names) -> None:
         p = os.path.join(out_dir, name)
         if name in ("batches", "figures"):
             if os.path.isdir(p) and not os.path.islink(p):
-                keep = (lambda n: not (n.startswith("batch-") and n.endswith(".parquet"))) if name == "batches" \
+                keep = (
+                    (lambda n: not (n.startswith("batch-") and n.endswith(".parquet")))
+                    if name == "batches"
                     else (lambda n: n not in figure_names)
+                )
                 for n in os.listdir(p):
                     if not keep(n) and os.path.isfile(os.path.join(p, n)):
                         os.unlink(os.path.join(p, n))

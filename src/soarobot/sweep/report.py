@@ -14,16 +14,24 @@ from ..foundation.plots import pyplot as _pyplot
 from ..foundation.runs import atomic_open
 from .spec import REFERENCE, SHARED_GAINS, Sweep
 
-LABELS = {"ctc": "computed torque", "act": "adaptive (Craig)", "slotine-li": "adaptive (Slotine–Li)",
-          "pdg": "PD + gravity"}
+LABELS = {
+    "ctc": "computed torque",
+    "act": "adaptive (Craig)",
+    "slotine-li": "adaptive (Slotine–Li)",
+    "pdg": "PD + gravity",
+}
 COLORS = {"ctc": "tab:blue", "act": "tab:orange", "slotine-li": "tab:green", "pdg": "tab:gray"}
 # how the summary shows a metric: (label, unit, scale from the metric's unit)
-DISPLAY = {"rms_second_half": ("joint RMS error, 2nd half", "deg", 180 / math.pi),
-           "max_second_half": ("joint max error, 2nd half", "deg", 180 / math.pi),
-           "rms": ("joint RMS error", "deg", 180 / math.pi), "max": ("joint max error", "deg", 180 / math.pi),
-           "tip_position_rms_mm_second_half": ("tip RMS error, 2nd half", "mm", 1.0),
-           "tip_position_max_mm_second_half": ("tip max error, 2nd half", "mm", 1.0),
-           "tip_position_rms_mm": ("tip RMS error", "mm", 1.0), "tip_position_max_mm": ("tip max error", "mm", 1.0)}
+DISPLAY = {
+    "rms_second_half": ("joint RMS error, 2nd half", "deg", 180 / math.pi),
+    "max_second_half": ("joint max error, 2nd half", "deg", 180 / math.pi),
+    "rms": ("joint RMS error", "deg", 180 / math.pi),
+    "max": ("joint max error", "deg", 180 / math.pi),
+    "tip_position_rms_mm_second_half": ("tip RMS error, 2nd half", "mm", 1.0),
+    "tip_position_max_mm_second_half": ("tip max error, 2nd half", "mm", 1.0),
+    "tip_position_rms_mm": ("tip RMS error", "mm", 1.0),
+    "tip_position_max_mm": ("tip max error", "mm", 1.0),
+}
 
 
 def _label(metric: str) -> str:
@@ -46,8 +54,10 @@ def summarize(sweep: Sweep, data: dict, rows=None) -> dict:
     for c in sweep.controllers:
         mine = rows & (ctrl == c)
         ok = mine & (status == "ok")
-        row = {"runs": int(mine.sum()), **{s: int((mine & (status == s)).sum()) for s in ("ok", "diverged", "refused",
-                                                                                            "error")}}
+        row = {
+            "runs": int(mine.sum()),
+            **{s: int((mine & (status == s)).sum()) for s in ("ok", "diverged", "refused", "error")},
+        }
         row["diverged_fraction"] = row["diverged"] / max(1, row["runs"])
         row["saturated_fraction"] = float((sat[ok] > 0).mean()) if ok.any() else math.nan
         row["metrics"] = {}
@@ -62,7 +72,8 @@ def summarize(sweep: Sweep, data: dict, rows=None) -> dict:
                 "ratio_median": float(np.median(r)) if r.size else math.nan,
                 "ratio_p5": float(np.percentile(r, 5)) if r.size else math.nan,
                 "ratio_p95": float(np.percentile(r, 95)) if r.size else math.nan,
-                "beats_reference": float((r < 1).mean()) if r.size else math.nan}
+                "beats_reference": float((r < 1).mean()) if r.size else math.nan,
+            }
         out[c] = row
     return out
 
@@ -76,8 +87,13 @@ def by_grid_point(sweep: Sweep, data: dict) -> list[dict]:
     if not sweep.grid or sweep.n_draws // sweep.draws > MAX_GRID_POINTS:
         return []
     point = np.array(data["draw"]) // sweep.draws
-    return [{"point": {k: sweep.draw(g * sweep.draws)[k] for k in sweep.grid},
-             "controllers": summarize(sweep, data, point == g)} for g in range(sweep.n_draws // sweep.draws)]
+    return [
+        {
+            "point": {k: sweep.draw(g * sweep.draws)[k] for k in sweep.grid},
+            "controllers": summarize(sweep, data, point == g),
+        }
+        for g in range(sweep.n_draws // sweep.draws)
+    ]
 
 
 def _fmt(x, f="{:.3g}") -> str:
@@ -88,48 +104,81 @@ def markdown(sweep: Sweep, summary: dict, timing: dict) -> str:
     """The sweep's summary.md: runs and draws, what was swept, each controller's error ratios to computed
     torque, and the timing."""
     per = summary["controllers"]
-    lines = [f"# Sweep: {sweep.title}", "",
-             f"{summary['runs']} runs = {summary['draws']} draws × {len(sweep.controllers)} "
-             f"controller{'s' if len(sweep.controllers) > 1 else ''} "
-             f"({', '.join(sweep.controllers)}), from `{os.path.basename(sweep.source)}`; robot {sweep.robot}, "
-             f"plant {sweep.plant}.", ""]
+    lines = [
+        f"# Sweep: {sweep.title}",
+        "",
+        f"{summary['runs']} runs = {summary['draws']} draws × {len(sweep.controllers)} "
+        f"controller{'s' if len(sweep.controllers) > 1 else ''} "
+        f"({', '.join(sweep.controllers)}), from `{os.path.basename(sweep.source)}`; robot {sweep.robot}, "
+        f"plant {sweep.plant}.",
+        "",
+    ]
     if sweep.swept:
         lines += ["Swept: " + ", ".join(f"`{k}`" for k in sweep.swept) + ".", ""]
-    lines += ["| controller | runs | ok | diverged | diverged (%) | refused | error | saturated (% of ok) |",
-              "|---|---|---|---|---|---|---|---|"]
+    lines += [
+        "| controller | runs | ok | diverged | diverged (%) | refused | error | saturated (% of ok) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for c, r in per.items():
-        lines.append(f"| {LABELS[c]} | {r['runs']} | {r['ok']} | {r['diverged']} | "
-                     f"{_fmt(100 * r['diverged_fraction'], '{:.1f}')} | {r['refused']} | {r['error']} | "
-                     f"{_fmt(100 * r['saturated_fraction'], '{:.1f}')} |")
+        lines.append(
+            f"| {LABELS[c]} | {r['runs']} | {r['ok']} | {r['diverged']} | "
+            f"{_fmt(100 * r['diverged_fraction'], '{:.1f}')} | {r['refused']} | {r['error']} | "
+            f"{_fmt(100 * r['saturated_fraction'], '{:.1f}')} |"
+        )
     for m in sweep.ratios:
         unit = DISPLAY.get(m, ("", "", 1))[1]
-        lines += ["", f"**{_label(m)}** ({m}): the median value, and the ratio of each run's to computed torque's on "
-                  "the same draw (draws where both ran ok):", "",
-                  f"| controller | median ({unit or 'value'}) | ratio median | ratio 5th pct | ratio 95th pct | "
-                  "beats computed torque (ratio < 1) |", "|---|---|---|---|---|---|"]
+        lines += [
+            "",
+            f"**{_label(m)}** ({m}): the median value, and the ratio of each run's to computed torque's on "
+            "the same draw (draws where both ran ok):",
+            "",
+            f"| controller | median ({unit or 'value'}) | ratio median | ratio 5th pct | ratio 95th pct | "
+            "beats computed torque (ratio < 1) |",
+            "|---|---|---|---|---|---|",
+        ]
         for c, r in per.items():
             s = r["metrics"][m]
             beats = "–" if c == REFERENCE else f"{_fmt(100 * s['beats_reference'], '{:.1f} %')} of {s['ratio_n']}"
-            lines.append(f"| {LABELS[c]} | {_fmt(s['median'])} | {_fmt(s['ratio_median'])} | {_fmt(s['ratio_p5'])} | "
-                         f"{_fmt(s['ratio_p95'])} | {beats} |")
+            lines.append(
+                f"| {LABELS[c]} | {_fmt(s['median'])} | {_fmt(s['ratio_median'])} | {_fmt(s['ratio_p5'])} | "
+                f"{_fmt(s['ratio_p95'])} | {beats} |"
+            )
     if summary.get("grid_points") and len(per) > 1:
-        lines += ["", "Per grid point, the ratio medians (5th–95th percentile) and how often each beats computed "
-                  "torque:", "", "| " + " | ".join(sweep.grid) + " | controller | "
-                  + " | ".join(f"{_label(m)} ÷ CTC" for m in sweep.ratios) + " |",
-                  "|" + "---|" * (len(sweep.grid) + 1 + len(sweep.ratios))]
+        lines += [
+            "",
+            "Per grid point, the ratio medians (5th–95th percentile) and how often each beats computed torque:",
+            "",
+            "| "
+            + " | ".join(sweep.grid)
+            + " | controller | "
+            + " | ".join(f"{_label(m)} ÷ CTC" for m in sweep.ratios)
+            + " |",
+            "|" + "---|" * (len(sweep.grid) + 1 + len(sweep.ratios)),
+        ]
         for g in summary["grid_points"]:
             for c, r in g["controllers"].items():
                 if c == REFERENCE:
                     continue
-                cells = [f"{_fmt(s['ratio_median'])} ({_fmt(s['ratio_p5'])}–{_fmt(s['ratio_p95'])}), < 1 in "
-                         f"{_fmt(100 * s['beats_reference'], '{:.0f} %')}" for s in r["metrics"].values()]
-                lines.append("| " + " | ".join(f"{v}" for v in g["point"].values()) + f" | {LABELS[c]} | "
-                             + " | ".join(cells) + " |")
+                cells = [
+                    f"{_fmt(s['ratio_median'])} ({_fmt(s['ratio_p5'])}–{_fmt(s['ratio_p95'])}), < 1 in "
+                    f"{_fmt(100 * s['beats_reference'], '{:.0f} %')}"
+                    for s in r["metrics"].values()
+                ]
+                lines.append(
+                    "| "
+                    + " | ".join(f"{v}" for v in g["point"].values())
+                    + f" | {LABELS[c]} | "
+                    + " | ".join(cells)
+                    + " |"
+                )
     if timing.get("run_s"):
         n = timing.get("workers", 0)
-        lines += ["", f"Ran in {timing['run_s']:.1f} s on {n} worker{'s' if n != 1 else ''} "
-                  f"({timing.get('where', 'Dask')}, "
-                  f"batches of {timing.get('batch_size')} runs; numba warm-up {timing.get('warm_s', 0):.1f} s)."]
+        lines += [
+            "",
+            f"Ran in {timing['run_s']:.1f} s on {n} worker{'s' if n != 1 else ''} "
+            f"({timing.get('where', 'Dask')}, "
+            f"batches of {timing.get('batch_size')} runs; numba warm-up {timing.get('warm_s', 0):.1f} s).",
+        ]
     return "\n".join(lines) + "\n"
 
 
@@ -140,11 +189,19 @@ def write_report(sweep: Sweep, results_path: str, out_dir: str, *, figures: bool
     data = pq.read_table(results_path).to_pydict()
     timing = dict(timing or {})
     status = data["status"]
-    summary = {"source": sweep.source, "runs": len(status), "draws": sweep.n_draws,
-               "statuses": {s: status.count(s) for s in sorted(set(status))},
-               "controllers": summarize(sweep, data), "grid_points": by_grid_point(sweep, data), "timing": timing}
-    for name, text in (("summary.json", json.dumps(summary, indent=2, default=float) + "\n"),
-                       ("summary.md", markdown(sweep, summary, timing))):
+    summary = {
+        "source": sweep.source,
+        "runs": len(status),
+        "draws": sweep.n_draws,
+        "statuses": {s: status.count(s) for s in sorted(set(status))},
+        "controllers": summarize(sweep, data),
+        "grid_points": by_grid_point(sweep, data),
+        "timing": timing,
+    }
+    for name, text in (
+        ("summary.json", json.dumps(summary, indent=2, default=float) + "\n"),
+        ("summary.md", markdown(sweep, summary, timing)),
+    ):
         with atomic_open(os.path.join(out_dir, name)) as f:
             f.write(text)
     if figures:
@@ -171,8 +228,11 @@ def gain_keys(sweep: Sweep) -> list[str]:
     out = []
     for k in sweep.swept:
         owner = k.split(".", 1)[0]
-        scalar = all(isinstance(v, (int, float)) for v in sweep.grid[k]) if k in sweep.grid else \
-            sweep.random[k].kind != "choice" or all(isinstance(v, (int, float)) for v in sweep.random[k].args)
+        scalar = (
+            all(isinstance(v, (int, float)) for v in sweep.grid[k])
+            if k in sweep.grid
+            else sweep.random[k].kind != "choice" or all(isinstance(v, (int, float)) for v in sweep.random[k].args)
+        )
         if (k in SHARED_GAINS or (owner in LABELS and "." in k)) and k.split(".")[-1] != "regressor" and scalar:
             out.append(k)
     return out
@@ -212,8 +272,14 @@ def _ecdf_figure(plt, sweep, data, folder):
             if not x.size:
                 continue
             y = np.arange(1, x.size + 1) / x.size
-            ax.step(x, y, where="post", color=COLORS[c], lw=1.8,
-                    label=f"{LABELS[c]}: median {np.median(x):.2g}, < 1 in {100 * (x < 1).mean():.0f} %")
+            ax.step(
+                x,
+                y,
+                where="post",
+                color=COLORS[c],
+                lw=1.8,
+                label=f"{LABELS[c]}: median {np.median(x):.2g}, < 1 in {100 * (x < 1).mean():.0f} %",
+            )
         ax.axvline(1.0, color=COLORS[REFERENCE], ls="--", lw=1.2, label="computed torque (ratio 1)")
         ax.set_xscale("log")
         ax.set_ylim(0, 1.02)
@@ -257,12 +323,13 @@ def _mismatch_figure(plt, sweep, data, folder):
         ax.grid(True, which="both", alpha=0.3)
     for ax in axes[:, 0]:
         ax.set_ylabel(f"{label} ({unit})" if unit else label)
-    for ax in list(axes.flat)[len(keys):]:
+    for ax in list(axes.flat)[len(keys) :]:
         ax.set_visible(False)
     if axes.flat[0].get_legend_handles_labels()[0]:
         axes.flat[0].legend(fontsize=7, loc="best")
-    fig.suptitle(f"{sweep.title}: error against the model's mass factor (dots: runs; lines: binned medians)",
-                 fontsize=11)
+    fig.suptitle(
+        f"{sweep.title}: error against the model's mass factor (dots: runs; lines: binned medians)", fontsize=11
+    )
     return _save(fig, os.path.join(folder, FIGURES[1]))
 
 
@@ -311,8 +378,9 @@ def _gain_figure(plt, sweep, data, folder):
             continue
         ys = _column(data, keys[1])
         _, ymasks, ylabels = _levels(ys, sweep.grid.get(keys[1]))
-        grid = np.array([[np.median(r[mine & xm & ym]) if (mine & xm & ym).any() else np.nan for xm in xmasks]
-                         for ym in ymasks])
+        grid = np.array(
+            [[np.median(r[mine & xm & ym]) if (mine & xm & ym).any() else np.nan for xm in xmasks] for ym in ymasks]
+        )
         with np.errstate(divide="ignore", invalid="ignore"):
             lg = np.abs(np.log10(grid))
         span = 10 ** max(0.3, np.nanmax(lg)) if np.isfinite(lg).any() else 10.0
@@ -320,8 +388,15 @@ def _gain_figure(plt, sweep, data, folder):
         for i in range(grid.shape[0]):
             for j in range(grid.shape[1]):
                 dark = np.isfinite(lg[i, j]) and lg[i, j] > 0.6 * np.log10(span)
-                ax.text(j, i, "–" if not np.isfinite(grid[i, j]) else f"{grid[i, j]:.2g}", ha="center",
-                        va="center", fontsize=9, color="white" if dark else "black")
+                ax.text(
+                    j,
+                    i,
+                    "–" if not np.isfinite(grid[i, j]) else f"{grid[i, j]:.2g}",
+                    ha="center",
+                    va="center",
+                    fontsize=9,
+                    color="white" if dark else "black",
+                )
         ax.set_xticks(range(len(xlabels)), xlabels)
         ax.set_yticks(range(len(ylabels)), ylabels)
         ax.set_xlabel(_gain_label(keys[0], c))

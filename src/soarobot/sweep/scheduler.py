@@ -74,8 +74,9 @@ def probe(address: str, timeout: float | None = None) -> None:
     except SoarobotError:
         raise
     except socket.timeout:
-        raise SoarobotError(f"--scheduler {address}: nothing answered within {timeout:g} s; is a Dask scheduler "
-                            "listening there?") from None
+        raise SoarobotError(
+            f"--scheduler {address}: nothing answered within {timeout:g} s; is a Dask scheduler listening there?"
+        ) from None
     except (OSError, UnicodeError) as e:
         raise SoarobotError(f"cannot reach the Dask scheduler {address}: {e.strerror or e}") from None
     if b"pickle-protocol" not in body and b"compression" not in body:
@@ -111,8 +112,10 @@ def connect(address: str):
     if "client" in result:
         return result["client"]
     e = result.get("error")
-    raise SoarobotError(f"cannot reach the Dask scheduler {address}: "
-                        + ("it did not answer in time" if e is None else f"{type(e).__name__}: {e}")) from None
+    raise SoarobotError(
+        f"cannot reach the Dask scheduler {address}: "
+        + ("it did not answer in time" if e is None else f"{type(e).__name__}: {e}")
+    ) from None
 
 
 @contextlib.contextmanager
@@ -131,9 +134,15 @@ def local_cluster(workers: int, dashboard: str = f"{LOOPBACK}:0"):
         with _workers_ignore_ctrl_c(), dask.config.set({"temporary-directory": scratch}):
             # logs at CRITICAL only: a worker's heartbeat that races the scheduler's shutdown logs a traceback
             # at ERROR; what matters (a failed batch, a lost worker) reaches this process as an exception
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host=LOOPBACK,
-                                   dashboard_address=dashboard, silence_logs=logging.CRITICAL,
-                                   local_directory=scratch)
+            cluster = LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                host=LOOPBACK,
+                dashboard_address=dashboard,
+                silence_logs=logging.CRITICAL,
+                local_directory=scratch,
+            )
         client = Client(cluster)
         yield client, cluster
     finally:

@@ -51,21 +51,58 @@ CONTROLLERS = ("ctc", "act", "slotine-li", "pdg")
 TRAJECTORIES = ("joint-sine", "ellipse")
 REFERENCE = "ctc"  # the controller the error ratios divide by
 STATUSES = ("ok", "diverged", "refused", "error")
-SWEEP_KEYS = {"robot", "plant", "mjcf", "controllers", "metrics", "ratios", "batch_size", "quick_duration",
-              "quick_draws", "title", "model", "plant_model", "friction_feedforward"}
+SWEEP_KEYS = {
+    "robot",
+    "plant",
+    "mjcf",
+    "controllers",
+    "metrics",
+    "ratios",
+    "batch_size",
+    "quick_duration",
+    "quick_draws",
+    "title",
+    "model",
+    "plant_model",
+    "friction_feedforward",
+}
 # model: the controllers' model file instead of the robot; plant_model: the plant's (e.g. identify's
 # measured_robot.toml); friction_feedforward: soarobot.simulation.scenario.FRICTION_FEEDFORWARD (Scenario's fields)
 FRICTION_MODES = ("none", "viscous", "full")
 RANDOM_KINDS = ("uniform", "log_uniform", "integers", "choice")
 # Metrics of soarobot.simulation.simulator.compute_metrics: one number per run, or one per joint (link for the masses)
-SCALAR_METRICS = ("rms", "max", "rms_second_half", "max_second_half", "tip_position_rms_mm",
-                  "tip_position_max_mm", "tip_position_rms_mm_second_half", "tip_position_max_mm_second_half",
-                  "tip_orientation_rms_rad", "tip_orientation_max_rad", "saturated_fraction",
-                  "mass_error_relative_max")
-VECTOR_METRICS = ("joint_rms", "joint_max", "joint_rms_second_half", "joint_max_second_half",
-                  "saturated_fraction_per_joint", "max_abs_tau", "final_masses", "mass_error_relative")
-DEFAULT_METRICS = ("rms_second_half", "max_second_half", "tip_position_rms_mm_second_half",
-                   "tip_position_max_mm_second_half", "saturated_fraction", "mass_error_relative_max")
+SCALAR_METRICS = (
+    "rms",
+    "max",
+    "rms_second_half",
+    "max_second_half",
+    "tip_position_rms_mm",
+    "tip_position_max_mm",
+    "tip_position_rms_mm_second_half",
+    "tip_position_max_mm_second_half",
+    "tip_orientation_rms_rad",
+    "tip_orientation_max_rad",
+    "saturated_fraction",
+    "mass_error_relative_max",
+)
+VECTOR_METRICS = (
+    "joint_rms",
+    "joint_max",
+    "joint_rms_second_half",
+    "joint_max_second_half",
+    "saturated_fraction_per_joint",
+    "max_abs_tau",
+    "final_masses",
+    "mass_error_relative",
+)
+DEFAULT_METRICS = (
+    "rms_second_half",
+    "max_second_half",
+    "tip_position_rms_mm_second_half",
+    "tip_position_max_mm_second_half",
+    "saturated_fraction",
+    "mass_error_relative_max",
+)
 DEFAULT_RATIOS = ("rms_second_half", "tip_position_rms_mm_second_half")
 # Shared gain names and the controllers that take them
 SHARED_GAINS = {"Kp": ("ctc", "act"), "Kv": ("ctc", "act"), "gamma": ("act", "slotine-li"), "lam": ("slotine-li",)}
@@ -107,7 +144,7 @@ def _one_of(names):
 
 
 def _seed(v):
-    return None if isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2 ** 63 else "an integer ≥ 0"
+    return None if isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2**63 else "an integer ≥ 0"
 
 
 def _flag(v):
@@ -116,16 +153,29 @@ def _flag(v):
 
 # setting -> (check returning None or what the value must be, float columns: ints are stored as floats)
 FIXED_SETTINGS = {
-    "trajectory": (_one_of(TRAJECTORIES), False), "duration": (_positive_number, True),
-    "mass_factor": (_positive_number, True), "noise_q": (_non_negative, True), "noise_qd": (_non_negative, True),
-    "noise_qdd": (_non_negative, True), "seed": (_seed, False), "control_dt": (_positive_number, True),
-    "physics_dt": (_positive_number, True), "integrator": (_one_of(INTEGRATORS), False),
-    "acceleration": (_one_of(("ideal", "filtered")), False), "filter_cutoff": (_positive_number, True),
-    "allow_unstable": (_flag, False), **{g: (_positive, True) for g in SHARED_GAINS},
+    "trajectory": (_one_of(TRAJECTORIES), False),
+    "duration": (_positive_number, True),
+    "mass_factor": (_positive_number, True),
+    "noise_q": (_non_negative, True),
+    "noise_qd": (_non_negative, True),
+    "noise_qdd": (_non_negative, True),
+    "seed": (_seed, False),
+    "control_dt": (_positive_number, True),
+    "physics_dt": (_positive_number, True),
+    "integrator": (_one_of(INTEGRATORS), False),
+    "acceleration": (_one_of(("ideal", "filtered")), False),
+    "filter_cutoff": (_positive_number, True),
+    "allow_unstable": (_flag, False),
+    **{g: (_positive, True) for g in SHARED_GAINS},
 }
 # trajectory parameters with a range (the others need only be finite numbers, or a string for the plane)
-TRAJECTORY_RANGES = {"frequency": _non_negative, "period": _positive, "semi_axes": _positive,
-                     "grid_dt": _positive, "min_singular_value": _positive}
+TRAJECTORY_RANGES = {
+    "frequency": _non_negative,
+    "period": _positive,
+    "semi_axes": _positive,
+    "grid_dt": _positive,
+    "min_singular_value": _positive,
+}
 
 
 def _controller_parameters(name: str) -> list[str]:
@@ -147,7 +197,7 @@ def setting_check(key: str, n_links: int):
     if key in FIXED_SETTINGS:
         return FIXED_SETTINGS[key]
     if key.startswith("mass_factor_link"):
-        k = key[len("mass_factor_link"):]
+        k = key[len("mass_factor_link") :]
         return (_positive_number, True) if k.isdigit() and 1 <= int(k) <= n_links else None
     owner, _, param = key.partition(".")
     if owner in CONTROLLERS and param in _controller_parameters(owner):
@@ -160,14 +210,17 @@ def setting_check(key: str, n_links: int):
 
 
 def _known_settings(n_links: int) -> str:
-    return (f"{sorted(FIXED_SETTINGS)}, mass_factor_link1..{n_links}, CONTROLLER.PARAM "
-            f"(controllers {list(CONTROLLERS)}), TRAJECTORY.PARAM (trajectories {list(TRAJECTORIES)})")
+    return (
+        f"{sorted(FIXED_SETTINGS)}, mass_factor_link1..{n_links}, CONTROLLER.PARAM "
+        f"(controllers {list(CONTROLLERS)}), TRAJECTORY.PARAM (trajectories {list(TRAJECTORIES)})"
+    )
 
 
 @dataclass(frozen=True)
 class Distribution:
     """A ``[random]`` setting: ``kind`` (uniform, log_uniform, integers: [lo, hi], both ends included for
     integers; choice: a list of values) and its ``args``."""
+
     kind: str
     args: tuple
 
@@ -184,6 +237,7 @@ class Distribution:
 @dataclass(frozen=True)
 class Sweep:
     """A checked sweep file: the fixed settings, the grid, the random distributions and what to keep."""
+
     source: str
     title: str
     robot: str
@@ -251,15 +305,24 @@ class Sweep:
 
     def describe(self) -> dict:
         """JSON-ready: everything that decides the runs (its hash tells whether --resume may reuse a folder)."""
-        return {"title": self.title, "robot": self.robot, "plant": self.plant, "mjcf": self.mjcf,
-                "controllers": list(self.controllers), "metrics": list(self.metrics), "ratios": list(self.ratios),
-                "fixed": self.fixed, "grid": self.grid,
-                "random": {k: {d.kind: list(d.args)} for k, d in self.random.items()},
-                "draws": self.draws, "seed": self.seed, "float_keys": sorted(self.float_keys),
-                # only when set, so that the fingerprint of a sweep written before they existed stays the same
-                **{k: v for k, v in (("model", self.model), ("plant_model", self.plant_model)) if v is not None},
-                **({"friction_feedforward": self.friction_feedforward}
-                   if self.friction_feedforward != "viscous" else {})}
+        return {
+            "title": self.title,
+            "robot": self.robot,
+            "plant": self.plant,
+            "mjcf": self.mjcf,
+            "controllers": list(self.controllers),
+            "metrics": list(self.metrics),
+            "ratios": list(self.ratios),
+            "fixed": self.fixed,
+            "grid": self.grid,
+            "random": {k: {d.kind: list(d.args)} for k, d in self.random.items()},
+            "draws": self.draws,
+            "seed": self.seed,
+            "float_keys": sorted(self.float_keys),
+            # only when set, so that the fingerprint of a sweep written before they existed stays the same
+            **{k: v for k, v in (("model", self.model), ("plant_model", self.plant_model)) if v is not None},
+            **({"friction_feedforward": self.friction_feedforward} if self.friction_feedforward != "viscous" else {}),
+        }
 
     def fingerprint(self, batch_size: int) -> str:
         text = json.dumps({**self.describe(), "batch_size": batch_size}, sort_keys=True)
@@ -283,16 +346,19 @@ def _check_value(path, where: str, key: str, value, n_links: int):
 def _distribution(path, key: str, spec, n_links: int) -> Distribution:
     where = f"[random] {key}"
     if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in RANDOM_KINDS:
-        raise SoarobotError(f"{path}: {where} must be one of {{ uniform = [lo, hi] }}, {{ log_uniform = [lo, hi] }}, "
-                            f"{{ integers = [lo, hi] }}, {{ choice = [values] }}; got {spec!r}")
+        raise SoarobotError(
+            f"{path}: {where} must be one of {{ uniform = [lo, hi] }}, {{ log_uniform = [lo, hi] }}, "
+            f"{{ integers = [lo, hi] }}, {{ choice = [values] }}; got {spec!r}"
+        )
     kind, args = next(iter(spec.items()))
     if not isinstance(args, list) or not args:
         raise SoarobotError(f"{path}: {where} {kind} needs a non-empty list, got {args!r}")
     if kind != "choice":
         ints = kind == "integers"
         if len(args) != 2 or not all(_number(a) and (not ints or isinstance(a, int)) for a in args):
-            raise SoarobotError(f"{path}: {where} {kind} needs [lo, hi], two {'integers' if ints else 'numbers'}, "
-                                f"got {args!r}")
+            raise SoarobotError(
+                f"{path}: {where} {kind} needs [lo, hi], two {'integers' if ints else 'numbers'}, got {args!r}"
+            )
         if not args[0] < args[1]:
             raise SoarobotError(f"{path}: {where} {kind} = {args!r} is an empty range: lo must be < hi")
         if kind == "log_uniform" and args[0] <= 0:
@@ -351,14 +417,32 @@ def _checked(path: str, raw: dict, quick: bool) -> Sweep:
         fixed["duration"] = float(head.get("quick_duration", 2.0))
         float_keys.add("duration")
         draws = min(draws, int(head.get("quick_draws", 10)))
-    sweep = Sweep(source=path, title=str(head.get("title", Path(path).stem)), robot=robot, plant=plant, mjcf=mjcf,
-                  n_links=n_links, controllers=tuple(controllers), metrics=h["metrics"], ratios=tuple(h["ratios"]),
-                  fixed=fixed, grid=grid, random=random, draws=draws, seed=seed, batch_size=h["batch_size"],
-                  float_keys=frozenset(float_keys), model=h["model"], plant_model=h["plant_model"],
-                  friction_feedforward=h["friction"])
+    sweep = Sweep(
+        source=path,
+        title=str(head.get("title", Path(path).stem)),
+        robot=robot,
+        plant=plant,
+        mjcf=mjcf,
+        n_links=n_links,
+        controllers=tuple(controllers),
+        metrics=h["metrics"],
+        ratios=tuple(h["ratios"]),
+        fixed=fixed,
+        grid=grid,
+        random=random,
+        draws=draws,
+        seed=seed,
+        batch_size=h["batch_size"],
+        float_keys=frozenset(float_keys),
+        model=h["model"],
+        plant_model=h["plant_model"],
+        friction_feedforward=h["friction"],
+    )
     if sweep.n_runs > MAX_RUNS:
-        raise SoarobotError(f"{path}: {sweep.n_draws} draws × {len(controllers)} controller(s) = {sweep.n_runs} "
-                            f"runs, more than the {MAX_RUNS} a sweep may have; split it into several sweeps")
+        raise SoarobotError(
+            f"{path}: {sweep.n_draws} draws × {len(controllers)} controller(s) = {sweep.n_runs} "
+            f"runs, more than the {MAX_RUNS} a sweep may have; split it into several sweeps"
+        )
     return sweep
 
 
@@ -366,8 +450,9 @@ def _checked_tables(path: str, raw: dict) -> dict:
     """The file's four tables, [fixed], [grid] and [random] flattened (dotted keys)."""
     unknown = set(raw) - {"sweep", "fixed", "grid", "random"}
     if unknown:
-        raise SoarobotError(f"{path}: unknown table(s) {sorted(unknown)}; a sweep file has [sweep], [fixed], [grid], "
-                            "[random]")
+        raise SoarobotError(
+            f"{path}: unknown table(s) {sorted(unknown)}; a sweep file has [sweep], [fixed], [grid], [random]"
+        )
     tables = {}
     for name in ("sweep", "fixed", "grid", "random"):
         tables[name] = raw.get(name, {})
@@ -414,15 +499,24 @@ def _checked_head(path: str, head: dict) -> dict:
     except SoarobotError as e:
         raise SoarobotError(f"{path}: [sweep] robot: {e}") from None
     controllers = head.get("controllers", ["ctc", "act", "slotine-li"])
-    if (not isinstance(controllers, list) or not controllers or len(set(controllers)) != len(controllers)
-            or any(c not in CONTROLLERS for c in controllers)):
+    if (
+        not isinstance(controllers, list)
+        or not controllers
+        or len(set(controllers)) != len(controllers)
+        or any(c not in CONTROLLERS for c in controllers)
+    ):
         raise _bad(path, "[sweep]", "controllers", controllers, f"a list of distinct names from {list(CONTROLLERS)}")
     if REFERENCE not in controllers:
-        raise SoarobotError(f"{path}: [sweep] controllers = {controllers!r} must include {REFERENCE!r}, the "
-                            "reference of the error ratios")
+        raise SoarobotError(
+            f"{path}: [sweep] controllers = {controllers!r} must include {REFERENCE!r}, the "
+            "reference of the error ratios"
+        )
     metrics = head.get("metrics", list(DEFAULT_METRICS))
     ratios = head.get("ratios", list(DEFAULT_RATIOS))
-    for key, names, known in (("metrics", metrics, SCALAR_METRICS + VECTOR_METRICS), ("ratios", ratios, SCALAR_METRICS)):
+    for key, names, known in (
+        ("metrics", metrics, SCALAR_METRICS + VECTOR_METRICS),
+        ("ratios", ratios, SCALAR_METRICS),
+    ):
         if not isinstance(names, list) or any(m not in known for m in names):
             raise _bad(path, "[sweep]", key, names, f"a list of names from {list(known)}")
     # the summary needs the ratio metrics and the saturation
@@ -434,9 +528,19 @@ def _checked_head(path: str, head: dict) -> dict:
         if key in head and _positive(head[key]) is not None:
             raise _bad(path, "[sweep]", key, head[key], "a finite number > 0")
 
-    return {"robot": robot, "plant": plant, "mjcf": mjcf, "n_links": n_links, "controllers": controllers,
-            "metrics": metrics, "ratios": ratios, "batch_size": batch_size, "friction": friction,
-            "model": files["model"], "plant_model": files["plant_model"]}
+    return {
+        "robot": robot,
+        "plant": plant,
+        "mjcf": mjcf,
+        "n_links": n_links,
+        "controllers": controllers,
+        "metrics": metrics,
+        "ratios": ratios,
+        "batch_size": batch_size,
+        "friction": friction,
+        "model": files["model"],
+        "plant_model": files["plant_model"],
+    }
 
 
 def _checked_settings(path: str, tables: dict, n_links: int) -> tuple:
@@ -486,8 +590,10 @@ def _checked_settings(path: str, tables: dict, n_links: int) -> tuple:
     draws = draws or 1
     for key in ("duration", "control_dt"):  # every draw of them must be a whole number of control periods
         if key in random and random[key].kind not in ("choice", "integers"):
-            raise SoarobotError(f"{path}: [random] {key} must be drawn by choice = [...] (or integers): a "
-                                "continuous draw is almost never a whole number of control periods")
+            raise SoarobotError(
+                f"{path}: [random] {key} must be drawn by choice = [...] (or integers): a "
+                "continuous draw is almost never a whole number of control periods"
+            )
     return fixed, grid, random, float_keys, draws, seed
 
 
@@ -518,8 +624,15 @@ def preflight(sweep: Sweep, progress=None) -> None:
         settings = sweep.draw(d)
         for c in sweep.controllers:
             try:
-                build_run(sweep, c, settings, truth=truth, plant=d == 0 and c == sweep.controllers[0],
-                          trajectory=c == sweep.controllers[0], check=False)
+                build_run(
+                    sweep,
+                    c,
+                    settings,
+                    truth=truth,
+                    plant=d == 0 and c == sweep.controllers[0],
+                    trajectory=c == sweep.controllers[0],
+                    check=False,
+                )
             except SoarobotError as e:
                 where = ", ".join(f"{k} = {settings[k]!r}" for k in sweep.grid) or "the fixed settings"
                 raise SoarobotError(f"{sweep.source}: {where}, controller {c!r}: {e}") from None
@@ -539,15 +652,29 @@ def scenario_kwargs(sweep: Sweep, controller: str, s: dict) -> dict:
     tparams = {k.split(".", 1)[1]: v for k, v in s.items() if k.startswith(trajectory + ".")}
     noise = [float(s.get(k, 0.0)) for k in ("noise_q", "noise_qd", "noise_qdd")]
     plant = {k: s[k] for k in ("control_dt", "physics_dt", "integrator", "acceleration", "filter_cutoff") if k in s}
-    return dict(controller=controller, trajectory=trajectory, mass_factor=mass, duration=float(s.get("duration", 10.0)),
-                robot=sweep.robot, plant=sweep.plant, mjcf=sweep.mjcf, noise=noise if any(noise) else None,
-                seed=int(s["seed"]), controller_params=params, trajectory_params=tparams,
-                allow_unstable=bool(s.get("allow_unstable", False)), model=sweep.model, plant_model=sweep.plant_model,
-                friction_feedforward=sweep.friction_feedforward, **plant)
+    return dict(
+        controller=controller,
+        trajectory=trajectory,
+        mass_factor=mass,
+        duration=float(s.get("duration", 10.0)),
+        robot=sweep.robot,
+        plant=sweep.plant,
+        mjcf=sweep.mjcf,
+        noise=noise if any(noise) else None,
+        seed=int(s["seed"]),
+        controller_params=params,
+        trajectory_params=tparams,
+        allow_unstable=bool(s.get("allow_unstable", False)),
+        model=sweep.model,
+        plant_model=sweep.plant_model,
+        friction_feedforward=sweep.friction_feedforward,
+        **plant,
+    )
 
 
-def build_run(sweep: Sweep, controller: str, settings: dict, *, truth, plant: bool, trajectory: bool,
-              check: bool = True) -> None:
+def build_run(
+    sweep: Sweep, controller: str, settings: dict, *, truth, plant: bool, trajectory: bool, check: bool = True
+) -> None:
     """Build (and drop) the objects of one run without running it: the pre-flight check of the sweep file."""
     from ..foundation.checks import whole_periods
     from ..control import make_controller
@@ -560,9 +687,17 @@ def build_run(sweep: Sweep, controller: str, settings: dict, *, truth, plant: bo
     whole_periods(kw["duration"], dt)  # as the run itself will require
     make_controller(controller, model_with_mass_factor(truth, kw["mass_factor"]), dt=dt, **kw["controller_params"])
     if plant:
-        make_plant(kw["plant"], truth, kw["robot"], kw["mjcf"], noise=kw["noise"], seed=kw["seed"],
-                   **{k: kw[k] for k in ("control_dt", "physics_dt", "integrator", "acceleration", "filter_cutoff")
-                      if k in kw})
+        make_plant(
+            kw["plant"],
+            truth,
+            kw["robot"],
+            kw["mjcf"],
+            noise=kw["noise"],
+            seed=kw["seed"],
+            **{
+                k: kw[k] for k in ("control_dt", "physics_dt", "integrator", "acceleration", "filter_cutoff") if k in kw
+            },
+        )
     if trajectory:
         params = dict(kw["trajectory_params"])
         if kw["trajectory"] == "ellipse":  # a coarse grid is enough to find a bad parameter

@@ -137,8 +137,7 @@ def with_ratios(sweep: Sweep, table):
         with np.errstate(divide="ignore", invalid="ignore"):
             ratio = v / ref[draw]
         valid = ok & np.isfinite(ratio)
-        table = table.append_column(f"ratio_{m}", pa.array(np.where(valid, ratio, 0.0), pa.float64(),
-                                                            mask=~valid))
+        table = table.append_column(f"ratio_{m}", pa.array(np.where(valid, ratio, 0.0), pa.float64(), mask=~valid))
     return table
 
 
