@@ -127,6 +127,24 @@ def test_payload_identification_on_the_plant():
     assert est.mass_std > 0 and (est.com_std > 0).all()
 
 
+def test_the_filter_is_the_pre_warped_bilinear_butterworth():
+    """butterworth2's coefficients (scipy's butter) equal the bilinear transform of the second-order Butterworth
+    with its cutoff pre-warped, written out: w = tan(π f_c dt), b = w²·[1, 2, 1]/k, a = [1, 2(w² − 1)/k,
+    (1 − √2 w + w²)/k], k = 1 + √2 w + w²."""
+    import math
+
+    from soarobot.identification.data import butterworth2
+
+    for cutoff, dt in ((10.0, 1e-3), (2.0, 1e-3), (45.0, 1e-2)):
+        w = math.tan(math.pi * cutoff * dt)
+        k = 1 + math.sqrt(2) * w + w * w
+        b, a = butterworth2(cutoff, dt)
+        assert np.allclose(b, np.array([w * w, 2 * w * w, w * w]) / k, rtol=1e-12, atol=0)
+        assert np.allclose(a, [1.0, 2 * (w * w - 1) / k, (1 - math.sqrt(2) * w + w * w) / k], rtol=1e-12, atol=1e-15)
+    with pytest.raises(so.SoarobotError, match="Nyquist"):
+        butterworth2(600.0, 1e-3)
+
+
 def test_zero_phase_filter_keeps_phase_and_derivatives():
     t = np.arange(3000) * 1e-3
     x = np.column_stack([np.sin(2 * np.pi * 0.5 * t), np.cos(2 * np.pi * 1.0 * t)])

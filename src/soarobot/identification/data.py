@@ -13,12 +13,10 @@ was tried: 5.6 % validation error on joint 1 against 2.8 % at 10 Hz) smears thos
 
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from ..foundation.errors import SoarobotError
 
@@ -44,41 +42,27 @@ class Record:
 
 
 def butterworth2(cutoff: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """(b, a) of the second-order Butterworth low-pass at ``cutoff`` Hz for sample period ``dt``."""
+    """(b, a) of the second-order Butterworth low-pass at ``cutoff`` Hz for sample period ``dt`` (scipy's
+    ``butter``: the bilinear transform with the cutoff pre-warped)."""
+    from scipy import signal
+
     nyquist = 0.5 / dt
     if not 0 < cutoff < nyquist:
         raise SoarobotError(f"filter cutoff must be between 0 and the Nyquist frequency {nyquist:g} Hz, got {cutoff}")
-    w = math.tan(math.pi * cutoff * dt)  # pre-warped
-    k = 1 + math.sqrt(2) * w + w * w
-    b = np.array([w * w, 2 * w * w, w * w]) / k
-    a = np.array([1.0, 2 * (w * w - 1) / k, (1 - math.sqrt(2) * w + w * w) / k])
-    return b, a
-
-
-@njit(cache=True)
-def _lfilter(b, a, x):
-    """Direct-form filtering of the columns of x, starting from the steady state of x[0]."""
-    y = np.empty_like(x)
-    gain = b.sum() / a.sum()
-    for j in range(x.shape[1]):
-        x1 = x2 = x[0, j]
-        y1 = y2 = gain * x[0, j]
-        for i in range(x.shape[0]):
-            yi = b[0] * x[i, j] + b[1] * x1 + b[2] * x2 - a[1] * y1 - a[2] * y2
-            x2, x1, y2, y1 = x1, x[i, j], y1, yi
-            y[i, j] = yi
-    return y
+    b, a = signal.butter(2, cutoff, btype="low", fs=1.0 / dt)
+    return np.asarray(b, dtype=np.float64), np.asarray(a, dtype=np.float64)
 
 
 def filtfilt(x: np.ndarray, cutoff: float, dt: float, pad: int | None = None) -> np.ndarray:
-    """Zero-phase forward-backward Butterworth (module docstring) of the columns of x."""
+    """Zero-phase forward-backward Butterworth (module docstring) of the columns of x: scipy's ``filtfilt`` with the
+    signal extended by its point reflection (``padtype="odd"``) over ``pad`` samples, three time constants of the
+    cutoff by default, each pass started from the steady state of its first sample."""
+    from scipy import signal
+
     b, a = butterworth2(cutoff, dt)
     x = np.asarray(x, dtype=np.float64)
     pad = min(len(x) - 1, int(3 / (cutoff * dt)) if pad is None else pad)
-    ext = np.concatenate([2 * x[0] - x[pad:0:-1], x, 2 * x[-1] - x[-2 : -pad - 2 : -1]])
-    y = _lfilter(b, a, ext)
-    y = _lfilter(b, a, np.ascontiguousarray(y[::-1]))[::-1]
-    return y[pad : pad + len(x)]
+    return signal.filtfilt(b, a, x, axis=0, padtype="odd", padlen=pad)
 
 
 def prepare(rec: Record, cutoff: float = DEFAULT_CUTOFF, trim: int | None = None) -> Record:
