@@ -151,3 +151,19 @@ def test_simulate_offers_every_registered_law_with_its_own_gains(tmp_path, capsy
     capsys.readouterr()
     assert main(["simulate", "--controller", "passivity", "--kp", "3", "--out", str(tmp_path / "x")]) == EXIT_BAD_INPUT
     assert "--kp do not apply to controller 'passivity'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "argv, said",
+    [
+        (["--trajectory", "point-to-point", "--goal", "0.1"], "--goal: q_end must have shape (6,), got (1,)"),
+        (["--trajectory", "ellipse", "--start", "0.1", "0.2"], "--start: q_start must have shape (6,), got (2,)"),
+        (["--amplitude", "0.1", "0.2"], "--amplitude: amplitude must be one number or 6 numbers"),
+    ],
+)
+def test_a_bad_trajectory_option_is_named_as_the_option(tmp_path, capsys, argv, said):
+    """The library names its parameter (q_end); the command line says which option set it (--goal)."""
+    assert main(["simulate", *argv, "--duration", "0.1", "--no-figures", "--out", str(tmp_path / "r")]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()  # the run's banner, then the one line of the error
+    assert said in lines[-1] and sum("error" in line for line in lines) == 1, lines
+    assert not (tmp_path / "r").exists()

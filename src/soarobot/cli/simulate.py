@@ -320,6 +320,15 @@ TRAJECTORY_OPTIONS = (
 )
 
 
+def _named_option(message: str) -> str:
+    """``message`` prefixed by the option that sets the trajectory parameter it starts with ("--goal: q_end must
+    have shape (6,), got (1,)"), else as it is."""
+    for flag, key, _ in TRAJECTORY_OPTIONS:
+        if message.startswith(key + " "):
+            return f"{flag}: {message}"
+    return message
+
+
 def _trajectory_params(args) -> dict:
     """The trajectory options given, as make_trajectory's parameters; one that does not apply is refused."""
     out, unused = {}, []
@@ -464,6 +473,8 @@ def _run(args, scenario, out, force: bool) -> int:
             e.result.save(out, force=force, csv=args.csv, figures=not args.no_figures)
         print(f"soarobot simulate: run failed: {e} (partial run saved in {out})", file=sys.stderr)
         return 1
+    except SoarobotError as e:  # a trajectory parameter the library names, said as the option that set it
+        raise SoarobotError(_named_option(str(e))) from e
     result.save(out, force=force, csv=args.csv, figures=not args.no_figures)
     m = result.metrics
     print(
