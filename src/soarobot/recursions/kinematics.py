@@ -55,13 +55,12 @@ GRAVITY = np.array([0.0, 0.0, -9.81])
 
 def kept(chain: SerialChain, key, build):
     """The entry ``key`` of what is kept with ``chain`` (its compiled model, workspaces, tables), made by
-    ``build()`` the first time. This module owns that cache; other modules go through here and :func:`keep`."""
-    cache = chain._cache
-    try:
-        return cache[key]
-    except KeyError:
-        value = cache[key] = build()
-        return value
+    ``build(chain)`` the first time (a module-level function, so that a hit makes no closure). This module owns
+    that cache; other modules go through here and :func:`keep`."""
+    value = chain._cache.get(key)
+    if value is None:
+        value = chain._cache[key] = build(chain)
+    return value
 
 
 def keep(chain: SerialChain, key, value):

@@ -230,7 +230,7 @@ def with_payload(chain: SerialChain, payload) -> SerialChain:
 # ---------------------------------------------------------------------------------------------------------
 def _joint_table(chain: SerialChain) -> np.ndarray:
     """The chain's joints as one (n + 1, 16) table (the last row the tip frame), built once per chain."""
-    return kept(chain, "regressor_table", lambda: _build_joint_table(chain))
+    return kept(chain, "regressor_table", _build_joint_table)
 
 
 def _build_joint_table(chain: SerialChain) -> np.ndarray:
@@ -578,7 +578,7 @@ def regressor(
             gravity=gravity,
         )
         return Y, tip_force_torques(chain, q, f_tip)
-    T, w, n = kept(chain, "regressor_api", lambda: _regressor_workspace(chain))  # table and workspace
+    T, w, n = kept(chain, "regressor_api", _regressor_workspace)  # table and workspace
     if payload or friction or armature:
         Y = np.empty((n, 10 * n + 10 * payload + 2 * n * friction + n * armature))
         flags = payload * _PAYLOAD | friction * _FRICTION | armature * _ARMATURE
