@@ -18,10 +18,14 @@ import subprocess
 import sys
 
 
+# the command line of either tree (python -m soarobot is newer than some trees compared)
+_MAIN = "import sys; from soarobot.cli import main; sys.argv[0] = 'soarobot'; sys.exit(main())"
+
+
 def run(src: str) -> dict:
     env = {**os.environ, "PYTHONPATH": src, "MPLBACKEND": "Agg"}
     out = subprocess.run(
-        [sys.executable, "-m", "soarobot", "-q", "bench", "--quick", "--json"],
+        [sys.executable, "-c", _MAIN, "-q", "bench", "--quick", "--json"],
         env=env,
         check=True,
         capture_output=True,

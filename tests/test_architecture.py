@@ -22,7 +22,7 @@ LAYERS = {  # a package of src/soarobot -> its layer, lowest first
     "control and plant": ("control", "plant"),
     "simulation": ("simulation",),
     "study and sweep": ("study", "sweep", "identification", "render", "bench"),
-    "cli": ("cli",),
+    "cli": ("cli", "__main__"),  # __main__: python -m soarobot
 }
 RANK = {module: rank for rank, modules in enumerate(LAYERS.values()) for module in modules}
 

@@ -90,3 +90,8 @@ def test_closed_loop_bench_rows_describe_the_runs():
         assert np.isclose(row["us_per_step"], row["wall_s"] / row["steps"] * 1e6, rtol=1e-12)
         assert np.isclose(row["real_time_factor"], row["duration_s"] / row["wall_s"], rtol=1e-12)
         assert np.isfinite(row["physics_us_per_step"])
+        assert np.isclose(row["period_over_physics"], row["period_us"] / row["physics_us_per_step"], rtol=1e-12)
+        # the free-motion mj_step exists for the MuJoCo plants only, a realistic one's per period of substeps
+        assert (row["free_step_us"] is None) == (row["plant"] == "soa")
+        if row["free_step_us"] is not None:
+            assert np.isclose(row["period_over_free_step"], row["period_us"] / row["free_step_us"], rtol=1e-12)

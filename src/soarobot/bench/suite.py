@@ -428,6 +428,7 @@ def controller_step(chain, model, repeat: int) -> list[dict]:
 
 CLOSED_LOOP_CASES = (  # (controller, plant, integrator, loop)
     ("ctc", "mujoco", "rk4", "compiled"),
+    ("pdg", "mujoco", "rk4", "compiled"),
     ("ctc", "mujoco", "rk4", "python"),
     ("act", "mujoco", "rk4", "compiled"),
     ("slotine-li", "mujoco", "rk4", "compiled"),
@@ -525,11 +526,41 @@ def physics_alone(result, plant) -> float:
     return min(timeit.repeat(replay, number=1, repeat=3)) / len(Q)
 
 
+def free_step(plant) -> float | None:
+    """Seconds of one ``mj_step`` of a MuJoCo plant's own compiled model in free motion (no torque, from its
+    initial state; a realistic plant: its ``substeps`` per period), MuJoCo's C loop (``nstep``): the reference
+    issue 32 states the period against. None for the SOA plant, which has no MuJoCo model."""
+    if plant.kind != "mujoco":
+        return None
+    import mujoco
+
+    m, d = plant.m, plant.d
+    steps, best = 2000, float("inf")
+    for _ in range(5):
+        mujoco.mj_resetData(m, d)
+        t = time.perf_counter()
+        mujoco.mj_step(m, d, nstep=steps)
+        best = min(best, time.perf_counter() - t)
+    return best / steps * getattr(plant, "substeps", 1)
+
+
+def _best_run(run, duration: float, repeat: int):
+    best, result = float("inf"), None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        result = run(duration)
+        best = min(best, time.perf_counter() - t)
+    return best, result
+
+
 def closed_loop(duration: float, repeat: int, cases=CLOSED_LOOP_CASES) -> list[dict]:
-    """Wall time of whole closed-loop scenarios at 1 kHz on the IRB 6620 (joint sine, model masses ×1.5),
-    whatever the robot of the other sections: the scenarios are defined for it. Each case is a
-    :func:`soarobot.simulation.scenario.run_scenario` call from the robot's files to the record, the loop compiled or
-    in Python; beside it the plant's physics alone (:func:`physics_alone`)."""
+    """Closed-loop scenarios at 1 kHz on the IRB 6620 (joint sine, model masses ×1.5), whatever the robot of the
+    other sections: the scenarios are defined for it. Each case is a
+    :func:`soarobot.simulation.scenario.run_scenario` call from the robot's files to the record, the loop compiled
+    or in Python, timed whole (``wall_s``, best of ``repeat``) and at a fifth of ``duration``: the difference per
+    period is the period's own cost (``period_us``), without the run's fixed costs (loading the robot, building
+    the plant, sampling the trajectory, checking the record). Beside it the plant's physics alone, replayed at
+    the run's states and torques (:func:`physics_alone`), and its free-motion ``mj_step`` (:func:`free_step`)."""
     from ..model.robots import load_robot
     from ..simulation.scenario import plant_from_preset, run_scenario
 
@@ -538,17 +569,19 @@ def closed_loop(duration: float, repeat: int, cases=CLOSED_LOOP_CASES) -> list[d
     for controller, plant, integrator, loop, *rest in cases:
         preset = rest[0] if rest else "ideal"  # a fifth entry: the plant preset (soarobot.plant.realistic)
         kw = {"plant": plant, "integrator": integrator, "loop": loop, "plant_preset": preset}
+
+        def run(d, controller=controller, kw=kw):
+            return run_scenario(controller, "joint-sine", 1.5, d, **kw)
+
         with warnings.catch_warnings():  # what the runs are timed for, not how they track (the realistic plant's
             warnings.simplefilter("ignore", SoarobotWarning)  # masses ×1.5 saturates joint 1 now and then)
-            # a short run first loads (or compiles) the compiled code, which the timed runs should not pay
-            run_scenario(controller, "joint-sine", 1.5, 0.05, **kw)
-            best, result = float("inf"), None
-            for _ in range(repeat):
-                t = time.perf_counter()
-                result = run_scenario(controller, "joint-sine", 1.5, duration, **kw)
-                best = min(best, time.perf_counter() - t)
-        physics = physics_alone(result, plant_from_preset(preset, truth, plant=plant, integrator=integrator))
+            run(0.05)  # loads (or compiles) the compiled code, which the timed runs should not pay
+            best, result = _best_run(run, duration, repeat)
+            short, short_result = _best_run(run, duration / 5, repeat)
+        built = plant_from_preset(preset, truth, plant=plant, integrator=integrator)
+        physics, free = physics_alone(result, built), free_step(built)
         steps = len(result.time)
+        period = (best - short) / (steps - len(short_result.time))
         rows.append(
             {
                 "controller": controller,
@@ -562,7 +595,11 @@ def closed_loop(duration: float, repeat: int, cases=CLOSED_LOOP_CASES) -> list[d
                 "wall_s": best,
                 "real_time_factor": duration / best,
                 "us_per_step": best / steps * 1e6,
+                "period_us": period * 1e6,
                 "physics_us_per_step": physics * 1e6,
+                "free_step_us": None if free is None else free * 1e6,
+                "period_over_physics": period / physics,
+                "period_over_free_step": None if free is None else period / free,
             }
         )
     return rows
@@ -740,23 +777,32 @@ def print_report(r: dict) -> None:
             ratio = f"{row['ratio']:6.2f}" if row["ratio"] is not None else f"{'—':>6s}"
             print(f"  {row['controller']:26s} {row['soa_us']:8.2f} {pin_us} {ratio}")
     if r.get("closed_loop"):
-        print(
-            "\nclosed loop on the IRB 6620, joint-sine trajectory at 1 kHz, model masses ×1.5: wall time of the "
-            "whole run, best of runs; physics: the plant's own steps alone (a realistic plant: its substeps of "
-            "mj_step per period):"
-        )
-        print(
-            f"  {'controller':11s} {'plant':7s} {'preset':10s} {'integrator':12s} {'loop':9s} {'wall s':>7s} "
-            f"{'× real time':>11s} {'µs/step':>8s} {'physics µs':>10s}"
-        )
-        for row in r["closed_loop"]:
-            print(
-                f"  {row['controller']:11s} {row['plant']:7s} {row.get('preset', 'ideal'):10s} "
-                f"{row['integrator']:12s} {row['loop']:9s} {row['wall_s']:7.3f} {row['real_time_factor']:10.0f}× "
-                f"{row['us_per_step']:8.1f} {row['physics_us_per_step']:10.1f}"
-            )
+        _print_closed_loop(r["closed_loop"])
     if r.get("startup"):
         _print_startup(r["startup"])
+
+
+def _print_closed_loop(rows: list) -> None:
+    print(
+        "\nclosed loop on the IRB 6620, joint-sine trajectory at 1 kHz, model masses ×1.5. wall: the whole run, "
+        "best of runs; period: its cost per period without the run's fixed costs (the whole run less one of a "
+        "fifth the length); physics: the plant's own steps alone at the run's states and torques (a realistic "
+        "plant: its substeps of mj_step per period); free: mj_step in free motion (MuJoCo's nstep loop):"
+    )
+    print(
+        f"  {'controller':11s} {'plant':7s} {'preset':10s} {'integrator':12s} {'loop':9s} {'wall s':>7s} "
+        f"{'× real time':>11s} {'period µs':>9s} {'physics µs':>10s} {'÷ physics':>9s} {'free µs':>7s} "
+        f"{'÷ free':>6s}"
+    )
+    for row in rows:
+        free = row.get("free_step_us")
+        free_s = f"{free:7.1f} {row['period_over_free_step']:6.2f}" if free is not None else f"{'—':>7s} {'—':>6s}"
+        print(
+            f"  {row['controller']:11s} {row['plant']:7s} {row.get('preset', 'ideal'):10s} "
+            f"{row['integrator']:12s} {row['loop']:9s} {row['wall_s']:7.3f} {row['real_time_factor']:10.0f}× "
+            f"{row['period_us']:9.1f} {row['physics_us_per_step']:10.1f} {row['period_over_physics']:9.2f} "
+            f"{free_s}"
+        )
 
 
 def _print_startup(st: dict) -> None:
@@ -849,7 +895,7 @@ def run_all(robot: str = "irb6620", quick: bool = False, batch: int | None = Non
         say("controller step")
         r["controller_step"] = controller_step(chain, model, repeat)
     say("closed loop")
-    r["closed_loop"] = closed_loop(2.0 if quick else 10.0, 1 if quick else 3)
+    r["closed_loop"] = closed_loop(2.0 if quick else 10.0, 3 if quick else 5)
     say("scaling")
     r["scaling"] = scaling(
         SCALING_N_QUICK if quick else SCALING_N, DENSE_MAX_N_QUICK if quick else DENSE_MAX_N, repeat, say
