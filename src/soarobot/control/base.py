@@ -14,7 +14,9 @@ from abc import ABC, abstractmethod
 from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.experimental import structref
+from numba.extending import overload
 
 from ..foundation._numba import F64 as _F64
 from ..foundation._numba import asarray as _asarray
@@ -28,6 +30,125 @@ from ..recursions.kinematics import compiled_model, model_gravity
 from ..recursions.kinematics import damping as _damping
 
 _F8 = np.dtype(np.float64)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# a law's state and work arrays as one object, for its step called from Python (Controller.torque)
+# ---------------------------------------------------------------------------------------------------------
+class Held(structref.StructRefProxy):
+    """A built-in law's ``state`` and its ``work`` arrays (its module's State and Work), made once per
+    controller: its ``python_step`` takes this one argument where the state alone has up to 17 arrays and
+    numbers, each of which numba's dispatcher would type on every call (docs/performance.md)."""
+
+
+def held_class(module: str) -> tuple[type, type]:
+    """A law module's own :class:`Held` subclass and its numba type, named ``Held`` and ``HeldType`` in
+    ``module`` (so that numba's cache finds them): one per law, because two laws whose states' fields have the
+    same types (computed torque's and PD + gravity's) would otherwise share one constructor, which numba
+    compiles for the first and then fails to cast the second into."""
+
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(t)) for name, t in fields)
+
+    typ = type("HeldType", (types.StructRef,), {"preprocess_fields": preprocess_fields, "__module__": module})
+    cls = type("Held", (Held,), {"__module__": module, "__doc__": Held.__doc__})
+    structref.register(typ)
+    structref.define_proxy(cls, typ, ["state", "work"])
+    return cls, typ
+
+
+# ---------------------------------------------------------------------------------------------------------
+# a built-in law's pieces by its state's type: the registry (soarobot.control.registry) registers each law's
+# module; numba resolves these functions by the state's type (numba.extending.overload), so that one
+# compiled function serves every law, specialised per law
+# ---------------------------------------------------------------------------------------------------------
+_LAW_OF_STATE: dict = {}  # a law's State class -> its module (State, work, step, Held)
+
+
+def register_law(module) -> None:
+    """Make the law ``module`` (one of the registry's) known to :func:`law_work`, :func:`law_step`,
+    :func:`law_outputs` and :func:`hold`."""
+    _LAW_OF_STATE[module.State] = module
+
+
+def law_module(state_type):
+    """The registered module of the law whose state has numba type ``state_type``, or None."""
+    return _LAW_OF_STATE.get(getattr(state_type, "instance_class", None))
+
+
+def law_work(state):
+    """The work arrays of the law of ``state`` (compiled code only)."""
+    raise NotImplementedError("law_work runs in compiled code")
+
+
+def law_step(state, work, q, qd, qdd, q_des, qd_des, qdd_des):
+    """One control period of the law of ``state`` (compiled code only)."""
+    raise NotImplementedError("law_step runs in compiled code")
+
+
+def law_outputs(state):
+    """(demand, tau, saturated, estimate) of the law of ``state``; the estimate is m_hat, or for a law without
+    one an array that is never read (compiled code only)."""
+    raise NotImplementedError("law_outputs runs in compiled code")
+
+
+def law_held(state):
+    """A new :class:`Held` of ``state`` and its work arrays (compiled code only)."""
+    raise NotImplementedError("law_held runs in compiled code")
+
+
+@overload(law_work)
+def _law_work(state):
+    m = law_module(state)
+    if m is None:
+        return None
+    work = m.work
+    return lambda state: work(state)
+
+
+@overload(law_step, inline="always")
+def _law_step(state, work, q, qd, qdd, q_des, qd_des, qdd_des):
+    m = law_module(state)
+    if m is None:
+        return None
+    step = m.step
+    return lambda state, work, q, qd, qdd, q_des, qd_des, qdd_des: step(state, work, q, qd, qdd, q_des, qd_des, qdd_des)
+
+
+@overload(law_outputs)
+def _law_outputs(state):
+    if law_module(state) is None:
+        return None
+    if "m_hat" in state.fields:
+        return lambda state: (state.demand, state.tau, state.saturated, state.m_hat)
+    return lambda state: (state.demand, state.tau, state.saturated, state.tau)
+
+
+@overload(law_held)
+def _law_held(state):
+    m = law_module(state)
+    if m is None:
+        return None
+    held_cls, work = m.Held, m.work
+    return lambda state: held_cls(state, work(state))
+
+
+def _hold(state):
+    return law_held(state)
+
+
+def _python_step(h, q, qd, qdd, q_des, qd_des, qdd_des):
+    return law_step(h.state, h.work, q, qd, qdd, q_des, qd_des, qdd_des)
+
+
+def law_entries(module: str) -> tuple:
+    """``Held, HeldType, hold, python_step`` of the law module ``module`` (its ``__name__``): its own
+    :class:`Held` class (:func:`held_class`), ``hold(state)`` (a new Held of the state and its work arrays)
+    and ``python_step(h, q, qd, qdd, q_des, qd_des, qdd_des)`` (its step called from Python, what ``torque``
+    calls). The two functions are compiled per law, each its own numba dispatcher: one dispatcher with every
+    law's signature would choose among them by type conversion on every call (measured: computed torque's
+    ``torque`` 2.08 → 2.34 µs, PD + gravity's 2.09 → 3.05)."""
+    return (*held_class(module), njit(cache=True)(_hold), njit(cache=True)(_python_step))
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -289,6 +410,14 @@ class Controller(ABC):
         self.demand = np.zeros(n)
         self.tau = np.zeros(n)
         self.saturated = np.zeros(n, dtype=np.bool_)
+        self._held: Held | None = None  # a built-in law's state and work arrays for its python_step
+
+    def _hold(self, hold) -> Held:
+        """``hold(state)`` (the law module's, :func:`law_entries`): the :class:`Held` of a built-in law's state
+        and its work arrays, made on the first :meth:`torque` and kept; the state's arrays are the controller's
+        own, updated in place."""
+        self._held = hold(self.state)
+        return self._held
 
     @property
     def phi_hat(self) -> np.ndarray | None:

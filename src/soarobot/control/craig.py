@@ -20,9 +20,6 @@ from ..recursions.dynamics import rnea_in as _rnea_in
 from ..foundation.errors import SoarobotError
 from ..recursions.kinematics import with_masses as _with_masses
 from .base import (
-    FREEZE,
-    PROJECT,
-    MassAdaptive,
     cholesky_solve,
     clipped,
     gain,
@@ -31,6 +28,10 @@ from .base import (
     project_masses,
     projected_step,
     saturate,
+    FREEZE,
+    law_entries,
+    MassAdaptive,
+    PROJECT,
 )
 
 _nd, _F8 = np.ndarray, np.dtype(np.float64)
@@ -149,54 +150,7 @@ def _update(s, w, q, qd, qdd, q_des, qd_des, qdd_des, project):
     return True
 
 
-@njit(cache=True)
-def python_step(
-    model0,
-    model,
-    Kp,
-    Kv,
-    gamma,
-    m_min,
-    m_max,
-    P2,
-    P3,
-    thesis,
-    dt,
-    saturation,
-    m_hat,
-    limits,
-    demand,
-    tau,
-    saturated,
-    q,
-    qd,
-    qdd,
-    q_des,
-    qd_des,
-    qdd_des,
-):
-    """:func:`step` called from Python (:meth:`AdaptiveComputedTorque.torque`): the state's arrays one by one,
-    which numba's dispatcher passes faster than the named tuple (docs/performance.md)."""
-    s = State(
-        model0,
-        model,
-        Kp,
-        Kv,
-        gamma,
-        m_min,
-        m_max,
-        P2,
-        P3,
-        thesis,
-        dt,
-        saturation,
-        m_hat,
-        limits,
-        demand,
-        tau,
-        saturated,
-    )
-    return step(s, work(s), q, qd, qdd, q_des, qd_des, qdd_des)
+Held, HeldType, hold, python_step = law_entries(__name__)
 
 
 class AdaptiveComputedTorque(MassAdaptive):
@@ -279,7 +233,9 @@ class AdaptiveComputedTorque(MassAdaptive):
         q, qd, q_des, qd_des, qdd_des = self._vectors(q, qd, q_des, qd_des, qdd_des)
         if not (type(qdd) is _nd and qdd.dtype is _F8 and qdd.shape == self._shape and qdd.flags.c_contiguous):
             qdd = np.array(as_vector(qdd, self.n, "measured qdd"))
-        return self._stepped(python_step(*self.state, q, qd, qdd, q_des, qd_des, qdd_des), q, qd, qdd)
+        return self._stepped(
+            python_step(self._held or self._hold(hold), q, qd, qdd, q_des, qd_des, qdd_des), q, qd, qdd
+        )
 
     def config(self) -> dict:
         return {

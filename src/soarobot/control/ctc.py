@@ -11,7 +11,7 @@ from ..model.chain import SerialChain
 from ..recursions.dynamics import RneaData
 from ..recursions.dynamics import rnea_data as _rnea_data
 from ..recursions.dynamics import rnea_in as _rnea_in
-from .base import Controller, gain, outer_loop, saturate
+from .base import law_entries, Controller, gain, outer_loop, saturate
 
 
 class State(NamedTuple):
@@ -48,12 +48,7 @@ def step(s, w, q, qd, qdd, q_des, qd_des, qdd_des):
     return saturate(s.demand, s.limits, s.tau, s.saturated)
 
 
-@njit(cache=True)
-def python_step(model, Kp, Kv, limits, demand, tau, saturated, q, qd, q_des, qd_des, qdd_des):
-    """:func:`step` called from Python (:meth:`ComputedTorque.torque`): the state's arrays one by one, which
-    numba's dispatcher passes faster than the named tuple (docs/performance.md)."""
-    s = State(model, Kp, Kv, limits, demand, tau, saturated)
-    return step(s, work(s), q, qd, q, q_des, qd_des, qdd_des)
+Held, HeldType, hold, python_step = law_entries(__name__)
 
 
 class ComputedTorque(Controller):
@@ -83,7 +78,7 @@ class ComputedTorque(Controller):
 
     def torque(self, q, qd, qdd, q_des, qd_des, qdd_des) -> np.ndarray:
         q, qd, q_des, qd_des, qdd_des = self._vectors(q, qd, q_des, qd_des, qdd_des)
-        return self._stepped(python_step(*self.state, q, qd, q_des, qd_des, qdd_des), q, qd)
+        return self._stepped(python_step(self._held or self._hold(hold), q, qd, q, q_des, qd_des, qdd_des), q, qd)
 
     def config(self) -> dict:
         return {**super().config(), "Kp": self.state.Kp.tolist(), "Kv": self.state.Kv.tolist()}

@@ -15,7 +15,7 @@ from numba import njit
 
 from ..model.chain import SerialChain
 from ..recursions.dynamics import mass_regressor_kernel as _mass_regressor
-from .base import Controller, SlidingGains, gain, saturate, sliding, sliding_torque
+from .base import law_entries, Controller, SlidingGains, gain, saturate, sliding, sliding_torque
 from .slotine_li import Work, work  # noqa: F401 - the same work arrays (q̇_r, q̈_r, s; Y), made by the same function
 
 
@@ -43,11 +43,7 @@ def step(s, w, q, qd, qdd, q_des, qd_des, qdd_des):
     return saturate(s.demand, s.limits, s.tau, s.saturated)
 
 
-@njit(cache=True)
-def python_step(model, lam, KD, masses, limits, demand, tau, saturated, q, qd, q_des, qd_des, qdd_des):
-    """:func:`step` called from Python (:meth:`Passivity.torque`): the state's arrays one by one."""
-    s = State(model, lam, KD, masses, limits, demand, tau, saturated)
-    return step(s, work(s), q, qd, q, q_des, qd_des, qdd_des)
+Held, HeldType, hold, python_step = law_entries(__name__)
 
 
 class Passivity(SlidingGains, Controller):
@@ -76,7 +72,7 @@ class Passivity(SlidingGains, Controller):
 
     def torque(self, q, qd, qdd, q_des, qd_des, qdd_des) -> np.ndarray:
         q, qd, q_des, qd_des, qdd_des = self._vectors(q, qd, q_des, qd_des, qdd_des)
-        return self._stepped(python_step(*self.state, q, qd, q_des, qd_des, qdd_des), q, qd)
+        return self._stepped(python_step(self._held or self._hold(hold), q, qd, q, q_des, qd_des, qdd_des), q, qd)
 
 
 CONTROLLER = Passivity

@@ -14,7 +14,7 @@ from ..recursions.dynamics import RneaData, mass_matrix
 from ..recursions.dynamics import rnea_data as _rnea_data
 from ..recursions.dynamics import rnea_in as _rnea_in
 from ..foundation.errors import SoarobotError
-from .base import Controller, gain, saturate
+from .base import law_entries, Controller, gain, saturate
 
 
 class State(NamedTuple):
@@ -53,12 +53,7 @@ def step(s, w, q, qd, qdd, q_des, qd_des, qdd_des):
     return saturate(s.demand, s.limits, s.tau, s.saturated)
 
 
-@njit(cache=True)
-def python_step(model, Kp, Kd, limits, demand, tau, saturated, q, qd, q_des, qd_des):
-    """:func:`step` called from Python (:meth:`PDGravity.torque`): the state's arrays one by one, which numba's
-    dispatcher passes faster than the named tuple (docs/performance.md)."""
-    s = State(model, Kp, Kd, limits, demand, tau, saturated)
-    return step(s, work(s), q, qd, q, q_des, qd_des, q)
+Held, HeldType, hold, python_step = law_entries(__name__)
 
 
 class PDGravity(Controller):
@@ -100,7 +95,7 @@ class PDGravity(Controller):
 
     def torque(self, q, qd, qdd, q_des, qd_des, qdd_des) -> np.ndarray:
         q, qd, q_des, qd_des, qdd_des = self._vectors(q, qd, q_des, qd_des, qdd_des)
-        return self._stepped(python_step(*self.state, q, qd, q_des, qd_des), q, qd)
+        return self._stepped(python_step(self._held or self._hold(hold), q, qd, q, q_des, qd_des, q), q, qd)
 
     def config(self) -> dict:
         return {**super().config(), "Kp": self.state.Kp.tolist(), "Kd": self.state.Kd.tolist(), "omega": self.omega}

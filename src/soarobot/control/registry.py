@@ -3,12 +3,14 @@
 A law's module defines ``State`` (a NamedTuple of the controller's own arrays; every law's has ``limits``,
 ``demand``, ``tau`` and ``saturated``, an adaptive law's ``m_hat``), ``work(state)`` (its work arrays, made once
 per stretch of the loop), ``step(state, work, q, qd, qdd, q_des, qd_des, qdd_des)`` (one control period, the
-saturation included; False when an input or the torque is not finite) and ``CONTROLLER``, its
-:class:`~soarobot.control.base.Controller` subclass, whose instances hold their ``state``.
+saturation included; False when an input or the torque is not finite), ``Held, HeldType, hold, python_step
+= base.law_entries(__name__)`` (its state and work as one object, and its step called from Python) and
+``CONTROLLER``, its :class:`~soarobot.control.base.Controller` subclass, whose instances hold their ``state``.
+This module registers each (:func:`soarobot.control.base.register_law`).
 
-The loop (:mod:`soarobot.simulation.loop`) calls :func:`law_work`, :func:`law_step` and :func:`law_outputs`, which numba
-resolves by the state's type (``numba.extending.overload``): the loop is compiled once per law, with that law's
-kernels alone. A :class:`Together` state (its law by number, and one state of every law) gives the one loop
+The loop (:mod:`soarobot.simulation.loop`) calls :func:`law_work`, :func:`law_step` and :func:`law_outputs` (of
+:mod:`soarobot.control.base`), which numba resolves by the state's type (``numba.extending.overload``): the
+loop is compiled once per law, with that law's kernels alone; each law's ``python_step`` alike. A :class:`Together` state (its law by number, and one state of every law) gives the one loop
 of all laws, the law chosen at run time, which a command that runs several laws compiles once
 (:func:`soarobot.foundation.warmup.compile_laws_together`).
 """
@@ -21,7 +23,9 @@ from typing import NamedTuple
 
 from numba.extending import overload
 
+from ..foundation import warmup
 from . import base
+from .base import law_outputs, law_step, law_work  # noqa: F401 - the loop's entry points, resolved by state type
 
 # The modules of the built-in laws, in the order of Together's states. A new law is one module and one line here.
 LAWS = (
@@ -33,9 +37,15 @@ LAWS = (
 )
 MODULES = tuple(importlib.import_module(f"{__package__}.{name}") for name in LAWS)
 BUILT_IN = tuple(m.CONTROLLER for m in MODULES)
-_BY_STATE = {m.State: m for m in MODULES}
+for _m in MODULES:
+    base.register_law(_m)
 # the files whose code the compiled loop holds: the laws, their shared pieces and this registry
 FILES = tuple(os.path.abspath(f) for f in (*(m.__file__ for m in MODULES), base.__file__, __file__))
+# numba's cache of a function is keyed by its own file; each law's hold and python_step (base.law_entries) are
+# base.py's functions with the law's code compiled in, so a change in any of FILES makes them stale too (as
+# simulation.loop's _run)
+for _f in (f for m in MODULES for f in (m.hold, m.python_step)):
+    _f._cache._cache_file._source_stamp = (_f._cache._cache_file._source_stamp, *map(warmup.source_stamp, FILES))
 
 
 class Together(NamedTuple):
@@ -59,26 +69,6 @@ def state_for(controller, together: bool):
     return Together(which, states)
 
 
-def law_work(state):
-    """The work arrays of the law of ``state`` (compiled code only)."""
-    raise NotImplementedError("law_work runs in compiled code")
-
-
-def law_step(state, work, q, qd, qdd, q_des, qd_des, qdd_des):
-    """One control period of the law of ``state`` (compiled code only)."""
-    raise NotImplementedError("law_step runs in compiled code")
-
-
-def law_outputs(state):
-    """(demand, tau, saturated, estimate) of the law of ``state``; the estimate is m_hat, or for a law without
-    one an array that is never read (compiled code only)."""
-    raise NotImplementedError("law_outputs runs in compiled code")
-
-
-def _module(state_type):
-    return _BY_STATE.get(getattr(state_type, "instance_class", None))
-
-
 def _is_together(state_type) -> bool:
     return getattr(state_type, "instance_class", None) is Together
 
@@ -100,11 +90,7 @@ def _compile(signature: str, src: str, names: dict):
 
 
 @overload(law_work)
-def _law_work(state):
-    m = _module(state)
-    if m is not None:
-        work = m.work
-        return lambda state: work(state)
+def _together_work(state):
     if _is_together(state):
         items = ", ".join(f"law_work(state.states[{i}])" for i in range(len(MODULES)))
         return _compile("(state)", f"    return ({items},)\n", {"law_work": law_work})
@@ -112,13 +98,7 @@ def _law_work(state):
 
 
 @overload(law_step)
-def _law_step(state, work, q, qd, qdd, q_des, qd_des, qdd_des):
-    m = _module(state)
-    if m is not None:
-        step = m.step
-        return lambda state, work, q, qd, qdd, q_des, qd_des, qdd_des: step(
-            state, work, q, qd, qdd, q_des, qd_des, qdd_des
-        )
+def _together_step(state, work, q, qd, qdd, q_des, qd_des, qdd_des):
     if _is_together(state):
         src = _each_law("law_step(state.states[{i}], work[{i}], q, qd, qdd, q_des, qd_des, qdd_des)", "False")
         return _compile("(state, work, q, qd, qdd, q_des, qd_des, qdd_des)", src, {"law_step": law_step})
@@ -126,12 +106,7 @@ def _law_step(state, work, q, qd, qdd, q_des, qd_des, qdd_des):
 
 
 @overload(law_outputs)
-def _law_outputs(state):
-    m = _module(state)
-    if m is not None:
-        if "m_hat" in state.fields:
-            return lambda state: (state.demand, state.tau, state.saturated, state.m_hat)
-        return lambda state: (state.demand, state.tau, state.saturated, state.tau)
+def _together_outputs(state):
     if _is_together(state):
         src = _each_law("law_outputs(state.states[{i}])", "law_outputs(state.states[0])")
         return _compile("(state)", src, {"law_outputs": law_outputs})

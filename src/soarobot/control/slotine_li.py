@@ -10,10 +10,6 @@ from numba import njit
 from ..model.chain import SerialChain
 from ..recursions.dynamics import mass_regressor_kernel as _mass_regressor
 from .base import (
-    NONE,
-    PROJECT,
-    MassAdaptive,
-    SlidingGains,
     clipped,
     gain,
     gradient_step,
@@ -22,6 +18,11 @@ from .base import (
     saturate,
     sliding,
     sliding_torque,
+    law_entries,
+    MassAdaptive,
+    NONE,
+    PROJECT,
+    SlidingGains,
 )
 
 
@@ -79,31 +80,7 @@ def step(s, w, q, qd, qdd, q_des, qd_des, qdd_des):
     return saturate(s.demand, s.limits, s.tau, s.saturated)
 
 
-@njit(cache=True)
-def python_step(
-    model,
-    lam,
-    KD,
-    gamma,
-    m_min,
-    m_max,
-    dt,
-    saturation,
-    m_hat,
-    limits,
-    demand,
-    tau,
-    saturated,
-    q,
-    qd,
-    q_des,
-    qd_des,
-    qdd_des,
-):
-    """:func:`step` called from Python (:meth:`SlotineLi.torque`): the state's arrays one by one, which numba's
-    dispatcher passes faster than the named tuple (docs/performance.md)."""
-    s = State(model, lam, KD, gamma, m_min, m_max, dt, saturation, m_hat, limits, demand, tau, saturated)
-    return step(s, work(s), q, qd, q, q_des, qd_des, qdd_des)
+Held, HeldType, hold, python_step = law_entries(__name__)
 
 
 class SlotineLi(SlidingGains, MassAdaptive):
@@ -157,7 +134,7 @@ class SlotineLi(SlidingGains, MassAdaptive):
 
     def torque(self, q, qd, qdd, q_des, qd_des, qdd_des) -> np.ndarray:
         q, qd, q_des, qd_des, qdd_des = self._vectors(q, qd, q_des, qd_des, qdd_des)
-        return self._stepped(python_step(*self.state, q, qd, q_des, qd_des, qdd_des), q, qd)
+        return self._stepped(python_step(self._held or self._hold(hold), q, qd, q, q_des, qd_des, qdd_des), q, qd)
 
 
 CONTROLLER = SlotineLi
