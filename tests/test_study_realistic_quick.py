@@ -14,6 +14,7 @@ import pytest
 
 from soarobot.cli import main
 from soarobot.study import DEFAULT_CONFIG, load_config
+from soarobot.study.scenarios import IDENTIFIED
 
 GROUP = load_config(group="realistic")
 BASES = list(dict.fromkeys(s.base for s in GROUP.scenarios))
@@ -23,8 +24,8 @@ RATIOS = ("ratio_to_ctc", "tip_rms_ratio", "tip_max_ratio")
 T_975_1 = 12.706204736174707  # Student's t, 97.5 % quantile, one degree of freedom
 
 
-def test_the_realistic_group_is_the_nine_scenarios_tested_here():
-    assert len(BASES) == 9 and all(b.startswith("real-") for b in BASES)
+def test_the_realistic_group_is_the_ten_scenarios_tested_here():
+    assert len(BASES) == 10 and all(b.startswith("real-") for b in BASES)
 
 
 @pytest.fixture(scope="module")
@@ -81,6 +82,17 @@ def test_realistic_scenario_quick(base, realistic):
             assert config["mass_factor"] == first.mass_factor and config["trajectory_name"] == first.trajectory
             for part, value in first.plant_settings.get("plant_set", {}).items():
                 assert plant["realism"]["parts"][part] == value, (part, value)
+            # the identified baseline: the robot and model of the study's identification (the uncertainty
+            # scenarios, which make their own true robot, record it under "truth" instead of a scenario)
+            scenario, identified = config.get("scenario", {}), out / "identified"
+            assert ("scenario" in config) == (not first.truth)
+            if first.plant_model == IDENTIFIED:
+                assert scenario["plant_model"] == str(identified / "plant_robot.toml")
+            if first.controller_runs.get(c, {}).get("model") == IDENTIFIED:
+                assert scenario["model"] == str(identified / "model.toml")
+                assert scenario["friction_feedforward"] == first.controller_runs[c]["friction_feedforward"]
+            elif scenario:
+                assert scenario["model"] is None
             for key, value in first.truth.items():  # the uncertainty scenarios' true robot
                 assert config["truth"][key] == (list(value) if isinstance(value, tuple) else value), (key, value)
             metrics = json.loads((out / name / c / "metrics.json").read_text())
@@ -88,6 +100,9 @@ def test_realistic_scenario_quick(base, realistic):
             if c == "ctc":
                 ctc_rms.append(metrics["rms_second_half"])
     assert ctc_rms[0] != ctc_rms[1]  # another noise seed, another run
+    if base == "real-sine-identified":  # the identified model with its friction tracks far better than CAD
+        for k in SEEDS:
+            assert rows[f"{base}-s{k}"]["controllers"]["ctc-identified"]["ratio_to_ctc"] < 0.5
     # the spreads: per controller and ratio, the mean of the seeds' values and its t-interval
     spread = summary["spreads"][base]
     assert spread["seeds"] == len(SEEDS) and "95 %" in spread["interval"]

@@ -25,7 +25,7 @@ def test_mean_interval_is_the_student_t_interval():
 def test_realistic_group_runs_each_scenario_over_ten_noise_seeds():
     config = load_config(group="realistic")
     bases = sorted({s.base for s in config.scenarios})
-    assert len(bases) == 9 and all(s.base for s in config.scenarios)
+    assert len(bases) == 10 and all(s.base for s in config.scenarios)
     for base in bases:
         seeded = [s for s in config.scenarios if s.base == base]
         assert [s.plant_settings["seed"] for s in seeded] == list(range(10))

@@ -53,7 +53,7 @@ COMMANDS: list[tuple[str, str, str]] = [
         "study",
         "soarobot.cli.study",
         "run the study's scenarios on the IRB 6620 (chapter 6 by default; "
-        "--group uncertainty|all, --only NAME): runs, figures and comparison tables",
+        "--group uncertainty|realistic|disturbance|all, --only NAME): runs, figures and comparison tables",
     ),
     (
         "sweep",

@@ -12,7 +12,7 @@ EXAMPLES = """examples:
   soarobot study --only sine-x2 ellipse-x1.5  # some scenarios
   soarobot study --only payload-unknown       # one uncertainty scenario (any group, by name)
   soarobot study --group uncertainty          # the five uncertainty scenarios × six controllers
-  soarobot study --group all                  # both groups
+  soarobot study --group all                  # every group
   soarobot study --config my-scenarios.toml   # a copy of the shipped file, edited
   soarobot study --out study --resume         # finish an interrupted study
 
@@ -27,8 +27,9 @@ def add_arguments(p) -> None:
         help="thesis: chapter 6 (the default without --only); uncertainty: the rated payload unknown or "
         "picked up, CAD inertias ±30 %%, friction, all three, each run with computed torque and the "
         "mass-only and full-vector adaptive laws (the reference Python loop: about 2 min for its 30 "
-        "runs on 2 cores); realistic: the thesis, payload and friction scenarios with measurement noise and filtered "
-        "q̈ over 10 noise seeds, ratios as means with 95 %% intervals; disturbance: tip push, step "
+        "runs on 2 cores); realistic: the thesis, payload and friction scenarios on the industrial plant (sensing, "
+        "delay, current loop, elastic joints, Stribeck friction) and an identified robot with the identified "
+        "model's computed torque beside the adaptive laws, over 10 noise seeds, ratios as means with 95 %% intervals; disturbance: tip push, step "
         "and bounded random load torques (eqs. 3.42, 4.1, 4.8); all: every group",
     )
     p.add_argument("--out", metavar="DIR", help="output folder (default: study-<date>-<time>)")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -18,7 +19,7 @@ from ..foundation import warmup
 from ..model.chain import SerialChain
 from ..foundation.checks import as_flat_vector, as_per_joint, as_vector, positive_number
 from ..control import BUILT_IN
-from ..foundation.errors import SoarobotError
+from ..foundation.errors import SoarobotError, SoarobotWarning
 from ..plant.mujoco import MujocoPlant
 from ..plant.base import Plant
 from ..plant.soa import SoaPlant
@@ -138,12 +139,20 @@ def model_with_mass_factor(truth: SerialChain, mass_factor) -> SerialChain:
     return truth.scaled(factor if np.ndim(mass_factor) else float(factor[0]))
 
 
-def controller_model(truth: SerialChain, mass_factor=1.0, model=None, tip_link=None) -> SerialChain:
+def controller_model(truth: SerialChain, mass_factor=1.0, model=None, tip_link=None, parts=None) -> SerialChain:
     """The controller's model: the chain of the file ``model`` (a parameter TOML or URDF, e.g. one written by
     ``soarobot identify``) if given, else ``truth``, with every link's mass and inertia ×``mass_factor``. A model
-    file must describe the same joints as the true robot, in the same order."""
+    file must describe the same joints as the true robot, in the same order.
+
+    With a realistic plant's ``parts`` (:mod:`soarobot.plant.realistic`) whose motors have inertia, the robot's
+    own model is given the motors' reflected inertia as armature (a datasheet number a controller is told,
+    ``with_known_motors``). A model file is taken as it is: the model ``soarobot identify`` writes from a
+    realistic plant has the rotors in its identified armature already, and adding them again would count them
+    twice; a warning says so when such a file has no armature at all."""
+    from ..plant.realistic import with_known_motors
+
     if model is None:
-        return model_with_mass_factor(truth, mass_factor)
+        return with_known_motors(model_with_mass_factor(truth, mass_factor), parts)
     from ..model.robots import load_robot
 
     base = load_robot(model, tip_link=tip_link)
@@ -151,6 +160,14 @@ def controller_model(truth: SerialChain, mass_factor=1.0, model=None, tip_link=N
         raise SoarobotError(
             f"the model {model} has joints {list(base.joint_names)}, the robot "
             f"{list(truth.joint_names)}: a controller's model must describe the same joints"
+        )
+    if with_known_motors(base, parts) is not base and not np.any(base.armature):
+        warnings.warn(
+            f"the model {model} has no armature, but the plant's motors have inertia: the controller does not "
+            "know them (a model file is taken as it is; give it the motors' reflected inertia J_m N² as "
+            "armature to tell it)",
+            SoarobotWarning,
+            stacklevel=2,
         )
     return model_with_mass_factor(base, mass_factor)
 
@@ -372,14 +389,14 @@ def simulate_scenario(scenario: Scenario, progress=None) -> SimulationResult:
     from ..plant.disturbances import from_config
     from ..model.robots import load_robot
 
-    from ..plant.realistic import plant_parts, realistic_physics_dt, with_known_motors
+    from ..plant.realistic import plant_parts, realistic_physics_dt
 
     s = scenario
     truth = load_robot(s.robot, tip_link=s.tip_link, **s.robot_options)
     parts = plant_parts(s.plant_preset, s.plant_set)
     from ..control.feedforward import controller_with_friction
 
-    model = with_known_motors(controller_model(truth, s.mass_factor, s.model, s.tip_link), parts)
+    model = controller_model(truth, s.mass_factor, s.model, s.tip_link, parts)
     ctrl = controller_with_friction(s.controller, model, s.friction_feedforward, dt=s.control_dt, **s.controller_params)
     traj = make_trajectory(s.trajectory, truth, s.duration, **s.trajectory_params)
     plant_robot = truth if s.plant_model is None else plant_model(truth, s.plant_model, s.tip_link)

@@ -23,6 +23,7 @@ from ..foundation.runs import (
     remove_temporary_files,
     seal,
 )
+from .identified import identify_for_study
 from .scenarios import DONE, Scenario, StudyConfig, load_config
 from .summary import saturation_metrics
 from .summary import scenario_line as _scenario_line
@@ -56,6 +57,11 @@ PREFLIGHT_GRID_DT = 0.05
 def _job_spec(config: StudyConfig, s: Scenario, controller: str) -> dict:
     """Everything that determines one run's result (used to resume safely)."""
     run = {**{k: v for k, v in config.run.items() if k not in ("controllers", "quick_duration")}, **s.plant_settings}
+    if s.plant_model is not None:  # the scenario's own plant model, and the controller's own model (study.identified)
+        run["plant_model"] = s.plant_model
+    run.update(s.controller_runs.get(controller, {}))
+    if s.identified:
+        run["identified_sha256"] = s.identified
     spec = {
         "scenario": s.name,
         "controller": controller,
@@ -596,6 +602,7 @@ def run_study(
         except OSError as e:
             raise SoarobotError(f"cannot create {out_dir}: {e.strerror}") from None
         with folder_lock(out_dir, "soarobot study"):
+            config = identify_for_study(config, out_dir, config.quick, (lambda m: None) if quiet else print)
             return _study(config, out_dir, rules, jobs=jobs, resume=resume, figures=figures, quiet=quiet, pool=pool)
     except BaseException:
         if pool is not None:  # stopped, if _study has not already (stopping twice is harmless)

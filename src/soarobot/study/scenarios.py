@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 import os
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ..foundation.checks import positive_number, read_text_file
@@ -69,6 +69,12 @@ TRUTH_KEYS = ("payload", "pickup_time", "inertia_spread", "inertia_seed", "frict
 # per-part overrides (soarobot.plant.realistic: plant_preset, plant_set); `seeds` = N runs it over the noise
 # seeds 0 … N − 1 (scenarios NAME-s0 … NAME-sN−1, summarised as means with 95 % intervals)
 PLANT_SETTINGS = ("noise", "acceleration", "filter_cutoff", "disturbance", "plant_preset", "plant_set")
+# A scenario's plant_model and a [controller.NAME]'s model (beside its law's parameters): a parameter file or URDF
+# the plant runs, or the controller takes as its model, instead of the robot; or IDENTIFIED: what the study's
+# own identification gives (soarobot.study.identified: the robot it measures, the model it identifies).
+# A controller's friction_feedforward: what it makes of its model's joint friction (FRICTION_FEEDFORWARD).
+IDENTIFIED = "identified"
+CONTROLLER_RUN_KEYS = ("model", "friction_feedforward")
 SCENARIO_KEYS = {
     "name",
     "group",
@@ -80,6 +86,7 @@ SCENARIO_KEYS = {
     "controllers",
     "gains",
     "seeds",
+    "plant_model",
     *TRUTH_KEYS,
     *PLANT_SETTINGS,
 }
@@ -116,6 +123,9 @@ class Scenario:
     friction_scale: float | tuple | None = None  # × that friction, per joint or for all
     gains: str = "as-given"
     plant_settings: dict = field(default_factory=dict)  # PLANT_SETTINGS given, and "seed" for a seeded copy
+    plant_model: str | None = None  # a file the plant runs instead of the robot, or IDENTIFIED
+    controller_runs: dict = field(default_factory=dict)  # name -> its CONTROLLER_RUN_KEYS given
+    identified: str = ""  # the SHA-256 of the study's identification's files, once they are made
     base: str = ""  # the scenario's name before its expansion over seeds ("" when it has none)
 
     @property
@@ -150,6 +160,7 @@ class StudyConfig:
     scenarios: tuple[Scenario, ...]
     source: str
     provenance: dict = field(default_factory=dict)  # "section.name.key" -> "thesis ...: ..." / "chosen: ..."
+    quick: bool = False  # loaded with quick: the durations are quick_duration (and the identification --quick)
 
     def scenario(self, name: str) -> Scenario:
         for s in self.scenarios:
@@ -345,7 +356,6 @@ def _over_seeds(s: Scenario, seeds, where: str) -> list:
         return [s]
     if isinstance(seeds, bool) or not isinstance(seeds, int) or not 2 <= seeds <= 1000:
         raise SoarobotError(f"{where}: seeds must be a whole number in [2, 1000], got {seeds!r}")
-    from dataclasses import replace
 
     return [
         replace(s, name=f"{s.name}-s{k}", base=s.name, plant_settings={**s.plant_settings, "seed": k})
@@ -367,6 +377,9 @@ def load_config(path=None, *, quick: bool = False, only=None, group: str | None 
     run = _run_table(raw, path)
     provenance = _check_provenance(raw, path)
     controllers = _named_sections(raw, "controller", LAWS, path, "law")
+    controller_runs = {
+        name: _controller_run(params, path, f"[controller.{name}]") for name, (_, params, _) in controllers.items()
+    }
     trajectories = _named_sections(raw, "trajectory", TRAJECTORY_NAMES, path, "type")
     for of, params, _ in trajectories.values():
         if of == "csv" and isinstance(params.get("path"), str):
@@ -374,25 +387,27 @@ def load_config(path=None, *, quick: bool = False, only=None, group: str | None 
     listed = raw.get("scenario", [])
     if not isinstance(listed, list):
         raise SoarobotError(f"{path}: scenarios are [[scenario]] tables, got scenario = {listed!r}")
-    scenarios = [x for i, s in enumerate(listed) for x in _scenario(path, i, s, run, controllers, trajectories, quick)]
+    scenarios = [
+        x
+        for i, s in enumerate(listed)
+        for x in _scenario(path, i, s, run, (controllers, controller_runs), trajectories, quick)
+    ]
     if only:  # a seeded scenario is named by its base name, or one seed's
         only = [x for n in only for x in ([s.name for s in scenarios if s.base == n] or [n])]
     if len({s.name for s in scenarios}) != len(scenarios):
         raise SoarobotError(f"{path}: scenario names must be unique")
     if not scenarios:
         raise SoarobotError(f"{path} defines no [[scenario]]")
-    config = StudyConfig(run=run, scenarios=tuple(scenarios), source=str(path), provenance=provenance)
+    config = StudyConfig(run=run, scenarios=tuple(scenarios), source=str(path), provenance=provenance, quick=quick)
     if only:
-        return StudyConfig(
-            run=run, scenarios=tuple(config.scenario(n) for n in only), source=str(path), provenance=provenance
-        )
+        return replace(config, scenarios=tuple(config.scenario(n) for n in only))
     if group not in (None, "all", *GROUPS):
         raise SoarobotError(f"group must be one of {[*GROUPS, 'all']}, got {group!r}")
     if group in GROUPS:
         kept = tuple(s for s in scenarios if s.group == group)
         if not kept:
             raise SoarobotError(f"{path} has no scenario in group {group!r}")
-        config = StudyConfig(run=run, scenarios=kept, source=str(path), provenance=provenance)
+        config = replace(config, scenarios=kept)
     return config
 
 
@@ -434,9 +449,29 @@ def _run_table(raw: dict, path: Path) -> dict:
     return run
 
 
-def _scenario(path: Path, i: int, s, run: dict, controllers: dict, trajectories: dict, quick: bool) -> list:
-    """The i-th [[scenario]] table checked against [run] and the named controller and trajectory sections: its
-    Scenario, or its copies over the noise seeds (:func:`_over_seeds`)."""
+def _controller_run(params: dict, path, where: str) -> dict:
+    """The CONTROLLER_RUN_KEYS of a [controller.NAME] table, taken out of its law's ``params`` and checked."""
+    from ..simulation.scenario import FRICTION_FEEDFORWARD
+
+    out = {k: params.pop(k) for k in CONTROLLER_RUN_KEYS if k in params}
+    if "model" in out:
+        if not isinstance(out["model"], str) or not out["model"]:
+            raise SoarobotError(f"{path}: {where} model must be a file name or {IDENTIFIED!r}, got {out['model']!r}")
+        if out["model"] != IDENTIFIED:
+            out["model"] = _beside(path, out["model"])
+    if "friction_feedforward" in out and out["friction_feedforward"] not in FRICTION_FEEDFORWARD:
+        raise SoarobotError(
+            f"{path}: {where} friction_feedforward must be one of {list(FRICTION_FEEDFORWARD)}, got "
+            f"{out['friction_feedforward']!r}"
+        )
+    return out
+
+
+def _scenario(path: Path, i: int, s, run: dict, controllers: tuple, trajectories: dict, quick: bool) -> list:
+    """The i-th [[scenario]] table checked against [run] and the named controller sections (and their
+    CONTROLLER_RUN_KEYS) and trajectory sections: its Scenario, or its copies over the noise seeds
+    (:func:`_over_seeds`)."""
+    controllers, controller_runs = controllers
     known_controllers = list(dict.fromkeys([*LAWS, *controllers]))
     known_trajectories = list(dict.fromkeys([*TRAJECTORY_NAMES, *trajectories]))
     s = _table(s, f"{path}: scenario {i + 1}")
@@ -468,6 +503,10 @@ def _scenario(path: Path, i: int, s, run: dict, controllers: dict, trajectories:
         raise SoarobotError(f"{where}: the controllers must include 'ctc' (law ctc), the reference for the ratios")
     sections = {c: controllers.get(c, (c, {}, None)) for c in names}
     truth = _truth(s, where, float(duration), quick)
+    plant = s.get("plant_model")
+    if plant is not None and (not isinstance(plant, str) or not plant):
+        raise SoarobotError(f"{where}: plant_model must be a file name or {IDENTIFIED!r}, got {plant!r}")
+
     one = Scenario(
         name=s["name"],
         title=str(s.get("title", s["name"])),
@@ -482,6 +521,13 @@ def _scenario(path: Path, i: int, s, run: dict, controllers: dict, trajectories:
         laws={c: sections[c][0] for c in names},
         labels={c: sections[c][2] or CONTROLLER_LABELS.get(c, c) for c in names},
         plant_settings=_plant_settings(s, run, where, float(duration) / full),
+        plant_model=plant if plant in (None, IDENTIFIED) else _beside(path, plant),
+        controller_runs={c: controller_runs[c] for c in names if controller_runs.get(c)},
         **truth,
     )
+    if one.truth and (one.plant_model is not None or one.controller_runs):
+        raise SoarobotError(
+            f"{where}: a scenario with a true robot of its own (payload, inertia spread, friction) takes no "
+            "plant_model, nor controllers with a model or friction_feedforward of their own"
+        )
     return _over_seeds(one, s.get("seeds"), where)

@@ -163,11 +163,8 @@ def simulate_job(spec: dict, out_dir: str):
     robot = true_robot(nominal, truth)
     study = os.path.dirname(os.path.dirname(os.path.abspath(out_dir)))
     plant = plant_for(robot, truth, os.path.join(study, "model", spec["scenario"]), run)
-    model = controller_model(nominal, spec["mass_factor"], run.get("model"), run.get("tip_link"))
-    if plant.realism is not None:  # the motors' inertia is known to the controller (soarobot.plant.realistic)
-        from ..plant.realistic import with_known_motors
-
-        model = with_known_motors(model, plant.realism.parts)
+    parts = None if plant.realism is None else plant.realism.parts  # the motors' inertia, known to the controller
+    model = controller_model(nominal, spec["mass_factor"], run.get("model"), run.get("tip_link"), parts)
     c = make_law(spec["law"], model, spec["controller_params"], plant.control_dt)
     traj = make_trajectory(spec["trajectory"], nominal, spec["duration"], **spec["trajectory_params"])
     config = {
