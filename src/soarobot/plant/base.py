@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit
 
 from ..model.chain import SerialChain
+from ..model.tree import KinematicTree
 from ..foundation.checks import MAX_SUBSTEPS, as_vector
 from ..recursions.dynamics import aba_kernel as _aba
 from ..foundation.errors import SoarobotError
@@ -205,9 +206,10 @@ class Plant(ABC):
         integrators=INTEGRATORS_SOA,
         disturbance=None,
     ):
-        if not isinstance(chain, SerialChain):
-            raise SoarobotError(f"plant chain must be a SerialChain, got {type(chain).__name__}")
-        chain.check_nonsingular("a simulation")  # the plant integrates 𝓜⁻¹(τ − C); cached on the chain
+        if not isinstance(chain, (SerialChain, KinematicTree)):
+            raise SoarobotError(f"plant chain must be a SerialChain or a KinematicTree, got {type(chain).__name__}")
+        if isinstance(chain, SerialChain):
+            chain.check_nonsingular("a simulation")  # the plant integrates 𝓜⁻¹(τ − C); cached on the chain
         self.chain = chain
         n = self.n = chain.dof
         self.substeps = _steps(control_dt, physics_dt)
@@ -227,7 +229,8 @@ class Plant(ABC):
             raise SoarobotError(f"noise must be three standard deviations (σ_q, σ_qd, σ_qdd) ≥ 0, got {noise!r}")
         self.noise = sig
         self.seed = int(seed)
-        self.limits = np.array(chain.effort_limits, dtype=np.float64)
+        # a tree carries no effort limits: its motors are unlimited
+        self.limits = np.array(getattr(chain, "effort_limits", np.full(n, np.inf)), dtype=np.float64)
         self.q, self.qd, self.qdd = np.zeros(n), np.zeros(n), np.zeros(n)
         self.applied = np.zeros(n)
         self._qm, self._qdm, self._qddm, self._qd_prev = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)

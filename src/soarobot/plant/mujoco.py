@@ -9,6 +9,7 @@ import re
 import numpy as np
 
 from ..model.chain import SerialChain
+from ..model.tree import KinematicTree
 from .elastic import ROTOR_SUFFIX
 from ..foundation.errors import SoarobotError
 from .base import INTEGRATORS_MUJOCO, MujocoPhysics, Plant, PlantDiverged
@@ -324,13 +325,14 @@ class MujocoPlant(Plant):
         self._contiguous = contiguous
         self._unit_gear = bool(np.all(self.gear == 1.0))
         self._ctrl = np.zeros(m.nu)
-        self._tip_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, chain.tip_name)
+        tip = getattr(chain, "tip_name", None)  # a KinematicTree has no one tip
+        self._tip_site = -1 if tip is None else mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, tip)
         if self.disturbance is not None and self.disturbance.has_tip_force and self._tip_site < 0:
             raise SoarobotError(f"a tip force needs a site named {chain.tip_name!r} (the chain's tip) in the MJCF")
         self._attach(realism, preset)
 
     @classmethod
-    def from_chain(cls, chain: SerialChain, *, mjcf=None, folder=None, **options) -> "MujocoPlant":
+    def from_chain(cls, chain: SerialChain | KinematicTree, *, mjcf=None, folder=None, **options) -> "MujocoPlant":
         """The MuJoCo plant of ``chain``, whichever file it was read from; ``options`` as :class:`MujocoPlant`
         and :class:`~soarobot.plant.base.Plant` take them (``control_dt``, ``physics_dt``, ``integrator``,
         ``acceleration``, ``noise``, ``seed``, ``realism``, ...).
@@ -343,14 +345,20 @@ class MujocoPlant(Plant):
         as long as the plant (``plant.mjcf`` names the file; a renderer reads it). This is the plant that
         :func:`soarobot.simulation.scenario.make_plant` and ``soarobot simulate`` build.
 
+        A :class:`~soarobot.model.tree.KinematicTree` (read from a URDF) is always exported
+        (:func:`soarobot.recursions.export.tree_mjcf_string`: every joint, a site per merged URDF link, unlimited
+        motors); the plant's joints are then the tree's, in the tree's order.
+
         A chain changed after it was read (``scaled``, ``with_masses``, ``replace``) no longer matches its own
         MJCF: when the MJCF's link masses are not the chain's, the plant is refused, naming the first link that
         differs (give ``mjcf`` or export: ``MujocoPlant.from_chain(chain.replace(source=""))``)."""
-        if not isinstance(chain, SerialChain):
-            raise SoarobotError(f"MujocoPlant.from_chain needs a SerialChain, got {type(chain).__name__}")
+        if not isinstance(chain, (SerialChain, KinematicTree)):
+            raise SoarobotError(
+                f"MujocoPlant.from_chain needs a SerialChain or a KinematicTree, got {type(chain).__name__}"
+            )
         keep = None
         if mjcf is None:
-            mjcf = own_mjcf(chain)
+            mjcf = own_mjcf(chain) if isinstance(chain, SerialChain) else None
             if mjcf is not None:
                 plant = cls(chain, mjcf, **options)
                 masses = plant.true_masses

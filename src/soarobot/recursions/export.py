@@ -1,4 +1,6 @@
-"""Writers of a SerialChain as URDF (for Pinocchio, ROS) and MJCF (for MuJoCo), from the one source.
+"""Writers of a SerialChain as URDF (for Pinocchio, ROS) and MJCF (for MuJoCo), from the one source, and of a
+KinematicTree as MJCF (:func:`tree_mjcf_string`: the same bodies, joints, inertials and motors, nested over the
+parent array).
 
 The MJCF carries the meshes of the URDF the chain was read from, and the changes MuJoCo needs to compile a
 chain (:func:`mujoco_ready`), each recorded as a comment. :func:`mjcf_for_chain` makes a MuJoCo plant's
@@ -10,6 +12,7 @@ Numbers are written with ``repr`` (17 significant digits), so a file read back g
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import os
 import tempfile
@@ -19,6 +22,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from ..model.chain import SerialChain
+from ..model.tree import KinematicTree
 from .dynamics import GRAVITY
 from ..foundation.errors import SoarobotError, SoarobotWarning
 from ..model.spatial import matrix_to_rpy
@@ -197,10 +201,27 @@ BALANCE_MARGIN = 1e-9
 def mujoco_ready(chain: SerialChain) -> tuple[SerialChain, list[str]]:
     """The chain as MuJoCo compiles it, and one line per changed link saying what was changed and why.
     Unchanged links keep their exact numbers; a chain MuJoCo takes as it is comes back unchanged."""
-    masses, inertias = chain.masses.copy(), chain.inertias.copy()
+    masses, inertias, notes = _mujoco_inertias(chain)
+    if not notes:
+        return chain, []
+    return chain.replace(masses=masses, inertias=inertias), notes
+
+
+def tree_mujoco_ready(tree: KinematicTree) -> tuple[KinematicTree, list[str]]:
+    """:func:`mujoco_ready` for a kinematic tree: the same floors, body by body."""
+    masses, inertias, notes = _mujoco_inertias(tree)
+    if not notes:
+        return tree, []
+    return dataclasses.replace(tree, masses=masses, inertias=inertias, _cache={}), notes
+
+
+def _mujoco_inertias(robot) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """The moving bodies' masses and inertias of ``robot`` (a chain or a tree) with MuJoCo's floors, and one note
+    per changed body (:func:`mujoco_ready`)."""
+    masses, inertias = robot.masses.copy(), robot.inertias.copy()
     notes = []
-    for k in range(chain.dof):
-        link, m, I = chain.link_names[k + 1], float(chain.masses[k]), chain.inertias[k]
+    for k in range(robot.dof):
+        link, m, I = robot.link_names[k + 1], float(robot.masses[k]), robot.inertias[k]
         changes = []
         if m < MIN_MASS:
             masses[k] = MIN_MASS
@@ -223,9 +244,7 @@ def mujoco_ready(chain: SerialChain) -> tuple[SerialChain, list[str]]:
             if not np.array_equal(e, w):
                 inertias[k] = R @ np.diag(e) @ R.T
             notes.append(f"link {link!r}: " + "; ".join(changes))
-    if not notes:
-        return chain, []
-    return chain.replace(masses=masses, inertias=inertias), notes
+    return masses, inertias, notes
 
 
 def _g(v) -> str:
@@ -237,19 +256,31 @@ def _comment(text: str) -> str:
     return "<!-- " + text.replace("--", "- -").rstrip("-") + " -->"
 
 
-def _visual_legs(chain: SerialChain, k: int) -> tuple[list, float]:
-    """The path of link k from its joint to the next joint (or the tip) as two legs, first along the
-    joint axis and then across (an offset shoulder becomes a column plus an arm), and a radius: that of
-    a cylinder as long as the link with its mass at the visual density."""
+def _link_end(robot, k: int) -> np.ndarray:
+    """Where link k's drawing ends, in its body frame: the next joint (a tree's: its first child's), else the
+    chain's tip or, on a tree's leaf, the farthest URDF link merged into the body."""
+    if isinstance(robot, KinematicTree):
+        kids = robot.children(k)
+        if kids:
+            return robot.placements[kids[0]][:3, 3]
+        ends = [T[:3, 3] for _, b, T in robot.frames if b == k + 1]
+        return max(ends, key=lambda p: float(np.linalg.norm(p))) if ends else np.zeros(3)
+    return robot.placements[k + 1][:3, 3] if k + 1 < robot.dof else robot.tip[:3, 3]
+
+
+def _visual_legs(chain, k: int) -> tuple[list, float]:
+    """The path of link k from its joint to the next joint (or the tip, :func:`_link_end`) as two legs, first
+    along the joint axis and then across (an offset shoulder becomes a column plus an arm), and a radius: that
+    of a cylinder as long as the link with its mass at the visual density."""
     axis = chain.axes[k]
-    end = chain.placements[k + 1][:3, 3] if k + 1 < chain.dof else chain.tip[:3, 3]
+    end = _link_end(chain, k)
     along = (end @ axis) * axis
     legs = [(np.zeros(3), along), (along, end)]
     length = max(sum(float(np.linalg.norm(b - a)) for a, b in legs), 0.04)
     return legs, float(np.clip(np.sqrt(chain.masses[k] / (_VISUAL_DENSITY * np.pi * length)), 0.01, 0.25))
 
 
-def _visual_geoms(chain: SerialChain, k: int) -> list[str]:
+def _visual_geoms(chain, k: int) -> list[str]:
     """Capsules along link k's legs and a short cylinder on its joint axis that marks the drive."""
     axis = chain.axes[k]
     legs, r = _visual_legs(chain, k)
@@ -319,25 +350,33 @@ def mjcf_string(chain: SerialChain, *, visuals: bool = True, meshes: dict | None
     while len(indent) > 4:
         indent = indent[:-2]
         out.append(f"{indent}</body>")
-    out += ["  </worldbody>", "  <actuator>"]
+    out += ["  </worldbody>", *_mjcf_footer(chain, chain.effort_limits)]
+    return "\n".join(out) + "\n"
+
+
+def _mjcf_footer(robot, efforts) -> list[str]:
+    """The MJCF's lines after <worldbody>: a motor per joint (gear 1, ctrlrange the effort limit when finite), the
+    ``home`` keyframe (q = 0 moved into range) and the closing tag."""
+    n = robot.dof
+    out = ["  <actuator>"]
     for k in range(n):
-        e = chain.effort_limits[k]
+        e = efforts[k]
         rng = f' ctrlrange="{fmt([-e, e])}"' if np.isfinite(e) else ' ctrllimited="false"'
         out.append(
-            f'    <motor name={quoteattr(chain.joint_names[k])} joint={quoteattr(chain.joint_names[k])} gear="1"{rng}/>'
+            f'    <motor name={quoteattr(robot.joint_names[k])} joint={quoteattr(robot.joint_names[k])} gear="1"{rng}/>'
         )
-    home = np.clip(np.zeros(n), chain.lower, chain.upper)
-    out += [
+    home = np.clip(np.zeros(n), robot.lower, robot.upper)
+    return [
+        *out,
         "  </actuator>",
         "  <keyframe>",
         f'    <key name="home" qpos="{fmt(home)}" ctrl="{fmt(np.zeros(n))}"/>',
         "  </keyframe>",
         "</mujoco>",
     ]
-    return "\n".join(out) + "\n"
 
 
-def _mjcf_header(chain: SerialChain, notes, meshes: dict) -> list[str]:
+def _mjcf_header(chain, notes, meshes: dict) -> list[str]:
     """The MJCF's lines before <worldbody>: the changes made for MuJoCo as comments, the compiler, gravity, the
     defaults (visual geoms neither collide nor carry mass) and the mesh assets."""
     name = quoteattr(chain.name)
@@ -365,9 +404,9 @@ def _mjcf_header(chain: SerialChain, notes, meshes: dict) -> list[str]:
     return out
 
 
-def _mjcf_link(chain: SerialChain, k: int, indent: str, geoms: list[str]) -> list[str]:
-    """The opening of link k + 1's body: its placement, joint (range, armature, damping, frictionloss), inertial
-    and ``geoms``."""
+def _mjcf_link(chain, k: int, indent: str, geoms: list[str]) -> list[str]:
+    """The opening of link k + 1's body: its placement, joint (range, armature, damping, frictionloss; a tree has
+    no friction), inertial and ``geoms``."""
     I = chain.inertias[k]
     lo, hi = chain.lower[k], chain.upper[k]
     joint = [
@@ -378,7 +417,8 @@ def _mjcf_link(chain: SerialChain, k: int, indent: str, geoms: list[str]) -> lis
     if np.isfinite(lo) or np.isfinite(hi):
         joint.append(f'range="{fmt(_finite_range(lo, hi))}"')
     for key, attr in (("armature", "armature"), ("damping", "damping"), ("friction", "frictionloss")):
-        joint.append(f'{attr}="{fmt(getattr(chain, key)[k])}"')
+        if hasattr(chain, key):
+            joint.append(f'{attr}="{fmt(getattr(chain, key)[k])}"')
     return [
         f"{indent}<body name={quoteattr(chain.link_names[k + 1])} {_pose_attrs(chain.placements[k])}>",
         f"{indent}  <joint {' '.join(joint)}/>",
@@ -391,6 +431,63 @@ def _mjcf_link(chain: SerialChain, k: int, indent: str, geoms: list[str]) -> lis
 def _finite_range(lo: float, hi: float) -> list[float]:
     """MJCF has no one-sided joint ranges: an open side is closed far away (1e10)."""
     return [lo if np.isfinite(lo) else -1e10, hi if np.isfinite(hi) else 1e10]
+
+
+def tree_mjcf_string(tree: KinematicTree, *, visuals: bool = True) -> str:
+    """The tree as an MJCF robot file, written as :func:`mjcf_string` writes a chain's: a body per moving body
+    (the link frame, its joint at the origin, the inertial at the COM with ``fullinertia``, range, armature,
+    damping), nested as the parent array says (body k + 1 inside body ℘(k) + 1), a motor per joint (no
+    ``ctrlrange``: a tree carries no effort limits) and the ``home`` keyframe. Every URDF link merged into a
+    body by a fixed joint (``tree.frames``) becomes a site of that body at its pose, so a hand or a gripper
+    frame can be read in MuJoCo. Visual geometry is capsules (the tree carries no meshes); masses and inertias
+    are exactly the tree's, or :func:`tree_mujoco_ready`'s where MuJoCo needs a change (each a comment)."""
+    tree, notes = tree_mujoco_ready(tree)
+    out = [*_mjcf_header(tree, notes, {}), "  <worldbody>"]
+    # MuJoCo reserves the name "world": a base link called so is the world body itself.
+    base_body = tree.link_names[0] != "world"
+    indent = "      " if base_body else "    "
+    if base_body:
+        out.append(f"    <body name={quoteattr(tree.link_names[0])}>")
+    if visuals:
+        out += [f"{indent}{g}" for g in _tree_base_geoms(tree)]
+    out += _tree_sites(tree, 0, indent)
+    for k in tree.children(-1):
+        out += _tree_body(tree, k, indent, visuals)
+    if base_body:
+        out.append("    </body>")
+    out += ["  </worldbody>", *_mjcf_footer(tree, np.full(tree.dof, np.inf))]
+    return "\n".join(out) + "\n"
+
+
+def _tree_body(tree: KinematicTree, k: int, indent: str, visuals: bool) -> list[str]:
+    """Body k + 1 of the tree with its sites and, nested inside it, the bodies of its child joints."""
+    out = _mjcf_link(tree, k, indent, _visual_geoms(tree, k) if visuals else [])
+    out += _tree_sites(tree, k + 1, indent + "  ")
+    for c in tree.children(k):
+        out += _tree_body(tree, c, indent + "  ", visuals)
+    return [*out, f"{indent}</body>"]
+
+
+def _tree_sites(tree: KinematicTree, body: int, indent: str) -> list[str]:
+    """A site for every URDF link merged into ``body`` (not the body's own link)."""
+    return [
+        f'{indent}<site name={quoteattr(name)} {_pose_attrs(T)} size="0.01"/>'
+        for name, b, T in tree.frames
+        if b == body and name != tree.link_names[body]
+    ]
+
+
+def _tree_base_geoms(tree: KinematicTree) -> list[str]:
+    """The fixed base drawn as a grey capsule from its origin to each joint on it (a torso to its shoulders)."""
+    out = []
+    for k in tree.children(-1):
+        end = tree.placements[k][:3, 3]
+        if np.linalg.norm(end) > 1e-9:
+            out.append(
+                f'<geom class="visual" type="capsule" fromto="0 0 0 {fmt(end)}" '
+                f'size="{fmt(1.2 * _visual_legs(tree, k)[1])}" rgba="{_GREY}"/>'
+            )
+    return out
 
 
 def scene_string(robot_file: str, model: str) -> str:
@@ -530,16 +627,18 @@ def plan_meshes(chain: SerialChain, mesh_folder: str, rel_folder: str) -> tuple[
     return meshes, files
 
 
-def mjcf_files(chain: SerialChain, path, *, scene_path=None, visuals: bool = True) -> dict:
+def mjcf_files(chain: SerialChain | KinematicTree, path, *, scene_path=None, visuals: bool = True) -> dict:
     """Every file of an MJCF export, as ``{path: content}``: the robot file at ``path``, the scene (default
-    ``scene.xml`` next to it) and the meshes, in a folder ``<robot file stem>_meshes`` next to the robot file."""
+    ``scene.xml`` next to it) and the meshes, in a folder ``<robot file stem>_meshes`` next to the robot file.
+    A :class:`KinematicTree` is written by :func:`tree_mjcf_string` (no meshes)."""
     path = os.fspath(path)
     scene_path = os.path.join(os.path.dirname(path), "scene.xml") if scene_path is None else os.fspath(scene_path)
     if os.path.abspath(scene_path) == os.path.abspath(path):
         raise SoarobotError(f"the MJCF robot file and its scene must be different files, both are {path}")
     rel = os.path.relpath(os.path.abspath(path), os.path.dirname(os.path.abspath(scene_path)))
-    meshes, files = {}, {}
-    if visuals and chain.visuals:
+    meshes: dict = {}
+    files: dict = {}
+    if visuals and isinstance(chain, SerialChain) and chain.visuals:
         folder = os.path.dirname(os.path.abspath(path))
         stem = os.path.splitext(os.path.basename(path))[0] + "_meshes"
         # MuJoCo reads mesh files relative to the file it loads: relative paths when the scene sits next to the
@@ -549,7 +648,10 @@ def mjcf_files(chain: SerialChain, path, *, scene_path=None, visuals: bool = Tru
             chain, os.path.join(folder, stem), stem if same else os.path.join(folder, stem)
         )
         files.update(mesh_files)
-    text = mjcf_string(chain, visuals=visuals, meshes=meshes)
+    if isinstance(chain, KinematicTree):
+        text = tree_mjcf_string(chain, visuals=visuals)
+    else:
+        text = mjcf_string(chain, visuals=visuals, meshes=meshes)
     _check_compiles(
         path,
         text,
@@ -575,16 +677,16 @@ def _check_compiles(path: str, text: str, assets: dict) -> None:
         raise SoarobotError(f"MuJoCo refuses the MJCF written for {path}: {' '.join(str(e).split())}") from None
 
 
-def write_mjcf(chain: SerialChain, path, *, scene_path=None, visuals: bool = True) -> tuple[str, str]:
+def write_mjcf(chain: SerialChain | KinematicTree, path, *, scene_path=None, visuals: bool = True) -> tuple[str, str]:
     """Write the MJCF robot file to ``path``, a scene including it to ``scene_path`` (default: ``scene.xml`` in
     the same folder) and the meshes it draws, all or nothing; returns the robot file and scene paths."""
     written = write_files(mjcf_files(chain, path, scene_path=scene_path, visuals=visuals))
     return written[0], written[1]
 
 
-def mjcf_for_chain(chain: SerialChain, folder, *, visuals: bool = True, named: bool = False) -> str:
-    """Export the chain as a MuJoCo plant into ``folder`` and return the file a plant loads. The one MJCF
-    writer for a folder:
+def mjcf_for_chain(chain: SerialChain | KinematicTree, folder, *, visuals: bool = True, named: bool = False) -> str:
+    """Export the chain (or a kinematic tree) as a MuJoCo plant into ``folder`` and return the file a plant
+    loads. The one MJCF writer for a folder:
 
     - ``named=False``: ``folder`` must exist (a private temporary folder is the usual place); fixed names
       ``robot.xml``, ``scene.xml``, ``robot_meshes/``; returns the scene. No name from the model becomes a
