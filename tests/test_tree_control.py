@@ -55,3 +55,53 @@ def test_mujoco_plant_of_a_tree_is_the_tree(baxter):
             err = max(np.abs(d.site_xpos[site] - T[:3, 3]).max(), np.abs(d.site_xmat[site] - T[:3, :3].ravel()).max())
             worst["site"] = max(worst["site"], err)
     assert max(worst.values()) < TOL, worst
+
+
+# ---------------------------------------------------------------------------------------------------------
+# the tree laws: the chain's laws on a serial chain read as a tree
+# ---------------------------------------------------------------------------------------------------------
+def test_tree_laws_on_a_chain_are_the_chain_laws():
+    from soarobot.control import ComputedTorque, SlotineLi
+    from soarobot.control.tree import TreeComputedTorque, TreeSlotineLi
+
+    path = str(so.irb6620_urdf_path())
+    chain, tree = so.SerialChain.from_urdf(path), KinematicTree.from_urdf(path)
+    chain_model, tree_model = chain.scaled(1.5), tree.scaled(1.5)
+    rng = np.random.default_rng(6)
+    pairs = [
+        (ComputedTorque(chain_model, Kp=80.0, Kv=17.0), TreeComputedTorque(tree_model, Kp=80.0, Kv=17.0)),
+        (SlotineLi(chain_model, lam=8.0, gamma=300.0), TreeSlotineLi(tree_model, lam=8.0, gamma=300.0)),
+    ]
+    worst = {}
+    for ours, theirs in ((t, c) for c, t in pairs):
+        q0 = rng.uniform(-1, 1, 6)
+        ours.reset(q0, np.zeros(6))
+        theirs.reset(q0, np.zeros(6))
+        for _ in range(20):  # the adaptive law's estimates move every period, on both
+            x = [rng.uniform(-1, 1, 6) for _ in range(6)]
+            ours.torque(*x)
+            theirs.torque(*x)
+            key = ours.name
+            worst[key] = max(
+                worst.get(key, 0.0), np.abs(ours.demand - theirs.demand).max() / np.abs(theirs.demand).max()
+            )
+            if ours.phi_hat is not None:
+                worst["m_hat"] = max(worst.get("m_hat", 0.0), np.abs(ours.phi_hat - theirs.phi_hat).max())
+        gains = [np.asarray(a) for a in (*ours.error_gains(q0), *theirs.error_gains(q0))]
+        assert np.allclose(gains[0], gains[2], rtol=1e-12) and np.allclose(gains[1], gains[3], rtol=1e-12)
+    assert max(worst.values()) < 1e-12, worst
+
+
+def test_tree_laws_refuse_what_is_not_a_tree_or_not_finite(baxter):
+    from soarobot.control.tree import TreeComputedTorque, TreeSlotineLi
+
+    with pytest.raises(so.SoarobotError, match="must be a KinematicTree"):
+        TreeComputedTorque(so.SerialChain.from_urdf(str(so.irb6620_urdf_path())))
+    law = TreeSlotineLi(baxter)
+    law.reset(np.zeros(19), np.zeros(19))
+    x = [np.zeros(19) for _ in range(6)]
+    x[0] = np.full(19, np.nan)
+    with pytest.raises(so.SoarobotError, match="measured q"):
+        law.torque(*x)
+    with pytest.raises(so.SoarobotError, match="Kp"):
+        TreeComputedTorque(baxter, Kp=-1.0)

@@ -425,6 +425,10 @@ class Controller(ABC):
         ``SimulationResult.phi_hat``.)"""
         return None
 
+    def model_mass_matrix(self, q) -> np.ndarray:
+        """𝓜̂(q) of the model believed in (eq. 3.43), which gains set at :meth:`reset` read."""
+        return mass_matrix(self.model, q)
+
     @abstractmethod
     def torque(self, q, qd, qdd, q_des, qd_des, qdd_des) -> np.ndarray:
         """The torque for one control period from the measured (q, q̇, q̈) (q̈ only meaningful when
@@ -593,11 +597,11 @@ class SlidingGains:
 
     def reset(self, q0, qd0) -> None:
         super().reset(q0, qd0)
-        self.state.KD[:] = self._kd(np.diag(mass_matrix(self.model, q0)))
+        self.state.KD[:] = self._kd(np.diag(self.model_mass_matrix(q0)))
 
     def error_gains(self, q0):
         """With q̈ = q̈_r + K_D s / m (joint inertia m = diag 𝓜̂(q0)), s = ė + Λe: ë + (Λ + K_D/m) ė + (Λ K_D/m) e = 0."""
-        d = np.diag(mass_matrix(self.model, q0))
+        d = np.diag(self.model_mass_matrix(q0))
         kd = self._kd(d) / d
         lam = self.state.lam
         return lam * kd, lam + kd

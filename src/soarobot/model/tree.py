@@ -16,6 +16,7 @@ pose in the body it was merged into (``frames``), so that any link is a frame (r
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import warnings
 from dataclasses import dataclass, field
@@ -193,6 +194,23 @@ class KinematicTree:
             out.append(k)
             k = int(self.parent[k])
         return out
+
+    def scaled(self, factor) -> "KinematicTree":
+        """The same tree with every body's mass and rotational inertia (about its centre of mass) multiplied by
+        ``factor`` (a scalar, or one factor per moving body), as :meth:`SerialChain.scaled`: the same shape at
+        another density, so torque stays linear in the masses (eq. 5.1)."""
+        f = np.asarray(factor, dtype=np.float64)
+        f = np.broadcast_to(f, (self.dof,)) if f.ndim == 0 else f
+        if f.shape != (self.dof,):
+            raise SoarobotError(f"scaled: need a scalar or {self.dof} factors, got shape {f.shape}")
+        for k, fk in enumerate(f):
+            if not (np.isfinite(fk) and fk > 0):
+                raise SoarobotError(
+                    f"scaled: factor for body {self.link_names[k + 1]!r} must be a finite number > 0, got {fk}"
+                )
+        return dataclasses.replace(
+            self, masses=_frozen(self.masses * f), inertias=_frozen(self.inertias * f[:, None, None]), _cache={}
+        )
 
     def is_chain(self) -> bool:
         """Whether the tree is one serial chain (parent[k] = k − 1)."""

@@ -1,0 +1,200 @@
+"""Control of a kinematic tree (issue 30): computed torque and Slotine–Li's mass-adaptive law on every joint of a
+:class:`~soarobot.model.tree.KinematicTree`, and a joint-space trajectory made of one trajectory per branch.
+
+The laws are the chain's (:mod:`soarobot.control.ctc`, :mod:`soarobot.control.slotine_li`) with the tree's
+kernels (:mod:`soarobot.recursions.tree_dynamics`) in place of the chain's: the same gains under the same names
+(``Kp``, ``Kv``; ``lam``, ``KD``, ``gamma``, docs/conventions.md), the same compiled pieces (the outer loop, the
+sliding references, the gradient step and its projections, the saturation of :mod:`soarobot.control.base`),
+and the :class:`~soarobot.control.base.Controller` interface, so :func:`~soarobot.control.base.check_loop` and
+the Python closed loop run them. They are not built-in laws of :mod:`soarobot.control.registry`: the compiled
+closed loop (:mod:`soarobot.simulation.loop`) does not run a tree; each period is a few compiled calls from Python.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from ..foundation.checks import as_vector
+from ..foundation.errors import SoarobotError
+from ..model.tree import KinematicTree
+from ..recursions import tree_dynamics as td
+from .base import (
+    NONE,
+    PROJECT,
+    Controller,
+    MassAdaptive,
+    SlidingGains,
+    clipped,
+    gain,
+    gradient_step,
+    outer_loop,
+    project_masses,
+    projected_step,
+    sliding,
+)
+from .trajectories import Trajectory, _times
+
+
+class TreeController(Controller):
+    """The :class:`Controller` interface around a tree believed in: ``model`` (the tree), ``table`` (its
+    compiled table, :func:`~soarobot.recursions.tree_dynamics.compiled_tree`, gravity included), ``limits``
+    (``effort_limits``, one per joint or a scalar; default none, as a tree carries no effort limits),
+    ``demand``, ``tau``, ``saturated``. (Controller's own constructor compiles a chain; this one a tree.)"""
+
+    def __init__(self, model: KinematicTree, dt: float = 1e-3, gravity=None, effort_limits=None):
+        if not isinstance(model, KinematicTree):
+            raise SoarobotError(f"a tree controller's model must be a KinematicTree, got {type(model).__name__}")
+        if not (math.isfinite(dt) and dt > 0):
+            raise SoarobotError(f"control period dt must be a finite number > 0 s, got {dt}")
+        self.model, self.dt = model, float(dt)
+        self.table = td.compiled_tree(model, gravity)
+        self.gravity = self.table[-1, :3].copy()
+        n = self.n = model.dof
+        self._shape = (n,)
+        self.limits = np.full(n, np.inf) if effort_limits is None else gain(effort_limits, n, "effort_limits")
+        self.demand, self.tau = np.zeros(n), np.zeros(n)
+        self.saturated = np.zeros(n, dtype=np.bool_)
+
+    def model_mass_matrix(self, q) -> np.ndarray:
+        return td.mass_matrix(self.model, q)
+
+
+class TreeComputedTorque(TreeController):
+    """Computed torque on the whole tree, eq. 4.13: τ = 𝓜̂(q)(q̈_des + K_v ė + K_p e) + Ĉ(q, q̇), as one
+    Newton–Euler pass over the parent array (:func:`~soarobot.recursions.tree_dynamics.tree_rnea`) at
+    q̈ = v. Defaults K_p = 100, K_v = 20 (thesis §6.4), as :class:`~soarobot.control.ctc.ComputedTorque`."""
+
+    name = "tree-ctc"
+
+    def __init__(self, model: KinematicTree, Kp=100.0, Kv=20.0, dt: float = 1e-3, gravity=None, effort_limits=None):
+        super().__init__(model, dt, gravity, effort_limits)
+        self.Kp, self.Kv = gain(Kp, self.n, "Kp"), gain(Kv, self.n, "Kv")
+        self._v = np.empty(self.n)
+
+    def error_gains(self, q0):
+        return self.Kp.copy(), self.Kv.copy()
+
+    def torque(self, q, qd, qdd, q_des, qd_des, qdd_des) -> np.ndarray:
+        q, qd, q_des, qd_des, qdd_des = self._vectors(q, qd, q_des, qd_des, qdd_des)
+        outer_loop(self.Kp, self.Kv, q, qd, q_des, qd_des, qdd_des, self._v)
+        return self._finish(td.tree_rnea(self.table, q, qd, self._v, self.demand), q, qd)
+
+    def config(self) -> dict:
+        return {**super().config(), "Kp": self.Kp.tolist(), "Kv": self.Kv.tolist()}
+
+
+class SlidingState(NamedTuple):
+    """The tree Slotine–Li law's arrays (the fields MassAdaptive and SlidingGains read)."""
+
+    lam: np.ndarray
+    KD: np.ndarray
+    gamma: np.ndarray
+    m_min: np.ndarray
+    m_max: np.ndarray
+    m_hat: np.ndarray
+    saturation: int
+
+
+class TreeSlotineLi(SlidingGains, MassAdaptive, TreeController):
+    """Slotine–Li's adaptive law on the whole tree, estimating every body's mass, as
+    :class:`~soarobot.control.slotine_li.SlotineLi`: s = ė + Λe, q̇_r = q̇_des + Λe, q̈_r = q̈_des + Λė,
+    m̂ ← Π(m̂ + dt Γ Yᵀ s), τ = Y(q, q̇, q̇_r, q̈_r) m̂ + K_D s + armature ⊙ q̈_r + damping ⊙ q̇, with Y the
+    tree's mass regressor (:func:`~soarobot.recursions.tree_dynamics.tree_mass_regressor`, eq. 5.1 over the
+    parent array). Defaults Λ = 10 rad/s, K_D = Λ · diag(𝓜̂(q0)) at reset, Γ = 500 per body, bounds
+    [0.1, 10] × the model's masses; ``saturation`` as the chain's law."""
+
+    name = "tree-slotine-li"
+
+    def __init__(
+        self,
+        model: KinematicTree,
+        lam=10.0,
+        KD=None,
+        gamma=500.0,
+        *,
+        m_min=None,
+        m_max=None,
+        saturation: str = "none",
+        dt: float = 1e-3,
+        gravity=None,
+        effort_limits=None,
+    ):
+        super().__init__(model, gamma, m_min, m_max, dt, gravity, saturation)  # MassAdaptive, then TreeController
+        if effort_limits is not None:
+            self.limits = gain(effort_limits, self.n, "effort_limits")
+        self._sliding_gains(KD)
+        self.state = SlidingState(gain(lam, self.n, "lam"), np.zeros(self.n), **self.adaptation())
+        n = self.n
+        self._rows, self._Y = np.empty((3, n)), np.empty((n, n))
+        self._E, self._u, self._active = np.empty((n, n)), np.empty(n), np.zeros(n, dtype=np.bool_)
+        self._armature = np.ascontiguousarray(model.armature, dtype=np.float64)
+        self._damping = np.ascontiguousarray(model.damping, dtype=np.float64)
+
+    def torque(self, q, qd, qdd, q_des, qd_des, qdd_des) -> np.ndarray:
+        q, qd, q_des, qd_des, qdd_des = self._vectors(q, qd, q_des, qd_des, qdd_des)
+        s, rows, Y = self.state, self._rows, self._Y
+        sliding(s.lam, q, qd, q_des, qd_des, qdd_des, rows)
+        if not td.tree_mass_regressor(self.table, q, qd, rows[0], rows[1], Y):
+            return self._finish(False, q, qd)
+        if s.saturation == NONE or not clipped(self.saturated):
+            gradient_step(Y, rows[2], s.gamma, self.dt, s.m_hat)
+        elif s.saturation == PROJECT:
+            projected_step(Y, rows[2], s.gamma, self.dt, s.m_hat, Y, self.saturated, self.tau, *self._work())
+        project_masses(s.m_hat, s.m_min, s.m_max)
+        np.matmul(Y, s.m_hat, out=self.demand)
+        self.demand += s.KD * rows[2] + self._armature * rows[1] + self._damping * qd
+        return self._finish(True, q, qd)
+
+    def _work(self) -> tuple:
+        return self._E, self._u, self._active
+
+
+class BranchTrajectory(Trajectory):
+    """A desired motion of a whole tree from one joint-space trajectory per branch: ``parts`` is a list of
+    (trajectory, joint names), each trajectory giving those joints (of the tree, in the trajectory's order);
+    every other joint is held at ``hold`` (n, the tree's order; default 0). A trajectory of a chain cut from the
+    same URDF to one hand (its joint names are the tree's) is such a part."""
+
+    name = "branches"
+
+    def __init__(self, tree: KinematicTree, parts, hold=None):
+        self.dof, self.tree = tree.dof, tree
+        self.hold = np.zeros(tree.dof) if hold is None else as_vector(hold, tree.dof, "hold")
+        self.parts, seen = [], set()
+        for traj, names in parts:
+            idx = []
+            for name in names:
+                if name not in tree.joint_names:
+                    raise SoarobotError(f"branch trajectory: joint {name!r} is not one of tree {tree.name!r}'s")
+                if name in seen:
+                    raise SoarobotError(f"branch trajectory: joint {name!r} is given by two parts")
+                seen.add(name)
+                idx.append(tree.joint_names.index(name))
+            if traj.dof != len(idx):
+                raise SoarobotError(f"branch trajectory: a part of {traj.dof} joints is given {len(idx)} names")
+            self.parts.append((traj, np.array(idx, dtype=np.int64)))
+
+    def sample(self, times):
+        t = _times(times)
+        Q = np.tile(self.hold, (len(t), 1))
+        Qd, Qdd = np.zeros_like(Q), np.zeros_like(Q)
+        for traj, idx in self.parts:
+            q, qd, qdd = traj.sample(t)
+            Q[:, idx], Qd[:, idx], Qdd[:, idx] = q, qd, qdd
+        return Q, Qd, Qdd
+
+    def config(self) -> dict:
+        return {
+            "type": self.name,
+            "hold": self.hold.tolist(),
+            "parts": [
+                {"joints": [self.tree.joint_names[i] for i in idx], "trajectory": traj.config()}
+                for traj, idx in self.parts
+            ],
+        }
+
+
+TREE_CONTROLLERS = {"ctc": TreeComputedTorque, "slotine-li": TreeSlotineLi}  # the tree laws by their CLI names
