@@ -105,3 +105,66 @@ def test_tree_laws_refuse_what_is_not_a_tree_or_not_finite(baxter):
         law.torque(*x)
     with pytest.raises(so.SoarobotError, match="Kp"):
         TreeComputedTorque(baxter, Kp=-1.0)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# the dual-arm scenario: both hands on mirrored ellipses, the model's masses wrong
+# ---------------------------------------------------------------------------------------------------------
+DURATION = 8.0  # two turns of the 4 s ellipse
+
+
+@pytest.fixture(scope="module")
+def dual_arm():
+    from soarobot.simulation.dual_arm import dual_arm_ellipses
+
+    return dual_arm_ellipses(erd_path(BAXTER), DURATION)
+
+
+@pytest.fixture(scope="module")
+def runs(dual_arm):
+    from soarobot.simulation.dual_arm import run_dual_arm
+
+    cases = [("ctc", 1.0), ("ctc", 1.5), ("slotine-li", 1.5), ("ctc", 0.7), ("slotine-li", 0.7)]
+    return {case: run_dual_arm(dual_arm, *case) for case in cases}
+
+
+def test_the_hands_trace_mirrored_ellipses_within_the_joint_ranges(dual_arm, runs):
+    from soarobot.simulation.dual_arm import reflection
+
+    tree, S = dual_arm.tree, reflection((0.0, 1.0, 0.0))
+    run = runs[("ctc", 1.0)]
+    left, right = run.frame_des
+    # the right hand's desired pose is the left's reflected about the sagittal plane, all along the run
+    assert np.abs(right[:, :3, 3] - left[:, :3, 3] @ S).max() < 1e-9
+    assert np.abs(right[:, :3, :3] - S @ left[:, :3, :3] @ S).max() < 1e-9
+    # the left hand's desired positions are the ellipse's (IK per arm, mapped onto the tree by joint name)
+    ellipse = dual_arm.trajectory.parts[0][0]
+    assert np.abs(left[:, :3, 3] - ellipse.tip_target(run.result.time)[:, :3, 3]).max() < 1e-6
+    Q = run.result.q_des
+    assert (Q >= tree.lower - 1e-12).all() and (Q <= tree.upper + 1e-12).all()
+    # the head and the fingers are held still
+    held = [tree.joint_names.index(j) for j in ("head_pan", "l_gripper_l_finger_joint", "r_gripper_r_finger_joint")]
+    assert np.ptp(Q[:, held], axis=0).max() == 0.0
+
+
+def test_computed_torque_on_the_whole_tree(runs):
+    m = runs[("ctc", 1.0)].task_metrics()
+    assert m["all"]["max"] < 2e-5  # the exact model: measured 6e-6 m
+    for factor, measured in ((1.5, 0.0375), (0.7, 0.0466)):
+        # the wrong masses leave a bounded error (gravity's share over K_p): measured 37.5 mm (×1.5), 46.6 mm (×0.7)
+        m = runs[("ctc", factor)].task_metrics()["all"]
+        assert 0.5 * measured < m["max_second_half"] < 1.3 * measured, (factor, m)
+
+
+def test_slotine_li_on_the_tree_removes_the_wrong_masses_error(dual_arm, runs):
+    for factor in (1.5, 0.7):
+        ctc = runs[("ctc", factor)].task_metrics()["all"]
+        adaptive = runs[("slotine-li", factor)]
+        sl = adaptive.task_metrics()["all"]
+        # measured: RMS over the second half 0.117 mm (×1.5) and 0.077 mm (×0.7), against 36.8 and 45.8 mm
+        assert sl["rms_second_half"] < 4e-4, (factor, sl)
+        assert ctc["rms_second_half"] > 50 * sl["rms_second_half"], (factor, ctc, sl)
+        # every held joint stays put: the head and the fingers
+        e = adaptive.result.error[len(adaptive.result.time) // 2 :]
+        held = [dual_arm.tree.joint_names.index(j) for j in ("head_pan", "l_gripper_l_finger_joint")]
+        assert np.abs(e[:, held]).max() < 1e-3
