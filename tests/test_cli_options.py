@@ -115,6 +115,7 @@ OPTION_TESTS: dict[tuple[str, str], tuple[str, ...]] = {
         )
     },
     ("simulate", "--out"): ("test_runs.py::test_simulate_writes_a_complete_run_folder",),
+    ("simulate", "--hands"): ("test_tree_control.py::test_simulate_runs_the_dual_arm_scenario",),
     ("simulate", "--force"): ("test_runs.py::test_simulate_writes_a_complete_run_folder",),
     ("simulate", "--robot"): (
         "test_urdf_xacro.py::test_xacro_arguments_on_the_command_line_and_the_run_folder",

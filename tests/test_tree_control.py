@@ -168,3 +168,53 @@ def test_slotine_li_on_the_tree_removes_the_wrong_masses_error(dual_arm, runs):
         e = adaptive.result.error[len(adaptive.result.time) // 2 :]
         held = [dual_arm.tree.joint_names.index(j) for j in ("head_pan", "l_gripper_l_finger_joint")]
         assert np.abs(e[:, held]).max() < 1e-3
+
+
+# ---------------------------------------------------------------------------------------------------------
+# soarobot simulate --trajectory dual-ellipse, and its video
+# ---------------------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def tree_run_dir(tmp_path_factory):
+    from soarobot.cli import main
+
+    out = tmp_path_factory.mktemp("tree") / "run"
+    argv = ["simulate", "--robot", erd_path(BAXTER), "--trajectory", "dual-ellipse", "--controller", "slotine-li"]
+    argv += ["--hands", "left_gripper", "right_gripper"]
+    assert main([*argv, "--mass-factor", "1.5", "--duration", "1", "--out", str(out), "-q"]) == 0
+    return out
+
+
+def test_simulate_runs_the_dual_arm_scenario(tree_run_dir, capsys):
+    import json
+
+    from soarobot.cli import main
+
+    config = json.loads((tree_run_dir / "config.json").read_text())
+    metrics = json.loads((tree_run_dir / "metrics.json").read_text())
+    assert len(config["joint_names"]) == 19 and config["frames"] == ["left_gripper", "right_gripper"]
+    assert config["plant"]["mjcf"].endswith("model/baxter.xml")
+    for hand in ("left_gripper", "right_gripper"):
+        assert 0 < metrics["frames"][hand]["max"] < 2e-3  # the adaptation's first second: measured 0.5 mm
+    assert np.load(tree_run_dir / "results.npz")["q"].shape == (1000, 19)
+    # the chain's options that a tree does not take are named
+    base = ["simulate", "--robot", "baxter", "--trajectory", "dual-ellipse", "--duration", "0.1"]
+    for extra, named in ((["--plant", "soa"], "--plant"), (["--controller", "act"], "--controller act")):
+        assert main([*base, *extra, "--out", str(tree_run_dir.parent / "refused")]) == 2
+        assert f"{named} do not apply to --trajectory dual-ellipse" in capsys.readouterr().err
+    assert not (tree_run_dir.parent / "refused").exists()
+    assert main(["simulate", "--hands", "a", "b", "--out", str(tree_run_dir.parent / "refused")]) == 2
+    assert "--hands applies to --trajectory dual-ellipse" in capsys.readouterr().err
+
+
+def test_the_video_shows_both_arms(tree_run_dir):
+    from soarobot import render
+
+    try:
+        render.gl_backend()
+    except so.SoarobotError as e:
+        pytest.skip(f"no OpenGL backend for offscreen rendering: {e}")
+    # from the front (azimuth 180): the left arm on the picture's right, the right arm on its left
+    img = list(render.frames(tree_run_dir, fps=2, width=320, height=240, overlay=False, azimuth=180, elevation=-10))[-1]
+    orange = (img[..., 0] > 180) & (img[..., 1] > 60) & (img[..., 1] < 150) & (img[..., 2] < 60)
+    left_third, right_third = orange[:, :107].sum(), orange[:, 213:].sum()
+    assert left_third > 400 and right_third > 400, (left_third, right_third)  # measured 958 and 1224

@@ -11,6 +11,7 @@ from ..foundation.errors import SoarobotError
 from ..control.base import SATURATION
 from ..simulation.simulator import LOOPS
 from ..simulation.scenario import CONTROLLERS, PLANTS, TRAJECTORIES
+from .simulate_tree import TREE_TRAJECTORY
 
 EXAMPLES = """examples:
   soarobot simulate --controller ctc --trajectory joint-sine --mass-factor 2 --out runs/ctc-x2
@@ -24,6 +25,7 @@ EXAMPLES = """examples:
   soarobot simulate --robot arm.urdf --amplitude 0.3 --frequency 0.2 --offset 0 0.5 0 -1 0 1 0
   soarobot simulate --robot arm.urdf --trajectory point-to-point --goal 0.5 0 0 -1 0 1 0 --move-time 2
   soarobot simulate --robot arm.urdf --trajectory csv --csv-path path.csv --duration 5
+  soarobot simulate --robot baxter --trajectory dual-ellipse --controller slotine-li --mass-factor 1.5 --out runs/baxter
   soarobot simulate --robot arm.urdf --plant-model runs/id/measured_robot.toml --model runs/id/model.toml \
       --friction-feedforward full      # the identified model on the robot identify measured
 
@@ -53,10 +55,11 @@ def add_arguments(p) -> None:
     )
     p.add_argument(
         "--trajectory",
-        choices=list(TRAJECTORIES),
+        choices=[*TRAJECTORIES, TREE_TRAJECTORY],
         default="joint-sine",
         help="joint sinusoid, tip ellipse, quintic point-to-point move, or a path through the points of "
-        "a CSV file (--csv-path); parameters below (default: joint-sine)",
+        "a CSV file (--csv-path); dual-ellipse: both hands of a tree (--robot baxter or a URDF) on mirrored "
+        "ellipses; parameters below (default: joint-sine)",
     )
     p.add_argument(
         "--mass-factor",
@@ -223,6 +226,13 @@ def _trajectory_arguments(p) -> None:
     )
     t.add_argument("--plane", choices=["xy", "yz", "xz"], help="ellipse: world plane (default: yz)")
     t.add_argument("--period", type=float, metavar="T", help="ellipse: seconds per turn (default: 4)")
+    t.add_argument(
+        "--hands",
+        nargs=2,
+        metavar=("LEFT", "RIGHT"),
+        help="dual-ellipse: the two hand links of the tree, the right's ellipse the left's mirror image "
+        "(default: left_gripper right_gripper); --start is then the left arm's pose",
+    )
     t.add_argument(
         "--csv-path",
         metavar="FILE",
@@ -405,6 +415,13 @@ def run(args) -> int:
     else:
         out = new_run_dir(f"simulate-{args.controller}-{args.trajectory}")  # made now: no other run can take it
     try:
+        if args.trajectory == TREE_TRAJECTORY:  # a tree: its own scenario, its MJCF exported into the run folder
+            from .simulate_tree import run_tree
+
+            with _removed_unless_saved(out, os.path.join(out, "model")):
+                return run_tree(args, out)
+        if args.hands is not None:
+            raise SoarobotError(f"--hands applies to --trajectory {TREE_TRAJECTORY}")
         from ..model.robots import expand_xacro, robot_kind
 
         kind = robot_kind(args.robot)

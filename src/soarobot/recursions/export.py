@@ -469,9 +469,10 @@ def _tree_body(tree: KinematicTree, k: int, indent: str, visuals: bool) -> list[
 
 
 def _tree_sites(tree: KinematicTree, body: int, indent: str) -> list[str]:
-    """A site for every URDF link merged into ``body`` (not the body's own link)."""
+    """A site for every URDF link merged into ``body`` (not the body's own link), in group 3, which MuJoCo's
+    renderers do not draw by default."""
     return [
-        f'{indent}<site name={quoteattr(name)} {_pose_attrs(T)} size="0.01"/>'
+        f'{indent}<site name={quoteattr(name)} {_pose_attrs(T)} size="0.01" group="3"/>'
         for name, b, T in tree.frames
         if b == body and name != tree.link_names[body]
     ]

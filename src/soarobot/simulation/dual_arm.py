@@ -130,20 +130,23 @@ def run_dual_arm(
     mass_factor=1.0,
     *,
     folder=None,
-    control_dt: float = 1e-3,
-    physics_dt: float = 1e-3,
     params: dict | None = None,
+    plant_options: dict | None = None,
+    allow_unstable: bool = False,
     progress=None,
 ) -> TreeRun:
-    """Run ``controller`` (a key of :data:`~soarobot.control.tree.TREE_CONTROLLERS`: "ctc", "slotine-li") whose
-    model is the scenario's tree with every body's mass and inertia × ``mass_factor`` on the MuJoCo plant
-    exported from the true tree (into ``folder``, or a temporary one), the hands posed along the run."""
+    """Run ``controller`` (a key of :data:`~soarobot.control.tree.TREE_CONTROLLERS`: "ctc", "slotine-li", with
+    ``params`` its gains) whose model is the scenario's tree with every body's mass and inertia × ``mass_factor``
+    on the MuJoCo plant exported from the true tree (into ``folder``, or a temporary one; ``plant_options`` as
+    :class:`~soarobot.plant.mujoco.MujocoPlant` takes them, ``control_dt`` default 1 ms), the hands posed along
+    the run (:func:`~soarobot.simulation.tree.simulate_tree`)."""
     if controller not in TREE_CONTROLLERS:
         raise SoarobotError(f"unknown tree controller {controller!r}; choose one of {sorted(TREE_CONTROLLERS)}")
     tree = scenario.tree
-    model = tree.scaled(mass_factor)
-    law = TREE_CONTROLLERS[controller](model, dt=control_dt, **(params or {}))
-    plant = MujocoPlant.from_chain(tree, folder=folder, control_dt=control_dt, physics_dt=physics_dt)
+    options = dict(plant_options or {})
+    options.setdefault("control_dt", 1e-3)
+    law = TREE_CONTROLLERS[controller](tree.scaled(mass_factor), dt=options["control_dt"], **(params or {}))
+    plant = MujocoPlant.from_chain(tree, folder=folder, **options)
     config = {
         "scenario": {
             "kind": "dual-arm ellipses",
@@ -154,5 +157,12 @@ def run_dual_arm(
         }
     }
     return simulate_tree(
-        law, scenario.trajectory, plant, scenario.duration, frames=scenario.hands, progress=progress, config=config
+        law,
+        scenario.trajectory,
+        plant,
+        scenario.duration,
+        frames=scenario.hands,
+        allow_unstable=allow_unstable,
+        progress=progress,
+        config=config,
     )

@@ -1,0 +1,144 @@
+"""`soarobot simulate --trajectory dual-ellipse`: the dual-arm scenario of a kinematic tree
+(:mod:`soarobot.simulation.dual_arm`) saved as a run folder, which ``soarobot animate`` replays with both arms.
+
+The robot is a URDF whose tree has two hands (``--hands``, default Baxter's left_gripper and right_gripper), or
+``baxter``, example-robot-data's Baxter. The tree runs in the Python loop on the MuJoCo plant exported from the
+URDF into RUN_DIR/model/; the chain-only options (another plant, a realistic preset, a model file, --mjcf,
+--tip-link, the compiled loop) are refused, naming them."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from ..foundation.errors import SoarobotError
+
+TREE_TRAJECTORY = "dual-ellipse"
+_PLANES = {"xy": ((1, 0, 0), (0, 1, 0)), "yz": ((0, 1, 0), (0, 0, 1)), "xz": ((1, 0, 0), (0, 0, 1))}
+
+
+def baxter_urdf() -> str:
+    """example-robot-data's Baxter URDF (the wheel ships data only, under cmeel.prefix); refused, naming the
+    package, when it is not installed."""
+    from importlib import metadata
+
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        raise SoarobotError("robot 'baxter' is read from example-robot-data, which is not installed") from None
+    for f in dist.files or []:
+        if str(f).endswith("robots/baxter_description/urdf/baxter.urdf"):
+            return str(dist.locate_file(f))
+    raise SoarobotError("example-robot-data is installed but has no baxter_description/urdf/baxter.urdf")
+
+
+def tree_urdf(spec: str) -> str:
+    """The URDF a tree scenario reads: ``baxter`` or a .urdf file."""
+    if spec == "baxter":
+        return baxter_urdf()
+    if not spec.lower().endswith(".urdf"):
+        raise SoarobotError(f"--trajectory {TREE_TRAJECTORY} needs a tree's URDF (or 'baxter'), got robot {spec!r}")
+    if not os.path.isfile(spec):
+        raise SoarobotError(f"robot {spec!r}: no such file")
+    return spec
+
+
+def _refuse_chain_options(args) -> None:
+    """The options a tree run does not take, when set to anything but their defaults."""
+    checks = (
+        ("--plant", args.plant != "mujoco"),
+        ("--plant-preset", args.plant_preset != "ideal"),
+        ("--plant-set", bool(args.plant_set)),
+        ("--plant-model", args.plant_model is not None),
+        ("--model", args.model is not None),
+        ("--mjcf", args.mjcf is not None),
+        ("--tip-link", args.tip_link is not None),
+        ("--loop", args.loop == "compiled"),
+        ("--friction-feedforward", args.friction_feedforward != "viscous"),
+        ("--acceleration", args.acceleration != "ideal"),
+        ("--xacro-arg", bool(args.xacro_arg)),
+    )
+    bad = [flag for flag, given in checks if given]
+    if args.controller not in ("ctc", "slotine-li"):
+        bad.append(f"--controller {args.controller}")
+    for flag in ("offset", "amplitude", "frequency", "phase", "goal", "move_time", "centre", "csv_path", "boundary"):
+        if getattr(args, flag) is not None:
+            bad.append("--" + flag.replace("_", "-"))
+    if bad:
+        raise SoarobotError(
+            f"{', '.join(bad)} do not apply to --trajectory {TREE_TRAJECTORY} (a tree: ctc or slotine-li on the "
+            "MuJoCo plant exported from its URDF, in the Python loop)"
+        )
+
+
+def _scenario_options(args) -> dict:
+    """dual_arm_ellipses's keyword arguments from the trajectory options."""
+    out: dict = {}
+    if args.hands is not None:
+        out["hands"] = tuple(args.hands)
+    if args.start is not None:
+        out["left_start"] = args.start
+    if args.semi_axes is not None:
+        out["semi_axes"] = args.semi_axes
+    if args.period is not None:
+        out["period"] = args.period
+    if args.plane is not None:
+        out["plane"] = _PLANES[args.plane]
+    return out
+
+
+def run_tree(args, out: str) -> int:
+    """Run the dual-arm scenario the options describe and save it into ``out`` (checked before); the exit
+    status of ``soarobot simulate``."""
+    from ..plant.base import PlantDiverged
+    from ..simulation.dual_arm import dual_arm_ellipses, run_dual_arm
+    from ..simulation.simulator import compute_metrics
+    from . import progress_printer
+    from .simulate import _controller_params
+
+    _refuse_chain_options(args)
+    urdf = tree_urdf(args.robot)
+    quiet = getattr(args, "quiet", False)
+    if not quiet:
+        print(
+            f"simulating {args.controller} on a tree ({args.robot}), {TREE_TRAJECTORY}, masses ×{args.mass_factor:g}, "
+            f"{args.duration:g} s (Python loop)",
+            file=sys.stderr,
+        )
+    scenario = dual_arm_ellipses(urdf, args.duration, **_scenario_options(args))
+    plant_options = dict(
+        control_dt=args.control_dt, physics_dt=args.physics_dt, integrator=args.integrator, seed=args.seed
+    )
+    if args.noise is not None:
+        plant_options["noise"] = args.noise
+    try:
+        run = run_dual_arm(
+            scenario,
+            args.controller,
+            args.mass_factor,
+            folder=os.path.join(out, "model"),
+            params=_controller_params(args),
+            progress=progress_printer("simulate", quiet),
+            allow_unstable=args.allow_unstable,
+            plant_options=plant_options,
+        )
+    except PlantDiverged as e:
+        if e.result is not None:
+            _save(e.result, out, args, compute_metrics)
+        print(f"soarobot simulate: run failed: {e} (partial run saved in {out})", file=sys.stderr)
+        return 1
+    _save(run, out, args, compute_metrics)
+    m = run.task_metrics()
+    hands = ", ".join(
+        f"{h} {1e3 * m[h]['rms']:.3f} mm rms ({1e3 * m[h]['rms_second_half']:.3f} second half)" for h in run.frames
+    )
+    print(f"rms error {run.result.metrics['rms']:.3e} rad; {hands} -> {out}")
+    return 0
+
+
+def _save(run, out: str, args, compute_metrics) -> None:
+    """The run folder of a tree run: the record (its tip the first hand's) with every hand's errors in
+    metrics.json under ``frames``."""
+    result = run.result
+    result._metrics = {**compute_metrics(result), "frames": run.task_metrics()}
+    result.save(out, force=True, csv=args.csv, figures=not args.no_figures)
