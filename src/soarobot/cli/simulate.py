@@ -419,7 +419,7 @@ def run(args) -> int:
             from .simulate_tree import run_tree
 
             with _removed_unless_saved(out, os.path.join(out, "model")):
-                return run_tree(args, out)
+                return run_tree(args, out, _controller_params(args))
         if args.hands is not None:
             raise SoarobotError(f"--hands applies to --trajectory {TREE_TRAJECTORY}")
         from ..model.robots import expand_xacro, robot_kind

@@ -87,14 +87,13 @@ def _scenario_options(args) -> dict:
     return out
 
 
-def run_tree(args, out: str) -> int:
-    """Run the dual-arm scenario the options describe and save it into ``out`` (checked before); the exit
-    status of ``soarobot simulate``."""
+def run_tree(args, out: str, params: dict) -> int:
+    """Run the dual-arm scenario the options describe, the controller's gains ``params``, and save it into
+    ``out`` (checked before); the exit status of ``soarobot simulate``."""
     from ..plant.base import PlantDiverged
     from ..simulation.dual_arm import dual_arm_ellipses, run_dual_arm
     from ..simulation.simulator import compute_metrics
     from . import progress_printer
-    from .simulate import _controller_params
 
     _refuse_chain_options(args)
     urdf = tree_urdf(args.robot)
@@ -117,7 +116,7 @@ def run_tree(args, out: str) -> int:
             args.controller,
             args.mass_factor,
             folder=os.path.join(out, "model"),
-            params=_controller_params(args),
+            params=params,
             progress=progress_printer("simulate", quiet),
             allow_unstable=args.allow_unstable,
             plant_options=plant_options,
