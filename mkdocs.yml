@@ -58,6 +58,7 @@ nav:
       - Disturbances: disturbances.md
       - Uncertainty: uncertainty.md
       - Reliability: reliability.md
+      - Trees and two arms: trees.md
   - Design:
       - Architecture: architecture.md
       - Conventions: conventions.md
