@@ -1,6 +1,7 @@
 """Control of a kinematic tree (issue 30, item 3) on Baxter from example-robot-data: the MuJoCo plant exported
 from the tree (its mass matrix, bias and passive forces, hand sites = the tree's recursions and frames)."""
 
+import dataclasses
 import warnings
 
 import mujoco
@@ -142,9 +143,10 @@ def test_the_hands_trace_mirrored_ellipses_within_the_joint_ranges(dual_arm, run
     assert np.abs(left[:, :3, 3] - ellipse.tip_target(run.result.time)[:, :3, 3]).max() < 1e-6
     Q = run.result.q_des
     assert (Q >= tree.lower - 1e-12).all() and (Q <= tree.upper + 1e-12).all()
-    # the head and the fingers are held still
+    # the head and the fingers are held still, the fingers a quarter open (off their stops at 0)
     held = [tree.joint_names.index(j) for j in ("head_pan", "l_gripper_l_finger_joint", "r_gripper_r_finger_joint")]
     assert np.ptp(Q[:, held], axis=0).max() == 0.0
+    assert Q[0, held].tolist() == pytest.approx([0.0, 0.0208333 / 4, -0.0208333 / 4], abs=1e-6)
 
 
 def test_computed_torque_on_the_whole_tree(runs):
@@ -161,13 +163,27 @@ def test_slotine_li_on_the_tree_removes_the_wrong_masses_error(dual_arm, runs):
         ctc = runs[("ctc", factor)].task_metrics()["all"]
         adaptive = runs[("slotine-li", factor)]
         sl = adaptive.task_metrics()["all"]
-        # measured: RMS over the second half 0.117 mm (×1.5) and 0.077 mm (×0.7), against 36.8 and 45.8 mm
+        # measured: RMS over the second half 0.116 mm (×1.5) and 0.069 mm (×0.7), against 36.8 and 45.8 mm
         assert sl["rms_second_half"] < 4e-4, (factor, sl)
         assert ctc["rms_second_half"] > 50 * sl["rms_second_half"], (factor, ctc, sl)
         # every held joint stays put: the head and the fingers
         e = adaptive.result.error[len(adaptive.result.time) // 2 :]
         held = [dual_arm.tree.joint_names.index(j) for j in ("head_pan", "l_gripper_l_finger_joint")]
         assert np.abs(e[:, held]).max() < 1e-3
+
+
+def test_the_mujoco_plant_and_the_soa_plant_of_the_tree_agree_in_closed_loop(dual_arm):
+    from soarobot.plant.tree import TreeSoaPlant
+    from soarobot.simulation.dual_arm import run_dual_arm
+
+    short = dataclasses.replace(dual_arm, duration=2.0)
+    for law in ("ctc", "slotine-li"):
+        mj, soa = (run_dual_arm(short, law, 1.5, plant=p) for p in ("mujoco", "soa"))
+        # the same dynamics (to 1e-15) under the same classical RK4: measured 3e-16 rad over 2 s
+        assert np.abs(mj.result.q - soa.result.q).max() < 1e-12, law
+        assert np.abs(mj.frame - soa.frame).max() < 1e-12, law
+    with pytest.raises(so.SoarobotError, match="needs a KinematicTree"):
+        TreeSoaPlant(so.SerialChain.from_urdf(str(so.irb6620_urdf_path())))
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -198,10 +214,17 @@ def test_simulate_runs_the_dual_arm_scenario(tree_run_dir, capsys):
     assert np.load(tree_run_dir / "results.npz")["q"].shape == (1000, 19)
     # the chain's options that a tree does not take are named
     base = ["simulate", "--robot", "baxter", "--trajectory", "dual-ellipse", "--duration", "0.1"]
-    for extra, named in ((["--plant", "soa"], "--plant"), (["--controller", "act"], "--controller act")):
+    for extra, named in (
+        (["--plant-preset", "industrial"], "--plant-preset"),
+        (["--controller", "act"], "--controller act"),
+    ):
         assert main([*base, *extra, "--out", str(tree_run_dir.parent / "refused")]) == 2
         assert f"{named} do not apply to --trajectory dual-ellipse" in capsys.readouterr().err
     assert not (tree_run_dir.parent / "refused").exists()
+    soa = tree_run_dir.parent / "soa"
+    assert main([*base, "--plant", "soa", "--out", str(soa), "-q"]) == 0
+    assert json.loads((soa / "config.json").read_text())["plant"]["type"] == "soa"
+    assert not (soa / "model").exists()  # no MJCF for the SOA plant
     assert main(["simulate", "--hands", "a", "b", "--out", str(tree_run_dir.parent / "refused")]) == 2
     assert "--hands applies to --trajectory dual-ellipse" in capsys.readouterr().err
 

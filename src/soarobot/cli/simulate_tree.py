@@ -3,7 +3,7 @@
 
 The robot is a URDF whose tree has two hands (``--hands``, default Baxter's left_gripper and right_gripper), or
 ``baxter``, example-robot-data's Baxter. The tree runs in the Python loop on the MuJoCo plant exported from the
-URDF into RUN_DIR/model/; the chain-only options (another plant, a realistic preset, a model file, --mjcf,
+URDF into RUN_DIR/model/ (or, with --plant soa, on the tree's SOA model); the chain-only options (another plant, a realistic preset, a model file, --mjcf,
 --tip-link, the compiled loop) are refused, naming them."""
 
 from __future__ import annotations
@@ -46,7 +46,6 @@ def tree_urdf(spec: str) -> str:
 def _refuse_chain_options(args) -> None:
     """The options a tree run does not take, when set to anything but their defaults."""
     checks = (
-        ("--plant", args.plant != "mujoco"),
         ("--plant-preset", args.plant_preset != "ideal"),
         ("--plant-set", bool(args.plant_set)),
         ("--plant-model", args.plant_model is not None),
@@ -67,7 +66,7 @@ def _refuse_chain_options(args) -> None:
     if bad:
         raise SoarobotError(
             f"{', '.join(bad)} do not apply to --trajectory {TREE_TRAJECTORY} (a tree: ctc or slotine-li on the "
-            "MuJoCo plant exported from its URDF, in the Python loop)"
+            "MuJoCo plant exported from its URDF or on its SOA model, in the Python loop)"
         )
 
 
@@ -115,7 +114,8 @@ def run_tree(args, out: str, params: dict) -> int:
             scenario,
             args.controller,
             args.mass_factor,
-            folder=os.path.join(out, "model"),
+            folder=os.path.join(out, "model") if args.plant == "mujoco" else None,
+            plant=args.plant,
             params=params,
             progress=progress_printer("simulate", quiet),
             allow_unstable=args.allow_unstable,

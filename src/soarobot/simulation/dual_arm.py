@@ -24,6 +24,7 @@ from ..foundation.errors import SoarobotError, SoarobotWarning
 from ..model.chain import SerialChain
 from ..model.tree import KinematicTree
 from ..plant.mujoco import MujocoPlant
+from ..plant.tree import TreeSoaPlant
 from ..recursions.frames import frame_jacobian
 from ..recursions.ik import inverse_kinematics
 from ..recursions.kinematics import tip_pose
@@ -85,6 +86,17 @@ def mirrored_start(left: SerialChain, right: SerialChain, q_left, S: np.ndarray)
     return q
 
 
+def held_pose(tree: KinematicTree) -> np.ndarray:
+    """Where the joints on neither arm are held by default: q = 0 moved at least a quarter of its range inside
+    it (a finger whose range ends at 0 is held a quarter open, off the stop, where MuJoCo's limit constraint would
+    act and the SOA model has none)."""
+    lo, hi = tree.lower, tree.upper
+    span = np.where(np.isfinite(hi - lo), hi - lo, 0.0)
+    return np.clip(
+        np.zeros(tree.dof), np.where(np.isfinite(lo), lo + span / 4, lo), np.where(np.isfinite(hi), hi - span / 4, hi)
+    )
+
+
 def dual_arm_ellipses(
     urdf,
     duration: float,
@@ -101,7 +113,7 @@ def dual_arm_ellipses(
     left hand's ellipse starts at its pose at ``left_start`` (default: :data:`BAXTER_LEFT_START` on Baxter, else
     the arm's home pose) with ``semi_axes`` (m) in ``plane`` (two orthogonal unit vectors, world), one turn per
     ``period`` s; the right hand's is its reflection about the plane with normal ``normal``. Every joint on
-    neither arm is held at ``hold`` (the tree's order; default q = 0 moved into range)."""
+    neither arm is held at ``hold`` (the tree's order; default :func:`held_pose`)."""
     tree = read_tree(urdf)
     left, right = (SerialChain.from_urdf(urdf, tip_link=h) for h in hands)
     if left_start is None:
@@ -117,7 +129,7 @@ def dual_arm_ellipses(
         right, q_right, semi_axes, period, duration, plane=np.array([S @ u, S @ v]), orientation=S @ R @ S, centre=S @ c
     )
     if hold is None:
-        hold = np.clip(np.zeros(tree.dof), tree.lower, tree.upper)
+        hold = held_pose(tree)
     trajectory = BranchTrajectory(
         tree, [(ellipse_left, left.joint_names), (ellipse_right, right.joint_names)], hold=hold
     )
@@ -130,6 +142,7 @@ def run_dual_arm(
     mass_factor=1.0,
     *,
     folder=None,
+    plant: str = "mujoco",
     params: dict | None = None,
     plant_options: dict | None = None,
     allow_unstable: bool = False,
@@ -137,16 +150,21 @@ def run_dual_arm(
 ) -> TreeRun:
     """Run ``controller`` (a key of :data:`~soarobot.control.tree.TREE_CONTROLLERS`: "ctc", "slotine-li", with
     ``params`` its gains) whose model is the scenario's tree with every body's mass and inertia × ``mass_factor``
-    on the MuJoCo plant exported from the true tree (into ``folder``, or a temporary one; ``plant_options`` as
-    :class:`~soarobot.plant.mujoco.MujocoPlant` takes them, ``control_dt`` default 1 ms), the hands posed along
-    the run (:func:`~soarobot.simulation.tree.simulate_tree`)."""
+    on the MuJoCo plant exported from the true tree (into ``folder``, or a temporary one), or with ``plant="soa"``
+    on the true tree's SOA model (:class:`~soarobot.plant.tree.TreeSoaPlant`); ``plant_options`` as the plant
+    takes them (``control_dt`` default 1 ms). The hands are posed along the run
+    (:func:`~soarobot.simulation.tree.simulate_tree`)."""
     if controller not in TREE_CONTROLLERS:
         raise SoarobotError(f"unknown tree controller {controller!r}; choose one of {sorted(TREE_CONTROLLERS)}")
     tree = scenario.tree
     options = dict(plant_options or {})
     options.setdefault("control_dt", 1e-3)
     law = TREE_CONTROLLERS[controller](tree.scaled(mass_factor), dt=options["control_dt"], **(params or {}))
-    plant = MujocoPlant.from_chain(tree, folder=folder, **options)
+    if plant not in ("mujoco", "soa"):
+        raise SoarobotError(f"a tree's plant is 'mujoco' or 'soa', got {plant!r}")
+    true = (
+        MujocoPlant.from_chain(tree, folder=folder, **options) if plant == "mujoco" else TreeSoaPlant(tree, **options)
+    )
     config = {
         "scenario": {
             "kind": "dual-arm ellipses",
@@ -159,7 +177,7 @@ def run_dual_arm(
     return simulate_tree(
         law,
         scenario.trajectory,
-        plant,
+        true,
         scenario.duration,
         frames=scenario.hands,
         allow_unstable=allow_unstable,
