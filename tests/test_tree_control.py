@@ -240,4 +240,8 @@ def test_the_video_shows_both_arms(tree_run_dir):
     img = list(render.frames(tree_run_dir, fps=2, width=320, height=240, overlay=False, azimuth=180, elevation=-10))[-1]
     orange = (img[..., 0] > 180) & (img[..., 1] > 60) & (img[..., 1] < 150) & (img[..., 2] < 60)
     left_third, right_third = orange[:, :107].sum(), orange[:, 213:].sum()
-    assert left_third > 400 and right_third > 400, (left_third, right_third)  # measured 958 and 1224
+    assert left_third > 400 and right_third > 400, (left_third, right_third)  # measured 972 and 1238
+    # and each hand its desired path (green), the right hand's from its MJCF site (render.replay._more_tips)
+    r, g, b = (img[..., k].astype(int) for k in range(3))
+    green = (g > 150) & (g > r + 60) & (g > b + 60)
+    assert green[:, :107].sum() > 10 and green[:, 213:].sum() > 10, (green[:, :107].sum(), green[:, 213:].sum())

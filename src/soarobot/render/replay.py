@@ -26,6 +26,9 @@ class Replay:
     tip: np.ndarray
     config: dict
     changed_files: list  # model files whose content differs from the run's (see RunFolder.changed_model_files)
+    # the other frames a tree's run names (config "frames" after the first, which is the tip): (name, desired
+    # path, actual path), each (N, 3), from the MJCF's site of that name (:func:`_more_tips`)
+    more_tips: tuple = ()
 
     @property
     def duration(self) -> float:
@@ -167,6 +170,33 @@ def _qpos_addresses(model, joint_names, n: int, mjcf: str) -> np.ndarray:
     return np.array([int(model.jnt_qposadr[j]) for j in joints])
 
 
+def _more_tips(model, adr: np.ndarray, config: dict, arrays: dict) -> tuple:
+    """The desired and actual paths of the frames a tree's run names after its first (``config["frames"]``, the
+    hands of :mod:`soarobot.simulation.dual_arm`; the first is the recorded tip): the world position of the
+    MJCF's site of that name at every recorded q_des and q. A frame without a site is left out."""
+    import mujoco
+
+    names = config.get("frames") or []
+    if len(names) < 2 or arrays.get("q_des") is None:
+        return ()
+    d = mujoco.MjData(model)
+    out = []
+    for name in names[1:]:
+        site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, str(name))
+        if site < 0:
+            continue
+        paths = []
+        for Q in (np.asarray(arrays["q_des"], float), np.asarray(arrays["q"], float)):
+            P = np.empty((len(Q), 3))
+            for k, q in enumerate(Q):
+                d.qpos[adr] = q
+                mujoco.mj_kinematics(model, d)
+                P[k] = d.site_xpos[site]
+            paths.append(P)
+        out.append((str(name), paths[0], paths[1]))
+    return tuple(out)
+
+
 def read_record(run_dir):
     """The run folder (:class:`soarobot.foundation.runs.RunFolder`) and its arrays, every file checked, the motion
     finite. Needs no MuJoCo, so a bad folder is refused before an OpenGL backend or a display is sought."""
@@ -199,6 +229,7 @@ def load_replay(run_dir, mjcf=None, width: int = 640, height: int = 480, record=
     floor_z = min(0.0, _lowest_point(bare, adr, q) - 0.05)
     model = _compile(_dress(spec, width, height, floor_z), path)
     changed = [p for p in run.changed_model_files() if p == os.path.abspath(path)]
+    more = _more_tips(bare, adr, run.config, a)
     return Replay(
         run_dir=os.fspath(run_dir),
         mjcf=path,
@@ -210,6 +241,7 @@ def load_replay(run_dir, mjcf=None, width: int = 640, height: int = 480, record=
         tip=np.asarray(a["tip"], float)[:, :3, 3],
         config=run.config,
         changed_files=changed,
+        more_tips=more,
     )
 
 

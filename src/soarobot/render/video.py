@@ -80,7 +80,7 @@ def _view_points(replay: Replay) -> np.ndarray:
     m = replay.model
     d = mujoco.MjData(m)
     robot = np.flatnonzero((m.geom_bodyid > 0) & (m.geom_rgba[:, 3] > 0))  # the floor hangs on the world body
-    pts = [replay.tip_des, replay.tip]
+    pts = [replay.tip_des, replay.tip, *(p for _, des, act in getattr(replay, "more_tips", ()) for p in (des, act))]
     corners = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
     for k in np.linspace(0, len(replay.q) - 1, min(len(replay.q), 12)).astype(int):
         d.qpos[replay.qpos_adr] = replay.q[k]
@@ -149,11 +149,22 @@ class Scene:
         self.frame_des = np.array([s[1] for s in states])
         keep = _thin(np.arange(len(replay.time)), MAX_TRAIL_POINTS)
         self.trail_time, self.des_path, self.act_path = replay.time[keep], replay.tip_des[keep], replay.tip[keep]
+        # a tree's other hands: their paths on the same samples and their points at the frame times
+        self.more = [
+            (
+                des[keep],
+                act[keep],
+                _rows_at(replay.time, des, self.frame_times),
+                _rows_at(replay.time, act, self.frame_times),
+            )
+            for _, des, act in getattr(replay, "more_tips", ())
+        ]
         self.radius = _trail_radius(replay)
         self.data = mujoco.MjData(replay.model)
         self.option, self.perturb = mujoco.MjvOption(), mujoco.MjvPerturb()
         self.camera = _camera(replay, azimuth, elevation, aspect)
-        self.scene = mujoco.MjvScene(replay.model, maxgeom=replay.model.ngeom + 3 * MAX_TRAIL_POINTS + 16)
+        trails = 1 + len(self.more)
+        self.scene = mujoco.MjvScene(replay.model, maxgeom=replay.model.ngeom + trails * (3 * MAX_TRAIL_POINTS + 16))
 
     def _geom(self, scene):
         if scene.ngeom >= scene.maxgeom:
@@ -188,17 +199,29 @@ class Scene:
 
     def add_trails(self, i: int, scene) -> None:
         """Append frame ``i``'s trails to ``scene``: the desired path ahead (faint) and behind (solid green),
-        the actual tip's trace (red, thinner, drawn over the green) and a ball at each current tip point."""
+        the actual tip's trace (red, thinner, drawn over the green) and a ball at each current tip point; the same
+        for every other hand of a tree's run."""
+        self._trail(scene, i, self.des_path, self.act_path, self.frame_des[i], self.frame_tip[i])
+        for des, act, des_now, act_now in self.more:
+            self._trail(scene, i, des, act, des_now[i], act_now[i])
+
+    def _trail(self, scene, i: int, des_path, act_path, des_now, act_now) -> None:
         t, r = self.frame_times[i], self.radius
         past = self.trail_time <= t
         ahead = np.flatnonzero(~past)
         if len(ahead) and ahead[0] > 0:
             ahead = np.concatenate([[ahead[0] - 1], ahead])
-        self._polyline(scene, self.des_path[ahead], 0.6 * r, GREEN_FAINT)
-        self._polyline(scene, np.vstack([self.des_path[past], self.frame_des[i]]), r, GREEN)
-        self._polyline(scene, np.vstack([self.act_path[past], self.frame_tip[i]]), 0.5 * r, RED)
-        self._ball(scene, self.frame_des[i], 2.2 * r, GREEN[:3] + (1.0,))
-        self._ball(scene, self.frame_tip[i], 1.8 * r, RED)
+        self._polyline(scene, des_path[ahead], 0.6 * r, GREEN_FAINT)
+        self._polyline(scene, np.vstack([des_path[past], des_now]), r, GREEN)
+        self._polyline(scene, np.vstack([act_path[past], act_now]), 0.5 * r, RED)
+        self._ball(scene, des_now, 2.2 * r, GREEN[:3] + (1.0,))
+        self._ball(scene, act_now, 1.8 * r, RED)
+
+
+def _rows_at(T: np.ndarray, X: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The rows of X (sampled at times T) at times t, linearly interpolated column by column (held at the ends),
+    as :meth:`Replay.state_at` interpolates the tip."""
+    return np.column_stack([np.interp(t, T, X[:, j]) for j in range(X.shape[1])])
 
 
 def frames(
