@@ -38,7 +38,11 @@ def test_mujoco_plant_of_a_tree_is_the_tree(baxter):
     m, d = plant.m, plant.d
     assert (m.nq, m.nv, m.nu) == (19, 19, 19)
     assert [m.joint(i).name for i in range(m.njnt)] == list(baxter.joint_names)
-    assert np.isinf(plant.limits).all()  # a tree carries no effort limits
+    # the URDF's effort limits: the MJCF's control ranges, the plant's limits (50 N·m shoulders and elbows, 15 the
+    # wrists, 20 N the fingers)
+    assert np.array_equal(plant.limits, baxter.effort_limits)
+    assert plant.limits[baxter.joint_names.index("left_s1")] == 50.0
+    assert np.array_equal(m.actuator_ctrlrange[:, 1], baxter.effort_limits)
     rng = np.random.default_rng(30)
     worst = {"M": 0.0, "bias": 0.0, "passive": 0.0, "site": 0.0}
     for _ in range(5):
@@ -126,7 +130,9 @@ def runs(dual_arm):
     from soarobot.simulation.dual_arm import run_dual_arm
 
     cases = [("ctc", 1.0), ("ctc", 1.5), ("slotine-li", 1.5), ("ctc", 0.7), ("slotine-li", 0.7)]
-    return {case: run_dual_arm(dual_arm, *case) for case in cases}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", so.SoarobotWarning)  # the start's saturation, asserted below
+        return {case: run_dual_arm(dual_arm, *case) for case in cases}
 
 
 def test_the_hands_trace_mirrored_ellipses_within_the_joint_ranges(dual_arm, runs):
@@ -152,6 +158,11 @@ def test_the_hands_trace_mirrored_ellipses_within_the_joint_ranges(dual_arm, run
 def test_computed_torque_on_the_whole_tree(runs):
     m = runs[("ctc", 1.0)].task_metrics()
     assert m["all"]["max"] < 2e-5  # the exact model: measured 6e-6 m
+    # the URDF's 50 N·m at the shoulders (s1) clip the wrong models' first periods only: measured 1.8 % of the
+    # periods (×1.5), none with the exact model or ×0.7
+    saturated = {case: run.result.saturated.any(axis=1).mean() for case, run in runs.items() if case[0] == "ctc"}
+    assert saturated[("ctc", 1.0)] == 0.0 and saturated[("ctc", 0.7)] == 0.0
+    assert 0.0 < saturated[("ctc", 1.5)] < 0.03 and not runs[("ctc", 1.5)].result.saturated[4000:].any()
     for factor, measured in ((1.5, 0.0375), (0.7, 0.0466)):
         # the wrong masses leave a bounded error (gravity's share over K_p): measured 37.5 mm (×1.5), 46.6 mm (×0.7)
         m = runs[("ctc", factor)].task_metrics()["all"]
@@ -163,7 +174,8 @@ def test_slotine_li_on_the_tree_removes_the_wrong_masses_error(dual_arm, runs):
         ctc = runs[("ctc", factor)].task_metrics()["all"]
         adaptive = runs[("slotine-li", factor)]
         sl = adaptive.task_metrics()["all"]
-        # measured: RMS over the second half 0.116 mm (×1.5) and 0.069 mm (×0.7), against 36.8 and 45.8 mm
+        # measured: RMS over the second half 0.120 mm (×1.5) and 0.073 mm (×0.7), against 36.8 and 45.8 mm; the
+        # torque saturates at the shoulders' 50 N·m in the first periods only (0.2 % and 0.5 % of the periods)
         assert sl["rms_second_half"] < 4e-4, (factor, sl)
         assert ctc["rms_second_half"] > 50 * sl["rms_second_half"], (factor, ctc, sl)
         # every held joint stays put: the head and the fingers
@@ -178,7 +190,9 @@ def test_the_mujoco_plant_and_the_soa_plant_of_the_tree_agree_in_closed_loop(dua
 
     short = dataclasses.replace(dual_arm, duration=2.0)
     for law in ("ctc", "slotine-li"):
-        mj, soa = (run_dual_arm(short, law, 1.5, plant=p) for p in ("mujoco", "soa"))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", so.SoarobotWarning)  # the start's saturation
+            mj, soa = (run_dual_arm(short, law, 1.5, plant=p) for p in ("mujoco", "soa"))
         # the same dynamics (to 1e-15) under the same classical RK4: measured 3e-16 rad over 2 s
         assert np.abs(mj.result.q - soa.result.q).max() < 1e-12, law
         assert np.abs(mj.frame - soa.frame).max() < 1e-12, law

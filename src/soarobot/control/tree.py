@@ -41,7 +41,7 @@ from .trajectories import Trajectory, _times
 class TreeController(Controller):
     """The :class:`Controller` interface around a tree believed in: ``model`` (the tree), ``table`` (its
     compiled table, :func:`~soarobot.recursions.tree_dynamics.compiled_tree`, gravity included), ``limits``
-    (``effort_limits``, one per joint or a scalar; default none, as a tree carries no effort limits),
+    (the demand is saturated there: ``effort_limits``, one per joint or a scalar, default the model's),
     ``demand``, ``tau``, ``saturated``. (Controller's own constructor compiles a chain; this one a tree.)"""
 
     def __init__(self, model: KinematicTree, dt: float = 1e-3, gravity=None, effort_limits=None):
@@ -54,7 +54,11 @@ class TreeController(Controller):
         self.gravity = self.table[-1, :3].copy()
         n = self.n = model.dof
         self._shape = (n,)
-        self.limits = np.full(n, np.inf) if effort_limits is None else gain(effort_limits, n, "effort_limits")
+        self.limits = (
+            np.array(model.effort_limits, dtype=np.float64)
+            if effort_limits is None
+            else gain(effort_limits, n, "effort_limits")
+        )
         self.demand, self.tau = np.zeros(n), np.zeros(n)
         self.saturated = np.zeros(n, dtype=np.bool_)
 

@@ -37,7 +37,8 @@ class KinematicTree:
 
     Per joint k (arrays of length n): ``parent`` (the joint whose child body carries joint k, −1 for the base),
     ``joint_types`` (0 revolute, 1 prismatic), ``axes`` (unit, joint frame), ``placements`` (4×4, the joint frame
-    in its parent body's frame), ``lower``/``upper`` (±inf when absent), ``damping`` (viscous), ``armature``.
+    in its parent body's frame), ``lower``/``upper`` (±inf when absent), ``damping`` (viscous), ``armature``,
+    ``velocity_limits`` and ``effort_limits`` (the URDF's, inf when absent or 0, as a SerialChain reads them).
     Per moving body k + 1 (arrays of length n, index k): ``masses``, ``coms`` (body frame), ``inertias`` (about
     the centre of mass, body axes). ``link_names`` has n + 1 entries, the base first; ``frames`` lists every URDF
     link as (name, body, 4×4 pose in the body frame); ``mimic`` names the joints that mimic another in the URDF
@@ -58,6 +59,8 @@ class KinematicTree:
     upper: np.ndarray
     damping: np.ndarray
     armature: np.ndarray
+    velocity_limits: np.ndarray
+    effort_limits: np.ndarray
     frames: tuple = ()
     mimic: tuple = ()
     source: str = ""
@@ -84,9 +87,11 @@ class KinematicTree:
         frames=None,
         mimic=(),
         source="",
+        velocity_limits=None,
+        effort_limits=None,
     ) -> "KinematicTree":
-        """Construct and validate a tree; limits default to none, damping and armature to zero, ``frames`` to
-        the body frames themselves."""
+        """Construct and validate a tree; limits (position, velocity, effort) default to none, damping and
+        armature to zero, ``frames`` to the body frames themselves."""
         n = len(joint_names)
         types = [_KINDS.get(t, t) if isinstance(t, str) else t for t in joint_types]
         for j, t in zip(joint_names, types):
@@ -113,6 +118,8 @@ class KinematicTree:
             upper=_frozen(opt(upper, np.full(n, np.inf))),
             damping=_frozen(opt(damping, np.zeros(n))),
             armature=_frozen(opt(armature, np.zeros(n))),
+            velocity_limits=_frozen(opt(velocity_limits, np.full(n, np.inf))),
+            effort_limits=_frozen(opt(effort_limits, np.full(n, np.inf))),
             frames=tuple((str(f), int(b), _frozen(T)) for f, b, T in frames),
             mimic=tuple(mimic),
             source=str(source),
@@ -136,6 +143,8 @@ class KinematicTree:
             "upper": (n,),
             "damping": (n,),
             "armature": (n,),
+            "velocity_limits": (n,),
+            "effort_limits": (n,),
         }
         for key, shape in shapes.items():
             if getattr(self, key).shape != shape:
@@ -158,6 +167,10 @@ class KinematicTree:
                 v = getattr(self, key)[k]
                 if not v >= 0:
                     raise SoarobotError(f"joint {jn!r}: {key} must be ≥ 0, got {v}")
+            for key in ("velocity_limits", "effort_limits"):
+                v = getattr(self, key)[k]
+                if not v > 0:
+                    raise SoarobotError(f"joint {jn!r}: {key} must be > 0 (inf for none), got {v}")
             check_link_inertia(self.link_names[k + 1], self.masses[k], self.inertias[k])
         for key in ("placements", "masses", "coms", "inertias"):
             if not np.isfinite(getattr(self, key)).all():
@@ -271,6 +284,8 @@ class KinematicTree:
             lower=lower,
             upper=upper,
             damping=[j.damping for j in joints],
+            velocity_limits=[j.velocity if j.velocity else np.inf for j in joints],
+            effort_limits=[j.effort if j.effort else np.inf for j in joints],
             frames=frames,
             mimic=mimic,
             source=os.path.abspath(urdf),

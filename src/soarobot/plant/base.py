@@ -229,8 +229,7 @@ class Plant(ABC):
             raise SoarobotError(f"noise must be three standard deviations (σ_q, σ_qd, σ_qdd) ≥ 0, got {noise!r}")
         self.noise = sig
         self.seed = int(seed)
-        # a tree carries no effort limits: its motors are unlimited
-        self.limits = np.array(getattr(chain, "effort_limits", np.full(n, np.inf)), dtype=np.float64)
+        self.limits = np.array(chain.effort_limits, dtype=np.float64)
         self.q, self.qd, self.qdd = np.zeros(n), np.zeros(n), np.zeros(n)
         self.applied = np.zeros(n)
         self._qm, self._qdm, self._qddm, self._qd_prev = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)

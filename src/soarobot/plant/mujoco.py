@@ -346,8 +346,8 @@ class MujocoPlant(Plant):
         :func:`soarobot.simulation.scenario.make_plant` and ``soarobot simulate`` build.
 
         A :class:`~soarobot.model.tree.KinematicTree` (read from a URDF) is always exported
-        (:func:`soarobot.recursions.export.tree_mjcf_string`: every joint, a site per merged URDF link, unlimited
-        motors); the plant's joints are then the tree's, in the tree's order.
+        (:func:`soarobot.recursions.export.tree_mjcf_string`: every joint, a site per merged URDF link, the motors
+        limited at the URDF's efforts); the plant's joints are then the tree's, in the tree's order.
 
         A chain changed after it was read (``scaled``, ``with_masses``, ``replace``) no longer matches its own
         MJCF: when the MJCF's link masses are not the chain's, the plant is refused, naming the first link that

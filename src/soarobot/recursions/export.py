@@ -436,8 +436,8 @@ def _finite_range(lo: float, hi: float) -> list[float]:
 def tree_mjcf_string(tree: KinematicTree, *, visuals: bool = True) -> str:
     """The tree as an MJCF robot file, written as :func:`mjcf_string` writes a chain's: a body per moving body
     (the link frame, its joint at the origin, the inertial at the COM with ``fullinertia``, range, armature,
-    damping), nested as the parent array says (body k + 1 inside body ℘(k) + 1), a motor per joint (no
-    ``ctrlrange``: a tree carries no effort limits) and the ``home`` keyframe. Every URDF link merged into a
+    damping), nested as the parent array says (body k + 1 inside body ℘(k) + 1), a motor per joint
+    (``ctrlrange`` the URDF's effort limit where it has one) and the ``home`` keyframe. Every URDF link merged into a
     body by a fixed joint (``tree.frames``) becomes a site of that body at its pose, so a hand or a gripper
     frame can be read in MuJoCo. Visual geometry is capsules (the tree carries no meshes); masses and inertias
     are exactly the tree's, or :func:`tree_mujoco_ready`'s where MuJoCo needs a change (each a comment)."""
@@ -455,7 +455,7 @@ def tree_mjcf_string(tree: KinematicTree, *, visuals: bool = True) -> str:
         out += _tree_body(tree, k, indent, visuals)
     if base_body:
         out.append("    </body>")
-    out += ["  </worldbody>", *_mjcf_footer(tree, np.full(tree.dof, np.inf))]
+    out += ["  </worldbody>", *_mjcf_footer(tree, tree.effort_limits)]
     return "\n".join(out) + "\n"
 
 

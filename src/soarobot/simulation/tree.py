@@ -21,7 +21,7 @@ from ..model.tree import KinematicTree
 from ..plant.base import Plant, PlantDiverged
 from ..recursions.frames import frame_pose
 from .loop import Desired
-from .simulator import SimulationResult, _empty_records, _loop_check, _python_loop
+from .simulator import SimulationResult, _empty_records, _loop_check, _python_loop, _saturation_warning
 
 
 @dataclass
@@ -84,7 +84,8 @@ def simulate_tree(
     As :func:`~soarobot.simulation.simulator.simulate`: the robot starts on the trajectory unless (q0, q̇0) are
     given, the sampled loop's stability is checked first (:func:`~soarobot.control.check_loop`; a clearly
     unstable loop is refused unless ``allow_unstable``), and a divergence raises :class:`PlantDiverged` with the
-    record so far as its ``result`` (a TreeRun). The trajectory is not checked against joint ranges."""
+    record so far as its ``result`` (a TreeRun); saturated torques are warned about (the plant's effort limits
+    are the URDF's). The trajectory is not checked against joint ranges or speeds."""
     tree = plant.chain
     if not isinstance(tree, KinematicTree):
         raise SoarobotError(f"simulate_tree needs a plant of a KinematicTree, got one of {type(tree).__name__}")
@@ -109,6 +110,7 @@ def simulate_tree(
         _python_loop(controller, plant, Desired(Q, QD, QDD), rec, adaptive, N, max(1, N // 20), progress)
     except PlantDiverged as e:
         done, err = e.period + 1, e
+    _saturation_warning(rec.saturated[:done], tree.joint_names, notes)
     cfg = {
         **(config or {}),
         "duration": float(duration),
