@@ -198,6 +198,12 @@ def test_the_mujoco_plant_and_the_soa_plant_of_the_tree_agree_in_closed_loop(dua
         assert np.abs(mj.frame - soa.frame).max() < 1e-12, law
     with pytest.raises(so.SoarobotError, match="needs a KinematicTree"):
         TreeSoaPlant(so.SerialChain.from_urdf(str(so.irb6620_urdf_path())))
+    from soarobot.control.tree import TreeComputedTorque
+    from soarobot.simulation.tree import simulate_tree
+
+    plant = TreeSoaPlant(dual_arm.tree)
+    with pytest.raises(so.SoarobotError, match="frame 'left_hand_typo' is not a link of tree 'baxter'"):
+        simulate_tree(TreeComputedTorque(dual_arm.tree), dual_arm.trajectory, plant, 0.1, frames=["left_hand_typo"])
 
 
 # ---------------------------------------------------------------------------------------------------------

@@ -19,7 +19,7 @@ from ..control.trajectories import Trajectory, sample_count
 from ..foundation.errors import SoarobotError
 from ..model.tree import KinematicTree
 from ..plant.base import Plant, PlantDiverged
-from ..recursions.frames import frame_pose
+from ..recursions.frames import frame_names, frame_pose
 from .loop import Desired
 from .simulator import SimulationResult, _empty_records, _loop_check, _python_loop, _saturation_warning
 
@@ -94,6 +94,10 @@ def simulate_tree(
         raise SoarobotError(f"controller ({controller.n}), trajectory ({trajectory.dof}) and plant ({n}) joints differ")
     if abs(controller.dt - dt) > 1e-12:
         raise SoarobotError(f"controller period {controller.dt} s differs from the plant's control period {dt} s")
+    known = frame_names(tree)
+    for f in frames:
+        if f not in known:
+            raise SoarobotError(f"frame {f!r} is not a link of tree {tree.name!r}")
     N = sample_count(duration, dt)
     t = np.arange(N) * dt
     Q, QD, QDD = (np.ascontiguousarray(a, dtype=np.float64) for a in trajectory.sample(t))
