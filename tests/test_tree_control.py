@@ -265,3 +265,35 @@ def test_the_video_shows_both_arms(tree_run_dir):
     r, g, b = (img[..., k].astype(int) for k in range(3))
     green = (g > 150) & (g > r + 60) & (g > b + 60)
     assert green[:, :107].sum() > 10 and green[:, 213:].sum() > 10, (green[:, :107].sum(), green[:, 213:].sum())
+
+
+def test_the_html_page_draws_both_hands_paths(tree_run_dir, tmp_path):
+    import os
+
+    from soarobot.cli import main
+    from test_render_html import CHROMIUM, CHROMIUM_ARGS
+
+    out = tmp_path / "run.html"
+    assert main(["animate", str(tree_run_dir), "--html", str(out), "-q"]) == 0
+    if not os.path.exists(CHROMIUM):
+        pytest.skip(f"no {CHROMIUM}")
+    sync_playwright = pytest.importorskip("playwright.sync_api").sync_playwright
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        page = browser.new_page(viewport={"width": 1280, "height": 720}, device_scale_factor=1)
+        errors = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(out.as_uri())
+        page.wait_for_function("window.soarobot && window.soarobot.drawn > 0", timeout=60_000)
+        # the bodies' origins, then the left hand's desired and actual balls, then the right hand's
+        first = np.array(page.evaluate("window.soarobot.project()"))
+        page.evaluate("window.soarobot.setTime(0.98)")
+        last = np.array(page.evaluate("window.soarobot.project()"))
+        box = page.locator("#viewport").bounding_box()
+        browser.close()
+    assert errors == []
+    left, right = first[-4], first[-2]
+    assert abs(left[0] - right[0]) > 100  # the two hands' desired points, far apart across the picture
+    for x, y in first[-4:]:
+        assert box["x"] <= x <= box["x"] + box["width"] and box["y"] <= y <= box["y"] + box["height"]
+    assert np.abs(last[-2] - first[-2]).max() > 5  # the right hand's ball moves along its path

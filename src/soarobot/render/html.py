@@ -178,6 +178,18 @@ def _frames(replay: Replay, fps: float):
     return times, pos, quat, tips
 
 
+def _more_tips_at(replay: Replay, times: np.ndarray) -> np.ndarray:
+    """(frames, hands, 2, 3): the desired and actual position of each of a tree's other hands at the frame
+    times, interpolated as the tip is (:func:`soarobot.render.video._rows_at`)."""
+    from .video import _rows_at
+
+    more = getattr(replay, "more_tips", ())
+    out = np.empty((len(times), len(more), 2, 3))
+    for h, (_, des, act) in enumerate(more):
+        out[:, h, 0], out[:, h, 1] = _rows_at(replay.time, des, times), _rows_at(replay.time, act, times)
+    return out
+
+
 def _series(t: np.ndarray, columns: dict[str, np.ndarray]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """The samples to plot: the union over the columns of their envelope indices (no peak lost)."""
     from ..foundation.plots import envelope
@@ -252,6 +264,9 @@ def _run_entry(run_dir, mjcf, fps: float, label: str, azimuth, elevation) -> tup
         "pos": _b64(pos, np.float32),
         "quat": _b64(quat, np.float32),
         "tips": _b64(tips, np.float32),
+        # a tree's other hands (render.replay.more_tips): per frame, per hand, desired and actual position
+        "hands": len(replay.more_tips),
+        "more": _b64(_more_tips_at(replay, times), np.float32),
         "camera": _camera(replay, azimuth, elevation),
         "floor": floor_z,
         "plots": _plots(arrays, names),

@@ -131,6 +131,22 @@ function loadRun(i) {
   run.desBall = new THREE.Mesh(new THREE.SphereGeometry(1.4 * r, 16, 8), new THREE.MeshBasicMaterial({ color: 0x1a9a30 }));
   run.actBall = new THREE.Mesh(new THREE.SphereGeometry(1.1 * r, 16, 8), new THREE.MeshBasicMaterial({ color: 0xd01010 }));
   extras.add(run.desAhead, run.desBehind, run.actBehind, run.desBall, run.actBall);
+  // a tree's other hands: the same trails and balls, from run.more (frames × hands × [desired, actual] × 3)
+  run.moreArray ??= f32(run.more);
+  run.moreTrails = [];
+  for (let h = 0; h < run.hands; h++) {
+    const hd = new Float32Array(3 * n), ha = new Float32Array(3 * n);
+    for (let f = 0; f < n; f++) for (let c = 0; c < 3; c++) {
+      hd[3 * f + c] = run.moreArray[((f * run.hands + h) * 2) * 3 + c];
+      ha[3 * f + c] = run.moreArray[((f * run.hands + h) * 2 + 1) * 3 + c];
+    }
+    const trail = {
+      desAhead: line(hd, 0x1a9a30, 0.3), desBehind: line(hd, 0x1a9a30, 1), actBehind: line(ha, 0xd01010, 1),
+      desBall: run.desBall.clone(), actBall: run.actBall.clone(),
+    };
+    extras.add(trail.desAhead, trail.desBehind, trail.actBehind, trail.desBall, trail.actBall);
+    run.moreTrails.push(trail);
+  }
   const size = Math.max(1, Math.ceil(2 * cam.distance));
   const grid = new THREE.GridHelper(size, Math.round(size / 0.25), 0x9aa0aa, 0xc4c8cf);
   grid.rotateX(Math.PI / 2);
@@ -169,6 +185,14 @@ function pose() {
   const T = run.tipsArray;
   run.desBall.position.set(T[6 * f], T[6 * f + 1], T[6 * f + 2]);
   run.actBall.position.set(T[6 * f + 3], T[6 * f + 4], T[6 * f + 5]);
+  run.moreTrails.forEach((trail, h) => {
+    const M = run.moreArray, k = ((f * run.hands + h) * 2) * 3;
+    trail.desAhead.geometry.setDrawRange(f, run.frames - f);
+    trail.desBehind.geometry.setDrawRange(0, f + 1);
+    trail.actBehind.geometry.setDrawRange(0, f + 1);
+    trail.desBall.position.set(M[k], M[k + 1], M[k + 2]);
+    trail.actBall.position.set(M[k + 3], M[k + 4], M[k + 5]);
+  });
 }
 
 function setTime(s) {
@@ -292,7 +316,7 @@ resize();
 requestAnimationFrame(tick);
 
 // For tests and scripts: the replay's state, and the screen position (CSS pixels in the page) of each body's
-// origin and of both tips at the current frame.
+// origin and of both tips at the current frame (then of every other hand's two, a tree's run).
 window.soarobot = {
   get time() { return run.t0 + t; },
   get frame() { return frameIndex(); },
@@ -303,6 +327,7 @@ window.soarobot = {
     const rect = viewport.getBoundingClientRect(), pts = [];
     const world = bodies.slice(1).map((b) => b.position.clone());
     world.push(run.desBall.position.clone(), run.actBall.position.clone());
+    for (const trail of run.moreTrails) world.push(trail.desBall.position.clone(), trail.actBall.position.clone());
     for (const v of world) {
       v.project(camera);
       pts.push([rect.left + (v.x + 1) / 2 * rect.width, rect.top + (1 - v.y) / 2 * rect.height]);
