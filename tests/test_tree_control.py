@@ -204,6 +204,14 @@ def test_the_mujoco_plant_and_the_soa_plant_of_the_tree_agree_in_closed_loop(dua
     plant = TreeSoaPlant(dual_arm.tree)
     with pytest.raises(so.SoarobotError, match="frame 'left_hand_typo' is not a link of tree 'baxter'"):
         simulate_tree(TreeComputedTorque(dual_arm.tree), dual_arm.trajectory, plant, 0.1, frames=["left_hand_typo"])
+    # the desired motion is checked as a chain's: a held finger outside its range is refused, named
+    from soarobot.control.tree import BranchTrajectory
+
+    hold = dual_arm.trajectory.hold.copy()
+    hold[dual_arm.tree.joint_names.index("l_gripper_l_finger_joint")] = -0.01
+    bad = BranchTrajectory(dual_arm.tree, [], hold=hold)
+    with pytest.raises(so.SoarobotError, match="leaves the range of joint 'l_gripper_l_finger_joint' at t = 0.000 s"):
+        simulate_tree(TreeComputedTorque(dual_arm.tree), bad, plant, 0.1)
 
 
 # ---------------------------------------------------------------------------------------------------------

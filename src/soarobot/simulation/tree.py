@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..control.trajectories import Trajectory, sample_count
+from ..control.trajectories import Trajectory, _check_samples, sample_count
 from ..foundation.errors import SoarobotError
 from ..model.tree import KinematicTree
 from ..plant.base import Plant, PlantDiverged
@@ -73,6 +73,7 @@ def simulate_tree(
     frames=(),
     q0=None,
     qd0=None,
+    check: bool = True,
     allow_unstable: bool = False,
     progress=None,
     config: dict | None = None,
@@ -85,7 +86,8 @@ def simulate_tree(
     given, the sampled loop's stability is checked first (:func:`~soarobot.control.check_loop`; a clearly
     unstable loop is refused unless ``allow_unstable``), and a divergence raises :class:`PlantDiverged` with the
     record so far as its ``result`` (a TreeRun); saturated torques are warned about (the plant's effort limits
-    are the URDF's). The trajectory is not checked against joint ranges or speeds."""
+    are the URDF's). With ``check`` the desired motion is first refused if it leaves a joint's range or passes
+    its speed limit (the URDF's), naming the joint and the time, as a chain's run is."""
     tree = plant.chain
     if not isinstance(tree, KinematicTree):
         raise SoarobotError(f"simulate_tree needs a plant of a KinematicTree, got one of {type(tree).__name__}")
@@ -103,6 +105,8 @@ def simulate_tree(
     Q, QD, QDD = (np.ascontiguousarray(a, dtype=np.float64) for a in trajectory.sample(t))
     if Q.shape != (N, n) or QD.shape != (N, n) or QDD.shape != (N, n):
         raise SoarobotError(f"{trajectory.name} trajectory's samples must have shape {(N, n)}, got {Q.shape}")
+    if check:  # the chain's check of a desired motion: finite, inside the ranges, within the speed limits
+        _check_samples(tree, trajectory, t, Q, QD, QDD)
     q0, qd0 = (Q[0] if q0 is None else q0), (QD[0] if qd0 is None else qd0)
     loop_check, notes = _loop_check(controller, q0, allow_unstable)
     plant.reset(q0, qd0, track_acceleration=False)
