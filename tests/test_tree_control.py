@@ -255,6 +255,10 @@ def test_simulate_runs_the_dual_arm_scenario(tree_run_dir, capsys):
     assert not (soa / "model").exists()  # no MJCF for the SOA plant
     assert main(["simulate", "--hands", "a", "b", "--out", str(tree_run_dir.parent / "refused")]) == 2
     assert "--hands applies to --trajectory dual-ellipse" in capsys.readouterr().err
+    assert main(["simulate", "--robot", "baxter", "--out", str(tree_run_dir.parent / "refused")]) == 2
+    assert "robot 'baxter' (example-robot-data's) is a tree: it runs with --trajectory dual-ellipse" in (
+        capsys.readouterr().err
+    )
 
 
 def test_the_video_shows_both_arms(tree_run_dir):

@@ -422,6 +422,11 @@ def run(args) -> int:
                 return run_tree(args, out, _controller_params(args))
         if args.hands is not None:
             raise SoarobotError(f"--hands applies to --trajectory {TREE_TRAJECTORY}")
+        if args.robot == "baxter":
+            raise SoarobotError(
+                f"robot 'baxter' (example-robot-data's) is a tree: it runs with --trajectory {TREE_TRAJECTORY}; "
+                "for one arm give its URDF with --tip-link"
+            )
         from ..model.robots import expand_xacro, robot_kind
 
         kind = robot_kind(args.robot)
