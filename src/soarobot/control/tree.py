@@ -61,6 +61,7 @@ class TreeController(Controller):
         )
         self.demand, self.tau = np.zeros(n), np.zeros(n)
         self.saturated = np.zeros(n, dtype=np.bool_)
+        self._held = None  # the built-in laws' compiled-step state (Controller.__init__'s); a tree law has none
 
     def model_mass_matrix(self, q) -> np.ndarray:
         return td.mass_matrix(self.model, q)
