@@ -66,8 +66,8 @@ def test_mujoco_plant_of_a_tree_is_the_tree(baxter):
 # the tree laws: the chain's laws on a serial chain read as a tree
 # ---------------------------------------------------------------------------------------------------------
 def test_tree_laws_on_a_chain_are_the_chain_laws():
-    from soarobot.control import ComputedTorque, SlotineLi
-    from soarobot.control.tree import TreeComputedTorque, TreeSlotineLi
+    from soarobot.control import AdaptiveComputedTorque, ComputedTorque, SlotineLi
+    from soarobot.control.tree import TreeAdaptiveComputedTorque, TreeComputedTorque, TreeSlotineLi
 
     path = str(so.irb6620_urdf_path())
     chain, tree = so.SerialChain.from_urdf(path), KinematicTree.from_urdf(path)
@@ -76,6 +76,7 @@ def test_tree_laws_on_a_chain_are_the_chain_laws():
     pairs = [
         (ComputedTorque(chain_model, Kp=80.0, Kv=17.0), TreeComputedTorque(tree_model, Kp=80.0, Kv=17.0)),
         (SlotineLi(chain_model, lam=8.0, gamma=300.0), TreeSlotineLi(tree_model, lam=8.0, gamma=300.0)),
+        (AdaptiveComputedTorque(chain_model, gamma=300.0), TreeAdaptiveComputedTorque(tree_model, gamma=300.0)),
     ]
     worst = {}
     for ours, theirs in ((t, c) for c, t in pairs):
@@ -129,7 +130,7 @@ def dual_arm():
 def runs(dual_arm):
     from soarobot.simulation.dual_arm import run_dual_arm
 
-    cases = [("ctc", 1.0), ("ctc", 1.5), ("slotine-li", 1.5), ("ctc", 0.7), ("slotine-li", 0.7)]
+    cases = [("ctc", 1.0), ("ctc", 1.5), ("slotine-li", 1.5), ("act", 1.5), ("ctc", 0.7), ("slotine-li", 0.7)]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", so.SoarobotWarning)  # the start's saturation, asserted below
         return {case: run_dual_arm(dual_arm, *case) for case in cases}
@@ -184,12 +185,23 @@ def test_slotine_li_on_the_tree_removes_the_wrong_masses_error(dual_arm, runs):
         assert np.abs(e[:, held]).max() < 1e-3
 
 
+def test_craigs_law_on_the_tree_removes_the_wrong_masses_error(runs):
+    ctc = runs[("ctc", 1.5)].task_metrics()["all"]
+    act = runs[("act", 1.5)]
+    m = act.task_metrics()["all"]
+    # measured: 0.36 mm RMS over the second half (left 0.40, right 0.32), against computed torque's 36.8 mm
+    assert m["rms_second_half"] < 1e-3 and ctc["rms_second_half"] > 50 * m["rms_second_half"], m
+    assert (
+        act.result.config["controller"]["type"] == "tree-act" and act.result.config["plant"]["acceleration"] == "ideal"
+    )
+
+
 def test_the_mujoco_plant_and_the_soa_plant_of_the_tree_agree_in_closed_loop(dual_arm):
     from soarobot.plant.tree import TreeSoaPlant
     from soarobot.simulation.dual_arm import run_dual_arm
 
     short = dataclasses.replace(dual_arm, duration=2.0)
-    for law in ("ctc", "slotine-li"):
+    for law in ("ctc", "act", "slotine-li"):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", so.SoarobotWarning)  # the start's saturation
             mj, soa = (run_dual_arm(short, law, 1.5, plant=p) for p in ("mujoco", "soa"))
@@ -244,7 +256,7 @@ def test_simulate_runs_the_dual_arm_scenario(tree_run_dir, capsys):
     base = ["simulate", "--robot", "baxter", "--trajectory", "dual-ellipse", "--duration", "0.1"]
     for extra, named in (
         (["--plant-preset", "industrial"], "--plant-preset"),
-        (["--controller", "act"], "--controller act"),
+        (["--controller", "pdg"], "--controller pdg"),
     ):
         assert main([*base, *extra, "--out", str(tree_run_dir.parent / "refused")]) == 2
         assert f"{named} do not apply to --trajectory dual-ellipse" in capsys.readouterr().err

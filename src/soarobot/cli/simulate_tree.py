@@ -54,18 +54,19 @@ def _refuse_chain_options(args) -> None:
         ("--tip-link", args.tip_link is not None),
         ("--loop", args.loop == "compiled"),
         ("--friction-feedforward", args.friction_feedforward != "viscous"),
-        ("--acceleration", args.acceleration != "ideal"),
         ("--xacro-arg", bool(args.xacro_arg)),
     )
     bad = [flag for flag, given in checks if given]
-    if args.controller not in ("ctc", "slotine-li"):
+    if args.controller not in ("ctc", "act", "slotine-li"):
         bad.append(f"--controller {args.controller}")
+    if args.regressor is not None:
+        bad.append("--regressor")
     for flag in ("offset", "amplitude", "frequency", "phase", "goal", "move_time", "centre", "csv_path", "boundary"):
         if getattr(args, flag) is not None:
             bad.append("--" + flag.replace("_", "-"))
     if bad:
         raise SoarobotError(
-            f"{', '.join(bad)} do not apply to --trajectory {TREE_TRAJECTORY} (a tree: ctc or slotine-li on the "
+            f"{', '.join(bad)} do not apply to --trajectory {TREE_TRAJECTORY} (a tree: ctc, act or slotine-li on the "
             "MuJoCo plant exported from its URDF or on its SOA model, in the Python loop)"
         )
 
@@ -105,7 +106,12 @@ def run_tree(args, out: str, params: dict) -> int:
         )
     scenario = dual_arm_ellipses(urdf, args.duration, **_scenario_options(args))
     plant_options = dict(
-        control_dt=args.control_dt, physics_dt=args.physics_dt, integrator=args.integrator, seed=args.seed
+        control_dt=args.control_dt,
+        physics_dt=args.physics_dt,
+        integrator=args.integrator,
+        seed=args.seed,
+        acceleration=args.acceleration,
+        filter_cutoff=args.filter_cutoff,
     )
     if args.noise is not None:
         plant_options["noise"] = args.noise

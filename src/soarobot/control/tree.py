@@ -1,7 +1,8 @@
 """Control of a kinematic tree (issue 30): computed torque and Slotine–Li's mass-adaptive law on every joint of a
 :class:`~soarobot.model.tree.KinematicTree`, and a joint-space trajectory made of one trajectory per branch.
 
-The laws are the chain's (:mod:`soarobot.control.ctc`, :mod:`soarobot.control.slotine_li`) with the tree's
+The laws are the chain's (:mod:`soarobot.control.ctc`, :mod:`soarobot.control.craig` with the SOA regressor,
+:mod:`soarobot.control.slotine_li`) with the tree's
 kernels (:mod:`soarobot.recursions.tree_dynamics`) in place of the chain's: the same gains under the same names
 (``Kp``, ``Kv``; ``lam``, ``KD``, ``gamma``, docs/conventions.md), the same compiled pieces (the outer loop, the
 sliding references, the gradient step and its projections, the saturation of :mod:`soarobot.control.base`),
@@ -22,11 +23,13 @@ from ..foundation.errors import SoarobotError
 from ..model.tree import KinematicTree
 from ..recursions import tree_dynamics as td
 from .base import (
+    FREEZE,
     NONE,
     PROJECT,
     Controller,
     MassAdaptive,
     SlidingGains,
+    cholesky_solve,
     clipped,
     gain,
     gradient_step,
@@ -157,6 +160,96 @@ class TreeSlotineLi(SlidingGains, MassAdaptive, TreeController):
         return self._E, self._u, self._active
 
 
+class AdaptiveState(NamedTuple):
+    """The tree Craig law's estimates and adaptation (the fields MassAdaptive reads)."""
+
+    gamma: np.ndarray
+    m_min: np.ndarray
+    m_max: np.ndarray
+    m_hat: np.ndarray
+    saturation: int
+
+
+class TreeAdaptiveComputedTorque(MassAdaptive, TreeController):
+    """Craig's adaptive computed torque (Craig 1985; thesis eqs. 5.24–5.25) on the whole tree, estimating every
+    body's mass, as :class:`~soarobot.control.craig.AdaptiveComputedTorque` with the SOA regressor:
+    m̂ ← Π(m̂ + dt Γ Wᵀ M̂⁻¹ (P₂ e + P₃ ė)) with W = ``tree_mass_regressor`` at the measured q̈ (eq. 5.1 over the
+    tree), M̂ = ``tree_crba`` at m̂ and P₂ = 1/4, P₃ = 1/2 (eq. 5.29); then τ = 𝓜̂(q)(q̈_des + K_v ė + K_p e) + Ĉ
+    by ``tree_rnea`` at m̂ (eq. 5.24). Defaults K_p = 100, K_v = 20, Γ = 500 per body, bounds [0.1, 10] × the
+    model's masses; ``saturation`` none, freeze or project as the chain's law. Needs the measured q̈."""
+
+    name = "tree-act"
+    needs_acceleration = True
+
+    def __init__(
+        self,
+        model: KinematicTree,
+        Kp=100.0,
+        Kv=20.0,
+        gamma=500.0,
+        *,
+        m_min=None,
+        m_max=None,
+        saturation: str = "none",
+        dt: float = 1e-3,
+        gravity=None,
+        effort_limits=None,
+    ):
+        super().__init__(model, gamma, m_min, m_max, dt, gravity, saturation)  # MassAdaptive, then TreeController
+        if effort_limits is not None:
+            self.limits = gain(effort_limits, self.n, "effort_limits")
+        self.Kp, self.Kv = gain(Kp, self.n, "Kp"), gain(Kv, self.n, "Kv")
+        self.P2, self.P3 = 0.25, 0.5  # eq. 5.29: Bᵀ P = [P₂ I, P₃ I], as the chain's law
+        self.state = AdaptiveState(**self.adaptation())
+        self.table0, self.table = self.table, self.table.copy()  # the model at its own masses, and at m̂
+        n = self.n
+        self._W, self._M, self._D = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
+        self._x, self._v, self._a = np.empty(n), np.empty(n), np.empty(n)
+        self._E, self._u, self._active = np.empty((n, n)), np.empty(n), np.zeros(n, dtype=np.bool_)
+
+    def error_gains(self, q0):
+        return self.Kp.copy(), self.Kv.copy()
+
+    def reset(self, q0, qd0) -> None:
+        super().reset(q0, qd0)
+        td.tree_with_masses(self.table0, self.state.m_hat, self.table)
+
+    def torque(self, q, qd, qdd, q_des, qd_des, qdd_des) -> np.ndarray:
+        q, qd, q_des, qd_des, qdd_des = self._vectors(q, qd, q_des, qd_des, qdd_des)
+        qdd = np.ascontiguousarray(as_vector(qdd, self.n, "measured qdd"), dtype=np.float64)
+        s, held = self.state, clipped(self.saturated)
+        if not (held and s.saturation == FREEZE):
+            if not self._update(q, qd, qdd, q_des, qd_des, qdd_des, held and s.saturation == PROJECT):
+                return self._finish(False, q, qd, qdd)
+        outer_loop(self.Kp, self.Kv, q, qd, q_des, qd_des, qdd_des, self._v)
+        return self._finish(td.tree_rnea(self.table, q, qd, self._v, self.demand), q, qd, qdd)
+
+    def _update(self, q, qd, qdd, q_des, qd_des, qdd_des, project: bool) -> bool:
+        """Eq. 5.25's step of m̂ (projected with the demand's sensitivity D = Y(q, q̇, q̇, v) when ``project``),
+        bounded, and m̂ into the evaluated table; False when the regressor's inputs are not finite."""
+        s, W, x = self.state, self._W, self._x
+        if not td.tree_mass_regressor(self.table, q, qd, qd, qdd, W):
+            return False
+        td.tree_crba(self.table, q, self._M)
+        np.add(self.P2 * (q_des - q), self.P3 * (qd_des - qd), out=x)
+        cholesky_solve(self._M, x)
+        if project:
+            outer_loop(self.Kp, self.Kv, q, qd, q_des, qd_des, qdd_des, self._a)
+            td.tree_mass_regressor(self.table, q, qd, qd, self._a, self._D)
+            projected_step(W, x, s.gamma, self.dt, s.m_hat, self._D, self.saturated, self.tau, *self._work())
+        else:
+            gradient_step(W, x, s.gamma, self.dt, s.m_hat)
+        project_masses(s.m_hat, s.m_min, s.m_max)
+        td.tree_with_masses(self.table0, s.m_hat, self.table)
+        return True
+
+    def _work(self) -> tuple:
+        return self._E, self._u, self._active
+
+    def config(self) -> dict:
+        return {**super().config(), "Kp": self.Kp.tolist(), "Kv": self.Kv.tolist(), "P2": self.P2, "P3": self.P3}
+
+
 class BranchTrajectory(Trajectory):
     """A desired motion of a whole tree from one joint-space trajectory per branch: ``parts`` is a list of
     (trajectory, joint names), each trajectory giving those joints (of the tree, in the trajectory's order);
@@ -202,4 +295,5 @@ class BranchTrajectory(Trajectory):
         }
 
 
-TREE_CONTROLLERS = {"ctc": TreeComputedTorque, "slotine-li": TreeSlotineLi}  # the tree laws by their CLI names
+# the tree laws by their command-line names
+TREE_CONTROLLERS = {"ctc": TreeComputedTorque, "act": TreeAdaptiveComputedTorque, "slotine-li": TreeSlotineLi}

@@ -539,6 +539,20 @@ def tree_mass_regressor(T, q, qd, qd_r, qdd_r, Y):
     return True
 
 
+@njit(cache=True)
+def tree_with_masses(T0, m_hat, T):
+    """T = the compiled tree T0 with body k's mass, first moment and rotational inertia about O_k scaled to the
+    mass m̂_k, its shape per kilogram fixed (eq. 5.1's parametrisation; the chain's ``kinematics.with_masses``):
+    the model an adaptive law evaluates at its estimates. T's other entries are left as they are."""
+    for k in range(m_hat.shape[0]):
+        f = m_hat[k] / T0[k, _MASS]
+        T[k, _MASS] = m_hat[k]
+        for i in range(3):
+            T[k, _FIRST + i] = f * T0[k, _FIRST + i]
+        for i in range(9):
+            T[k, _INERTIA + i] = f * T0[k, _INERTIA + i]
+
+
 # ---------------------------------------------------------------------------------------------------------
 # public API
 # ---------------------------------------------------------------------------------------------------------

@@ -109,7 +109,7 @@ def simulate_tree(
         _check_samples(tree, trajectory, t, Q, QD, QDD)
     q0, qd0 = (Q[0] if q0 is None else q0), (QD[0] if qd0 is None else qd0)
     loop_check, notes = _loop_check(controller, q0, allow_unstable)
-    plant.reset(q0, qd0, track_acceleration=False)
+    plant.reset(q0, qd0, track_acceleration=controller.needs_acceleration and plant.acceleration == "ideal")
     controller.reset(plant.q.copy(), plant.qd.copy())
     adaptive = controller.phi_hat is not None
     rec = _empty_records(N, n, adaptive)
