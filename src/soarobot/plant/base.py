@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit
 
 from ..model.chain import SerialChain
+from ..model.tree import KinematicTree
 from ..foundation.checks import MAX_SUBSTEPS, as_vector
 from ..recursions.dynamics import aba_kernel as _aba
 from ..foundation.errors import SoarobotError
@@ -205,9 +206,10 @@ class Plant(ABC):
         integrators=INTEGRATORS_SOA,
         disturbance=None,
     ):
-        if not isinstance(chain, SerialChain):
-            raise SoarobotError(f"plant chain must be a SerialChain, got {type(chain).__name__}")
-        chain.check_nonsingular("a simulation")  # the plant integrates 𝓜⁻¹(τ − C); cached on the chain
+        if not isinstance(chain, (SerialChain, KinematicTree)):
+            raise SoarobotError(f"plant chain must be a SerialChain or a KinematicTree, got {type(chain).__name__}")
+        if isinstance(chain, SerialChain):
+            chain.check_nonsingular("a simulation")  # the plant integrates 𝓜⁻¹(τ − C); cached on the chain
         self.chain = chain
         n = self.n = chain.dof
         self.substeps = _steps(control_dt, physics_dt)
