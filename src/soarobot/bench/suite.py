@@ -444,6 +444,9 @@ CLOSED_LOOP_CASES = (  # (controller, plant, integrator, loop)
     ("act", "mujoco", "rk4", "compiled", "industrial"),
     ("slotine-li", "mujoco", "rk4", "compiled", "industrial"),
     ("ctc", "mujoco", "rk4", "python", "industrial"),
+    # the elastic plant's 0.25 ms step with MuJoCo's semi-implicit Euler: a quarter of RK4's cost per step
+    ("ctc", "mujoco", "euler", "compiled", "industrial"),
+    ("slotine-li", "mujoco", "euler", "compiled", "industrial"),
 )
 
 
