@@ -1,5 +1,6 @@
 """The compiled closed loop (soarobot.simulation.loop) against the Python loop of simulate: the same record to the last bit."""
 
+import contextlib
 import re
 
 import mujoco
@@ -230,7 +231,13 @@ def test_each_law_has_a_compiled_loop_of_its_own_and_its_first_run_says_so(irb, 
     monkeypatch.setattr(loop_mod, "_CHECKED", set())
     real, calls, said = loop_mod._run, [], []
     monkeypatch.setattr(loop_mod, "_run", lambda *args: calls.append(args) or real(*args))
-    monkeypatch.setattr(loop_mod, "announce", said.append)
+
+    @contextlib.contextmanager
+    def compiling(text):  # what the loop says around a compile (warmup.compiling)
+        said.append(text)
+        yield
+
+    monkeypatch.setattr(loop_mod, "compiling", compiling)
     first = []
     for law in ("ctc", "pdg", "ctc"):
         simulate(make_controller(law, irb), sine, SoaPlant(irb), 0.01)
@@ -251,6 +258,31 @@ def test_each_law_has_a_compiled_loop_of_its_own_and_its_first_run_says_so(irb, 
     monkeypatch.setattr(loop_mod, "_CHECKED", set())  # as in a new process
     simulate(make_controller("pdg", irb), sine, SoaPlant(irb), 0.01)
     assert len(said) == 1 and said[0].startswith("compiling the closed loop for pdg on the soa plant (first run")
+
+
+def test_a_compile_says_it_is_still_running_and_how_long_it_took(monkeypatch):
+    """warmup.compiling: the announcement, a line every TICK seconds while the block runs, then its duration;
+    nothing at all when no command listens."""
+    import io
+    import time
+
+    from soarobot.foundation import warmup
+
+    monkeypatch.setattr(warmup, "TICK", 0.05)
+    out = io.StringIO()
+    with warmup.compiling("compiling x"):  # no listener: silent
+        time.sleep(0.01)
+    warmup.listen("soarobot test", out)
+    try:
+        with warmup.compiling("compiling x (up to ~15 s)"):
+            time.sleep(0.18)
+    finally:
+        warmup.listen(None)
+    lines = out.getvalue().splitlines()
+    assert lines[0] == "soarobot test: compiling x (up to ~15 s)"
+    assert 2 <= sum(line == "soarobot test: still compiling (0 s)" for line in lines) <= 4
+    took = float(lines[-1].removeprefix("soarobot test: compiled in ").removesuffix(" s"))
+    assert 0.15 <= took < 1.0
 
 
 def test_a_command_running_several_laws_gets_the_one_loop_of_all_laws(irb, sine):

@@ -151,6 +151,37 @@ def announce(text: str) -> None:
         print(f"{label}: {text}", file=file or sys.stderr, flush=True)
 
 
+TICK = 5.0  # s between the lines that say a compile is still running
+
+
+@contextlib.contextmanager
+def compiling(text: str):
+    """Around a call that compiles: :func:`announce` ``text``, then every TICK seconds how long it has taken
+    so far, and at the end how long it took, so that a wait the estimate got wrong is still not silent. Silent
+    when no command listens (library use)."""
+    if _listener is None:
+        yield
+        return
+    import threading
+    import time
+
+    announce(text)
+    start, done = time.perf_counter(), threading.Event()
+
+    def tick():
+        while not done.wait(TICK):
+            announce(f"still compiling ({time.perf_counter() - start:.0f} s)")
+
+    ticker = threading.Thread(target=tick, daemon=True)
+    ticker.start()
+    try:
+        yield
+    finally:
+        done.set()
+        ticker.join()
+        announce(f"compiled in {time.perf_counter() - start:.1f} s")
+
+
 def compiled_for(kernel, args) -> bool:
     """Whether the numba dispatcher ``kernel`` has code for the arguments ``args``: compiled in this process,
     or in a fresh entry of numba's cache for this CPU (the index is keyed by the argument types, as numba

@@ -32,6 +32,8 @@ rotor hinges but no realistic parts.
 
 from __future__ import annotations
 
+import contextlib
+
 import os
 from typing import NamedTuple
 
@@ -56,7 +58,7 @@ from ..plant import actuation as _actuation, base as _plant_base, elastic as _el
 from ..recursions import dynamics as _dynamics
 from ..recursions.dynamics import aba_kernel as _aba
 from ..recursions.dynamics import tip_torques_kernel as _tip_torques
-from ..foundation.warmup import announce, compiled_for, laws_together
+from ..foundation.warmup import compiled_for, compiling, laws_together
 
 LAW_FAILED, NOT_FINITE, MUJOCO_UNSTABLE = 1, 2, 3
 
@@ -599,15 +601,17 @@ class CompiledLoop:
 
             args = (*head, None, (self.physics, *c_functions(), self.step_parts))
         key = (type(c), type(p), together, run)
+        text = None
         if key not in _CHECKED:  # once a process: say so before numba compiles this law's loop
             _CHECKED.add(key)
             if not compiled_for(run, args):
                 laws, seconds = ("all laws", COMPILE_SECONDS_TOGETHER) if together else (c.name, c.compile_seconds)
-                announce(
+                text = (
                     f"compiling the closed loop for {laws} on the {p.kind} plant (first run only, up to "
                     f"~{seconds} s); later runs load it from numba's cache"
                 )
-        k, status = run(*args)
+        with compiling(text) if text is not None else contextlib.nullcontext():
+            k, status = run(*args)
         p.time = float(self.clock[0])
         if status == LAW_FAILED:
             d = self.desired
