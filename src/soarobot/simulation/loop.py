@@ -42,7 +42,7 @@ from numba import njit
 
 from ..foundation import warmup
 from ..control import Controller
-from ..control.registry import BUILT_IN, FILES, law_outputs, law_step, law_work, state_for
+from ..control.registry import BUILT_IN, FILES, each_law, law_outputs, law_step, law_work, state_for
 from ..foundation.errors import SoarobotError
 from ..foundation.mujoco_compat import mj_call, mj_call_ft, mj_call_int, mj_call_int2
 from ..plant.base import Measurement, Plant, PlantState
@@ -121,6 +121,12 @@ def _mujoco_steps(model, data, steps, skip_first, bad, warnings, mj_step, mj_for
 
 @njit(cache=True)
 def _run(stretch, law, desired, meas, plant, rec, soa, mujoco):
+    """:func:`_periods` of the law whose state is ``law``, or of a Together's chosen law (registry.each_law)."""
+    return each_law(_periods, law, stretch, desired, meas, plant, rec, soa, mujoco)
+
+
+@njit
+def _periods(law, stretch, desired, meas, plant, rec, soa, mujoco):
     """Periods k0 … k1−1 (``stretch`` = (k0, k1, the noise draws Z, whether they are noisy, whether the law is
     adaptive)) of the law whose state is ``law`` (:mod:`soarobot.control.registry`: numba compiles one loop per
     state type, with that law's kernels alone, each cached apart; a Together state gives the one loop of all
@@ -220,6 +226,12 @@ class Stepwise(NamedTuple):
 
 @njit(cache=True)
 def _run_stepwise(stretch, law, desired, real, plant, rec, soa, mujoco):
+    """:func:`_stepwise_periods` of the law whose state is ``law``, or of a Together's chosen law."""
+    return each_law(_stepwise_periods, law, stretch, desired, real, plant, rec, soa, mujoco)
+
+
+@njit
+def _stepwise_periods(law, stretch, desired, real, plant, rec, soa, mujoco):
     """:func:`_run` for a plant whose period is made of single physics steps: one with realistic parts
     (:class:`soarobot.plant.realistic.RealisticChain`) or a disturbance, or both. Each period: 1. measure (the
     sensing chain, :func:`_sense_stepwise`, or the ideal measure_kernel); 2., 3. the law and the record, as in
