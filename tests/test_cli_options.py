@@ -253,6 +253,7 @@ SHIPPED_TESTS: dict[str, tuple[str, ...]] = {
         "test_study_group_runs_that_group_only",
     ),
     "group realistic": ("test_study_realistic_quick.py::test_realistic_scenario_quick",),  # all 9, seeds 0 and 1
+    "group tree": ("test_study_tree.py::test_the_tree_group_runs_on_baxters_19_joints",),  # Baxter, 2 s
     "sweep irb6620-noise.toml": ("test_shipped_files.py::test_shipped_sweep_quick_draw_columns_come_from_its_runs",),
     "sweep irb6620-uncertainty.toml": (
         "test_shipped_files.py::test_shipped_sweep_quick_draw_columns_come_from_its_runs",

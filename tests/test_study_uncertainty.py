@@ -36,7 +36,7 @@ def test_groups_select_the_scenarios():
     assert [s.name for s in load_config(group="uncertainty").scenarios] == UNCERTAINTY
     thesis = [s.name for s in load_config().scenarios]
     assert thesis and not set(thesis) & set(UNCERTAINTY)
-    others = [s.name for g in ("realistic", "disturbance") for s in load_config(group=g).scenarios]
+    others = [s.name for g in ("realistic", "disturbance", "tree") for s in load_config(group=g).scenarios]
     assert [s.name for s in load_config(group="all").scenarios] == thesis + UNCERTAINTY + others
     one = load_config(only=["payload-pickup"], quick=True).scenarios[0]
     assert one.payload == "rated" and one.gains == "rated-load" and one.controllers == tuple(CONTROLLERS)

@@ -14,22 +14,13 @@ import sys
 from ..foundation.errors import SoarobotError
 
 TREE_TRAJECTORY = "dual-ellipse"
-_PLANES = {"xy": ((1, 0, 0), (0, 1, 0)), "yz": ((0, 1, 0), (0, 0, 1)), "xz": ((1, 0, 0), (0, 0, 1))}
 
 
 def baxter_urdf() -> str:
-    """example-robot-data's Baxter URDF (the wheel ships data only, under cmeel.prefix); refused, naming the
-    package, when it is not installed."""
-    from importlib import metadata
+    """example-robot-data's Baxter URDF (:func:`soarobot.simulation.dual_arm.baxter_urdf`)."""
+    from ..simulation.dual_arm import baxter_urdf as erd_baxter
 
-    try:
-        dist = metadata.distribution("example-robot-data")
-    except metadata.PackageNotFoundError:
-        raise SoarobotError("robot 'baxter' is read from example-robot-data, which is not installed") from None
-    for f in dist.files or []:
-        if str(f).endswith("robots/baxter_description/urdf/baxter.urdf"):
-            return str(dist.locate_file(f))
-    raise SoarobotError("example-robot-data is installed but has no baxter_description/urdf/baxter.urdf")
+    return erd_baxter()
 
 
 def tree_urdf(spec: str) -> str:
@@ -83,7 +74,9 @@ def _scenario_options(args) -> dict:
     if args.period is not None:
         out["period"] = args.period
     if args.plane is not None:
-        out["plane"] = _PLANES[args.plane]
+        from ..simulation.dual_arm import PLANES
+
+        out["plane"] = PLANES[args.plane]
     return out
 
 

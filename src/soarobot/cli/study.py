@@ -1,6 +1,7 @@
 """`soarobot study`: the scenarios of the shipped (or a given) TOML file, over :func:`soarobot.study.run_study`:
 by default the thesis's chapter 6 (group ``thesis``); ``--group uncertainty`` the uncertainty scenarios (unknown
-payload, per-parameter inertias, friction); ``--group all`` both; ``--only NAME ...`` any scenarios by name."""
+payload, per-parameter inertias, friction); ``--group tree`` both of Baxter's arms (:mod:`soarobot.study.tree`);
+``--group all`` every group; ``--only NAME ...`` any scenarios by name."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ EXAMPLES = """examples:
   soarobot study --only sine-x2 ellipse-x1.5  # some scenarios
   soarobot study --only payload-unknown       # one uncertainty scenario (any group, by name)
   soarobot study --group uncertainty          # the five uncertainty scenarios × six controllers
+  soarobot study --group tree                 # both of Baxter's arms (example-robot-data)
   soarobot study --group all                  # every group
   soarobot study --config my-scenarios.toml   # a copy of the shipped file, edited
   soarobot study --out study --resume         # finish an interrupted study
@@ -23,14 +25,16 @@ The shipped scenarios: python -c "import soarobot.study as s; print(s.DEFAULT_CO
 def add_arguments(p) -> None:
     p.add_argument(
         "--group",
-        choices=["thesis", "uncertainty", "realistic", "disturbance", "all"],
+        choices=["thesis", "uncertainty", "realistic", "disturbance", "tree", "all"],
         help="thesis: chapter 6 (the default without --only); uncertainty: the rated payload unknown or "
         "picked up, CAD inertias ±30 %%, friction, all three, each run with computed torque and the "
         "mass-only and full-vector adaptive laws (the reference Python loop: about 2 min for its 30 "
         "runs on 2 cores); realistic: the thesis, payload and friction scenarios on the industrial plant (sensing, "
         "delay, current loop, elastic joints, Stribeck friction) and an identified robot with the identified "
         "model's computed torque beside the adaptive laws, over 10 noise seeds, ratios as means with 95 %% intervals; disturbance: tip push, step "
-        "and bounded random load torques (eqs. 3.42, 4.1, 4.8); all: every group",
+        "and bounded random load torques (eqs. 3.42, 4.1, 4.8); tree: both of Baxter's arms on mirrored ellipses, the "
+        "model's masses ×1.5, computed torque, Craig and Slotine–Li on the whole tree (needs example-robot-data); all: "
+        "every group",
     )
     p.add_argument("--out", metavar="DIR", help="output folder (default: study-<date>-<time>)")
     p.add_argument(
@@ -60,7 +64,8 @@ def run(args) -> int:
         announce_compilation("study")
     from ..simulation.scenario import loop_compiled_beside  # after the announcement: it loads numba
 
-    compiled = any(not runner._uncertain(s) for s in config.scenarios)  # the uncertainty runs are Python loops
+    # the uncertainty and the tree runs are Python loops
+    compiled = any(not (runner._uncertain(s) or runner.is_tree(s)) for s in config.scenarios)
     # the study runs several laws: one compiled loop for all, not one each, compiled beside the pre-flight check
     with compile_laws_together(), loop_compiled_beside(config.run.get("plant", "mujoco") if compiled else None):
         summary = runner.run_study(

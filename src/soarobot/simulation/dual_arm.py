@@ -38,6 +38,9 @@ SEMI_AXES = (0.10, 0.07)  # m
 PERIOD = 4.0  # s
 PLANE = ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0))  # the base's y-z plane: the hands move toward and away from each other
 SAGITTAL_NORMAL = (0.0, 1.0, 0.0)  # Baxter's sagittal plane is the base's x-z plane
+# the planes an ellipse can be given in by name (simulate's --plane, a study's [trajectory] plane)
+PLANES = {"xy": ((1, 0, 0), (0, 1, 0)), "yz": ((0, 1, 0), (0, 0, 1)), "xz": ((1, 0, 0), (0, 0, 1))}
+ERD_BAXTER = "robots/baxter_description/urdf/baxter.urdf"  # where example-robot-data ships Baxter
 
 
 @dataclass(frozen=True)
@@ -51,6 +54,21 @@ class DualArm:
     trajectory: BranchTrajectory
     hands: tuple
     duration: float
+
+
+def baxter_urdf() -> str:
+    """example-robot-data's Baxter URDF (the wheel ships data only, under cmeel.prefix); refused, naming the
+    package, when it is not installed."""
+    from importlib import metadata
+
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        raise SoarobotError("robot 'baxter' is read from example-robot-data, which is not installed") from None
+    for f in dist.files or []:
+        if str(f).endswith(ERD_BAXTER):
+            return str(dist.locate_file(f))
+    raise SoarobotError(f"example-robot-data is installed but has no {ERD_BAXTER.removeprefix('robots/')}")
 
 
 def read_tree(urdf) -> KinematicTree:

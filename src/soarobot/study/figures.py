@@ -17,8 +17,9 @@ from .summary import factor_text
 PALETTE = ("tab:blue", "tab:red", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:gray", "tab:olive")
 STYLES = ("-", "--", "-.", ":")
 DEG = 180.0 / np.pi
-# the figures of a scenario, as scenario_figures(only=...) names them ("tip": tip_path.png and tip_error.png)
-FIGURES = ("desired", "errors", "torques", "masses", "tip")
+# the figures of a scenario, as scenario_figures(only=...) names them ("tip": tip_path.png and tip_error.png;
+# "hands", a tree scenario's: hand_error.png)
+FIGURES = ("desired", "errors", "torques", "masses", "tip", "hands")
 DPI = 100  # every figure is made and written at this resolution
 MAX_POINTS = 800  # plotted samples of a 3D tip path (the runs have up to 10^5): a smooth line, fast to draw
 
@@ -195,8 +196,12 @@ def _save(fig, path, grid=None):
     tight_layout."""
     from ..foundation.runs import atomic_open
 
-    if grid is None or not _place_grid(fig, grid):
+    if grid is None:
         fig.tight_layout()
+    elif not _place_grid(fig, grid):  # a grid with gaps in its last row (a tree's 19 joints): below its title
+        renderer = fig.canvas.get_renderer()
+        title = sum(t.get_window_extent(renderer).height for t in fig.texts) * 1.3
+        fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - title / (fig.get_size_inches()[1] * fig.dpi)))
     # tight_layout leaves a placeholder layout engine on the figure, and savefig does a whole extra draw
     # (without rasterising) for any figure that has an engine; with none the figure is drawn only once
     fig.set_layout_engine(None)
@@ -223,8 +228,12 @@ def _load(result_class, run_folder: str):
 
 
 def has_figure(s: Scenario, name: str) -> bool:
-    """Whether scenario ``s`` has the figure ``name`` of :data:`FIGURES`: the tip's only on the ellipse (the masses'
-    only with an adaptive controller, which the runs tell)."""
+    """Whether scenario ``s`` has the figure ``name`` of :data:`FIGURES`: the tip's only on the ellipse, the hands'
+    only on a tree (the masses' only with an adaptive controller, which the runs tell). A tree scenario has no
+    tip figures: its hands' errors against time are hand_error.png, and their paths in 3D are what ``soarobot
+    animate`` draws from the run folder."""
+    if name == "hands":
+        return s.robot is not None
     return name != "tip" or s.trajectory == "ellipse"
 
 
@@ -241,15 +250,19 @@ def scenario_figures(s: Scenario, folder: str, only=None) -> list[str]:
     }
     ref = runs["ctc"]
     n = ref.q.shape[1]
-    joints = [f"joint {k + 1}" for k in range(n)]
+    joints, scale, unit = [f"joint {k + 1}" for k in range(n)], DEG, "deg"
+    if s.robot is not None:  # a tree's joints by name (19 on Baxter), its sliders (the fingers) in mm
+        from .tree import joint_units
+
+        joints, scale, unit = *joint_units(ref), "deg; mm"
     head = f"§{s.thesis} {s.title}" if s.thesis else s.title
     paths = []
 
     if "desired" in want:
-        paths.append(_desired(plt, head, ref, joints, folder))
+        paths.append(_desired(plt, head, ref, joints, folder, scale, unit))
     if "errors" in want:
-        fig, axes = _grid(plt, f"{head}: joint error e = q_d − q", "e (deg)", n, joints)
-        _per_controller(axes, s, runs, lambda r: r.error * DEG)
+        fig, axes = _grid(plt, f"{head}: joint error e = q_d − q", f"e ({unit})", n, joints)
+        _per_controller(axes, s, runs, lambda r: r.error * scale)
         paths.append(os.path.join(folder, "errors.png"))
         _save(fig, paths[-1], grid=axes)
     if "torques" in want:
@@ -259,13 +272,16 @@ def scenario_figures(s: Scenario, folder: str, only=None) -> list[str]:
         paths.append(_masses(plt, head, s, adaptive, ref, folder))
     if "tip" in want and has_figure(s, "tip"):
         paths += _tip_figures(plt, head, s, runs, folder)
+    if "hands" in want and has_figure(s, "hands"):
+        paths.append(_hand_error(plt, head, s, runs, folder))
     return paths
 
 
-def _desired(plt, head: str, ref, joints: list, folder: str) -> str:
-    fig, axes = _grid(plt, f"{head}: desired joint trajectory", "q_d (deg)", len(joints), joints)
+def _desired(plt, head: str, ref, joints: list, folder: str, scale=DEG, unit: str = "deg") -> str:
+    fig, axes = _grid(plt, f"{head}: desired joint trajectory", f"q_d ({unit})", len(joints), joints)
+    q_des = ref.q_des * scale
     for k, ax in enumerate(axes):
-        _plot(ax, ref.time, ref.q_des[:, k] * DEG, color="k")
+        _plot(ax, ref.time, q_des[:, k], color="k")
     path = os.path.join(folder, "desired.png")
     _save(fig, path, grid=axes)
     return path
@@ -274,9 +290,10 @@ def _desired(plt, head: str, ref, joints: list, folder: str) -> str:
 def _torques(plt, head: str, s: Scenario, runs: dict, joints: list, folder: str) -> str:
     n = len(joints)
     limits = np.asarray(runs["ctc"].config["plant"]["effort_limits"], float)
+    where = "the URDF's effort limits" if s.robot is not None else "the Table 6.2 limits"
     fig, axes = _grid(
         plt,
-        f"{head}: commanded torque (clipped at the Table 6.2 limits, dashed) and, dotted, the demand beyond them",
+        f"{head}: commanded torque (clipped at {where}, dashed) and, dotted, the demand beyond them",
         "τ (N·m)",
         n,
         joints,
@@ -427,3 +444,34 @@ def _tip_figures(plt, head: str, s: Scenario, runs: dict, folder: str) -> list[s
     path_err = os.path.join(folder, "tip_error.png")
     _save(fig, path_err, grid=[ax])
     return [path3d, path_err]
+
+
+def _hand_error(plt, head: str, s: Scenario, runs: dict, folder: str) -> str:
+    """A tree scenario's hand_error.png: each hand's position error ‖p_d − p‖ against time, one panel a hand, a
+    curve per controller (the hands posed from the recorded q_des and q, :func:`soarobot.study.tree.hand_errors`)."""
+    from .tree import hand_errors
+
+    errors = {c: hand_errors(r) for c, r in runs.items()}
+    hands = errors["ctc"][0]
+    fig, axes = _reused(
+        ("hands", len(hands)),
+        lambda: plt.subplots(len(hands), 1, figsize=(8, 2.6 * len(hands) + 0.6), dpi=DPI, sharex=True, squeeze=False),
+    )
+    axes = list(axes.flat)
+    fig.suptitle(f"{head}:\nhand position error", fontsize=11)
+    for k, (ax, hand) in enumerate(zip(axes, hands)):
+        lines = {}
+        order = sorted(errors, key=lambda c: -float(errors[c][2][k].max(initial=0.0)))
+        for z, c in enumerate(order):  # largest first, later ones thinner
+            _, t, e = errors[c]
+            lines[c] = _plot(ax, t, e[k], lw=max(1.0, 2.6 - 0.4 * z), zorder=2 + z, **_style(s, c))
+        ax.set_yscale("log")  # computed torque's tens of mm beside the adaptive laws' tenths
+        ax.set_title(hand, fontsize=10)
+        ax.set_ylabel("‖p_d − p‖ (mm)")
+        ax.grid(True, which="both", alpha=0.3)
+        if k == 0:
+            ax.legend(handles=[lines[c] for c in s.controllers if c in lines], fontsize=8)
+    axes[-1].set_xlabel("time (s)")
+    path = os.path.join(folder, "hand_error.png")
+    _save(fig, path, grid=axes)
+    return path

@@ -27,6 +27,7 @@ from .identified import identify_for_study
 from .scenarios import DONE, Scenario, StudyConfig, load_config
 from .summary import saturation_metrics
 from .summary import scenario_line as _scenario_line
+from .tree import is_tree
 
 # What the study writes into its output folder besides the scenario folders: no scenario may be named so.
 RESERVED_NAMES = ("summary.json", "summary.md", "model")  # model/: plant MJCFs exported for the runs
@@ -56,6 +57,10 @@ PREFLIGHT_GRID_DT = 0.05
 
 def _job_spec(config: StudyConfig, s: Scenario, controller: str) -> dict:
     """Everything that determines one run's result (used to resume safely)."""
+    if is_tree(s):  # a tree's scenario (soarobot.study.tree)
+        from .tree import job_spec
+
+        return job_spec(config, s, controller)
     run = {**{k: v for k, v in config.run.items() if k not in ("controllers", "quick_duration")}, **s.plant_settings}
     if s.plant_model is not None:  # the scenario's own plant model, and the controller's own model (study.identified)
         run["plant_model"] = s.plant_model
@@ -307,6 +312,10 @@ def run_job(spec: dict, out_dir: str) -> dict:
             from .uncertain import simulate_job
 
             result, diverged, estimates, history = simulate_job(spec, out_dir)
+        elif "tree" in spec:  # soarobot.study.tree: the dual-arm run of soarobot simulate
+            from .tree import run as run_tree
+
+            result, diverged = run_tree(spec, out_dir)
         else:
             try:
                 result = run_scenario(job_scenario(spec))
@@ -352,6 +361,11 @@ def preflight(config: StudyConfig) -> StudyConfig:
     truth, plant = _preflight_run(config)
     dt = plant.control_dt
     for s in config.scenarios:
+        if is_tree(s):  # its own robot, trajectory and laws (soarobot.study.tree)
+            from .tree import preflight as check_tree
+
+            check_tree(config, s)
+            continue
         where = f"{config.source}: scenario {s.name!r}"
         params = dict(s.trajectory_params)
         try:

@@ -32,9 +32,13 @@ CONTROLLER_LABELS = {
     "slotine-li-full": "Slotine–Li, full vector",
 }
 # A scenario's group: `soarobot study` runs "thesis" by default, --group uncertainty or all the others.
-GROUPS = ("thesis", "uncertainty", "realistic", "disturbance")
+GROUPS = ("thesis", "uncertainty", "realistic", "disturbance", "tree")
 GAINS = ("as-given", "rated-load")  # a scenario's feedback gains: the [controller] tables' own, or for the rated load
 TRAJECTORY_NAMES = ("joint-sine", "ellipse", "point-to-point", "csv")  # the types a [trajectory.NAME] can be
+# A scenario of a kinematic tree (soarobot.study.tree, issue 30): its own `robot` ("baxter", example-robot-data's,
+# or a tree's URDF) and `hands` (its two hand links), the trajectory of type "dual-ellipse" (both hands on mirrored
+# ellipses, soarobot.simulation.dual_arm); [run]'s robot is the chain scenarios'.
+TREE_TRAJECTORIES = ("dual-ellipse",)
 # robot: a shipped name, a URDF or a parameter file, and tip_link another tip of it; model: a parameter file or URDF
 # for the controllers instead of the robot (e.g. from soarobot identify); mjcf: the MuJoCo plant's
 # file (default: the shipped one, or one exported from the robot into the study folder). Relative paths are
@@ -87,6 +91,8 @@ SCENARIO_KEYS = {
     "gains",
     "seeds",
     "plant_model",
+    "robot",
+    "hands",
     *TRUTH_KEYS,
     *PLANT_SETTINGS,
 }
@@ -127,6 +133,8 @@ class Scenario:
     controller_runs: dict = field(default_factory=dict)  # name -> its CONTROLLER_RUN_KEYS given
     identified: str = ""  # the SHA-256 of the study's identification's files, once they are made
     base: str = ""  # the scenario's name before its expansion over seeds ("" when it has none)
+    robot: str | None = None  # a tree scenario's own robot (soarobot.study.tree); None: [run]'s chain
+    hands: tuple = ()  # the tree's two hand links (() : the dual-arm scenario's default)
 
     @property
     def truth(self) -> dict:
@@ -350,6 +358,33 @@ def _plant_settings(s: dict, run: dict, where: str, time_scale: float = 1.0) -> 
     return out
 
 
+def _own_robot(path, s: dict, where: str, trajectory_type: str) -> dict:
+    """A tree scenario's ``robot`` (a URDF file resolved beside the study file, or "baxter") and ``hands`` (two
+    link names), checked for their types; a scenario of a tree trajectory needs a robot, and only such a one
+    takes one. What they name is checked before the runs (soarobot.study.tree.preflight)."""
+    robot, hands = s.get("robot"), s.get("hands", [])
+    tree = trajectory_type in TREE_TRAJECTORIES
+    if robot is None and not tree:
+        if "hands" in s:
+            raise SoarobotError(f"{where}: hands are for a scenario with a robot of its own (a tree)")
+        return {}
+    if not isinstance(robot, str) or not robot:
+        raise SoarobotError(
+            f'{where}: trajectory type {trajectory_type!r} needs a robot of its own (a tree: robot = "baxter" or a '
+            f"URDF), got {robot!r}"
+            if tree
+            else f'{where}: robot must be a tree\'s URDF or "baxter", got {robot!r}'
+        )
+    if not tree:
+        raise SoarobotError(
+            f"{where}: a scenario with a robot of its own ({robot!r}) is a tree's, which runs trajectory type "
+            f"{' or '.join(TREE_TRAJECTORIES)}, not {trajectory_type!r}"
+        )
+    if not (isinstance(hands, list) and len(hands) in (0, 2) and all(isinstance(h, str) and h for h in hands)):
+        raise SoarobotError(f"{where}: hands must be two link names (the left hand's, the right's), got {hands!r}")
+    return {"robot": _beside(path, robot), "hands": tuple(hands)}
+
+
 def _over_seeds(s: Scenario, seeds, where: str) -> list:
     """``s`` alone, or with ``seeds`` = N its N copies NAME-s0 … over the plant's noise seeds 0 … N − 1."""
     if seeds is None:
@@ -380,7 +415,7 @@ def load_config(path=None, *, quick: bool = False, only=None, group: str | None 
     controller_runs = {
         name: _controller_run(params, path, f"[controller.{name}]") for name, (_, params, _) in controllers.items()
     }
-    trajectories = _named_sections(raw, "trajectory", TRAJECTORY_NAMES, path, "type")
+    trajectories = _named_sections(raw, "trajectory", (*TRAJECTORY_NAMES, *TREE_TRAJECTORIES), path, "type")
     for of, params, _ in trajectories.values():
         if of == "csv" and isinstance(params.get("path"), str):
             params["path"] = _beside(path, params["path"])
@@ -473,7 +508,7 @@ def _scenario(path: Path, i: int, s, run: dict, controllers: tuple, trajectories
     (:func:`_over_seeds`)."""
     controllers, controller_runs = controllers
     known_controllers = list(dict.fromkeys([*LAWS, *controllers]))
-    known_trajectories = list(dict.fromkeys([*TRAJECTORY_NAMES, *trajectories]))
+    known_trajectories = list(dict.fromkeys([*TRAJECTORY_NAMES, *TREE_TRAJECTORIES, *trajectories]))
     s = _table(s, f"{path}: scenario {i + 1}")
     where = f"{path}: scenario {s.get('name', i + 1)!r}"
     unknown = set(s) - SCENARIO_KEYS
@@ -523,6 +558,7 @@ def _scenario(path: Path, i: int, s, run: dict, controllers: tuple, trajectories
         plant_settings=_plant_settings(s, run, where, float(duration) / full),
         plant_model=plant if plant in (None, IDENTIFIED) else _beside(path, plant),
         controller_runs={c: controller_runs[c] for c in names if controller_runs.get(c)},
+        **_own_robot(path, s, where, ttype),
         **truth,
     )
     if one.truth and (one.plant_model is not None or one.controller_runs):

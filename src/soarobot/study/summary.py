@@ -76,6 +76,27 @@ def _second_half(m: dict, key: str, fallback: str):
     return m.get(key, m.get(fallback))
 
 
+def _hands(m: dict) -> dict | None:
+    """A tree run's hands (soarobot.study.tree: metrics.json's ``frames``, in m), or None for a chain's."""
+    frames = m.get("frames")
+    return frames if isinstance(frames, dict) and frames.get("all") else None
+
+
+def _tip_cells(m: dict) -> dict:
+    """The tip columns of a run: a chain's tip; a tree's hands together (each hand's position error pooled, mm)."""
+    hands = _hands(m)
+    if hands is None:
+        return {
+            "tip_rms_mm": _second_half(m, "tip_position_rms_mm_second_half", "tip_position_rms_mm"),
+            "tip_max_mm": _second_half(m, "tip_position_max_mm_second_half", "tip_position_max_mm"),
+        }
+    return {
+        "tip_rms_mm": 1e3 * hands["all"]["rms_second_half"],
+        "tip_max_mm": 1e3 * hands["all"]["max_second_half"],
+        "hands": {h: {k: 1e3 * v for k, v in e.items()} for h, e in hands.items() if h != "all"},
+    }
+
+
 def _row(m: dict, params: dict, rule: bool) -> dict:
     row = {
         "gamma": _gamma_text(params) + (" (rule)" if rule else ""),
@@ -83,8 +104,7 @@ def _row(m: dict, params: dict, rule: bool) -> dict:
         "joint_rms_per_joint_deg": [x * DEG for x in m["joint_rms_second_half"]],
         "joint_max_deg": m["max_second_half"] * DEG,
         "joint_rms_whole_run_deg": m["rms"] * DEG,
-        "tip_rms_mm": _second_half(m, "tip_position_rms_mm_second_half", "tip_position_rms_mm"),
-        "tip_max_mm": _second_half(m, "tip_position_max_mm_second_half", "tip_position_max_mm"),
+        **_tip_cells(m),
         "saturated_percent": 100.0 * m["saturated_fraction"],
         "saturated_percent_per_joint": [100.0 * x for x in m.get("saturated_fraction_per_joint", [])],
         "demand_over_limit": m.get("demand_over_limit"),
@@ -148,6 +168,8 @@ def build_summary(config: StudyConfig, metrics: dict, rules=None, excitation=Non
             row["ratio_to_ctc"] = _ratio(row["joint_rms_deg"], ref["joint_rms_deg"])
             row["tip_rms_ratio"] = _ratio(row["tip_rms_mm"], ref["tip_rms_mm"])
             row["tip_max_ratio"] = _ratio(row["tip_max_mm"], ref["tip_max_mm"])
+            for h, e in row.get("hands", {}).items():  # a tree's: each hand ÷ computed torque's same hand
+                e["rms_second_half_ratio"] = _ratio(e["rms_second_half"], ref["hands"][h]["rms_second_half"])
             if row["diverged"]:
                 diverged.append(f"{s.name}/{c}")
         factor = list(s.mass_factor) if isinstance(s.mass_factor, tuple) else s.mass_factor
@@ -163,7 +185,9 @@ def build_summary(config: StudyConfig, metrics: dict, rules=None, excitation=Non
             "duration": s.duration,
             "controllers": rows,
         }
-        if s.group != "thesis" or s.truth:
+        if s.robot is not None:  # a tree scenario's own robot (soarobot.study.tree), the model's masses its only error
+            entry.update(group=s.group, robot=s.robot, hands=list(s.hands))
+        elif s.group != "thesis" or s.truth:
             entry.update(group=s.group, truth=s.truth, gains=s.gains)
             if excitation and s.name in excitation:
                 entry["excitation"] = excitation[s.name]
@@ -261,6 +285,7 @@ def _cells(row: dict) -> list[str]:
 
 def _scenario_cells(s: dict) -> list[str]:
     model = factor_text(s["mass_factor"]) + (f"; true: {truth_text(s)}" if s.get("truth") else "")
+    model += f" ({os.path.basename(s['robot'])}, both hands)" if s.get("robot") else ""
     return [
         s["name"] + (" (diverged)" if any(r["diverged"] for r in s["controllers"].values()) else ""),
         s["thesis"] or "–",
@@ -388,19 +413,7 @@ def markdown(summary: dict) -> str:
     adaptive = [
         (s, c, r) for s in summary["scenarios"] for c, r in s["controllers"].items() if "mass_error_percent" in r
     ]
-    if adaptive:
-        n = len(adaptive[0][2]["mass_error_percent"])
-        lines += [
-            "",
-            "Final link-mass estimate error (φ̂ − m)/m, %:",
-            "",
-            "| scenario | controller | " + " | ".join(f"link {k + 1}" for k in range(n)) + " |",
-            "|" + "---|" * (n + 2),
-        ]
-        for s, c, r in adaptive:
-            lines.append(
-                f"| {s['name']} | {r['label']} | " + " | ".join(f"{x:+.1f}" for x in r["mass_error_percent"]) + " |"
-            )
+    lines += _mass_lines(adaptive)
     saturating = [s for s in summary["scenarios"] if any(r["saturated_percent"] > 0 for r in s["controllers"].values())]
     if saturating:
         lines += [
@@ -424,9 +437,57 @@ def markdown(summary: dict) -> str:
                     f"{'–' if sat is None else f'{sat:+.0f}'} | {'–' if uns is None else f'{uns:+.0f}'} |"
                 )
     lines += _uncertainty_lines(summary)
+    lines += _hand_lines(summary)
     lines += _spread_lines(summary)
     lines += _provenance_lines(summary.get("provenance", {}))
     return "\n".join(lines) + "\n"
+
+
+def _mass_lines(adaptive: list) -> list[str]:
+    """The final link-mass estimate errors of the adaptive runs (scenario, controller, row), one table per number
+    of links (a tree's 19 bodies beside a chain's 6)."""
+    lines = []
+    for n in dict.fromkeys(len(r["mass_error_percent"]) for _, _, r in adaptive):
+        lines += [
+            "",
+            "Final link-mass estimate error (φ̂ − m)/m, %" + (":" if n <= 6 else f", {n} bodies:"),
+            "",
+            "| scenario | controller | " + " | ".join(f"link {k + 1}" for k in range(n)) + " |",
+            "|" + "---|" * (n + 2),
+        ]
+        for s, c, r in adaptive:
+            if len(r["mass_error_percent"]) == n:
+                cells = " | ".join(f"{x:+.1f}" for x in r["mass_error_percent"])
+                lines.append(f"| {s['name']} | {r['label']} | {cells} |")
+    return lines
+
+
+def _hand_lines(summary: dict) -> list[str]:
+    """summary.md's part for the tree scenarios: each hand's position error over the second half, and its
+    ratio to computed torque's same hand."""
+    lines = []
+    for s in summary["scenarios"]:
+        rows = [(r["label"], r["hands"]) for r in s["controllers"].values() if r.get("hands")]
+        if not rows:
+            continue
+        hands = list(rows[0][1])
+        lines += [
+            "",
+            f"### {s['name']}: each hand's position error ‖p_d − p‖ over the {HALF}, mm (robot "
+            f"{os.path.basename(s['robot'])}; the table's tip columns pool the hands)",
+            "",
+            "| controller | " + " | ".join(f"{h} RMS | ÷ CTC | {h} max" for h in hands) + " |",
+            "|---|" + "---|---|---|" * len(hands),
+        ]
+        for label, e in rows:
+            cells = [
+                f"{e[h]['rms_second_half']:.3g} | {e[h]['rms_second_half_ratio']:.3g} | {e[h]['max_second_half']:.3g}"
+                for h in hands
+            ]
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    if lines:
+        lines = ["", "## Tree scenarios: the hands"] + lines
+    return lines
 
 
 def write_summary(summary: dict, out_dir: str) -> None:
@@ -449,11 +510,11 @@ def scenario_line(s, metrics: dict) -> str:
         if m.get("diverged"):
             parts.append(f"{c} diverged")
         elif c == "ctc":
-            parts.append(f"ctc {m['rms_second_half'] * DEG:.3g} deg / {m['tip_position_rms_mm_second_half']:.3g} mm")
+            parts.append(f"ctc {m['rms_second_half'] * DEG:.3g} deg / {_tip_cells(m)['tip_rms_mm']:.3g} mm")
         else:
             parts.append(
                 f"{c} {_ratio(m['rms_second_half'], ref['rms_second_half']):.3f}× / "
-                f"{_ratio(m['tip_position_rms_mm_second_half'], ref['tip_position_rms_mm_second_half']):.3f}×"
+                f"{_ratio(_tip_cells(m)['tip_rms_mm'], _tip_cells(ref)['tip_rms_mm']):.3f}×"
             )
     return f"  {s.name:<15} §{s.thesis or '–':<6} joint / tip RMS, 2nd half: " + ", ".join(parts)
 
