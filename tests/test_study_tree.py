@@ -93,6 +93,28 @@ def test_the_tree_group_runs_on_baxters_19_joints(study):
 
 
 @needs_erd
+def test_animate_replays_a_tree_run_of_the_study(study):
+    """The study's run folder is simulate's: animate's replay runs it on the run's own MJCF and poses the right
+    hand from that MJCF's site, which is where the tree's frame_pose puts it."""
+    from soarobot.recursions.frames import frame_pose
+    from soarobot.render.replay import load_replay
+    from soarobot.simulation.dual_arm import read_tree
+
+    _, out, _ = study
+    folder = out / "baxter-dual-x1.5" / "tree-slotine-li"
+    replay = load_replay(folder)
+    assert replay.mjcf == str(folder / "model" / "baxter.xml") and not replay.changed_files
+    ((name, p_des, p),) = replay.more_tips
+    r = np.load(folder / "results.npz")
+    tree = read_tree(replay.config["robot"])
+    every = slice(None, None, 100)
+    for path, Q in ((p_des, r["q_des"]), (p, r["q"])):
+        soa = np.array([frame_pose(tree, q, name)[:3, 3] for q in Q[every]])
+        assert name == "right_gripper" and np.abs(path[every] - soa).max() < 1e-12
+    assert np.abs(replay.tip_des - r["tip_des"][:, :3, 3]).max() == 0.0  # the left hand: the recorded tip
+
+
+@needs_erd
 def test_resume_keeps_the_finished_tree_runs(study):
     path, out, summary = study
     folder = out / "baxter-dual-x1.5"
