@@ -174,7 +174,7 @@ class AdaptiveComputedTorque(MassAdaptive):
 
     name = "act"
     needs_acceleration = True
-    compile_seconds = 25  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
+    compile_seconds = 20  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
 
     def __init__(
         self,

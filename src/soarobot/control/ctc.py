@@ -59,7 +59,7 @@ class ComputedTorque(Controller):
     """
 
     name = "ctc"
-    compile_seconds = 15  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
+    compile_seconds = 8  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
 
     def __init__(self, model: SerialChain, Kp=100.0, Kv=20.0, dt: float = 1e-3, gravity=None):
         super().__init__(model, dt, gravity)

@@ -54,7 +54,7 @@ class Passivity(SlidingGains, Controller):
     """
 
     name = "passivity"
-    compile_seconds = 15  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
+    compile_seconds = 10  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
 
     def __init__(self, model: SerialChain, lam=10.0, KD=None, dt: float = 1e-3, gravity=None):
         super().__init__(model, dt, gravity)

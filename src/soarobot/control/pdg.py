@@ -65,7 +65,7 @@ class PDGravity(Controller):
     """
 
     name = "pdg"
-    compile_seconds = 15  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
+    compile_seconds = 8  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
 
     def __init__(self, model: SerialChain, Kp=None, Kd=None, omega: float = 10.0, dt: float = 1e-3, gravity=None):
         super().__init__(model, dt, gravity)

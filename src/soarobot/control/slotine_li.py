@@ -103,7 +103,7 @@ class SlotineLi(SlidingGains, MassAdaptive):
     """
 
     name = "slotine-li"
-    compile_seconds = 15  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
+    compile_seconds = 10  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
 
     def __init__(
         self,
