@@ -89,23 +89,27 @@ def _compile(signature: str, src: str, names: dict):
     return namespace["impl"]
 
 
-def each_law(fn, state, *args):
-    """``fn(state, *args)``; for a :class:`Together` state, ``fn`` on the state of the law it runs (compiled code
-    only). numba compiles ``fn`` once per law, so the one loop of all laws runs each law's own loop: its
-    periods as fast as that law's loop alone, where a choice of law in every period (``law_step`` of a Together)
-    made them 10–35 % slower (docs/performance.md)."""
-    raise NotImplementedError("each_law runs in compiled code")
+def law_dispatch(fn):
+    """A function ``run(state, *args)`` for compiled code that calls the compiled ``fn(state, *args)``; for a
+    :class:`Together` state, ``fn`` on the state of the law it runs. numba compiles ``fn`` once per law, so the one
+    loop of all laws runs each law's own loop: its periods as fast as that law's loop alone, where a choice of
+    law in every period (``law_step`` of a Together) made them 10–35 % slower (docs/performance.md). ``fn`` is
+    called by name, not passed: a function passed as an argument would keep the caller out of numba's cache."""
 
+    def run(state, *args):
+        raise NotImplementedError("a law_dispatch function runs in compiled code")
 
-@overload(each_law)
-def _each_law_overload(fn, state, *args):
-    if base.law_module(state) is not None:
-        return lambda fn, state, *args: fn(state, *args)
-    if _is_together(state):
-        return _compile(
-            "(fn, state, *args)", _each_law("fn(state.states[{i}], *args)", "fn(state.states[0], *args)"), {}
-        )
-    return None
+    @overload(run)
+    def _run(state, *args):
+        if base.law_module(state) is not None:
+            return lambda state, *args: fn(state, *args)
+        if _is_together(state):
+            return _compile(
+                "(state, *args)", _each_law("fn(state.states[{i}], *args)", "fn(state.states[0], *args)"), {"fn": fn}
+            )
+        return None
+
+    return run
 
 
 @overload(law_work)

@@ -42,7 +42,7 @@ from numba import njit
 
 from ..foundation import warmup
 from ..control import Controller
-from ..control.registry import BUILT_IN, FILES, each_law, law_outputs, law_step, law_work, state_for
+from ..control.registry import BUILT_IN, FILES, law_dispatch, law_outputs, law_step, law_work, state_for
 from ..foundation.errors import SoarobotError
 from ..foundation.mujoco_compat import mj_call, mj_call_ft, mj_call_int, mj_call_int2
 from ..plant.base import Measurement, Plant, PlantState
@@ -121,8 +121,8 @@ def _mujoco_steps(model, data, steps, skip_first, bad, warnings, mj_step, mj_for
 
 @njit(cache=True)
 def _run(stretch, law, desired, meas, plant, rec, soa, mujoco):
-    """:func:`_periods` of the law whose state is ``law``, or of a Together's chosen law (registry.each_law)."""
-    return each_law(_periods, law, stretch, desired, meas, plant, rec, soa, mujoco)
+    """:func:`_periods` of the law whose state is ``law``, or of a Together's chosen law (registry.law_dispatch)."""
+    return _law_periods(law, stretch, desired, meas, plant, rec, soa, mujoco)
 
 
 @njit
@@ -193,6 +193,9 @@ def _periods(law, stretch, desired, meas, plant, rec, soa, mujoco):
     return k1, 0
 
 
+_law_periods = law_dispatch(_periods)
+
+
 class Stepwise(NamedTuple):
     """What :func:`_run_stepwise` takes beside :func:`_run`'s arguments: a realistic plant's parts
     (:class:`soarobot.plant.realistic.RealisticChain`'s own state tuples and arrays, when ``chain``) and a
@@ -227,7 +230,7 @@ class Stepwise(NamedTuple):
 @njit(cache=True)
 def _run_stepwise(stretch, law, desired, real, plant, rec, soa, mujoco):
     """:func:`_stepwise_periods` of the law whose state is ``law``, or of a Together's chosen law."""
-    return each_law(_stepwise_periods, law, stretch, desired, real, plant, rec, soa, mujoco)
+    return _law_stepwise_periods(law, stretch, desired, real, plant, rec, soa, mujoco)
 
 
 @njit
@@ -305,6 +308,9 @@ def _stepwise_periods(law, stretch, desired, real, plant, rec, soa, mujoco):
             rapplied[k, i] = applied[i]
         clock[0] += dt
     return k1, 0
+
+
+_law_stepwise_periods = law_dispatch(_stepwise_periods)
 
 
 @njit(cache=True)
