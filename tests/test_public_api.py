@@ -87,7 +87,7 @@ def test_plant_from_mjcf_chain_uses_that_mjcf():
         MujocoPlant.from_chain(shipped.scaled(1.5))
     exported = MujocoPlant.from_chain(shipped.scaled(1.5).replace(source=""))
     assert np.allclose(exported.true_masses, 1.5 * shipped.masses, rtol=1e-9)
-    with pytest.raises(SoarobotError, match="needs a SerialChain, got str"):
+    with pytest.raises(SoarobotError, match="needs a SerialChain or a KinematicTree, got str"):
         MujocoPlant.from_chain("irb6620")
     with pytest.raises(
         SoarobotError, match=r"MujocoPlant.from_chain\(chain\) builds the plant of any chain \('irb6620'\)"
