@@ -288,14 +288,20 @@ def test_a_compile_says_it_is_still_running_and_how_long_it_took(monkeypatch):
 def test_a_command_running_several_laws_gets_the_one_loop_of_all_laws(irb, sine):
     """Within compile_laws_together a law runs in the loop of all laws (a Together state: its own, and one of
     every other law, never stepped), with the record of its own loop to the last bit."""
-    from soarobot.control.registry import BUILT_IN, Together, state_for
+    from soarobot.control.registry import BUILT_IN, JOINED_CLASSES, Together, state_for
     from soarobot.foundation.warmup import compile_laws_together, laws_together
 
     c = make_controller("pdg", irb)
     assert state_for(c, laws_together()) is c.state and not laws_together()
     together = state_for(c, True)
     assert isinstance(together, Together) and together.states[together.which] is c.state
-    assert [type(s).__module__ for s in together.states] == [cls.__module__ for cls in BUILT_IN]
+    assert [type(s).__module__ for s in together.states] == [cls.__module__ for cls in JOINED_CLASSES]
+    # the full-vector laws (TOGETHER = False) keep their own loop: their kernel would lengthen every command's
+    full = [cls for cls in BUILT_IN if cls not in JOINED_CLASSES]
+    assert [cls.name for cls in full] == ["slotine-li-full", "act-full"]
+    assert all(
+        state_for(cls(irb), True) is not None and not isinstance(state_for(cls(irb), True), Together) for cls in full
+    )
     for law in ("pdg", "act"):
         alone = simulate(make_controller(law, irb.scaled(1.5)), sine, SoaPlant(irb), 0.2)
         with compile_laws_together():

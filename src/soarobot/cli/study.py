@@ -64,8 +64,7 @@ def run(args) -> int:
         announce_compilation("study")
     from ..simulation.scenario import loop_compiled_beside  # after the announcement: it loads numba
 
-    # the uncertainty and the tree runs are Python loops
-    compiled = any(not (runner._uncertain(s) or runner.is_tree(s)) for s in config.scenarios)
+    compiled = any(not runner.is_tree(s) for s in config.scenarios)  # the tree runs are Python loops
     # the study runs several laws: one compiled loop for all, not one each, compiled beside the pre-flight check
     with compile_laws_together(), loop_compiled_beside(config.run.get("plant", "mujoco") if compiled else None):
         summary = runner.run_study(

@@ -48,273 +48,28 @@ and the friction estimates hardly move (docs/uncertainty.md).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from ..model.chain import SerialChain
-from . import CONTROLLERS, Controller
-from .base import gain as _gain
-from .base import saturation_policy
-from ..recursions.dynamics import mass_matrix
 from ..foundation.errors import SoarobotError
-from ..recursions.regressors import parameter_layout, pseudo_inertia, regressor
-from ..plant.uncertainty import assumed_friction, check_consistent, payload_parameters
+from ..model.chain import SerialChain
+from ..plant.uncertainty import check_consistent, payload_parameters
+from ..recursions.dynamics import mass_matrix
+from ..recursions.regressors import regressor
 
-GROUPS = ("inertial", "payload", "friction")
-EPS = 0.02  # rad/s, the Coulomb sign's tanh width
-MIN_SHARE = 0.5  # a step may shrink a body's smallest pseudo-inertia eigenvalue to no less than this share
-KAPPA = 1e-3  # the log-det barrier's weight against the quadratic part: small, so the metric is H_ref away from the boundary
-
-# A(e_i): the pseudo-inertia of the i-th unit parameter vector (the linear map π ↦ J is A)
-_E = np.array([pseudo_inertia(np.eye(10)[i]) for i in range(10)])
-
-
-def parameter_set(name: str) -> tuple[bool, bool, bool]:
-    """(inertial, payload, friction) of a set's name: groups joined by "+", or "full" for all three."""
-    if not isinstance(name, str) or not name:
-        raise SoarobotError(f"parameter set must be a name like 'payload+friction', got {name!r}")
-    parts = GROUPS if name == "full" else tuple(name.split("+"))
-    bad = [p for p in parts if p not in GROUPS]
-    if bad:
-        raise SoarobotError(
-            f"parameter set {name!r}: unknown group {bad[0]!r}; choose from {list(GROUPS)} or "
-            "'full' ('masses' is the link-mass law, control.SlotineLi)"
-        )
-    return tuple(g in parts for g in GROUPS)
-
-
-@njit(cache=True)
-def _pseudo(pi, J):
-    xx, xy, yy, xz, yz, zz = pi[4], pi[5], pi[6], pi[7], pi[8], pi[9]
-    half = 0.5 * (xx + yy + zz)
-    J[0, 0], J[1, 1], J[2, 2] = half - xx, half - yy, half - zz
-    J[0, 1] = J[1, 0] = -xy
-    J[0, 2] = J[2, 0] = -xz
-    J[1, 2] = J[2, 1] = -yz
-    J[0, 3] = J[3, 0] = pi[1]
-    J[1, 3] = J[3, 1] = pi[2]
-    J[2, 3] = J[3, 2] = pi[3]
-    J[3, 3] = pi[0]
-
-
-@njit(cache=True)
-def _logdet_hessian(pi, E, H):
-    """H (10, 10) = ∇²(−log det J(π)) = tr(J⁻¹ E_i J⁻¹ E_j); False if J is not positive definite."""
-    J = np.empty((4, 4))
-    _pseudo(pi, J)
-    lam = np.linalg.eigvalsh(J)
-    if not lam[0] > 0:
-        return False
-    Ji = np.linalg.inv(J)
-    X = np.empty((10, 4, 4))
-    for i in range(10):
-        X[i] = Ji @ E[i]
-    for i in range(10):
-        for j in range(i, 10):
-            t = 0.0
-            for a in range(4):
-                for b in range(4):
-                    t += X[i, a, b] * X[j, b, a]
-            H[i, j] = H[j, i] = t
-    return True
-
-
-@njit(cache=True)
-def barrier_step(pi, w, rate, H_ref, kappa, E):
-    """One natural-gradient step of a body's 10 parameters ``pi`` (in place) on ψ = ½ (π − π_ref)ᵀ H_ref
-    (π − π_ref) − κ log det J(π): Δ = rate · (H_ref + κ ∇²(−log det J(π̂)))⁻¹ w, halved until the new
-    pseudo-inertia's smallest eigenvalue is at least MIN_SHARE of the current one (module docstring). False
-    if the current J is not positive definite."""
-    H = np.empty((10, 10))
-    if not _logdet_hessian(pi, E, H):
-        return False
-    J = np.empty((4, 4))
-    _pseudo(pi, J)
-    floor = MIN_SHARE * np.linalg.eigvalsh(J)[0]
-    d = np.linalg.solve(H_ref + kappa * H, w) * rate
-    trial = np.empty(10)
-    for _ in range(60):
-        trial[:] = pi + d
-        _pseudo(trial, J)
-        if np.linalg.eigvalsh(J)[0] >= floor:
-            pi[:] = trial
-            return True
-        d *= 0.5
-    return True  # no step: the estimate stays where it is, still consistent
-
-
-def logdet_metric(pi) -> np.ndarray:
-    """∇²ψ(π) of ψ = −log det J(π): the 10×10 matrix tr(J⁻¹ E_i J⁻¹ E_j)."""
-    Ji = np.linalg.inv(pseudo_inertia(pi))
-    X = np.einsum("ab,ibc->iac", Ji, _E)
-    return np.einsum("iac,jca->ij", X, X)
-
-
-class ConsistentSlotineLi(Controller):
-    """Slotine–Li on the full regressor with physically consistent estimates (module docstring).
-
-    ``params``: the adapted groups ("inertial", "payload", "friction", joined by "+", or "full"). ``payload0``:
-    the initial payload estimate (preset name, (mass, com, inertia) or 10 parameters in the tip frame; default
-    :data:`PAYLOAD0`); used only when the payload is adapted. The link estimates start at the model's, the
-    friction estimates at the model's damping and friction (a friction group that is not adapted stays there).
-    ``gamma``: γ (a number; the study's rule gives it, :func:`rule_gamma`). Λ, K_D as :class:`control.SlotineLi`.
-    ``saturation``: what the estimates do after a period whose torque was clipped, as for the link-mass laws
-    (:data:`soarobot.control.base.SATURATION`): "freeze" (the default here, these laws' behaviour since they were
-    written) skips the update, since the applied torque was not Y π̂ + K_D s and the update would wind up;
-    "none" adapts as always. ``history``: record π̂ after every period in ``self.history`` (a list of arrays)."""
-
-    name = "slotine-li-full"
-
-    def __init__(
-        self,
-        model: SerialChain,
-        params: str = "payload+friction",
-        lam=10.0,
-        KD=None,
-        gamma=1.0,
-        *,
-        payload0=None,
-        payload_ref="rated",
-        eps: float = EPS,
-        saturation: str = "freeze",
-        history: bool = True,
-        dt: float = 1e-3,
-        gravity=None,
-    ):
-        super().__init__(model, dt, gravity)
-        self.params = params
-        self.adapt_inertial, self.adapt_payload, self.adapt_friction = parameter_set(params)
-        if not (np.isfinite(gamma) and gamma >= 0):
-            raise SoarobotError(f"gamma must be a finite number ≥ 0, got {gamma!r}")
-        if not (np.isfinite(eps) and eps > 0):
-            raise SoarobotError(f"eps (the Coulomb tanh width) must be a number > 0 rad/s, got {eps!r}")
-        self.gamma, self.eps, self.keep_history = float(gamma), float(eps), bool(history)
-        saturation_policy(saturation, ("none", "freeze"))  # "project": the link-mass laws only
-        self.saturation = saturation
-        self.friction_factor = 1.0  # γ_friction / γ (rule_gamma(per_group=True) sets it)
-        self._lam = _gain(lam, self.n, "lam")
-        self._KD_given = None if KD is None else _gain(KD, self.n, "KD")
-        self._KD = np.zeros(self.n)
-        n = self.n
-        self.layout = parameter_layout(n, payload=True, friction=True)
-        p0 = payload_parameters(PAYLOAD0 if payload0 is None else payload0)
-        self._pi0 = np.concatenate(
-            [
-                model.inertial_parameters().reshape(-1),
-                p0 if self.adapt_payload else np.zeros(10),
-                np.column_stack([model.damping, model.friction]).reshape(-1),
-            ]
-        )
-        fv, fc = assumed_friction(model)
-        self.friction_scale = np.column_stack([fv, fc]).reshape(-1)
-        self.bodies = ([*range(n)] if self.adapt_inertial else []) + ([n] if self.adapt_payload else [])
-        refs = [*model.inertial_parameters(), payload_parameters(payload_ref)]
-        self._H_ref = {b: logdet_metric(refs[b]) for b in self.bodies}
-        self.pi_hat = self._pi0.copy()
-        self.history: list[np.ndarray] = []
-        self._armature = np.asarray(model.armature, float)
-
-    @property
-    def phi_hat(self) -> np.ndarray:
-        """The link-mass estimates (what the shared record holds); the full vector is ``pi_hat``."""
-        return self.pi_hat[0 : 10 * self.n : 10].copy()
-
-    def _kd(self, d):
-        return self._KD_given if self._KD_given is not None else self._lam * d
-
-    def reset(self, q0, qd0) -> None:
-        super().reset(q0, qd0)
-        self._KD[:] = self._kd(np.diag(mass_matrix(self.model, q0)))
-        self.pi_hat[:] = self._pi0
-        self.history = []
-
-    def error_gains(self, q0):
-        d = np.diag(mass_matrix(self.model, q0))
-        kd = self._kd(d) / d
-        return self._lam * kd, self._lam + kd
-
-    def metric_scale(self) -> np.ndarray:
-        """S over the adapted parameters: H_ref⁻¹ per body, the largest the inverse metric (H_ref + κ H(π̂))⁻¹
-        can become, so the rule bounds the fastest rate the law can reach (module docstring); S_f for friction."""
-        blocks = [np.linalg.inv(self._H_ref[b]) for b in self.bodies]
-        if self.adapt_friction:
-            blocks.append(np.diag(self.friction_scale**2))
-        P = sum(len(b) for b in blocks)
-        S, i = np.zeros((P, P)), 0
-        for b in blocks:
-            S[i : i + len(b), i : i + len(b)] = b
-            i += len(b)
-        return S
-
-    def adapted_columns(self) -> np.ndarray:
-        cols = [np.arange(10 * b, 10 * b + 10) for b in self.bodies]
-        if self.adapt_friction:
-            cols.append(np.arange(self.layout.friction_slice.start, self.layout.friction_slice.stop))
-        return np.concatenate(cols) if cols else np.zeros(0, int)
-
-    def torque(self, q, qd, qdd, q_des, qd_des, qdd_des) -> np.ndarray:
-        q, qd, q_des, qd_des, qdd_des = self._vectors(q, qd, q_des, qd_des, qdd_des)
-        ok = np.isfinite(q).all() and np.isfinite(qd).all()
-        if not ok:
-            return self._finish(False, q, qd)
-        lam = self._lam
-        e, ed = q_des - q, qd_des - qd
-        s = ed + lam * e
-        qd_r, qdd_r = qd_des + lam * e, qdd_des + lam * ed
-        Y = regressor(
-            self.model,
-            q,
-            qd,
-            qdd_r,
-            qd_ref=qd_r,
-            payload=True,
-            friction=True,
-            smooth=self.eps,
-            gravity=self.gravity if hasattr(self, "gravity") else None,
-        )
-        self._update(Y.T @ s)
-        if self.keep_history:
-            self.history.append(self.pi_hat.copy())
-        self.demand[:] = Y @ self.pi_hat + self._KD * s + self._armature * qdd_r
-        return self._finish(True, q, qd)
-
-    def _update(self, w: np.ndarray) -> None:
-        """One period's update of the adapted estimates from w (module docstring); none after a period whose
-        torque was clipped when ``saturation`` is "freeze"."""
-        if self.gamma == 0 or (self.saturation == "freeze" and self.saturated.any()):
-            return
-        rate = self.dt * self.gamma
-        for b in self.bodies:
-            sl = slice(10 * b, 10 * b + 10)
-            if not barrier_step(self.pi_hat[sl], np.ascontiguousarray(w[sl]), rate, self._H_ref[b], KAPPA, _E):
-                raise SoarobotError(f"{self.name}: body {b + 1} estimate lost positive definiteness")
-        if self.adapt_friction:
-            fs = self.layout.friction_slice
-            step = rate * self.friction_factor * self.friction_scale**2 * w[fs]
-            self.pi_hat[fs] = np.maximum(self.pi_hat[fs] + step, 0.0)
-
-    def payload_estimate(self) -> tuple[float, np.ndarray]:
-        """(mass, centre of mass in the tip frame) of the current payload estimate."""
-        p = self.pi_hat[self.layout.payload_slice]
-        return float(p[0]), p[1:4] / p[0] if p[0] > 0 else np.zeros(3)
-
-    def config(self) -> dict:
-        return {
-            **super().config(),
-            "params": self.params,
-            "lam": self._lam.tolist(),
-            "KD": self._KD.tolist(),
-            "gamma": self.gamma,
-            "payload0": self._pi0[10 * self.n : 10 * self.n + 10].tolist(),
-            "eps": self.eps,
-            "saturation": self.saturation,
-            "update": "log-det barrier mirror descent (bodies), projected (friction)",
-            "kappa": KAPPA,
-        }
-
-
-# The initial payload estimate of a payload-adaptive controller: 10 % of the rated 150 kg at the flange centre, a
-# 0.1 m solid sphere (its pseudo-inertia must be positive definite to start the log-det update).
-PAYLOAD0 = (15.0, (0.0, 0.0, 0.0), np.eye(3) * 0.4 * 15.0 * 0.1**2)
+# The laws, their state and their compiled step live in control/consistent.py (one module of the compiled loop's
+# registry); these names are kept here, where they were first written.
+from .consistent import (  # noqa: F401 - re-exported
+    EPS,
+    GROUPS,
+    KAPPA,
+    MIN_SHARE,
+    PAYLOAD0,
+    ConsistentCraig,
+    ConsistentSlotineLi,
+    _E,
+    barrier_step,
+    logdet_metric,
+    parameter_set,
+)
 
 
 def rule_gamma(
@@ -371,59 +126,6 @@ def consistency_margins(controller: ConsistentSlotineLi, pi=None) -> np.ndarray:
     if controller.adapt_friction:
         out.append(float(pi[controller.layout.friction_slice].min()))
     return np.array(out)
-
-
-class ConsistentCraig(ConsistentSlotineLi):
-    """Craig's adaptive computed torque (Craig 1985; thesis eqs. 5.24–5.25) on the full regressor, with the
-    same parameter sets and the same consistent updates as :class:`ConsistentSlotineLi`:
-
-    τ = Y(q, q̇, q̈_des + K_v ė + K_p e) π̂ (= 𝓜̂ (q̈_des + K_v ė + K_p e) + ĥ, friction at q̇), and the update
-    driven by w = Yᵀ(q, q̇, q̈) 𝓜̂⁻¹ (P₂ e + P₃ ė), P₂ = 1/4, P₃ = 1/2 (eq. 5.29). Needs the measured q̈.
-    𝓜̂ is built from the regressor, column i = Y(q, 0, e_i) π̂ without gravity."""
-
-    name = "act-full"
-    needs_acceleration = True
-
-    def __init__(self, model: SerialChain, params: str = "payload+friction", Kp=100.0, Kv=20.0, gamma=1.0, **kw):
-        super().__init__(model, params, gamma=gamma, **kw)
-        self._Kp, self._Kv = _gain(Kp, self.n, "Kp"), _gain(Kv, self.n, "Kv")
-        self.P2, self.P3 = 0.25, 0.5
-
-    def error_gains(self, q0):
-        return self._Kp.copy(), self._Kv.copy()
-
-    def mass_matrix_hat(self, q) -> np.ndarray:
-        n, z = self.n, np.zeros(self.n)
-        M = np.empty((n, n))
-        for i in range(n):
-            e = np.zeros(n)
-            e[i] = 1.0
-            M[:, i] = regressor(self.model, q, z, e, payload=True, friction=True, gravity=np.zeros(3)) @ self.pi_hat
-        M += np.diag(self._armature)
-        return 0.5 * (M + M.T)
-
-    def torque(self, q, qd, qdd, q_des, qd_des, qdd_des) -> np.ndarray:
-        q, qd, q_des, qd_des, qdd_des = self._vectors(q, qd, q_des, qd_des, qdd_des)
-        qdd = np.asarray(qdd, dtype=np.float64)
-        if not (np.isfinite(q).all() and np.isfinite(qd).all() and np.isfinite(qdd).all()):
-            return self._finish(False, q, qd, qdd)
-        e, ed = q_des - q, qd_des - qd
-        Y = regressor(self.model, q, qd, qdd, payload=True, friction=True, smooth=self.eps, gravity=self.gravity)
-        v = np.linalg.solve(self.mass_matrix_hat(q), self.P2 * e + self.P3 * ed)
-        self._update(Y.T @ v)
-        if self.keep_history:
-            self.history.append(self.pi_hat.copy())
-        a = qdd_des + self._Kv * ed + self._Kp * e
-        Ya = regressor(self.model, q, qd, a, payload=True, friction=True, smooth=self.eps, gravity=self.gravity)
-        self.demand[:] = Ya @ self.pi_hat + self._armature * a
-        return self._finish(True, q, qd)
-
-    def config(self) -> dict:
-        return {**super().config(), "Kp": self._Kp.tolist(), "Kv": self._Kv.tolist(), "P2": self.P2, "P3": self.P3}
-
-
-CONTROLLERS["slotine-li-full"] = ConsistentSlotineLi
-CONTROLLERS["act-full"] = ConsistentCraig
 
 
 def rated_load_gains(model: SerialChain, q0, payload="rated", omega: float = 10.0) -> dict:

@@ -446,6 +446,10 @@ class Controller(ABC):
         self.tau[:] = 0.0
         self.saturated[:] = False
 
+    def reserve(self, periods: int) -> None:
+        """Before the compiled loop runs ``periods`` more periods: a law that records something of its own every
+        period (the full-vector laws' estimate history) makes room for it; nothing here."""
+
     def _vectors(self, q, qd, q_des, qd_des, qdd_des) -> tuple:
         """The inputs of :meth:`torque` as float64 arrays; a SoarobotError names the first that is not a vector
         of n real numbers. Their finiteness is checked inside the compiled step, where it costs nothing. Written

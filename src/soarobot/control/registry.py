@@ -10,9 +10,13 @@ This module registers each (:func:`soarobot.control.base.register_law`).
 
 The loop (:mod:`soarobot.simulation.loop`) calls :func:`law_work`, :func:`law_step` and :func:`law_outputs` (of
 :mod:`soarobot.control.base`), which numba resolves by the state's type (``numba.extending.overload``): the
-loop is compiled once per law, with that law's kernels alone; each law's ``python_step`` alike. A :class:`Together` state (its law by number, and one state of every law) gives the one loop
-of all laws, the law chosen at run time, which a command that runs several laws compiles once
-(:func:`soarobot.foundation.warmup.compile_laws_together`).
+loop is compiled once per law, with that law's kernels alone; each law's ``python_step`` alike. A :class:`Together`
+state (its law by number, and one state of every law that joins it) gives the one loop of all laws, the law chosen
+at run time, which a command that runs several laws compiles once
+(:func:`soarobot.foundation.warmup.compile_laws_together`). A law whose module sets ``TOGETHER = False`` (the
+full-vector laws, whose kernel would lengthen that compile for every command) keeps its own loop there too.
+Two modules may share one ``State`` (and so one step and one compiled loop), as the full-vector laws do; a module
+may name in ``SOURCES`` other files whose code its step holds.
 """
 
 from __future__ import annotations
@@ -34,37 +38,54 @@ LAWS = (
     "slotine_li",  # Slotine–Li, adaptive
     "pdg",  # PD + gravity
     "passivity",  # Slotine–Li's passivity-based law, not adaptive
+    "consistent",  # Slotine–Li on the full parameter vector, consistent estimates (control.adaptive)
+    "consistent_craig",  # Craig's law on the full parameter vector (the same kernel as "consistent")
 )
 MODULES = tuple(importlib.import_module(f"{__package__}.{name}") for name in LAWS)
 BUILT_IN = tuple(m.CONTROLLER for m in MODULES)
 for _m in MODULES:
     base.register_law(_m)
-# the files whose code the compiled loop holds: the laws, their shared pieces and this registry
-FILES = tuple(os.path.abspath(f) for f in (*(m.__file__ for m in MODULES), base.__file__, __file__))
+# the laws of the one loop of all laws, in Together's order: every law whose module does not set TOGETHER = False
+JOINED = tuple(m for m in MODULES if getattr(m, "TOGETHER", True))
+JOINED_CLASSES = tuple(m.CONTROLLER for m in JOINED)
+# the files whose code the compiled loop holds: the laws, their shared pieces, the other files a law names as
+# compiled into its step (its SOURCES) and this registry
+FILES = tuple(
+    dict.fromkeys(
+        os.path.abspath(f)
+        for f in (
+            *(m.__file__ for m in MODULES),
+            *(f for m in MODULES for f in getattr(m, "SOURCES", ())),
+            base.__file__,
+            __file__,
+        )
+    )
+)
 # numba's cache of a function is keyed by its own file; each law's hold and python_step (base.law_entries) are
 # base.py's functions with the law's code compiled in, so a change in any of FILES makes them stale too (as
-# simulation.loop's _run)
-for _f in (f for m in MODULES for f in (m.hold, m.python_step)):
+# simulation.loop's _run); two laws sharing one state share them
+for _f in dict.fromkeys(f for m in MODULES for f in (m.hold, m.python_step)):
     _f._cache._cache_file._source_stamp = (_f._cache._cache_file._source_stamp, *map(warmup.source_stamp, FILES))
 
 
 class Together(NamedTuple):
-    """The state of the one loop of all laws: ``which`` (an index into LAWS) runs, with ``states`` one state of
-    every law (the others' placeholders, never stepped)."""
+    """The state of the one loop of all laws: ``which`` (an index into JOINED) runs, with ``states`` one state of
+    every law of JOINED (the others' placeholders, never stepped)."""
 
     which: int
     states: tuple
 
 
 def state_for(controller, together: bool):
-    """The state the loop takes for ``controller`` (of a BUILT_IN class): its own, or with ``together`` a
-    :class:`Together` of it and a placeholder of every other law around the same model."""
-    if not together:
+    """The state the loop takes for ``controller`` (of a BUILT_IN class): its own, or with ``together`` (for a
+    law of JOINED) a :class:`Together` of it and a placeholder of every other law of JOINED around the same
+    model."""
+    if not together or type(controller) not in JOINED_CLASSES:
         return controller.state
-    which = BUILT_IN.index(type(controller))
+    which = JOINED_CLASSES.index(type(controller))
     states = tuple(
         controller.state if i == which else cls(controller.model, dt=controller.dt).state
-        for i, cls in enumerate(BUILT_IN)
+        for i, cls in enumerate(JOINED_CLASSES)
     )
     return Together(which, states)
 
@@ -78,7 +99,7 @@ def _each_law(body: str, fallback: str) -> str:
     reached, so that every path returns the same type)."""
     lines = [
         f"    {'if' if i == 0 else 'elif'} state.which == {i}:\n        return {body.format(i=i)}"
-        for i in range(len(MODULES))
+        for i in range(len(JOINED))
     ]
     return "\n".join(lines) + f"\n    return {fallback}\n"
 
@@ -111,7 +132,7 @@ def _each_law_overload(fn, state, *args):
 @overload(law_work)
 def _together_work(state):
     if _is_together(state):
-        items = ", ".join(f"law_work(state.states[{i}])" for i in range(len(MODULES)))
+        items = ", ".join(f"law_work(state.states[{i}])" for i in range(len(JOINED)))
         return _compile("(state)", f"    return ({items},)\n", {"law_work": law_work})
     return None
 

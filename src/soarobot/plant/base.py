@@ -350,6 +350,12 @@ class Plant(ABC):
     def _before_period(self) -> None:
         """What changes in the true robot before a period's physics (a payload picked up); nothing here."""
 
+    def next_change(self) -> float:
+        """The time (s) of the next change :meth:`_before_period` will make, made before the physics of the first
+        period that starts at or after it (within 1e-12 s); inf when none is due. The compiled loop stops its
+        stretch there and calls :meth:`_before_period` itself (:mod:`soarobot.simulation.loop`)."""
+        return math.inf
+
     def holding_torque(self) -> np.ndarray:
         """The joint torques that hold the robot at its present state with zero acceleration (gravity and
         velocity terms): what the drives exert before a run that starts from rest."""

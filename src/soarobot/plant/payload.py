@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 from dataclasses import dataclass
@@ -22,6 +23,30 @@ class PayloadEvent:
     payload: np.ndarray | None
 
 
+# The mjModels of the MJCFs exported here in this process, by their files' bytes (a study exports the same true
+# robot for each of a scenario's runs; compiling it is most of a plant's set-up), copied before any payload is set.
+_COMPILED: dict = {}
+_COMPILED_KEPT = 8
+
+
+def _exported_key(scene: str) -> bytes | None:
+    """A digest of the exported scene and robot files, None when the robot names another file (a mesh)."""
+    import hashlib
+
+    digest = hashlib.blake2b(digest_size=32)
+    for f in (scene, os.path.join(os.path.dirname(scene), "robot.xml")):
+        try:
+            with open(f, "rb") as fh:
+                data = fh.read()
+        except OSError:
+            return None
+        if b"file=" in data and not f.endswith("scene.xml"):
+            return None
+        digest.update(len(data).to_bytes(8, "little"))
+        digest.update(data)
+    return digest.digest()
+
+
 def _quat(R: np.ndarray) -> np.ndarray:
     from ..recursions.export import rotation_to_quat
 
@@ -35,8 +60,9 @@ class PayloadPlant(MujocoPlant):
     The MJCF is exported from ``truth`` into ``folder`` (:func:`soarobot.recursions.export.mjcf_for_chain`). An event
     rewrites the tip body's ``body_mass``, ``body_ipos``, ``body_iquat`` and ``body_inertia`` with the link and
     the payload merged (:func:`soarobot.recursions.regressors.with_payload`) before the first control period that starts at
-    or after its time (:meth:`_before_period`). It runs in the reference Python loop (not a built-in
-    plant class). ``true_payload`` is the payload carried now, ``payload_at(t)`` at time t."""
+    or after its time (:meth:`_before_period`); the compiled closed loop stops its stretch there and makes the change
+    between stretches (:meth:`next_change`, :mod:`soarobot.simulation.loop`). ``true_payload`` is the payload carried
+    now, ``payload_at(t)`` at time t."""
 
     kind = "mujoco"
 
@@ -54,7 +80,19 @@ class PayloadPlant(MujocoPlant):
             evs.append(PayloadEvent(float(t), None if p is None else payload_parameters(p)))
         self.events = sorted(evs, key=lambda e: e.time)
         os.makedirs(os.fspath(folder), exist_ok=True)
-        super().__init__(truth, mjcf_for_chain(truth, folder, visuals=False), **kw)
+        path = mjcf_for_chain(truth, folder, visuals=False)
+        realism = kw.get("realism")
+        key = _exported_key(path) if realism is None or not realism.changes_mjcf else None
+        known = _COMPILED.get(key) if key is not None else None
+        if known is None:
+            super().__init__(truth, path, **kw)
+            if key is not None:
+                if len(_COMPILED) >= _COMPILED_KEPT:
+                    _COMPILED.pop(next(iter(_COMPILED)))
+                _COMPILED[key] = (copy.copy(self.m), self.physics_model)
+        else:  # the same export as one compiled before: its mjModel copied (mj_copyModel), not compiled again
+            super().__init__(truth, model=copy.copy(known[0]), **kw)
+            self.mjcf, self.physics_model = path, known[1]
         import mujoco
 
         self._tip_body = int(
@@ -97,6 +135,9 @@ class PayloadPlant(MujocoPlant):
         while self._next < len(self.events) and self.events[self._next].time <= self.time + 1e-12:
             self.set_payload(self.events[self._next].payload)
             self._next += 1
+
+    def next_change(self) -> float:
+        return self.events[self._next].time if self._next < len(self.events) else math.inf
 
     def config(self) -> dict:
         return {

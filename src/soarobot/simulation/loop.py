@@ -33,7 +33,7 @@ rotor hinges but no realistic parts.
 from __future__ import annotations
 
 import contextlib
-
+import math
 import os
 from typing import NamedTuple
 
@@ -42,11 +42,12 @@ from numba import njit
 
 from ..foundation import warmup
 from ..control import Controller
-from ..control.registry import BUILT_IN, FILES, each_law, law_outputs, law_step, law_work, state_for
+from ..control.registry import BUILT_IN, FILES, Together, each_law, law_outputs, law_step, law_work, state_for
 from ..foundation.errors import SoarobotError
 from ..foundation.mujoco_compat import mj_call, mj_call_ft, mj_call_int, mj_call_int2
 from ..plant.base import Measurement, Plant, PlantState
 from ..plant.mujoco import MujocoPlant
+from ..plant.payload import PayloadPlant
 from ..plant.soa import SoaPlant
 from ..plant.base import clip_kernel as _clip
 from ..plant.base import measure_kernel as _measure
@@ -61,6 +62,7 @@ from ..recursions.dynamics import tip_torques_kernel as _tip_torques
 from ..foundation.warmup import compiled_for, compiling, laws_together
 
 LAW_FAILED, NOT_FINITE, MUJOCO_UNSTABLE = 1, 2, 3
+WHOLE_STEPS = (0,) * 7  # the step parts (mujoco_compat.c_step_parts) of a period taken in whole mj_step calls
 
 # What the first run of the loop of all laws may spend compiling with an empty cache, rounded up from
 # "python benchmarks/closed_loop.py --cold" on a shared 2-core machine (15-35 s); a law's own loop: its
@@ -442,18 +444,22 @@ _run_stepwise._cache._cache_file._source_stamp = (
 )
 
 
+# The plants the compiled loop runs (exact classes; PayloadPlant's payload events between stretches, CompiledLoop.run)
+PLANTS = (SoaPlant, MujocoPlant, PayloadPlant)
+
+
 def unavailable(controller: Controller, plant: Plant) -> str | None:
     """Why the compiled loop cannot run ``controller`` on ``plant``, or None if it can."""
     if type(controller) not in BUILT_IN:
         return f"controller class {type(controller).__name__} is not one of the built-in ones"
-    if type(plant) not in (SoaPlant, MujocoPlant):
+    if type(plant) not in PLANTS:
         return f"plant class {type(plant).__name__} is not one of the built-in ones"
     if plant.realism is None and getattr(plant, "elastic", False):
         return (
             "the MuJoCo model has elastic joints (rotor hinges) but the plant no realistic parts: its compiled "
             "loop is the realistic plant's"
         )
-    if type(plant) is MujocoPlant:
+    if isinstance(plant, MujocoPlant):
         from ..foundation.mujoco_compat import c_force_functions, c_functions, c_functions_unavailable
 
         if c_functions() is None:
@@ -486,7 +492,7 @@ class CompiledLoop:
         self.plant_state = PlantState(plant.q, plant.qd, plant.qdd, plant.applied, plant.limits, self.clock)
         self.physics = plant.compiled_physics()
         self.step_parts = None
-        if type(plant) is MujocoPlant:
+        if isinstance(plant, MujocoPlant):
             from ..foundation.mujoco_compat import c_step_parts
 
             # mj_step in parts only where it is exactly mj_step's sequence: with no enable flag set (MuJoCo's
@@ -513,7 +519,7 @@ class CompiledLoop:
             stribeck = None
         self.torque_zeros = np.zeros((1, plant.substeps, n))
         empty_i, empty = np.zeros(0, dtype=np.int64), np.zeros((0, n))
-        if type(plant) is MujocoPlant:
+        if isinstance(plant, MujocoPlant):
             mq, md, qfrc = plant._mqadr.astype(np.int64), plant._mdadr.astype(np.int64), plant.d.qfrc_applied
             if plant.disturbance is not None and plant.disturbance.has_tip_force:
                 from ..foundation.mujoco_compat import c_force_functions
@@ -545,7 +551,7 @@ class CompiledLoop:
             md,
             qfrc,
             plant.disturbance is not None,
-            plant.disturbance is not None and plant.disturbance.has_tip_force and type(plant) is MujocoPlant,
+            plant.disturbance is not None and plant.disturbance.has_tip_force and isinstance(plant, MujocoPlant),
             empty,
             np.zeros((0, 6)),
             np.zeros((0, 3)),
@@ -570,7 +576,7 @@ class CompiledLoop:
         times = times.reshape(-1)
         tau_d = p.disturbance.joint_torque_at(times)
         F = p.disturbance.tip_force_at(times)
-        if type(p) is not MujocoPlant:
+        if not isinstance(p, MujocoPlant):
             return tau_d, F, real.tip_torque
         if not real.tip:
             return tau_d, np.zeros((0, 3)), np.zeros((0, 3))
@@ -578,14 +584,48 @@ class CompiledLoop:
 
     def run(self, k0: int, k1: int) -> None:
         """Periods k0 … k1−1. A plant that diverges raises :class:`soarobot.plant.base.PlantDiverged` carrying the
-        period that failed as ``period``; a law that refuses its inputs raises its own error."""
+        period that failed as ``period``; a law that refuses its inputs raises its own error.
+
+        A plant whose true robot changes before a period's physics (``Plant.next_change``: a payload picked up,
+        changed or dropped) is changed here by its own ``_before_period``, between stretches, before the period
+        the Python loop changes it in (nothing of that period before its physics reads the robot); that period's
+        MuJoCo steps are whole ``mj_step`` calls (:func:`_mujoco_steps` would otherwise reuse the position stage,
+        the mass matrix included, of the forward pass made before the change)."""
+        p = self.plant
+        while k0 < k1:
+            k = self._next_change(k0, k1)
+            if k > k0:
+                self._stretch(k0, k, self.step_parts)
+            if k < k1:
+                p._before_period()
+                self._stretch(k, k + 1, None if self.step_parts is None else WHOLE_STEPS)
+                k += 1
+            k0 = k
+
+    def _next_change(self, k0: int, k1: int) -> int:
+        """The first period of k0 … k1−1 before whose physics the plant changes its robot (its start time, read
+        as the plant's clock reads it, at or past ``next_change`` less 1e-12 s, as ``_before_period`` decides),
+        else k1."""
+        p = self.plant
+        t = p.next_change()
+        if not math.isfinite(t):
+            return k1
+        steps = np.full(k1 - k0, p.control_dt)
+        steps[0] = p.time
+        due = np.flatnonzero(t <= np.add.accumulate(steps) + 1e-12)  # sequential sums, as the clock's
+        return k0 + int(due[0]) if len(due) else k1
+
+    def _stretch(self, k0: int, k1: int, step_parts) -> None:
+        """Periods k0 … k1−1 in one call of the compiled loop, MuJoCo's steps taken as ``step_parts`` say."""
         c, p = self.controller, self.plant
+        c.reserve(k1 - k0)
         if len(self.rows):
             Z = np.zeros((k1 - k0, 3, p.n))
             Z[:, self.rows] = p._rng.standard_normal((k1 - k0, len(self.rows), p.n))
         else:
             Z = self.zeros
-        together = laws_together()
+        state = state_for(c, laws_together())
+        together = isinstance(state, Together)
         run, meas = _run, self.meas
         if self.real is not None:
             # the measurement's draws (the plant's generator) and the torque noise's (the chain's own, n per
@@ -598,20 +638,13 @@ class CompiledLoop:
                 tau_d, force, torque = self._disturbance_values(k1 - k0)
                 meas = meas._replace(tau_d=tau_d, tip_force=force, tip_torque=torque)
         noisy = len(self.rows) > 0
-        head = (
-            (k0, k1, Z, noisy, self.adaptive),
-            state_for(c, together),
-            self.desired,
-            meas,
-            self.plant_state,
-            self.rec,
-        )
+        head = ((k0, k1, Z, noisy, self.adaptive), state, self.desired, meas, self.plant_state, self.rec)
         if type(p) is SoaPlant:
             args = (*head, self.physics, None)
         else:
             from ..foundation.mujoco_compat import c_functions
 
-            args = (*head, None, (self.physics, *c_functions(), self.step_parts))
+            args = (*head, None, (self.physics, *c_functions(), step_parts))
         key = (type(c), type(p), together, run)
         text = None
         if key not in _CHECKED:  # once a process: say so before numba compiles this law's loop

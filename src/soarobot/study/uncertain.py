@@ -11,8 +11,9 @@ the final estimates per parameter group against the truth, keeps each run's esti
 in its run folder, for the payload figures of :mod:`soarobot.study.uncertain_figures`), and says in numbers what
 the trajectory excites.
 
-The runs go through the reference Python loop: :class:`soarobot.plant.payload.PayloadPlant` and the full-vector laws
-are not among the compiled loop's built-in classes (:func:`soarobot.simulation.loop.unavailable`).
+The runs go through the compiled closed loop (:mod:`soarobot.simulation.loop`): :class:`soarobot.plant.payload.PayloadPlant`
+is one of its plants (a payload event made between stretches) and the full-vector laws are plug-in laws of its
+registry (:mod:`soarobot.control.consistent`), with the Python loop's record to the last bit.
 """
 
 from __future__ import annotations
@@ -182,7 +183,6 @@ def simulate_job(spec: dict, out_dir: str):
             traj,
             plant,
             spec["duration"],
-            loop="python",
             config=config,
             allow_unstable=run.get("allow_unstable", False) or spec.get("gains") == "rated-load",
         )
