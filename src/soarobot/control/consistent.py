@@ -424,7 +424,8 @@ def step(s, w, q, qd, qdd, q_des, qd_des, qdd_des):
     """One period of the law of ``s`` (module docstring), the saturation included. False when an input or the
     torque is not finite, or (``s.failed`` then names it) when a body's estimate has lost J ≻ 0.
 
-    Not inlined: the loop and :meth:`ConsistentSlotineLi.torque` call this one compiled function."""
+    Not inlined: the loop and :meth:`ConsistentSlotineLi.torque` call this one compiled function. Its parts that
+    take the state and work tuples are inlined into it (a call passes each of their arrays' fields)."""
     s.failed[0] = 0
     update = s.adapt and not (s.freeze and clipped(s.saturated))
     if s.craig:
@@ -434,7 +435,7 @@ def step(s, w, q, qd, qdd, q_des, qd_des, qdd_des):
     return ok and saturate(s.demand, s.limits, s.tau, s.saturated)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _slotine_li(s, w, q, qd, q_des, qd_des, qdd_des, update):
     """Slotine–Li's period before the saturation: Y(q, q̇, q̇_r, q̈_r), the update from w = Yᵀ s, then
     τ = Y π̂ + K_D s + armature ⊙ q̈_r."""
@@ -447,16 +448,16 @@ def _slotine_li(s, w, q, qd, q_des, qd_des, qdd_des, update):
         if not _update(s, w):
             return False
     _record(s)
-    Y, pi = w.Y, s.pi_hat
+    Y, pi, demand, KD, armature = w.Y, s.pi_hat, s.demand, s.KD, s.armature
     for i in range(q.shape[0]):
         x = 0.0
         for k in range(pi.shape[0]):
             x += Y[i, k] * pi[k]
-        s.demand[i] = x + s.KD[i] * sv[i] + s.armature[i] * qdd_r[i]
+        demand[i] = x + KD[i] * sv[i] + armature[i] * qdd_r[i]
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _craig(s, w, q, qd, qdd, q_des, qd_des, qdd_des, update):
     """Craig's period before the saturation: the update from w = Y(q, q̇, q̈)ᵀ 𝓜̂⁻¹ (P₂ e + P₃ ė), 𝓜̂ at the
     estimate before it, then τ = Y(q, q̇, a) π̂ + armature ⊙ a, a = q̈_des + K_v ė + K_p e."""
@@ -468,8 +469,9 @@ def _craig(s, w, q, qd, qdd, q_des, qd_des, qdd_des, update):
         if not _regressor(s.table, q, qd, qd, qdd, s.g, _COLUMNS, s.eps, w.Y):
             return False
         _mass_matrix(s, w, q, w.M)
+        P2, P3 = s.P2, s.P3
         for i in range(n):
-            v[i] = s.P2 * (q_des[i] - q[i]) + s.P3 * (qd_des[i] - qd[i])
+            v[i] = P2 * (q_des[i] - q[i]) + P3 * (qd_des[i] - qd[i])
         cholesky_solve(w.M, v)
         if not _finite(v):
             return False
@@ -480,12 +482,12 @@ def _craig(s, w, q, qd, qdd, q_des, qd_des, qdd_des, update):
     outer_loop(s.Kp, s.Kv, q, qd, q_des, qd_des, qdd_des, a)
     if not _regressor(s.table, q, qd, qd, a, s.g, _COLUMNS, s.eps, w.Y):
         return False
-    Y, pi = w.Y, s.pi_hat
+    Y, pi, demand, armature = w.Y, s.pi_hat, s.demand, s.armature
     for i in range(n):
         x = 0.0
         for k in range(pi.shape[0]):
             x += Y[i, k] * pi[k]
-        s.demand[i] = x + s.armature[i] * a[i]
+        demand[i] = x + armature[i] * a[i]
     return True
 
 
@@ -499,38 +501,38 @@ def _transposed_times(Y, v, out):
         out[k] = x
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _update(s, w):
     """The adapted estimates' step from w (module docstring); False (``s.failed`` the body) when a body's
     pseudo-inertia is not positive definite."""
-    pi, direction = s.pi_hat, w.w
-    for j in range(s.bodies.shape[0]):
-        b = s.bodies[j]
-        if not _barrier(
-            pi[10 * b : 10 * b + 10], direction[10 * b : 10 * b + 10], s.rate, s.H_ref[j], KAPPA, w.barrier
-        ):
+    pi, direction, bodies, H_ref, rate, scratch = s.pi_hat, w.w, s.bodies, s.H_ref, s.rate, w.barrier
+    for j in range(bodies.shape[0]):
+        b = bodies[j]
+        if not _barrier(pi[10 * b : 10 * b + 10], direction[10 * b : 10 * b + 10], rate, H_ref[j], KAPPA, scratch):
             s.failed[0] = b + 1
             return False
     if s.friction:
-        start = pi.shape[0] - s.friction_rates.shape[0]
-        for i in range(s.friction_rates.shape[0]):
-            pi[start + i] = max(pi[start + i] + s.friction_rates[i] * direction[start + i], 0.0)
+        rates = s.friction_rates
+        start = pi.shape[0] - rates.shape[0]
+        for i in range(rates.shape[0]):
+            pi[start + i] = max(pi[start + i] + rates[i] * direction[start + i], 0.0)
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _record(s):
     """The link masses of π̂ into m_hat, and π̂ into the next row of the history while it has room."""
-    for i in range(s.m_hat.shape[0]):
-        s.m_hat[i] = s.pi_hat[10 * i]
-    k = s.count[0]
-    if k < s.history.shape[0]:
-        for i in range(s.pi_hat.shape[0]):
-            s.history[k, i] = s.pi_hat[i]
-        s.count[0] = k + 1
+    m_hat, pi, history, count = s.m_hat, s.pi_hat, s.history, s.count
+    for i in range(m_hat.shape[0]):
+        m_hat[i] = pi[10 * i]
+    k = count[0]
+    if k < history.shape[0]:
+        for i in range(pi.shape[0]):
+            history[k, i] = pi[i]
+        count[0] = k + 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _mass_matrix(s, w, q, M):
     """M = 𝓜(q; π̂) + diag(armature), the joint-space inertia of the estimated bodies (the links, and the payload
     at the tip frame), by the composite-body algorithm (Featherstone's CRBA) at the world origin: from the tip
@@ -538,17 +540,17 @@ def _mass_matrix(s, w, q, M):
     joint's motion (ω; v) at the origin (revolute: (h_j; p_j × h_j), prismatic: (0; h_j))."""
     n = q.shape[0]
     Rt, pt = w.tip
-    _poses(s.model, q, w.R, w.p, w.h)
-    _tip_pose(s.model, w.R, w.p, Rt, pt)
-    C, B = w.C, w.B
+    model, R, p, h, pi, armature = s.model, w.R, w.p, w.h, s.pi_hat, s.armature
+    _poses(model, q, R, p, h)
+    _tip_pose(model, R, p, Rt, pt)
+    C, B, F = w.C, w.B, w.F
     C[:] = 0.0
-    _add_body(C, s.pi_hat[10 * n : 10 * n + 10], Rt, pt, B)
-    F = w.F
+    _add_body(C, pi[10 * n : 10 * n + 10], Rt, pt, B)
     for j in range(n - 1, -1, -1):
-        _add_body(C, s.pi_hat[10 * j : 10 * j + 10], w.R[j], w.p[j], B)
-        h0, h1, h2 = w.h[j, 0], w.h[j, 1], w.h[j, 2]
-        if _revolute(s.model, j):
-            p0, p1, p2 = w.p[j, 0], w.p[j, 1], w.p[j, 2]
+        _add_body(C, pi[10 * j : 10 * j + 10], R[j], p[j], B)
+        h0, h1, h2 = h[j, 0], h[j, 1], h[j, 2]
+        if _revolute(model, j):
+            p0, p1, p2 = p[j, 0], p[j, 1], p[j, 2]
             F[j, 0], F[j, 1], F[j, 2] = h0, h1, h2
             F[j, 3], F[j, 4], F[j, 5] = p1 * h2 - p2 * h1, p2 * h0 - p0 * h2, p0 * h1 - p1 * h0
         else:
@@ -561,10 +563,10 @@ def _mass_matrix(s, w, q, M):
             for c in range(6):
                 x += F[i, c] * F[j, 6 + c]
             M[i, j] = M[j, i] = x
-        M[j, j] += s.armature[j]
+        M[j, j] += armature[j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _add_body(C, pi, R, p, B):
     """C += the body of parameters ``pi`` (about its frame's origin, in its axes) at world pose (R, p), moved to
     the world origin: h_O = R h + m p, Ī_O = R Ī Rᵀ + m(|p|² I − p pᵀ) + 2(p · R h) I − p (R h)ᵀ − (R h) pᵀ
@@ -594,7 +596,7 @@ def _add_body(C, pi, R, p, B):
             k += 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _momentum(C, F):
     """F[6:12] = C S for the motion S = F[0:6] = (ω; v) at the world origin: the momentum (Ī ω + h × v;
     m v + ω × h) of the composite body C."""
@@ -632,7 +634,7 @@ class ConsistentSlotineLi(Controller):
     Its step is :func:`step` of this module, compiled, which both closed loops run (:mod:`soarobot.simulation.loop`)."""
 
     name = "slotine-li-full"
-    compile_seconds = 30  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
+    compile_seconds = 20  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
 
     def __init__(
         self,
@@ -869,7 +871,7 @@ class ConsistentCraig(ConsistentSlotineLi):
 
     name = "act-full"
     needs_acceleration = True
-    compile_seconds = 30  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
+    compile_seconds = 20  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
 
     def __init__(self, model: SerialChain, params: str = "payload+friction", Kp=100.0, Kv=20.0, gamma=1.0, **kw):
         super().__init__(model, params, gamma=gamma, **kw)
