@@ -144,3 +144,36 @@ def test_full_vector_law_refused_in_the_compiled_loop_names_the_body(irb, tmp_pa
     c._pi0[60] = -1.0  # a payload of negative mass: its pseudo-inertia is not positive definite
     with pytest.raises(SoarobotError, match="body 7 estimate lost positive definiteness"):
         simulate(c, SINE, SoaPlant(irb), 0.05, loop="compiled")
+
+
+@pytest.mark.parametrize("law", ["slotine-li-full", "ctc"])
+def test_payload_pickup_on_the_industrial_plant_compiled_equals_python(irb, tmp_path, law):
+    """The realistic group's payload runs (realistic plant, soarobot.simulation.loop._run_stepwise): the industrial
+    preset (encoders, filters, delay, current loop, torque noise and ripple, elastic joints, Stribeck friction)
+    on the payload plant, the rated payload picked up at 0.05 s."""
+    from soarobot.plant.realistic import plant_parts, realistic_physics_dt, with_known_motors
+
+    parts = plant_parts("industrial")
+
+    def make_plant():
+        return PayloadPlant(
+            with_friction(irb),
+            tmp_path / "m",
+            events=[(0.05, "rated")],
+            realism=parts,
+            preset="industrial",
+            physics_dt=realistic_physics_dt(parts, 1e-3),
+            noise=(1e-6, 1e-5, 0.0),
+            seed=2,
+        )
+
+    model = with_known_motors(irb, parts)
+
+    def make_law():
+        return _full_law(law, model, "payload+friction") if law in FULL else make_controller(law, model)
+
+    (a, pa, _), (b, pb, _) = pair = _both(make_law, make_plant, 0.12)
+    _assert_same(pair)
+    assert pb.realism is not None and pb.true_payload is not None
+    assert np.array_equal(pa.realism.actuation.lag, pb.realism.actuation.lag)
+    assert pa.realism._rng.standard_normal() == pb.realism._rng.standard_normal()
