@@ -291,6 +291,33 @@ def _metric_rows_4_to_9(K, H):
 
 
 @njit(cache=True)
+def _solve10(A, b):
+    """b ← A⁻¹ b for a symmetric positive-definite 10×10 A, overwritten by its Cholesky factor
+    (:func:`soarobot.control.base.cholesky_solve` with the size fixed, which the compiler unrolls)."""
+    for j in range(10):
+        d = A[j, j]
+        for k in range(j):
+            d -= A[j, k] * A[j, k]
+        d = math.sqrt(d)
+        A[j, j] = d
+        for i in range(j + 1, 10):
+            x = A[i, j]
+            for k in range(j):
+                x -= A[i, k] * A[j, k]
+            A[i, j] = x / d
+    for i in range(10):
+        x = b[i]
+        for k in range(i):
+            x -= A[i, k] * b[k]
+        b[i] = x / A[i, i]
+    for i in range(9, -1, -1):
+        x = b[i]
+        for k in range(i + 1, 10):
+            x -= A[k, i] * b[k]
+        b[i] = x / A[i, i]
+
+
+@njit(cache=True)
 def _barrier(pi, w, rate, H_ref, kappa, sc):
     """One natural-gradient step of a body's 10 parameters ``pi`` (in place) on ψ = ½ (π − π_ref)ᵀ H_ref
     (π − π_ref) − κ log det J(π): Δ = rate · (H_ref + κ ∇²(−log det J(π̂)))⁻¹ w, halved until the new
@@ -312,7 +339,7 @@ def _barrier(pi, w, rate, H_ref, kappa, sc):
         d[i] = w[i]
         for j in range(10):
             H[i, j] = H_ref[i, j] + kappa * H[i, j]
-    cholesky_solve(H, d)
+    _solve10(H, d)
     for i in range(10):
         d[i] *= rate
         trial[i] = pi[i] + d[i]
@@ -666,7 +693,7 @@ class ConsistentSlotineLi(Controller):
         self._pi0, self.friction_scale, self._H_ref = self._references(model, payload0, payload_ref)
         self._gamma, self._friction_factor, self._saturation = float(gamma), 1.0, saturation
         self.state = self._state(_gain(lam, self.n, "lam"))
-        self._work = work(self.state)
+        self._work = None  # work arrays for mass_matrix_hat, made on its first call
 
     def _references(self, model: SerialChain, payload0, payload_ref) -> tuple:
         """(π̂ at the start, the friction's class-typical magnitudes f₀, {body: H_ref}); sets ``bodies``."""
@@ -892,6 +919,8 @@ class ConsistentCraig(ConsistentSlotineLi):
     def mass_matrix_hat(self, q) -> np.ndarray:
         """𝓜̂(q) of the current estimate, the armature included (:func:`_mass_matrix`)."""
         M = np.empty((self.n, self.n))
+        if self._work is None:
+            self._work = work(self.state)
         _mass_matrix(self.state, self._work, np.array(as_vector(q, self.n, "q")), M)
         return M
 
