@@ -90,12 +90,21 @@ class Barrier(NamedTuple):
     H: np.ndarray  # (10, 10) ∇²(−log det J), then H_ref + κ H and its Cholesky factor
     d: np.ndarray  # (10,) the step
     trial: np.ndarray  # (10,) π̂ + the step
+    inv: np.ndarray  # (10,) the reciprocal pivots of the 10×10 solve
 
 
 @njit(cache=True)
 def barrier_scratch():
     """A :class:`Barrier` of fresh arrays."""
-    return Barrier(np.empty((4, 4)), np.empty((4, 4)), np.empty((4, 4)), np.empty((10, 10)), np.empty(10), np.empty(10))
+    return Barrier(
+        np.empty((4, 4)),
+        np.empty((4, 4)),
+        np.empty((4, 4)),
+        np.empty((10, 10)),
+        np.empty(10),
+        np.empty(10),
+        np.empty(10),
+    )
 
 
 @njit(cache=True)
@@ -291,30 +300,34 @@ def _metric_rows_4_to_9(K, H):
 
 
 @njit(cache=True)
-def _solve10(A, b):
-    """b ← A⁻¹ b for a symmetric positive-definite 10×10 A, overwritten by its Cholesky factor
-    (:func:`soarobot.control.base.cholesky_solve` with the size fixed, which the compiler unrolls)."""
+def _solve10(A, b, v, inv):
+    """b ← A⁻¹ b for a symmetric positive-definite 10×10 A, overwritten by its factors A = L D Lᵀ (L unit lower
+    triangular below the diagonal, D on it): no square roots, one division per pivot (its reciprocal in
+    ``inv``), the size fixed for the compiler; ``v`` (10,) is scratch."""
     for j in range(10):
-        d = A[j, j]
+        x = A[j, j]
         for k in range(j):
-            d -= A[j, k] * A[j, k]
-        d = math.sqrt(d)
-        A[j, j] = d
+            v[k] = A[j, k] * A[k, k]
+            x -= A[j, k] * v[k]
+        A[j, j] = x
+        inv[j] = 1.0 / x
         for i in range(j + 1, 10):
-            x = A[i, j]
+            y = A[i, j]
             for k in range(j):
-                x -= A[i, k] * A[j, k]
-            A[i, j] = x / d
+                y -= A[i, k] * v[k]
+            A[i, j] = y * inv[j]
     for i in range(10):
         x = b[i]
         for k in range(i):
             x -= A[i, k] * b[k]
-        b[i] = x / A[i, i]
+        b[i] = x
+    for i in range(10):
+        b[i] *= inv[i]
     for i in range(9, -1, -1):
         x = b[i]
         for k in range(i + 1, 10):
             x -= A[k, i] * b[k]
-        b[i] = x / A[i, i]
+        b[i] = x
 
 
 @njit(cache=True)
@@ -339,7 +352,7 @@ def _barrier(pi, w, rate, H_ref, kappa, sc):
         d[i] = w[i]
         for j in range(10):
             H[i, j] = H_ref[i, j] + kappa * H[i, j]
-    _solve10(H, d)
+    _solve10(H, d, trial, sc.inv)
     for i in range(10):
         d[i] *= rate
         trial[i] = pi[i] + d[i]
