@@ -81,8 +81,7 @@ class PayloadPlant(MujocoPlant):
         self.events = sorted(evs, key=lambda e: e.time)
         os.makedirs(os.fspath(folder), exist_ok=True)
         path = mjcf_for_chain(truth, folder, visuals=False)
-        realism = kw.get("realism")
-        key = _exported_key(path) if realism is None or not realism.changes_mjcf else None
+        key = _exported_key(path) if kw.get("realism") is None else None  # a realistic plant builds its own
         known = _COMPILED.get(key) if key is not None else None
         if known is None:
             super().__init__(truth, path, **kw)
