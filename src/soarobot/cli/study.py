@@ -28,8 +28,8 @@ def add_arguments(p) -> None:
         choices=["thesis", "uncertainty", "realistic", "disturbance", "tree", "all"],
         help="thesis: chapter 6 (the default without --only); uncertainty: the rated payload unknown or "
         "picked up, CAD inertias ±30 %%, friction, all three, each run with computed torque and the "
-        "mass-only and full-vector adaptive laws (the reference Python loop: about 2 min for its 30 "
-        "runs on 2 cores); realistic: the thesis, payload and friction scenarios on the industrial plant (sensing, "
+        "mass-only and full-vector adaptive laws (about 12 s for its 30 runs on 2 cores); realistic: the "
+        "thesis, payload and friction scenarios on the industrial plant (sensing, "
         "delay, current loop, elastic joints, Stribeck friction) and an identified robot with the identified "
         "model's computed torque beside the adaptive laws, over 10 noise seeds, ratios as means with 95 %% intervals; disturbance: tip push, step "
         "and bounded random load torques (eqs. 3.42, 4.1, 4.8); tree: both of Baxter's arms on mirrored ellipses, the "

@@ -51,8 +51,8 @@ __all__ = [
 
 
 def make_controller(name: str, model, **params) -> Controller:
-    """The controller called ``name`` (one of :data:`CONTROLLERS`: ctc, act, slotine-li, pdg, passivity) around
-    ``model``, with keyword parameters."""
+    """The controller called ``name`` (one of :data:`CONTROLLERS`: ctc, act, slotine-li, pdg, passivity,
+    slotine-li-full, act-full) around ``model``, with keyword parameters."""
     if name not in CONTROLLERS:
         raise SoarobotError(f"unknown controller {name!r}; choose one of {sorted(CONTROLLERS)}")
     check_parameters(CONTROLLERS[name], params, f"controller {name!r}", skip=("self", "model"))

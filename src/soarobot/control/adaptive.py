@@ -43,6 +43,10 @@ is gains.py's diag(m̂₀²)), and γ = 1 / (T λ_max(S^½ R S^½)): the fastest
 with time constant T whatever the set. With ``per_group`` (the study uses it) the friction block is given its
 own factor so that its own fastest mode also has time constant T: with γ alone it is set by a body direction
 and the friction estimates hardly move (docs/uncertainty.md).
+
+The laws' state and their one compiled step are in :mod:`soarobot.control.consistent`, a plug-in law of the
+compiled closed loop (both loops run that step, so their records agree to the last bit); this module re-exports
+the classes and holds the gain rules.
 """
 
 from __future__ import annotations
