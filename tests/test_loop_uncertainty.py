@@ -177,3 +177,19 @@ def test_payload_pickup_on_the_industrial_plant_compiled_equals_python(irb, tmp_
     assert pb.realism is not None and pb.true_payload is not None
     assert np.array_equal(pa.realism.actuation.lag, pb.realism.actuation.lag)
     assert pa.realism._rng.standard_normal() == pb.realism._rng.standard_normal()
+
+
+@pytest.mark.parametrize("law", list(FULL))
+def test_simulate_runs_the_full_vector_laws_compiled_from_the_command_line(tmp_path, law):
+    """The registry puts the full-vector laws on `soarobot simulate --controller` (their default set,
+    payload + friction), and the run goes through the compiled loop."""
+    import json
+
+    from soarobot.cli import main
+
+    out = tmp_path / "run"
+    argv = ["-q", "simulate", "--controller", law, "--duration", "0.1", "--no-figures", "--out", str(out)]
+    assert main(argv) == 0
+    config = json.loads((out / "config.json").read_text())
+    assert config["loop"] == "compiled" and config["controller"]["type"] == law
+    assert config["controller"]["params"] == "payload+friction"

@@ -913,8 +913,34 @@ class ConsistentCraig(ConsistentSlotineLi):
     needs_acceleration = True
     compile_seconds = 20  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
 
-    def __init__(self, model: SerialChain, params: str = "payload+friction", Kp=100.0, Kv=20.0, gamma=1.0, **kw):
-        super().__init__(model, params, gamma=gamma, **kw)
+    def __init__(
+        self,
+        model: SerialChain,
+        params: str = "payload+friction",
+        Kp=100.0,
+        Kv=20.0,
+        gamma=1.0,
+        *,
+        payload0=None,
+        payload_ref="rated",
+        eps: float = EPS,
+        saturation: str = "freeze",
+        history: bool = True,
+        dt: float = 1e-3,
+        gravity=None,
+    ):
+        super().__init__(
+            model,
+            params,
+            gamma=gamma,
+            payload0=payload0,
+            payload_ref=payload_ref,
+            eps=eps,
+            saturation=saturation,
+            history=history,
+            dt=dt,
+            gravity=gravity,
+        )
         self._set_state(self.state._replace(craig=True, Kp=_gain(Kp, self.n, "Kp"), Kv=_gain(Kv, self.n, "Kv")))
         self.P2, self.P3 = self.state.P2, self.state.P3
 
