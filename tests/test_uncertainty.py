@@ -1,5 +1,6 @@
 """Issue 16: the uncertain plant (payload, friction, per-parameter perturbation) and the consistent full-vector
-Slotine–Li law (soarobot.plant.uncertainty, soarobot.control.adaptive)."""
+Slotine–Li law (soarobot.plant.uncertainty, soarobot.control.adaptive). The closed-loop runs take the compiled
+loop, whose record is the Python loop's to the last bit (tests/test_loop_uncertainty.py)."""
 
 import warnings
 
@@ -105,7 +106,7 @@ def test_estimates_stay_consistent_every_step_of_a_noisy_60s_run(irb, params):
     plant = SoaPlant(with_friction(truth, coulomb=0.0), control_dt=dt, physics_dt=dt / 5, noise=(1e-4, 1e-3, 0))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        simulate(c, traj, plant, D, loop="python", check=False)
+        simulate(c, traj, plant, D, check=False)
     assert len(c.history) == int(round(D / dt))
     bodies = len(c.bodies)
     H = np.array(c.history)
@@ -140,7 +141,7 @@ def rated_payload_runs(irb, tmp_path_factory):
     for name, c in controllers.items():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            r = simulate(c, traj, PayloadPlant(irb, folder, payload="rated"), D, loop="python", allow_unstable=True)
+            r = simulate(c, traj, PayloadPlant(irb, folder, payload="rated"), D, allow_unstable=True)
         E = r.error[len(r.error) // 2 :]
         out[name] = float(np.sqrt((E**2).mean()))
     return out, payload
@@ -177,6 +178,6 @@ def test_craig_on_the_full_regressor_beats_computed_torque_under_cad_uncertainty
     err = {}
     for name, c in (("ctc", make_controller("ctc", irb, dt=dt)), ("craig", craig)):
         plant = SoaPlant(truth, control_dt=dt, physics_dt=dt / 5, noise=(1e-4, 1e-3, 0))
-        err[name] = simulate(c, traj, plant, D, loop="python").metrics["rms_second_half"]
+        err[name] = simulate(c, traj, plant, D).metrics["rms_second_half"]
     assert err["craig"] <= 0.1 * err["ctc"]
     assert min(consistency_margins(craig, pi).min() for pi in craig.history) > 0
