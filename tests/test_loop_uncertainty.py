@@ -193,3 +193,19 @@ def test_simulate_runs_the_full_vector_laws_compiled_from_the_command_line(tmp_p
     config = json.loads((out / "config.json").read_text())
     assert config["loop"] == "compiled" and config["controller"]["type"] == law
     assert config["controller"]["params"] == "payload+friction"
+
+
+@pytest.mark.parametrize("together", [False, True])
+def test_the_compiled_loop_is_in_numbas_cache_after_a_run(irb, together):
+    """The loop a run compiled is written to numba's cache, a law's own loop and the one loop of all laws alike,
+    so that the next process loads it rather than compiling it again (registry.each_law calls each law's periods
+    by name: a function passed to compiled code as a value is a dynamic global, which numba does not cache)."""
+    import contextlib
+
+    from soarobot.foundation import warmup
+
+    with warmup.compile_laws_together() if together else contextlib.nullcontext():
+        simulate(make_controller("pdg", irb), SINE, SoaPlant(irb), 0.01)
+    kernel = loop._run
+    magic = kernel.targetctx.codegen().magic_tuple()
+    assert kernel.overloads and all(warmup._is_cached(kernel, magic, sig) for sig in kernel.overloads)

@@ -124,7 +124,7 @@ def _mujoco_steps(model, data, steps, skip_first, bad, warnings, mj_step, mj_for
 @njit(cache=True)
 def _run(stretch, law, desired, meas, plant, rec, soa, mujoco):
     """:func:`_periods` of the law whose state is ``law``, or of a Together's chosen law (registry.each_law)."""
-    return each_law(_periods, law, stretch, desired, meas, plant, rec, soa, mujoco)
+    return _each_law_periods(law, stretch, desired, meas, plant, rec, soa, mujoco)
 
 
 @njit
@@ -229,7 +229,7 @@ class Stepwise(NamedTuple):
 @njit(cache=True)
 def _run_stepwise(stretch, law, desired, real, plant, rec, soa, mujoco):
     """:func:`_stepwise_periods` of the law whose state is ``law``, or of a Together's chosen law."""
-    return each_law(_stepwise_periods, law, stretch, desired, real, plant, rec, soa, mujoco)
+    return _each_law_stepwise_periods(law, stretch, desired, real, plant, rec, soa, mujoco)
 
 
 @njit
@@ -429,6 +429,9 @@ def _soa_acceleration(real, soa, state, applied, scratch):
     else:
         _aba(soa.model, q, qd, applied, qdd)
 
+
+# _run's and _run_stepwise's call of each law's own periods (registry.each_law)
+_each_law_periods, _each_law_stepwise_periods = each_law(_periods), each_law(_stepwise_periods)
 
 # numba's cache of _run is keyed by loop.py's source alone; the laws' steps are compiled into it, so a change in
 # a law's file (or the registry) must make the cached loop stale too: its stamp covers those files.
