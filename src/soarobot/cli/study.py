@@ -28,8 +28,8 @@ def add_arguments(p) -> None:
         choices=["thesis", "uncertainty", "realistic", "disturbance", "tree", "all"],
         help="thesis: chapter 6 (the default without --only); uncertainty: the rated payload unknown or "
         "picked up, CAD inertias ±30 %%, friction, all three, each run with computed torque and the "
-        "mass-only and full-vector adaptive laws (the reference Python loop: about 2 min for its 30 "
-        "runs on 2 cores); realistic: the thesis, payload and friction scenarios on the industrial plant (sensing, "
+        "mass-only and full-vector adaptive laws (about 12 s for its 30 runs on 2 cores); realistic: the "
+        "thesis, payload and friction scenarios on the industrial plant (sensing, "
         "delay, current loop, elastic joints, Stribeck friction) and an identified robot with the identified "
         "model's computed torque beside the adaptive laws, over 10 noise seeds, ratios as means with 95 %% intervals; disturbance: tip push, step "
         "and bounded random load torques (eqs. 3.42, 4.1, 4.8); tree: both of Baxter's arms on mirrored ellipses, the "
@@ -64,8 +64,7 @@ def run(args) -> int:
         announce_compilation("study")
     from ..simulation.scenario import loop_compiled_beside  # after the announcement: it loads numba
 
-    # the uncertainty and the tree runs are Python loops
-    compiled = any(not (runner._uncertain(s) or runner.is_tree(s)) for s in config.scenarios)
+    compiled = any(not runner.is_tree(s) for s in config.scenarios)  # the tree runs are Python loops
     # the study runs several laws: one compiled loop for all, not one each, compiled beside the pre-flight check
     with compile_laws_together(), loop_compiled_beside(config.run.get("plant", "mujoco") if compiled else None):
         summary = runner.run_study(
