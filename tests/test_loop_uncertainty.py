@@ -198,8 +198,9 @@ def test_simulate_runs_the_full_vector_laws_compiled_from_the_command_line(tmp_p
 @pytest.mark.parametrize("together", [False, True])
 def test_the_compiled_loop_is_in_numbas_cache_after_a_run(irb, together):
     """The loop a run compiled is written to numba's cache, a law's own loop and the one loop of all laws alike,
-    so that the next process loads it rather than compiling it again (registry.each_law calls each law's periods
-    by name: a function passed to compiled code as a value is a dynamic global, which numba does not cache)."""
+    so that the next process loads it rather than compiling it again (a function passed to compiled code as a
+    value is a dynamic global, which numba does not cache: a version of the loop that did so compiled in every
+    process)."""
     import contextlib
 
     from soarobot.foundation import warmup

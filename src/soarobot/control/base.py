@@ -106,13 +106,28 @@ def _law_work(state):
     return lambda state: work(state)
 
 
-@overload(law_step, inline="always")
-def _law_step(state, work, q, qd, qdd, q_des, qd_des, qdd_des):
+def law_step_inlined(state, work, q, qd, qdd, q_des, qd_des, qdd_des):
+    """:func:`law_step` inlined into its caller (a law's ``python_step``; compiled code only). The loop of all laws
+    calls :func:`law_step`, not inlined: five steps inlined into its one period made it compile far longer."""
+    raise NotImplementedError("law_step_inlined runs in compiled code")
+
+
+def _law_step_impl(state):
     m = law_module(state)
     if m is None:
         return None
     step = m.step
     return lambda state, work, q, qd, qdd, q_des, qd_des, qdd_des: step(state, work, q, qd, qdd, q_des, qd_des, qdd_des)
+
+
+@overload(law_step)
+def _law_step(state, work, q, qd, qdd, q_des, qd_des, qdd_des):
+    return _law_step_impl(state)
+
+
+@overload(law_step_inlined, inline="always")
+def _law_step_inlined(state, work, q, qd, qdd, q_des, qd_des, qdd_des):
+    return _law_step_impl(state)
 
 
 @overload(law_outputs)
@@ -138,7 +153,7 @@ def _hold(state):
 
 
 def _python_step(h, q, qd, qdd, q_des, qd_des, qdd_des):
-    return law_step(h.state, h.work, q, qd, qdd, q_des, qd_des, qdd_des)
+    return law_step_inlined(h.state, h.work, q, qd, qdd, q_des, qd_des, qdd_des)
 
 
 def law_entries(module: str) -> tuple:

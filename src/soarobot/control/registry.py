@@ -110,30 +110,6 @@ def _compile(signature: str, src: str, names: dict):
     return namespace["impl"]
 
 
-def each_law(fn):
-    """A function ``g(state, *args)`` for compiled code that runs ``fn(state, *args)``, or for a :class:`Together`
-    state ``fn`` on the state of the law it runs. numba compiles ``fn`` once per law, so the one loop of all laws
-    runs each law's own loop: its periods as fast as that law's loop alone, where a choice of law in every period
-    (``law_step`` of a Together) made them 10–35 % slower (docs/performance.md). ``g`` calls ``fn`` by name: a
-    function passed as a value to compiled code is a dynamic global, and numba then cannot cache the caller
-    (every process compiled the closed loop again)."""
-
-    def g(state, *args):
-        raise NotImplementedError(f"each_law({fn.__name__}) runs in compiled code")
-
-    @overload(g)
-    def _g(state, *args):
-        if base.law_module(state) is not None:
-            return lambda state, *args: fn(state, *args)
-        if _is_together(state):
-            body = _each_law("fn(state.states[{i}], *args)", "fn(state.states[0], *args)")
-            return _compile("(state, *args)", body, {"fn": fn})
-        return None
-
-    g.__name__ = g.__qualname__ = f"each_law_{fn.__name__}"
-    return g
-
-
 @overload(law_work)
 def _together_work(state):
     if _is_together(state):

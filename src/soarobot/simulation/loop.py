@@ -42,7 +42,7 @@ from numba import njit
 
 from ..foundation import warmup
 from ..control import Controller
-from ..control.registry import BUILT_IN, FILES, Together, each_law, law_outputs, law_step, law_work, state_for
+from ..control.registry import BUILT_IN, FILES, Together, law_outputs, law_step, law_work, state_for
 from ..foundation.errors import SoarobotError
 from ..foundation.mujoco_compat import mj_call, mj_call_ft, mj_call_int, mj_call_int2
 from ..plant.base import Measurement, Plant, PlantState
@@ -123,8 +123,9 @@ def _mujoco_steps(model, data, steps, skip_first, bad, warnings, mj_step, mj_for
 
 @njit(cache=True)
 def _run(stretch, law, desired, meas, plant, rec, soa, mujoco):
-    """:func:`_periods` of the law whose state is ``law``, or of a Together's chosen law (registry.each_law)."""
-    return _each_law_periods(law, stretch, desired, meas, plant, rec, soa, mujoco)
+    """:func:`_periods` of the law whose state is ``law`` (a Together: the loop of all laws, the law chosen in each
+    period; docs/performance.md says why not once per stretch)."""
+    return _periods(law, stretch, desired, meas, plant, rec, soa, mujoco)
 
 
 @njit
@@ -229,7 +230,7 @@ class Stepwise(NamedTuple):
 @njit(cache=True)
 def _run_stepwise(stretch, law, desired, real, plant, rec, soa, mujoco):
     """:func:`_stepwise_periods` of the law whose state is ``law``, or of a Together's chosen law."""
-    return _each_law_stepwise_periods(law, stretch, desired, real, plant, rec, soa, mujoco)
+    return _stepwise_periods(law, stretch, desired, real, plant, rec, soa, mujoco)
 
 
 @njit
@@ -429,9 +430,6 @@ def _soa_acceleration(real, soa, state, applied, scratch):
     else:
         _aba(soa.model, q, qd, applied, qdd)
 
-
-# _run's and _run_stepwise's call of each law's own periods (registry.each_law)
-_each_law_periods, _each_law_stepwise_periods = each_law(_periods), each_law(_stepwise_periods)
 
 # numba's cache of _run is keyed by loop.py's source alone; the laws' steps are compiled into it, so a change in
 # a law's file (or the registry) must make the cached loop stale too: its stamp covers those files.
