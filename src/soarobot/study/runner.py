@@ -67,17 +67,7 @@ def _job_spec(config: StudyConfig, s: Scenario, controller: str) -> dict:
     run.update(s.controller_runs.get(controller, {}))
     if s.identified:
         run["identified_sha256"] = s.identified
-    spec = {
-        "scenario": s.name,
-        "controller": controller,
-        "law": s.law(controller),
-        "trajectory": s.trajectory_type or s.trajectory,
-        "trajectory_params": s.trajectory_params,
-        "mass_factor": s.mass_factor,
-        "duration": s.duration,
-        "controller_params": s.controller_params.get(controller, {}),
-        "run": run,
-    }
+    spec = {**s.job(controller), "run": run}
     if _uncertain(s):  # the true robot and gains of an uncertainty scenario (soarobot.study.uncertain)
         spec.update(truth=s.truth, gains=s.gains)
     return spec

@@ -158,6 +158,20 @@ class Scenario:
     def law(self, controller: str) -> str:
         return self.laws.get(controller, controller)
 
+    def job(self, controller: str) -> dict:
+        """What of this scenario determines the run of ``controller`` (a job spec's fields beside its "run"
+        settings, soarobot.study.runner and soarobot.study.tree)."""
+        return {
+            "scenario": self.name,
+            "controller": controller,
+            "law": self.law(controller),
+            "trajectory": self.trajectory_type or self.trajectory,
+            "trajectory_params": self.trajectory_params,
+            "mass_factor": self.mass_factor,
+            "duration": self.duration,
+            "controller_params": self.controller_params.get(controller, {}),
+        }
+
     def label(self, controller: str) -> str:
         return self.labels.get(controller, CONTROLLER_LABELS.get(controller, controller))
 

@@ -42,18 +42,7 @@ def job_spec(config, s, controller: str) -> dict:
     and plant settings a tree run takes."""
     run = {k: config.run[k] for k in RUN_KEYS if k in config.run}
     run.update(s.plant_settings)
-    return {
-        "scenario": s.name,
-        "controller": controller,
-        "law": s.law(controller),
-        "trajectory": s.trajectory_type or s.trajectory,
-        "trajectory_params": s.trajectory_params,
-        "mass_factor": s.mass_factor,
-        "duration": s.duration,
-        "controller_params": s.controller_params.get(controller, {}),
-        "run": run,
-        "tree": {"robot": s.robot, "hands": list(s.hands)},
-    }
+    return {**s.job(controller), "run": run, "tree": {"robot": s.robot, "hands": list(s.hands)}}
 
 
 def robot_urdf(robot: str) -> str:
