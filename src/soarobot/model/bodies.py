@@ -33,6 +33,28 @@ def _roundoff(I) -> float:
     return 1e-9 * float(np.abs(I).max()) + 1e-15
 
 
+def check_arrays(kind: str, robot, shapes: dict) -> None:
+    """The first checks a SerialChain and a KinematicTree share (``kind``, "chain" or "tree", names it): at least
+    one moving joint, a link name more than joints, and each array named in ``shapes`` of its shape."""
+    n = robot.dof
+    if n == 0:
+        raise SoarobotError(f"{kind} {robot.name!r} has no moving joints")
+    if len(robot.link_names) != n + 1:
+        raise SoarobotError(f"{kind} {robot.name!r}: {n} joints need {n + 1} link names, got {len(robot.link_names)}")
+    for key, shape in shapes.items():
+        if getattr(robot, key).shape != shape:
+            raise SoarobotError(
+                f"{kind} {robot.name!r}: {key} must have shape {shape}, got {getattr(robot, key).shape}"
+            )
+
+
+def check_axis(joint: str, axis) -> None:
+    """A joint's axis is a unit vector (to 1e-9)."""
+    norm = float(np.linalg.norm(axis))
+    if abs(norm - 1.0) > 1e-9:
+        raise SoarobotError(f"joint {joint!r}: axis {axis.tolist()} is not a unit vector (norm {norm:.12g})")
+
+
 def check_link_inertia(link: str, mass: float, inertia, *, strict: bool = False) -> str | None:
     """Refuse what no rigid body can be: a mass or inertia that is not finite, a negative mass, an inertia
     that is not symmetric or has a negative principal moment beyond round-off, and magnitudes no robot has.

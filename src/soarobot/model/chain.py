@@ -18,7 +18,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .bodies import MAX_LENGTH, PRISMATIC, REVOLUTE, Body, check_link_inertia
+from .bodies import MAX_LENGTH, PRISMATIC, REVOLUTE, Body, check_arrays, check_axis, check_link_inertia
 from ..foundation.checks import MAX_DESCRIPTION_BYTES
 from ..foundation.errors import SoarobotError, SoarobotWarning
 from .spatial import check_transform
@@ -156,10 +156,6 @@ class SerialChain:
     # -- validation -------------------------------------------------------------------------------------
     def _validate(self) -> None:
         n = self.dof
-        if n == 0:
-            raise SoarobotError(f"chain {self.name!r} has no moving joints")
-        if len(self.link_names) != n + 1:
-            raise SoarobotError(f"chain {self.name!r}: {n} joints need {n + 1} link names, got {len(self.link_names)}")
         shapes = {
             "joint_types": (n,),
             "axes": (n, 3),
@@ -176,11 +172,7 @@ class SerialChain:
             "friction": (n,),
             "tip": (4, 4),
         }
-        for key, shape in shapes.items():
-            if getattr(self, key).shape != shape:
-                raise SoarobotError(
-                    f"chain {self.name!r}: {key} must have shape {shape}, got {getattr(self, key).shape}"
-                )
+        check_arrays("chain", self, shapes)
         for key in ("axes", "placements", "masses", "coms", "inertias", "armature", "damping", "friction", "tip"):
             a = getattr(self, key)
             if not np.isfinite(a).all():
@@ -189,11 +181,7 @@ class SerialChain:
                     f"chain {self.name!r}: {key} has a value that is not finite (at index {k}): {a[k] if key != 'tip' else a}"
                 )
         for k, jn in enumerate(self.joint_names):
-            norm = float(np.linalg.norm(self.axes[k]))
-            if abs(norm - 1.0) > 1e-9:
-                raise SoarobotError(
-                    f"joint {jn!r}: axis {self.axes[k].tolist()} is not a unit vector (norm {norm:.12g})"
-                )
+            check_axis(jn, self.axes[k])
             try:
                 check_transform(self.placements[k], f"joint {jn!r} placement")
             except SoarobotError as e:

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..foundation.errors import SoarobotError, SoarobotWarning
-from .bodies import PRISMATIC, REVOLUTE, Body, check_link_inertia
+from .bodies import PRISMATIC, REVOLUTE, Body, check_arrays, check_axis, check_link_inertia
 from .chain import _frozen
 from .spatial import check_transform
 
@@ -127,10 +127,6 @@ class KinematicTree:
 
     def __post_init__(self):
         n = self.dof
-        if n == 0:
-            raise SoarobotError(f"tree {self.name!r} has no moving joints")
-        if len(self.link_names) != n + 1:
-            raise SoarobotError(f"tree {self.name!r}: {n} joints need {n + 1} link names, got {len(self.link_names)}")
         shapes = {
             "parent": (n,),
             "joint_types": (n,),
@@ -146,22 +142,14 @@ class KinematicTree:
             "velocity_limits": (n,),
             "effort_limits": (n,),
         }
-        for key, shape in shapes.items():
-            if getattr(self, key).shape != shape:
-                raise SoarobotError(
-                    f"tree {self.name!r}: {key} must have shape {shape}, got {getattr(self, key).shape}"
-                )
+        check_arrays("tree", self, shapes)
         for k, jn in enumerate(self.joint_names):
             if not -1 <= self.parent[k] < k:
                 raise SoarobotError(
                     f"joint {jn!r}: parent {int(self.parent[k])} must be −1 (the base) or a joint "
                     f"before it (0 … {k - 1}): a parent array lists parents first"
                 )
-            norm = float(np.linalg.norm(self.axes[k]))
-            if abs(norm - 1.0) > 1e-9:
-                raise SoarobotError(
-                    f"joint {jn!r}: axis {self.axes[k].tolist()} is not a unit vector (norm {norm:.12g})"
-                )
+            check_axis(jn, self.axes[k])
             check_transform(self.placements[k], f"joint {jn!r} placement")
             for key in ("damping", "armature"):
                 v = getattr(self, key)[k]
