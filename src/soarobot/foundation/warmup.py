@@ -38,26 +38,19 @@ import tempfile
 # sometimes: "trajectories" for the ellipse). simulate's closed loop, with the kinematics, dynamics, control
 # and plant kernels it calls, announces itself per law instead (soarobot.simulation.loop): beside it simulate compiles
 # only a few small kernels (the records' tip poses, a law's set-up), under a second together.
+_LOOP_MODULES = (
+    "recursions.kinematics",
+    "recursions.dynamics",
+    "control",
+    "plant",
+    "simulation.loop",
+    "simulation.simulator",
+)
 COMMAND_MODULES = {
     "simulate": (),
-    "study": (
-        "recursions.kinematics",
-        "recursions.dynamics",
-        "control",
-        "plant",
-        "simulation.loop",
-        "simulation.simulator",
-        "control.trajectories",
-    ),
+    "study": (*_LOOP_MODULES, "control.trajectories"),
     "validate": ("recursions.kinematics", "recursions.dynamics"),
-    "bench": (
-        "recursions.kinematics",
-        "recursions.dynamics",
-        "control",
-        "plant",
-        "simulation.loop",
-        "simulation.simulator",
-    ),
+    "bench": _LOOP_MODULES,
 }
 
 

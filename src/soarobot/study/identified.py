@@ -76,7 +76,8 @@ def identify_for_study(config: StudyConfig, out_dir: str, quick: bool, say) -> S
     folder = os.path.join(out_dir, FOLDER)
     settings = {"robot": robot, "tip_link": config.run.get("tip_link"), "preset": preset, "quick": quick, "seed": SEED}
     done = os.path.join(folder, "done.json")
-    if not (os.path.isfile(done) and read_json(done).get("settings") == settings):
+    record = read_json(done) if os.path.isfile(done) else {}
+    if record.get("settings") != settings:
         nominal = load_robot(robot, tip_link=config.run.get("tip_link"))
         say(
             f"identifying the robot that {len({s.base or s.name for s in scenarios})} scenario(s) run, on the {preset!r} plant (soarobot "
@@ -96,12 +97,13 @@ def identify_for_study(config: StudyConfig, out_dir: str, quick: bool, say) -> S
             f"plant of the scenarios with plant_model = {IDENTIFIED!r}; the realistic plant adds its own motors"
         )
         write_atomic(os.path.join(folder, PLANT), parameter_toml(true_robot(nominal, SEED), note))
-        write_json(done, {"settings": settings, "sha256": _sha256(folder)})
+        record = {"settings": settings, "sha256": _sha256(folder)}
+        write_json(done, record)
     paths = {
         "plant": os.path.abspath(os.path.join(folder, PLANT)),
         "model": os.path.abspath(os.path.join(folder, MODEL)),
     }
-    digest = read_json(done)["sha256"]
+    digest = record["sha256"]
 
     def resolved(s):
         if s not in scenarios:
