@@ -225,6 +225,13 @@ OPTION_TESTS: dict[tuple[str, str], tuple[str, ...]] = {
     ("identify", "--plant-preset"): ("test_identify_options.py::test_identify_on_the_industrial_plant",),
     ("identify", "--torque-constant-error"): ("test_identify_options.py::test_identify_on_the_industrial_plant",),
     ("identify", "--quick"): ("test_identify_options.py::test_identify_quick_shortens_the_excitation_search",),
+    # compile
+    **{("compile", o): t for o, t in GLOBAL_SWITCH_TESTS.items()},
+    ("compile", "--plant"): ("test_compile_command.py::test_a_compiled_job_is_what_a_later_run_loads",),
+    ("compile", "--preset"): ("test_compile_command.py::test_compile_options_are_checked",),
+    ("compile", "--only"): ("test_compile_command.py::test_a_compiled_job_is_what_a_later_run_loads",),
+    ("compile", "--jobs"): ("test_compile_command.py::test_compile_options_are_checked",),
+    ("compile", "--background"): ("test_compile_command.py::test_the_background_compile_leaves_when_another_runs",),
     # bench
     **{("bench", o): t for o, t in GLOBAL_SWITCH_TESTS.items()},
     ("bench", "--robot"): ("test_bench_outputs",),
@@ -607,6 +614,7 @@ def _bad_input(command: str, tmp: Path) -> list[str]:
         "sweep": ["sweep", str(tmp / "missing.toml"), "--out", str(tmp / "s"), "--workers", "0"],
         "identify": ["identify", "--robot", missing, "--out", str(tmp / "i")],
         "bench": ["bench", "--batch", "0"],
+        "compile": ["compile", "--jobs", "0"],
     }[command]
 
 
@@ -721,6 +729,11 @@ def _quiet_case(command: str, tmp: Path, short_run: Path, sweep_file: str) -> tu
         return (
             lambda: ["identify", "--payload", "--quick", "--out", fresh("ident")],
             lambda out, err, q: "\npayload: mass" in "\n" + out and (("excitation: 10/" in out) != q),
+        )
+    if command == "compile":  # no results to keep: quiet leaves out every line
+        return (
+            lambda: ["compile", "--only", "pdg", "--plant", "soa", "--jobs", "1"],
+            lambda out, err, q: out == "" and ((err == "") if q else "[1/1] pdg's loop on the soa plant" in err),
         )
     if command == "bench":
         return (

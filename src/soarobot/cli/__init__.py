@@ -68,6 +68,12 @@ COMMANDS: list[tuple[str, str, str]] = [
         "the MuJoCo plant or from a CSV, or a payload (--payload)",
     ),
     (
+        "compile",
+        "soarobot.cli.compile",
+        "compile the numerical kernels of every controller's loop and the study's once, several at a time, so "
+        "that no later command waits for the compiler",
+    ),
+    (
         "bench",
         "soarobot.cli.bench",
         "time SOA against Pinocchio side by side: per call, batched, scaling with n, "
@@ -189,6 +195,7 @@ def main(argv=None) -> int:
             code = int(args._run(args) or 0)
         if interrupted():  # an interrupt that something swallowed never ends in success
             raise KeyboardInterrupt
+        _compile_the_rest(args.command)
         return code
     except (SoarobotError, OSError) as e:
         if interrupted():
@@ -218,6 +225,20 @@ def main(argv=None) -> int:
             ignore_interrupts()
         else:
             restore_interrupt_handlers(previous)
+
+
+# Commands after whose first run the kernels of the other laws are compiled in the background (soarobot compile).
+COMPILE_AFTER = ("simulate", "study")
+
+
+def _compile_the_rest(command: str) -> None:
+    if command in COMPILE_AFTER and "numba" in sys.modules:
+        from ..foundation.warmup import compiled_cold
+
+        if compiled_cold():
+            from .compile import start_background
+
+            start_background(command)
 
 
 def _interrupted(command: str) -> int:

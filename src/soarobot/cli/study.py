@@ -60,8 +60,7 @@ def run(args) -> int:
     config = load_config(args.config, quick=args.quick, only=only, group=args.group or "thesis")
     from ..foundation.warmup import announce_compilation, compile_laws_together
 
-    if not args.quiet:
-        announce_compilation("study")
+    announce_compilation("study", quiet=args.quiet)
     from ..simulation.scenario import loop_compiled_beside  # after the announcement: it loads numba
 
     compiled = any(not runner.is_tree(s) for s in config.scenarios)  # the tree runs are Python loops

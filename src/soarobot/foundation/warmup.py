@@ -112,12 +112,16 @@ def cold_modules(modules) -> list[str]:
     return cold
 
 
-def announce_compilation(command: str, extra=(), file=None) -> bool:
-    """Print one line on ``file`` (stderr) if ``command`` (a key of COMMAND_MODULES, plus the modules
-    ``extra``) is about to compile numba kernels that are not cached yet; return whether it did."""
+def announce_compilation(command: str, extra=(), file=None, quiet: bool = False) -> bool:
+    """Print one line on ``file`` (stderr; nothing when ``quiet``) if ``command`` (a key of COMMAND_MODULES,
+    plus the modules ``extra``) is about to compile numba kernels that are not cached yet; return whether it
+    is."""
     cold = cold_modules(tuple(COMMAND_MODULES.get(command, ())) + tuple(extra))
     if not cold:
         return False
+    compiled_cold(True)
+    if quiet:
+        return True
     print(
         f"soarobot {command}: compiling the numerical kernels ({', '.join(cold)}) for their first use; this takes "
         "10-20 s once, later runs load them from numba's cache",
@@ -144,6 +148,16 @@ def announce(text: str) -> None:
         print(f"{label}: {text}", file=file or sys.stderr, flush=True)
 
 
+_cold = False  # whether this process has compiled for a first run (announce_compilation, compiling)
+
+
+def compiled_cold(now: bool = False) -> bool:
+    """Whether this process has met kernels numba had not cached (``now``: it is meeting them)."""
+    global _cold
+    _cold = _cold or now
+    return _cold
+
+
 TICK = 5.0  # s between the lines that say a compile is still running
 
 
@@ -152,6 +166,7 @@ def compiling(text: str):
     """Around a call that compiles: :func:`announce` ``text``, then every TICK seconds how long it has taken
     so far, and at the end how long it took, so that a wait the estimate got wrong is still not silent. Silent
     when no command listens (library use)."""
+    compiled_cold(True)
     if _listener is None:
         yield
         return

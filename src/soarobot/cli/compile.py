@@ -1,0 +1,221 @@
+"""`soarobot compile`: compile, once, the numba kernels the other commands use, several at a time, into numba's
+cache, so that no later command waits for the compiler.
+
+The kernels are compiled by running each piece of work the commands do for two control periods (the types numba
+compiles for depend neither on the robot nor on the duration, so that is the same code a full run takes): the
+study's pre-flight check and its loop of all laws, and each controller's own loop, which ``soarobot simulate``
+runs. ``--plant soa`` and ``--preset industrial`` add those plants' loops. The jobs run in ``--jobs`` processes
+(default: one per core), the longest first; a job whose kernels are cached already takes about a second.
+
+``--background`` is what a command starts after it has compiled for a first run (:func:`start_background`):
+the same work, quietly, at low priority, in its own session, at most one at a time (a lock file), with its
+output in a log file. It does so when the command's stderr is a terminal (someone is waiting for it: not a
+script's, CI's or a benchmark's run), or when ``SOAROBOT_BACKGROUND_COMPILE=1``; ``=0`` turns it off.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+
+from ..foundation.errors import SoarobotError
+
+EXAMPLES = """examples:
+  soarobot compile                      # every controller's loop and the study's, on the MuJoCo plant
+  soarobot compile --preset industrial  # also the industrial plant's loops (--group realistic, --plant-preset)
+  soarobot compile --plant soa --jobs 1 # also the SOA plant's, one process
+"""
+
+BACKGROUND = "SOAROBOT_BACKGROUND_COMPILE"  # "0" never, "1" always compile the rest after a first run
+# the simulate choices whose loops a command may compile; the study's loop of all laws is its own job
+_STUDY = "study"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--plant", nargs="+", choices=["mujoco", "soa"], default=["mujoco"], help="plants (default: mujoco)")
+    p.add_argument(
+        "--preset",
+        nargs="+",
+        choices=["ideal", "industrial"],
+        default=["ideal"],
+        help="plant presets (default: ideal; industrial: the realistic plant's loops)",
+    )
+    p.add_argument(
+        "--only",
+        nargs="+",
+        metavar="NAME",
+        help="only these loops: 'study' (its loop of all laws and its pre-flight check) or controllers of "
+        "soarobot simulate (default: all)",
+    )
+    p.add_argument("--jobs", type=int, metavar="N", help="processes (default: one per core)")
+    p.add_argument("--background", action="store_true", help=argparse.SUPPRESS)
+
+
+def jobs(plants=("mujoco",), presets=("ideal",), only=None) -> list[tuple[str, str, int]]:
+    """The compile jobs: (controller or "study", plant, preset, the seconds each is expected to take with an
+    empty cache), longest first; ``only``: those of these names (all when None)."""
+    from ..control.registry import MODULES
+    from ..simulation.loop import COMPILE_SECONDS_TOGETHER
+
+    names = [_STUDY, *(m.CONTROLLER.name for m in MODULES)]
+    unknown = sorted(set(only or ()) - set(names))
+    if unknown:
+        raise SoarobotError(f"--only: no loop named {', '.join(map(repr, unknown))}; one of {names}")
+    # one controller of each law state (laws that share a state share their compiled loop: the full-vector laws),
+    # the first asked for
+    chosen = [m for m in MODULES if only is None or m.CONTROLLER.name in only]
+    laws = {m.State: m.CONTROLLER for m in reversed(chosen)}.values()
+    out = []
+    for plant in plants:
+        for preset in presets:
+            if preset == "industrial" and plant != "mujoco":
+                continue  # the realistic parts are the MuJoCo plant's
+            if only is None or _STUDY in only:
+                out.append((_STUDY, plant, preset, COMPILE_SECONDS_TOGETHER))
+            out += [(c.name, plant, preset, c.compile_seconds) for c in laws]
+    return sorted(out, key=lambda j: -j[3])
+
+
+def compile_job(what: str, plant: str, preset: str) -> float:
+    """Compile one job's kernels (see :func:`jobs`) in this process; the seconds it took."""
+    from ..foundation import warmup
+    from ..simulation.scenario import run_scenario
+
+    t = time.perf_counter()
+    if what == _STUDY:
+        os.environ[warmup.LAWS_TOGETHER] = "together"
+        if plant == "mujoco" and preset == "ideal":  # the pre-flight check's own kernels (ellipse, regressors)
+            from ..study.runner import preflight
+            from ..study.scenarios import load_config
+
+            preflight(load_config(None, quick=True, group="thesis"))
+    else:
+        os.environ.pop(warmup.LAWS_TOGETHER, None)
+    run_scenario(what if what != _STUDY else "ctc", "joint-sine", 1.0, 0.002, plant=plant, plant_preset=preset)
+    return time.perf_counter() - t
+
+
+def _label(what: str, plant: str, preset: str) -> str:
+    loop = "the study's loop of all laws" if what == _STUDY else f"{what}'s loop"
+    return f"{loop} on the {preset} {plant} plant" if preset != "ideal" else f"{loop} on the {plant} plant"
+
+
+def compile_all(todo, processes: int, say=None) -> float:
+    """Run the jobs ``todo`` (of :func:`jobs`) in ``processes`` processes, calling ``say(line)`` as each ends;
+    the wall seconds. A job that fails is raised as a RuntimeError naming it (a SoarobotError as it is)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    start = time.perf_counter()
+    try:
+        context = multiprocessing.get_context("fork")
+    except ValueError:  # pragma: no cover - Windows
+        context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=processes, mp_context=context) as pool:
+        futures = {pool.submit(compile_job, *job[:3]): job for job in todo}
+        what = "the jobs"
+        try:
+            for done, future in enumerate(as_completed(futures), 1):
+                what = _label(*futures[future][:3])
+                seconds = future.result()
+                if say is not None:
+                    say(f"[{done}/{len(todo)}] {what}: {seconds:.1f} s")
+        except BaseException as e:  # the jobs not started are dropped, not run on the way out
+            pool.shutdown(wait=True, cancel_futures=True)
+            if isinstance(e, Exception) and not isinstance(e, SoarobotError):
+                raise RuntimeError(f"compiling {what} failed: {type(e).__name__}: {e}") from e
+            raise
+    return time.perf_counter() - start
+
+
+def run(args) -> int:
+    if args.jobs is not None and args.jobs < 1:
+        raise SoarobotError(f"--jobs must be ≥ 1, got {args.jobs}")
+    if args.background:
+        return _background(args)
+    todo = jobs(args.plant, args.preset, args.only)
+    if not todo:
+        raise SoarobotError("nothing to compile: the industrial preset's parts are the MuJoCo plant's (--plant mujoco)")
+    processes = min(args.jobs or os.cpu_count() or 1, len(todo))
+    from ..foundation import warmup
+
+    warmup.listen(None if args.quiet else "soarobot compile")
+    try:
+        estimate = sum(j[3] for j in todo) / processes
+        # says every few seconds how long it has taken, and each loop as it is done
+        with warmup.compiling(
+            f"{len(todo)} loops in {processes} processes, up to ~{estimate:.0f} s with an empty cache, about a "
+            "second each for what is cached already"
+        ):
+            compile_all(todo, processes, warmup.announce)
+    finally:
+        warmup.listen(None)
+    if not args.quiet:
+        print("soarobot compile: later runs load these kernels from numba's cache", file=sys.stderr)
+    return 0
+
+
+def _lock_path() -> str:
+    """One lock file per user and numba cache (NUMBA_CACHE_DIR, or the cache next to this installation)."""
+    import hashlib
+
+    key = os.environ.get("NUMBA_CACHE_DIR") or os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    uid = os.getuid() if hasattr(os, "getuid") else 0
+    return os.path.join(
+        tempfile.gettempdir(), f"soarobot-compile-{uid}-{hashlib.sha1(key.encode()).hexdigest()[:10]}.lock"
+    )
+
+
+def _background(args) -> int:
+    """The compile started by :func:`start_background`: low priority, and none if another one is running."""
+    import fcntl
+
+    with open(_lock_path(), "w") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return 0  # another background compile holds it
+        if hasattr(os, "nice"):
+            os.nice(10)
+        todo = jobs(args.plant, args.preset)
+        wall = compile_all(todo, min(args.jobs or os.cpu_count() or 1, len(todo)), print)
+        print(f"done in {wall:.1f} s", flush=True)
+    return 0
+
+
+def start_background(command: str) -> None:
+    """After ``command`` compiled kernels for its first run: start ``soarobot compile --background`` in its own
+    session (it outlives the command), so that the other controllers' loops are in the cache by the time they
+    are first run, and say so on stderr. Only when stderr is a terminal or SOAROBOT_BACKGROUND_COMPILE is "1"
+    (not when it is "0"); nothing where processes cannot be locked (Windows), or while another one runs."""
+    import subprocess
+
+    wanted = os.environ.get(BACKGROUND)
+    if wanted == "0" or not hasattr(os, "setsid") or (wanted != "1" and not sys.stderr.isatty()):
+        return
+    import fcntl
+
+    try:
+        with open(_lock_path(), "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)  # free: none is running
+    except OSError:
+        return
+    log = os.path.join(tempfile.gettempdir(), os.path.basename(_lock_path())[:-5] + ".log")
+    with open(log, "w") as out:
+        child = subprocess.Popen(
+            [sys.executable, "-m", "soarobot", "compile", "--quiet", "--background"],
+            stdin=subprocess.DEVNULL,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+    estimate = sum(j[3] for j in jobs()) / (os.cpu_count() or 1)
+    print(
+        f"soarobot {command}: compiling the other controllers' loops in the background for later runs (pid "
+        f"{child.pid}, up to ~{estimate:.0f} s at low priority; log {log}; {BACKGROUND}=0 turns this off)",
+        file=sys.stderr,
+        flush=True,
+    )
