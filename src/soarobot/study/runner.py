@@ -24,7 +24,7 @@ from ..foundation.runs import (
     seal,
 )
 from .identified import identify_for_study
-from .scenarios import DONE, Scenario, StudyConfig, load_config
+from .scenarios import ADAPTATION_TIME, DONE, Scenario, StudyConfig, load_config
 from .summary import saturation_metrics
 from .summary import scenario_line as _scenario_line
 from .tree import is_tree
@@ -301,7 +301,8 @@ def run_job(spec: dict, out_dir: str) -> dict:
         if "truth" in spec:
             from .uncertain import simulate_job
 
-            result, diverged, estimates, history = simulate_job(spec, out_dir)
+            study = os.path.dirname(os.path.dirname(os.path.abspath(out_dir)))
+            result, diverged, estimates, history = simulate_job(spec, os.path.join(study, "model", spec["scenario"]))
         elif "tree" in spec:  # soarobot.study.tree: the dual-arm run of soarobot simulate
             from .tree import run as run_tree
 
@@ -382,7 +383,7 @@ def preflight(config: StudyConfig) -> StudyConfig:
             raise SoarobotError(
                 f"{where}: an uncertainty scenario runs on the MuJoCo plant, not [run] plant = {run['plant']!r}"
             )
-        T = run.get("adaptation_time", 0.1)
+        T = run.get("adaptation_time", ADAPTATION_TIME)
         for c in s.controllers:
             _preflight_controller(config, s, c, model, trajectory, q0, T, dt)
     return config
@@ -417,20 +418,13 @@ def _preflight_controller(config: StudyConfig, s, c: str, model, trajectory, q0,
     """Check controller ``c`` of scenario ``s``: its parameters, ``gamma = "rule"`` replaced by the rule's gains
     (in ``s.controller_params``), and the stability of its sampled loop at ``q0``."""
     from ..control import check_loop, make_controller
-    from ..control.gains import RULE, rule_gamma
     from . import uncertain as un
 
     run, where, uncertain = config.run, f"{config.source}: scenario {s.name!r}", _uncertain(s)
     cparams = s.controller_params.setdefault(c, {})
     law = s.law(c)
     try:
-        if s.gains == "rated-load":  # before the rule: Γ follows the gains
-            cparams.update(un.rated_load(law, cparams, model, q0))
-        if cparams.get("gamma") == RULE and law in un.FULL_VECTOR_LAWS:
-            cparams.update(un.full_vector_rule(law, model, cparams, trajectory, s.duration, T, dt))
-        elif cparams.get("gamma") == RULE:
-            probe = make_controller(law, model, dt=dt, **{**cparams, "gamma": 1.0})
-            cparams["gamma"] = rule_gamma(probe, trajectory, s.duration, T)
+        cparams.update(un.resolved_params(law, cparams, s.gains, model, trajectory, q0, s.duration, T, dt))
         if uncertain:
             controller = un.make_law(law, model, cparams, dt)
         else:

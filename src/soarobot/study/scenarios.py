@@ -78,6 +78,7 @@ PLANT_SETTINGS = ("noise", "acceleration", "filter_cutoff", "disturbance", "plan
 # own identification gives (soarobot.study.identified: the robot it measures, the model it identifies).
 # A controller's friction_feedforward: what it makes of its model's joint friction (FRICTION_FEEDFORWARD).
 IDENTIFIED = "identified"
+ADAPTATION_TIME = 0.1  # s, [run] adaptation_time when the file gives none
 CONTROLLER_RUN_KEYS = ("model", "friction_feedforward")
 SCENARIO_KEYS = {
     "name",
@@ -245,6 +246,25 @@ def _named_sections(raw: dict, kind: str, known, path, kind_key: str) -> dict:
             )
         out[name] = (of, params, label)
     return out
+
+
+def group_controllers(group: str = "uncertainty", path=None) -> tuple[dict, float]:
+    """The controllers the scenarios of ``group`` run in the study file (default: the shipped one), as its
+    [controller.NAME] tables give them, NAME -> (law, parameters, label), the parameters a fresh copy; and its
+    ``[run] adaptation_time`` (s, T of ``gamma = "rule"``). Where the sweep's study laws
+    (:mod:`soarobot.sweep.uncertain`) read their defaults from."""
+    path = DEFAULT_CONFIG if path is None else Path(os.fspath(path))
+    raw = _read_config(path)
+    tables = _named_sections(raw, "controller", LAWS, path, "law")
+    listed = raw.get("scenario", [])
+    names = dict.fromkeys(
+        c
+        for s in (listed if isinstance(listed, list) else [])
+        if isinstance(s, dict) and s.get("group", "thesis") == group
+        for c in s.get("controllers", [])
+    )
+    out = {c: tables.get(c, (c, {}, None)) for c in names}
+    return out, float(_run_table(raw, path).get("adaptation_time", ADAPTATION_TIME))
 
 
 def _check_provenance(raw: dict, path) -> dict:

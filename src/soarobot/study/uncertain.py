@@ -150,10 +150,29 @@ def full_vector_rule(
     return {**params, "gamma": gamma, "friction_factor": probe.friction_factor}
 
 
-def simulate_job(spec: dict, out_dir: str):
+def resolved_params(law: str, params: dict, gains: str, model, trajectory, q0, duration: float, T: float, dt: float):
+    """``params`` with ``gains = "rated-load"`` (:func:`rated_load`, at the trajectory's start ``q0``) and then
+    ``gamma = "rule"`` resolved: :func:`full_vector_rule` for a full-vector law, else
+    :func:`soarobot.control.gains.rule_gamma` (adaptation time constant ``T`` s over ``duration`` s of
+    ``trajectory``). What the study's pre-flight check makes of a controller's parameters, and a sweep's run."""
+    from ..control import make_controller
+    from ..control.gains import RULE, rule_gamma
+
+    params = dict(params)
+    if gains == "rated-load":  # before the rule: Γ follows the gains
+        params.update(rated_load(law, params, model, q0))
+    if params.get("gamma") == RULE and law in FULL_VECTOR_LAWS:
+        params.update(full_vector_rule(law, model, params, trajectory, duration, T, dt))
+    elif params.get("gamma") == RULE:
+        probe = make_controller(law, model, dt=dt, **{**params, "gamma": 1.0})
+        params["gamma"] = rule_gamma(probe, trajectory, duration, T)
+    return params
+
+
+def simulate_job(spec: dict, model_dir: str):
     """Run one job of an uncertainty scenario; returns (result, diverged message or None, estimate scores, the
-    controller's estimate history every ESTIMATE_EVERY periods or None). ``out_dir`` is the run's folder; the
-    plant's MJCF goes to ``model/<scenario>/`` in the study's folder (one file for all of a scenario's runs)."""
+    controller's estimate history every ESTIMATE_EVERY periods or None). The plant's MJCF is exported into
+    ``model_dir`` (the study: ``model/<scenario>/`` in its folder, one file for all of a scenario's runs)."""
     from ..plant.base import PlantDiverged
     from ..model.robots import load_robot
     from ..simulation.simulator import simulate
@@ -162,8 +181,7 @@ def simulate_job(spec: dict, out_dir: str):
     run, truth = spec["run"], spec["truth"]
     nominal = load_robot(run.get("robot", "irb6620"), tip_link=run.get("tip_link"))
     robot = true_robot(nominal, truth)
-    study = os.path.dirname(os.path.dirname(os.path.abspath(out_dir)))
-    plant = plant_for(robot, truth, os.path.join(study, "model", spec["scenario"]), run)
+    plant = plant_for(robot, truth, model_dir, run)
     parts = None if plant.realism is None else plant.realism.parts  # the motors' inertia, known to the controller
     model = controller_model(nominal, spec["mass_factor"], run.get("model"), run.get("tip_link"), parts)
     c = make_law(spec["law"], model, spec["controller_params"], plant.control_dt)

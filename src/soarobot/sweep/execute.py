@@ -22,7 +22,7 @@ from ..foundation.errors import SoarobotError
 from ..foundation.runs import atomic_open, raise_if_interrupted, read_json, write_json
 from . import folder, scheduler as dask_link
 from .spec import Sweep, scenario_kwargs
-from .table import batch_table, read_batches, sweep_runs, write_results
+from .table import batch_table, read_batches, run_timings, sweep_runs, write_results
 
 BATCHES = "batches"
 MANIFEST = "sweep.json"
@@ -49,11 +49,29 @@ def auto_batch_size(sweep: Sweep) -> int:
 # ---------------------------------------------------------------------------------------------------------
 # one run (in a worker)
 # ---------------------------------------------------------------------------------------------------------
+def simulate_run(sweep: Sweep, controller: str, settings: dict, duration: float | None = None) -> tuple:
+    """Run ``controller`` on the draw's ``settings`` (for ``duration`` s instead, in the warm-up): (the result, its
+    metrics with the payload estimate's, None or why it diverged); an uncertainty sweep's run by the study's code
+    (:mod:`.uncertain`, which returns a diverged run), the others by run_scenario (which raises PlantDiverged)."""
+    from ..simulation.scenario import run_scenario
+
+    if duration is not None:  # a pick-up then at the start
+        settings = {**settings, "duration": duration, **({"pickup_time": 0.0} if "pickup_time" in settings else {})}
+    kw = scenario_kwargs(sweep, controller, settings)
+    if sweep.uncertain:
+        from .uncertain import run as run_uncertain
+
+        result, diverged, scores = run_uncertain(sweep, controller, settings, kw)
+        return result, {**result.metrics, **scores}, diverged
+    result = run_scenario(**kw)
+    return result, result.metrics, None
+
+
 def run_one(sweep: Sweep, spec: dict) -> dict:
     """One run of the sweep as a row: its index, draw, controller, the seed, the status (ok, diverged,
-    refused, error), its message and the metrics (None unless ok)."""
+    refused, error), its message and the metrics (None unless ok); and, kept beside the table (a batch's
+    metadata), its wall time and the loop that ran it (``config["loop"]``: "compiled" or "python (why)")."""
     from ..plant.base import PlantDiverged
-    from ..simulation.scenario import run_scenario
 
     row = {
         "run": spec["run"],
@@ -62,16 +80,23 @@ def run_one(sweep: Sweep, spec: dict) -> dict:
         "status": "ok",
         "message": None,
         "metrics": None,
+        "loop": None,
     }
+    start = time.perf_counter()
     try:
-        result = run_scenario(**scenario_kwargs(sweep, spec["controller"], spec["settings"]))
-        row["metrics"] = {k: result.metrics.get(k) for k in sweep.metrics}
+        result, metrics, diverged = simulate_run(sweep, spec["controller"], spec["settings"])
+        row["loop"] = result.config.get("loop")
+        if diverged:
+            row["status"], row["message"] = "diverged", " ".join(diverged.split())
+        else:
+            row["metrics"] = {k: metrics.get(k) for k in sweep.metrics}
     except PlantDiverged as e:  # a SoarobotError too, so first
         row["status"], row["message"] = "diverged", " ".join(str(e).split())
     except SoarobotError as e:  # an unstable gain, a trajectory the joints cannot follow, …
         row["status"], row["message"] = "refused", " ".join(str(e).split())
     except (ArithmeticError, ValueError, RuntimeError) as e:  # a numerical failure: one row, not a lost sweep
         row["status"], row["message"] = "error", f"{type(e).__name__}: {' '.join(str(e).split())}"
+    row["wall_time_s"] = time.perf_counter() - start
     return row
 
 
@@ -90,8 +115,6 @@ def warm(sweep: Sweep) -> dict:
     """Compile (or load from numba's cache) the kernels the sweep's runs use: a 10 ms run of every controller
     on the first draw of each grid point with another trajectory, plant integrator, acceleration or noise.
     Returns this process's versions, to compare with the client's."""
-    from ..simulation.scenario import run_scenario
-
     start = time.perf_counter()
     kinds = set()
     with warnings.catch_warnings():
@@ -106,10 +129,8 @@ def warm(sweep: Sweep) -> dict:
                 continue
             kinds.add(kind)
             for c in sweep.controllers:
-                kw = scenario_kwargs(sweep, c, settings)
-                kw["duration"] = max(0.01, 10 * kw.get("control_dt", 1e-3))
                 try:
-                    run_scenario(**kw)
+                    simulate_run(sweep, c, settings, max(0.01, 10 * settings.get("control_dt", 1e-3)))
                 except SoarobotError:  # a refused or diverged first draw: its row will say so
                     pass
     return {**versions(), "seconds": time.perf_counter() - start, "pid": os.getpid()}
@@ -235,7 +256,11 @@ def _finished(out_dir: str, manifest: dict, batches: list[range]) -> set[int]:
 def _write_batch(out_dir: str, sweep: Sweep, i: int, result: dict, fingerprint: str) -> None:
     import pyarrow.parquet as pq
 
-    meta = {"seconds": result["seconds"], "worker": result["worker"]}
+    meta = {
+        "seconds": result["seconds"],
+        "worker": result["worker"],
+        "runs": {r["run"]: [r.get("wall_time_s"), r.get("loop")] for r in result["rows"]},
+    }
     table = batch_table(sweep, result["rows"], meta, fingerprint=fingerprint)
     with atomic_open(_batch_path(out_dir, i), "wb") as f:
         pq.write_table(table, f)
@@ -390,7 +415,9 @@ def _run_locked(
             dashboard=dashboard,
         )
     timing["run_s"] = time.perf_counter() - start
-    table = read_batches([_batch_path(out_dir, i) for i in range(len(batches))])
+    paths = [_batch_path(out_dir, i) for i in range(len(batches))]
+    timing.update(run_timings(sweep, paths))
+    table = read_batches(paths)
     write_results(sweep, table, os.path.join(out_dir, "results.parquet"))
     summary = write_report(
         sweep,

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..foundation.plots import pyplot as _pyplot
 from ..foundation.runs import atomic_open
-from .spec import REFERENCE, SHARED_GAINS, Sweep
+from .spec import REFERENCE, SHARED_GAINS, Sweep, known_controllers, study_controllers
 
 LABELS = {
     "ctc": "computed torque",
@@ -21,6 +21,18 @@ LABELS = {
     "pdg": "PD + gravity",
 }
 COLORS = {"ctc": "tab:blue", "act": "tab:orange", "slotine-li": "tab:green", "pdg": "tab:gray"}
+STUDY_COLORS = ("tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
+
+
+def controller_label(c: str) -> str:
+    """A controller's label: its own, or a study law's from its [controller.NAME] table."""
+    return LABELS.get(c) or study_controllers()[c][2] or c
+
+
+def color(c: str) -> str:
+    return COLORS.get(c) or STUDY_COLORS[list(study_controllers()).index(c) % len(STUDY_COLORS)]
+
+
 # how the summary shows a metric: (label, unit, scale from the metric's unit)
 DISPLAY = {
     "rms_second_half": ("joint RMS error, 2nd half", "deg", 180 / math.pi),
@@ -121,7 +133,7 @@ def markdown(sweep: Sweep, summary: dict, timing: dict) -> str:
     ]
     for c, r in per.items():
         lines.append(
-            f"| {LABELS[c]} | {r['runs']} | {r['ok']} | {r['diverged']} | "
+            f"| {controller_label(c)} | {r['runs']} | {r['ok']} | {r['diverged']} | "
             f"{_fmt(100 * r['diverged_fraction'], '{:.1f}')} | {r['refused']} | {r['error']} | "
             f"{_fmt(100 * r['saturated_fraction'], '{:.1f}')} |"
         )
@@ -140,7 +152,7 @@ def markdown(sweep: Sweep, summary: dict, timing: dict) -> str:
             s = r["metrics"][m]
             beats = "–" if c == REFERENCE else f"{_fmt(100 * s['beats_reference'], '{:.1f} %')} of {s['ratio_n']}"
             lines.append(
-                f"| {LABELS[c]} | {_fmt(s['median'])} | {_fmt(s['ratio_median'])} | {_fmt(s['ratio_p5'])} | "
+                f"| {controller_label(c)} | {_fmt(s['median'])} | {_fmt(s['ratio_median'])} | {_fmt(s['ratio_p5'])} | "
                 f"{_fmt(s['ratio_p95'])} | {beats} |"
             )
     if summary.get("grid_points") and len(per) > 1:
@@ -167,10 +179,18 @@ def markdown(sweep: Sweep, summary: dict, timing: dict) -> str:
                 lines.append(
                     "| "
                     + " | ".join(f"{v}" for v in g["point"].values())
-                    + f" | {LABELS[c]} | "
+                    + f" | {controller_label(c)} | "
                     + " | ".join(cells)
                     + " |"
                 )
+    lines += _timing_lines(timing)
+    return "\n".join(lines) + "\n"
+
+
+def _timing_lines(timing: dict) -> list[str]:
+    """summary.md's last lines: where and how long the runs ran, each controller's median wall time per run and
+    the loops that ran them."""
+    lines: list[str] = []
     if timing.get("run_s"):
         n = timing.get("workers", 0)
         lines += [
@@ -179,7 +199,11 @@ def markdown(sweep: Sweep, summary: dict, timing: dict) -> str:
             f"({timing.get('where', 'Dask')}, "
             f"batches of {timing.get('batch_size')} runs; numba warm-up {timing.get('warm_s', 0):.1f} s).",
         ]
-    return "\n".join(lines) + "\n"
+    if timing.get("loops"):
+        median = ", ".join(f"{c} {v:.3g} s" for c, v in timing["run_wall_time_s_median"].items())
+        loops = ", ".join(f"{n} {loop}" for loop, n in sorted(timing["loops"].items()))
+        lines += ["", f"Wall time per run, median: {median}. Loops: {loops}."]
+    return lines
 
 
 def write_report(sweep: Sweep, results_path: str, out_dir: str, *, figures: bool = True, timing=None) -> dict:
@@ -233,14 +257,18 @@ def gain_keys(sweep: Sweep) -> list[str]:
             if k in sweep.grid
             else sweep.random[k].kind != "choice" or all(isinstance(v, (int, float)) for v in sweep.random[k].args)
         )
-        if (k in SHARED_GAINS or (owner in LABELS and "." in k)) and k.split(".")[-1] != "regressor" and scalar:
+        if (
+            (k in SHARED_GAINS or (owner in known_controllers() and "." in k))
+            and k.split(".")[-1] != "regressor"
+            and scalar
+        ):
             out.append(k)
     return out
 
 
 def mass_keys(sweep: Sweep) -> list[str]:
-    """The swept keys that are mass factors (``mass_factor`` or ``mass_factor_link<k>``)."""
-    return [k for k in sweep.swept if k == "mass_factor" or k.startswith("mass_factor_link")]
+    """The swept keys that are mass factors (``mass_factor`` or ``mass_factor_link<k>``) or the payload's mass."""
+    return [k for k in sweep.swept if k in ("mass_factor", "payload_mass") or k.startswith("mass_factor_link")]
 
 
 def write_figures(sweep: Sweep, data: dict, folder: str) -> list[str]:
@@ -276,11 +304,11 @@ def _ecdf_figure(plt, sweep, data, folder):
                 x,
                 y,
                 where="post",
-                color=COLORS[c],
+                color=color(c),
                 lw=1.8,
-                label=f"{LABELS[c]}: median {np.median(x):.2g}, < 1 in {100 * (x < 1).mean():.0f} %",
+                label=f"{controller_label(c)}: median {np.median(x):.2g}, < 1 in {100 * (x < 1).mean():.0f} %",
             )
-        ax.axvline(1.0, color=COLORS[REFERENCE], ls="--", lw=1.2, label="computed torque (ratio 1)")
+        ax.axvline(1.0, color=color(REFERENCE), ls="--", lw=1.2, label="computed torque (ratio 1)")
         ax.set_xscale("log")
         ax.set_ylim(0, 1.02)
         ax.set_xlabel(f"{_label(m)} ÷ computed torque's (same draw)")
@@ -313,13 +341,14 @@ def _mismatch_figure(plt, sweep, data, folder):
         x = _column(data, k)
         for c in sweep.controllers:
             sel = ok & (ctrl == c) & np.isfinite(x)
-            ax.scatter(x[sel], v[sel], s=7, alpha=0.35, color=COLORS[c], edgecolors="none")
+            ax.scatter(x[sel], v[sel], s=7, alpha=0.35, color=color(c), edgecolors="none")
             if sel.sum() >= 5:
                 bx, by = _binned_median(x[sel], v[sel])
-                ax.plot(bx, by, color=COLORS[c], lw=2.0, label=LABELS[c])
-        ax.axvline(1.0, color="k", lw=0.8, alpha=0.5)
+                ax.plot(bx, by, color=color(c), lw=2.0, label=controller_label(c))
+        if k != "payload_mass":
+            ax.axvline(1.0, color="k", lw=0.8, alpha=0.5)
         ax.set_yscale("log")
-        ax.set_xlabel(f"{k} (model ÷ true)")
+        ax.set_xlabel(f"{k} (kg, true)" if k == "payload_mass" else f"{k} (model ÷ true)")
         ax.grid(True, which="both", alpha=0.3)
     for ax in axes[:, 0]:
         ax.set_ylabel(f"{label} ({unit})" if unit else label)
@@ -327,9 +356,7 @@ def _mismatch_figure(plt, sweep, data, folder):
         ax.set_visible(False)
     if axes.flat[0].get_legend_handles_labels()[0]:
         axes.flat[0].legend(fontsize=7, loc="best")
-    fig.suptitle(
-        f"{sweep.title}: error against the model's mass factor (dots: runs; lines: binned medians)", fontsize=11
-    )
+    fig.suptitle(f"{sweep.title}: error against the mass mismatch (dots: runs; lines: binned medians)", fontsize=11)
     return _save(fig, os.path.join(folder, FIGURES[1]))
 
 
@@ -367,14 +394,14 @@ def _gain_figure(plt, sweep, data, folder):
         _, xmasks, xlabels = _levels(xs, sweep.grid.get(keys[0]))
         if len(keys) == 1:
             med = [np.median(r[mine & mk]) if (mine & mk).any() else np.nan for mk in xmasks]
-            ax.plot(range(len(med)), med, "o-", color=COLORS[c])
-            ax.axhline(1.0, color=COLORS[REFERENCE], ls="--", lw=1.0)
+            ax.plot(range(len(med)), med, "o-", color=color(c))
+            ax.axhline(1.0, color=color(REFERENCE), ls="--", lw=1.0)
             ax.set_xticks(range(len(med)), xlabels)
             ax.set_xlabel(_gain_label(keys[0], c))
             ax.set_ylabel(f"median {_label(m)} ÷ computed torque's")
             ax.set_yscale("log")
             ax.grid(True, alpha=0.3)
-            ax.set_title(LABELS[c], fontsize=10)
+            ax.set_title(controller_label(c), fontsize=10)
             continue
         ys = _column(data, keys[1])
         _, ymasks, ylabels = _levels(ys, sweep.grid.get(keys[1]))
@@ -401,7 +428,7 @@ def _gain_figure(plt, sweep, data, folder):
         ax.set_yticks(range(len(ylabels)), ylabels)
         ax.set_xlabel(_gain_label(keys[0], c))
         ax.set_ylabel(_gain_label(keys[1], c))
-        ax.set_title(f"{LABELS[c]}: median ratio", fontsize=10)
+        ax.set_title(f"{controller_label(c)}: median ratio", fontsize=10)
         bar = fig.colorbar(im, ax=ax, label="median ratio (blue: beats computed torque)")
         ticks = [t for t in (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 50, 100) if 1 / span <= t <= span]
         bar.set_ticks(ticks, labels=[f"{t:g}" for t in ticks])

@@ -22,7 +22,28 @@ Setting names (values in SI units and radians):
 - measurement noise ``noise_q``, ``noise_qd``, ``noise_qdd`` (standard deviations, rad, rad/s, rad/s²) and
   its ``seed`` (default: the random sample's index r);
 - the plant: ``control_dt``, ``physics_dt`` (s), ``integrator``, ``acceleration``, ``filter_cutoff`` (Hz),
-  ``allow_unstable``.
+  ``allow_unstable``;
+- the true robot of the study's uncertainty scenarios (:mod:`soarobot.study.uncertain`, whose code runs them:
+  :mod:`soarobot.sweep.uncertain`): ``payload`` ("none" or a preset of
+  :data:`soarobot.plant.uncertainty.PAYLOADS`, "rated": 150 kg, centre of mass 0.3 m out of the flange, a uniform
+  0.4 × 0.4 × 0.2 m block), ``payload_mass`` (kg; 0: none; the preset's inertia scaled with it, the same block of
+  that mass; a payload of the rated preset when ``payload`` is not set), ``payload_com`` (m, 3 numbers, tip frame),
+  ``payload_inertia`` (kg·m², the 3 principal moments about the centre of mass in the tip frame's axes),
+  ``pickup_time`` (s; 0: carried from the start, else picked up then; under --quick at most half the run, as the
+  study), ``inertia_spread`` (every link's 10 parameters perturbed by up to ± this fraction, in [0, 1); 0: none)
+  and its ``inertia_seed``, ``friction`` ("none" or "assumed": the joints get
+  :func:`soarobot.plant.uncertainty.assumed_friction`) and ``friction_scale`` (× that friction, one number or one
+  per joint); ``gains`` ("as-given", or "rated-load": every controller's feedback gains designed for the rated
+  payload, :func:`soarobot.study.uncertain.rated_load`); ``adaptation_time`` (s, T of ``gamma = "rule"``; default
+  the study's [run] adaptation_time).
+
+Controllers: ``ctc``, ``act``, ``slotine-li``, ``pdg`` (soarobot.control's defaults, and the shared gains above),
+and the laws of the study's uncertainty group under the study's names and with the parameters of its
+[controller.NAME] tables in scenarios.toml (read from there, :func:`soarobot.sweep.uncertain.study_controllers`): ``craig-masses``,
+``slotine-li-masses``, ``craig-full``, ``slotine-li-full``, ``slotine-li-payload-friction``; ``NAME.PARAM``
+overrides one of them (``craig-full.gamma = 0.01``). A sweep with any of these settings or laws runs every run
+through the study's uncertainty code (the payload plant, the true robot, the rule's Γ): the MuJoCo plant only,
+without ``mjcf``, ``plant_model`` or another ``friction_feedforward``.
 """
 
 from __future__ import annotations
@@ -40,6 +61,7 @@ from pathlib import Path
 import numpy as np
 
 from ..foundation.errors import SoarobotError
+from .uncertain import BASE_CONTROLLERS, study_controllers
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -47,7 +69,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 EXAMPLE = Path(__file__).with_name("irb6620-uncertainty.toml")
-CONTROLLERS = ("ctc", "act", "slotine-li", "pdg")
+CONTROLLERS = BASE_CONTROLLERS  # and the study's laws, known_controllers()
 TRAJECTORIES = ("joint-sine", "ellipse")
 REFERENCE = "ctc"  # the controller the error ratios divide by
 STATUSES = ("ok", "diverged", "refused", "error")
@@ -70,7 +92,15 @@ SWEEP_KEYS = {
 # measured_robot.toml); friction_feedforward: soarobot.simulation.scenario.FRICTION_FEEDFORWARD (Scenario's fields)
 FRICTION_MODES = ("none", "viscous", "full")
 RANDOM_KINDS = ("uniform", "log_uniform", "integers", "choice")
-# Metrics of soarobot.simulation.simulator.compute_metrics: one number per run, or one per joint (link for the masses)
+# Metrics of soarobot.simulation.simulator.compute_metrics: one number per run, or one per joint (link for the masses);
+# PAYLOAD_METRICS: a full-vector law's final payload estimate scored against the truth
+# (soarobot.study.uncertain.estimate_errors: kg, relative, mm, relative), null for the other laws
+PAYLOAD_METRICS = (
+    "payload_mass_estimate",
+    "payload_mass_error_relative",
+    "payload_com_error_mm",
+    "payload_inertia_error_relative",
+)
 SCALAR_METRICS = (
     "rms",
     "max",
@@ -84,6 +114,7 @@ SCALAR_METRICS = (
     "tip_orientation_max_rad",
     "saturated_fraction",
     "mass_error_relative_max",
+    *PAYLOAD_METRICS,
 )
 VECTOR_METRICS = (
     "joint_rms",
@@ -151,6 +182,36 @@ def _flag(v):
     return None if isinstance(v, bool) else "true or false"
 
 
+def _three(check, each: str):
+    return lambda v: None if isinstance(v, list) and len(v) == 3 and check(v) is None else f"3 numbers, each {each}"
+
+
+def _payload_preset(v):
+    from ..plant.uncertainty import PAYLOADS
+
+    return None if v == "none" or v in PAYLOADS else f"'none' or a payload preset of {list(PAYLOADS)}"
+
+
+def _fraction(v):
+    return None if _number(v) and 0 <= v < 1 else "a number in [0, 1)"
+
+
+GAINS = ("as-given", "rated-load")  # soarobot.study.scenarios.GAINS
+# the settings of the study's uncertainty scenarios (soarobot.sweep.uncertain)
+TRUTH_SETTINGS = {
+    "payload": (_payload_preset, False),
+    "payload_mass": (_non_negative, True),
+    "payload_com": (_three(_finite, "finite"), True),
+    "payload_inertia": (_three(_positive, "> 0"), True),
+    "pickup_time": (_non_negative, True),
+    "inertia_spread": (_fraction, True),
+    "inertia_seed": (_seed, False),
+    "friction": (_one_of(("none", "assumed")), False),
+    "gains": (_one_of(GAINS), False),
+    "adaptation_time": (_positive_number, True),
+}
+
+
 # setting -> (check returning None or what the value must be, float columns: ints are stored as floats)
 FIXED_SETTINGS = {
     "trajectory": (_one_of(TRAJECTORIES), False),
@@ -167,6 +228,7 @@ FIXED_SETTINGS = {
     "filter_cutoff": (_positive_number, True),
     "allow_unstable": (_flag, False),
     **{g: (_positive, True) for g in SHARED_GAINS},
+    **TRUTH_SETTINGS,
 }
 # trajectory parameters with a range (the others need only be finite numbers, or a string for the plane)
 TRAJECTORY_RANGES = {
@@ -178,11 +240,17 @@ TRAJECTORY_RANGES = {
 }
 
 
+def known_controllers() -> tuple[str, ...]:
+    return CONTROLLERS + tuple(study_controllers())
+
+
 def _controller_parameters(name: str) -> list[str]:
+    """The parameters a sweep may set of controller ``name`` (its law's, without the study's parameter set)."""
     from ..control import CONTROLLERS as classes
 
-    skip = ("self", "model", "dt", "gravity")
-    return [p for p in inspect.signature(classes[name]).parameters if p not in skip]
+    law = study_controllers()[name][0] if name in study_controllers() else name
+    skip = ("self", "model", "dt", "gravity", "params", "history", "payload0", "payload_ref")
+    return [p for p in inspect.signature(classes[law]).parameters if p not in skip]
 
 
 def _trajectory_parameters(name: str) -> list[str]:
@@ -196,11 +264,19 @@ def setting_check(key: str, n_links: int):
     """(check, stored as float) of setting ``key`` for a robot of ``n_links`` links, or None if unknown."""
     if key in FIXED_SETTINGS:
         return FIXED_SETTINGS[key]
+    if key == "friction_scale":  # one factor, or one per joint
+        return (
+            lambda v: (
+                _positive(v)
+                or (None if not isinstance(v, list) or len(v) in (1, n_links) else f"1 or {n_links} numbers")
+            ),
+            True,
+        )
     if key.startswith("mass_factor_link"):
         k = key[len("mass_factor_link") :]
         return (_positive_number, True) if k.isdigit() and 1 <= int(k) <= n_links else None
     owner, _, param = key.partition(".")
-    if owner in CONTROLLERS and param in _controller_parameters(owner):
+    if owner in known_controllers() and param in _controller_parameters(owner):
         return (_one_of(("soa", "thesis")), False) if param == "regressor" else (_positive, True)
     if owner in TRAJECTORIES and param in _trajectory_parameters(owner):
         if param == "plane":
@@ -211,8 +287,8 @@ def setting_check(key: str, n_links: int):
 
 def _known_settings(n_links: int) -> str:
     return (
-        f"{sorted(FIXED_SETTINGS)}, mass_factor_link1..{n_links}, CONTROLLER.PARAM "
-        f"(controllers {list(CONTROLLERS)}), TRAJECTORY.PARAM (trajectories {list(TRAJECTORIES)})"
+        f"{sorted(FIXED_SETTINGS)}, friction_scale, mass_factor_link1..{n_links}, CONTROLLER.PARAM "
+        f"(controllers {list(known_controllers())}), TRAJECTORY.PARAM (trajectories {list(TRAJECTORIES)})"
     )
 
 
@@ -257,6 +333,16 @@ class Sweep:
     model: str | None = None
     plant_model: str | None = None
     friction_feedforward: str = "viscous"
+    quick: bool = False  # loaded with --quick: a pickup_time is then at most half the run, as in the study
+
+    @property
+    def uncertain(self) -> bool:
+        """Whether the runs are the study's uncertainty scenarios (:mod:`soarobot.sweep.uncertain`): a true-robot
+        setting or one of the study's laws."""
+        keys = set(self.fixed) | set(self.grid) | set(self.random)
+        return bool(keys & {*TRUTH_SETTINGS, "friction_scale"}) or any(
+            c in study_controllers() for c in self.controllers
+        )
 
     @property
     def swept(self) -> list[str]:
@@ -322,6 +408,7 @@ class Sweep:
             # only when set, so that the fingerprint of a sweep written before they existed stays the same
             **{k: v for k, v in (("model", self.model), ("plant_model", self.plant_model)) if v is not None},
             **({"friction_feedforward": self.friction_feedforward} if self.friction_feedforward != "viscous" else {}),
+            **({"quick": True} if self.quick and "pickup_time" in self.swept + list(self.fixed) else {}),
         }
 
     def fingerprint(self, batch_size: int) -> str:
@@ -437,7 +524,12 @@ def _checked(path: str, raw: dict, quick: bool) -> Sweep:
         model=h["model"],
         plant_model=h["plant_model"],
         friction_feedforward=h["friction"],
+        quick=quick,
     )
+    if sweep.uncertain:
+        from .uncertain import check_sweep
+
+        check_sweep(sweep)
     if sweep.n_runs > MAX_RUNS:
         raise SoarobotError(
             f"{path}: {sweep.n_draws} draws × {len(controllers)} controller(s) = {sweep.n_runs} "
@@ -503,9 +595,11 @@ def _checked_head(path: str, head: dict) -> dict:
         not isinstance(controllers, list)
         or not controllers
         or len(set(controllers)) != len(controllers)
-        or any(c not in CONTROLLERS for c in controllers)
+        or any(c not in known_controllers() for c in controllers)
     ):
-        raise _bad(path, "[sweep]", "controllers", controllers, f"a list of distinct names from {list(CONTROLLERS)}")
+        raise _bad(
+            path, "[sweep]", "controllers", controllers, f"a list of distinct names from {list(known_controllers())}"
+        )
     if REFERENCE not in controllers:
         raise SoarobotError(
             f"{path}: [sweep] controllers = {controllers!r} must include {REFERENCE!r}, the "
@@ -678,10 +772,17 @@ def build_run(
     """Build (and drop) the objects of one run without running it: the pre-flight check of the sweep file."""
     from ..foundation.checks import whole_periods
     from ..control import make_controller
-    from ..simulation.scenario import make_plant, make_trajectory, model_with_mass_factor
+    from ..simulation.scenario import make_plant, model_with_mass_factor
     from ..control.trajectories import sample_count
 
     kw = scenario_kwargs(sweep, controller, settings)
+    if trajectory:
+        _build_trajectory(kw, truth)
+    if sweep.uncertain:  # the study's uncertainty runs (soarobot.sweep.uncertain)
+        from .uncertain import build_run as build_uncertain
+
+        build_uncertain(sweep, controller, settings, kw, truth_robot=truth, plant=plant)
+        return
     dt = kw.get("control_dt", 1e-3)
     sample_count(kw["duration"], dt)
     whole_periods(kw["duration"], dt)  # as the run itself will require
@@ -698,11 +799,16 @@ def build_run(
                 k: kw[k] for k in ("control_dt", "physics_dt", "integrator", "acceleration", "filter_cutoff") if k in kw
             },
         )
-    if trajectory:
-        params = dict(kw["trajectory_params"])
-        if kw["trajectory"] == "ellipse":  # a coarse grid is enough to find a bad parameter
-            params["grid_dt"] = max(float(params.get("grid_dt", 0.0)), 0.05)
-            duration = max(0.05, round(kw["duration"] / 0.05) * 0.05)
-        else:
-            duration = kw["duration"]
-        make_trajectory(kw["trajectory"], truth, duration, **params)
+
+
+def _build_trajectory(kw: dict, truth) -> None:
+    """Build (and drop) the trajectory of scenario_kwargs ``kw``: the pre-flight check of its parameters."""
+    from ..simulation.scenario import make_trajectory
+
+    params = dict(kw["trajectory_params"])
+    if kw["trajectory"] == "ellipse":  # a coarse grid is enough to find a bad parameter
+        params["grid_dt"] = max(float(params.get("grid_dt", 0.0)), 0.05)
+        duration = max(0.05, round(kw["duration"] / 0.05) * 0.05)
+    else:
+        duration = kw["duration"]
+    make_trajectory(kw["trajectory"], truth, duration, **params)

@@ -122,6 +122,24 @@ def batch_timings(paths) -> list[dict]:
     return out
 
 
+def run_timings(sweep: Sweep, paths) -> dict:
+    """From the batches' metadata (:func:`batch_timings`): each controller's median wall time per run (s) and
+    how many runs each loop ran ("compiled", or "python (why)"); {} for batches written before they were kept."""
+    import numpy as np
+
+    walls: dict = {c: [] for c in sweep.controllers}
+    loops: dict = {}
+    for meta in batch_timings(paths):
+        for run, (wall, loop) in meta.get("runs", {}).items():
+            if wall is not None:
+                walls[sweep.controllers[int(run) % len(sweep.controllers)]].append(wall)
+            loops[str(loop)] = loops.get(str(loop), 0) + 1
+    if not loops:
+        return {}
+    median = {c: float(np.median(w)) for c, w in walls.items() if w}
+    return {"run_wall_time_s_median": median, "loops": loops}
+
+
 def with_ratios(sweep: Sweep, table):
     """Add ``ratio_METRIC`` for each ratio metric: the run's value over computed torque's on the same draw."""
     import numpy as np

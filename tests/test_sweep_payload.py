@@ -1,0 +1,147 @@
+"""`soarobot sweep` over payloads (issue 32, item 2): a sweep's payload runs are the study's uncertainty runs, to the
+bit (the study's own payload-pickup scenario, shortened, against a sweep of the rated payload and of 80 kg); the
+full-vector law's record and payload estimate; the compiled loop; bad payload settings refused before any run,
+naming the key and value; the shipped example."""
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from soarobot.cli import main
+from soarobot.sweep import load_sweep, run_sweep
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "src" / "soarobot" / "sweep" / "irb6620-payload.toml"
+METRICS = ["rms_second_half", "max_second_half", "tip_position_rms_mm_second_half", "saturated_fraction", "joint_rms"]
+# 2 payload masses × 2 controllers, 0.5 s runs, the payload picked up at 0.25 s: the rated one (150 kg in the
+# rated preset's shape is the preset, to the bit) and 80 kg
+SWEEP = f"""
+[sweep]
+controllers = ["ctc", "slotine-li-full"]
+metrics = {json.dumps(METRICS + ["payload_mass_estimate", "payload_mass_error_relative"])}
+batch_size = 2
+[fixed]
+duration = 0.5
+gains = "rated-load"
+payload = "rated"
+pickup_time = 0.25
+[grid]
+payload_mass = [150.0, 80.0]
+"""
+
+
+@pytest.fixture(scope="module")
+def both(tmp_path_factory):
+    """The study's payload-pickup (0.5 s, pick-up at 0.25 s, ctc and slotine-li-full) and the sweep's table."""
+    from soarobot.study.runner import run_study
+    from soarobot.study.scenarios import load_config
+
+    tmp = tmp_path_factory.mktemp("payload")
+    config = load_config(only=["payload-pickup"])
+    s = replace(config.scenarios[0], duration=0.5, pickup_time=0.25, controllers=("ctc", "slotine-li-full"))
+    run_study(replace(config, scenarios=(s,)), tmp / "study", jobs=1, figures=False, quiet=True)
+    path = tmp / "payload.toml"
+    path.write_text(SWEEP)
+    summary = run_sweep(load_sweep(str(path)), tmp / "sweep", workers=0, quiet=True, figures=False)
+    table = pq.read_table(tmp / "sweep" / "results.parquet").to_pydict()
+    return tmp, table, summary
+
+
+def _study_run(folder: Path) -> dict:
+    return json.loads((folder / "done.json").read_text())
+
+
+def _row(table: dict, i: int) -> dict:
+    return {k: v[i] for k, v in table.items()}
+
+
+def _same(row: dict, metrics: dict) -> None:
+    for m in METRICS:
+        if m == "joint_rms":
+            got = [row[f"joint_rms_{k + 1}"] for k in range(6)]
+            assert got == metrics[m], (m, got, metrics[m])
+        else:
+            assert row[m] == metrics[m], (m, row[m], metrics[m])
+    payload = metrics.get("estimates", {}).get("payload")
+    if payload is None:
+        assert row["payload_mass_estimate"] is None
+    else:
+        assert row["payload_mass_estimate"] == payload["mass"]
+        assert row["payload_mass_error_relative"] == payload["mass_error_relative"]
+
+
+def test_payload_sweep_runs_are_the_study_runs_to_the_bit(both):
+    tmp, table, _ = both
+    assert table["status"] == ["ok"] * 4 and table["payload_mass"] == [150.0, 150.0, 80.0, 80.0]
+    for i, c in enumerate(("ctc", "slotine-li-full")):  # draw 0: the study's rated payload
+        _same(_row(table, i), _study_run(tmp / "study" / "payload-pickup" / c)["metrics"])
+
+
+def test_a_drawn_payload_mass_is_the_study_job_of_that_payload(both, tmp_path):
+    """Draw 1 (80 kg) against the study's job with its payload made here: 80 kg, the rated centre of mass, the
+    rated block's inertia × 80/150, run by the study's run_job."""
+    from soarobot.plant.uncertainty import RATED_PAYLOAD
+    from soarobot.recursions.regressors import body_parameters
+    from soarobot.study.runner import run_job
+
+    tmp, table, _ = both
+    m0, com, inertia = RATED_PAYLOAD
+    p = body_parameters(80.0, np.asarray(com), np.asarray(inertia) * (80.0 / m0)).tolist()
+    for i, c in ((2, "ctc"), (3, "slotine-li-full")):
+        spec = _study_run(tmp / "study" / "payload-pickup" / c)["spec"]
+        spec["truth"]["payload"] = p
+        metrics = run_job(spec, str(tmp_path / "study" / "s" / c))
+        _same(_row(table, i), json.loads(json.dumps(metrics)))
+
+
+def test_the_full_vector_law_learns_the_payload_in_the_compiled_loop(both):
+    _, table, summary = both
+    for i in (1, 3):
+        assert table["controller"][i] == "slotine-li-full" and table["status"][i] == "ok"
+        assert 0 < table["payload_mass_estimate"][i] < 200 and np.isfinite(table["payload_mass_error_relative"][i])
+    assert table["payload_mass_estimate"][0] is None  # computed torque estimates nothing
+    timing = summary["timing"]
+    assert timing["loops"] == {"compiled": 4}
+    assert set(timing["run_wall_time_s_median"]) == {"ctc", "slotine-li-full"}
+
+
+BAD = [
+    ("[fixed]\npayload_mass = -1.0\n", "[fixed] payload_mass = -1.0 is out of range"),
+    ('[fixed]\npayload = "anvil"\n', "[fixed] payload = 'anvil' is out of range"),
+    ("[random]\ndraws = 2\npayload_mass = { uniform = [-5.0, 150.0] }\n", "payload_mass = -5.0 is out of range"),
+    ("[fixed]\npayload_com = [0.0, 0.3]\n", "payload_com = [0.0, 0.3] is out of range"),
+    ('[fixed]\npayload = "none"\npayload_mass = 50.0\n', "payload = 'none' with payload_mass = 50.0"),
+    ("[fixed]\npayload_mass = 50.0\npayload_inertia = [1.0, 1.0, 5.0]\n", "payload_inertia = [1.0, 1.0, 5.0]"),
+    ("[fixed]\nduration = 1.0\npayload_mass = 50.0\npickup_time = 2.0\n", "pickup_time = 2.0 s"),
+    ("[fixed]\ninertia_spread = 1.5\n", "inertia_spread = 1.5 is out of range"),
+    ('[fixed]\nfriction = "lots"\n', "friction = 'lots' is out of range"),
+    ("[fixed]\nfriction_scale = [1.0, 2.0]\n", "friction_scale = [1.0, 2.0] is out of range"),
+    ('[fixed]\ngains = "rated"\n', "gains = 'rated' is out of range"),
+    ('[fixed]\n"slotine-li-full.params" = "links"\n', "unknown setting 'slotine-li-full.params'"),
+    ('[sweep]\ncontrollers = ["ctc", "craig-ful"]\n', "controllers = ['ctc', 'craig-ful'] is out of range"),
+    ('[sweep]\nplant = "soa"\n[fixed]\npayload_mass = 50.0\n', "plant = 'soa'"),
+]
+
+
+@pytest.mark.parametrize("text,message", BAD)
+def test_bad_payload_setting_is_refused_naming_it(tmp_path, capsys, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "0"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and message in err and "bad.toml" in err, err
+    assert not out.exists()
+
+
+def test_shipped_payload_example_loads_its_study_laws():
+    from soarobot.study.scenarios import group_controllers
+
+    s = load_sweep(EXAMPLE, quick=True)
+    assert s.uncertain and s.n_runs == 2 * 10 * 4 and s.fixed["duration"] == 4.0
+    masses = [s.draw(d)["payload_mass"] for d in range(s.n_draws)]
+    assert min(masses) >= 10.0 and max(masses) <= 150.0 and len(set(masses)) == 10
+    assert "slotine-li-full" in s.controllers and "slotine-li-full" in group_controllers()[0]
