@@ -17,10 +17,12 @@ from soarobot.study.runner import preflight
 from soarobot.study.scenarios import GROUPS
 
 SWEEPS = sorted(Path(__file__).resolve().parents[1].joinpath("src", "soarobot", "sweep").glob("*.toml"))
+PAYLOAD_SWEEP = "irb6620-payload.toml"  # its quick draw: tests/test_sweep_payload.py
+MASS_SWEEPS = [p for p in SWEEPS if p.name != PAYLOAD_SWEEP]
 
 
 def test_the_shipped_sweep_files_are_the_ones_tested():
-    assert [p.name for p in SWEEPS] == ["irb6620-noise.toml", "irb6620-uncertainty.toml"]
+    assert [p.name for p in SWEEPS] == ["irb6620-noise.toml", PAYLOAD_SWEEP, "irb6620-uncertainty.toml"]
 
 
 @pytest.mark.parametrize("group", GROUPS)
@@ -115,7 +117,7 @@ def test_tiny_study_runs_what_each_group_says(tiny):
 
 
 # ------------------------------------------------------------------------------------------------ sweeps
-@pytest.mark.parametrize("path", SWEEPS, ids=[p.stem for p in SWEEPS])
+@pytest.mark.parametrize("path", MASS_SWEEPS, ids=[p.stem for p in MASS_SWEEPS])
 def test_shipped_sweep_quick_draw_columns_come_from_its_runs(path):
     """The sweep file under --quick: its draws, its pre-flight, and one draw (with noise, for the noise sweep)
     run as a batch; the table's per-joint columns METRIC_1 … METRIC_6 hold the joints' values of the same runs

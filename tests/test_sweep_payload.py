@@ -66,6 +66,8 @@ def _same(row: dict, metrics: dict) -> None:
         else:
             assert row[m] == metrics[m], (m, row[m], metrics[m])
     payload = metrics.get("estimates", {}).get("payload")
+    if "payload_mass_estimate" not in row:
+        return
     if payload is None:
         assert row["payload_mass_estimate"] is None
     else:
@@ -108,6 +110,35 @@ def test_the_full_vector_law_learns_the_payload_in_the_compiled_loop(both):
     assert set(timing["run_wall_time_s_median"]) == {"ctc", "slotine-li-full"}
 
 
+# The study's all-three (the rated payload, every link's parameters off by up to ±30 %, the assumed friction), 0.5 s
+ALL_THREE = """
+[sweep]
+controllers = ["ctc", "slotine-li-payload-friction"]
+metrics = ["rms_second_half", "max_second_half", "tip_position_rms_mm_second_half", "saturated_fraction", "joint_rms"]
+[fixed]
+duration = 0.5
+gains = "rated-load"
+payload = "rated"
+inertia_spread = 0.3
+inertia_seed = 1
+friction = "assumed"
+"""
+
+
+def test_friction_and_cad_inertia_sweep_is_the_study_all_three(tmp_path):
+    from soarobot.study.runner import run_study
+    from soarobot.study.scenarios import load_config
+
+    config = load_config(only=["all-three"])
+    s = replace(config.scenarios[0], duration=0.5, controllers=("ctc", "slotine-li-payload-friction"))
+    run_study(replace(config, scenarios=(s,)), tmp_path / "study", jobs=1, figures=False, quiet=True)
+    (tmp_path / "s.toml").write_text(ALL_THREE)
+    run_sweep(load_sweep(str(tmp_path / "s.toml")), tmp_path / "sweep", workers=0, quiet=True, figures=False)
+    table = pq.read_table(tmp_path / "sweep" / "results.parquet").to_pydict()
+    for i, c in enumerate(s.controllers):
+        _same(_row(table, i), _study_run(tmp_path / "study" / "all-three" / c)["metrics"])
+
+
 BAD = [
     ("[fixed]\npayload_mass = -1.0\n", "[fixed] payload_mass = -1.0 is out of range"),
     ('[fixed]\npayload = "anvil"\n', "[fixed] payload = 'anvil' is out of range"),
@@ -137,11 +168,29 @@ def test_bad_payload_setting_is_refused_naming_it(tmp_path, capsys, text, messag
     assert not out.exists()
 
 
-def test_shipped_payload_example_loads_its_study_laws():
+def test_shipped_payload_example_quick_draw_runs_its_study_laws_compiled():
+    """The shipped example under --quick: its draws, the study's laws with their tables' parameters, and the
+    first picked-up draw's runs (the pick-up at 10 s moved to half the 4 s run, as the study's --quick does)."""
     from soarobot.study.scenarios import group_controllers
+    from soarobot.sweep.execute import run_batch
+    from soarobot.sweep.table import sweep_runs
+    from soarobot.sweep.spec import scenario_kwargs
+    from soarobot.sweep.uncertain import job_spec
 
     s = load_sweep(EXAMPLE, quick=True)
     assert s.uncertain and s.n_runs == 2 * 10 * 4 and s.fixed["duration"] == 4.0
     masses = [s.draw(d)["payload_mass"] for d in range(s.n_draws)]
     assert min(masses) >= 10.0 and max(masses) <= 150.0 and len(set(masses)) == 10
-    assert "slotine-li-full" in s.controllers and "slotine-li-full" in group_controllers()[0]
+    tables = group_controllers()[0]
+    d = s.draws  # the first draw of the pick-up grid point
+    for c in s.controllers[1:]:
+        spec = job_spec(s, c, s.draw(d), scenario_kwargs(s, c, s.draw(d)))
+        assert spec["law"] == tables[c][0] and spec["truth"]["pickup_time"] == 2.0
+        assert spec["controller_params"].get("params") == tables[c][1].get("params")
+        assert tables[c][1]["gamma"] == "rule" and not isinstance(spec["controller_params"]["gamma"], str)
+    n = len(s.controllers)
+    result = run_batch(s, sweep_runs(s, range(d * n, d * n + n)))
+    assert [r["status"] for r in result["rows"]] == ["ok"] * n, result["rows"]
+    assert [r["loop"] for r in result["rows"]] == ["compiled"] * n
+    full = result["rows"][s.controllers.index("slotine-li-full")]["metrics"]
+    assert 0 < full["payload_mass_estimate"] < 2 * masses[0] and np.isfinite(full["payload_com_error_mm"])

@@ -9,6 +9,7 @@ MAX_WORKERS_PER_CORE = 4  # more worker processes than this only share the cores
 EXAMPLES = """examples:
   soarobot sweep --out sweep-irb                      # the shipped example: IRB 6620, per-link masses ±30 %
   soarobot sweep my-sweep.toml --out s --quick        # 2 s runs and 10 draws, to see that everything works
+  soarobot sweep src/soarobot/sweep/irb6620-payload.toml --out p --quick   # unknown payloads 10-150 kg
   soarobot sweep my-sweep.toml --out s --workers 8    # a LocalCluster of 8 worker processes
   soarobot sweep my-sweep.toml --out s --scheduler tcp://10.0.0.5:8786   # an existing Dask cluster
   soarobot sweep my-sweep.toml --out s --resume       # finish an interrupted sweep: only the missing batches run

@@ -25,6 +25,10 @@ def input_files(sweep) -> dict:
         paths.append(sweep.mjcf)
     paths += [p for p in (sweep.model, sweep.plant_model) if p]
     paths += [v.path for v in load_robot(sweep.robot).visuals if v.path]
+    if sweep.uncertain:  # the study's laws' parameters, and its adaptation time, come from its scenarios.toml
+        from ..study.scenarios import DEFAULT_CONFIG
+
+        paths.append(DEFAULT_CONFIG)
     out = {}
     for p in paths:
         p = os.path.abspath(os.fspath(p))
