@@ -231,6 +231,21 @@ BAD = [
     ('[sweep]\ncontrollers = ["act"]\n', "must include 'ctc'"),
     ("[fixed]\nKp = 100.0\n[grid]\nKp = [1.0, 2.0]\n", "'Kp' is in both [fixed] and [grid]"),
     ('[fixed]\n"ellipse.plane" = "ab"\ntrajectory = "ellipse"\n', "ellipse plane 'ab'"),
+    # the payload and the study's other uncertainty settings (their runs: tests/test_sweep_payload.py)
+    ("[fixed]\npayload_mass = -1.0\n", "[fixed] payload_mass = -1.0 is out of range"),
+    ('[fixed]\npayload = "anvil"\n', "[fixed] payload = 'anvil' is out of range"),
+    ("[random]\ndraws = 2\npayload_mass = { uniform = [-5.0, 150.0] }\n", "payload_mass = -5.0 is out of range"),
+    ("[fixed]\npayload_com = [0.0, 0.3]\n", "payload_com = [0.0, 0.3] is out of range"),
+    ('[fixed]\npayload = "none"\npayload_mass = 50.0\n', "payload = 'none' with payload_mass = 50.0"),
+    ("[fixed]\npayload_mass = 50.0\npayload_inertia = [1.0, 1.0, 5.0]\n", "payload_inertia = [1.0, 1.0, 5.0]"),
+    ("[fixed]\nduration = 1.0\npayload_mass = 50.0\npickup_time = 2.0\n", "pickup_time = 2.0 s"),
+    ("[fixed]\ninertia_spread = 1.5\n", "inertia_spread = 1.5 is out of range"),
+    ('[fixed]\nfriction = "lots"\n', "friction = 'lots' is out of range"),
+    ("[fixed]\nfriction_scale = [1.0, 2.0]\n", "friction_scale = [1.0, 2.0] is out of range"),
+    ('[fixed]\ngains = "rated"\n', "gains = 'rated' is out of range"),
+    ('[fixed]\n"slotine-li-full.params" = "links"\n', "unknown setting 'slotine-li-full.params'"),
+    ('[sweep]\ncontrollers = ["ctc", "craig-ful"]\n', "controllers = ['ctc', 'craig-ful'] is out of range"),
+    ('[sweep]\nplant = "soa"\n[fixed]\npayload_mass = 50.0\n', "plant = 'soa'"),
 ]
 
 

@@ -1,7 +1,7 @@
 """`soarobot sweep` over payloads (issue 32, item 2): a sweep's payload runs are the study's uncertainty runs, to the
 bit (the study's own payload-pickup scenario, shortened, against a sweep of the rated payload and of 80 kg); the
 full-vector law's record and payload estimate; the compiled loop; bad payload settings refused before any run,
-naming the key and value; the shipped example."""
+naming the key and value (tests/test_sweep.py); the shipped example."""
 
 import json
 from dataclasses import replace
@@ -11,7 +11,6 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from soarobot.cli import main
 from soarobot.sweep import load_sweep, run_sweep
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "src" / "soarobot" / "sweep" / "irb6620-payload.toml"
@@ -137,35 +136,6 @@ def test_friction_and_cad_inertia_sweep_is_the_study_all_three(tmp_path):
     table = pq.read_table(tmp_path / "sweep" / "results.parquet").to_pydict()
     for i, c in enumerate(s.controllers):
         _same(_row(table, i), _study_run(tmp_path / "study" / "all-three" / c)["metrics"])
-
-
-BAD = [
-    ("[fixed]\npayload_mass = -1.0\n", "[fixed] payload_mass = -1.0 is out of range"),
-    ('[fixed]\npayload = "anvil"\n', "[fixed] payload = 'anvil' is out of range"),
-    ("[random]\ndraws = 2\npayload_mass = { uniform = [-5.0, 150.0] }\n", "payload_mass = -5.0 is out of range"),
-    ("[fixed]\npayload_com = [0.0, 0.3]\n", "payload_com = [0.0, 0.3] is out of range"),
-    ('[fixed]\npayload = "none"\npayload_mass = 50.0\n', "payload = 'none' with payload_mass = 50.0"),
-    ("[fixed]\npayload_mass = 50.0\npayload_inertia = [1.0, 1.0, 5.0]\n", "payload_inertia = [1.0, 1.0, 5.0]"),
-    ("[fixed]\nduration = 1.0\npayload_mass = 50.0\npickup_time = 2.0\n", "pickup_time = 2.0 s"),
-    ("[fixed]\ninertia_spread = 1.5\n", "inertia_spread = 1.5 is out of range"),
-    ('[fixed]\nfriction = "lots"\n', "friction = 'lots' is out of range"),
-    ("[fixed]\nfriction_scale = [1.0, 2.0]\n", "friction_scale = [1.0, 2.0] is out of range"),
-    ('[fixed]\ngains = "rated"\n', "gains = 'rated' is out of range"),
-    ('[fixed]\n"slotine-li-full.params" = "links"\n', "unknown setting 'slotine-li-full.params'"),
-    ('[sweep]\ncontrollers = ["ctc", "craig-ful"]\n', "controllers = ['ctc', 'craig-ful'] is out of range"),
-    ('[sweep]\nplant = "soa"\n[fixed]\npayload_mass = 50.0\n', "plant = 'soa'"),
-]
-
-
-@pytest.mark.parametrize("text,message", BAD)
-def test_bad_payload_setting_is_refused_naming_it(tmp_path, capsys, text, message):
-    path = tmp_path / "bad.toml"
-    path.write_text(text)
-    out = tmp_path / "out"
-    assert main(["sweep", str(path), "--out", str(out), "--workers", "0"]) == 2
-    err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) == 1 and message in err and "bad.toml" in err, err
-    assert not out.exists()
 
 
 def test_shipped_payload_example_quick_draw_runs_its_study_laws_compiled():
