@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import textwrap
 import os
 
 import numpy as np
@@ -356,7 +357,8 @@ def _mismatch_figure(plt, sweep, data, folder):
         ax.set_visible(False)
     if axes.flat[0].get_legend_handles_labels()[0]:
         axes.flat[0].legend(fontsize=7, loc="best")
-    fig.suptitle(f"{sweep.title}: error against the mass mismatch (dots: runs; lines: binned medians)", fontsize=11)
+    title = f"{sweep.title}: error against the mass mismatch (dots: runs; lines: binned medians)"
+    fig.suptitle(textwrap.fill(title, 50 * cols), fontsize=11)  # wrapped to the panels' width
     return _save(fig, os.path.join(folder, FIGURES[1]))
 
 
