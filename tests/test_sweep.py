@@ -246,6 +246,9 @@ BAD = [
     ('[fixed]\n"slotine-li-full.params" = "links"\n', "unknown setting 'slotine-li-full.params'"),
     ('[sweep]\ncontrollers = ["ctc", "craig-ful"]\n', "controllers = ['ctc', 'craig-ful'] is out of range"),
     ('[sweep]\nplant = "soa"\n[fixed]\npayload_mass = 50.0\n', "plant = 'soa'"),
+    ("[fixed]\ninertia_seed = 3\n", "inertia_seed is set but inertia_spread is not"),
+    ('[fixed]\nfriction = "none"\nfriction_scale = 2.0\n', "friction_scale is set but no draw's friction makes it"),
+    ("[fixed]\ninertia_seed = 3\ninertia_spread = 0.0\n", "inertia_spread = 0.0 in every draw"),
 ]
 
 

@@ -69,6 +69,25 @@ def check_sweep(sweep) -> None:
             f"{where} friction_feedforward = {sweep.friction_feedforward!r}: the study's uncertainty runs take "
             "the default ('viscous')"
         )
+    _needs(sweep, "inertia_seed", "inertia_spread", lambda v: v != 0)
+    _needs(sweep, "friction_scale", "friction", lambda v: v == "assumed")
+
+
+def _needs(sweep, key: str, other: str, takes_effect) -> None:
+    """Refuse ``key`` set while no draw's ``other`` makes it count (``takes_effect(value)``), as the study does:
+    a setting that no run reads is a mistake, not a default."""
+    keys = {**sweep.fixed, **sweep.grid, **sweep.random}
+    if key not in keys:
+        return
+    if other in sweep.random:
+        return  # drawn: some draws may take it
+    values = sweep.grid.get(other, [sweep.fixed[other]] if other in sweep.fixed else [])
+    if not any(takes_effect(v) for v in values):
+        raise SoarobotError(
+            f"{sweep.source}: {key} is set but no draw's {other} makes it count ({other} = {values[0]!r} in every draw)"
+            if values
+            else f"{sweep.source}: {key} is set but {other} is not: {key} needs an {other}"
+        )
 
 
 def payload(s: dict):
