@@ -654,7 +654,8 @@ class CompiledLoop:
                 laws, seconds = ("all laws", COMPILE_SECONDS_TOGETHER) if together else (c.name, c.compile_seconds)
                 text = (
                     f"compiling the closed loop for {laws} on the {p.kind} plant (first run only, up to "
-                    f"~{seconds} s); later runs load it from numba's cache"
+                    f"~{seconds} s); later runs load it from numba's cache (`soarobot compile` compiles every "
+                    "controller's at once)"
                 )
         with compiling(text) if text is not None else contextlib.nullcontext():
             k, status = run(*args)
