@@ -31,6 +31,7 @@ def controller_label(c: str) -> str:
 
 
 def color(c: str) -> str:
+    """Controller ``c``'s colour in the sweep's figures: the built-in laws' own, a study law's from STUDY_COLORS."""
     return COLORS.get(c) or STUDY_COLORS[list(study_controllers()).index(c) % len(STUDY_COLORS)]
 
 

@@ -241,6 +241,7 @@ TRAJECTORY_RANGES = {
 
 
 def known_controllers() -> tuple[str, ...]:
+    """The controllers a sweep may run: the built-in laws and the study's uncertainty laws (by their keys)."""
     return CONTROLLERS + tuple(study_controllers())
 
 
