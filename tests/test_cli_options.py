@@ -265,6 +265,9 @@ SHIPPED_TESTS: dict[str, tuple[str, ...]] = {
     "sweep irb6620-uncertainty.toml": (
         "test_shipped_files.py::test_shipped_sweep_quick_draw_columns_come_from_its_runs",
     ),
+    "sweep irb6620-payload.toml": (
+        "test_sweep_payload.py::test_shipped_payload_example_quick_draw_runs_its_study_laws_compiled",
+    ),
 }
 
 

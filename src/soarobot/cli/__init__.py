@@ -221,6 +221,9 @@ def main(argv=None) -> int:
         clear_interrupt()
         if restore_mujoco is not None:
             restore_mujoco()
+        warmup = sys.modules.get("soarobot.foundation.warmup")
+        if warmup is not None:  # the command's compile messages end with it (library calls after it stay silent)
+            warmup.listen(None)
         if as_program:  # the exit status is decided: a signal during the interpreter's exit must not change it
             ignore_interrupts()
         else:

@@ -20,8 +20,9 @@ import os
 import sys
 import tempfile
 import time
+import warnings
 
-from ..foundation.errors import SoarobotError
+from ..foundation.errors import SoarobotError, SoarobotWarning
 
 EXAMPLES = """examples:
   soarobot compile                      # every controller's loop and the study's, on the MuJoCo plant
@@ -85,16 +86,21 @@ def compile_job(what: str, plant: str, preset: str) -> float:
     from ..simulation.scenario import run_scenario
 
     t = time.perf_counter()
-    if what == _STUDY:
-        os.environ[warmup.LAWS_TOGETHER] = "together"
-        if plant == "mujoco" and preset == "ideal":  # the pre-flight check's own kernels (ellipse, regressors)
-            from ..study.runner import preflight
-            from ..study.scenarios import load_config
+    with warnings.catch_warnings():  # two periods' saturation or loop check says nothing of the runs to come
+        warnings.simplefilter("ignore", SoarobotWarning)
+        if what == _STUDY:
+            os.environ[warmup.LAWS_TOGETHER] = "together"
+            if plant == "mujoco" and preset == "ideal":  # the pre-flight checks' own kernels (ellipse, regressors)
+                from ..study.runner import preflight
+                from ..study.scenarios import GROUPS, load_config
 
-            preflight(load_config(None, quick=True, group="thesis"))
-    else:
-        os.environ.pop(warmup.LAWS_TOGETHER, None)
-    run_scenario(what if what != _STUDY else "ctc", "joint-sine", 1.0, 0.002, plant=plant, plant_preset=preset)
+                for group in GROUPS:
+                    if group != "tree":  # the tree's runs are Python loops, and its robot an optional package
+                        preflight(load_config(None, quick=True, group=group))
+        else:
+            os.environ.pop(warmup.LAWS_TOGETHER, None)
+        law = what if what != _STUDY else "ctc"
+        run_scenario(law, "joint-sine", 1.0, 0.002, plant=plant, plant_preset=preset)
     return time.perf_counter() - t
 
 

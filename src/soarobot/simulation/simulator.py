@@ -386,13 +386,18 @@ def _empty_records(N: int, n: int, adaptive: bool) -> Records:
     )
 
 
+def _percent(f: float) -> str:
+    """A share as a percentage, to 0.1, or to two digits below 0.1 % (a few periods of a long run are not "0.0")."""
+    return f"{100 * f:.1f}" if 100 * f >= 0.1 else f"{100 * f:.2g}"
+
+
 def _saturation_warning(sat: np.ndarray, joint_names, notes: list) -> None:
     """Warn (and add to ``notes``) when any period's torque was saturated, with each joint's share."""
     if sat.any():
         share = sat.mean(axis=0)
-        joints = ", ".join(f"{name} {100 * f:.1f} %" for name, f in zip(joint_names, share) if f > 0)
+        joints = ", ".join(f"{name} {_percent(f)} %" for name, f in zip(joint_names, share) if f > 0)
         notes.append(
-            f"torque saturated at the effort limits in {100 * sat.any(axis=1).mean():.1f} % of the "
+            f"torque saturated at the effort limits in {_percent(sat.any(axis=1).mean())} % of the "
             f"control periods ({joints})"
         )
         warnings.warn(SoarobotWarning(notes[-1]), stacklevel=3)
