@@ -3,8 +3,9 @@ cache, so that no later command waits for the compiler.
 
 The kernels are compiled by running each piece of work the commands do for two control periods (the types numba
 compiles for depend neither on the robot nor on the duration, so that is the same code a full run takes): the
-study's pre-flight check and its loop of all laws, and each controller's own loop, which ``soarobot simulate``
-runs. ``--plant soa`` and ``--preset industrial`` add those plants' loops. The jobs run in ``--jobs`` processes
+study's loop of all laws with the pre-flight check of each of its groups (the tree's aside: its runs are Python
+loops) and what its identified robot compiles (``soarobot identify``'s batched regressor and recording), and each
+controller's own loop, which ``soarobot simulate`` runs. ``--plant soa`` and ``--preset industrial`` add those plants' loops. The jobs run in ``--jobs`` processes
 (default: one per core), the longest first; a job whose kernels are cached already takes about a second.
 
 ``--background`` is what a command starts after it has compiled for a first run (:func:`start_background`):
@@ -31,8 +32,10 @@ EXAMPLES = """examples:
 """
 
 BACKGROUND = "SOAROBOT_BACKGROUND_COMPILE"  # "0" never, "1" always compile the rest after a first run
-# the simulate choices whose loops a command may compile; the study's loop of all laws is its own job
-_STUDY = "study"
+_STUDY = "study"  # the job of the study's loop of all laws (the others are named by their controller)
+# s the study's job spends on the pre-flight checks and identify's kernels besides its loop (ours: rounded up from
+# 13.8 s for identify's kernels alone, measured at load 5)
+_STUDY_EXTRA = 15
 
 
 def add_arguments(p) -> None:
@@ -55,7 +58,7 @@ def add_arguments(p) -> None:
     p.add_argument("--background", action="store_true", help=argparse.SUPPRESS)
 
 
-def jobs(plants=("mujoco",), presets=("ideal",), only=None) -> list[tuple[str, str, int]]:
+def jobs(plants=("mujoco",), presets=("ideal",), only=None) -> list[tuple[str, str, str, int]]:
     """The compile jobs: (controller or "study", plant, preset, the seconds each is expected to take with an
     empty cache), longest first; ``only``: those of these names (all when None)."""
     from ..control.registry import MODULES
@@ -75,7 +78,8 @@ def jobs(plants=("mujoco",), presets=("ideal",), only=None) -> list[tuple[str, s
             if preset == "industrial" and plant != "mujoco":
                 continue  # the realistic parts are the MuJoCo plant's
             if only is None or _STUDY in only:
-                out.append((_STUDY, plant, preset, COMPILE_SECONDS_TOGETHER))
+                extra = _STUDY_EXTRA if _with_checks(plant, preset) else 0
+                out.append((_STUDY, plant, preset, COMPILE_SECONDS_TOGETHER + extra))
             out += [(c.name, plant, preset, c.compile_seconds) for c in laws]
     return sorted(out, key=lambda j: -j[3])
 
@@ -90,18 +94,38 @@ def compile_job(what: str, plant: str, preset: str) -> float:
         warnings.simplefilter("ignore", SoarobotWarning)
         if what == _STUDY:
             os.environ[warmup.LAWS_TOGETHER] = "together"
-            if plant == "mujoco" and preset == "ideal":  # the pre-flight checks' own kernels (ellipse, regressors)
+            if _with_checks(plant, preset):  # the pre-flight checks' own kernels (ellipse, regressors)
                 from ..study.runner import preflight
                 from ..study.scenarios import GROUPS, load_config
 
                 for group in GROUPS:
                     if group != "tree":  # the tree's runs are Python loops, and its robot an optional package
                         preflight(load_config(None, quick=True, group=group))
+                _identify_kernels()
         else:
             os.environ.pop(warmup.LAWS_TOGETHER, None)
         law = what if what != _STUDY else "ctc"
         run_scenario(law, "joint-sine", 1.0, 0.002, plant=plant, plant_preset=preset)
     return time.perf_counter() - t
+
+
+def _with_checks(plant: str, preset: str) -> bool:
+    """Whether the study's job on this plant compiles the pre-flight checks and identify's kernels too (once)."""
+    return (plant, preset) == ("mujoco", "ideal")
+
+
+def _identify_kernels() -> None:
+    """What `soarobot identify` (and the realistic group's identified robot) compiles beside the loops: the
+    batched regressor, and computed torque's step from Python, which records its excitation in the Python loop."""
+    import numpy as np
+
+    from ..model.robots import load_robot
+    from ..recursions.regressors import regressor_batch
+    from ..simulation.scenario import run_scenario
+
+    z = np.zeros((2, load_robot("irb6620").dof))
+    regressor_batch(load_robot("irb6620"), z, z, z)
+    run_scenario("ctc", "joint-sine", 1.0, 0.002, loop="python")
 
 
 def _label(what: str, plant: str, preset: str) -> str:
