@@ -224,24 +224,25 @@ def start_background(command: str) -> None:
     import subprocess
 
     wanted = os.environ.get(BACKGROUND)
-    if wanted == "0" or not hasattr(os, "setsid") or (wanted != "1" and not sys.stderr.isatty()):
+    watched = getattr(sys.stderr, "isatty", lambda: False)()
+    if wanted == "0" or not hasattr(os, "setsid") or (wanted != "1" and not watched):
         return
     import fcntl
 
+    log = os.path.join(tempfile.gettempdir(), os.path.basename(_lock_path())[:-5] + ".log")
     try:
         with open(_lock_path(), "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)  # free: none is running
-    except OSError:
+        with open(log, "w") as out:
+            child = subprocess.Popen(
+                [sys.executable, "-m", "soarobot", "compile", "--quiet", "--background"],
+                stdin=subprocess.DEVNULL,
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,
+            )
+    except OSError:  # one is running, or the temporary folder is not writable: the command's own run is done
         return
-    log = os.path.join(tempfile.gettempdir(), os.path.basename(_lock_path())[:-5] + ".log")
-    with open(log, "w") as out:
-        child = subprocess.Popen(
-            [sys.executable, "-m", "soarobot", "compile", "--quiet", "--background"],
-            stdin=subprocess.DEVNULL,
-            stdout=out,
-            stderr=subprocess.STDOUT,
-            start_new_session=True,
-        )
     estimate = sum(j[3] for j in jobs()) / (os.cpu_count() or 1)
     print(
         f"soarobot {command}: compiling the other controllers' loops in the background for later runs (pid "
