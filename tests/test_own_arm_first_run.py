@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import io
 import sys
+from pathlib import Path
 
 from soarobot.foundation import warmup
 
@@ -139,3 +140,28 @@ def test_the_slots_together_cached_reads_are_the_loops_own():
 
     names = list(inspect.signature(loop._run.py_func).parameters)
     assert warmup.LAW_ARGUMENT in names and set(warmup.PHYSICS_SLOTS.values()) <= set(names)
+
+
+def test_the_loops_cache_goes_stale_with_any_file_whose_code_it_holds():
+    """numba checks a cached kernel's own file only: the closed loops' and the laws' Python steps' stamps also
+    cover every file their compiled code comes from (the recursions, the models, the plants' kernels), so that an
+    edited callee recompiles them instead of running the old code."""
+    import soarobot.control.ctc as ctc
+    import soarobot.foundation._numba as plumbing
+    import soarobot.model.spatial as spatial
+    import soarobot.plant.base as plant_base
+    import soarobot.plant.sensing as sensing
+    import soarobot.recursions.dynamics as dynamics
+    import soarobot.recursions.kinematics as kinematics
+    from soarobot.foundation import warmup
+    from soarobot.simulation import loop
+
+    def covered(kernel):
+        own, *others = kernel._cache._cache_file._source_stamp
+        return set(others)
+
+    below = (ctc, plumbing, spatial, dynamics, kinematics)
+    for kernel in (loop._run, loop._run_stepwise):
+        assert {warmup.source_stamp(m.__file__) for m in (*below, plant_base, sensing)} <= covered(kernel)
+    assert {warmup.source_stamp(m.__file__) for m in below} <= covered(ctc.python_step)
+    assert len(warmup.layer_files("recursions")) == len(list(Path(dynamics.__file__).parent.glob("*.py")))

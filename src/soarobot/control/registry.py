@@ -48,16 +48,14 @@ for _m in MODULES:
 # the laws of the one loop of all laws, in Together's order: every law whose module does not set TOGETHER = False
 JOINED = tuple(m for m in MODULES if getattr(m, "TOGETHER", True))
 JOINED_CLASSES = tuple(m.CONTROLLER for m in JOINED)
-# the files whose code the compiled loop holds: the laws, their shared pieces, the other files a law names as
-# compiled into its step (its SOURCES) and this registry
+# the files whose code a law's compiled step holds: every source file of this layer and the layers below it (the
+# laws, their shared pieces, the recursions and models they call), and the other files a law names as compiled
+# into its step (its SOURCES)
 FILES = tuple(
     dict.fromkeys(
-        os.path.abspath(f)
-        for f in (
-            *(m.__file__ for m in MODULES),
-            *(f for m in MODULES for f in getattr(m, "SOURCES", ())),
-            base.__file__,
-            __file__,
+        (
+            *warmup.layer_files("foundation", "model", "recursions", "control"),
+            *(os.path.abspath(f) for m in MODULES for f in getattr(m, "SOURCES", ())),
         )
     )
 )

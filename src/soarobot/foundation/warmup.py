@@ -326,6 +326,16 @@ def together_cached(kernel, plant: str) -> bool:
     )
 
 
+def layer_files(*packages: str) -> tuple[str, ...]:
+    """Every source file of these packages of soarobot ("control", "plant" …), sorted: what the stamp of a cached
+    kernel covers when code from all of them is compiled into it (numba itself checks the kernel's own file only,
+    so an edited callee elsewhere would leave the cached kernel stale)."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    return tuple(sorted(str(f) for name in packages for f in (root / name).rglob("*.py")))
+
+
 def source_stamp(path: str) -> tuple:
     """A source file's stamp as numba's cache records it (modification time and size): the cache of a kernel
     that compiles other files' code into it adds their stamps to its own (soarobot.simulation.loop)."""

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 from typing import NamedTuple
 
 import numpy as np
@@ -42,7 +41,7 @@ from numba import njit
 
 from ..foundation import warmup
 from ..control import Controller
-from ..control.registry import BUILT_IN, FILES, Together, law_outputs, law_step, law_work, state_for
+from ..control.registry import BUILT_IN, Together, law_outputs, law_step, law_work, state_for
 from ..foundation.errors import SoarobotError
 from ..foundation.mujoco_compat import mj_call, mj_call_ft, mj_call_int, mj_call_int2
 from ..plant.base import Measurement, Plant, PlantState
@@ -55,8 +54,6 @@ from ..plant.base import soa_advance as _soa_advance
 from ..plant.actuation import ActuationState, delay_kernel as _delay, torque_kernel as _torque
 from ..plant.elastic import stribeck_kernel as _stribeck
 from ..plant.sensing import SensingState, sense_kernel as _sense
-from ..plant import actuation as _actuation, base as _plant_base, elastic as _elastic, sensing as _sensing
-from ..recursions import dynamics as _dynamics
 from ..recursions.dynamics import aba_kernel as _aba
 from ..recursions.dynamics import tip_torques_kernel as _tip_torques
 from ..foundation.warmup import compiled_for, compiling, laws_together
@@ -431,18 +428,15 @@ def _soa_acceleration(real, soa, state, applied, scratch):
         _aba(soa.model, q, qd, applied, qdd)
 
 
-# numba's cache of _run is keyed by loop.py's source alone; the laws' steps are compiled into it, so a change in
-# a law's file (or the registry) must make the cached loop stale too: its stamp covers those files.
-_run._cache._cache_file._source_stamp = (
-    _run._cache._cache_file._source_stamp,
-    *(warmup.source_stamp(f) for f in FILES),
-)
-# _run_stepwise holds the realistic parts' kernels too
-_REALISTIC_FILES = tuple(os.path.abspath(m.__file__) for m in (_actuation, _elastic, _sensing, _plant_base, _dynamics))
-_run_stepwise._cache._cache_file._source_stamp = (
-    _run_stepwise._cache._cache_file._source_stamp,
-    *(warmup.source_stamp(f) for f in FILES + _REALISTIC_FILES),
-)
+# numba's cache of _run is keyed by loop.py's source alone; the laws' steps, the plants' kernels and the recursions
+# they call are compiled into it, so a change in any file of those layers must make the cached loops stale too:
+# their stamps cover every source file of the packages below this one (FILES, the laws', among them).
+SOURCES = warmup.layer_files("foundation", "model", "recursions", "control", "plant")
+for _kernel in (_run, _run_stepwise):
+    _kernel._cache._cache_file._source_stamp = (
+        _kernel._cache._cache_file._source_stamp,
+        *(warmup.source_stamp(f) for f in SOURCES),
+    )
 
 
 # The plants the compiled loop runs (exact classes; PayloadPlant's payload events between stretches, CompiledLoop.run)
