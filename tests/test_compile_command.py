@@ -135,3 +135,27 @@ def test_a_command_that_compiled_starts_the_background_compile(monkeypatch, tmp_
     assert main(argv) == 0 and started == ["simulate"]
     assert main(["-q", "export", "--robot", "irb6620", "--urdf", str(tmp_path / "x.urdf")]) == 0
     assert started == ["simulate"]  # export is not a command that compiles loops
+
+
+def test_ctrl_c_stops_the_compile_and_its_workers_at_once(tmp_path):
+    """Ctrl-C (SIGINT to the command's process group, as a terminal sends it) mid-compile: exit 130 within a few
+    seconds, "interrupted", no "compiled in" line, and no worker left running."""
+    import signal
+    import time
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), SOAROBOT_BACKGROUND_COMPILE="0")
+    child = subprocess.Popen(
+        [sys.executable, "-m", "soarobot", "compile", "--jobs", "2"],
+        env=env,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group, which the signal goes to
+    )
+    time.sleep(6.0)  # imported, the workers forked and compiling
+    os.killpg(child.pid, signal.SIGINT)
+    t = time.perf_counter()
+    _, err = child.communicate(timeout=60)
+    assert child.returncode == 130 and time.perf_counter() - t < 10.0, err
+    assert "soarobot compile: interrupted" in err and "compiled in" not in err, err
+    with pytest.raises(ProcessLookupError):  # no process is left in its group
+        os.killpg(child.pid, 0)

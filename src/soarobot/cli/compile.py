@@ -133,31 +133,44 @@ def _label(what: str, plant: str, preset: str) -> str:
     return f"{loop} on the {preset} {plant} plant" if preset != "ideal" else f"{loop} on the {plant} plant"
 
 
+def _worker_init() -> None:
+    """In a compile worker: Ctrl-C is the command's (it stops the workers), SIGTERM ends the process at once
+    (numba writes each cache file whole, to a temporary name then renamed), and the loops' own compile lines stay
+    unsaid (the command says which loop is done)."""
+    import signal
+
+    from ..foundation import warmup
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    warmup.listen(None)
+
+
+def _compile_in_worker(job):
+    """(job, seconds, None), or (job, None, the error) when its compile failed."""
+    try:
+        return job, compile_job(*job[:3]), None
+    except Exception as e:  # noqa: BLE001 -- reported by the command, naming the job
+        return job, None, f"{type(e).__name__}: {e}"
+
+
 def compile_all(todo, processes: int, say=None) -> float:
     """Run the jobs ``todo`` (of :func:`jobs`) in ``processes`` processes, calling ``say(line)`` as each ends;
-    the wall seconds. A job that fails is raised as a RuntimeError naming it (a SoarobotError as it is)."""
+    the wall seconds. A job that fails is raised as a RuntimeError naming it; an interrupt stops the workers at
+    once (the pool is terminated on the way out)."""
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
 
     start = time.perf_counter()
     try:
         context = multiprocessing.get_context("fork")
     except ValueError:  # pragma: no cover - Windows
         context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=processes, mp_context=context) as pool:
-        futures = {pool.submit(compile_job, *job[:3]): job for job in todo}
-        what = "the jobs"
-        try:
-            for done, future in enumerate(as_completed(futures), 1):
-                what = _label(*futures[future][:3])
-                seconds = future.result()
-                if say is not None:
-                    say(f"[{done}/{len(todo)}] {what}: {seconds:.1f} s")
-        except BaseException as e:  # the jobs not started are dropped, not run on the way out
-            pool.shutdown(wait=True, cancel_futures=True)
-            if isinstance(e, Exception) and not isinstance(e, SoarobotError):
-                raise RuntimeError(f"compiling {what} failed: {type(e).__name__}: {e}") from e
-            raise
+    with context.Pool(processes, initializer=_worker_init) as pool:
+        for done, (job, seconds, error) in enumerate(pool.imap_unordered(_compile_in_worker, todo), 1):
+            if error is not None:
+                raise RuntimeError(f"compiling {_label(*job[:3])} failed: {error}")
+            if say is not None:
+                say(f"[{done}/{len(todo)}] {_label(*job[:3])}: {seconds:.1f} s")
     return time.perf_counter() - start
 
 

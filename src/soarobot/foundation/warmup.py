@@ -187,7 +187,7 @@ def compiling(text: str):
     finally:
         done.set()
         ticker.join()
-        announce(f"compiled in {time.perf_counter() - start:.1f} s")
+    announce(f"compiled in {time.perf_counter() - start:.1f} s")  # not when the block failed or was interrupted
 
 
 def compiled_for(kernel, args) -> bool:
