@@ -37,7 +37,7 @@ from ..recursions.kinematics import poses as _poses
 from ..recursions.kinematics import revolute as _revolute
 from ..recursions.kinematics import tip_pose_kernel as _tip_pose
 from ..recursions.regressors import _FRICTION, _PAYLOAD, _joint_table, parameter_layout, pseudo_inertia
-from ..recursions.regressors import _full as _regressor
+from ..recursions.regressors import _full_in, regressor_work
 from .base import Controller, cholesky_solve, clipped, law_entries, outer_loop, saturate, saturation_policy, sliding
 from .base import gain as _gain
 
@@ -81,45 +81,154 @@ def logdet_metric(pi) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------------------
 # the body update: the log-det barrier's natural-gradient step
 # ---------------------------------------------------------------------------------------------------------
+# The adapted bodies' steps are taken side by side, LANES bodies at a time: each stage below is one loop over the
+# lanes (a lane a body) whose body is the scalar arithmetic of one body, which LLVM compiles to vector
+# instructions (a loop of fewer than 16 iterations it leaves scalar). Each lane does the very operations, in the
+# very order, of the one-body step it replaces (the same bits: vector and scalar IEEE arithmetic round alike, and
+# nothing is fused or reassociated); a lane beyond the last body repeats it, and its result is not used.
+LANES = 16
+
+
 class Barrier(NamedTuple):
-    """The scratch of one body's step."""
+    """The scratch of one body's halving (:func:`_halving`)."""
 
     J: np.ndarray  # (4, 4) a pseudo-inertia
-    A: np.ndarray  # (4, 4) a copy the eigen-solver destroys, then J's Cholesky factor and its inverse
-    Ji: np.ndarray  # (4, 4) J⁻¹
-    H: np.ndarray  # (10, 10) ∇²(−log det J), then H_ref + κ H and its Cholesky factor
+    A: np.ndarray  # (4, 4) a copy the eigen-solver destroys, then a Cholesky factor
     d: np.ndarray  # (10,) the step
     trial: np.ndarray  # (10,) π̂ + the step
-    inv: np.ndarray  # (10,) the reciprocal pivots of the 10×10 solve
+
+
+class Lanes(NamedTuple):
+    """The scratch of LANES bodies' steps: entries r LANES … r LANES + LANES − 1 of an array hold its r-th scalar of
+    every lane's step (flat, the stride a constant: the compiler then sees that the lanes' entries do not overlap)."""
+
+    P: np.ndarray  # (10 LANES,) π̂ of each lane's body
+    K: np.ndarray  # (12 LANES,) J⁻¹ (its upper triangle, row by row), then J(π̂) ≻ 0 and the sufficient test's verdict
+    H: np.ndarray  # (55 LANES,) H_ref + κ ∇²(−log det J), its lower triangle row by row, then its factors L, D
+    F: np.ndarray  # (10 LANES,) the reciprocal pivots 1/D
+    D: np.ndarray  # (10 LANES,) w, then the step Δ
+    T: np.ndarray  # (10 LANES,) π̂ + Δ
 
 
 @njit(cache=True)
 def barrier_scratch():
     """A :class:`Barrier` of fresh arrays."""
-    return Barrier(
-        np.empty((4, 4)),
-        np.empty((4, 4)),
-        np.empty((4, 4)),
-        np.empty((10, 10)),
-        np.empty(10),
-        np.empty(10),
-        np.empty(10),
+    return Barrier(np.empty((4, 4)), np.empty((4, 4)), np.empty(10), np.empty(10))
+
+
+@njit(cache=True)
+def lanes_scratch():
+    """A :class:`Lanes` of fresh arrays."""
+    return Lanes(
+        np.empty(10 * LANES),
+        np.empty(12 * LANES),
+        np.empty(55 * LANES),
+        np.empty(10 * LANES),
+        np.empty(10 * LANES),
+        np.empty(10 * LANES),
     )
 
 
 @njit(cache=True)
-def _pseudo(pi, J):
-    """J = the 4×4 pseudo-inertia [[½ tr(Ī) I − Ī, h], [hᵀ, m]] of 10 parameters (Wensing, Kim & Slotine 2018)."""
-    xx, xy, yy, xz, yz, zz = pi[4], pi[5], pi[6], pi[7], pi[8], pi[9]
+def lane_references(H_ref):
+    """(chunks, 55 LANES): the lower triangles of the bodies' H_ref (B, 10, 10) as :class:`Lanes` takes them,
+    LANES bodies a chunk, a lane beyond the last body repeating it."""
+    B = H_ref.shape[0]
+    out = np.empty(((B + LANES - 1) // LANES, 55 * LANES))
+    for c in range(out.shape[0]):
+        for l in range(LANES):
+            j = min(c * LANES + l, B - 1)
+            e = 0
+            for r in range(10):
+                for k in range(r + 1):
+                    out[c, e * LANES + l] = H_ref[j, r, k]
+                    e += 1
+    return out
+
+
+@njit(cache=True, inline="always")
+def _pseudo_of(m, h0, h1, h2, xx, xy, yy, xz, yz, zz):
+    """The pseudo-inertia [[½ tr(Ī) I − Ī, h], [hᵀ, m]] of 10 parameters (Wensing, Kim & Slotine 2018), its lower
+    triangle row by row: J00, J10, J11, J20, J21, J22, J30, J31, J32, J33."""
     half = 0.5 * (xx + yy + zz)
-    J[0, 0], J[1, 1], J[2, 2] = half - xx, half - yy, half - zz
-    J[0, 1] = J[1, 0] = -xy
-    J[0, 2] = J[2, 0] = -xz
-    J[1, 2] = J[2, 1] = -yz
-    J[0, 3] = J[3, 0] = pi[1]
-    J[1, 3] = J[3, 1] = pi[2]
-    J[2, 3] = J[3, 2] = pi[3]
-    J[3, 3] = pi[0]
+    return half - xx, -xy, half - yy, -xz, -yz, half - zz, h0, h1, h2, m
+
+
+@njit(cache=True)
+def _pseudo(pi, J):
+    """J = the 4×4 pseudo-inertia of 10 parameters (:func:`_pseudo_of`)."""
+    j00, j10, j11, j20, j21, j22, j30, j31, j32, j33 = _pseudo_of(
+        pi[0], pi[1], pi[2], pi[3], pi[4], pi[5], pi[6], pi[7], pi[8], pi[9]
+    )
+    J[0, 0], J[1, 1], J[2, 2], J[3, 3] = j00, j11, j22, j33
+    J[0, 1] = J[1, 0] = j10
+    J[0, 2] = J[2, 0] = j20
+    J[1, 2] = J[2, 1] = j21
+    J[0, 3] = J[3, 0] = j30
+    J[1, 3] = J[3, 1] = j31
+    J[2, 3] = J[3, 2] = j32
+
+
+@njit(cache=True, inline="always")
+def _cholesky4(a00, a10, a11, a20, a21, a22, a30, a31, a32, a33):
+    """(whether the symmetric 4×4 of lower triangle a is positive definite, its lower Cholesky factor row by row):
+    :func:`_above` at floor 0 without its early return (a pivot that is not > 0 makes the verdict False, and the
+    entries after it are not used)."""
+    d0 = a00
+    l00 = math.sqrt(d0)
+    l10, l20, l30 = a10 / l00, a20 / l00, a30 / l00
+    d1 = a11 - l10 * l10
+    l11 = math.sqrt(d1)
+    l21, l31 = (a21 - l20 * l10) / l11, (a31 - l30 * l10) / l11
+    d2 = a22 - l20 * l20 - l21 * l21
+    l22 = math.sqrt(d2)
+    l32 = (a32 - l30 * l20 - l31 * l21) / l22
+    d3 = a33 - l30 * l30 - l31 * l31 - l32 * l32
+    ok = (d0 > 0.0) & (d1 > 0.0) & (d2 > 0.0) & (d3 > 0.0)
+    return ok, l00, l10, l11, l20, l21, l22, l30, l31, l32, math.sqrt(d3)
+
+
+@njit(cache=True, inline="always")
+def _lanes_inverse(P, K):
+    """K[0:10] = J⁻¹ = L⁻ᵀ L⁻¹ of each lane's J = J(π̂) = L Lᵀ (its upper triangle row by row; L⁻¹ column by column
+    in place, as a loop over the columns computes it), K[10] = 1 where J ≻ 0, else 0."""
+    for l in range(LANES):
+        j00, j10, j11, j20, j21, j22, j30, j31, j32, j33 = _pseudo_of(
+            P[0 * LANES + l],
+            P[1 * LANES + l],
+            P[2 * LANES + l],
+            P[3 * LANES + l],
+            P[4 * LANES + l],
+            P[5 * LANES + l],
+            P[6 * LANES + l],
+            P[7 * LANES + l],
+            P[8 * LANES + l],
+            P[9 * LANES + l],
+        )
+        ok, l00, l10, l11, l20, l21, l22, l30, l31, l32, l33 = _cholesky4(
+            j00, j10, j11, j20, j21, j22, j30, j31, j32, j33
+        )
+        i00 = 1.0 / l00
+        i10 = (0.0 - l10 * i00) / l11
+        i20 = (0.0 - l20 * i00 - l21 * i10) / l22
+        i30 = (0.0 - l30 * i00 - l31 * i10 - l32 * i20) / l33
+        i11 = 1.0 / l11
+        i21 = (0.0 - l21 * i11) / l22
+        i31 = (0.0 - l31 * i11 - l32 * i21) / l33
+        i22 = 1.0 / l22
+        i32 = (0.0 - l32 * i22) / l33
+        i33 = 1.0 / l33
+        K[0 * LANES + l] = 0.0 + i00 * i00 + i10 * i10 + i20 * i20 + i30 * i30
+        K[1 * LANES + l] = 0.0 + i10 * i11 + i20 * i21 + i30 * i31
+        K[2 * LANES + l] = 0.0 + i20 * i22 + i30 * i32
+        K[3 * LANES + l] = 0.0 + i30 * i33
+        K[4 * LANES + l] = 0.0 + i11 * i11 + i21 * i21 + i31 * i31
+        K[5 * LANES + l] = 0.0 + i21 * i22 + i31 * i32
+        K[6 * LANES + l] = 0.0 + i31 * i33
+        K[7 * LANES + l] = 0.0 + i22 * i22 + i32 * i32
+        K[8 * LANES + l] = 0.0 + i32 * i33
+        K[9 * LANES + l] = 0.0 + i33 * i33
+        K[10 * LANES + l] = 1.0 if ok else 0.0
 
 
 @njit(cache=True)
@@ -195,175 +304,610 @@ def _above(J, floor, L):
     return True
 
 
-@njit(cache=True)
-def _inverse(L, Ji):
-    """Ji = (L Lᵀ)⁻¹ from the lower Cholesky factor L (4×4), which is overwritten by L⁻¹."""
-    for j in range(4):  # L⁻¹, column by column, in place
-        L[j, j] = 1.0 / L[j, j]
-        for i in range(j + 1, 4):
-            x = 0.0
-            for k in range(j, i):
-                x -= L[i, k] * L[k, j]
-            L[i, j] = x / L[i, i]
-    for a in range(4):  # J⁻¹ = L⁻ᵀ L⁻¹
-        for b in range(a, 4):
-            x = 0.0
-            for k in range(b, 4):
-                x += L[k, a] * L[k, b]
-            Ji[a, b] = Ji[b, a] = x
+@njit(cache=True, inline="always")
+def _lanes_metric_0_to_3(K, ref, kappa, H):
+    """H_ref + κ ∇²(−log det J) per lane, rows 0-3 (m, h) of the metric: ∇²(−log det J)(π) = tr(K E_i K E_j), K =
+    J⁻¹ (Lee, Kwon & Park 2018; E_i the pseudo-inertia of the i-th unit parameter vector): with E_i's entries
+    (b, c, α) and E_j's (d, a, β), Σ α β K[a, b] K[c, d], written out entry by entry (the E_i are sparse: at most
+    three entries each, of ±1 or ±½). Entry (i, j ≥ i) of the metric is stored at (j, i) of H's lower triangle;
+    ``ref`` holds H_ref's (:func:`lane_references`)."""
+    for l in range(LANES):
+        k00, k01, k02, k03, k11, k12 = (
+            K[0 * LANES + l],
+            K[1 * LANES + l],
+            K[2 * LANES + l],
+            K[3 * LANES + l],
+            K[4 * LANES + l],
+            K[5 * LANES + l],
+        )
+        k13, k22, k23, k33 = K[6 * LANES + l], K[7 * LANES + l], K[8 * LANES + l], K[9 * LANES + l]
+        H[0 * LANES + l] = ref[0 * LANES + l] + kappa * (k33 * k33)
+        H[1 * LANES + l] = ref[1 * LANES + l] + kappa * (2.0 * k03 * k33)
+        H[3 * LANES + l] = ref[3 * LANES + l] + kappa * (2.0 * k13 * k33)
+        H[6 * LANES + l] = ref[6 * LANES + l] + kappa * (2.0 * k23 * k33)
+        H[10 * LANES + l] = ref[10 * LANES + l] + kappa * (-0.5 * k03 * k03 + 0.5 * k13 * k13 + 0.5 * k23 * k23)
+        H[15 * LANES + l] = ref[15 * LANES + l] + kappa * (-2.0 * k03 * k13)
+        H[21 * LANES + l] = ref[21 * LANES + l] + kappa * (0.5 * k03 * k03 - 0.5 * k13 * k13 + 0.5 * k23 * k23)
+        H[28 * LANES + l] = ref[28 * LANES + l] + kappa * (-2.0 * k03 * k23)
+        H[36 * LANES + l] = ref[36 * LANES + l] + kappa * (-2.0 * k13 * k23)
+        H[45 * LANES + l] = ref[45 * LANES + l] + kappa * (0.5 * k03 * k03 + 0.5 * k13 * k13 - 0.5 * k23 * k23)
+        H[2 * LANES + l] = ref[2 * LANES + l] + kappa * (2.0 * k00 * k33 + 2.0 * k03 * k03)
+        H[4 * LANES + l] = ref[4 * LANES + l] + kappa * (2.0 * k01 * k33 + 2.0 * k03 * k13)
+        H[7 * LANES + l] = ref[7 * LANES + l] + kappa * (2.0 * k02 * k33 + 2.0 * k03 * k23)
+        H[11 * LANES + l] = ref[11 * LANES + l] + kappa * (-k00 * k03 + k01 * k13 + k02 * k23)
+        H[16 * LANES + l] = ref[16 * LANES + l] + kappa * (-2.0 * k00 * k13 - 2.0 * k01 * k03)
+        H[22 * LANES + l] = ref[22 * LANES + l] + kappa * (k00 * k03 - k01 * k13 + k02 * k23)
+        H[29 * LANES + l] = ref[29 * LANES + l] + kappa * (-2.0 * k00 * k23 - 2.0 * k02 * k03)
+        H[37 * LANES + l] = ref[37 * LANES + l] + kappa * (-2.0 * k01 * k23 - 2.0 * k02 * k13)
+        H[46 * LANES + l] = ref[46 * LANES + l] + kappa * (k00 * k03 + k01 * k13 - k02 * k23)
+        H[5 * LANES + l] = ref[5 * LANES + l] + kappa * (2.0 * k11 * k33 + 2.0 * k13 * k13)
+        H[8 * LANES + l] = ref[8 * LANES + l] + kappa * (2.0 * k12 * k33 + 2.0 * k13 * k23)
+        H[12 * LANES + l] = ref[12 * LANES + l] + kappa * (-k01 * k03 + k11 * k13 + k12 * k23)
+        H[17 * LANES + l] = ref[17 * LANES + l] + kappa * (-2.0 * k01 * k13 - 2.0 * k03 * k11)
+        H[23 * LANES + l] = ref[23 * LANES + l] + kappa * (k01 * k03 - k11 * k13 + k12 * k23)
+        H[30 * LANES + l] = ref[30 * LANES + l] + kappa * (-2.0 * k01 * k23 - 2.0 * k03 * k12)
+        H[38 * LANES + l] = ref[38 * LANES + l] + kappa * (-2.0 * k11 * k23 - 2.0 * k12 * k13)
+        H[47 * LANES + l] = ref[47 * LANES + l] + kappa * (k01 * k03 + k11 * k13 - k12 * k23)
+        H[9 * LANES + l] = ref[9 * LANES + l] + kappa * (2.0 * k22 * k33 + 2.0 * k23 * k23)
+        H[13 * LANES + l] = ref[13 * LANES + l] + kappa * (-k02 * k03 + k12 * k13 + k22 * k23)
+        H[18 * LANES + l] = ref[18 * LANES + l] + kappa * (-2.0 * k02 * k13 - 2.0 * k03 * k12)
+        H[24 * LANES + l] = ref[24 * LANES + l] + kappa * (k02 * k03 - k12 * k13 + k22 * k23)
+        H[31 * LANES + l] = ref[31 * LANES + l] + kappa * (-2.0 * k02 * k23 - 2.0 * k03 * k22)
+        H[39 * LANES + l] = ref[39 * LANES + l] + kappa * (-2.0 * k12 * k23 - 2.0 * k13 * k22)
+        H[48 * LANES + l] = ref[48 * LANES + l] + kappa * (k02 * k03 + k12 * k13 - k22 * k23)
+
+
+@njit(cache=True, inline="always")
+def _lanes_metric_4_to_9(K, ref, kappa, H):
+    """Rows 4-9 (Ī) of :func:`_lanes_metric_0_to_3`."""
+    for l in range(LANES):
+        k00, k01, k02, k11, k12, k22 = (
+            K[0 * LANES + l],
+            K[1 * LANES + l],
+            K[2 * LANES + l],
+            K[4 * LANES + l],
+            K[5 * LANES + l],
+            K[7 * LANES + l],
+        )
+        H[14 * LANES + l] = ref[14 * LANES + l] + kappa * (
+            0.25 * k00 * k00 - 0.5 * k01 * k01 - 0.5 * k02 * k02 + 0.25 * k11 * k11 + 0.5 * k12 * k12 + 0.25 * k22 * k22
+        )
+        H[19 * LANES + l] = ref[19 * LANES + l] + kappa * (k00 * k01 - k01 * k11 - k02 * k12)
+        H[25 * LANES + l] = ref[25 * LANES + l] + kappa * (
+            -0.25 * k00 * k00 + 0.5 * k01 * k01 - 0.25 * k11 * k11 + 0.25 * k22 * k22
+        )
+        H[32 * LANES + l] = ref[32 * LANES + l] + kappa * (k00 * k02 - k01 * k12 - k02 * k22)
+        H[40 * LANES + l] = ref[40 * LANES + l] + kappa * (k01 * k02 - k11 * k12 - k12 * k22)
+        H[49 * LANES + l] = ref[49 * LANES + l] + kappa * (
+            -0.25 * k00 * k00 + 0.5 * k02 * k02 + 0.25 * k11 * k11 - 0.25 * k22 * k22
+        )
+        H[20 * LANES + l] = ref[20 * LANES + l] + kappa * (2.0 * k00 * k11 + 2.0 * k01 * k01)
+        H[26 * LANES + l] = ref[26 * LANES + l] + kappa * (-k00 * k01 + k01 * k11 - k02 * k12)
+        H[33 * LANES + l] = ref[33 * LANES + l] + kappa * (2.0 * k00 * k12 + 2.0 * k01 * k02)
+        H[41 * LANES + l] = ref[41 * LANES + l] + kappa * (2.0 * k01 * k12 + 2.0 * k02 * k11)
+        H[50 * LANES + l] = ref[50 * LANES + l] + kappa * (-k00 * k01 - k01 * k11 + k02 * k12)
+        H[27 * LANES + l] = ref[27 * LANES + l] + kappa * (
+            0.25 * k00 * k00 - 0.5 * k01 * k01 + 0.5 * k02 * k02 + 0.25 * k11 * k11 - 0.5 * k12 * k12 + 0.25 * k22 * k22
+        )
+        H[34 * LANES + l] = ref[34 * LANES + l] + kappa * (-k00 * k02 + k01 * k12 - k02 * k22)
+        H[42 * LANES + l] = ref[42 * LANES + l] + kappa * (-k01 * k02 + k11 * k12 - k12 * k22)
+        H[51 * LANES + l] = ref[51 * LANES + l] + kappa * (
+            0.25 * k00 * k00 - 0.25 * k11 * k11 + 0.5 * k12 * k12 - 0.25 * k22 * k22
+        )
+        H[35 * LANES + l] = ref[35 * LANES + l] + kappa * (2.0 * k00 * k22 + 2.0 * k02 * k02)
+        H[43 * LANES + l] = ref[43 * LANES + l] + kappa * (2.0 * k01 * k22 + 2.0 * k02 * k12)
+        H[52 * LANES + l] = ref[52 * LANES + l] + kappa * (-k00 * k02 - k01 * k12 + k02 * k22)
+        H[44 * LANES + l] = ref[44 * LANES + l] + kappa * (2.0 * k11 * k22 + 2.0 * k12 * k12)
+        H[53 * LANES + l] = ref[53 * LANES + l] + kappa * (-k01 * k02 - k11 * k12 + k12 * k22)
+        H[54 * LANES + l] = ref[54 * LANES + l] + kappa * (
+            0.25 * k00 * k00 + 0.5 * k01 * k01 - 0.5 * k02 * k02 + 0.25 * k11 * k11 - 0.5 * k12 * k12 + 0.25 * k22 * k22
+        )
+
+
+@njit(cache=True, inline="always")
+def _lanes_factor_03(H, F):
+    """Columns 0-3 of the L D Lᵀ factorisation of each lane's H (symmetric positive definite, its lower triangle):
+    L (unit lower triangular) below the diagonal, D on it, 1/D in F; no square roots, one division per pivot, the
+    size written out for the compiler, in the order of a loop over the columns."""
+    for l in range(LANES):
+        x = H[0 * LANES + l]
+        H[0 * LANES + l], F[0 * LANES + l] = x, 1.0 / x
+        H[1 * LANES + l] = H[1 * LANES + l] * F[0 * LANES + l]
+        H[3 * LANES + l] = H[3 * LANES + l] * F[0 * LANES + l]
+        H[6 * LANES + l] = H[6 * LANES + l] * F[0 * LANES + l]
+        H[10 * LANES + l] = H[10 * LANES + l] * F[0 * LANES + l]
+        H[15 * LANES + l] = H[15 * LANES + l] * F[0 * LANES + l]
+        H[21 * LANES + l] = H[21 * LANES + l] * F[0 * LANES + l]
+        H[28 * LANES + l] = H[28 * LANES + l] * F[0 * LANES + l]
+        H[36 * LANES + l] = H[36 * LANES + l] * F[0 * LANES + l]
+        H[45 * LANES + l] = H[45 * LANES + l] * F[0 * LANES + l]
+        v0 = H[1 * LANES + l] * H[0 * LANES + l]
+        x = H[2 * LANES + l] - H[1 * LANES + l] * v0
+        H[2 * LANES + l], F[1 * LANES + l] = x, 1.0 / x
+        H[4 * LANES + l] = (H[4 * LANES + l] - H[3 * LANES + l] * v0) * F[1 * LANES + l]
+        H[7 * LANES + l] = (H[7 * LANES + l] - H[6 * LANES + l] * v0) * F[1 * LANES + l]
+        H[11 * LANES + l] = (H[11 * LANES + l] - H[10 * LANES + l] * v0) * F[1 * LANES + l]
+        H[16 * LANES + l] = (H[16 * LANES + l] - H[15 * LANES + l] * v0) * F[1 * LANES + l]
+        H[22 * LANES + l] = (H[22 * LANES + l] - H[21 * LANES + l] * v0) * F[1 * LANES + l]
+        H[29 * LANES + l] = (H[29 * LANES + l] - H[28 * LANES + l] * v0) * F[1 * LANES + l]
+        H[37 * LANES + l] = (H[37 * LANES + l] - H[36 * LANES + l] * v0) * F[1 * LANES + l]
+        H[46 * LANES + l] = (H[46 * LANES + l] - H[45 * LANES + l] * v0) * F[1 * LANES + l]
+        v0 = H[3 * LANES + l] * H[0 * LANES + l]
+        v1 = H[4 * LANES + l] * H[2 * LANES + l]
+        x = H[5 * LANES + l] - H[3 * LANES + l] * v0 - H[4 * LANES + l] * v1
+        H[5 * LANES + l], F[2 * LANES + l] = x, 1.0 / x
+        H[8 * LANES + l] = (H[8 * LANES + l] - H[6 * LANES + l] * v0 - H[7 * LANES + l] * v1) * F[2 * LANES + l]
+        H[12 * LANES + l] = (H[12 * LANES + l] - H[10 * LANES + l] * v0 - H[11 * LANES + l] * v1) * F[2 * LANES + l]
+        H[17 * LANES + l] = (H[17 * LANES + l] - H[15 * LANES + l] * v0 - H[16 * LANES + l] * v1) * F[2 * LANES + l]
+        H[23 * LANES + l] = (H[23 * LANES + l] - H[21 * LANES + l] * v0 - H[22 * LANES + l] * v1) * F[2 * LANES + l]
+        H[30 * LANES + l] = (H[30 * LANES + l] - H[28 * LANES + l] * v0 - H[29 * LANES + l] * v1) * F[2 * LANES + l]
+        H[38 * LANES + l] = (H[38 * LANES + l] - H[36 * LANES + l] * v0 - H[37 * LANES + l] * v1) * F[2 * LANES + l]
+        H[47 * LANES + l] = (H[47 * LANES + l] - H[45 * LANES + l] * v0 - H[46 * LANES + l] * v1) * F[2 * LANES + l]
+        v0 = H[6 * LANES + l] * H[0 * LANES + l]
+        v1 = H[7 * LANES + l] * H[2 * LANES + l]
+        v2 = H[8 * LANES + l] * H[5 * LANES + l]
+        x = H[9 * LANES + l] - H[6 * LANES + l] * v0 - H[7 * LANES + l] * v1 - H[8 * LANES + l] * v2
+        H[9 * LANES + l], F[3 * LANES + l] = x, 1.0 / x
+        H[13 * LANES + l] = (
+            H[13 * LANES + l] - H[10 * LANES + l] * v0 - H[11 * LANES + l] * v1 - H[12 * LANES + l] * v2
+        ) * F[3 * LANES + l]
+        H[18 * LANES + l] = (
+            H[18 * LANES + l] - H[15 * LANES + l] * v0 - H[16 * LANES + l] * v1 - H[17 * LANES + l] * v2
+        ) * F[3 * LANES + l]
+        H[24 * LANES + l] = (
+            H[24 * LANES + l] - H[21 * LANES + l] * v0 - H[22 * LANES + l] * v1 - H[23 * LANES + l] * v2
+        ) * F[3 * LANES + l]
+        H[31 * LANES + l] = (
+            H[31 * LANES + l] - H[28 * LANES + l] * v0 - H[29 * LANES + l] * v1 - H[30 * LANES + l] * v2
+        ) * F[3 * LANES + l]
+        H[39 * LANES + l] = (
+            H[39 * LANES + l] - H[36 * LANES + l] * v0 - H[37 * LANES + l] * v1 - H[38 * LANES + l] * v2
+        ) * F[3 * LANES + l]
+        H[48 * LANES + l] = (
+            H[48 * LANES + l] - H[45 * LANES + l] * v0 - H[46 * LANES + l] * v1 - H[47 * LANES + l] * v2
+        ) * F[3 * LANES + l]
+
+
+@njit(cache=True, inline="always")
+def _lanes_factor_4(H, F):
+    """Column 4 of :func:`_lanes_factor_03`'s factorisation."""
+    for l in range(LANES):
+        v0 = H[10 * LANES + l] * H[0 * LANES + l]
+        v1 = H[11 * LANES + l] * H[2 * LANES + l]
+        v2 = H[12 * LANES + l] * H[5 * LANES + l]
+        v3 = H[13 * LANES + l] * H[9 * LANES + l]
+        x = (
+            H[14 * LANES + l]
+            - H[10 * LANES + l] * v0
+            - H[11 * LANES + l] * v1
+            - H[12 * LANES + l] * v2
+            - H[13 * LANES + l] * v3
+        )
+        H[14 * LANES + l], F[4 * LANES + l] = x, 1.0 / x
+        H[19 * LANES + l] = (
+            H[19 * LANES + l]
+            - H[15 * LANES + l] * v0
+            - H[16 * LANES + l] * v1
+            - H[17 * LANES + l] * v2
+            - H[18 * LANES + l] * v3
+        ) * F[4 * LANES + l]
+        H[25 * LANES + l] = (
+            H[25 * LANES + l]
+            - H[21 * LANES + l] * v0
+            - H[22 * LANES + l] * v1
+            - H[23 * LANES + l] * v2
+            - H[24 * LANES + l] * v3
+        ) * F[4 * LANES + l]
+        H[32 * LANES + l] = (
+            H[32 * LANES + l]
+            - H[28 * LANES + l] * v0
+            - H[29 * LANES + l] * v1
+            - H[30 * LANES + l] * v2
+            - H[31 * LANES + l] * v3
+        ) * F[4 * LANES + l]
+        H[40 * LANES + l] = (
+            H[40 * LANES + l]
+            - H[36 * LANES + l] * v0
+            - H[37 * LANES + l] * v1
+            - H[38 * LANES + l] * v2
+            - H[39 * LANES + l] * v3
+        ) * F[4 * LANES + l]
+        H[49 * LANES + l] = (
+            H[49 * LANES + l]
+            - H[45 * LANES + l] * v0
+            - H[46 * LANES + l] * v1
+            - H[47 * LANES + l] * v2
+            - H[48 * LANES + l] * v3
+        ) * F[4 * LANES + l]
+
+
+@njit(cache=True, inline="always")
+def _lanes_factor_5(H, F):
+    """Column 5 of :func:`_lanes_factor_03`'s factorisation."""
+    for l in range(LANES):
+        v0 = H[15 * LANES + l] * H[0 * LANES + l]
+        v1 = H[16 * LANES + l] * H[2 * LANES + l]
+        v2 = H[17 * LANES + l] * H[5 * LANES + l]
+        v3 = H[18 * LANES + l] * H[9 * LANES + l]
+        v4 = H[19 * LANES + l] * H[14 * LANES + l]
+        x = (
+            H[20 * LANES + l]
+            - H[15 * LANES + l] * v0
+            - H[16 * LANES + l] * v1
+            - H[17 * LANES + l] * v2
+            - H[18 * LANES + l] * v3
+            - H[19 * LANES + l] * v4
+        )
+        H[20 * LANES + l], F[5 * LANES + l] = x, 1.0 / x
+        H[26 * LANES + l] = (
+            H[26 * LANES + l]
+            - H[21 * LANES + l] * v0
+            - H[22 * LANES + l] * v1
+            - H[23 * LANES + l] * v2
+            - H[24 * LANES + l] * v3
+            - H[25 * LANES + l] * v4
+        ) * F[5 * LANES + l]
+        H[33 * LANES + l] = (
+            H[33 * LANES + l]
+            - H[28 * LANES + l] * v0
+            - H[29 * LANES + l] * v1
+            - H[30 * LANES + l] * v2
+            - H[31 * LANES + l] * v3
+            - H[32 * LANES + l] * v4
+        ) * F[5 * LANES + l]
+        H[41 * LANES + l] = (
+            H[41 * LANES + l]
+            - H[36 * LANES + l] * v0
+            - H[37 * LANES + l] * v1
+            - H[38 * LANES + l] * v2
+            - H[39 * LANES + l] * v3
+            - H[40 * LANES + l] * v4
+        ) * F[5 * LANES + l]
+        H[50 * LANES + l] = (
+            H[50 * LANES + l]
+            - H[45 * LANES + l] * v0
+            - H[46 * LANES + l] * v1
+            - H[47 * LANES + l] * v2
+            - H[48 * LANES + l] * v3
+            - H[49 * LANES + l] * v4
+        ) * F[5 * LANES + l]
+
+
+@njit(cache=True, inline="always")
+def _lanes_factor_6(H, F):
+    """Column 6 of :func:`_lanes_factor_03`'s factorisation."""
+    for l in range(LANES):
+        v0 = H[21 * LANES + l] * H[0 * LANES + l]
+        v1 = H[22 * LANES + l] * H[2 * LANES + l]
+        v2 = H[23 * LANES + l] * H[5 * LANES + l]
+        v3 = H[24 * LANES + l] * H[9 * LANES + l]
+        v4 = H[25 * LANES + l] * H[14 * LANES + l]
+        v5 = H[26 * LANES + l] * H[20 * LANES + l]
+        x = (
+            H[27 * LANES + l]
+            - H[21 * LANES + l] * v0
+            - H[22 * LANES + l] * v1
+            - H[23 * LANES + l] * v2
+            - H[24 * LANES + l] * v3
+            - H[25 * LANES + l] * v4
+            - H[26 * LANES + l] * v5
+        )
+        H[27 * LANES + l], F[6 * LANES + l] = x, 1.0 / x
+        H[34 * LANES + l] = (
+            H[34 * LANES + l]
+            - H[28 * LANES + l] * v0
+            - H[29 * LANES + l] * v1
+            - H[30 * LANES + l] * v2
+            - H[31 * LANES + l] * v3
+            - H[32 * LANES + l] * v4
+            - H[33 * LANES + l] * v5
+        ) * F[6 * LANES + l]
+        H[42 * LANES + l] = (
+            H[42 * LANES + l]
+            - H[36 * LANES + l] * v0
+            - H[37 * LANES + l] * v1
+            - H[38 * LANES + l] * v2
+            - H[39 * LANES + l] * v3
+            - H[40 * LANES + l] * v4
+            - H[41 * LANES + l] * v5
+        ) * F[6 * LANES + l]
+        H[51 * LANES + l] = (
+            H[51 * LANES + l]
+            - H[45 * LANES + l] * v0
+            - H[46 * LANES + l] * v1
+            - H[47 * LANES + l] * v2
+            - H[48 * LANES + l] * v3
+            - H[49 * LANES + l] * v4
+            - H[50 * LANES + l] * v5
+        ) * F[6 * LANES + l]
+
+
+@njit(cache=True, inline="always")
+def _lanes_factor_78(H, F):
+    """Columns 7-8 of :func:`_lanes_factor_03`'s factorisation."""
+    for l in range(LANES):
+        v0 = H[28 * LANES + l] * H[0 * LANES + l]
+        v1 = H[29 * LANES + l] * H[2 * LANES + l]
+        v2 = H[30 * LANES + l] * H[5 * LANES + l]
+        v3 = H[31 * LANES + l] * H[9 * LANES + l]
+        v4 = H[32 * LANES + l] * H[14 * LANES + l]
+        v5 = H[33 * LANES + l] * H[20 * LANES + l]
+        v6 = H[34 * LANES + l] * H[27 * LANES + l]
+        x = (
+            H[35 * LANES + l]
+            - H[28 * LANES + l] * v0
+            - H[29 * LANES + l] * v1
+            - H[30 * LANES + l] * v2
+            - H[31 * LANES + l] * v3
+            - H[32 * LANES + l] * v4
+            - H[33 * LANES + l] * v5
+            - H[34 * LANES + l] * v6
+        )
+        H[35 * LANES + l], F[7 * LANES + l] = x, 1.0 / x
+        H[43 * LANES + l] = (
+            H[43 * LANES + l]
+            - H[36 * LANES + l] * v0
+            - H[37 * LANES + l] * v1
+            - H[38 * LANES + l] * v2
+            - H[39 * LANES + l] * v3
+            - H[40 * LANES + l] * v4
+            - H[41 * LANES + l] * v5
+            - H[42 * LANES + l] * v6
+        ) * F[7 * LANES + l]
+        H[52 * LANES + l] = (
+            H[52 * LANES + l]
+            - H[45 * LANES + l] * v0
+            - H[46 * LANES + l] * v1
+            - H[47 * LANES + l] * v2
+            - H[48 * LANES + l] * v3
+            - H[49 * LANES + l] * v4
+            - H[50 * LANES + l] * v5
+            - H[51 * LANES + l] * v6
+        ) * F[7 * LANES + l]
+        v0 = H[36 * LANES + l] * H[0 * LANES + l]
+        v1 = H[37 * LANES + l] * H[2 * LANES + l]
+        v2 = H[38 * LANES + l] * H[5 * LANES + l]
+        v3 = H[39 * LANES + l] * H[9 * LANES + l]
+        v4 = H[40 * LANES + l] * H[14 * LANES + l]
+        v5 = H[41 * LANES + l] * H[20 * LANES + l]
+        v6 = H[42 * LANES + l] * H[27 * LANES + l]
+        v7 = H[43 * LANES + l] * H[35 * LANES + l]
+        x = (
+            H[44 * LANES + l]
+            - H[36 * LANES + l] * v0
+            - H[37 * LANES + l] * v1
+            - H[38 * LANES + l] * v2
+            - H[39 * LANES + l] * v3
+            - H[40 * LANES + l] * v4
+            - H[41 * LANES + l] * v5
+            - H[42 * LANES + l] * v6
+            - H[43 * LANES + l] * v7
+        )
+        H[44 * LANES + l], F[8 * LANES + l] = x, 1.0 / x
+        H[53 * LANES + l] = (
+            H[53 * LANES + l]
+            - H[45 * LANES + l] * v0
+            - H[46 * LANES + l] * v1
+            - H[47 * LANES + l] * v2
+            - H[48 * LANES + l] * v3
+            - H[49 * LANES + l] * v4
+            - H[50 * LANES + l] * v5
+            - H[51 * LANES + l] * v6
+            - H[52 * LANES + l] * v7
+        ) * F[8 * LANES + l]
+
+
+@njit(cache=True, inline="always")
+def _lanes_factor_9(H, F):
+    """Column 9 of :func:`_lanes_factor_03`'s factorisation."""
+    for l in range(LANES):
+        v0 = H[45 * LANES + l] * H[0 * LANES + l]
+        v1 = H[46 * LANES + l] * H[2 * LANES + l]
+        v2 = H[47 * LANES + l] * H[5 * LANES + l]
+        v3 = H[48 * LANES + l] * H[9 * LANES + l]
+        v4 = H[49 * LANES + l] * H[14 * LANES + l]
+        v5 = H[50 * LANES + l] * H[20 * LANES + l]
+        v6 = H[51 * LANES + l] * H[27 * LANES + l]
+        v7 = H[52 * LANES + l] * H[35 * LANES + l]
+        v8 = H[53 * LANES + l] * H[44 * LANES + l]
+        x = (
+            H[54 * LANES + l]
+            - H[45 * LANES + l] * v0
+            - H[46 * LANES + l] * v1
+            - H[47 * LANES + l] * v2
+            - H[48 * LANES + l] * v3
+            - H[49 * LANES + l] * v4
+            - H[50 * LANES + l] * v5
+            - H[51 * LANES + l] * v6
+            - H[52 * LANES + l] * v7
+            - H[53 * LANES + l] * v8
+        )
+        H[54 * LANES + l], F[9 * LANES + l] = x, 1.0 / x
+
+
+@njit(cache=True, inline="always")
+def _lanes_forward(H, F, D):
+    """D ← D⁻¹ L⁻¹ D per lane, L and D the factors of :func:`_lanes_factor_03`: the forward solve and the pivots,
+    in the order of a loop over the rows."""
+    for l in range(LANES):
+        b0 = D[0 * LANES + l]
+        b1 = D[1 * LANES + l] - H[1 * LANES + l] * b0
+        b2 = D[2 * LANES + l] - H[3 * LANES + l] * b0 - H[4 * LANES + l] * b1
+        b3 = D[3 * LANES + l] - H[6 * LANES + l] * b0 - H[7 * LANES + l] * b1 - H[8 * LANES + l] * b2
+        b4 = (
+            D[4 * LANES + l]
+            - H[10 * LANES + l] * b0
+            - H[11 * LANES + l] * b1
+            - H[12 * LANES + l] * b2
+            - H[13 * LANES + l] * b3
+        )
+        b5 = (
+            D[5 * LANES + l]
+            - H[15 * LANES + l] * b0
+            - H[16 * LANES + l] * b1
+            - H[17 * LANES + l] * b2
+            - H[18 * LANES + l] * b3
+            - H[19 * LANES + l] * b4
+        )
+        b6 = (
+            D[6 * LANES + l]
+            - H[21 * LANES + l] * b0
+            - H[22 * LANES + l] * b1
+            - H[23 * LANES + l] * b2
+            - H[24 * LANES + l] * b3
+            - H[25 * LANES + l] * b4
+            - H[26 * LANES + l] * b5
+        )
+        b7 = (
+            D[7 * LANES + l]
+            - H[28 * LANES + l] * b0
+            - H[29 * LANES + l] * b1
+            - H[30 * LANES + l] * b2
+            - H[31 * LANES + l] * b3
+            - H[32 * LANES + l] * b4
+            - H[33 * LANES + l] * b5
+            - H[34 * LANES + l] * b6
+        )
+        b8 = (
+            D[8 * LANES + l]
+            - H[36 * LANES + l] * b0
+            - H[37 * LANES + l] * b1
+            - H[38 * LANES + l] * b2
+            - H[39 * LANES + l] * b3
+            - H[40 * LANES + l] * b4
+            - H[41 * LANES + l] * b5
+            - H[42 * LANES + l] * b6
+            - H[43 * LANES + l] * b7
+        )
+        b9 = (
+            D[9 * LANES + l]
+            - H[45 * LANES + l] * b0
+            - H[46 * LANES + l] * b1
+            - H[47 * LANES + l] * b2
+            - H[48 * LANES + l] * b3
+            - H[49 * LANES + l] * b4
+            - H[50 * LANES + l] * b5
+            - H[51 * LANES + l] * b6
+            - H[52 * LANES + l] * b7
+            - H[53 * LANES + l] * b8
+        )
+        D[0 * LANES + l] = b0 * F[0 * LANES + l]
+        D[1 * LANES + l] = b1 * F[1 * LANES + l]
+        D[2 * LANES + l] = b2 * F[2 * LANES + l]
+        D[3 * LANES + l] = b3 * F[3 * LANES + l]
+        D[4 * LANES + l] = b4 * F[4 * LANES + l]
+        D[5 * LANES + l] = b5 * F[5 * LANES + l]
+        D[6 * LANES + l] = b6 * F[6 * LANES + l]
+        D[7 * LANES + l] = b7 * F[7 * LANES + l]
+        D[8 * LANES + l] = b8 * F[8 * LANES + l]
+        D[9 * LANES + l] = b9 * F[9 * LANES + l]
+
+
+@njit(cache=True, inline="always")
+def _lanes_backward(H, D):
+    """D ← L⁻ᵀ D per lane (:func:`_lanes_forward`), in the order of a loop over the rows from the last."""
+    for l in range(LANES):
+        b9 = D[9 * LANES + l]
+        D[9 * LANES + l] = b9
+        b8 = D[8 * LANES + l] - H[53 * LANES + l] * b9
+        D[8 * LANES + l] = b8
+        b7 = D[7 * LANES + l] - H[43 * LANES + l] * b8 - H[52 * LANES + l] * b9
+        D[7 * LANES + l] = b7
+        b6 = D[6 * LANES + l] - H[34 * LANES + l] * b7 - H[42 * LANES + l] * b8 - H[51 * LANES + l] * b9
+        D[6 * LANES + l] = b6
+        b5 = (
+            D[5 * LANES + l]
+            - H[26 * LANES + l] * b6
+            - H[33 * LANES + l] * b7
+            - H[41 * LANES + l] * b8
+            - H[50 * LANES + l] * b9
+        )
+        D[5 * LANES + l] = b5
+        b4 = (
+            D[4 * LANES + l]
+            - H[19 * LANES + l] * b5
+            - H[25 * LANES + l] * b6
+            - H[32 * LANES + l] * b7
+            - H[40 * LANES + l] * b8
+            - H[49 * LANES + l] * b9
+        )
+        D[4 * LANES + l] = b4
+        b3 = (
+            D[3 * LANES + l]
+            - H[13 * LANES + l] * b4
+            - H[18 * LANES + l] * b5
+            - H[24 * LANES + l] * b6
+            - H[31 * LANES + l] * b7
+            - H[39 * LANES + l] * b8
+            - H[48 * LANES + l] * b9
+        )
+        D[3 * LANES + l] = b3
+        b2 = (
+            D[2 * LANES + l]
+            - H[8 * LANES + l] * b3
+            - H[12 * LANES + l] * b4
+            - H[17 * LANES + l] * b5
+            - H[23 * LANES + l] * b6
+            - H[30 * LANES + l] * b7
+            - H[38 * LANES + l] * b8
+            - H[47 * LANES + l] * b9
+        )
+        D[2 * LANES + l] = b2
+        b1 = (
+            D[1 * LANES + l]
+            - H[4 * LANES + l] * b2
+            - H[7 * LANES + l] * b3
+            - H[11 * LANES + l] * b4
+            - H[16 * LANES + l] * b5
+            - H[22 * LANES + l] * b6
+            - H[29 * LANES + l] * b7
+            - H[37 * LANES + l] * b8
+            - H[46 * LANES + l] * b9
+        )
+        D[1 * LANES + l] = b1
+        b0 = (
+            D[0 * LANES + l]
+            - H[1 * LANES + l] * b1
+            - H[3 * LANES + l] * b2
+            - H[6 * LANES + l] * b3
+            - H[10 * LANES + l] * b4
+            - H[15 * LANES + l] * b5
+            - H[21 * LANES + l] * b6
+            - H[28 * LANES + l] * b7
+            - H[36 * LANES + l] * b8
+            - H[45 * LANES + l] * b9
+        )
+        D[0 * LANES + l] = b0
+
+
+@njit(cache=True, inline="always")
+def _scaled(P, D, T, r, l, rate):
+    """Δ_r ← rate Δ_r and T_r = π̂_r + Δ_r of lane l; returns T_r − MIN_SHARE π̂_r."""
+    d = D[r * LANES + l] * rate
+    t = P[r * LANES + l] + d
+    D[r * LANES + l], T[r * LANES + l] = d, t
+    return t - MIN_SHARE * P[r * LANES + l]
+
+
+@njit(cache=True, inline="always")
+def _lanes_trial(P, D, rate, T, K):
+    """Δ ← rate Δ, T = π̂ + Δ, and K[11] = 1 where J(π̂ + Δ) − MIN_SHARE J(π̂) = J(π̂ + Δ − MIN_SHARE π̂) ≻ 0 (J
+    being linear in π: :func:`_bodies_step`'s sufficient test), else 0."""
+    for l in range(LANES):
+        u0, u1, u2 = _scaled(P, D, T, 0, l, rate), _scaled(P, D, T, 1, l, rate), _scaled(P, D, T, 2, l, rate)
+        u3, u4, u5 = _scaled(P, D, T, 3, l, rate), _scaled(P, D, T, 4, l, rate), _scaled(P, D, T, 5, l, rate)
+        u6, u7, u8 = _scaled(P, D, T, 6, l, rate), _scaled(P, D, T, 7, l, rate), _scaled(P, D, T, 8, l, rate)
+        u9 = _scaled(P, D, T, 9, l, rate)
+        j00, j10, j11, j20, j21, j22, j30, j31, j32, j33 = _pseudo_of(u0, u1, u2, u3, u4, u5, u6, u7, u8, u9)
+        ok = _cholesky4(j00, j10, j11, j20, j21, j22, j30, j31, j32, j33)[0]
+        K[11 * LANES + l] = 1.0 if ok else 0.0
 
 
 @njit(cache=True)
-def _metric(K, H):
-    """H (10, 10) = ∇²(−log det J)(π) = tr(K E_i K E_j), K = J⁻¹ (Lee, Kwon & Park 2018; E_i the pseudo-inertia of
-    the i-th unit parameter vector): with E_i's entries (b, c, α) and E_j's (d, a, β), Σ α β K[a, b] K[c, d],
-    written out entry by entry (the E_i are sparse: at most three entries each, of ±1 or ±½), in two halves."""
-    _metric_rows_0_to_3(K, H)
-    _metric_rows_4_to_9(K, H)
-    for i in range(10):
-        for j in range(i):
-            H[i, j] = H[j, i]
-
-
-@njit(cache=True)
-def _metric_rows_0_to_3(K, H):
-    """Rows 0-3 (m, h) of :func:`_metric`'s upper triangle."""
-    k00, k01, k02, k03, k11, k12 = K[0, 0], K[0, 1], K[0, 2], K[0, 3], K[1, 1], K[1, 2]
-    k13, k22, k23, k33 = K[1, 3], K[2, 2], K[2, 3], K[3, 3]
-    H[0, 0] = k33 * k33
-    H[0, 1] = 2.0 * k03 * k33
-    H[0, 2] = 2.0 * k13 * k33
-    H[0, 3] = 2.0 * k23 * k33
-    H[0, 4] = -0.5 * k03 * k03 + 0.5 * k13 * k13 + 0.5 * k23 * k23
-    H[0, 5] = -2.0 * k03 * k13
-    H[0, 6] = 0.5 * k03 * k03 - 0.5 * k13 * k13 + 0.5 * k23 * k23
-    H[0, 7] = -2.0 * k03 * k23
-    H[0, 8] = -2.0 * k13 * k23
-    H[0, 9] = 0.5 * k03 * k03 + 0.5 * k13 * k13 - 0.5 * k23 * k23
-    H[1, 1] = 2.0 * k00 * k33 + 2.0 * k03 * k03
-    H[1, 2] = 2.0 * k01 * k33 + 2.0 * k03 * k13
-    H[1, 3] = 2.0 * k02 * k33 + 2.0 * k03 * k23
-    H[1, 4] = -k00 * k03 + k01 * k13 + k02 * k23
-    H[1, 5] = -2.0 * k00 * k13 - 2.0 * k01 * k03
-    H[1, 6] = k00 * k03 - k01 * k13 + k02 * k23
-    H[1, 7] = -2.0 * k00 * k23 - 2.0 * k02 * k03
-    H[1, 8] = -2.0 * k01 * k23 - 2.0 * k02 * k13
-    H[1, 9] = k00 * k03 + k01 * k13 - k02 * k23
-    H[2, 2] = 2.0 * k11 * k33 + 2.0 * k13 * k13
-    H[2, 3] = 2.0 * k12 * k33 + 2.0 * k13 * k23
-    H[2, 4] = -k01 * k03 + k11 * k13 + k12 * k23
-    H[2, 5] = -2.0 * k01 * k13 - 2.0 * k03 * k11
-    H[2, 6] = k01 * k03 - k11 * k13 + k12 * k23
-    H[2, 7] = -2.0 * k01 * k23 - 2.0 * k03 * k12
-    H[2, 8] = -2.0 * k11 * k23 - 2.0 * k12 * k13
-    H[2, 9] = k01 * k03 + k11 * k13 - k12 * k23
-    H[3, 3] = 2.0 * k22 * k33 + 2.0 * k23 * k23
-    H[3, 4] = -k02 * k03 + k12 * k13 + k22 * k23
-    H[3, 5] = -2.0 * k02 * k13 - 2.0 * k03 * k12
-    H[3, 6] = k02 * k03 - k12 * k13 + k22 * k23
-    H[3, 7] = -2.0 * k02 * k23 - 2.0 * k03 * k22
-    H[3, 8] = -2.0 * k12 * k23 - 2.0 * k13 * k22
-    H[3, 9] = k02 * k03 + k12 * k13 - k22 * k23
-
-
-@njit(cache=True)
-def _metric_rows_4_to_9(K, H):
-    """Rows 4-9 (Ī) of :func:`_metric`'s upper triangle."""
-    k00, k01, k02, k11, k12, k22 = K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2], K[2, 2]
-    H[4, 4] = (
-        0.25 * k00 * k00 - 0.5 * k01 * k01 - 0.5 * k02 * k02 + 0.25 * k11 * k11 + 0.5 * k12 * k12 + 0.25 * k22 * k22
-    )
-    H[4, 5] = k00 * k01 - k01 * k11 - k02 * k12
-    H[4, 6] = -0.25 * k00 * k00 + 0.5 * k01 * k01 - 0.25 * k11 * k11 + 0.25 * k22 * k22
-    H[4, 7] = k00 * k02 - k01 * k12 - k02 * k22
-    H[4, 8] = k01 * k02 - k11 * k12 - k12 * k22
-    H[4, 9] = -0.25 * k00 * k00 + 0.5 * k02 * k02 + 0.25 * k11 * k11 - 0.25 * k22 * k22
-    H[5, 5] = 2.0 * k00 * k11 + 2.0 * k01 * k01
-    H[5, 6] = -k00 * k01 + k01 * k11 - k02 * k12
-    H[5, 7] = 2.0 * k00 * k12 + 2.0 * k01 * k02
-    H[5, 8] = 2.0 * k01 * k12 + 2.0 * k02 * k11
-    H[5, 9] = -k00 * k01 - k01 * k11 + k02 * k12
-    H[6, 6] = (
-        0.25 * k00 * k00 - 0.5 * k01 * k01 + 0.5 * k02 * k02 + 0.25 * k11 * k11 - 0.5 * k12 * k12 + 0.25 * k22 * k22
-    )
-    H[6, 7] = -k00 * k02 + k01 * k12 - k02 * k22
-    H[6, 8] = -k01 * k02 + k11 * k12 - k12 * k22
-    H[6, 9] = 0.25 * k00 * k00 - 0.25 * k11 * k11 + 0.5 * k12 * k12 - 0.25 * k22 * k22
-    H[7, 7] = 2.0 * k00 * k22 + 2.0 * k02 * k02
-    H[7, 8] = 2.0 * k01 * k22 + 2.0 * k02 * k12
-    H[7, 9] = -k00 * k02 - k01 * k12 + k02 * k22
-    H[8, 8] = 2.0 * k11 * k22 + 2.0 * k12 * k12
-    H[8, 9] = -k01 * k02 - k11 * k12 + k12 * k22
-    H[9, 9] = (
-        0.25 * k00 * k00 + 0.5 * k01 * k01 - 0.5 * k02 * k02 + 0.25 * k11 * k11 - 0.5 * k12 * k12 + 0.25 * k22 * k22
-    )
-
-
-@njit(cache=True)
-def _solve10(A, b, v, inv):
-    """b ← A⁻¹ b for a symmetric positive-definite 10×10 A, overwritten by its factors A = L D Lᵀ (L unit lower
-    triangular below the diagonal, D on it): no square roots, one division per pivot (its reciprocal in
-    ``inv``), the size fixed for the compiler; ``v`` (10,) is scratch."""
-    for j in range(10):
-        x = A[j, j]
-        for k in range(j):
-            v[k] = A[j, k] * A[k, k]
-            x -= A[j, k] * v[k]
-        A[j, j] = x
-        inv[j] = 1.0 / x
-        for i in range(j + 1, 10):
-            y = A[i, j]
-            for k in range(j):
-                y -= A[i, k] * v[k]
-            A[i, j] = y * inv[j]
-    for i in range(10):
-        x = b[i]
-        for k in range(i):
-            x -= A[i, k] * b[k]
-        b[i] = x
-    for i in range(10):
-        b[i] *= inv[i]
-    for i in range(9, -1, -1):
-        x = b[i]
-        for k in range(i + 1, 10):
-            x -= A[k, i] * b[k]
-        b[i] = x
-
-
-@njit(cache=True)
-def _barrier(pi, w, rate, H_ref, kappa, sc):
-    """One natural-gradient step of a body's 10 parameters ``pi`` (in place) on ψ = ½ (π − π_ref)ᵀ H_ref
-    (π − π_ref) − κ log det J(π): Δ = rate · (H_ref + κ ∇²(−log det J(π̂)))⁻¹ w, halved until the new
-    pseudo-inertia's smallest eigenvalue is at least MIN_SHARE of the current one (a fraction-to-the-boundary
-    rule; :mod:`soarobot.control.adaptive`). False if the current J is not positive definite. ``sc``: a
-    :class:`Barrier`.
-
-    The whole step is taken without J's eigenvalues when J(π̂ + Δ) − MIN_SHARE J is positive definite (one
-    Cholesky factorisation): then λ_min(J(π̂ + Δ)) ≥ MIN_SHARE λ_min(J), since J − λ_min(J) I ⪰ 0; only a
-    step that fails this test has J's smallest eigenvalue computed (:func:`_smallest_eigenvalue`) and the rule
-    applied as it is written."""
-    J, A, Ji, H, d, trial = sc.J, sc.A, sc.Ji, sc.H, sc.d, sc.trial
-    _pseudo(pi, J)
-    if not _above(J, 0.0, A):
-        return False
-    _inverse(A, Ji)
-    _metric(Ji, H)
-    for i in range(10):
-        d[i] = w[i]
-        for j in range(10):
-            H[i, j] = H_ref[i, j] + kappa * H[i, j]
-    _solve10(H, d, trial, sc.inv)
-    for i in range(10):
-        d[i] *= rate
-        trial[i] = pi[i] + d[i]
-    # the sufficient test: J(π̂ + Δ) − MIN_SHARE J = J(π̂ + Δ − MIN_SHARE π̂), J being linear in π
-    for i in range(10):
-        H[0, i] = trial[i] - MIN_SHARE * pi[i]  # H's row 0 is free once the solve is done
-    _pseudo(H[0], A)
-    if _above(A, 0.0, Ji):
-        for i in range(10):
-            pi[i] = trial[i]
-        return True
+def _halving(pi, sc):
+    """The step sc.d of a body that fails the sufficient test, halved until λ_min(J(π̂ + Δ)) ≥ MIN_SHARE λ_min(J(π̂))
+    (at most 60 times; then no step: the estimate stays where it is, still consistent); ``pi`` in place."""
+    J, A, d, trial = sc.J, sc.A, sc.d, sc.trial
     _pseudo(pi, J)
     floor = MIN_SHARE * _smallest_eigenvalue(J)
     for _ in range(60):
@@ -373,18 +917,70 @@ def _barrier(pi, w, rate, H_ref, kappa, sc):
         if _above(J, floor, A):
             for i in range(10):
                 pi[i] = trial[i]
-            return True
+            return
         for i in range(10):
             d[i] *= 0.5
-    return True  # no step: the estimate stays where it is, still consistent
+
+
+@njit(cache=True, error_model="numpy")
+def _bodies_step(pi, direction, bodies, ref, rate, kappa, lanes, sc, failed):
+    """One natural-gradient step of each adapted body's 10 parameters in ``pi`` (in place, body b's at 10 b) on
+    ψ = ½ (π − π_ref)ᵀ H_ref (π − π_ref) − κ log det J(π): Δ = rate · (H_ref + κ ∇²(−log det J(π̂)))⁻¹ w (w the
+    body's entries of ``direction``), halved until the new pseudo-inertia's smallest eigenvalue is at least
+    MIN_SHARE of the current one (a fraction-to-the-boundary rule; :mod:`soarobot.control.adaptive`). ``ref``:
+    the bodies' H_ref (:func:`lane_references`); ``lanes``, ``sc``: scratch (:class:`Lanes`, :class:`Barrier`).
+    False, with ``failed[0]`` the body + 1, if a body's current J is not positive definite: the bodies before it
+    have taken their step, the others not.
+
+    The whole step is taken without J's eigenvalues when J(π̂ + Δ) − MIN_SHARE J is positive definite (one
+    Cholesky factorisation): then λ_min(J(π̂ + Δ)) ≥ MIN_SHARE λ_min(J), since J − λ_min(J) I ⪰ 0; only a
+    step that fails this test has J's smallest eigenvalue computed (:func:`_smallest_eigenvalue`) and the rule
+    applied as it is written (:func:`_halving`). ∇²(−log det J) = tr(J⁻¹ E_i J⁻¹ E_j) (Lee, Kwon & Park 2018)."""
+    P, K, H, F, D, T = lanes
+    B = bodies.shape[0]
+    for c in range(ref.shape[0]):
+        count = min(LANES, B - c * LANES)
+        for l in range(LANES):
+            b = bodies[c * LANES + min(l, count - 1)]
+            for r in range(10):
+                P[r * LANES + l], D[r * LANES + l] = pi[10 * b + r], direction[10 * b + r]
+        _lanes_inverse(P, K)
+        _lanes_metric_0_to_3(K, ref[c], kappa, H)
+        _lanes_metric_4_to_9(K, ref[c], kappa, H)
+        _lanes_factor_03(H, F)
+        _lanes_factor_4(H, F)
+        _lanes_factor_5(H, F)
+        _lanes_factor_6(H, F)
+        _lanes_factor_78(H, F)
+        _lanes_factor_9(H, F)
+        _lanes_forward(H, F, D)
+        _lanes_backward(H, D)
+        _lanes_trial(P, D, rate, T, K)
+        for l in range(count):
+            b = bodies[c * LANES + l]
+            if K[10 * LANES + l] == 0.0:
+                failed[0] = b + 1
+                return False
+            if K[11 * LANES + l] != 0.0:
+                for r in range(10):
+                    pi[10 * b + r] = T[r * LANES + l]
+            else:
+                for r in range(10):
+                    sc.d[r] = D[r * LANES + l]
+                _halving(pi[10 * b : 10 * b + 10], sc)
+    return True
 
 
 @njit(cache=True)
 def barrier_step(pi, w, rate, H_ref, kappa, E):
-    """:func:`_barrier` with its own scratch: one natural-gradient step of a body's 10 parameters ``pi`` in place
-    (``w`` its 10 entries of the update's direction, ``rate`` = dt γ); False if J(π̂) is not positive definite.
-    ``E`` (the pseudo-inertias of the unit parameter vectors, ``_E``) is the one the kernel holds."""
-    return _barrier(pi, w, rate, H_ref, kappa, barrier_scratch())
+    """:func:`_bodies_step` of one body with its own scratch: one natural-gradient step of a body's 10 parameters
+    ``pi`` in place (``w`` its 10 entries of the update's direction, ``rate`` = dt γ); False if J(π̂) is not
+    positive definite. ``E`` (the pseudo-inertias of the unit parameter vectors, ``_E``) is the one the kernel
+    holds."""
+    ref = lane_references(H_ref.reshape((1, 10, 10)))
+    failed = np.zeros(1, dtype=np.int64)
+    bodies = np.zeros(1, dtype=np.int64)
+    return _bodies_step(pi, w, bodies, ref, rate, kappa, lanes_scratch(), barrier_scratch(), failed)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -435,7 +1031,10 @@ class Work(NamedTuple):
     F: np.ndarray  # (n, 12): each joint's motion subspace S_j (ω; v at the world origin) and C_j S_j
     C: np.ndarray  # (10,) the composite body C_j
     B: np.ndarray  # (4, 3) a body's R Ī and R h
-    barrier: Barrier  # a body step's scratch
+    barrier: Barrier  # a body's halving's scratch
+    lanes: Lanes  # the bodies' steps' scratch
+    ref: np.ndarray  # (chunks, 55 LANES): the adapted bodies' H_ref as the lanes take them (lane_references)
+    regressor: tuple  # the regressor's work arrays (regressors.regressor_work)
 
 
 @njit(cache=True)
@@ -456,6 +1055,9 @@ def work(s):
         np.empty(10),
         np.empty((4, 3)),
         barrier_scratch(),
+        lanes_scratch(),
+        lane_references(s.H_ref),
+        regressor_work(n),
     )
 
 
@@ -481,7 +1083,7 @@ def _slotine_li(s, w, q, qd, q_des, qd_des, qdd_des, update):
     τ = Y π̂ + K_D s + armature ⊙ q̈_r."""
     sliding(s.lam, q, qd, q_des, qd_des, qdd_des, w.rows)
     qd_r, qdd_r, sv = w.rows[0], w.rows[1], w.rows[2]
-    if not _regressor(s.table, q, qd, qd_r, qdd_r, s.g, _COLUMNS, s.eps, w.Y):
+    if not _full_in(s.table, q, qd, qd_r, qdd_r, s.g, _COLUMNS, s.eps, w.Y, w.regressor):
         return False
     if update:
         _transposed_times(w.Y, sv, w.w)
@@ -506,7 +1108,7 @@ def _craig(s, w, q, qd, qdd, q_des, qd_des, qdd_des, update):
     a, v = w.rows[0], w.rows[1]
     n = q.shape[0]
     if update:
-        if not _regressor(s.table, q, qd, qd, qdd, s.g, _COLUMNS, s.eps, w.Y):
+        if not _full_in(s.table, q, qd, qd, qdd, s.g, _COLUMNS, s.eps, w.Y, w.regressor):
             return False
         _mass_matrix(s, w, q, w.M)
         P2, P3 = s.P2, s.P3
@@ -520,7 +1122,7 @@ def _craig(s, w, q, qd, qdd, q_des, qd_des, qdd_des, update):
             return False
     _record(s)
     outer_loop(s.Kp, s.Kv, q, qd, q_des, qd_des, qdd_des, a)
-    if not _regressor(s.table, q, qd, qd, a, s.g, _COLUMNS, s.eps, w.Y):
+    if not _full_in(s.table, q, qd, qd, a, s.g, _COLUMNS, s.eps, w.Y, w.regressor):
         return False
     Y, pi, demand, armature = w.Y, s.pi_hat, s.demand, s.armature
     for i in range(n):
@@ -545,12 +1147,9 @@ def _transposed_times(Y, v, out):
 def _update(s, w):
     """The adapted estimates' step from w (module docstring); False (``s.failed`` the body) when a body's
     pseudo-inertia is not positive definite."""
-    pi, direction, bodies, H_ref, rate, scratch = s.pi_hat, w.w, s.bodies, s.H_ref, s.rate, w.barrier
-    for j in range(bodies.shape[0]):
-        b = bodies[j]
-        if not _barrier(pi[10 * b : 10 * b + 10], direction[10 * b : 10 * b + 10], rate, H_ref[j], KAPPA, scratch):
-            s.failed[0] = b + 1
-            return False
+    pi, direction = s.pi_hat, w.w
+    if not _bodies_step(pi, direction, s.bodies, w.ref, s.rate, KAPPA, w.lanes, w.barrier, s.failed):
+        return False
     if s.friction:
         rates = s.friction_rates
         start = pi.shape[0] - rates.shape[0]

@@ -483,10 +483,22 @@ _PAYLOAD, _FRICTION, _ARMATURE = 1, 2, 4
 @njit(cache=True)
 def _full(T, q, qd, qdr, qddr, g, flags, smooth, Y):
     """Y: the inertial, payload, friction and armature columns (``flags``); False when an input is not finite."""
+    return _full_in(T, q, qd, qdr, qddr, g, flags, smooth, Y, regressor_work(q.shape[0]))
+
+
+@njit(cache=True, inline="always")
+def regressor_work(n):
+    """The work arrays of :func:`_full_in` for n joints: W (n + 2, _W_WIDTH), K (6, 10) and hb (6,)."""
+    return np.empty((n + 2, _W_WIDTH)), np.empty((6, 10)), np.empty(6)
+
+
+@njit(cache=True)
+def _full_in(T, q, qd, qdr, qddr, g, flags, smooth, Y, work):
+    """:func:`_full` with its work arrays given (:func:`regressor_work`, made once by a caller that calls it every
+    period): nothing allocated."""
     payload = (flags & _PAYLOAD) != 0
-    if not _regressor(
-        T, q, qd, qdr, qddr, g, payload, Y, np.empty((q.shape[0] + 2, _W_WIDTH)), np.empty((6, 10)), np.empty(6)
-    ):
+    W, K, hb = work
+    if not _regressor(T, q, qd, qdr, qddr, g, payload, Y, W, K, hb):
         return False
     _joint_columns(qd, qddr, smooth, (flags & _FRICTION) != 0, (flags & _ARMATURE) != 0, 10 * (q.shape[0] + payload), Y)
     return True
