@@ -37,7 +37,7 @@ from ..recursions.kinematics import poses as _poses
 from ..recursions.kinematics import revolute as _revolute
 from ..recursions.kinematics import tip_pose_kernel as _tip_pose
 from ..recursions.regressors import _FRICTION, _PAYLOAD, _joint_table, parameter_layout, pseudo_inertia
-from ..recursions.regressors import _full_in, regressor_work
+from ..recursions.regressors import _full_again, _full_in, regressor_work
 from .base import Controller, cholesky_solve, clipped, law_entries, outer_loop, saturate, saturation_policy, sliding
 from .base import gain as _gain
 
@@ -1122,7 +1122,12 @@ def _craig(s, w, q, qd, qdd, q_des, qd_des, qdd_des, update):
             return False
     _record(s)
     outer_loop(s.Kp, s.Kv, q, qd, q_des, qd_des, qdd_des, a)
-    if not _full_in(s.table, q, qd, qd, a, s.g, _COLUMNS, s.eps, w.Y, w.regressor):
+    # after the update's regressor at (q, q̇, q̇, q̈) only its accelerations change (regressors._full_again)
+    if update:
+        ok = _full_again(s.table, q, qd, qd, a, s.g, _COLUMNS, s.eps, w.Y, w.regressor)
+    else:
+        ok = _full_in(s.table, q, qd, qd, a, s.g, _COLUMNS, s.eps, w.Y, w.regressor)
+    if not ok:
         return False
     Y, pi, demand, armature = w.Y, s.pi_hat, s.demand, s.armature
     for i in range(n):

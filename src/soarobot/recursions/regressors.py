@@ -388,40 +388,70 @@ def _base_to_tip(T, q, qd, qdr, qddr, g, W):
                 C[_W_H + i] = p0 * C[_W_X] + p1 * C[_W_X + 1] + p2 * C[_W_X + 2]
                 if typ != 0.0:
                     C[_W_P + i] += C[_W_H + i] * q[k]
-        l0, l1, l2 = C[_W_P] - P[_W_P], C[_W_P + 1] - P[_W_P + 1], C[_W_P + 2] - P[_W_P + 2]
-        # V_k = φ V_{k−1} + H_k q̇ (eq. 3.9); A_k = φ A_{k−1} + H_k q̈_r + V_k × H_k q̇_r (eq. 3.29)
-        for s in (_W_V, _W_VR, _W_A):
-            for i in range(6):
-                C[s + i] = P[s + i]
-            C[s + 3] += P[s + 1] * l2 - P[s + 2] * l1
-            C[s + 4] += P[s + 2] * l0 - P[s] * l2
-            C[s + 5] += P[s] * l1 - P[s + 1] * l0
+        # V_k = φ V_{k−1} + H_k q̇ (eq. 3.9)
+        for s in (_W_V, _W_VR):
+            _moved(P, C, s)
         if k < n:
             off = 0 if typ == 0.0 else 3
             for i in range(3):
                 C[_W_V + off + i] += C[_W_H + i] * qd[k]
                 C[_W_VR + off + i] += C[_W_H + i] * qdr[k]
-                C[_W_A + off + i] += C[_W_H + i] * qddr[k]
-            x0, x1, x2 = C[_W_H] * qdr[k], C[_W_H + 1] * qdr[k], C[_W_H + 2] * qdr[k]
-            w0, w1, w2 = C[_W_V], C[_W_V + 1], C[_W_V + 2]
-            if typ == 0.0:  # V × [x; 0] = [ω × x; v × x]
-                _cross_add(w0, w1, w2, x0, x1, x2, C, _W_A)
-                _cross_add(C[_W_V + 3], C[_W_V + 4], C[_W_V + 5], x0, x1, x2, C, _W_A + 3)
-            else:  # V × [0; x] = [0; ω × x]
-                _cross_add(w0, w1, w2, x0, x1, x2, C, _W_A + 3)
+        _acceleration(T, k, qdr, qddr, P, C)
 
 
 @njit(cache=True, inline="always")
-def _columns(T, payload, Y, W, K, hb):
-    """The columns of Y from the poses and motions of :func:`_base_to_tip` (module docstring)."""
+def _moved(P, C, s):
+    """C[s:s+6] = φ P[s:s+6]: the parent row's Plücker vector at s moved to this row's origin, l = p_C − p_P."""
+    l0, l1, l2 = C[_W_P] - P[_W_P], C[_W_P + 1] - P[_W_P + 1], C[_W_P + 2] - P[_W_P + 2]
+    for i in range(6):
+        C[s + i] = P[s + i]
+    C[s + 3] += P[s + 1] * l2 - P[s + 2] * l1
+    C[s + 4] += P[s + 2] * l0 - P[s] * l2
+    C[s + 5] += P[s] * l1 - P[s + 1] * l0
+
+
+@njit(cache=True, inline="always")
+def _accelerations(T, q, qdr, qddr, g, W):
+    """The accelerations A of :func:`_base_to_tip` alone at a new q̈_r, into the W of a base-to-tip pass at the same
+    q, q̇, q̇_r: the rest of W (poses, V, V_r) is that pass's."""
+    W[0, _W_A : _W_A + 3] = 0.0
+    W[0, _W_A + 3], W[0, _W_A + 4], W[0, _W_A + 5] = -g[0], -g[1], -g[2]  # A_0 = [0; −g]
+    for k in range(q.shape[0] + 1):
+        _acceleration(T, k, qdr, qddr, W[k], W[k + 1])
+
+
+@njit(cache=True, inline="always")
+def _acceleration(T, k, qdr, qddr, P, C):
+    """Row C's A_k = φ A_{k−1} + H_k q̈_r + V_k × H_k q̇_r (eq. 3.29), from the parent row P (its pose and V_k in
+    C already)."""
+    _moved(P, C, _W_A)
+    if k < qdr.shape[0]:
+        typ = T[k, _T_TYPE]
+        off = 0 if typ == 0.0 else 3
+        for i in range(3):
+            C[_W_A + off + i] += C[_W_H + i] * qddr[k]
+        x0, x1, x2 = C[_W_H] * qdr[k], C[_W_H + 1] * qdr[k], C[_W_H + 2] * qdr[k]
+        w0, w1, w2 = C[_W_V], C[_W_V + 1], C[_W_V + 2]
+        if typ == 0.0:  # V × [x; 0] = [ω × x; v × x]
+            _cross_add(w0, w1, w2, x0, x1, x2, C, _W_A)
+            _cross_add(C[_W_V + 3], C[_W_V + 4], C[_W_V + 5], x0, x1, x2, C, _W_A + 3)
+        else:  # V × [0; x] = [0; ω × x]
+            _cross_add(w0, w1, w2, x0, x1, x2, C, _W_A + 3)
+
+
+@njit(cache=True, inline="always")
+def _columns(T, payload, Y, W, K, hb, again=False):
+    """The columns of Y from the poses and motions of :func:`_base_to_tip` (module docstring); ``again``: W's
+    V and V_r in the body's axes are those of an earlier call on the same pass (only A has changed since)."""
     n = Y.shape[0]
     bodies = n + 1 if payload else n
     for b in range(bodies):
         B = W[b + 1]
         # V, V_r, A in the body's axes (into the scratch columns), then the body's 6×10 block there
         # (the scratch columns _W_M.. are free once the base-to-tip pass is done)
-        _to_body(B, _W_V, B, _W_M)
-        _to_body(B, _W_VR, B, _W_M + 6)
+        if not again:
+            _to_body(B, _W_V, B, _W_M)
+            _to_body(B, _W_VR, B, _W_M + 6)
         _to_body(B, _W_A, hb, 0)
         _body_block(B, hb, K)
         last = b if b < n else n - 1
@@ -501,6 +531,24 @@ def _full_in(T, q, qd, qdr, qddr, g, flags, smooth, Y, work):
     if not _regressor(T, q, qd, qdr, qddr, g, payload, Y, W, K, hb):
         return False
     _joint_columns(qd, qddr, smooth, (flags & _FRICTION) != 0, (flags & _ARMATURE) != 0, 10 * (q.shape[0] + payload), Y)
+    return True
+
+
+@njit(cache=True)
+def _full_again(T, q, qd, qdr, qddr, g, flags, smooth, Y, work):
+    """:func:`_full_in` at a new q̈_r (``qddr``), Y and ``work`` as the last :func:`_full_in` call with the same
+    q, q̇ and q̇_r (and ``flags``, ``smooth``) left them: only the accelerations, the blocks that hold them and the
+    armature columns are computed again (the poses, V, V_r and the friction columns are that call's, which the
+    same arithmetic would give to the bit). False when q̈_r is not finite."""
+    for k in range(q.shape[0]):
+        if not math.isfinite(qddr[k]):
+            return False
+    W, K, hb = work
+    payload, friction = (flags & _PAYLOAD) != 0, (flags & _FRICTION) != 0
+    _accelerations(T, q, qdr, qddr, g, W)
+    _columns(T, payload, Y, W, K, hb, True)
+    n = q.shape[0]
+    _joint_columns(qd, qddr, smooth, False, (flags & _ARMATURE) != 0, 10 * (n + payload) + 2 * n * friction, Y)
     return True
 
 
