@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit
 
 from ..foundation._numba import finite as _finite
+from ..foundation._numba import view as _view
 from ..foundation.checks import as_vector
 from ..foundation.errors import SoarobotError
 from ..model.chain import SerialChain
@@ -37,7 +38,7 @@ from ..recursions.kinematics import poses as _poses
 from ..recursions.kinematics import revolute as _revolute
 from ..recursions.kinematics import tip_pose_kernel as _tip_pose
 from ..recursions.regressors import _FRICTION, _PAYLOAD, _joint_table, parameter_layout, pseudo_inertia
-from ..recursions.regressors import _full_again, _full_in, regressor_work
+from ..recursions.regressors import _W_WIDTH, _full_again, _full_in
 from .base import Controller, cholesky_solve, clipped, law_entries, outer_loop, saturate, saturation_policy, sliding
 from .base import gain as _gain
 
@@ -133,8 +134,15 @@ def lanes_scratch():
 def lane_references(H_ref):
     """(chunks, 55 LANES): the lower triangles of the bodies' H_ref (B, 10, 10) as :class:`Lanes` takes them,
     LANES bodies a chunk, a lane beyond the last body repeating it."""
+    out = np.empty(((H_ref.shape[0] + LANES - 1) // LANES, 55 * LANES))
+    _fill_references(H_ref, out)
+    return out
+
+
+@njit(cache=True)
+def _fill_references(H_ref, out):
+    """out = :func:`lane_references` of H_ref."""
     B = H_ref.shape[0]
-    out = np.empty(((B + LANES - 1) // LANES, 55 * LANES))
     for c in range(out.shape[0]):
         for l in range(LANES):
             j = min(c * LANES + l, B - 1)
@@ -143,7 +151,6 @@ def lane_references(H_ref):
                 for k in range(r + 1):
                     out[c, e * LANES + l] = H_ref[j, r, k]
                     e += 1
-    return out
 
 
 @njit(cache=True, inline="always")
@@ -1020,9 +1027,16 @@ class State(NamedTuple):
 
 
 class Work(NamedTuple):
-    Y: np.ndarray  # (n, P) the regressor
-    rows: np.ndarray  # (3, n): Slotine–Li's q̇_r, q̈_r, s; Craig's a and P₂ e + P₃ ė (then 𝓜̂⁻¹ of it)
-    w: np.ndarray  # (P,) the update's direction Yᵀ s or Yᵀ 𝓜̂⁻¹ (P₂ e + P₃ ė)
+    """The work arrays of :func:`step`: one buffer, which :func:`views` cuts into :class:`Views` at the start of
+    each period. The loop passes its work through two calls every period, and each array of a tuple passed costs
+    a reference count taken and dropped at each (measured: 28 ns a period per array; 20 arrays more, 0.56 µs)."""
+
+    buffer: np.ndarray  # (size,): the arrays of Views, one after the other (_layout)
+
+
+class Mass(NamedTuple):
+    """Craig's 𝓜̂ and its composite-body pass's arrays (:func:`_mass_matrix`)."""
+
     M: np.ndarray  # (n, n) 𝓜̂, then its Cholesky factor
     R: np.ndarray  # (n, 3, 3) link poses (kinematics.poses) ...
     p: np.ndarray  # (n, 3)
@@ -1031,38 +1045,151 @@ class Work(NamedTuple):
     F: np.ndarray  # (n, 12): each joint's motion subspace S_j (ω; v at the world origin) and C_j S_j
     C: np.ndarray  # (10,) the composite body C_j
     B: np.ndarray  # (4, 3) a body's R Ī and R h
+
+
+class Views(NamedTuple):
+    """The work arrays of :func:`step`, views of :class:`Work`'s buffer (a period makes those it uses:
+    :func:`_core`, :func:`_mass`, :func:`_scratch`)."""
+
+    Y: np.ndarray  # (n, P) the regressor
+    rows: np.ndarray  # (3, n): Slotine–Li's q̇_r, q̈_r, s; Craig's a and P₂ e + P₃ ė (then 𝓜̂⁻¹ of it)
+    w: np.ndarray  # (P,) the update's direction Yᵀ s or Yᵀ 𝓜̂⁻¹ (P₂ e + P₃ ė)
+    regressor: tuple  # the regressor's work arrays (regressors.regressor_work's shapes)
+    mass: Mass
     barrier: Barrier  # a body's halving's scratch
     lanes: Lanes  # the bodies' steps' scratch
     ref: np.ndarray  # (chunks, 55 LANES): the adapted bodies' H_ref as the lanes take them (lane_references)
-    regressor: tuple  # the regressor's work arrays (regressors.regressor_work)
 
 
-@njit(cache=True)
-def work(s):
-    """The work arrays of :func:`step`, made once per stretch of the compiled loop."""
-    n = s.lam.shape[0]
-    P = s.pi_hat.shape[0]
-    return Work(
-        np.empty((n, P)),
-        np.empty((3, n)),
-        np.zeros(P),
-        np.empty((n, n)),
-        np.empty((n, 3, 3)),
-        np.empty((n, 3)),
-        np.empty((n, 3)),
-        (np.empty((3, 3)), np.empty(3)),
-        np.empty((n, 12)),
-        np.empty(10),
-        np.empty((4, 3)),
-        barrier_scratch(),
-        lanes_scratch(),
-        lane_references(s.H_ref),
-        regressor_work(n),
+@njit(cache=True, inline="always")
+def _layout(s):
+    """Where each array of :class:`Views` starts in the buffer, in its order, and the buffer's size."""
+    n, P, L = s.lam.shape[0], s.pi_hat.shape[0], LANES
+    chunks = (s.bodies.shape[0] + L - 1) // L
+    o0 = 0
+    o1 = o0 + n * P
+    o2 = o1 + 3 * n
+    o3 = o2 + P
+    o4 = o3 + n * n
+    o5 = o4 + 9 * n
+    o6 = o5 + 3 * n
+    o7 = o6 + 3 * n
+    o8 = o7 + 9
+    o9 = o8 + 3
+    o10 = o9 + 12 * n
+    o11 = o10 + 10
+    o12 = o11 + 12
+    o13 = o12 + 16
+    o14 = o13 + 16
+    o15 = o14 + 10
+    o16 = o15 + 10
+    o17 = o16 + 10 * L
+    o18 = o17 + 12 * L
+    o19 = o18 + 55 * L
+    o20 = o19 + 10 * L
+    o21 = o20 + 10 * L
+    o22 = o21 + 10 * L
+    o23 = o22 + chunks * 55 * L
+    o24 = o23 + (n + 2) * _W_WIDTH
+    o25 = o24 + 60
+    o26 = o25 + 6
+    return (
+        o0,
+        o1,
+        o2,
+        o3,
+        o4,
+        o5,
+        o6,
+        o7,
+        o8,
+        o9,
+        o10,
+        o11,
+        o12,
+        o13,
+        o14,
+        o15,
+        o16,
+        o17,
+        o18,
+        o19,
+        o20,
+        o21,
+        o22,
+        o23,
+        o24,
+        o25,
+        o26,
     )
 
 
 @njit(cache=True)
-def step(s, w, q, qd, qdd, q_des, qd_des, qdd_des):
+def work(s):
+    """The work of :func:`step` for the state ``s`` (made once per stretch of the compiled loop), the bodies'
+    H_ref laid out for the lanes in it."""
+    w = Work(np.zeros(_layout(s)[-1]))
+    _fill_references(s.H_ref, _scratch(s, w)[2])
+    return w
+
+
+@njit(cache=True, inline="always")
+def views(s, work):
+    """The :class:`Views` of ``work``'s buffer for the state ``s``."""
+    Y, rows, w, regressor = _core(s, work)
+    barrier, lanes, ref = _scratch(s, work)
+    return Views(Y, rows, w, regressor, _mass(s, work), barrier, lanes, ref)
+
+
+@njit(cache=True, inline="always")
+def _core(s, work):
+    """(Y, rows, w, regressor) of :class:`Views`: what every period uses."""
+    n, P, b, o = s.lam.shape[0], s.pi_hat.shape[0], work.buffer, _layout(s)
+    return (
+        _view(b, o[0], (n, P)),
+        _view(b, o[1], (3, n)),
+        _view(b, o[2], (P,)),
+        (_view(b, o[23], (n + 2, _W_WIDTH)), _view(b, o[24], (6, 10)), _view(b, o[25], (6,))),
+    )
+
+
+@njit(cache=True, inline="always")
+def _mass(s, work):
+    """The :class:`Mass` of :class:`Views`."""
+    n, b, o = s.lam.shape[0], work.buffer, _layout(s)
+    return Mass(
+        _view(b, o[3], (n, n)),
+        _view(b, o[4], (n, 3, 3)),
+        _view(b, o[5], (n, 3)),
+        _view(b, o[6], (n, 3)),
+        (_view(b, o[7], (3, 3)), _view(b, o[8], (3,))),
+        _view(b, o[9], (n, 12)),
+        _view(b, o[10], (10,)),
+        _view(b, o[11], (4, 3)),
+    )
+
+
+@njit(cache=True, inline="always")
+def _scratch(s, work):
+    """(barrier, lanes, ref) of :class:`Views`: the update's."""
+    L, b, o = LANES, work.buffer, _layout(s)
+    chunks = (s.bodies.shape[0] + L - 1) // L
+    return (
+        Barrier(_view(b, o[12], (4, 4)), _view(b, o[13], (4, 4)), _view(b, o[14], (10,)), _view(b, o[15], (10,))),
+        Lanes(
+            _view(b, o[16], (10 * L,)),
+            _view(b, o[17], (12 * L,)),
+            _view(b, o[18], (55 * L,)),
+            _view(b, o[19], (10 * L,)),
+            _view(b, o[20], (10 * L,)),
+            _view(b, o[21], (10 * L,)),
+        ),
+        _view(b, o[22], (chunks, 55 * L)),
+    )
+
+
+@njit(cache=True)
+def step(s, work, q, qd, qdd, q_des, qd_des, qdd_des):
     """One period of the law of ``s`` (module docstring), the saturation included. False when an input or the
     torque is not finite, or (``s.failed`` then names it) when a body's estimate has lost J ≻ 0.
 
@@ -1071,26 +1198,27 @@ def step(s, w, q, qd, qdd, q_des, qd_des, qdd_des):
     s.failed[0] = 0
     update = s.adapt and not (s.freeze and clipped(s.saturated))
     if s.craig:
-        ok = _craig(s, w, q, qd, qdd, q_des, qd_des, qdd_des, update)
+        ok = _craig(s, work, q, qd, qdd, q_des, qd_des, qdd_des, update)
     else:
-        ok = _slotine_li(s, w, q, qd, q_des, qd_des, qdd_des, update)
+        ok = _slotine_li(s, work, q, qd, q_des, qd_des, qdd_des, update)
     return ok and saturate(s.demand, s.limits, s.tau, s.saturated)
 
 
 @njit(cache=True, inline="always")
-def _slotine_li(s, w, q, qd, q_des, qd_des, qdd_des, update):
+def _slotine_li(s, work, q, qd, q_des, qd_des, qdd_des, update):
     """Slotine–Li's period before the saturation: Y(q, q̇, q̇_r, q̈_r), the update from w = Yᵀ s, then
     τ = Y π̂ + K_D s + armature ⊙ q̈_r."""
-    sliding(s.lam, q, qd, q_des, qd_des, qdd_des, w.rows)
-    qd_r, qdd_r, sv = w.rows[0], w.rows[1], w.rows[2]
-    if not _full_in(s.table, q, qd, qd_r, qdd_r, s.g, _COLUMNS, s.eps, w.Y, w.regressor):
+    Y, rows, direction, regressor = _core(s, work)
+    sliding(s.lam, q, qd, q_des, qd_des, qdd_des, rows)
+    qd_r, qdd_r, sv = rows[0], rows[1], rows[2]
+    if not _full_in(s.table, q, qd, qd_r, qdd_r, s.g, _COLUMNS, s.eps, Y, regressor):
         return False
     if update:
-        _transposed_times(w.Y, sv, w.w)
-        if not _update(s, w):
+        _transposed_times(Y, sv, direction)
+        if not _update(s, work, direction):
             return False
     _record(s)
-    Y, pi, demand, KD, armature = w.Y, s.pi_hat, s.demand, s.KD, s.armature
+    pi, demand, KD, armature = s.pi_hat, s.demand, s.KD, s.armature
     for i in range(q.shape[0]):
         x = 0.0
         for k in range(pi.shape[0]):
@@ -1100,36 +1228,38 @@ def _slotine_li(s, w, q, qd, q_des, qd_des, qdd_des, update):
 
 
 @njit(cache=True, inline="always")
-def _craig(s, w, q, qd, qdd, q_des, qd_des, qdd_des, update):
+def _craig(s, work, q, qd, qdd, q_des, qd_des, qdd_des, update):
     """Craig's period before the saturation: the update from w = Y(q, q̇, q̈)ᵀ 𝓜̂⁻¹ (P₂ e + P₃ ė), 𝓜̂ at the
     estimate before it, then τ = Y(q, q̇, a) π̂ + armature ⊙ a, a = q̈_des + K_v ė + K_p e."""
+    Y, rows, direction, regressor = _core(s, work)
     if not _finite(qdd):
         return False
-    a, v = w.rows[0], w.rows[1]
+    a, v = rows[0], rows[1]
     n = q.shape[0]
     if update:
-        if not _full_in(s.table, q, qd, qd, qdd, s.g, _COLUMNS, s.eps, w.Y, w.regressor):
+        if not _full_in(s.table, q, qd, qd, qdd, s.g, _COLUMNS, s.eps, Y, regressor):
             return False
-        _mass_matrix(s, w, q, w.M)
+        m = _mass(s, work)
+        _mass_matrix(s, m, q, m.M)
         P2, P3 = s.P2, s.P3
         for i in range(n):
             v[i] = P2 * (q_des[i] - q[i]) + P3 * (qd_des[i] - qd[i])
-        cholesky_solve(w.M, v)
+        cholesky_solve(m.M, v)
         if not _finite(v):
             return False
-        _transposed_times(w.Y, v, w.w)
-        if not _update(s, w):
+        _transposed_times(Y, v, direction)
+        if not _update(s, work, direction):
             return False
     _record(s)
     outer_loop(s.Kp, s.Kv, q, qd, q_des, qd_des, qdd_des, a)
     # after the update's regressor at (q, q̇, q̇, q̈) only its accelerations change (regressors._full_again)
     if update:
-        ok = _full_again(s.table, q, qd, qd, a, s.g, _COLUMNS, s.eps, w.Y, w.regressor)
+        ok = _full_again(s.table, q, qd, qd, a, s.g, _COLUMNS, s.eps, Y, regressor)
     else:
-        ok = _full_in(s.table, q, qd, qd, a, s.g, _COLUMNS, s.eps, w.Y, w.regressor)
+        ok = _full_in(s.table, q, qd, qd, a, s.g, _COLUMNS, s.eps, Y, regressor)
     if not ok:
         return False
-    Y, pi, demand, armature = w.Y, s.pi_hat, s.demand, s.armature
+    pi, demand, armature = s.pi_hat, s.demand, s.armature
     for i in range(n):
         x = 0.0
         for k in range(pi.shape[0]):
@@ -1149,11 +1279,12 @@ def _transposed_times(Y, v, out):
 
 
 @njit(cache=True, inline="always")
-def _update(s, w):
+def _update(s, work, direction):
     """The adapted estimates' step from w (module docstring); False (``s.failed`` the body) when a body's
     pseudo-inertia is not positive definite."""
-    pi, direction = s.pi_hat, w.w
-    if not _bodies_step(pi, direction, s.bodies, w.ref, s.rate, KAPPA, w.lanes, w.barrier, s.failed):
+    pi = s.pi_hat
+    barrier, lanes, ref = _scratch(s, work)
+    if not _bodies_step(pi, direction, s.bodies, ref, s.rate, KAPPA, lanes, barrier, s.failed):
         return False
     if s.friction:
         rates = s.friction_rates
@@ -1177,17 +1308,17 @@ def _record(s):
 
 
 @njit(cache=True, inline="always")
-def _mass_matrix(s, w, q, M):
+def _mass_matrix(s, m, q, M):
     """M = 𝓜(q; π̂) + diag(armature), the joint-space inertia of the estimated bodies (the links, and the payload
     at the tip frame), by the composite-body algorithm (Featherstone's CRBA) at the world origin: from the tip
     to the base C_j = Σ_{b ≥ j} (m_b, h_b, Ī_b) moved to the origin, M_ij = S_iᵀ C_j S_j for i ≤ j, S_j the
     joint's motion (ω; v) at the origin (revolute: (h_j; p_j × h_j), prismatic: (0; h_j))."""
     n = q.shape[0]
-    Rt, pt = w.tip
-    model, R, p, h, pi, armature = s.model, w.R, w.p, w.h, s.pi_hat, s.armature
+    Rt, pt = m.tip
+    model, R, p, h, pi, armature = s.model, m.R, m.p, m.h, s.pi_hat, s.armature
     _poses(model, q, R, p, h)
     _tip_pose(model, R, p, Rt, pt)
-    C, B, F = w.C, w.B, w.F
+    C, B, F = m.C, m.B, m.F
     C[:] = 0.0
     _add_body(C, pi[10 * n : 10 * n + 10], Rt, pt, B)
     for j in range(n - 1, -1, -1):
@@ -1563,8 +1694,8 @@ class ConsistentCraig(ConsistentSlotineLi):
         """𝓜̂(q) of the current estimate, the armature included (:func:`_mass_matrix`)."""
         M = np.empty((self.n, self.n))
         if self._work is None:
-            self._work = work(self.state)
-        _mass_matrix(self.state, self._work, np.array(as_vector(q, self.n, "q")), M)
+            self._work = views(self.state, work(self.state))
+        _mass_matrix(self.state, self._work.mass, np.array(as_vector(q, self.n, "q")), M)
         return M
 
     def torque(self, q, qd, qdd, q_des, qd_des, qdd_des) -> np.ndarray:
