@@ -4,6 +4,7 @@
     python benchmarks/closed_loop.py --against OTHER/src [--repeat 7]
     python benchmarks/closed_loop.py --cold [--against OTHER/src] [--study]
     python benchmarks/closed_loop.py --saturation [--repeat 5]
+    python benchmarks/closed_loop.py --full [--against OTHER/src] [--terms] [--repeat 5]
 
 Profile (default). ``run_scenario(law, "joint-sine", 1.5, 10.0)``, thread CPU time: in each of ``--repeat``
 rounds every law runs once and each part below is replayed once on that run's record, the laws and parts
@@ -29,6 +30,15 @@ Saturation (``--saturation``): Craig's law (both regressors) and Slotine–Li un
 ("none", "freeze", "project"), on the default joint-sine (never clipped) and on the study's fast sinusoid
 (clipped in about a fifth of the periods): the compiled loop and the law's step alone, per period.
 
+Full vector (``--full``, with ``--against OTHER/src`` side by side): the full-vector laws on the study's
+``payload-unknown`` (its job as the study builds it: the rated payload on the plant, the rated-load gains, Γ by
+the study's rule), and computed torque on the same plant beside them. Per law, in a warm worker process per tree
+(trees and laws taking turns, thread CPU time, min over ``--repeat`` rounds): the period without the run's fixed
+costs (a 10 s run less a 2 s one, per period, as ``soarobot bench``), divided by the plant's own free-motion
+``mj_step`` (``bench.suite.free_step``, the same process), the law's step replayed alone at the 10 s run's
+states, and the 10 s run's x real time. With ``--terms`` (this tree only): the terms of the full-vector
+laws' period replayed alone at the recorded states.
+
 Cold (``--cold``): ``soarobot simulate --controller LAW`` (default scenario, with its figures) per law, each
 in a fresh process with an empty numba cache (a new ``NUMBA_CACHE_DIR``), then again warm from that cache; and
 with ``--study`` a fresh-install ``soarobot study`` likewise. Wall time. ``--against`` a second source tree
@@ -50,6 +60,7 @@ import numpy as np
 from numba import njit
 
 from soarobot.simulation import loop as loop_mod
+from soarobot.control import consistent as _consistent
 from soarobot.control.base import cholesky_solve as _cholesky_solve
 from soarobot.control.registry import law_step, law_work
 from soarobot.recursions.dynamics import crba_data as _crba_data
@@ -370,6 +381,206 @@ def against(trees, repeat: int) -> None:
         )
 
 
+FULL_LAWS = ("ctc", "slotine-li-full", "craig-full", "slotine-li-payload-friction")
+_FULL_SETUP = """
+import sys, tempfile, time, warnings
+import numpy as np
+from numba import njit
+warnings.simplefilter("ignore")
+from soarobot.bench.suite import free_step
+from soarobot.control.registry import law_step, law_work
+from soarobot.model.robots import load_robot
+from soarobot.simulation.scenario import controller_model, make_trajectory
+from soarobot.simulation.simulator import simulate
+from soarobot.study import uncertain as un
+from soarobot.study.runner import _job_spec, preflight
+from soarobot.study.scenarios import load_config
+
+CONFIG = preflight(load_config(only=["payload-unknown"], group=None))
+NOMINAL, FOLDER = load_robot("irb6620"), tempfile.mkdtemp()
+
+
+@njit(cache=False)
+def replay(s, Q, QD, QDD, D, DD, DDD):
+    w = law_work(s)
+    ok = 0
+    for k in range(Q.shape[0]):
+        ok += law_step(s, w, Q[k], QD[k], QDD[k], D[k], DD[k], DDD[k])
+    return ok
+
+
+def setup(controller):
+    spec = _job_spec(CONFIG, CONFIG.scenarios[0], controller)
+    run, truth = spec["run"], spec["truth"]
+    plant = un.plant_for(un.true_robot(NOMINAL, truth), truth, FOLDER, run)
+    model = controller_model(NOMINAL, spec["mass_factor"], run.get("model"), run.get("tip_link"), None)
+    c = un.make_law(spec["law"], model, spec["controller_params"], plant.control_dt)
+    return c, make_trajectory(spec["trajectory"], NOMINAL, spec["duration"], **spec["trajectory_params"]), plant
+
+
+def recorded(controller, duration):
+    c, traj, plant = setup(controller)
+    t = time.thread_time()
+    r = simulate(c, traj, plant, duration, allow_unstable=True)
+    t = time.thread_time() - t
+    assert r.config["loop"] == "compiled", r.config["loop"]
+    A = [np.ascontiguousarray(a) for a in (r.q, r.qd, np.gradient(r.qd, r.time, axis=0), r.q_des, r.qd_des, r.qdd_des)]
+    return t, c, plant, A
+
+
+def job(controller, duration):
+    t, c, plant, A = recorded(controller, duration)
+    if duration < 5.0:
+        return t, 0.0, 0.0
+    c.reset(A[0][0], A[1][0])
+    replay(c.state, *A)
+    c.reset(A[0][0], A[1][0])
+    t1 = time.thread_time()
+    replay(c.state, *A)
+    return t, time.thread_time() - t1, free_step(plant)
+"""
+_FULL_WORKER = (
+    _FULL_SETUP
+    + """
+for line in sys.stdin:
+    law, duration = line.split()
+    print(*job(law, float(duration)), flush=True)
+"""
+)
+
+
+def full(trees, repeat: int, terms: bool) -> None:
+    """The full-vector laws' period, side by side for each tree (label, src): module docstring."""
+    workers = []
+    for label, src in trees:
+        env = dict(os.environ, PYTHONPATH=str(src), MPLBACKEND="Agg")
+        cmd = [sys.executable, "-c", _FULL_WORKER]
+        workers.append(
+            (label, subprocess.Popen(cmd, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True))
+        )
+
+    def run(worker, law, duration):
+        worker.stdin.write(f"{law} {duration}\n")
+        worker.stdin.flush()
+        return [float(x) for x in worker.stdout.readline().split()]
+
+    best = {}
+    keep = lambda key, x: best.__setitem__(key, min(best.get(key, np.inf), x))  # noqa: E731
+    try:
+        for _, w in workers:  # warm-up: the cached loops loaded, the replay compiled
+            for law in FULL_LAWS:
+                run(w, law, 5.0)
+        load0 = os.getloadavg()
+        for _ in range(repeat):
+            for law in FULL_LAWS:
+                for label, w in workers:
+                    t10, step, free = run(w, law, 10.0)
+                    keep((label, law, 10), t10)
+                    keep((label, law, "law"), step)
+                    keep((label, "free"), free)
+                    keep((label, law, 2), run(w, law, 2.0)[0])
+        load1 = os.getloadavg()
+    finally:
+        for _, w in workers:
+            w.stdin.close()
+            w.wait()
+    against = f" --against {trees[1][1]}" if len(trees) > 1 else ""
+    print(
+        f"# python benchmarks/closed_loop.py --full{against} --repeat {repeat}; load average (1 min) before "
+        f"{load0[0]:.2f}, after {load1[0]:.2f}"
+    )
+    print(
+        "# study scenario payload-unknown (MuJoCo RK4 plant with the rated payload, rated-load gains, rule's gamma); "
+        f"thread CPU time, min over {repeat} rounds (trees and laws taking turns, each tree in its own warm process)"
+    )
+    print("# period: (10 s run - 2 s run) / 8000; free: the plant's free-motion mj_step; law: its step replayed alone")
+    print(
+        f"{'law':28s} {'tree':8s} {'period us':>9s} {'/ free':>7s} {'law us':>7s} {'x real time':>11s} {'free us':>7s}"
+    )
+    for law in FULL_LAWS:
+        for label, _ in trees:
+            period = (best[(label, law, 10)] - best[(label, law, 2)]) / 8000
+            free = best[(label, "free")]
+            print(
+                f"{law:28s} {label:8s} {period * 1e6:9.2f} {period / free:7.2f} {best[(label, law, 'law')] / 1e4 * 1e6:7.2f} "
+                f"{10.0 / best[(label, law, 10)]:11.1f} {free * 1e6:7.2f}"
+            )
+    if terms:
+        full_terms(repeat)
+
+
+@njit(cache=False)
+def _full_term(part, s, w, A, V, DIR, HIST, pi):
+    """One term of a full-vector law's period alone at each recorded state: 0 the regressor at the law's first
+    arguments, 1 the regressor again at a new q̈ (_full_again), 2 w = Yᵀ v, 3 the bodies' steps at the recorded
+    π̂ and directions, 4 𝓜̂, 5 𝓜̂ and its Cholesky solve, 6 Y π̂."""
+    Q, QD, QDD, D, DD, DDD = A
+    R1, R2 = (QD, QDD) if s.craig else (DD, DDD)  # Slotine–Li's q̇_r, q̈_r are near q̇_des, q̈_des: the cost is alike
+    x = 0.0
+    for k in range(1, Q.shape[0]):
+        if part == 0:
+            _consistent._full_in(s.table, Q[k], QD[k], R1[k], R2[k], s.g, _consistent._COLUMNS, s.eps, w.Y, w.regressor)
+        elif part == 1:
+            _consistent._full_again(
+                s.table, Q[k], QD[k], R1[k], DDD[k], s.g, _consistent._COLUMNS, s.eps, w.Y, w.regressor
+            )
+        elif part == 2:
+            _consistent._transposed_times(w.Y, V[k], w.w)
+        elif part == 3:
+            for i in range(pi.shape[0]):
+                pi[i] = HIST[k - 1, i]
+            _consistent._bodies_step(
+                pi, DIR[k], s.bodies, w.ref, s.rate, _consistent.KAPPA, w.lanes, w.barrier, s.failed
+            )
+        elif part == 4:
+            _consistent._mass_matrix(s, w.mass, Q[k], w.mass.M)
+        elif part == 5:
+            _consistent._mass_matrix(s, w.mass, Q[k], w.mass.M)
+            v = w.rows[1]
+            v[:] = V[k]
+            _cholesky_solve(w.mass.M, v)
+            x += v[0]
+        else:
+            for i in range(Q.shape[1]):
+                y = 0.0
+                for c in range(s.pi_hat.shape[0]):
+                    y += w.Y[i, c] * s.pi_hat[c]
+                x += y
+        x += w.Y[0, 0]
+    return x
+
+
+@njit(cache=False)
+def _directions(s, w, A, V, DIR):
+    """Yᵀ v at each recorded state (the update's direction, not timed)."""
+    Q, QD, QDD, D, DD, DDD = A
+    R1, R2 = (QD, QDD) if s.craig else (DD, DDD)
+    for k in range(Q.shape[0]):
+        _consistent._full_in(s.table, Q[k], QD[k], R1[k], R2[k], s.g, _consistent._COLUMNS, s.eps, w.Y, w.regressor)
+        _consistent._transposed_times(w.Y, V[k], DIR[k])
+
+
+def full_terms(repeat: int) -> None:
+    """The terms of the full-vector laws' period (this tree), each replayed alone at a 10 s run's recorded states
+    and estimates: thread CPU time, min over ``repeat``, µs per period."""
+    ns: dict = {}
+    exec(_FULL_SETUP, ns)  # noqa: S102 - the worker's set-up, run here on this tree
+    names = ("regressor", "regressor again", "Y^T v", "bodies' steps", "M^", "M^ + Cholesky solve", "Y pi")
+    print("# the terms alone at the 10 s run's states, us per period (min over the rounds)")
+    for law in ("slotine-li-full", "craig-full"):
+        _, c, _, A = ns["recorded"](law, 10.0)
+        s, w, (Q, QD, _, D, DD, _) = c.state, _consistent.views(c.state, _consistent.work(c.state)), A
+        V = 0.25 * (D - Q) + 0.5 * (DD - QD) if s.craig else (DD - QD) + s.lam * (D - Q)
+        DIR, HIST = np.zeros((len(Q), s.pi_hat.shape[0])), np.ascontiguousarray(np.array(c.history))
+        _directions(s, w, tuple(A), V, DIR)
+        cells = []
+        for part in range(len(names)):
+            args = (part, s, w, tuple(A), V, DIR, HIST, s.pi_hat.copy())
+            _full_term(*args)
+            cells.append(min(_once(_full_term, *args) for _ in range(repeat)) / (len(Q) - 1) * 1e6)
+        print(f"#   {law} ({len(s.bodies)} bodies): " + ", ".join(f"{n} {t:.2f}" for n, t in zip(names, cells)))
+
+
 def _timed(cmd, env) -> float:
     t = time.perf_counter()
     done = subprocess.run(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -414,16 +625,24 @@ def main() -> None:
     )
     ap.add_argument("--study", action="store_true", help="with --cold: also a fresh-install soarobot study")
     ap.add_argument("--saturation", action="store_true", help="the adaptive laws' saturation policies on and off")
+    ap.add_argument("--full", action="store_true", help="the full-vector laws on payload-unknown (with --against)")
+    ap.add_argument("--terms", action="store_true", help="with --full: the terms of their period replayed alone")
     args = ap.parse_args()
-    if args.saturation:
+    here = Path(loop_mod.__file__).resolve().parents[2]
+    if args.full:
+        full(
+            [("this", here)] + ([("against", Path(args.against).resolve())] if args.against else []),
+            args.repeat,
+            args.terms,
+        )
+    elif args.saturation:
         saturation(args.repeat)
     elif args.cold:
-        here = Path(loop_mod.__file__).resolve().parents[1]
         trees = [("this", here)] + ([("against", Path(args.against).resolve())] if args.against else [])
         cold(trees, args.study)
     elif args.against:
         against(
-            [("this", Path(loop_mod.__file__).resolve().parents[1]), ("against", Path(args.against).resolve())],
+            [("this", Path(loop_mod.__file__).resolve().parents[2]), ("against", Path(args.against).resolve())],
             args.repeat,
         )
     else:
