@@ -324,41 +324,50 @@ for line in sys.stdin:
 """
 
 
-def against(trees, repeat: int) -> None:
-    """Whole runs side by side: each tree's warm worker process runs one run at a time, trees and laws taking
-    turns; the minimum thread CPU time over the rounds."""
+def _in_workers(trees, script: str, laws, warm: float, repeat: int, measure) -> tuple:
+    """A warm worker process per tree (label, src) running ``script`` (a request "law duration" a line on stdin,
+    the numbers of its answer a line on stdout): each tree runs ``warm`` s once per law, then ``repeat`` rounds
+    of ``measure(ask, label, law)`` (``ask(duration)``: that worker's answer), trees and laws taking turns.
+    Returns the load averages before and after the rounds."""
     workers = []
     for label, src in trees:
         env = dict(os.environ, PYTHONPATH=str(src), MPLBACKEND="Agg")
+        cmd = [sys.executable, "-c", script]
         workers.append(
-            (
-                label,
-                subprocess.Popen(
-                    [sys.executable, "-c", _WORKER], env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
-                ),
-            )
+            (label, subprocess.Popen(cmd, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True))
         )
 
-    def run(worker, law, duration) -> float:
+    def ask(worker, law, duration) -> list:
         worker.stdin.write(f"{law} {duration}\n")
         worker.stdin.flush()
-        return float(worker.stdout.readline())
+        return [float(x) for x in worker.stdout.readline().split()]
 
-    best = {}
     try:
         for _, w in workers:  # warm-up: cached kernels loaded, caches filled
-            for law in LAWS:
-                run(w, law, 1.0)
+            for law in laws:
+                ask(w, law, warm)
         load0 = os.getloadavg()
         for _ in range(repeat):
-            for law in LAWS:
+            for law in laws:
                 for label, w in workers:
-                    best[(label, law)] = min(best.get((label, law), np.inf), run(w, law, DURATION))
+                    measure(lambda d, w=w, law=law: ask(w, law, d), label, law)
         load1 = os.getloadavg()
     finally:
         for _, w in workers:
             w.stdin.close()
             w.wait()
+    return load0, load1
+
+
+def against(trees, repeat: int) -> None:
+    """Whole runs side by side: each tree's warm worker process runs one run at a time, trees and laws taking
+    turns; the minimum thread CPU time over the rounds."""
+    best = {}
+
+    def measure(ask, label, law):
+        best[(label, law)] = min(best.get((label, law), np.inf), ask(DURATION)[0])
+
+    load0, load1 = _in_workers(trees, _WORKER, LAWS, 1.0, repeat, measure)
     print(
         f"# python benchmarks/closed_loop.py --against {trees[1][1]} --repeat {repeat}; load average (1 min) "
         f"before {load0[0]:.2f}, after {load1[0]:.2f}"
@@ -451,39 +460,17 @@ for line in sys.stdin:
 
 def full(trees, repeat: int, terms: bool) -> None:
     """The full-vector laws' period, side by side for each tree (label, src): module docstring."""
-    workers = []
-    for label, src in trees:
-        env = dict(os.environ, PYTHONPATH=str(src), MPLBACKEND="Agg")
-        cmd = [sys.executable, "-c", _FULL_WORKER]
-        workers.append(
-            (label, subprocess.Popen(cmd, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True))
-        )
-
-    def run(worker, law, duration):
-        worker.stdin.write(f"{law} {duration}\n")
-        worker.stdin.flush()
-        return [float(x) for x in worker.stdout.readline().split()]
-
     best = {}
     keep = lambda key, x: best.__setitem__(key, min(best.get(key, np.inf), x))  # noqa: E731
-    try:
-        for _, w in workers:  # warm-up: the cached loops loaded, the replay compiled
-            for law in FULL_LAWS:
-                run(w, law, 5.0)
-        load0 = os.getloadavg()
-        for _ in range(repeat):
-            for law in FULL_LAWS:
-                for label, w in workers:
-                    t10, step, free = run(w, law, 10.0)
-                    keep((label, law, 10), t10)
-                    keep((label, law, "law"), step)
-                    keep((label, "free"), free)
-                    keep((label, law, 2), run(w, law, 2.0)[0])
-        load1 = os.getloadavg()
-    finally:
-        for _, w in workers:
-            w.stdin.close()
-            w.wait()
+
+    def measure(ask, label, law):
+        t10, step, free = ask(10.0)
+        keep((label, law, 10), t10)
+        keep((label, law, "law"), step)
+        keep((label, "free"), free)
+        keep((label, law, 2), ask(2.0)[0])
+
+    load0, load1 = _in_workers(trees, _FULL_WORKER, FULL_LAWS, 5.0, repeat, measure)
     against = f" --against {trees[1][1]}" if len(trees) > 1 else ""
     print(
         f"# python benchmarks/closed_loop.py --full{against} --repeat {repeat}; load average (1 min) before "
