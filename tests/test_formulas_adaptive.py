@@ -115,6 +115,43 @@ def test_barrier_step_halves_until_the_smallest_eigenvalue_keeps_its_share(irb):
     np.testing.assert_allclose(out, pi + full / 2 ** (k + 3), rtol=1e-9, atol=1e-12 * np.abs(pi).max())
 
 
+def test_the_bodies_steps_side_by_side_are_each_bodys_step_to_the_bit(irb):
+    """The full-vector update takes its bodies' steps LANES at a time (control.consistent._bodies_step): for 11
+    bodies (two passes of 8 lanes) every body's new estimate is the one barrier_step gives it alone, bit for bit,
+    on steps taken whole, halved and refused (a body not positive definite: the bodies before it step, the rest
+    do not, and the body is named)."""
+    from soarobot.control import consistent as cs
+
+    rng = np.random.default_rng(5)
+    links = irb.inertial_parameters()
+    pis = np.array([links[b % 6] * rng.uniform(0.8, 1.2) for b in range(11)])  # positive definite, all
+    refs = np.array([logdet_metric(links[(b + 2) % 6]) for b in range(11)])
+    w = rng.standard_normal((11, 10)) * np.abs(pis).max(axis=1, keepdims=True) * 50.0
+    for rate, broken in ((1e-6, None), (0.5, None), (1e-6, 9)):  # 0.5: most steps too long, halved
+        pi = pis.copy()
+        if broken is not None:
+            pi[broken, 0] = -1.0  # a negative mass: J not positive definite
+        one = pi.copy()
+        ok_one = [barrier_step(one[b], w[b], rate, refs[b], KAPPA, _E) for b in range(11)]
+        flat, failed = pi.reshape(-1).copy(), np.zeros(1, dtype=np.int64)
+        ok = cs._bodies_step(
+            flat,
+            w.reshape(-1),
+            np.arange(11),
+            cs.lane_references(refs),
+            rate,
+            KAPPA,
+            cs.lanes_scratch(),
+            cs.barrier_scratch(),
+            failed,
+        )
+        assert ok == all(ok_one) and failed[0] == (0 if broken is None else broken + 1)
+        last = 11 if broken is None else broken
+        assert np.array_equal(flat.reshape(11, 10)[:last], one[:last])
+        assert np.array_equal(flat.reshape(11, 10)[last:], pi[last:])  # the rest as they were
+        assert (one[:last] != pi[:last]).any(axis=1).all()  # every body before the broken one has moved
+
+
 def desired(q, qd, e, ed, qdd_des):
     return q + e, qd + ed, qdd_des
 

@@ -84,10 +84,11 @@ def logdet_metric(pi) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------------------
 # The adapted bodies' steps are taken side by side, LANES bodies at a time: each stage below is one loop over the
 # lanes (a lane a body) whose body is the scalar arithmetic of one body, which LLVM compiles to vector
-# instructions (a loop of fewer than 16 iterations it leaves scalar). Each lane does the very operations, in the
-# very order, of the one-body step it replaces (the same bits: vector and scalar IEEE arithmetic round alike, and
+# instructions (8 lanes: the IRB 6620's 6 links and payload, the Panda's 7 and payload, in one pass; 7 bodies
+# 0.36 µs a period, against 2.8 µs one body after the other). Each lane does the very operations, in the very
+# order, of the one-body step it replaces (the same bits: vector and scalar IEEE arithmetic round alike, and
 # nothing is fused or reassociated); a lane beyond the last body repeats it, and its result is not used.
-LANES = 16
+LANES = 8
 
 
 class Barrier(NamedTuple):
@@ -99,16 +100,17 @@ class Barrier(NamedTuple):
     trial: np.ndarray  # (10,) π̂ + the step
 
 
-class Lanes(NamedTuple):
-    """The scratch of LANES bodies' steps: entries r LANES … r LANES + LANES − 1 of an array hold its r-th scalar of
-    every lane's step (flat, the stride a constant: the compiler then sees that the lanes' entries do not overlap)."""
-
-    P: np.ndarray  # (10 LANES,) π̂ of each lane's body
-    K: np.ndarray  # (12 LANES,) J⁻¹ (its upper triangle, row by row), then J(π̂) ≻ 0 and the sufficient test's verdict
-    H: np.ndarray  # (55 LANES,) H_ref + κ ∇²(−log det J), its lower triangle row by row, then its factors L, D
-    F: np.ndarray  # (10 LANES,) the reciprocal pivots 1/D
-    D: np.ndarray  # (10 LANES,) w, then the step Δ
-    T: np.ndarray  # (10 LANES,) π̂ + Δ
+# The scratch of LANES bodies' steps is one array: from entry (o + r) LANES, LANES entries hold the r-th scalar of
+# every lane's step in the block at o below (one array, the offsets constants: the compiler then sees that no store
+# of a stage meets another entry it reads, and vectorises each stage without a run-time check: with one, a loop
+# of fewer than 16 iterations stays scalar).
+_LP = 0  # (10,) π̂ of each lane's body
+_LK = 10  # (12,) J⁻¹ (its upper triangle, row by row), then J(π̂) ≻ 0 and the sufficient test's verdict
+_LH = 22  # (55,) H_ref + κ ∇²(−log det J), its lower triangle row by row, then its factors L, D
+_LF = 77  # (10,) the reciprocal pivots 1/D
+_LD = 87  # (10,) w, then the step Δ
+_LT = 97  # (10,) π̂ + Δ
+_LANES_ROWS = 107
 
 
 @njit(cache=True)
@@ -119,20 +121,13 @@ def barrier_scratch():
 
 @njit(cache=True)
 def lanes_scratch():
-    """A :class:`Lanes` of fresh arrays."""
-    return Lanes(
-        np.empty(10 * LANES),
-        np.empty(12 * LANES),
-        np.empty(55 * LANES),
-        np.empty(10 * LANES),
-        np.empty(10 * LANES),
-        np.empty(10 * LANES),
-    )
+    """The lanes' scratch (_LANES_ROWS LANES,), fresh."""
+    return np.empty(_LANES_ROWS * LANES)
 
 
 @njit(cache=True)
 def lane_references(H_ref):
-    """(chunks, 55 LANES): the lower triangles of the bodies' H_ref (B, 10, 10) as :class:`Lanes` takes them,
+    """(chunks, 55 LANES): the lower triangles of the bodies' H_ref (B, 10, 10) as the lanes take them,
     LANES bodies a chunk, a lane beyond the last body repeating it."""
     out = np.empty(((H_ref.shape[0] + LANES - 1) // LANES, 55 * LANES))
     _fill_references(H_ref, out)
@@ -196,21 +191,21 @@ def _cholesky4(a00, a10, a11, a20, a21, a22, a30, a31, a32, a33):
 
 
 @njit(cache=True, inline="always")
-def _lanes_inverse(P, K):
+def _lanes_inverse(X):
     """K[0:10] = J⁻¹ = L⁻ᵀ L⁻¹ of each lane's J = J(π̂) = L Lᵀ (its upper triangle row by row; L⁻¹ column by column
     in place, as a loop over the columns computes it), K[10] = 1 where J ≻ 0, else 0."""
     for l in range(LANES):
         j00, j10, j11, j20, j21, j22, j30, j31, j32, j33 = _pseudo_of(
-            P[0 * LANES + l],
-            P[1 * LANES + l],
-            P[2 * LANES + l],
-            P[3 * LANES + l],
-            P[4 * LANES + l],
-            P[5 * LANES + l],
-            P[6 * LANES + l],
-            P[7 * LANES + l],
-            P[8 * LANES + l],
-            P[9 * LANES + l],
+            X[(_LP + 0) * LANES + l],
+            X[(_LP + 1) * LANES + l],
+            X[(_LP + 2) * LANES + l],
+            X[(_LP + 3) * LANES + l],
+            X[(_LP + 4) * LANES + l],
+            X[(_LP + 5) * LANES + l],
+            X[(_LP + 6) * LANES + l],
+            X[(_LP + 7) * LANES + l],
+            X[(_LP + 8) * LANES + l],
+            X[(_LP + 9) * LANES + l],
         )
         ok, l00, l10, l11, l20, l21, l22, l30, l31, l32, l33 = _cholesky4(
             j00, j10, j11, j20, j21, j22, j30, j31, j32, j33
@@ -225,17 +220,17 @@ def _lanes_inverse(P, K):
         i22 = 1.0 / l22
         i32 = (0.0 - l32 * i22) / l33
         i33 = 1.0 / l33
-        K[0 * LANES + l] = 0.0 + i00 * i00 + i10 * i10 + i20 * i20 + i30 * i30
-        K[1 * LANES + l] = 0.0 + i10 * i11 + i20 * i21 + i30 * i31
-        K[2 * LANES + l] = 0.0 + i20 * i22 + i30 * i32
-        K[3 * LANES + l] = 0.0 + i30 * i33
-        K[4 * LANES + l] = 0.0 + i11 * i11 + i21 * i21 + i31 * i31
-        K[5 * LANES + l] = 0.0 + i21 * i22 + i31 * i32
-        K[6 * LANES + l] = 0.0 + i31 * i33
-        K[7 * LANES + l] = 0.0 + i22 * i22 + i32 * i32
-        K[8 * LANES + l] = 0.0 + i32 * i33
-        K[9 * LANES + l] = 0.0 + i33 * i33
-        K[10 * LANES + l] = 1.0 if ok else 0.0
+        X[(_LK + 0) * LANES + l] = 0.0 + i00 * i00 + i10 * i10 + i20 * i20 + i30 * i30
+        X[(_LK + 1) * LANES + l] = 0.0 + i10 * i11 + i20 * i21 + i30 * i31
+        X[(_LK + 2) * LANES + l] = 0.0 + i20 * i22 + i30 * i32
+        X[(_LK + 3) * LANES + l] = 0.0 + i30 * i33
+        X[(_LK + 4) * LANES + l] = 0.0 + i11 * i11 + i21 * i21 + i31 * i31
+        X[(_LK + 5) * LANES + l] = 0.0 + i21 * i22 + i31 * i32
+        X[(_LK + 6) * LANES + l] = 0.0 + i31 * i33
+        X[(_LK + 7) * LANES + l] = 0.0 + i22 * i22 + i32 * i32
+        X[(_LK + 8) * LANES + l] = 0.0 + i32 * i33
+        X[(_LK + 9) * LANES + l] = 0.0 + i33 * i33
+        X[(_LK + 10) * LANES + l] = 1.0 if ok else 0.0
 
 
 @njit(cache=True)
@@ -312,7 +307,7 @@ def _above(J, floor, L):
 
 
 @njit(cache=True, inline="always")
-def _lanes_metric_0_to_3(K, ref, kappa, H):
+def _lanes_metric_0_to_3(X, kappa):
     """H_ref + κ ∇²(−log det J) per lane, rows 0-3 (m, h) of the metric: ∇²(−log det J)(π) = tr(K E_i K E_j), K =
     J⁻¹ (Lee, Kwon & Park 2018; E_i the pseudo-inertia of the i-th unit parameter vector): with E_i's entries
     (b, c, α) and E_j's (d, a, β), Σ α β K[a, b] K[c, d], written out entry by entry (the E_i are sparse: at most
@@ -320,594 +315,670 @@ def _lanes_metric_0_to_3(K, ref, kappa, H):
     ``ref`` holds H_ref's (:func:`lane_references`)."""
     for l in range(LANES):
         k00, k01, k02, k03, k11, k12 = (
-            K[0 * LANES + l],
-            K[1 * LANES + l],
-            K[2 * LANES + l],
-            K[3 * LANES + l],
-            K[4 * LANES + l],
-            K[5 * LANES + l],
+            X[(_LK + 0) * LANES + l],
+            X[(_LK + 1) * LANES + l],
+            X[(_LK + 2) * LANES + l],
+            X[(_LK + 3) * LANES + l],
+            X[(_LK + 4) * LANES + l],
+            X[(_LK + 5) * LANES + l],
         )
-        k13, k22, k23, k33 = K[6 * LANES + l], K[7 * LANES + l], K[8 * LANES + l], K[9 * LANES + l]
-        H[0 * LANES + l] = ref[0 * LANES + l] + kappa * (k33 * k33)
-        H[1 * LANES + l] = ref[1 * LANES + l] + kappa * (2.0 * k03 * k33)
-        H[3 * LANES + l] = ref[3 * LANES + l] + kappa * (2.0 * k13 * k33)
-        H[6 * LANES + l] = ref[6 * LANES + l] + kappa * (2.0 * k23 * k33)
-        H[10 * LANES + l] = ref[10 * LANES + l] + kappa * (-0.5 * k03 * k03 + 0.5 * k13 * k13 + 0.5 * k23 * k23)
-        H[15 * LANES + l] = ref[15 * LANES + l] + kappa * (-2.0 * k03 * k13)
-        H[21 * LANES + l] = ref[21 * LANES + l] + kappa * (0.5 * k03 * k03 - 0.5 * k13 * k13 + 0.5 * k23 * k23)
-        H[28 * LANES + l] = ref[28 * LANES + l] + kappa * (-2.0 * k03 * k23)
-        H[36 * LANES + l] = ref[36 * LANES + l] + kappa * (-2.0 * k13 * k23)
-        H[45 * LANES + l] = ref[45 * LANES + l] + kappa * (0.5 * k03 * k03 + 0.5 * k13 * k13 - 0.5 * k23 * k23)
-        H[2 * LANES + l] = ref[2 * LANES + l] + kappa * (2.0 * k00 * k33 + 2.0 * k03 * k03)
-        H[4 * LANES + l] = ref[4 * LANES + l] + kappa * (2.0 * k01 * k33 + 2.0 * k03 * k13)
-        H[7 * LANES + l] = ref[7 * LANES + l] + kappa * (2.0 * k02 * k33 + 2.0 * k03 * k23)
-        H[11 * LANES + l] = ref[11 * LANES + l] + kappa * (-k00 * k03 + k01 * k13 + k02 * k23)
-        H[16 * LANES + l] = ref[16 * LANES + l] + kappa * (-2.0 * k00 * k13 - 2.0 * k01 * k03)
-        H[22 * LANES + l] = ref[22 * LANES + l] + kappa * (k00 * k03 - k01 * k13 + k02 * k23)
-        H[29 * LANES + l] = ref[29 * LANES + l] + kappa * (-2.0 * k00 * k23 - 2.0 * k02 * k03)
-        H[37 * LANES + l] = ref[37 * LANES + l] + kappa * (-2.0 * k01 * k23 - 2.0 * k02 * k13)
-        H[46 * LANES + l] = ref[46 * LANES + l] + kappa * (k00 * k03 + k01 * k13 - k02 * k23)
-        H[5 * LANES + l] = ref[5 * LANES + l] + kappa * (2.0 * k11 * k33 + 2.0 * k13 * k13)
-        H[8 * LANES + l] = ref[8 * LANES + l] + kappa * (2.0 * k12 * k33 + 2.0 * k13 * k23)
-        H[12 * LANES + l] = ref[12 * LANES + l] + kappa * (-k01 * k03 + k11 * k13 + k12 * k23)
-        H[17 * LANES + l] = ref[17 * LANES + l] + kappa * (-2.0 * k01 * k13 - 2.0 * k03 * k11)
-        H[23 * LANES + l] = ref[23 * LANES + l] + kappa * (k01 * k03 - k11 * k13 + k12 * k23)
-        H[30 * LANES + l] = ref[30 * LANES + l] + kappa * (-2.0 * k01 * k23 - 2.0 * k03 * k12)
-        H[38 * LANES + l] = ref[38 * LANES + l] + kappa * (-2.0 * k11 * k23 - 2.0 * k12 * k13)
-        H[47 * LANES + l] = ref[47 * LANES + l] + kappa * (k01 * k03 + k11 * k13 - k12 * k23)
-        H[9 * LANES + l] = ref[9 * LANES + l] + kappa * (2.0 * k22 * k33 + 2.0 * k23 * k23)
-        H[13 * LANES + l] = ref[13 * LANES + l] + kappa * (-k02 * k03 + k12 * k13 + k22 * k23)
-        H[18 * LANES + l] = ref[18 * LANES + l] + kappa * (-2.0 * k02 * k13 - 2.0 * k03 * k12)
-        H[24 * LANES + l] = ref[24 * LANES + l] + kappa * (k02 * k03 - k12 * k13 + k22 * k23)
-        H[31 * LANES + l] = ref[31 * LANES + l] + kappa * (-2.0 * k02 * k23 - 2.0 * k03 * k22)
-        H[39 * LANES + l] = ref[39 * LANES + l] + kappa * (-2.0 * k12 * k23 - 2.0 * k13 * k22)
-        H[48 * LANES + l] = ref[48 * LANES + l] + kappa * (k02 * k03 + k12 * k13 - k22 * k23)
+        k13, k22, k23, k33 = (
+            X[(_LK + 6) * LANES + l],
+            X[(_LK + 7) * LANES + l],
+            X[(_LK + 8) * LANES + l],
+            X[(_LK + 9) * LANES + l],
+        )
+        X[(_LH + 0) * LANES + l] = X[(_LH + 0) * LANES + l] + kappa * (k33 * k33)
+        X[(_LH + 1) * LANES + l] = X[(_LH + 1) * LANES + l] + kappa * (2.0 * k03 * k33)
+        X[(_LH + 3) * LANES + l] = X[(_LH + 3) * LANES + l] + kappa * (2.0 * k13 * k33)
+        X[(_LH + 6) * LANES + l] = X[(_LH + 6) * LANES + l] + kappa * (2.0 * k23 * k33)
+        X[(_LH + 10) * LANES + l] = X[(_LH + 10) * LANES + l] + kappa * (
+            -0.5 * k03 * k03 + 0.5 * k13 * k13 + 0.5 * k23 * k23
+        )
+        X[(_LH + 15) * LANES + l] = X[(_LH + 15) * LANES + l] + kappa * (-2.0 * k03 * k13)
+        X[(_LH + 21) * LANES + l] = X[(_LH + 21) * LANES + l] + kappa * (
+            0.5 * k03 * k03 - 0.5 * k13 * k13 + 0.5 * k23 * k23
+        )
+        X[(_LH + 28) * LANES + l] = X[(_LH + 28) * LANES + l] + kappa * (-2.0 * k03 * k23)
+        X[(_LH + 36) * LANES + l] = X[(_LH + 36) * LANES + l] + kappa * (-2.0 * k13 * k23)
+        X[(_LH + 45) * LANES + l] = X[(_LH + 45) * LANES + l] + kappa * (
+            0.5 * k03 * k03 + 0.5 * k13 * k13 - 0.5 * k23 * k23
+        )
+        X[(_LH + 2) * LANES + l] = X[(_LH + 2) * LANES + l] + kappa * (2.0 * k00 * k33 + 2.0 * k03 * k03)
+        X[(_LH + 4) * LANES + l] = X[(_LH + 4) * LANES + l] + kappa * (2.0 * k01 * k33 + 2.0 * k03 * k13)
+        X[(_LH + 7) * LANES + l] = X[(_LH + 7) * LANES + l] + kappa * (2.0 * k02 * k33 + 2.0 * k03 * k23)
+        X[(_LH + 11) * LANES + l] = X[(_LH + 11) * LANES + l] + kappa * (-k00 * k03 + k01 * k13 + k02 * k23)
+        X[(_LH + 16) * LANES + l] = X[(_LH + 16) * LANES + l] + kappa * (-2.0 * k00 * k13 - 2.0 * k01 * k03)
+        X[(_LH + 22) * LANES + l] = X[(_LH + 22) * LANES + l] + kappa * (k00 * k03 - k01 * k13 + k02 * k23)
+        X[(_LH + 29) * LANES + l] = X[(_LH + 29) * LANES + l] + kappa * (-2.0 * k00 * k23 - 2.0 * k02 * k03)
+        X[(_LH + 37) * LANES + l] = X[(_LH + 37) * LANES + l] + kappa * (-2.0 * k01 * k23 - 2.0 * k02 * k13)
+        X[(_LH + 46) * LANES + l] = X[(_LH + 46) * LANES + l] + kappa * (k00 * k03 + k01 * k13 - k02 * k23)
+        X[(_LH + 5) * LANES + l] = X[(_LH + 5) * LANES + l] + kappa * (2.0 * k11 * k33 + 2.0 * k13 * k13)
+        X[(_LH + 8) * LANES + l] = X[(_LH + 8) * LANES + l] + kappa * (2.0 * k12 * k33 + 2.0 * k13 * k23)
+        X[(_LH + 12) * LANES + l] = X[(_LH + 12) * LANES + l] + kappa * (-k01 * k03 + k11 * k13 + k12 * k23)
+        X[(_LH + 17) * LANES + l] = X[(_LH + 17) * LANES + l] + kappa * (-2.0 * k01 * k13 - 2.0 * k03 * k11)
+        X[(_LH + 23) * LANES + l] = X[(_LH + 23) * LANES + l] + kappa * (k01 * k03 - k11 * k13 + k12 * k23)
+        X[(_LH + 30) * LANES + l] = X[(_LH + 30) * LANES + l] + kappa * (-2.0 * k01 * k23 - 2.0 * k03 * k12)
+        X[(_LH + 38) * LANES + l] = X[(_LH + 38) * LANES + l] + kappa * (-2.0 * k11 * k23 - 2.0 * k12 * k13)
+        X[(_LH + 47) * LANES + l] = X[(_LH + 47) * LANES + l] + kappa * (k01 * k03 + k11 * k13 - k12 * k23)
+        X[(_LH + 9) * LANES + l] = X[(_LH + 9) * LANES + l] + kappa * (2.0 * k22 * k33 + 2.0 * k23 * k23)
+        X[(_LH + 13) * LANES + l] = X[(_LH + 13) * LANES + l] + kappa * (-k02 * k03 + k12 * k13 + k22 * k23)
+        X[(_LH + 18) * LANES + l] = X[(_LH + 18) * LANES + l] + kappa * (-2.0 * k02 * k13 - 2.0 * k03 * k12)
+        X[(_LH + 24) * LANES + l] = X[(_LH + 24) * LANES + l] + kappa * (k02 * k03 - k12 * k13 + k22 * k23)
+        X[(_LH + 31) * LANES + l] = X[(_LH + 31) * LANES + l] + kappa * (-2.0 * k02 * k23 - 2.0 * k03 * k22)
+        X[(_LH + 39) * LANES + l] = X[(_LH + 39) * LANES + l] + kappa * (-2.0 * k12 * k23 - 2.0 * k13 * k22)
+        X[(_LH + 48) * LANES + l] = X[(_LH + 48) * LANES + l] + kappa * (k02 * k03 + k12 * k13 - k22 * k23)
 
 
 @njit(cache=True, inline="always")
-def _lanes_metric_4_to_9(K, ref, kappa, H):
+def _lanes_metric_4_to_9(X, kappa):
     """Rows 4-9 (Ī) of :func:`_lanes_metric_0_to_3`."""
     for l in range(LANES):
         k00, k01, k02, k11, k12, k22 = (
-            K[0 * LANES + l],
-            K[1 * LANES + l],
-            K[2 * LANES + l],
-            K[4 * LANES + l],
-            K[5 * LANES + l],
-            K[7 * LANES + l],
+            X[(_LK + 0) * LANES + l],
+            X[(_LK + 1) * LANES + l],
+            X[(_LK + 2) * LANES + l],
+            X[(_LK + 4) * LANES + l],
+            X[(_LK + 5) * LANES + l],
+            X[(_LK + 7) * LANES + l],
         )
-        H[14 * LANES + l] = ref[14 * LANES + l] + kappa * (
+        X[(_LH + 14) * LANES + l] = X[(_LH + 14) * LANES + l] + kappa * (
             0.25 * k00 * k00 - 0.5 * k01 * k01 - 0.5 * k02 * k02 + 0.25 * k11 * k11 + 0.5 * k12 * k12 + 0.25 * k22 * k22
         )
-        H[19 * LANES + l] = ref[19 * LANES + l] + kappa * (k00 * k01 - k01 * k11 - k02 * k12)
-        H[25 * LANES + l] = ref[25 * LANES + l] + kappa * (
+        X[(_LH + 19) * LANES + l] = X[(_LH + 19) * LANES + l] + kappa * (k00 * k01 - k01 * k11 - k02 * k12)
+        X[(_LH + 25) * LANES + l] = X[(_LH + 25) * LANES + l] + kappa * (
             -0.25 * k00 * k00 + 0.5 * k01 * k01 - 0.25 * k11 * k11 + 0.25 * k22 * k22
         )
-        H[32 * LANES + l] = ref[32 * LANES + l] + kappa * (k00 * k02 - k01 * k12 - k02 * k22)
-        H[40 * LANES + l] = ref[40 * LANES + l] + kappa * (k01 * k02 - k11 * k12 - k12 * k22)
-        H[49 * LANES + l] = ref[49 * LANES + l] + kappa * (
+        X[(_LH + 32) * LANES + l] = X[(_LH + 32) * LANES + l] + kappa * (k00 * k02 - k01 * k12 - k02 * k22)
+        X[(_LH + 40) * LANES + l] = X[(_LH + 40) * LANES + l] + kappa * (k01 * k02 - k11 * k12 - k12 * k22)
+        X[(_LH + 49) * LANES + l] = X[(_LH + 49) * LANES + l] + kappa * (
             -0.25 * k00 * k00 + 0.5 * k02 * k02 + 0.25 * k11 * k11 - 0.25 * k22 * k22
         )
-        H[20 * LANES + l] = ref[20 * LANES + l] + kappa * (2.0 * k00 * k11 + 2.0 * k01 * k01)
-        H[26 * LANES + l] = ref[26 * LANES + l] + kappa * (-k00 * k01 + k01 * k11 - k02 * k12)
-        H[33 * LANES + l] = ref[33 * LANES + l] + kappa * (2.0 * k00 * k12 + 2.0 * k01 * k02)
-        H[41 * LANES + l] = ref[41 * LANES + l] + kappa * (2.0 * k01 * k12 + 2.0 * k02 * k11)
-        H[50 * LANES + l] = ref[50 * LANES + l] + kappa * (-k00 * k01 - k01 * k11 + k02 * k12)
-        H[27 * LANES + l] = ref[27 * LANES + l] + kappa * (
+        X[(_LH + 20) * LANES + l] = X[(_LH + 20) * LANES + l] + kappa * (2.0 * k00 * k11 + 2.0 * k01 * k01)
+        X[(_LH + 26) * LANES + l] = X[(_LH + 26) * LANES + l] + kappa * (-k00 * k01 + k01 * k11 - k02 * k12)
+        X[(_LH + 33) * LANES + l] = X[(_LH + 33) * LANES + l] + kappa * (2.0 * k00 * k12 + 2.0 * k01 * k02)
+        X[(_LH + 41) * LANES + l] = X[(_LH + 41) * LANES + l] + kappa * (2.0 * k01 * k12 + 2.0 * k02 * k11)
+        X[(_LH + 50) * LANES + l] = X[(_LH + 50) * LANES + l] + kappa * (-k00 * k01 - k01 * k11 + k02 * k12)
+        X[(_LH + 27) * LANES + l] = X[(_LH + 27) * LANES + l] + kappa * (
             0.25 * k00 * k00 - 0.5 * k01 * k01 + 0.5 * k02 * k02 + 0.25 * k11 * k11 - 0.5 * k12 * k12 + 0.25 * k22 * k22
         )
-        H[34 * LANES + l] = ref[34 * LANES + l] + kappa * (-k00 * k02 + k01 * k12 - k02 * k22)
-        H[42 * LANES + l] = ref[42 * LANES + l] + kappa * (-k01 * k02 + k11 * k12 - k12 * k22)
-        H[51 * LANES + l] = ref[51 * LANES + l] + kappa * (
+        X[(_LH + 34) * LANES + l] = X[(_LH + 34) * LANES + l] + kappa * (-k00 * k02 + k01 * k12 - k02 * k22)
+        X[(_LH + 42) * LANES + l] = X[(_LH + 42) * LANES + l] + kappa * (-k01 * k02 + k11 * k12 - k12 * k22)
+        X[(_LH + 51) * LANES + l] = X[(_LH + 51) * LANES + l] + kappa * (
             0.25 * k00 * k00 - 0.25 * k11 * k11 + 0.5 * k12 * k12 - 0.25 * k22 * k22
         )
-        H[35 * LANES + l] = ref[35 * LANES + l] + kappa * (2.0 * k00 * k22 + 2.0 * k02 * k02)
-        H[43 * LANES + l] = ref[43 * LANES + l] + kappa * (2.0 * k01 * k22 + 2.0 * k02 * k12)
-        H[52 * LANES + l] = ref[52 * LANES + l] + kappa * (-k00 * k02 - k01 * k12 + k02 * k22)
-        H[44 * LANES + l] = ref[44 * LANES + l] + kappa * (2.0 * k11 * k22 + 2.0 * k12 * k12)
-        H[53 * LANES + l] = ref[53 * LANES + l] + kappa * (-k01 * k02 - k11 * k12 + k12 * k22)
-        H[54 * LANES + l] = ref[54 * LANES + l] + kappa * (
+        X[(_LH + 35) * LANES + l] = X[(_LH + 35) * LANES + l] + kappa * (2.0 * k00 * k22 + 2.0 * k02 * k02)
+        X[(_LH + 43) * LANES + l] = X[(_LH + 43) * LANES + l] + kappa * (2.0 * k01 * k22 + 2.0 * k02 * k12)
+        X[(_LH + 52) * LANES + l] = X[(_LH + 52) * LANES + l] + kappa * (-k00 * k02 - k01 * k12 + k02 * k22)
+        X[(_LH + 44) * LANES + l] = X[(_LH + 44) * LANES + l] + kappa * (2.0 * k11 * k22 + 2.0 * k12 * k12)
+        X[(_LH + 53) * LANES + l] = X[(_LH + 53) * LANES + l] + kappa * (-k01 * k02 - k11 * k12 + k12 * k22)
+        X[(_LH + 54) * LANES + l] = X[(_LH + 54) * LANES + l] + kappa * (
             0.25 * k00 * k00 + 0.5 * k01 * k01 - 0.5 * k02 * k02 + 0.25 * k11 * k11 - 0.5 * k12 * k12 + 0.25 * k22 * k22
         )
 
 
 @njit(cache=True, inline="always")
-def _lanes_factor_03(H, F):
-    """Columns 0-3 of the L D Lᵀ factorisation of each lane's H (symmetric positive definite, its lower triangle):
-    L (unit lower triangular) below the diagonal, D on it, 1/D in F; no square roots, one division per pivot, the
-    size written out for the compiler, in the order of a loop over the columns."""
+def _lanes_factor_02(X):
+    """Columns 0-2 of the L D Lᵀ factorisation of each lane's H (symmetric positive definite, its lower
+    triangle): L (unit lower triangular) below the diagonal, D on it, 1/D in F; no square roots, one division per
+    pivot, the size written out for the compiler, in the order of a loop over the columns."""
     for l in range(LANES):
-        x = H[0 * LANES + l]
-        H[0 * LANES + l], F[0 * LANES + l] = x, 1.0 / x
-        H[1 * LANES + l] = H[1 * LANES + l] * F[0 * LANES + l]
-        H[3 * LANES + l] = H[3 * LANES + l] * F[0 * LANES + l]
-        H[6 * LANES + l] = H[6 * LANES + l] * F[0 * LANES + l]
-        H[10 * LANES + l] = H[10 * LANES + l] * F[0 * LANES + l]
-        H[15 * LANES + l] = H[15 * LANES + l] * F[0 * LANES + l]
-        H[21 * LANES + l] = H[21 * LANES + l] * F[0 * LANES + l]
-        H[28 * LANES + l] = H[28 * LANES + l] * F[0 * LANES + l]
-        H[36 * LANES + l] = H[36 * LANES + l] * F[0 * LANES + l]
-        H[45 * LANES + l] = H[45 * LANES + l] * F[0 * LANES + l]
-        v0 = H[1 * LANES + l] * H[0 * LANES + l]
-        x = H[2 * LANES + l] - H[1 * LANES + l] * v0
-        H[2 * LANES + l], F[1 * LANES + l] = x, 1.0 / x
-        H[4 * LANES + l] = (H[4 * LANES + l] - H[3 * LANES + l] * v0) * F[1 * LANES + l]
-        H[7 * LANES + l] = (H[7 * LANES + l] - H[6 * LANES + l] * v0) * F[1 * LANES + l]
-        H[11 * LANES + l] = (H[11 * LANES + l] - H[10 * LANES + l] * v0) * F[1 * LANES + l]
-        H[16 * LANES + l] = (H[16 * LANES + l] - H[15 * LANES + l] * v0) * F[1 * LANES + l]
-        H[22 * LANES + l] = (H[22 * LANES + l] - H[21 * LANES + l] * v0) * F[1 * LANES + l]
-        H[29 * LANES + l] = (H[29 * LANES + l] - H[28 * LANES + l] * v0) * F[1 * LANES + l]
-        H[37 * LANES + l] = (H[37 * LANES + l] - H[36 * LANES + l] * v0) * F[1 * LANES + l]
-        H[46 * LANES + l] = (H[46 * LANES + l] - H[45 * LANES + l] * v0) * F[1 * LANES + l]
-        v0 = H[3 * LANES + l] * H[0 * LANES + l]
-        v1 = H[4 * LANES + l] * H[2 * LANES + l]
-        x = H[5 * LANES + l] - H[3 * LANES + l] * v0 - H[4 * LANES + l] * v1
-        H[5 * LANES + l], F[2 * LANES + l] = x, 1.0 / x
-        H[8 * LANES + l] = (H[8 * LANES + l] - H[6 * LANES + l] * v0 - H[7 * LANES + l] * v1) * F[2 * LANES + l]
-        H[12 * LANES + l] = (H[12 * LANES + l] - H[10 * LANES + l] * v0 - H[11 * LANES + l] * v1) * F[2 * LANES + l]
-        H[17 * LANES + l] = (H[17 * LANES + l] - H[15 * LANES + l] * v0 - H[16 * LANES + l] * v1) * F[2 * LANES + l]
-        H[23 * LANES + l] = (H[23 * LANES + l] - H[21 * LANES + l] * v0 - H[22 * LANES + l] * v1) * F[2 * LANES + l]
-        H[30 * LANES + l] = (H[30 * LANES + l] - H[28 * LANES + l] * v0 - H[29 * LANES + l] * v1) * F[2 * LANES + l]
-        H[38 * LANES + l] = (H[38 * LANES + l] - H[36 * LANES + l] * v0 - H[37 * LANES + l] * v1) * F[2 * LANES + l]
-        H[47 * LANES + l] = (H[47 * LANES + l] - H[45 * LANES + l] * v0 - H[46 * LANES + l] * v1) * F[2 * LANES + l]
-        v0 = H[6 * LANES + l] * H[0 * LANES + l]
-        v1 = H[7 * LANES + l] * H[2 * LANES + l]
-        v2 = H[8 * LANES + l] * H[5 * LANES + l]
-        x = H[9 * LANES + l] - H[6 * LANES + l] * v0 - H[7 * LANES + l] * v1 - H[8 * LANES + l] * v2
-        H[9 * LANES + l], F[3 * LANES + l] = x, 1.0 / x
-        H[13 * LANES + l] = (
-            H[13 * LANES + l] - H[10 * LANES + l] * v0 - H[11 * LANES + l] * v1 - H[12 * LANES + l] * v2
-        ) * F[3 * LANES + l]
-        H[18 * LANES + l] = (
-            H[18 * LANES + l] - H[15 * LANES + l] * v0 - H[16 * LANES + l] * v1 - H[17 * LANES + l] * v2
-        ) * F[3 * LANES + l]
-        H[24 * LANES + l] = (
-            H[24 * LANES + l] - H[21 * LANES + l] * v0 - H[22 * LANES + l] * v1 - H[23 * LANES + l] * v2
-        ) * F[3 * LANES + l]
-        H[31 * LANES + l] = (
-            H[31 * LANES + l] - H[28 * LANES + l] * v0 - H[29 * LANES + l] * v1 - H[30 * LANES + l] * v2
-        ) * F[3 * LANES + l]
-        H[39 * LANES + l] = (
-            H[39 * LANES + l] - H[36 * LANES + l] * v0 - H[37 * LANES + l] * v1 - H[38 * LANES + l] * v2
-        ) * F[3 * LANES + l]
-        H[48 * LANES + l] = (
-            H[48 * LANES + l] - H[45 * LANES + l] * v0 - H[46 * LANES + l] * v1 - H[47 * LANES + l] * v2
-        ) * F[3 * LANES + l]
+        x = X[(_LH + 0) * LANES + l]
+        X[(_LH + 0) * LANES + l], X[(_LF + 0) * LANES + l] = x, 1.0 / x
+        X[(_LH + 1) * LANES + l] = X[(_LH + 1) * LANES + l] * X[(_LF + 0) * LANES + l]
+        X[(_LH + 3) * LANES + l] = X[(_LH + 3) * LANES + l] * X[(_LF + 0) * LANES + l]
+        X[(_LH + 6) * LANES + l] = X[(_LH + 6) * LANES + l] * X[(_LF + 0) * LANES + l]
+        X[(_LH + 10) * LANES + l] = X[(_LH + 10) * LANES + l] * X[(_LF + 0) * LANES + l]
+        X[(_LH + 15) * LANES + l] = X[(_LH + 15) * LANES + l] * X[(_LF + 0) * LANES + l]
+        X[(_LH + 21) * LANES + l] = X[(_LH + 21) * LANES + l] * X[(_LF + 0) * LANES + l]
+        X[(_LH + 28) * LANES + l] = X[(_LH + 28) * LANES + l] * X[(_LF + 0) * LANES + l]
+        X[(_LH + 36) * LANES + l] = X[(_LH + 36) * LANES + l] * X[(_LF + 0) * LANES + l]
+        X[(_LH + 45) * LANES + l] = X[(_LH + 45) * LANES + l] * X[(_LF + 0) * LANES + l]
+        v0 = X[(_LH + 1) * LANES + l] * X[(_LH + 0) * LANES + l]
+        x = X[(_LH + 2) * LANES + l] - X[(_LH + 1) * LANES + l] * v0
+        X[(_LH + 2) * LANES + l], X[(_LF + 1) * LANES + l] = x, 1.0 / x
+        X[(_LH + 4) * LANES + l] = (X[(_LH + 4) * LANES + l] - X[(_LH + 3) * LANES + l] * v0) * X[(_LF + 1) * LANES + l]
+        X[(_LH + 7) * LANES + l] = (X[(_LH + 7) * LANES + l] - X[(_LH + 6) * LANES + l] * v0) * X[(_LF + 1) * LANES + l]
+        X[(_LH + 11) * LANES + l] = (X[(_LH + 11) * LANES + l] - X[(_LH + 10) * LANES + l] * v0) * X[
+            (_LF + 1) * LANES + l
+        ]
+        X[(_LH + 16) * LANES + l] = (X[(_LH + 16) * LANES + l] - X[(_LH + 15) * LANES + l] * v0) * X[
+            (_LF + 1) * LANES + l
+        ]
+        X[(_LH + 22) * LANES + l] = (X[(_LH + 22) * LANES + l] - X[(_LH + 21) * LANES + l] * v0) * X[
+            (_LF + 1) * LANES + l
+        ]
+        X[(_LH + 29) * LANES + l] = (X[(_LH + 29) * LANES + l] - X[(_LH + 28) * LANES + l] * v0) * X[
+            (_LF + 1) * LANES + l
+        ]
+        X[(_LH + 37) * LANES + l] = (X[(_LH + 37) * LANES + l] - X[(_LH + 36) * LANES + l] * v0) * X[
+            (_LF + 1) * LANES + l
+        ]
+        X[(_LH + 46) * LANES + l] = (X[(_LH + 46) * LANES + l] - X[(_LH + 45) * LANES + l] * v0) * X[
+            (_LF + 1) * LANES + l
+        ]
+        v0 = X[(_LH + 3) * LANES + l] * X[(_LH + 0) * LANES + l]
+        v1 = X[(_LH + 4) * LANES + l] * X[(_LH + 2) * LANES + l]
+        x = X[(_LH + 5) * LANES + l] - X[(_LH + 3) * LANES + l] * v0 - X[(_LH + 4) * LANES + l] * v1
+        X[(_LH + 5) * LANES + l], X[(_LF + 2) * LANES + l] = x, 1.0 / x
+        X[(_LH + 8) * LANES + l] = (
+            X[(_LH + 8) * LANES + l] - X[(_LH + 6) * LANES + l] * v0 - X[(_LH + 7) * LANES + l] * v1
+        ) * X[(_LF + 2) * LANES + l]
+        X[(_LH + 12) * LANES + l] = (
+            X[(_LH + 12) * LANES + l] - X[(_LH + 10) * LANES + l] * v0 - X[(_LH + 11) * LANES + l] * v1
+        ) * X[(_LF + 2) * LANES + l]
+        X[(_LH + 17) * LANES + l] = (
+            X[(_LH + 17) * LANES + l] - X[(_LH + 15) * LANES + l] * v0 - X[(_LH + 16) * LANES + l] * v1
+        ) * X[(_LF + 2) * LANES + l]
+        X[(_LH + 23) * LANES + l] = (
+            X[(_LH + 23) * LANES + l] - X[(_LH + 21) * LANES + l] * v0 - X[(_LH + 22) * LANES + l] * v1
+        ) * X[(_LF + 2) * LANES + l]
+        X[(_LH + 30) * LANES + l] = (
+            X[(_LH + 30) * LANES + l] - X[(_LH + 28) * LANES + l] * v0 - X[(_LH + 29) * LANES + l] * v1
+        ) * X[(_LF + 2) * LANES + l]
+        X[(_LH + 38) * LANES + l] = (
+            X[(_LH + 38) * LANES + l] - X[(_LH + 36) * LANES + l] * v0 - X[(_LH + 37) * LANES + l] * v1
+        ) * X[(_LF + 2) * LANES + l]
+        X[(_LH + 47) * LANES + l] = (
+            X[(_LH + 47) * LANES + l] - X[(_LH + 45) * LANES + l] * v0 - X[(_LH + 46) * LANES + l] * v1
+        ) * X[(_LF + 2) * LANES + l]
 
 
 @njit(cache=True, inline="always")
-def _lanes_factor_4(H, F):
-    """Column 4 of :func:`_lanes_factor_03`'s factorisation."""
+def _lanes_factor_3(X):
+    """Column 3 of :func:`_lanes_factor_02`'s factorisation."""
     for l in range(LANES):
-        v0 = H[10 * LANES + l] * H[0 * LANES + l]
-        v1 = H[11 * LANES + l] * H[2 * LANES + l]
-        v2 = H[12 * LANES + l] * H[5 * LANES + l]
-        v3 = H[13 * LANES + l] * H[9 * LANES + l]
+        v0 = X[(_LH + 6) * LANES + l] * X[(_LH + 0) * LANES + l]
+        v1 = X[(_LH + 7) * LANES + l] * X[(_LH + 2) * LANES + l]
+        v2 = X[(_LH + 8) * LANES + l] * X[(_LH + 5) * LANES + l]
         x = (
-            H[14 * LANES + l]
-            - H[10 * LANES + l] * v0
-            - H[11 * LANES + l] * v1
-            - H[12 * LANES + l] * v2
-            - H[13 * LANES + l] * v3
+            X[(_LH + 9) * LANES + l]
+            - X[(_LH + 6) * LANES + l] * v0
+            - X[(_LH + 7) * LANES + l] * v1
+            - X[(_LH + 8) * LANES + l] * v2
         )
-        H[14 * LANES + l], F[4 * LANES + l] = x, 1.0 / x
-        H[19 * LANES + l] = (
-            H[19 * LANES + l]
-            - H[15 * LANES + l] * v0
-            - H[16 * LANES + l] * v1
-            - H[17 * LANES + l] * v2
-            - H[18 * LANES + l] * v3
-        ) * F[4 * LANES + l]
-        H[25 * LANES + l] = (
-            H[25 * LANES + l]
-            - H[21 * LANES + l] * v0
-            - H[22 * LANES + l] * v1
-            - H[23 * LANES + l] * v2
-            - H[24 * LANES + l] * v3
-        ) * F[4 * LANES + l]
-        H[32 * LANES + l] = (
-            H[32 * LANES + l]
-            - H[28 * LANES + l] * v0
-            - H[29 * LANES + l] * v1
-            - H[30 * LANES + l] * v2
-            - H[31 * LANES + l] * v3
-        ) * F[4 * LANES + l]
-        H[40 * LANES + l] = (
-            H[40 * LANES + l]
-            - H[36 * LANES + l] * v0
-            - H[37 * LANES + l] * v1
-            - H[38 * LANES + l] * v2
-            - H[39 * LANES + l] * v3
-        ) * F[4 * LANES + l]
-        H[49 * LANES + l] = (
-            H[49 * LANES + l]
-            - H[45 * LANES + l] * v0
-            - H[46 * LANES + l] * v1
-            - H[47 * LANES + l] * v2
-            - H[48 * LANES + l] * v3
-        ) * F[4 * LANES + l]
+        X[(_LH + 9) * LANES + l], X[(_LF + 3) * LANES + l] = x, 1.0 / x
+        X[(_LH + 13) * LANES + l] = (
+            X[(_LH + 13) * LANES + l]
+            - X[(_LH + 10) * LANES + l] * v0
+            - X[(_LH + 11) * LANES + l] * v1
+            - X[(_LH + 12) * LANES + l] * v2
+        ) * X[(_LF + 3) * LANES + l]
+        X[(_LH + 18) * LANES + l] = (
+            X[(_LH + 18) * LANES + l]
+            - X[(_LH + 15) * LANES + l] * v0
+            - X[(_LH + 16) * LANES + l] * v1
+            - X[(_LH + 17) * LANES + l] * v2
+        ) * X[(_LF + 3) * LANES + l]
+        X[(_LH + 24) * LANES + l] = (
+            X[(_LH + 24) * LANES + l]
+            - X[(_LH + 21) * LANES + l] * v0
+            - X[(_LH + 22) * LANES + l] * v1
+            - X[(_LH + 23) * LANES + l] * v2
+        ) * X[(_LF + 3) * LANES + l]
+        X[(_LH + 31) * LANES + l] = (
+            X[(_LH + 31) * LANES + l]
+            - X[(_LH + 28) * LANES + l] * v0
+            - X[(_LH + 29) * LANES + l] * v1
+            - X[(_LH + 30) * LANES + l] * v2
+        ) * X[(_LF + 3) * LANES + l]
+        X[(_LH + 39) * LANES + l] = (
+            X[(_LH + 39) * LANES + l]
+            - X[(_LH + 36) * LANES + l] * v0
+            - X[(_LH + 37) * LANES + l] * v1
+            - X[(_LH + 38) * LANES + l] * v2
+        ) * X[(_LF + 3) * LANES + l]
+        X[(_LH + 48) * LANES + l] = (
+            X[(_LH + 48) * LANES + l]
+            - X[(_LH + 45) * LANES + l] * v0
+            - X[(_LH + 46) * LANES + l] * v1
+            - X[(_LH + 47) * LANES + l] * v2
+        ) * X[(_LF + 3) * LANES + l]
 
 
 @njit(cache=True, inline="always")
-def _lanes_factor_5(H, F):
-    """Column 5 of :func:`_lanes_factor_03`'s factorisation."""
+def _lanes_factor_4(X):
+    """Column 4 of :func:`_lanes_factor_02`'s factorisation."""
     for l in range(LANES):
-        v0 = H[15 * LANES + l] * H[0 * LANES + l]
-        v1 = H[16 * LANES + l] * H[2 * LANES + l]
-        v2 = H[17 * LANES + l] * H[5 * LANES + l]
-        v3 = H[18 * LANES + l] * H[9 * LANES + l]
-        v4 = H[19 * LANES + l] * H[14 * LANES + l]
+        v0 = X[(_LH + 10) * LANES + l] * X[(_LH + 0) * LANES + l]
+        v1 = X[(_LH + 11) * LANES + l] * X[(_LH + 2) * LANES + l]
+        v2 = X[(_LH + 12) * LANES + l] * X[(_LH + 5) * LANES + l]
+        v3 = X[(_LH + 13) * LANES + l] * X[(_LH + 9) * LANES + l]
         x = (
-            H[20 * LANES + l]
-            - H[15 * LANES + l] * v0
-            - H[16 * LANES + l] * v1
-            - H[17 * LANES + l] * v2
-            - H[18 * LANES + l] * v3
-            - H[19 * LANES + l] * v4
+            X[(_LH + 14) * LANES + l]
+            - X[(_LH + 10) * LANES + l] * v0
+            - X[(_LH + 11) * LANES + l] * v1
+            - X[(_LH + 12) * LANES + l] * v2
+            - X[(_LH + 13) * LANES + l] * v3
         )
-        H[20 * LANES + l], F[5 * LANES + l] = x, 1.0 / x
-        H[26 * LANES + l] = (
-            H[26 * LANES + l]
-            - H[21 * LANES + l] * v0
-            - H[22 * LANES + l] * v1
-            - H[23 * LANES + l] * v2
-            - H[24 * LANES + l] * v3
-            - H[25 * LANES + l] * v4
-        ) * F[5 * LANES + l]
-        H[33 * LANES + l] = (
-            H[33 * LANES + l]
-            - H[28 * LANES + l] * v0
-            - H[29 * LANES + l] * v1
-            - H[30 * LANES + l] * v2
-            - H[31 * LANES + l] * v3
-            - H[32 * LANES + l] * v4
-        ) * F[5 * LANES + l]
-        H[41 * LANES + l] = (
-            H[41 * LANES + l]
-            - H[36 * LANES + l] * v0
-            - H[37 * LANES + l] * v1
-            - H[38 * LANES + l] * v2
-            - H[39 * LANES + l] * v3
-            - H[40 * LANES + l] * v4
-        ) * F[5 * LANES + l]
-        H[50 * LANES + l] = (
-            H[50 * LANES + l]
-            - H[45 * LANES + l] * v0
-            - H[46 * LANES + l] * v1
-            - H[47 * LANES + l] * v2
-            - H[48 * LANES + l] * v3
-            - H[49 * LANES + l] * v4
-        ) * F[5 * LANES + l]
+        X[(_LH + 14) * LANES + l], X[(_LF + 4) * LANES + l] = x, 1.0 / x
+        X[(_LH + 19) * LANES + l] = (
+            X[(_LH + 19) * LANES + l]
+            - X[(_LH + 15) * LANES + l] * v0
+            - X[(_LH + 16) * LANES + l] * v1
+            - X[(_LH + 17) * LANES + l] * v2
+            - X[(_LH + 18) * LANES + l] * v3
+        ) * X[(_LF + 4) * LANES + l]
+        X[(_LH + 25) * LANES + l] = (
+            X[(_LH + 25) * LANES + l]
+            - X[(_LH + 21) * LANES + l] * v0
+            - X[(_LH + 22) * LANES + l] * v1
+            - X[(_LH + 23) * LANES + l] * v2
+            - X[(_LH + 24) * LANES + l] * v3
+        ) * X[(_LF + 4) * LANES + l]
+        X[(_LH + 32) * LANES + l] = (
+            X[(_LH + 32) * LANES + l]
+            - X[(_LH + 28) * LANES + l] * v0
+            - X[(_LH + 29) * LANES + l] * v1
+            - X[(_LH + 30) * LANES + l] * v2
+            - X[(_LH + 31) * LANES + l] * v3
+        ) * X[(_LF + 4) * LANES + l]
+        X[(_LH + 40) * LANES + l] = (
+            X[(_LH + 40) * LANES + l]
+            - X[(_LH + 36) * LANES + l] * v0
+            - X[(_LH + 37) * LANES + l] * v1
+            - X[(_LH + 38) * LANES + l] * v2
+            - X[(_LH + 39) * LANES + l] * v3
+        ) * X[(_LF + 4) * LANES + l]
+        X[(_LH + 49) * LANES + l] = (
+            X[(_LH + 49) * LANES + l]
+            - X[(_LH + 45) * LANES + l] * v0
+            - X[(_LH + 46) * LANES + l] * v1
+            - X[(_LH + 47) * LANES + l] * v2
+            - X[(_LH + 48) * LANES + l] * v3
+        ) * X[(_LF + 4) * LANES + l]
 
 
 @njit(cache=True, inline="always")
-def _lanes_factor_6(H, F):
-    """Column 6 of :func:`_lanes_factor_03`'s factorisation."""
+def _lanes_factor_5(X):
+    """Column 5 of :func:`_lanes_factor_02`'s factorisation."""
     for l in range(LANES):
-        v0 = H[21 * LANES + l] * H[0 * LANES + l]
-        v1 = H[22 * LANES + l] * H[2 * LANES + l]
-        v2 = H[23 * LANES + l] * H[5 * LANES + l]
-        v3 = H[24 * LANES + l] * H[9 * LANES + l]
-        v4 = H[25 * LANES + l] * H[14 * LANES + l]
-        v5 = H[26 * LANES + l] * H[20 * LANES + l]
+        v0 = X[(_LH + 15) * LANES + l] * X[(_LH + 0) * LANES + l]
+        v1 = X[(_LH + 16) * LANES + l] * X[(_LH + 2) * LANES + l]
+        v2 = X[(_LH + 17) * LANES + l] * X[(_LH + 5) * LANES + l]
+        v3 = X[(_LH + 18) * LANES + l] * X[(_LH + 9) * LANES + l]
+        v4 = X[(_LH + 19) * LANES + l] * X[(_LH + 14) * LANES + l]
         x = (
-            H[27 * LANES + l]
-            - H[21 * LANES + l] * v0
-            - H[22 * LANES + l] * v1
-            - H[23 * LANES + l] * v2
-            - H[24 * LANES + l] * v3
-            - H[25 * LANES + l] * v4
-            - H[26 * LANES + l] * v5
+            X[(_LH + 20) * LANES + l]
+            - X[(_LH + 15) * LANES + l] * v0
+            - X[(_LH + 16) * LANES + l] * v1
+            - X[(_LH + 17) * LANES + l] * v2
+            - X[(_LH + 18) * LANES + l] * v3
+            - X[(_LH + 19) * LANES + l] * v4
         )
-        H[27 * LANES + l], F[6 * LANES + l] = x, 1.0 / x
-        H[34 * LANES + l] = (
-            H[34 * LANES + l]
-            - H[28 * LANES + l] * v0
-            - H[29 * LANES + l] * v1
-            - H[30 * LANES + l] * v2
-            - H[31 * LANES + l] * v3
-            - H[32 * LANES + l] * v4
-            - H[33 * LANES + l] * v5
-        ) * F[6 * LANES + l]
-        H[42 * LANES + l] = (
-            H[42 * LANES + l]
-            - H[36 * LANES + l] * v0
-            - H[37 * LANES + l] * v1
-            - H[38 * LANES + l] * v2
-            - H[39 * LANES + l] * v3
-            - H[40 * LANES + l] * v4
-            - H[41 * LANES + l] * v5
-        ) * F[6 * LANES + l]
-        H[51 * LANES + l] = (
-            H[51 * LANES + l]
-            - H[45 * LANES + l] * v0
-            - H[46 * LANES + l] * v1
-            - H[47 * LANES + l] * v2
-            - H[48 * LANES + l] * v3
-            - H[49 * LANES + l] * v4
-            - H[50 * LANES + l] * v5
-        ) * F[6 * LANES + l]
+        X[(_LH + 20) * LANES + l], X[(_LF + 5) * LANES + l] = x, 1.0 / x
+        X[(_LH + 26) * LANES + l] = (
+            X[(_LH + 26) * LANES + l]
+            - X[(_LH + 21) * LANES + l] * v0
+            - X[(_LH + 22) * LANES + l] * v1
+            - X[(_LH + 23) * LANES + l] * v2
+            - X[(_LH + 24) * LANES + l] * v3
+            - X[(_LH + 25) * LANES + l] * v4
+        ) * X[(_LF + 5) * LANES + l]
+        X[(_LH + 33) * LANES + l] = (
+            X[(_LH + 33) * LANES + l]
+            - X[(_LH + 28) * LANES + l] * v0
+            - X[(_LH + 29) * LANES + l] * v1
+            - X[(_LH + 30) * LANES + l] * v2
+            - X[(_LH + 31) * LANES + l] * v3
+            - X[(_LH + 32) * LANES + l] * v4
+        ) * X[(_LF + 5) * LANES + l]
+        X[(_LH + 41) * LANES + l] = (
+            X[(_LH + 41) * LANES + l]
+            - X[(_LH + 36) * LANES + l] * v0
+            - X[(_LH + 37) * LANES + l] * v1
+            - X[(_LH + 38) * LANES + l] * v2
+            - X[(_LH + 39) * LANES + l] * v3
+            - X[(_LH + 40) * LANES + l] * v4
+        ) * X[(_LF + 5) * LANES + l]
+        X[(_LH + 50) * LANES + l] = (
+            X[(_LH + 50) * LANES + l]
+            - X[(_LH + 45) * LANES + l] * v0
+            - X[(_LH + 46) * LANES + l] * v1
+            - X[(_LH + 47) * LANES + l] * v2
+            - X[(_LH + 48) * LANES + l] * v3
+            - X[(_LH + 49) * LANES + l] * v4
+        ) * X[(_LF + 5) * LANES + l]
 
 
 @njit(cache=True, inline="always")
-def _lanes_factor_78(H, F):
-    """Columns 7-8 of :func:`_lanes_factor_03`'s factorisation."""
+def _lanes_factor_6(X):
+    """Column 6 of :func:`_lanes_factor_02`'s factorisation."""
     for l in range(LANES):
-        v0 = H[28 * LANES + l] * H[0 * LANES + l]
-        v1 = H[29 * LANES + l] * H[2 * LANES + l]
-        v2 = H[30 * LANES + l] * H[5 * LANES + l]
-        v3 = H[31 * LANES + l] * H[9 * LANES + l]
-        v4 = H[32 * LANES + l] * H[14 * LANES + l]
-        v5 = H[33 * LANES + l] * H[20 * LANES + l]
-        v6 = H[34 * LANES + l] * H[27 * LANES + l]
+        v0 = X[(_LH + 21) * LANES + l] * X[(_LH + 0) * LANES + l]
+        v1 = X[(_LH + 22) * LANES + l] * X[(_LH + 2) * LANES + l]
+        v2 = X[(_LH + 23) * LANES + l] * X[(_LH + 5) * LANES + l]
+        v3 = X[(_LH + 24) * LANES + l] * X[(_LH + 9) * LANES + l]
+        v4 = X[(_LH + 25) * LANES + l] * X[(_LH + 14) * LANES + l]
+        v5 = X[(_LH + 26) * LANES + l] * X[(_LH + 20) * LANES + l]
         x = (
-            H[35 * LANES + l]
-            - H[28 * LANES + l] * v0
-            - H[29 * LANES + l] * v1
-            - H[30 * LANES + l] * v2
-            - H[31 * LANES + l] * v3
-            - H[32 * LANES + l] * v4
-            - H[33 * LANES + l] * v5
-            - H[34 * LANES + l] * v6
+            X[(_LH + 27) * LANES + l]
+            - X[(_LH + 21) * LANES + l] * v0
+            - X[(_LH + 22) * LANES + l] * v1
+            - X[(_LH + 23) * LANES + l] * v2
+            - X[(_LH + 24) * LANES + l] * v3
+            - X[(_LH + 25) * LANES + l] * v4
+            - X[(_LH + 26) * LANES + l] * v5
         )
-        H[35 * LANES + l], F[7 * LANES + l] = x, 1.0 / x
-        H[43 * LANES + l] = (
-            H[43 * LANES + l]
-            - H[36 * LANES + l] * v0
-            - H[37 * LANES + l] * v1
-            - H[38 * LANES + l] * v2
-            - H[39 * LANES + l] * v3
-            - H[40 * LANES + l] * v4
-            - H[41 * LANES + l] * v5
-            - H[42 * LANES + l] * v6
-        ) * F[7 * LANES + l]
-        H[52 * LANES + l] = (
-            H[52 * LANES + l]
-            - H[45 * LANES + l] * v0
-            - H[46 * LANES + l] * v1
-            - H[47 * LANES + l] * v2
-            - H[48 * LANES + l] * v3
-            - H[49 * LANES + l] * v4
-            - H[50 * LANES + l] * v5
-            - H[51 * LANES + l] * v6
-        ) * F[7 * LANES + l]
-        v0 = H[36 * LANES + l] * H[0 * LANES + l]
-        v1 = H[37 * LANES + l] * H[2 * LANES + l]
-        v2 = H[38 * LANES + l] * H[5 * LANES + l]
-        v3 = H[39 * LANES + l] * H[9 * LANES + l]
-        v4 = H[40 * LANES + l] * H[14 * LANES + l]
-        v5 = H[41 * LANES + l] * H[20 * LANES + l]
-        v6 = H[42 * LANES + l] * H[27 * LANES + l]
-        v7 = H[43 * LANES + l] * H[35 * LANES + l]
-        x = (
-            H[44 * LANES + l]
-            - H[36 * LANES + l] * v0
-            - H[37 * LANES + l] * v1
-            - H[38 * LANES + l] * v2
-            - H[39 * LANES + l] * v3
-            - H[40 * LANES + l] * v4
-            - H[41 * LANES + l] * v5
-            - H[42 * LANES + l] * v6
-            - H[43 * LANES + l] * v7
-        )
-        H[44 * LANES + l], F[8 * LANES + l] = x, 1.0 / x
-        H[53 * LANES + l] = (
-            H[53 * LANES + l]
-            - H[45 * LANES + l] * v0
-            - H[46 * LANES + l] * v1
-            - H[47 * LANES + l] * v2
-            - H[48 * LANES + l] * v3
-            - H[49 * LANES + l] * v4
-            - H[50 * LANES + l] * v5
-            - H[51 * LANES + l] * v6
-            - H[52 * LANES + l] * v7
-        ) * F[8 * LANES + l]
+        X[(_LH + 27) * LANES + l], X[(_LF + 6) * LANES + l] = x, 1.0 / x
+        X[(_LH + 34) * LANES + l] = (
+            X[(_LH + 34) * LANES + l]
+            - X[(_LH + 28) * LANES + l] * v0
+            - X[(_LH + 29) * LANES + l] * v1
+            - X[(_LH + 30) * LANES + l] * v2
+            - X[(_LH + 31) * LANES + l] * v3
+            - X[(_LH + 32) * LANES + l] * v4
+            - X[(_LH + 33) * LANES + l] * v5
+        ) * X[(_LF + 6) * LANES + l]
+        X[(_LH + 42) * LANES + l] = (
+            X[(_LH + 42) * LANES + l]
+            - X[(_LH + 36) * LANES + l] * v0
+            - X[(_LH + 37) * LANES + l] * v1
+            - X[(_LH + 38) * LANES + l] * v2
+            - X[(_LH + 39) * LANES + l] * v3
+            - X[(_LH + 40) * LANES + l] * v4
+            - X[(_LH + 41) * LANES + l] * v5
+        ) * X[(_LF + 6) * LANES + l]
+        X[(_LH + 51) * LANES + l] = (
+            X[(_LH + 51) * LANES + l]
+            - X[(_LH + 45) * LANES + l] * v0
+            - X[(_LH + 46) * LANES + l] * v1
+            - X[(_LH + 47) * LANES + l] * v2
+            - X[(_LH + 48) * LANES + l] * v3
+            - X[(_LH + 49) * LANES + l] * v4
+            - X[(_LH + 50) * LANES + l] * v5
+        ) * X[(_LF + 6) * LANES + l]
 
 
 @njit(cache=True, inline="always")
-def _lanes_factor_9(H, F):
-    """Column 9 of :func:`_lanes_factor_03`'s factorisation."""
+def _lanes_factor_78(X):
+    """Columns 7-8 of :func:`_lanes_factor_02`'s factorisation."""
     for l in range(LANES):
-        v0 = H[45 * LANES + l] * H[0 * LANES + l]
-        v1 = H[46 * LANES + l] * H[2 * LANES + l]
-        v2 = H[47 * LANES + l] * H[5 * LANES + l]
-        v3 = H[48 * LANES + l] * H[9 * LANES + l]
-        v4 = H[49 * LANES + l] * H[14 * LANES + l]
-        v5 = H[50 * LANES + l] * H[20 * LANES + l]
-        v6 = H[51 * LANES + l] * H[27 * LANES + l]
-        v7 = H[52 * LANES + l] * H[35 * LANES + l]
-        v8 = H[53 * LANES + l] * H[44 * LANES + l]
+        v0 = X[(_LH + 28) * LANES + l] * X[(_LH + 0) * LANES + l]
+        v1 = X[(_LH + 29) * LANES + l] * X[(_LH + 2) * LANES + l]
+        v2 = X[(_LH + 30) * LANES + l] * X[(_LH + 5) * LANES + l]
+        v3 = X[(_LH + 31) * LANES + l] * X[(_LH + 9) * LANES + l]
+        v4 = X[(_LH + 32) * LANES + l] * X[(_LH + 14) * LANES + l]
+        v5 = X[(_LH + 33) * LANES + l] * X[(_LH + 20) * LANES + l]
+        v6 = X[(_LH + 34) * LANES + l] * X[(_LH + 27) * LANES + l]
         x = (
-            H[54 * LANES + l]
-            - H[45 * LANES + l] * v0
-            - H[46 * LANES + l] * v1
-            - H[47 * LANES + l] * v2
-            - H[48 * LANES + l] * v3
-            - H[49 * LANES + l] * v4
-            - H[50 * LANES + l] * v5
-            - H[51 * LANES + l] * v6
-            - H[52 * LANES + l] * v7
-            - H[53 * LANES + l] * v8
+            X[(_LH + 35) * LANES + l]
+            - X[(_LH + 28) * LANES + l] * v0
+            - X[(_LH + 29) * LANES + l] * v1
+            - X[(_LH + 30) * LANES + l] * v2
+            - X[(_LH + 31) * LANES + l] * v3
+            - X[(_LH + 32) * LANES + l] * v4
+            - X[(_LH + 33) * LANES + l] * v5
+            - X[(_LH + 34) * LANES + l] * v6
         )
-        H[54 * LANES + l], F[9 * LANES + l] = x, 1.0 / x
+        X[(_LH + 35) * LANES + l], X[(_LF + 7) * LANES + l] = x, 1.0 / x
+        X[(_LH + 43) * LANES + l] = (
+            X[(_LH + 43) * LANES + l]
+            - X[(_LH + 36) * LANES + l] * v0
+            - X[(_LH + 37) * LANES + l] * v1
+            - X[(_LH + 38) * LANES + l] * v2
+            - X[(_LH + 39) * LANES + l] * v3
+            - X[(_LH + 40) * LANES + l] * v4
+            - X[(_LH + 41) * LANES + l] * v5
+            - X[(_LH + 42) * LANES + l] * v6
+        ) * X[(_LF + 7) * LANES + l]
+        X[(_LH + 52) * LANES + l] = (
+            X[(_LH + 52) * LANES + l]
+            - X[(_LH + 45) * LANES + l] * v0
+            - X[(_LH + 46) * LANES + l] * v1
+            - X[(_LH + 47) * LANES + l] * v2
+            - X[(_LH + 48) * LANES + l] * v3
+            - X[(_LH + 49) * LANES + l] * v4
+            - X[(_LH + 50) * LANES + l] * v5
+            - X[(_LH + 51) * LANES + l] * v6
+        ) * X[(_LF + 7) * LANES + l]
+        v0 = X[(_LH + 36) * LANES + l] * X[(_LH + 0) * LANES + l]
+        v1 = X[(_LH + 37) * LANES + l] * X[(_LH + 2) * LANES + l]
+        v2 = X[(_LH + 38) * LANES + l] * X[(_LH + 5) * LANES + l]
+        v3 = X[(_LH + 39) * LANES + l] * X[(_LH + 9) * LANES + l]
+        v4 = X[(_LH + 40) * LANES + l] * X[(_LH + 14) * LANES + l]
+        v5 = X[(_LH + 41) * LANES + l] * X[(_LH + 20) * LANES + l]
+        v6 = X[(_LH + 42) * LANES + l] * X[(_LH + 27) * LANES + l]
+        v7 = X[(_LH + 43) * LANES + l] * X[(_LH + 35) * LANES + l]
+        x = (
+            X[(_LH + 44) * LANES + l]
+            - X[(_LH + 36) * LANES + l] * v0
+            - X[(_LH + 37) * LANES + l] * v1
+            - X[(_LH + 38) * LANES + l] * v2
+            - X[(_LH + 39) * LANES + l] * v3
+            - X[(_LH + 40) * LANES + l] * v4
+            - X[(_LH + 41) * LANES + l] * v5
+            - X[(_LH + 42) * LANES + l] * v6
+            - X[(_LH + 43) * LANES + l] * v7
+        )
+        X[(_LH + 44) * LANES + l], X[(_LF + 8) * LANES + l] = x, 1.0 / x
+        X[(_LH + 53) * LANES + l] = (
+            X[(_LH + 53) * LANES + l]
+            - X[(_LH + 45) * LANES + l] * v0
+            - X[(_LH + 46) * LANES + l] * v1
+            - X[(_LH + 47) * LANES + l] * v2
+            - X[(_LH + 48) * LANES + l] * v3
+            - X[(_LH + 49) * LANES + l] * v4
+            - X[(_LH + 50) * LANES + l] * v5
+            - X[(_LH + 51) * LANES + l] * v6
+            - X[(_LH + 52) * LANES + l] * v7
+        ) * X[(_LF + 8) * LANES + l]
 
 
 @njit(cache=True, inline="always")
-def _lanes_forward(H, F, D):
-    """D ← D⁻¹ L⁻¹ D per lane, L and D the factors of :func:`_lanes_factor_03`: the forward solve and the pivots,
+def _lanes_factor_9(X):
+    """Column 9 of :func:`_lanes_factor_02`'s factorisation."""
+    for l in range(LANES):
+        v0 = X[(_LH + 45) * LANES + l] * X[(_LH + 0) * LANES + l]
+        v1 = X[(_LH + 46) * LANES + l] * X[(_LH + 2) * LANES + l]
+        v2 = X[(_LH + 47) * LANES + l] * X[(_LH + 5) * LANES + l]
+        v3 = X[(_LH + 48) * LANES + l] * X[(_LH + 9) * LANES + l]
+        v4 = X[(_LH + 49) * LANES + l] * X[(_LH + 14) * LANES + l]
+        v5 = X[(_LH + 50) * LANES + l] * X[(_LH + 20) * LANES + l]
+        v6 = X[(_LH + 51) * LANES + l] * X[(_LH + 27) * LANES + l]
+        v7 = X[(_LH + 52) * LANES + l] * X[(_LH + 35) * LANES + l]
+        v8 = X[(_LH + 53) * LANES + l] * X[(_LH + 44) * LANES + l]
+        x = (
+            X[(_LH + 54) * LANES + l]
+            - X[(_LH + 45) * LANES + l] * v0
+            - X[(_LH + 46) * LANES + l] * v1
+            - X[(_LH + 47) * LANES + l] * v2
+            - X[(_LH + 48) * LANES + l] * v3
+            - X[(_LH + 49) * LANES + l] * v4
+            - X[(_LH + 50) * LANES + l] * v5
+            - X[(_LH + 51) * LANES + l] * v6
+            - X[(_LH + 52) * LANES + l] * v7
+            - X[(_LH + 53) * LANES + l] * v8
+        )
+        X[(_LH + 54) * LANES + l], X[(_LF + 9) * LANES + l] = x, 1.0 / x
+
+
+@njit(cache=True, inline="always")
+def _lanes_forward(X):
+    """D ← D⁻¹ L⁻¹ D per lane, L and D the factors of :func:`_lanes_factor_02`: the forward solve and the pivots,
     in the order of a loop over the rows."""
     for l in range(LANES):
-        b0 = D[0 * LANES + l]
-        b1 = D[1 * LANES + l] - H[1 * LANES + l] * b0
-        b2 = D[2 * LANES + l] - H[3 * LANES + l] * b0 - H[4 * LANES + l] * b1
-        b3 = D[3 * LANES + l] - H[6 * LANES + l] * b0 - H[7 * LANES + l] * b1 - H[8 * LANES + l] * b2
+        b0 = X[(_LD + 0) * LANES + l]
+        b1 = X[(_LD + 1) * LANES + l] - X[(_LH + 1) * LANES + l] * b0
+        b2 = X[(_LD + 2) * LANES + l] - X[(_LH + 3) * LANES + l] * b0 - X[(_LH + 4) * LANES + l] * b1
+        b3 = (
+            X[(_LD + 3) * LANES + l]
+            - X[(_LH + 6) * LANES + l] * b0
+            - X[(_LH + 7) * LANES + l] * b1
+            - X[(_LH + 8) * LANES + l] * b2
+        )
         b4 = (
-            D[4 * LANES + l]
-            - H[10 * LANES + l] * b0
-            - H[11 * LANES + l] * b1
-            - H[12 * LANES + l] * b2
-            - H[13 * LANES + l] * b3
+            X[(_LD + 4) * LANES + l]
+            - X[(_LH + 10) * LANES + l] * b0
+            - X[(_LH + 11) * LANES + l] * b1
+            - X[(_LH + 12) * LANES + l] * b2
+            - X[(_LH + 13) * LANES + l] * b3
         )
         b5 = (
-            D[5 * LANES + l]
-            - H[15 * LANES + l] * b0
-            - H[16 * LANES + l] * b1
-            - H[17 * LANES + l] * b2
-            - H[18 * LANES + l] * b3
-            - H[19 * LANES + l] * b4
+            X[(_LD + 5) * LANES + l]
+            - X[(_LH + 15) * LANES + l] * b0
+            - X[(_LH + 16) * LANES + l] * b1
+            - X[(_LH + 17) * LANES + l] * b2
+            - X[(_LH + 18) * LANES + l] * b3
+            - X[(_LH + 19) * LANES + l] * b4
         )
         b6 = (
-            D[6 * LANES + l]
-            - H[21 * LANES + l] * b0
-            - H[22 * LANES + l] * b1
-            - H[23 * LANES + l] * b2
-            - H[24 * LANES + l] * b3
-            - H[25 * LANES + l] * b4
-            - H[26 * LANES + l] * b5
+            X[(_LD + 6) * LANES + l]
+            - X[(_LH + 21) * LANES + l] * b0
+            - X[(_LH + 22) * LANES + l] * b1
+            - X[(_LH + 23) * LANES + l] * b2
+            - X[(_LH + 24) * LANES + l] * b3
+            - X[(_LH + 25) * LANES + l] * b4
+            - X[(_LH + 26) * LANES + l] * b5
         )
         b7 = (
-            D[7 * LANES + l]
-            - H[28 * LANES + l] * b0
-            - H[29 * LANES + l] * b1
-            - H[30 * LANES + l] * b2
-            - H[31 * LANES + l] * b3
-            - H[32 * LANES + l] * b4
-            - H[33 * LANES + l] * b5
-            - H[34 * LANES + l] * b6
+            X[(_LD + 7) * LANES + l]
+            - X[(_LH + 28) * LANES + l] * b0
+            - X[(_LH + 29) * LANES + l] * b1
+            - X[(_LH + 30) * LANES + l] * b2
+            - X[(_LH + 31) * LANES + l] * b3
+            - X[(_LH + 32) * LANES + l] * b4
+            - X[(_LH + 33) * LANES + l] * b5
+            - X[(_LH + 34) * LANES + l] * b6
         )
         b8 = (
-            D[8 * LANES + l]
-            - H[36 * LANES + l] * b0
-            - H[37 * LANES + l] * b1
-            - H[38 * LANES + l] * b2
-            - H[39 * LANES + l] * b3
-            - H[40 * LANES + l] * b4
-            - H[41 * LANES + l] * b5
-            - H[42 * LANES + l] * b6
-            - H[43 * LANES + l] * b7
+            X[(_LD + 8) * LANES + l]
+            - X[(_LH + 36) * LANES + l] * b0
+            - X[(_LH + 37) * LANES + l] * b1
+            - X[(_LH + 38) * LANES + l] * b2
+            - X[(_LH + 39) * LANES + l] * b3
+            - X[(_LH + 40) * LANES + l] * b4
+            - X[(_LH + 41) * LANES + l] * b5
+            - X[(_LH + 42) * LANES + l] * b6
+            - X[(_LH + 43) * LANES + l] * b7
         )
         b9 = (
-            D[9 * LANES + l]
-            - H[45 * LANES + l] * b0
-            - H[46 * LANES + l] * b1
-            - H[47 * LANES + l] * b2
-            - H[48 * LANES + l] * b3
-            - H[49 * LANES + l] * b4
-            - H[50 * LANES + l] * b5
-            - H[51 * LANES + l] * b6
-            - H[52 * LANES + l] * b7
-            - H[53 * LANES + l] * b8
+            X[(_LD + 9) * LANES + l]
+            - X[(_LH + 45) * LANES + l] * b0
+            - X[(_LH + 46) * LANES + l] * b1
+            - X[(_LH + 47) * LANES + l] * b2
+            - X[(_LH + 48) * LANES + l] * b3
+            - X[(_LH + 49) * LANES + l] * b4
+            - X[(_LH + 50) * LANES + l] * b5
+            - X[(_LH + 51) * LANES + l] * b6
+            - X[(_LH + 52) * LANES + l] * b7
+            - X[(_LH + 53) * LANES + l] * b8
         )
-        D[0 * LANES + l] = b0 * F[0 * LANES + l]
-        D[1 * LANES + l] = b1 * F[1 * LANES + l]
-        D[2 * LANES + l] = b2 * F[2 * LANES + l]
-        D[3 * LANES + l] = b3 * F[3 * LANES + l]
-        D[4 * LANES + l] = b4 * F[4 * LANES + l]
-        D[5 * LANES + l] = b5 * F[5 * LANES + l]
-        D[6 * LANES + l] = b6 * F[6 * LANES + l]
-        D[7 * LANES + l] = b7 * F[7 * LANES + l]
-        D[8 * LANES + l] = b8 * F[8 * LANES + l]
-        D[9 * LANES + l] = b9 * F[9 * LANES + l]
+        X[(_LD + 0) * LANES + l] = b0 * X[(_LF + 0) * LANES + l]
+        X[(_LD + 1) * LANES + l] = b1 * X[(_LF + 1) * LANES + l]
+        X[(_LD + 2) * LANES + l] = b2 * X[(_LF + 2) * LANES + l]
+        X[(_LD + 3) * LANES + l] = b3 * X[(_LF + 3) * LANES + l]
+        X[(_LD + 4) * LANES + l] = b4 * X[(_LF + 4) * LANES + l]
+        X[(_LD + 5) * LANES + l] = b5 * X[(_LF + 5) * LANES + l]
+        X[(_LD + 6) * LANES + l] = b6 * X[(_LF + 6) * LANES + l]
+        X[(_LD + 7) * LANES + l] = b7 * X[(_LF + 7) * LANES + l]
+        X[(_LD + 8) * LANES + l] = b8 * X[(_LF + 8) * LANES + l]
+        X[(_LD + 9) * LANES + l] = b9 * X[(_LF + 9) * LANES + l]
 
 
 @njit(cache=True, inline="always")
-def _lanes_backward(H, D):
+def _lanes_backward(X):
     """D ← L⁻ᵀ D per lane (:func:`_lanes_forward`), in the order of a loop over the rows from the last."""
     for l in range(LANES):
-        b9 = D[9 * LANES + l]
-        D[9 * LANES + l] = b9
-        b8 = D[8 * LANES + l] - H[53 * LANES + l] * b9
-        D[8 * LANES + l] = b8
-        b7 = D[7 * LANES + l] - H[43 * LANES + l] * b8 - H[52 * LANES + l] * b9
-        D[7 * LANES + l] = b7
-        b6 = D[6 * LANES + l] - H[34 * LANES + l] * b7 - H[42 * LANES + l] * b8 - H[51 * LANES + l] * b9
-        D[6 * LANES + l] = b6
+        b9 = X[(_LD + 9) * LANES + l]
+        X[(_LD + 9) * LANES + l] = b9
+        b8 = X[(_LD + 8) * LANES + l] - X[(_LH + 53) * LANES + l] * b9
+        X[(_LD + 8) * LANES + l] = b8
+        b7 = X[(_LD + 7) * LANES + l] - X[(_LH + 43) * LANES + l] * b8 - X[(_LH + 52) * LANES + l] * b9
+        X[(_LD + 7) * LANES + l] = b7
+        b6 = (
+            X[(_LD + 6) * LANES + l]
+            - X[(_LH + 34) * LANES + l] * b7
+            - X[(_LH + 42) * LANES + l] * b8
+            - X[(_LH + 51) * LANES + l] * b9
+        )
+        X[(_LD + 6) * LANES + l] = b6
         b5 = (
-            D[5 * LANES + l]
-            - H[26 * LANES + l] * b6
-            - H[33 * LANES + l] * b7
-            - H[41 * LANES + l] * b8
-            - H[50 * LANES + l] * b9
+            X[(_LD + 5) * LANES + l]
+            - X[(_LH + 26) * LANES + l] * b6
+            - X[(_LH + 33) * LANES + l] * b7
+            - X[(_LH + 41) * LANES + l] * b8
+            - X[(_LH + 50) * LANES + l] * b9
         )
-        D[5 * LANES + l] = b5
+        X[(_LD + 5) * LANES + l] = b5
         b4 = (
-            D[4 * LANES + l]
-            - H[19 * LANES + l] * b5
-            - H[25 * LANES + l] * b6
-            - H[32 * LANES + l] * b7
-            - H[40 * LANES + l] * b8
-            - H[49 * LANES + l] * b9
+            X[(_LD + 4) * LANES + l]
+            - X[(_LH + 19) * LANES + l] * b5
+            - X[(_LH + 25) * LANES + l] * b6
+            - X[(_LH + 32) * LANES + l] * b7
+            - X[(_LH + 40) * LANES + l] * b8
+            - X[(_LH + 49) * LANES + l] * b9
         )
-        D[4 * LANES + l] = b4
+        X[(_LD + 4) * LANES + l] = b4
         b3 = (
-            D[3 * LANES + l]
-            - H[13 * LANES + l] * b4
-            - H[18 * LANES + l] * b5
-            - H[24 * LANES + l] * b6
-            - H[31 * LANES + l] * b7
-            - H[39 * LANES + l] * b8
-            - H[48 * LANES + l] * b9
+            X[(_LD + 3) * LANES + l]
+            - X[(_LH + 13) * LANES + l] * b4
+            - X[(_LH + 18) * LANES + l] * b5
+            - X[(_LH + 24) * LANES + l] * b6
+            - X[(_LH + 31) * LANES + l] * b7
+            - X[(_LH + 39) * LANES + l] * b8
+            - X[(_LH + 48) * LANES + l] * b9
         )
-        D[3 * LANES + l] = b3
+        X[(_LD + 3) * LANES + l] = b3
         b2 = (
-            D[2 * LANES + l]
-            - H[8 * LANES + l] * b3
-            - H[12 * LANES + l] * b4
-            - H[17 * LANES + l] * b5
-            - H[23 * LANES + l] * b6
-            - H[30 * LANES + l] * b7
-            - H[38 * LANES + l] * b8
-            - H[47 * LANES + l] * b9
+            X[(_LD + 2) * LANES + l]
+            - X[(_LH + 8) * LANES + l] * b3
+            - X[(_LH + 12) * LANES + l] * b4
+            - X[(_LH + 17) * LANES + l] * b5
+            - X[(_LH + 23) * LANES + l] * b6
+            - X[(_LH + 30) * LANES + l] * b7
+            - X[(_LH + 38) * LANES + l] * b8
+            - X[(_LH + 47) * LANES + l] * b9
         )
-        D[2 * LANES + l] = b2
+        X[(_LD + 2) * LANES + l] = b2
         b1 = (
-            D[1 * LANES + l]
-            - H[4 * LANES + l] * b2
-            - H[7 * LANES + l] * b3
-            - H[11 * LANES + l] * b4
-            - H[16 * LANES + l] * b5
-            - H[22 * LANES + l] * b6
-            - H[29 * LANES + l] * b7
-            - H[37 * LANES + l] * b8
-            - H[46 * LANES + l] * b9
+            X[(_LD + 1) * LANES + l]
+            - X[(_LH + 4) * LANES + l] * b2
+            - X[(_LH + 7) * LANES + l] * b3
+            - X[(_LH + 11) * LANES + l] * b4
+            - X[(_LH + 16) * LANES + l] * b5
+            - X[(_LH + 22) * LANES + l] * b6
+            - X[(_LH + 29) * LANES + l] * b7
+            - X[(_LH + 37) * LANES + l] * b8
+            - X[(_LH + 46) * LANES + l] * b9
         )
-        D[1 * LANES + l] = b1
+        X[(_LD + 1) * LANES + l] = b1
         b0 = (
-            D[0 * LANES + l]
-            - H[1 * LANES + l] * b1
-            - H[3 * LANES + l] * b2
-            - H[6 * LANES + l] * b3
-            - H[10 * LANES + l] * b4
-            - H[15 * LANES + l] * b5
-            - H[21 * LANES + l] * b6
-            - H[28 * LANES + l] * b7
-            - H[36 * LANES + l] * b8
-            - H[45 * LANES + l] * b9
+            X[(_LD + 0) * LANES + l]
+            - X[(_LH + 1) * LANES + l] * b1
+            - X[(_LH + 3) * LANES + l] * b2
+            - X[(_LH + 6) * LANES + l] * b3
+            - X[(_LH + 10) * LANES + l] * b4
+            - X[(_LH + 15) * LANES + l] * b5
+            - X[(_LH + 21) * LANES + l] * b6
+            - X[(_LH + 28) * LANES + l] * b7
+            - X[(_LH + 36) * LANES + l] * b8
+            - X[(_LH + 45) * LANES + l] * b9
         )
-        D[0 * LANES + l] = b0
+        X[(_LD + 0) * LANES + l] = b0
 
 
 @njit(cache=True, inline="always")
-def _scaled(P, D, T, r, l, rate):
+def _scaled(X, r, l, rate):
     """Δ_r ← rate Δ_r and T_r = π̂_r + Δ_r of lane l; returns T_r − MIN_SHARE π̂_r."""
-    d = D[r * LANES + l] * rate
-    t = P[r * LANES + l] + d
-    D[r * LANES + l], T[r * LANES + l] = d, t
-    return t - MIN_SHARE * P[r * LANES + l]
+    d = X[(_LD + r) * LANES + l] * rate
+    t = X[(_LP + r) * LANES + l] + d
+    X[(_LD + r) * LANES + l], X[(_LT + r) * LANES + l] = d, t
+    return t - MIN_SHARE * X[(_LP + r) * LANES + l]
 
 
 @njit(cache=True, inline="always")
-def _lanes_trial(P, D, rate, T, K):
+def _lanes_trial(X, rate):
     """Δ ← rate Δ, T = π̂ + Δ, and K[11] = 1 where J(π̂ + Δ) − MIN_SHARE J(π̂) = J(π̂ + Δ − MIN_SHARE π̂) ≻ 0 (J
     being linear in π: :func:`_bodies_step`'s sufficient test), else 0."""
     for l in range(LANES):
-        u0, u1, u2 = _scaled(P, D, T, 0, l, rate), _scaled(P, D, T, 1, l, rate), _scaled(P, D, T, 2, l, rate)
-        u3, u4, u5 = _scaled(P, D, T, 3, l, rate), _scaled(P, D, T, 4, l, rate), _scaled(P, D, T, 5, l, rate)
-        u6, u7, u8 = _scaled(P, D, T, 6, l, rate), _scaled(P, D, T, 7, l, rate), _scaled(P, D, T, 8, l, rate)
-        u9 = _scaled(P, D, T, 9, l, rate)
+        u0, u1, u2 = _scaled(X, 0, l, rate), _scaled(X, 1, l, rate), _scaled(X, 2, l, rate)
+        u3, u4, u5 = _scaled(X, 3, l, rate), _scaled(X, 4, l, rate), _scaled(X, 5, l, rate)
+        u6, u7, u8 = _scaled(X, 6, l, rate), _scaled(X, 7, l, rate), _scaled(X, 8, l, rate)
+        u9 = _scaled(X, 9, l, rate)
         j00, j10, j11, j20, j21, j22, j30, j31, j32, j33 = _pseudo_of(u0, u1, u2, u3, u4, u5, u6, u7, u8, u9)
         ok = _cholesky4(j00, j10, j11, j20, j21, j22, j30, j31, j32, j33)[0]
-        K[11 * LANES + l] = 1.0 if ok else 0.0
+        X[(_LK + 11) * LANES + l] = 1.0 if ok else 0.0
 
 
 @njit(cache=True)
@@ -935,7 +1006,7 @@ def _bodies_step(pi, direction, bodies, ref, rate, kappa, lanes, sc, failed):
     ψ = ½ (π − π_ref)ᵀ H_ref (π − π_ref) − κ log det J(π): Δ = rate · (H_ref + κ ∇²(−log det J(π̂)))⁻¹ w (w the
     body's entries of ``direction``), halved until the new pseudo-inertia's smallest eigenvalue is at least
     MIN_SHARE of the current one (a fraction-to-the-boundary rule; :mod:`soarobot.control.adaptive`). ``ref``:
-    the bodies' H_ref (:func:`lane_references`); ``lanes``, ``sc``: scratch (:class:`Lanes`, :class:`Barrier`).
+    the bodies' H_ref (:func:`lane_references`); ``lanes``, ``sc``: scratch (:func:`lanes_scratch`, :class:`Barrier`).
     False, with ``failed[0]`` the body + 1, if a body's current J is not positive definite: the bodies before it
     have taken their step, the others not.
 
@@ -943,37 +1014,40 @@ def _bodies_step(pi, direction, bodies, ref, rate, kappa, lanes, sc, failed):
     Cholesky factorisation): then λ_min(J(π̂ + Δ)) ≥ MIN_SHARE λ_min(J), since J − λ_min(J) I ⪰ 0; only a
     step that fails this test has J's smallest eigenvalue computed (:func:`_smallest_eigenvalue`) and the rule
     applied as it is written (:func:`_halving`). ∇²(−log det J) = tr(J⁻¹ E_i J⁻¹ E_j) (Lee, Kwon & Park 2018)."""
-    P, K, H, F, D, T = lanes
+    X = lanes
     B = bodies.shape[0]
     for c in range(ref.shape[0]):
         count = min(LANES, B - c * LANES)
         for l in range(LANES):
             b = bodies[c * LANES + min(l, count - 1)]
             for r in range(10):
-                P[r * LANES + l], D[r * LANES + l] = pi[10 * b + r], direction[10 * b + r]
-        _lanes_inverse(P, K)
-        _lanes_metric_0_to_3(K, ref[c], kappa, H)
-        _lanes_metric_4_to_9(K, ref[c], kappa, H)
-        _lanes_factor_03(H, F)
-        _lanes_factor_4(H, F)
-        _lanes_factor_5(H, F)
-        _lanes_factor_6(H, F)
-        _lanes_factor_78(H, F)
-        _lanes_factor_9(H, F)
-        _lanes_forward(H, F, D)
-        _lanes_backward(H, D)
-        _lanes_trial(P, D, rate, T, K)
+                X[(_LP + r) * LANES + l], X[(_LD + r) * LANES + l] = pi[10 * b + r], direction[10 * b + r]
+        for i in range(55 * LANES):  # H = H_ref, then + κ ∇²(−log det J) in place
+            X[_LH * LANES + i] = ref[c, i]
+        _lanes_inverse(X)
+        _lanes_metric_0_to_3(X, kappa)
+        _lanes_metric_4_to_9(X, kappa)
+        _lanes_factor_02(X)
+        _lanes_factor_3(X)
+        _lanes_factor_4(X)
+        _lanes_factor_5(X)
+        _lanes_factor_6(X)
+        _lanes_factor_78(X)
+        _lanes_factor_9(X)
+        _lanes_forward(X)
+        _lanes_backward(X)
+        _lanes_trial(X, rate)
         for l in range(count):
             b = bodies[c * LANES + l]
-            if K[10 * LANES + l] == 0.0:
+            if X[(_LK + 10) * LANES + l] == 0.0:
                 failed[0] = b + 1
                 return False
-            if K[11 * LANES + l] != 0.0:
+            if X[(_LK + 11) * LANES + l] != 0.0:
                 for r in range(10):
-                    pi[10 * b + r] = T[r * LANES + l]
+                    pi[10 * b + r] = X[(_LT + r) * LANES + l]
             else:
                 for r in range(10):
-                    sc.d[r] = D[r * LANES + l]
+                    sc.d[r] = X[(_LD + r) * LANES + l]
                 _halving(pi[10 * b : 10 * b + 10], sc)
     return True
 
@@ -1057,7 +1131,7 @@ class Views(NamedTuple):
     regressor: tuple  # the regressor's work arrays (regressors.regressor_work's shapes)
     mass: Mass
     barrier: Barrier  # a body's halving's scratch
-    lanes: Lanes  # the bodies' steps' scratch
+    lanes: np.ndarray  # (_LANES_ROWS LANES,) the bodies' steps' scratch
     ref: np.ndarray  # (chunks, 55 LANES): the adapted bodies' H_ref as the lanes take them (lane_references)
 
 
@@ -1088,7 +1162,7 @@ def _layout(s):
     o19 = o18 + 55 * L
     o20 = o19 + 10 * L
     o21 = o20 + 10 * L
-    o22 = o21 + 10 * L
+    o22 = o21 + 10 * L  # o16 … o22: the lanes' blocks (_LP … _LT), one array
     o23 = o22 + chunks * 55 * L
     o24 = o23 + (n + 2) * _W_WIDTH
     o25 = o24 + 60
@@ -1176,14 +1250,7 @@ def _scratch(s, work):
     chunks = (s.bodies.shape[0] + L - 1) // L
     return (
         Barrier(_view(b, o[12], (4, 4)), _view(b, o[13], (4, 4)), _view(b, o[14], (10,)), _view(b, o[15], (10,))),
-        Lanes(
-            _view(b, o[16], (10 * L,)),
-            _view(b, o[17], (12 * L,)),
-            _view(b, o[18], (55 * L,)),
-            _view(b, o[19], (10 * L,)),
-            _view(b, o[20], (10 * L,)),
-            _view(b, o[21], (10 * L,)),
-        ),
+        _view(b, o[16], (_LANES_ROWS * L,)),
         _view(b, o[22], (chunks, 55 * L)),
     )
 
