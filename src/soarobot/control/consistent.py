@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit
 
 from ..foundation._numba import finite as _finite
+from ..foundation._numba import view as _view
 from ..foundation.checks import as_vector
 from ..foundation.errors import SoarobotError
 from ..model.chain import SerialChain
@@ -37,7 +38,7 @@ from ..recursions.kinematics import poses as _poses
 from ..recursions.kinematics import revolute as _revolute
 from ..recursions.kinematics import tip_pose_kernel as _tip_pose
 from ..recursions.regressors import _FRICTION, _PAYLOAD, _joint_table, parameter_layout, pseudo_inertia
-from ..recursions.regressors import _full as _regressor
+from ..recursions.regressors import _W_WIDTH, _full_again, _full_in
 from .base import Controller, cholesky_solve, clipped, law_entries, outer_loop, saturate, saturation_policy, sliding
 from .base import gain as _gain
 
@@ -81,45 +82,155 @@ def logdet_metric(pi) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------------------
 # the body update: the log-det barrier's natural-gradient step
 # ---------------------------------------------------------------------------------------------------------
+# The adapted bodies' steps are taken side by side, LANES bodies at a time: each stage below is one loop over the
+# lanes (a lane a body) whose body is the scalar arithmetic of one body, which LLVM compiles to vector
+# instructions (8 lanes: the IRB 6620's 6 links and payload, the Panda's 7 and payload, in one pass; 7 bodies
+# 0.36 µs a period, against 2.8 µs one body after the other). Each lane does the very operations, in the very
+# order, of the one-body step it replaces (the same bits: vector and scalar IEEE arithmetic round alike, and
+# nothing is fused or reassociated); a lane beyond the last body repeats it, and its result is not used.
+LANES = 8
+
+
 class Barrier(NamedTuple):
-    """The scratch of one body's step."""
+    """The scratch of one body's halving (:func:`_halving`)."""
 
     J: np.ndarray  # (4, 4) a pseudo-inertia
-    A: np.ndarray  # (4, 4) a copy the eigen-solver destroys, then J's Cholesky factor and its inverse
-    Ji: np.ndarray  # (4, 4) J⁻¹
-    H: np.ndarray  # (10, 10) ∇²(−log det J), then H_ref + κ H and its Cholesky factor
+    A: np.ndarray  # (4, 4) a copy the eigen-solver destroys, then a Cholesky factor
     d: np.ndarray  # (10,) the step
     trial: np.ndarray  # (10,) π̂ + the step
-    inv: np.ndarray  # (10,) the reciprocal pivots of the 10×10 solve
+
+
+# The scratch of LANES bodies' steps is one array: from entry (o + r) LANES, LANES entries hold the r-th scalar of
+# every lane's step in the block at o below (one array, the offsets constants: the compiler then sees that no store
+# of a stage meets another entry it reads, and vectorises each stage without a run-time check: with one, a loop
+# of fewer than 16 iterations stays scalar).
+_LP = 0  # (10,) π̂ of each lane's body
+_LK = 10  # (12,) J⁻¹ (its upper triangle, row by row), then J(π̂) ≻ 0 and the sufficient test's verdict
+_LH = 22  # (55,) H_ref + κ ∇²(−log det J), its lower triangle row by row, then its factors L, D
+_LF = 77  # (10,) the reciprocal pivots 1/D
+_LD = 87  # (10,) w, then the step Δ
+_LT = 97  # (10,) π̂ + Δ
+_LANES_ROWS = 107
 
 
 @njit(cache=True)
 def barrier_scratch():
     """A :class:`Barrier` of fresh arrays."""
-    return Barrier(
-        np.empty((4, 4)),
-        np.empty((4, 4)),
-        np.empty((4, 4)),
-        np.empty((10, 10)),
-        np.empty(10),
-        np.empty(10),
-        np.empty(10),
-    )
+    return Barrier(np.empty((4, 4)), np.empty((4, 4)), np.empty(10), np.empty(10))
+
+
+@njit(cache=True)
+def lanes_scratch():
+    """The lanes' scratch (_LANES_ROWS LANES,), fresh."""
+    return np.empty(_LANES_ROWS * LANES)
+
+
+@njit(cache=True)
+def lane_references(H_ref):
+    """(chunks, 55 LANES): the lower triangles of the bodies' H_ref (B, 10, 10) as the lanes take them,
+    LANES bodies a chunk, a lane beyond the last body repeating it."""
+    out = np.empty(((H_ref.shape[0] + LANES - 1) // LANES, 55 * LANES))
+    _fill_references(H_ref, out)
+    return out
+
+
+@njit(cache=True)
+def _fill_references(H_ref, out):
+    """out = :func:`lane_references` of H_ref."""
+    B = H_ref.shape[0]
+    for c in range(out.shape[0]):
+        for l in range(LANES):
+            j = min(c * LANES + l, B - 1)
+            e = 0
+            for r in range(10):
+                for k in range(r + 1):
+                    out[c, e * LANES + l] = H_ref[j, r, k]
+                    e += 1
+
+
+@njit(cache=True, inline="always")
+def _pseudo_of(m, h0, h1, h2, xx, xy, yy, xz, yz, zz):
+    """The pseudo-inertia [[½ tr(Ī) I − Ī, h], [hᵀ, m]] of 10 parameters (Wensing, Kim & Slotine 2018), its lower
+    triangle row by row: J00, J10, J11, J20, J21, J22, J30, J31, J32, J33."""
+    half = 0.5 * (xx + yy + zz)
+    return half - xx, -xy, half - yy, -xz, -yz, half - zz, h0, h1, h2, m
 
 
 @njit(cache=True)
 def _pseudo(pi, J):
-    """J = the 4×4 pseudo-inertia [[½ tr(Ī) I − Ī, h], [hᵀ, m]] of 10 parameters (Wensing, Kim & Slotine 2018)."""
-    xx, xy, yy, xz, yz, zz = pi[4], pi[5], pi[6], pi[7], pi[8], pi[9]
-    half = 0.5 * (xx + yy + zz)
-    J[0, 0], J[1, 1], J[2, 2] = half - xx, half - yy, half - zz
-    J[0, 1] = J[1, 0] = -xy
-    J[0, 2] = J[2, 0] = -xz
-    J[1, 2] = J[2, 1] = -yz
-    J[0, 3] = J[3, 0] = pi[1]
-    J[1, 3] = J[3, 1] = pi[2]
-    J[2, 3] = J[3, 2] = pi[3]
-    J[3, 3] = pi[0]
+    """J = the 4×4 pseudo-inertia of 10 parameters (:func:`_pseudo_of`)."""
+    j00, j10, j11, j20, j21, j22, j30, j31, j32, j33 = _pseudo_of(
+        pi[0], pi[1], pi[2], pi[3], pi[4], pi[5], pi[6], pi[7], pi[8], pi[9]
+    )
+    J[0, 0], J[1, 1], J[2, 2], J[3, 3] = j00, j11, j22, j33
+    J[0, 1] = J[1, 0] = j10
+    J[0, 2] = J[2, 0] = j20
+    J[1, 2] = J[2, 1] = j21
+    J[0, 3] = J[3, 0] = j30
+    J[1, 3] = J[3, 1] = j31
+    J[2, 3] = J[3, 2] = j32
+
+
+@njit(cache=True, inline="always")
+def _cholesky4(a00, a10, a11, a20, a21, a22, a30, a31, a32, a33):
+    """(whether the symmetric 4×4 of lower triangle a is positive definite, its lower Cholesky factor row by row):
+    :func:`_above` at floor 0 without its early return (a pivot that is not > 0 makes the verdict False, and the
+    entries after it are not used)."""
+    d0 = a00
+    l00 = math.sqrt(d0)
+    l10, l20, l30 = a10 / l00, a20 / l00, a30 / l00
+    d1 = a11 - l10 * l10
+    l11 = math.sqrt(d1)
+    l21, l31 = (a21 - l20 * l10) / l11, (a31 - l30 * l10) / l11
+    d2 = a22 - l20 * l20 - l21 * l21
+    l22 = math.sqrt(d2)
+    l32 = (a32 - l30 * l20 - l31 * l21) / l22
+    d3 = a33 - l30 * l30 - l31 * l31 - l32 * l32
+    ok = (d0 > 0.0) & (d1 > 0.0) & (d2 > 0.0) & (d3 > 0.0)
+    return ok, l00, l10, l11, l20, l21, l22, l30, l31, l32, math.sqrt(d3)
+
+
+@njit(cache=True, inline="always")
+def _lanes_inverse(X):
+    """K[0:10] = J⁻¹ = L⁻ᵀ L⁻¹ of each lane's J = J(π̂) = L Lᵀ (its upper triangle row by row; L⁻¹ column by column
+    in place, as a loop over the columns computes it), K[10] = 1 where J ≻ 0, else 0."""
+    for l in range(LANES):
+        j00, j10, j11, j20, j21, j22, j30, j31, j32, j33 = _pseudo_of(
+            X[(_LP + 0) * LANES + l],
+            X[(_LP + 1) * LANES + l],
+            X[(_LP + 2) * LANES + l],
+            X[(_LP + 3) * LANES + l],
+            X[(_LP + 4) * LANES + l],
+            X[(_LP + 5) * LANES + l],
+            X[(_LP + 6) * LANES + l],
+            X[(_LP + 7) * LANES + l],
+            X[(_LP + 8) * LANES + l],
+            X[(_LP + 9) * LANES + l],
+        )
+        ok, l00, l10, l11, l20, l21, l22, l30, l31, l32, l33 = _cholesky4(
+            j00, j10, j11, j20, j21, j22, j30, j31, j32, j33
+        )
+        i00 = 1.0 / l00
+        i10 = (0.0 - l10 * i00) / l11
+        i20 = (0.0 - l20 * i00 - l21 * i10) / l22
+        i30 = (0.0 - l30 * i00 - l31 * i10 - l32 * i20) / l33
+        i11 = 1.0 / l11
+        i21 = (0.0 - l21 * i11) / l22
+        i31 = (0.0 - l31 * i11 - l32 * i21) / l33
+        i22 = 1.0 / l22
+        i32 = (0.0 - l32 * i22) / l33
+        i33 = 1.0 / l33
+        X[(_LK + 0) * LANES + l] = 0.0 + i00 * i00 + i10 * i10 + i20 * i20 + i30 * i30
+        X[(_LK + 1) * LANES + l] = 0.0 + i10 * i11 + i20 * i21 + i30 * i31
+        X[(_LK + 2) * LANES + l] = 0.0 + i20 * i22 + i30 * i32
+        X[(_LK + 3) * LANES + l] = 0.0 + i30 * i33
+        X[(_LK + 4) * LANES + l] = 0.0 + i11 * i11 + i21 * i21 + i31 * i31
+        X[(_LK + 5) * LANES + l] = 0.0 + i21 * i22 + i31 * i32
+        X[(_LK + 6) * LANES + l] = 0.0 + i31 * i33
+        X[(_LK + 7) * LANES + l] = 0.0 + i22 * i22 + i32 * i32
+        X[(_LK + 8) * LANES + l] = 0.0 + i32 * i33
+        X[(_LK + 9) * LANES + l] = 0.0 + i33 * i33
+        X[(_LK + 10) * LANES + l] = 1.0 if ok else 0.0
 
 
 @njit(cache=True)
@@ -195,175 +306,686 @@ def _above(J, floor, L):
     return True
 
 
-@njit(cache=True)
-def _inverse(L, Ji):
-    """Ji = (L Lᵀ)⁻¹ from the lower Cholesky factor L (4×4), which is overwritten by L⁻¹."""
-    for j in range(4):  # L⁻¹, column by column, in place
-        L[j, j] = 1.0 / L[j, j]
-        for i in range(j + 1, 4):
-            x = 0.0
-            for k in range(j, i):
-                x -= L[i, k] * L[k, j]
-            L[i, j] = x / L[i, i]
-    for a in range(4):  # J⁻¹ = L⁻ᵀ L⁻¹
-        for b in range(a, 4):
-            x = 0.0
-            for k in range(b, 4):
-                x += L[k, a] * L[k, b]
-            Ji[a, b] = Ji[b, a] = x
+@njit(cache=True, inline="always")
+def _lanes_metric_0_to_3(X, kappa):
+    """H_ref + κ ∇²(−log det J) per lane, rows 0-3 (m, h) of the metric: ∇²(−log det J)(π) = tr(K E_i K E_j), K =
+    J⁻¹ (Lee, Kwon & Park 2018; E_i the pseudo-inertia of the i-th unit parameter vector): with E_i's entries
+    (b, c, α) and E_j's (d, a, β), Σ α β K[a, b] K[c, d], written out entry by entry (the E_i are sparse: at most
+    three entries each, of ±1 or ±½). Entry (i, j ≥ i) of the metric is stored at (j, i) of H's lower triangle;
+    ``ref`` holds H_ref's (:func:`lane_references`)."""
+    for l in range(LANES):
+        k00, k01, k02, k03, k11, k12 = (
+            X[(_LK + 0) * LANES + l],
+            X[(_LK + 1) * LANES + l],
+            X[(_LK + 2) * LANES + l],
+            X[(_LK + 3) * LANES + l],
+            X[(_LK + 4) * LANES + l],
+            X[(_LK + 5) * LANES + l],
+        )
+        k13, k22, k23, k33 = (
+            X[(_LK + 6) * LANES + l],
+            X[(_LK + 7) * LANES + l],
+            X[(_LK + 8) * LANES + l],
+            X[(_LK + 9) * LANES + l],
+        )
+        X[(_LH + 0) * LANES + l] = X[(_LH + 0) * LANES + l] + kappa * (k33 * k33)
+        X[(_LH + 1) * LANES + l] = X[(_LH + 1) * LANES + l] + kappa * (2.0 * k03 * k33)
+        X[(_LH + 3) * LANES + l] = X[(_LH + 3) * LANES + l] + kappa * (2.0 * k13 * k33)
+        X[(_LH + 6) * LANES + l] = X[(_LH + 6) * LANES + l] + kappa * (2.0 * k23 * k33)
+        X[(_LH + 10) * LANES + l] = X[(_LH + 10) * LANES + l] + kappa * (
+            -0.5 * k03 * k03 + 0.5 * k13 * k13 + 0.5 * k23 * k23
+        )
+        X[(_LH + 15) * LANES + l] = X[(_LH + 15) * LANES + l] + kappa * (-2.0 * k03 * k13)
+        X[(_LH + 21) * LANES + l] = X[(_LH + 21) * LANES + l] + kappa * (
+            0.5 * k03 * k03 - 0.5 * k13 * k13 + 0.5 * k23 * k23
+        )
+        X[(_LH + 28) * LANES + l] = X[(_LH + 28) * LANES + l] + kappa * (-2.0 * k03 * k23)
+        X[(_LH + 36) * LANES + l] = X[(_LH + 36) * LANES + l] + kappa * (-2.0 * k13 * k23)
+        X[(_LH + 45) * LANES + l] = X[(_LH + 45) * LANES + l] + kappa * (
+            0.5 * k03 * k03 + 0.5 * k13 * k13 - 0.5 * k23 * k23
+        )
+        X[(_LH + 2) * LANES + l] = X[(_LH + 2) * LANES + l] + kappa * (2.0 * k00 * k33 + 2.0 * k03 * k03)
+        X[(_LH + 4) * LANES + l] = X[(_LH + 4) * LANES + l] + kappa * (2.0 * k01 * k33 + 2.0 * k03 * k13)
+        X[(_LH + 7) * LANES + l] = X[(_LH + 7) * LANES + l] + kappa * (2.0 * k02 * k33 + 2.0 * k03 * k23)
+        X[(_LH + 11) * LANES + l] = X[(_LH + 11) * LANES + l] + kappa * (-k00 * k03 + k01 * k13 + k02 * k23)
+        X[(_LH + 16) * LANES + l] = X[(_LH + 16) * LANES + l] + kappa * (-2.0 * k00 * k13 - 2.0 * k01 * k03)
+        X[(_LH + 22) * LANES + l] = X[(_LH + 22) * LANES + l] + kappa * (k00 * k03 - k01 * k13 + k02 * k23)
+        X[(_LH + 29) * LANES + l] = X[(_LH + 29) * LANES + l] + kappa * (-2.0 * k00 * k23 - 2.0 * k02 * k03)
+        X[(_LH + 37) * LANES + l] = X[(_LH + 37) * LANES + l] + kappa * (-2.0 * k01 * k23 - 2.0 * k02 * k13)
+        X[(_LH + 46) * LANES + l] = X[(_LH + 46) * LANES + l] + kappa * (k00 * k03 + k01 * k13 - k02 * k23)
+        X[(_LH + 5) * LANES + l] = X[(_LH + 5) * LANES + l] + kappa * (2.0 * k11 * k33 + 2.0 * k13 * k13)
+        X[(_LH + 8) * LANES + l] = X[(_LH + 8) * LANES + l] + kappa * (2.0 * k12 * k33 + 2.0 * k13 * k23)
+        X[(_LH + 12) * LANES + l] = X[(_LH + 12) * LANES + l] + kappa * (-k01 * k03 + k11 * k13 + k12 * k23)
+        X[(_LH + 17) * LANES + l] = X[(_LH + 17) * LANES + l] + kappa * (-2.0 * k01 * k13 - 2.0 * k03 * k11)
+        X[(_LH + 23) * LANES + l] = X[(_LH + 23) * LANES + l] + kappa * (k01 * k03 - k11 * k13 + k12 * k23)
+        X[(_LH + 30) * LANES + l] = X[(_LH + 30) * LANES + l] + kappa * (-2.0 * k01 * k23 - 2.0 * k03 * k12)
+        X[(_LH + 38) * LANES + l] = X[(_LH + 38) * LANES + l] + kappa * (-2.0 * k11 * k23 - 2.0 * k12 * k13)
+        X[(_LH + 47) * LANES + l] = X[(_LH + 47) * LANES + l] + kappa * (k01 * k03 + k11 * k13 - k12 * k23)
+        X[(_LH + 9) * LANES + l] = X[(_LH + 9) * LANES + l] + kappa * (2.0 * k22 * k33 + 2.0 * k23 * k23)
+        X[(_LH + 13) * LANES + l] = X[(_LH + 13) * LANES + l] + kappa * (-k02 * k03 + k12 * k13 + k22 * k23)
+        X[(_LH + 18) * LANES + l] = X[(_LH + 18) * LANES + l] + kappa * (-2.0 * k02 * k13 - 2.0 * k03 * k12)
+        X[(_LH + 24) * LANES + l] = X[(_LH + 24) * LANES + l] + kappa * (k02 * k03 - k12 * k13 + k22 * k23)
+        X[(_LH + 31) * LANES + l] = X[(_LH + 31) * LANES + l] + kappa * (-2.0 * k02 * k23 - 2.0 * k03 * k22)
+        X[(_LH + 39) * LANES + l] = X[(_LH + 39) * LANES + l] + kappa * (-2.0 * k12 * k23 - 2.0 * k13 * k22)
+        X[(_LH + 48) * LANES + l] = X[(_LH + 48) * LANES + l] + kappa * (k02 * k03 + k12 * k13 - k22 * k23)
+
+
+@njit(cache=True, inline="always")
+def _lanes_metric_4_to_9(X, kappa):
+    """Rows 4-9 (Ī) of :func:`_lanes_metric_0_to_3`."""
+    for l in range(LANES):
+        k00, k01, k02, k11, k12, k22 = (
+            X[(_LK + 0) * LANES + l],
+            X[(_LK + 1) * LANES + l],
+            X[(_LK + 2) * LANES + l],
+            X[(_LK + 4) * LANES + l],
+            X[(_LK + 5) * LANES + l],
+            X[(_LK + 7) * LANES + l],
+        )
+        X[(_LH + 14) * LANES + l] = X[(_LH + 14) * LANES + l] + kappa * (
+            0.25 * k00 * k00 - 0.5 * k01 * k01 - 0.5 * k02 * k02 + 0.25 * k11 * k11 + 0.5 * k12 * k12 + 0.25 * k22 * k22
+        )
+        X[(_LH + 19) * LANES + l] = X[(_LH + 19) * LANES + l] + kappa * (k00 * k01 - k01 * k11 - k02 * k12)
+        X[(_LH + 25) * LANES + l] = X[(_LH + 25) * LANES + l] + kappa * (
+            -0.25 * k00 * k00 + 0.5 * k01 * k01 - 0.25 * k11 * k11 + 0.25 * k22 * k22
+        )
+        X[(_LH + 32) * LANES + l] = X[(_LH + 32) * LANES + l] + kappa * (k00 * k02 - k01 * k12 - k02 * k22)
+        X[(_LH + 40) * LANES + l] = X[(_LH + 40) * LANES + l] + kappa * (k01 * k02 - k11 * k12 - k12 * k22)
+        X[(_LH + 49) * LANES + l] = X[(_LH + 49) * LANES + l] + kappa * (
+            -0.25 * k00 * k00 + 0.5 * k02 * k02 + 0.25 * k11 * k11 - 0.25 * k22 * k22
+        )
+        X[(_LH + 20) * LANES + l] = X[(_LH + 20) * LANES + l] + kappa * (2.0 * k00 * k11 + 2.0 * k01 * k01)
+        X[(_LH + 26) * LANES + l] = X[(_LH + 26) * LANES + l] + kappa * (-k00 * k01 + k01 * k11 - k02 * k12)
+        X[(_LH + 33) * LANES + l] = X[(_LH + 33) * LANES + l] + kappa * (2.0 * k00 * k12 + 2.0 * k01 * k02)
+        X[(_LH + 41) * LANES + l] = X[(_LH + 41) * LANES + l] + kappa * (2.0 * k01 * k12 + 2.0 * k02 * k11)
+        X[(_LH + 50) * LANES + l] = X[(_LH + 50) * LANES + l] + kappa * (-k00 * k01 - k01 * k11 + k02 * k12)
+        X[(_LH + 27) * LANES + l] = X[(_LH + 27) * LANES + l] + kappa * (
+            0.25 * k00 * k00 - 0.5 * k01 * k01 + 0.5 * k02 * k02 + 0.25 * k11 * k11 - 0.5 * k12 * k12 + 0.25 * k22 * k22
+        )
+        X[(_LH + 34) * LANES + l] = X[(_LH + 34) * LANES + l] + kappa * (-k00 * k02 + k01 * k12 - k02 * k22)
+        X[(_LH + 42) * LANES + l] = X[(_LH + 42) * LANES + l] + kappa * (-k01 * k02 + k11 * k12 - k12 * k22)
+        X[(_LH + 51) * LANES + l] = X[(_LH + 51) * LANES + l] + kappa * (
+            0.25 * k00 * k00 - 0.25 * k11 * k11 + 0.5 * k12 * k12 - 0.25 * k22 * k22
+        )
+        X[(_LH + 35) * LANES + l] = X[(_LH + 35) * LANES + l] + kappa * (2.0 * k00 * k22 + 2.0 * k02 * k02)
+        X[(_LH + 43) * LANES + l] = X[(_LH + 43) * LANES + l] + kappa * (2.0 * k01 * k22 + 2.0 * k02 * k12)
+        X[(_LH + 52) * LANES + l] = X[(_LH + 52) * LANES + l] + kappa * (-k00 * k02 - k01 * k12 + k02 * k22)
+        X[(_LH + 44) * LANES + l] = X[(_LH + 44) * LANES + l] + kappa * (2.0 * k11 * k22 + 2.0 * k12 * k12)
+        X[(_LH + 53) * LANES + l] = X[(_LH + 53) * LANES + l] + kappa * (-k01 * k02 - k11 * k12 + k12 * k22)
+        X[(_LH + 54) * LANES + l] = X[(_LH + 54) * LANES + l] + kappa * (
+            0.25 * k00 * k00 + 0.5 * k01 * k01 - 0.5 * k02 * k02 + 0.25 * k11 * k11 - 0.5 * k12 * k12 + 0.25 * k22 * k22
+        )
+
+
+@njit(cache=True, inline="always")
+def _lanes_factor_02(X):
+    """Columns 0-2 of the L D Lᵀ factorisation of each lane's H (symmetric positive definite, its lower
+    triangle): L (unit lower triangular) below the diagonal, D on it, 1/D in F; no square roots, one division per
+    pivot, the size written out for the compiler, in the order of a loop over the columns."""
+    for l in range(LANES):
+        x = X[(_LH + 0) * LANES + l]
+        X[(_LH + 0) * LANES + l], X[(_LF + 0) * LANES + l] = x, 1.0 / x
+        X[(_LH + 1) * LANES + l] = X[(_LH + 1) * LANES + l] * X[(_LF + 0) * LANES + l]
+        X[(_LH + 3) * LANES + l] = X[(_LH + 3) * LANES + l] * X[(_LF + 0) * LANES + l]
+        X[(_LH + 6) * LANES + l] = X[(_LH + 6) * LANES + l] * X[(_LF + 0) * LANES + l]
+        X[(_LH + 10) * LANES + l] = X[(_LH + 10) * LANES + l] * X[(_LF + 0) * LANES + l]
+        X[(_LH + 15) * LANES + l] = X[(_LH + 15) * LANES + l] * X[(_LF + 0) * LANES + l]
+        X[(_LH + 21) * LANES + l] = X[(_LH + 21) * LANES + l] * X[(_LF + 0) * LANES + l]
+        X[(_LH + 28) * LANES + l] = X[(_LH + 28) * LANES + l] * X[(_LF + 0) * LANES + l]
+        X[(_LH + 36) * LANES + l] = X[(_LH + 36) * LANES + l] * X[(_LF + 0) * LANES + l]
+        X[(_LH + 45) * LANES + l] = X[(_LH + 45) * LANES + l] * X[(_LF + 0) * LANES + l]
+        v0 = X[(_LH + 1) * LANES + l] * X[(_LH + 0) * LANES + l]
+        x = X[(_LH + 2) * LANES + l] - X[(_LH + 1) * LANES + l] * v0
+        X[(_LH + 2) * LANES + l], X[(_LF + 1) * LANES + l] = x, 1.0 / x
+        X[(_LH + 4) * LANES + l] = (X[(_LH + 4) * LANES + l] - X[(_LH + 3) * LANES + l] * v0) * X[(_LF + 1) * LANES + l]
+        X[(_LH + 7) * LANES + l] = (X[(_LH + 7) * LANES + l] - X[(_LH + 6) * LANES + l] * v0) * X[(_LF + 1) * LANES + l]
+        X[(_LH + 11) * LANES + l] = (X[(_LH + 11) * LANES + l] - X[(_LH + 10) * LANES + l] * v0) * X[
+            (_LF + 1) * LANES + l
+        ]
+        X[(_LH + 16) * LANES + l] = (X[(_LH + 16) * LANES + l] - X[(_LH + 15) * LANES + l] * v0) * X[
+            (_LF + 1) * LANES + l
+        ]
+        X[(_LH + 22) * LANES + l] = (X[(_LH + 22) * LANES + l] - X[(_LH + 21) * LANES + l] * v0) * X[
+            (_LF + 1) * LANES + l
+        ]
+        X[(_LH + 29) * LANES + l] = (X[(_LH + 29) * LANES + l] - X[(_LH + 28) * LANES + l] * v0) * X[
+            (_LF + 1) * LANES + l
+        ]
+        X[(_LH + 37) * LANES + l] = (X[(_LH + 37) * LANES + l] - X[(_LH + 36) * LANES + l] * v0) * X[
+            (_LF + 1) * LANES + l
+        ]
+        X[(_LH + 46) * LANES + l] = (X[(_LH + 46) * LANES + l] - X[(_LH + 45) * LANES + l] * v0) * X[
+            (_LF + 1) * LANES + l
+        ]
+        v0 = X[(_LH + 3) * LANES + l] * X[(_LH + 0) * LANES + l]
+        v1 = X[(_LH + 4) * LANES + l] * X[(_LH + 2) * LANES + l]
+        x = X[(_LH + 5) * LANES + l] - X[(_LH + 3) * LANES + l] * v0 - X[(_LH + 4) * LANES + l] * v1
+        X[(_LH + 5) * LANES + l], X[(_LF + 2) * LANES + l] = x, 1.0 / x
+        X[(_LH + 8) * LANES + l] = (
+            X[(_LH + 8) * LANES + l] - X[(_LH + 6) * LANES + l] * v0 - X[(_LH + 7) * LANES + l] * v1
+        ) * X[(_LF + 2) * LANES + l]
+        X[(_LH + 12) * LANES + l] = (
+            X[(_LH + 12) * LANES + l] - X[(_LH + 10) * LANES + l] * v0 - X[(_LH + 11) * LANES + l] * v1
+        ) * X[(_LF + 2) * LANES + l]
+        X[(_LH + 17) * LANES + l] = (
+            X[(_LH + 17) * LANES + l] - X[(_LH + 15) * LANES + l] * v0 - X[(_LH + 16) * LANES + l] * v1
+        ) * X[(_LF + 2) * LANES + l]
+        X[(_LH + 23) * LANES + l] = (
+            X[(_LH + 23) * LANES + l] - X[(_LH + 21) * LANES + l] * v0 - X[(_LH + 22) * LANES + l] * v1
+        ) * X[(_LF + 2) * LANES + l]
+        X[(_LH + 30) * LANES + l] = (
+            X[(_LH + 30) * LANES + l] - X[(_LH + 28) * LANES + l] * v0 - X[(_LH + 29) * LANES + l] * v1
+        ) * X[(_LF + 2) * LANES + l]
+        X[(_LH + 38) * LANES + l] = (
+            X[(_LH + 38) * LANES + l] - X[(_LH + 36) * LANES + l] * v0 - X[(_LH + 37) * LANES + l] * v1
+        ) * X[(_LF + 2) * LANES + l]
+        X[(_LH + 47) * LANES + l] = (
+            X[(_LH + 47) * LANES + l] - X[(_LH + 45) * LANES + l] * v0 - X[(_LH + 46) * LANES + l] * v1
+        ) * X[(_LF + 2) * LANES + l]
+
+
+@njit(cache=True, inline="always")
+def _lanes_factor_3(X):
+    """Column 3 of :func:`_lanes_factor_02`'s factorisation."""
+    for l in range(LANES):
+        v0 = X[(_LH + 6) * LANES + l] * X[(_LH + 0) * LANES + l]
+        v1 = X[(_LH + 7) * LANES + l] * X[(_LH + 2) * LANES + l]
+        v2 = X[(_LH + 8) * LANES + l] * X[(_LH + 5) * LANES + l]
+        x = (
+            X[(_LH + 9) * LANES + l]
+            - X[(_LH + 6) * LANES + l] * v0
+            - X[(_LH + 7) * LANES + l] * v1
+            - X[(_LH + 8) * LANES + l] * v2
+        )
+        X[(_LH + 9) * LANES + l], X[(_LF + 3) * LANES + l] = x, 1.0 / x
+        X[(_LH + 13) * LANES + l] = (
+            X[(_LH + 13) * LANES + l]
+            - X[(_LH + 10) * LANES + l] * v0
+            - X[(_LH + 11) * LANES + l] * v1
+            - X[(_LH + 12) * LANES + l] * v2
+        ) * X[(_LF + 3) * LANES + l]
+        X[(_LH + 18) * LANES + l] = (
+            X[(_LH + 18) * LANES + l]
+            - X[(_LH + 15) * LANES + l] * v0
+            - X[(_LH + 16) * LANES + l] * v1
+            - X[(_LH + 17) * LANES + l] * v2
+        ) * X[(_LF + 3) * LANES + l]
+        X[(_LH + 24) * LANES + l] = (
+            X[(_LH + 24) * LANES + l]
+            - X[(_LH + 21) * LANES + l] * v0
+            - X[(_LH + 22) * LANES + l] * v1
+            - X[(_LH + 23) * LANES + l] * v2
+        ) * X[(_LF + 3) * LANES + l]
+        X[(_LH + 31) * LANES + l] = (
+            X[(_LH + 31) * LANES + l]
+            - X[(_LH + 28) * LANES + l] * v0
+            - X[(_LH + 29) * LANES + l] * v1
+            - X[(_LH + 30) * LANES + l] * v2
+        ) * X[(_LF + 3) * LANES + l]
+        X[(_LH + 39) * LANES + l] = (
+            X[(_LH + 39) * LANES + l]
+            - X[(_LH + 36) * LANES + l] * v0
+            - X[(_LH + 37) * LANES + l] * v1
+            - X[(_LH + 38) * LANES + l] * v2
+        ) * X[(_LF + 3) * LANES + l]
+        X[(_LH + 48) * LANES + l] = (
+            X[(_LH + 48) * LANES + l]
+            - X[(_LH + 45) * LANES + l] * v0
+            - X[(_LH + 46) * LANES + l] * v1
+            - X[(_LH + 47) * LANES + l] * v2
+        ) * X[(_LF + 3) * LANES + l]
+
+
+@njit(cache=True, inline="always")
+def _lanes_factor_4(X):
+    """Column 4 of :func:`_lanes_factor_02`'s factorisation."""
+    for l in range(LANES):
+        v0 = X[(_LH + 10) * LANES + l] * X[(_LH + 0) * LANES + l]
+        v1 = X[(_LH + 11) * LANES + l] * X[(_LH + 2) * LANES + l]
+        v2 = X[(_LH + 12) * LANES + l] * X[(_LH + 5) * LANES + l]
+        v3 = X[(_LH + 13) * LANES + l] * X[(_LH + 9) * LANES + l]
+        x = (
+            X[(_LH + 14) * LANES + l]
+            - X[(_LH + 10) * LANES + l] * v0
+            - X[(_LH + 11) * LANES + l] * v1
+            - X[(_LH + 12) * LANES + l] * v2
+            - X[(_LH + 13) * LANES + l] * v3
+        )
+        X[(_LH + 14) * LANES + l], X[(_LF + 4) * LANES + l] = x, 1.0 / x
+        X[(_LH + 19) * LANES + l] = (
+            X[(_LH + 19) * LANES + l]
+            - X[(_LH + 15) * LANES + l] * v0
+            - X[(_LH + 16) * LANES + l] * v1
+            - X[(_LH + 17) * LANES + l] * v2
+            - X[(_LH + 18) * LANES + l] * v3
+        ) * X[(_LF + 4) * LANES + l]
+        X[(_LH + 25) * LANES + l] = (
+            X[(_LH + 25) * LANES + l]
+            - X[(_LH + 21) * LANES + l] * v0
+            - X[(_LH + 22) * LANES + l] * v1
+            - X[(_LH + 23) * LANES + l] * v2
+            - X[(_LH + 24) * LANES + l] * v3
+        ) * X[(_LF + 4) * LANES + l]
+        X[(_LH + 32) * LANES + l] = (
+            X[(_LH + 32) * LANES + l]
+            - X[(_LH + 28) * LANES + l] * v0
+            - X[(_LH + 29) * LANES + l] * v1
+            - X[(_LH + 30) * LANES + l] * v2
+            - X[(_LH + 31) * LANES + l] * v3
+        ) * X[(_LF + 4) * LANES + l]
+        X[(_LH + 40) * LANES + l] = (
+            X[(_LH + 40) * LANES + l]
+            - X[(_LH + 36) * LANES + l] * v0
+            - X[(_LH + 37) * LANES + l] * v1
+            - X[(_LH + 38) * LANES + l] * v2
+            - X[(_LH + 39) * LANES + l] * v3
+        ) * X[(_LF + 4) * LANES + l]
+        X[(_LH + 49) * LANES + l] = (
+            X[(_LH + 49) * LANES + l]
+            - X[(_LH + 45) * LANES + l] * v0
+            - X[(_LH + 46) * LANES + l] * v1
+            - X[(_LH + 47) * LANES + l] * v2
+            - X[(_LH + 48) * LANES + l] * v3
+        ) * X[(_LF + 4) * LANES + l]
+
+
+@njit(cache=True, inline="always")
+def _lanes_factor_5(X):
+    """Column 5 of :func:`_lanes_factor_02`'s factorisation."""
+    for l in range(LANES):
+        v0 = X[(_LH + 15) * LANES + l] * X[(_LH + 0) * LANES + l]
+        v1 = X[(_LH + 16) * LANES + l] * X[(_LH + 2) * LANES + l]
+        v2 = X[(_LH + 17) * LANES + l] * X[(_LH + 5) * LANES + l]
+        v3 = X[(_LH + 18) * LANES + l] * X[(_LH + 9) * LANES + l]
+        v4 = X[(_LH + 19) * LANES + l] * X[(_LH + 14) * LANES + l]
+        x = (
+            X[(_LH + 20) * LANES + l]
+            - X[(_LH + 15) * LANES + l] * v0
+            - X[(_LH + 16) * LANES + l] * v1
+            - X[(_LH + 17) * LANES + l] * v2
+            - X[(_LH + 18) * LANES + l] * v3
+            - X[(_LH + 19) * LANES + l] * v4
+        )
+        X[(_LH + 20) * LANES + l], X[(_LF + 5) * LANES + l] = x, 1.0 / x
+        X[(_LH + 26) * LANES + l] = (
+            X[(_LH + 26) * LANES + l]
+            - X[(_LH + 21) * LANES + l] * v0
+            - X[(_LH + 22) * LANES + l] * v1
+            - X[(_LH + 23) * LANES + l] * v2
+            - X[(_LH + 24) * LANES + l] * v3
+            - X[(_LH + 25) * LANES + l] * v4
+        ) * X[(_LF + 5) * LANES + l]
+        X[(_LH + 33) * LANES + l] = (
+            X[(_LH + 33) * LANES + l]
+            - X[(_LH + 28) * LANES + l] * v0
+            - X[(_LH + 29) * LANES + l] * v1
+            - X[(_LH + 30) * LANES + l] * v2
+            - X[(_LH + 31) * LANES + l] * v3
+            - X[(_LH + 32) * LANES + l] * v4
+        ) * X[(_LF + 5) * LANES + l]
+        X[(_LH + 41) * LANES + l] = (
+            X[(_LH + 41) * LANES + l]
+            - X[(_LH + 36) * LANES + l] * v0
+            - X[(_LH + 37) * LANES + l] * v1
+            - X[(_LH + 38) * LANES + l] * v2
+            - X[(_LH + 39) * LANES + l] * v3
+            - X[(_LH + 40) * LANES + l] * v4
+        ) * X[(_LF + 5) * LANES + l]
+        X[(_LH + 50) * LANES + l] = (
+            X[(_LH + 50) * LANES + l]
+            - X[(_LH + 45) * LANES + l] * v0
+            - X[(_LH + 46) * LANES + l] * v1
+            - X[(_LH + 47) * LANES + l] * v2
+            - X[(_LH + 48) * LANES + l] * v3
+            - X[(_LH + 49) * LANES + l] * v4
+        ) * X[(_LF + 5) * LANES + l]
+
+
+@njit(cache=True, inline="always")
+def _lanes_factor_6(X):
+    """Column 6 of :func:`_lanes_factor_02`'s factorisation."""
+    for l in range(LANES):
+        v0 = X[(_LH + 21) * LANES + l] * X[(_LH + 0) * LANES + l]
+        v1 = X[(_LH + 22) * LANES + l] * X[(_LH + 2) * LANES + l]
+        v2 = X[(_LH + 23) * LANES + l] * X[(_LH + 5) * LANES + l]
+        v3 = X[(_LH + 24) * LANES + l] * X[(_LH + 9) * LANES + l]
+        v4 = X[(_LH + 25) * LANES + l] * X[(_LH + 14) * LANES + l]
+        v5 = X[(_LH + 26) * LANES + l] * X[(_LH + 20) * LANES + l]
+        x = (
+            X[(_LH + 27) * LANES + l]
+            - X[(_LH + 21) * LANES + l] * v0
+            - X[(_LH + 22) * LANES + l] * v1
+            - X[(_LH + 23) * LANES + l] * v2
+            - X[(_LH + 24) * LANES + l] * v3
+            - X[(_LH + 25) * LANES + l] * v4
+            - X[(_LH + 26) * LANES + l] * v5
+        )
+        X[(_LH + 27) * LANES + l], X[(_LF + 6) * LANES + l] = x, 1.0 / x
+        X[(_LH + 34) * LANES + l] = (
+            X[(_LH + 34) * LANES + l]
+            - X[(_LH + 28) * LANES + l] * v0
+            - X[(_LH + 29) * LANES + l] * v1
+            - X[(_LH + 30) * LANES + l] * v2
+            - X[(_LH + 31) * LANES + l] * v3
+            - X[(_LH + 32) * LANES + l] * v4
+            - X[(_LH + 33) * LANES + l] * v5
+        ) * X[(_LF + 6) * LANES + l]
+        X[(_LH + 42) * LANES + l] = (
+            X[(_LH + 42) * LANES + l]
+            - X[(_LH + 36) * LANES + l] * v0
+            - X[(_LH + 37) * LANES + l] * v1
+            - X[(_LH + 38) * LANES + l] * v2
+            - X[(_LH + 39) * LANES + l] * v3
+            - X[(_LH + 40) * LANES + l] * v4
+            - X[(_LH + 41) * LANES + l] * v5
+        ) * X[(_LF + 6) * LANES + l]
+        X[(_LH + 51) * LANES + l] = (
+            X[(_LH + 51) * LANES + l]
+            - X[(_LH + 45) * LANES + l] * v0
+            - X[(_LH + 46) * LANES + l] * v1
+            - X[(_LH + 47) * LANES + l] * v2
+            - X[(_LH + 48) * LANES + l] * v3
+            - X[(_LH + 49) * LANES + l] * v4
+            - X[(_LH + 50) * LANES + l] * v5
+        ) * X[(_LF + 6) * LANES + l]
+
+
+@njit(cache=True, inline="always")
+def _lanes_factor_78(X):
+    """Columns 7-8 of :func:`_lanes_factor_02`'s factorisation."""
+    for l in range(LANES):
+        v0 = X[(_LH + 28) * LANES + l] * X[(_LH + 0) * LANES + l]
+        v1 = X[(_LH + 29) * LANES + l] * X[(_LH + 2) * LANES + l]
+        v2 = X[(_LH + 30) * LANES + l] * X[(_LH + 5) * LANES + l]
+        v3 = X[(_LH + 31) * LANES + l] * X[(_LH + 9) * LANES + l]
+        v4 = X[(_LH + 32) * LANES + l] * X[(_LH + 14) * LANES + l]
+        v5 = X[(_LH + 33) * LANES + l] * X[(_LH + 20) * LANES + l]
+        v6 = X[(_LH + 34) * LANES + l] * X[(_LH + 27) * LANES + l]
+        x = (
+            X[(_LH + 35) * LANES + l]
+            - X[(_LH + 28) * LANES + l] * v0
+            - X[(_LH + 29) * LANES + l] * v1
+            - X[(_LH + 30) * LANES + l] * v2
+            - X[(_LH + 31) * LANES + l] * v3
+            - X[(_LH + 32) * LANES + l] * v4
+            - X[(_LH + 33) * LANES + l] * v5
+            - X[(_LH + 34) * LANES + l] * v6
+        )
+        X[(_LH + 35) * LANES + l], X[(_LF + 7) * LANES + l] = x, 1.0 / x
+        X[(_LH + 43) * LANES + l] = (
+            X[(_LH + 43) * LANES + l]
+            - X[(_LH + 36) * LANES + l] * v0
+            - X[(_LH + 37) * LANES + l] * v1
+            - X[(_LH + 38) * LANES + l] * v2
+            - X[(_LH + 39) * LANES + l] * v3
+            - X[(_LH + 40) * LANES + l] * v4
+            - X[(_LH + 41) * LANES + l] * v5
+            - X[(_LH + 42) * LANES + l] * v6
+        ) * X[(_LF + 7) * LANES + l]
+        X[(_LH + 52) * LANES + l] = (
+            X[(_LH + 52) * LANES + l]
+            - X[(_LH + 45) * LANES + l] * v0
+            - X[(_LH + 46) * LANES + l] * v1
+            - X[(_LH + 47) * LANES + l] * v2
+            - X[(_LH + 48) * LANES + l] * v3
+            - X[(_LH + 49) * LANES + l] * v4
+            - X[(_LH + 50) * LANES + l] * v5
+            - X[(_LH + 51) * LANES + l] * v6
+        ) * X[(_LF + 7) * LANES + l]
+        v0 = X[(_LH + 36) * LANES + l] * X[(_LH + 0) * LANES + l]
+        v1 = X[(_LH + 37) * LANES + l] * X[(_LH + 2) * LANES + l]
+        v2 = X[(_LH + 38) * LANES + l] * X[(_LH + 5) * LANES + l]
+        v3 = X[(_LH + 39) * LANES + l] * X[(_LH + 9) * LANES + l]
+        v4 = X[(_LH + 40) * LANES + l] * X[(_LH + 14) * LANES + l]
+        v5 = X[(_LH + 41) * LANES + l] * X[(_LH + 20) * LANES + l]
+        v6 = X[(_LH + 42) * LANES + l] * X[(_LH + 27) * LANES + l]
+        v7 = X[(_LH + 43) * LANES + l] * X[(_LH + 35) * LANES + l]
+        x = (
+            X[(_LH + 44) * LANES + l]
+            - X[(_LH + 36) * LANES + l] * v0
+            - X[(_LH + 37) * LANES + l] * v1
+            - X[(_LH + 38) * LANES + l] * v2
+            - X[(_LH + 39) * LANES + l] * v3
+            - X[(_LH + 40) * LANES + l] * v4
+            - X[(_LH + 41) * LANES + l] * v5
+            - X[(_LH + 42) * LANES + l] * v6
+            - X[(_LH + 43) * LANES + l] * v7
+        )
+        X[(_LH + 44) * LANES + l], X[(_LF + 8) * LANES + l] = x, 1.0 / x
+        X[(_LH + 53) * LANES + l] = (
+            X[(_LH + 53) * LANES + l]
+            - X[(_LH + 45) * LANES + l] * v0
+            - X[(_LH + 46) * LANES + l] * v1
+            - X[(_LH + 47) * LANES + l] * v2
+            - X[(_LH + 48) * LANES + l] * v3
+            - X[(_LH + 49) * LANES + l] * v4
+            - X[(_LH + 50) * LANES + l] * v5
+            - X[(_LH + 51) * LANES + l] * v6
+            - X[(_LH + 52) * LANES + l] * v7
+        ) * X[(_LF + 8) * LANES + l]
+
+
+@njit(cache=True, inline="always")
+def _lanes_factor_9(X):
+    """Column 9 of :func:`_lanes_factor_02`'s factorisation."""
+    for l in range(LANES):
+        v0 = X[(_LH + 45) * LANES + l] * X[(_LH + 0) * LANES + l]
+        v1 = X[(_LH + 46) * LANES + l] * X[(_LH + 2) * LANES + l]
+        v2 = X[(_LH + 47) * LANES + l] * X[(_LH + 5) * LANES + l]
+        v3 = X[(_LH + 48) * LANES + l] * X[(_LH + 9) * LANES + l]
+        v4 = X[(_LH + 49) * LANES + l] * X[(_LH + 14) * LANES + l]
+        v5 = X[(_LH + 50) * LANES + l] * X[(_LH + 20) * LANES + l]
+        v6 = X[(_LH + 51) * LANES + l] * X[(_LH + 27) * LANES + l]
+        v7 = X[(_LH + 52) * LANES + l] * X[(_LH + 35) * LANES + l]
+        v8 = X[(_LH + 53) * LANES + l] * X[(_LH + 44) * LANES + l]
+        x = (
+            X[(_LH + 54) * LANES + l]
+            - X[(_LH + 45) * LANES + l] * v0
+            - X[(_LH + 46) * LANES + l] * v1
+            - X[(_LH + 47) * LANES + l] * v2
+            - X[(_LH + 48) * LANES + l] * v3
+            - X[(_LH + 49) * LANES + l] * v4
+            - X[(_LH + 50) * LANES + l] * v5
+            - X[(_LH + 51) * LANES + l] * v6
+            - X[(_LH + 52) * LANES + l] * v7
+            - X[(_LH + 53) * LANES + l] * v8
+        )
+        X[(_LH + 54) * LANES + l], X[(_LF + 9) * LANES + l] = x, 1.0 / x
+
+
+@njit(cache=True, inline="always")
+def _lanes_forward(X):
+    """D ← D⁻¹ L⁻¹ D per lane, L and D the factors of :func:`_lanes_factor_02`: the forward solve and the pivots,
+    in the order of a loop over the rows."""
+    for l in range(LANES):
+        b0 = X[(_LD + 0) * LANES + l]
+        b1 = X[(_LD + 1) * LANES + l] - X[(_LH + 1) * LANES + l] * b0
+        b2 = X[(_LD + 2) * LANES + l] - X[(_LH + 3) * LANES + l] * b0 - X[(_LH + 4) * LANES + l] * b1
+        b3 = (
+            X[(_LD + 3) * LANES + l]
+            - X[(_LH + 6) * LANES + l] * b0
+            - X[(_LH + 7) * LANES + l] * b1
+            - X[(_LH + 8) * LANES + l] * b2
+        )
+        b4 = (
+            X[(_LD + 4) * LANES + l]
+            - X[(_LH + 10) * LANES + l] * b0
+            - X[(_LH + 11) * LANES + l] * b1
+            - X[(_LH + 12) * LANES + l] * b2
+            - X[(_LH + 13) * LANES + l] * b3
+        )
+        b5 = (
+            X[(_LD + 5) * LANES + l]
+            - X[(_LH + 15) * LANES + l] * b0
+            - X[(_LH + 16) * LANES + l] * b1
+            - X[(_LH + 17) * LANES + l] * b2
+            - X[(_LH + 18) * LANES + l] * b3
+            - X[(_LH + 19) * LANES + l] * b4
+        )
+        b6 = (
+            X[(_LD + 6) * LANES + l]
+            - X[(_LH + 21) * LANES + l] * b0
+            - X[(_LH + 22) * LANES + l] * b1
+            - X[(_LH + 23) * LANES + l] * b2
+            - X[(_LH + 24) * LANES + l] * b3
+            - X[(_LH + 25) * LANES + l] * b4
+            - X[(_LH + 26) * LANES + l] * b5
+        )
+        b7 = (
+            X[(_LD + 7) * LANES + l]
+            - X[(_LH + 28) * LANES + l] * b0
+            - X[(_LH + 29) * LANES + l] * b1
+            - X[(_LH + 30) * LANES + l] * b2
+            - X[(_LH + 31) * LANES + l] * b3
+            - X[(_LH + 32) * LANES + l] * b4
+            - X[(_LH + 33) * LANES + l] * b5
+            - X[(_LH + 34) * LANES + l] * b6
+        )
+        b8 = (
+            X[(_LD + 8) * LANES + l]
+            - X[(_LH + 36) * LANES + l] * b0
+            - X[(_LH + 37) * LANES + l] * b1
+            - X[(_LH + 38) * LANES + l] * b2
+            - X[(_LH + 39) * LANES + l] * b3
+            - X[(_LH + 40) * LANES + l] * b4
+            - X[(_LH + 41) * LANES + l] * b5
+            - X[(_LH + 42) * LANES + l] * b6
+            - X[(_LH + 43) * LANES + l] * b7
+        )
+        b9 = (
+            X[(_LD + 9) * LANES + l]
+            - X[(_LH + 45) * LANES + l] * b0
+            - X[(_LH + 46) * LANES + l] * b1
+            - X[(_LH + 47) * LANES + l] * b2
+            - X[(_LH + 48) * LANES + l] * b3
+            - X[(_LH + 49) * LANES + l] * b4
+            - X[(_LH + 50) * LANES + l] * b5
+            - X[(_LH + 51) * LANES + l] * b6
+            - X[(_LH + 52) * LANES + l] * b7
+            - X[(_LH + 53) * LANES + l] * b8
+        )
+        X[(_LD + 0) * LANES + l] = b0 * X[(_LF + 0) * LANES + l]
+        X[(_LD + 1) * LANES + l] = b1 * X[(_LF + 1) * LANES + l]
+        X[(_LD + 2) * LANES + l] = b2 * X[(_LF + 2) * LANES + l]
+        X[(_LD + 3) * LANES + l] = b3 * X[(_LF + 3) * LANES + l]
+        X[(_LD + 4) * LANES + l] = b4 * X[(_LF + 4) * LANES + l]
+        X[(_LD + 5) * LANES + l] = b5 * X[(_LF + 5) * LANES + l]
+        X[(_LD + 6) * LANES + l] = b6 * X[(_LF + 6) * LANES + l]
+        X[(_LD + 7) * LANES + l] = b7 * X[(_LF + 7) * LANES + l]
+        X[(_LD + 8) * LANES + l] = b8 * X[(_LF + 8) * LANES + l]
+        X[(_LD + 9) * LANES + l] = b9 * X[(_LF + 9) * LANES + l]
+
+
+@njit(cache=True, inline="always")
+def _lanes_backward(X):
+    """D ← L⁻ᵀ D per lane (:func:`_lanes_forward`), in the order of a loop over the rows from the last."""
+    for l in range(LANES):
+        b9 = X[(_LD + 9) * LANES + l]
+        X[(_LD + 9) * LANES + l] = b9
+        b8 = X[(_LD + 8) * LANES + l] - X[(_LH + 53) * LANES + l] * b9
+        X[(_LD + 8) * LANES + l] = b8
+        b7 = X[(_LD + 7) * LANES + l] - X[(_LH + 43) * LANES + l] * b8 - X[(_LH + 52) * LANES + l] * b9
+        X[(_LD + 7) * LANES + l] = b7
+        b6 = (
+            X[(_LD + 6) * LANES + l]
+            - X[(_LH + 34) * LANES + l] * b7
+            - X[(_LH + 42) * LANES + l] * b8
+            - X[(_LH + 51) * LANES + l] * b9
+        )
+        X[(_LD + 6) * LANES + l] = b6
+        b5 = (
+            X[(_LD + 5) * LANES + l]
+            - X[(_LH + 26) * LANES + l] * b6
+            - X[(_LH + 33) * LANES + l] * b7
+            - X[(_LH + 41) * LANES + l] * b8
+            - X[(_LH + 50) * LANES + l] * b9
+        )
+        X[(_LD + 5) * LANES + l] = b5
+        b4 = (
+            X[(_LD + 4) * LANES + l]
+            - X[(_LH + 19) * LANES + l] * b5
+            - X[(_LH + 25) * LANES + l] * b6
+            - X[(_LH + 32) * LANES + l] * b7
+            - X[(_LH + 40) * LANES + l] * b8
+            - X[(_LH + 49) * LANES + l] * b9
+        )
+        X[(_LD + 4) * LANES + l] = b4
+        b3 = (
+            X[(_LD + 3) * LANES + l]
+            - X[(_LH + 13) * LANES + l] * b4
+            - X[(_LH + 18) * LANES + l] * b5
+            - X[(_LH + 24) * LANES + l] * b6
+            - X[(_LH + 31) * LANES + l] * b7
+            - X[(_LH + 39) * LANES + l] * b8
+            - X[(_LH + 48) * LANES + l] * b9
+        )
+        X[(_LD + 3) * LANES + l] = b3
+        b2 = (
+            X[(_LD + 2) * LANES + l]
+            - X[(_LH + 8) * LANES + l] * b3
+            - X[(_LH + 12) * LANES + l] * b4
+            - X[(_LH + 17) * LANES + l] * b5
+            - X[(_LH + 23) * LANES + l] * b6
+            - X[(_LH + 30) * LANES + l] * b7
+            - X[(_LH + 38) * LANES + l] * b8
+            - X[(_LH + 47) * LANES + l] * b9
+        )
+        X[(_LD + 2) * LANES + l] = b2
+        b1 = (
+            X[(_LD + 1) * LANES + l]
+            - X[(_LH + 4) * LANES + l] * b2
+            - X[(_LH + 7) * LANES + l] * b3
+            - X[(_LH + 11) * LANES + l] * b4
+            - X[(_LH + 16) * LANES + l] * b5
+            - X[(_LH + 22) * LANES + l] * b6
+            - X[(_LH + 29) * LANES + l] * b7
+            - X[(_LH + 37) * LANES + l] * b8
+            - X[(_LH + 46) * LANES + l] * b9
+        )
+        X[(_LD + 1) * LANES + l] = b1
+        b0 = (
+            X[(_LD + 0) * LANES + l]
+            - X[(_LH + 1) * LANES + l] * b1
+            - X[(_LH + 3) * LANES + l] * b2
+            - X[(_LH + 6) * LANES + l] * b3
+            - X[(_LH + 10) * LANES + l] * b4
+            - X[(_LH + 15) * LANES + l] * b5
+            - X[(_LH + 21) * LANES + l] * b6
+            - X[(_LH + 28) * LANES + l] * b7
+            - X[(_LH + 36) * LANES + l] * b8
+            - X[(_LH + 45) * LANES + l] * b9
+        )
+        X[(_LD + 0) * LANES + l] = b0
+
+
+@njit(cache=True, inline="always")
+def _scaled(X, r, l, rate):
+    """Δ_r ← rate Δ_r and T_r = π̂_r + Δ_r of lane l; returns T_r − MIN_SHARE π̂_r."""
+    d = X[(_LD + r) * LANES + l] * rate
+    t = X[(_LP + r) * LANES + l] + d
+    X[(_LD + r) * LANES + l], X[(_LT + r) * LANES + l] = d, t
+    return t - MIN_SHARE * X[(_LP + r) * LANES + l]
+
+
+@njit(cache=True, inline="always")
+def _lanes_trial(X, rate):
+    """Δ ← rate Δ, T = π̂ + Δ, and K[11] = 1 where J(π̂ + Δ) − MIN_SHARE J(π̂) = J(π̂ + Δ − MIN_SHARE π̂) ≻ 0 (J
+    being linear in π: :func:`_bodies_step`'s sufficient test), else 0."""
+    for l in range(LANES):
+        u0, u1, u2 = _scaled(X, 0, l, rate), _scaled(X, 1, l, rate), _scaled(X, 2, l, rate)
+        u3, u4, u5 = _scaled(X, 3, l, rate), _scaled(X, 4, l, rate), _scaled(X, 5, l, rate)
+        u6, u7, u8 = _scaled(X, 6, l, rate), _scaled(X, 7, l, rate), _scaled(X, 8, l, rate)
+        u9 = _scaled(X, 9, l, rate)
+        j00, j10, j11, j20, j21, j22, j30, j31, j32, j33 = _pseudo_of(u0, u1, u2, u3, u4, u5, u6, u7, u8, u9)
+        ok = _cholesky4(j00, j10, j11, j20, j21, j22, j30, j31, j32, j33)[0]
+        X[(_LK + 11) * LANES + l] = 1.0 if ok else 0.0
 
 
 @njit(cache=True)
-def _metric(K, H):
-    """H (10, 10) = ∇²(−log det J)(π) = tr(K E_i K E_j), K = J⁻¹ (Lee, Kwon & Park 2018; E_i the pseudo-inertia of
-    the i-th unit parameter vector): with E_i's entries (b, c, α) and E_j's (d, a, β), Σ α β K[a, b] K[c, d],
-    written out entry by entry (the E_i are sparse: at most three entries each, of ±1 or ±½), in two halves."""
-    _metric_rows_0_to_3(K, H)
-    _metric_rows_4_to_9(K, H)
-    for i in range(10):
-        for j in range(i):
-            H[i, j] = H[j, i]
-
-
-@njit(cache=True)
-def _metric_rows_0_to_3(K, H):
-    """Rows 0-3 (m, h) of :func:`_metric`'s upper triangle."""
-    k00, k01, k02, k03, k11, k12 = K[0, 0], K[0, 1], K[0, 2], K[0, 3], K[1, 1], K[1, 2]
-    k13, k22, k23, k33 = K[1, 3], K[2, 2], K[2, 3], K[3, 3]
-    H[0, 0] = k33 * k33
-    H[0, 1] = 2.0 * k03 * k33
-    H[0, 2] = 2.0 * k13 * k33
-    H[0, 3] = 2.0 * k23 * k33
-    H[0, 4] = -0.5 * k03 * k03 + 0.5 * k13 * k13 + 0.5 * k23 * k23
-    H[0, 5] = -2.0 * k03 * k13
-    H[0, 6] = 0.5 * k03 * k03 - 0.5 * k13 * k13 + 0.5 * k23 * k23
-    H[0, 7] = -2.0 * k03 * k23
-    H[0, 8] = -2.0 * k13 * k23
-    H[0, 9] = 0.5 * k03 * k03 + 0.5 * k13 * k13 - 0.5 * k23 * k23
-    H[1, 1] = 2.0 * k00 * k33 + 2.0 * k03 * k03
-    H[1, 2] = 2.0 * k01 * k33 + 2.0 * k03 * k13
-    H[1, 3] = 2.0 * k02 * k33 + 2.0 * k03 * k23
-    H[1, 4] = -k00 * k03 + k01 * k13 + k02 * k23
-    H[1, 5] = -2.0 * k00 * k13 - 2.0 * k01 * k03
-    H[1, 6] = k00 * k03 - k01 * k13 + k02 * k23
-    H[1, 7] = -2.0 * k00 * k23 - 2.0 * k02 * k03
-    H[1, 8] = -2.0 * k01 * k23 - 2.0 * k02 * k13
-    H[1, 9] = k00 * k03 + k01 * k13 - k02 * k23
-    H[2, 2] = 2.0 * k11 * k33 + 2.0 * k13 * k13
-    H[2, 3] = 2.0 * k12 * k33 + 2.0 * k13 * k23
-    H[2, 4] = -k01 * k03 + k11 * k13 + k12 * k23
-    H[2, 5] = -2.0 * k01 * k13 - 2.0 * k03 * k11
-    H[2, 6] = k01 * k03 - k11 * k13 + k12 * k23
-    H[2, 7] = -2.0 * k01 * k23 - 2.0 * k03 * k12
-    H[2, 8] = -2.0 * k11 * k23 - 2.0 * k12 * k13
-    H[2, 9] = k01 * k03 + k11 * k13 - k12 * k23
-    H[3, 3] = 2.0 * k22 * k33 + 2.0 * k23 * k23
-    H[3, 4] = -k02 * k03 + k12 * k13 + k22 * k23
-    H[3, 5] = -2.0 * k02 * k13 - 2.0 * k03 * k12
-    H[3, 6] = k02 * k03 - k12 * k13 + k22 * k23
-    H[3, 7] = -2.0 * k02 * k23 - 2.0 * k03 * k22
-    H[3, 8] = -2.0 * k12 * k23 - 2.0 * k13 * k22
-    H[3, 9] = k02 * k03 + k12 * k13 - k22 * k23
-
-
-@njit(cache=True)
-def _metric_rows_4_to_9(K, H):
-    """Rows 4-9 (Ī) of :func:`_metric`'s upper triangle."""
-    k00, k01, k02, k11, k12, k22 = K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2], K[2, 2]
-    H[4, 4] = (
-        0.25 * k00 * k00 - 0.5 * k01 * k01 - 0.5 * k02 * k02 + 0.25 * k11 * k11 + 0.5 * k12 * k12 + 0.25 * k22 * k22
-    )
-    H[4, 5] = k00 * k01 - k01 * k11 - k02 * k12
-    H[4, 6] = -0.25 * k00 * k00 + 0.5 * k01 * k01 - 0.25 * k11 * k11 + 0.25 * k22 * k22
-    H[4, 7] = k00 * k02 - k01 * k12 - k02 * k22
-    H[4, 8] = k01 * k02 - k11 * k12 - k12 * k22
-    H[4, 9] = -0.25 * k00 * k00 + 0.5 * k02 * k02 + 0.25 * k11 * k11 - 0.25 * k22 * k22
-    H[5, 5] = 2.0 * k00 * k11 + 2.0 * k01 * k01
-    H[5, 6] = -k00 * k01 + k01 * k11 - k02 * k12
-    H[5, 7] = 2.0 * k00 * k12 + 2.0 * k01 * k02
-    H[5, 8] = 2.0 * k01 * k12 + 2.0 * k02 * k11
-    H[5, 9] = -k00 * k01 - k01 * k11 + k02 * k12
-    H[6, 6] = (
-        0.25 * k00 * k00 - 0.5 * k01 * k01 + 0.5 * k02 * k02 + 0.25 * k11 * k11 - 0.5 * k12 * k12 + 0.25 * k22 * k22
-    )
-    H[6, 7] = -k00 * k02 + k01 * k12 - k02 * k22
-    H[6, 8] = -k01 * k02 + k11 * k12 - k12 * k22
-    H[6, 9] = 0.25 * k00 * k00 - 0.25 * k11 * k11 + 0.5 * k12 * k12 - 0.25 * k22 * k22
-    H[7, 7] = 2.0 * k00 * k22 + 2.0 * k02 * k02
-    H[7, 8] = 2.0 * k01 * k22 + 2.0 * k02 * k12
-    H[7, 9] = -k00 * k02 - k01 * k12 + k02 * k22
-    H[8, 8] = 2.0 * k11 * k22 + 2.0 * k12 * k12
-    H[8, 9] = -k01 * k02 - k11 * k12 + k12 * k22
-    H[9, 9] = (
-        0.25 * k00 * k00 + 0.5 * k01 * k01 - 0.5 * k02 * k02 + 0.25 * k11 * k11 - 0.5 * k12 * k12 + 0.25 * k22 * k22
-    )
-
-
-@njit(cache=True)
-def _solve10(A, b, v, inv):
-    """b ← A⁻¹ b for a symmetric positive-definite 10×10 A, overwritten by its factors A = L D Lᵀ (L unit lower
-    triangular below the diagonal, D on it): no square roots, one division per pivot (its reciprocal in
-    ``inv``), the size fixed for the compiler; ``v`` (10,) is scratch."""
-    for j in range(10):
-        x = A[j, j]
-        for k in range(j):
-            v[k] = A[j, k] * A[k, k]
-            x -= A[j, k] * v[k]
-        A[j, j] = x
-        inv[j] = 1.0 / x
-        for i in range(j + 1, 10):
-            y = A[i, j]
-            for k in range(j):
-                y -= A[i, k] * v[k]
-            A[i, j] = y * inv[j]
-    for i in range(10):
-        x = b[i]
-        for k in range(i):
-            x -= A[i, k] * b[k]
-        b[i] = x
-    for i in range(10):
-        b[i] *= inv[i]
-    for i in range(9, -1, -1):
-        x = b[i]
-        for k in range(i + 1, 10):
-            x -= A[k, i] * b[k]
-        b[i] = x
-
-
-@njit(cache=True)
-def _barrier(pi, w, rate, H_ref, kappa, sc):
-    """One natural-gradient step of a body's 10 parameters ``pi`` (in place) on ψ = ½ (π − π_ref)ᵀ H_ref
-    (π − π_ref) − κ log det J(π): Δ = rate · (H_ref + κ ∇²(−log det J(π̂)))⁻¹ w, halved until the new
-    pseudo-inertia's smallest eigenvalue is at least MIN_SHARE of the current one (a fraction-to-the-boundary
-    rule; :mod:`soarobot.control.adaptive`). False if the current J is not positive definite. ``sc``: a
-    :class:`Barrier`.
-
-    The whole step is taken without J's eigenvalues when J(π̂ + Δ) − MIN_SHARE J is positive definite (one
-    Cholesky factorisation): then λ_min(J(π̂ + Δ)) ≥ MIN_SHARE λ_min(J), since J − λ_min(J) I ⪰ 0; only a
-    step that fails this test has J's smallest eigenvalue computed (:func:`_smallest_eigenvalue`) and the rule
-    applied as it is written."""
-    J, A, Ji, H, d, trial = sc.J, sc.A, sc.Ji, sc.H, sc.d, sc.trial
-    _pseudo(pi, J)
-    if not _above(J, 0.0, A):
-        return False
-    _inverse(A, Ji)
-    _metric(Ji, H)
-    for i in range(10):
-        d[i] = w[i]
-        for j in range(10):
-            H[i, j] = H_ref[i, j] + kappa * H[i, j]
-    _solve10(H, d, trial, sc.inv)
-    for i in range(10):
-        d[i] *= rate
-        trial[i] = pi[i] + d[i]
-    # the sufficient test: J(π̂ + Δ) − MIN_SHARE J = J(π̂ + Δ − MIN_SHARE π̂), J being linear in π
-    for i in range(10):
-        H[0, i] = trial[i] - MIN_SHARE * pi[i]  # H's row 0 is free once the solve is done
-    _pseudo(H[0], A)
-    if _above(A, 0.0, Ji):
-        for i in range(10):
-            pi[i] = trial[i]
-        return True
+def _halving(pi, sc):
+    """The step sc.d of a body that fails the sufficient test, halved until λ_min(J(π̂ + Δ)) ≥ MIN_SHARE λ_min(J(π̂))
+    (at most 60 times; then no step: the estimate stays where it is, still consistent); ``pi`` in place."""
+    J, A, d, trial = sc.J, sc.A, sc.d, sc.trial
     _pseudo(pi, J)
     floor = MIN_SHARE * _smallest_eigenvalue(J)
     for _ in range(60):
@@ -373,18 +995,73 @@ def _barrier(pi, w, rate, H_ref, kappa, sc):
         if _above(J, floor, A):
             for i in range(10):
                 pi[i] = trial[i]
-            return True
+            return
         for i in range(10):
             d[i] *= 0.5
-    return True  # no step: the estimate stays where it is, still consistent
+
+
+@njit(cache=True, error_model="numpy")
+def _bodies_step(pi, direction, bodies, ref, rate, kappa, lanes, sc, failed):
+    """One natural-gradient step of each adapted body's 10 parameters in ``pi`` (in place, body b's at 10 b) on
+    ψ = ½ (π − π_ref)ᵀ H_ref (π − π_ref) − κ log det J(π): Δ = rate · (H_ref + κ ∇²(−log det J(π̂)))⁻¹ w (w the
+    body's entries of ``direction``), halved until the new pseudo-inertia's smallest eigenvalue is at least
+    MIN_SHARE of the current one (a fraction-to-the-boundary rule; :mod:`soarobot.control.adaptive`). ``ref``:
+    the bodies' H_ref (:func:`lane_references`); ``lanes``, ``sc``: scratch (:func:`lanes_scratch`, :class:`Barrier`).
+    False, with ``failed[0]`` the body + 1, if a body's current J is not positive definite: the bodies before it
+    have taken their step, the others not.
+
+    The whole step is taken without J's eigenvalues when J(π̂ + Δ) − MIN_SHARE J is positive definite (one
+    Cholesky factorisation): then λ_min(J(π̂ + Δ)) ≥ MIN_SHARE λ_min(J), since J − λ_min(J) I ⪰ 0; only a
+    step that fails this test has J's smallest eigenvalue computed (:func:`_smallest_eigenvalue`) and the rule
+    applied as it is written (:func:`_halving`). ∇²(−log det J) = tr(J⁻¹ E_i J⁻¹ E_j) (Lee, Kwon & Park 2018)."""
+    X = lanes
+    B = bodies.shape[0]
+    for c in range(ref.shape[0]):
+        count = min(LANES, B - c * LANES)
+        for l in range(LANES):
+            b = bodies[c * LANES + min(l, count - 1)]
+            for r in range(10):
+                X[(_LP + r) * LANES + l], X[(_LD + r) * LANES + l] = pi[10 * b + r], direction[10 * b + r]
+        for i in range(55 * LANES):  # H = H_ref, then + κ ∇²(−log det J) in place
+            X[_LH * LANES + i] = ref[c, i]
+        _lanes_inverse(X)
+        _lanes_metric_0_to_3(X, kappa)
+        _lanes_metric_4_to_9(X, kappa)
+        _lanes_factor_02(X)
+        _lanes_factor_3(X)
+        _lanes_factor_4(X)
+        _lanes_factor_5(X)
+        _lanes_factor_6(X)
+        _lanes_factor_78(X)
+        _lanes_factor_9(X)
+        _lanes_forward(X)
+        _lanes_backward(X)
+        _lanes_trial(X, rate)
+        for l in range(count):
+            b = bodies[c * LANES + l]
+            if X[(_LK + 10) * LANES + l] == 0.0:
+                failed[0] = b + 1
+                return False
+            if X[(_LK + 11) * LANES + l] != 0.0:
+                for r in range(10):
+                    pi[10 * b + r] = X[(_LT + r) * LANES + l]
+            else:
+                for r in range(10):
+                    sc.d[r] = X[(_LD + r) * LANES + l]
+                _halving(pi[10 * b : 10 * b + 10], sc)
+    return True
 
 
 @njit(cache=True)
 def barrier_step(pi, w, rate, H_ref, kappa, E):
-    """:func:`_barrier` with its own scratch: one natural-gradient step of a body's 10 parameters ``pi`` in place
-    (``w`` its 10 entries of the update's direction, ``rate`` = dt γ); False if J(π̂) is not positive definite.
-    ``E`` (the pseudo-inertias of the unit parameter vectors, ``_E``) is the one the kernel holds."""
-    return _barrier(pi, w, rate, H_ref, kappa, barrier_scratch())
+    """:func:`_bodies_step` of one body with its own scratch: one natural-gradient step of a body's 10 parameters
+    ``pi`` in place (``w`` its 10 entries of the update's direction, ``rate`` = dt γ); False if J(π̂) is not
+    positive definite. ``E`` (the pseudo-inertias of the unit parameter vectors, ``_E``) is the one the kernel
+    holds."""
+    ref = lane_references(H_ref.reshape((1, 10, 10)))
+    failed = np.zeros(1, dtype=np.int64)
+    bodies = np.zeros(1, dtype=np.int64)
+    return _bodies_step(pi, w, bodies, ref, rate, kappa, lanes_scratch(), barrier_scratch(), failed)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -424,9 +1101,16 @@ class State(NamedTuple):
 
 
 class Work(NamedTuple):
-    Y: np.ndarray  # (n, P) the regressor
-    rows: np.ndarray  # (3, n): Slotine–Li's q̇_r, q̈_r, s; Craig's a and P₂ e + P₃ ė (then 𝓜̂⁻¹ of it)
-    w: np.ndarray  # (P,) the update's direction Yᵀ s or Yᵀ 𝓜̂⁻¹ (P₂ e + P₃ ė)
+    """The work arrays of :func:`step`: one buffer, which :func:`views` cuts into :class:`Views` at the start of
+    each period. The loop passes its work through two calls every period, and each array of a tuple passed costs
+    a reference count taken and dropped at each (measured: 28 ns a period per array; 20 arrays more, 0.56 µs)."""
+
+    buffer: np.ndarray  # (size,): the arrays of Views, one after the other (_layout)
+
+
+class Mass(NamedTuple):
+    """Craig's 𝓜̂ and its composite-body pass's arrays (:func:`_mass_matrix`)."""
+
     M: np.ndarray  # (n, n) 𝓜̂, then its Cholesky factor
     R: np.ndarray  # (n, 3, 3) link poses (kinematics.poses) ...
     p: np.ndarray  # (n, 3)
@@ -435,32 +1119,144 @@ class Work(NamedTuple):
     F: np.ndarray  # (n, 12): each joint's motion subspace S_j (ω; v at the world origin) and C_j S_j
     C: np.ndarray  # (10,) the composite body C_j
     B: np.ndarray  # (4, 3) a body's R Ī and R h
-    barrier: Barrier  # a body step's scratch
 
 
-@njit(cache=True)
-def work(s):
-    """The work arrays of :func:`step`, made once per stretch of the compiled loop."""
-    n = s.lam.shape[0]
-    P = s.pi_hat.shape[0]
-    return Work(
-        np.empty((n, P)),
-        np.empty((3, n)),
-        np.zeros(P),
-        np.empty((n, n)),
-        np.empty((n, 3, 3)),
-        np.empty((n, 3)),
-        np.empty((n, 3)),
-        (np.empty((3, 3)), np.empty(3)),
-        np.empty((n, 12)),
-        np.empty(10),
-        np.empty((4, 3)),
-        barrier_scratch(),
+class Views(NamedTuple):
+    """The work arrays of :func:`step`, views of :class:`Work`'s buffer (a period makes those it uses:
+    :func:`_core`, :func:`_mass`, :func:`_scratch`)."""
+
+    Y: np.ndarray  # (n, P) the regressor
+    rows: np.ndarray  # (3, n): Slotine–Li's q̇_r, q̈_r, s; Craig's a and P₂ e + P₃ ė (then 𝓜̂⁻¹ of it)
+    w: np.ndarray  # (P,) the update's direction Yᵀ s or Yᵀ 𝓜̂⁻¹ (P₂ e + P₃ ė)
+    regressor: tuple  # the regressor's work arrays (regressors.regressor_work's shapes)
+    mass: Mass
+    barrier: Barrier  # a body's halving's scratch
+    lanes: np.ndarray  # (_LANES_ROWS LANES,) the bodies' steps' scratch
+    ref: np.ndarray  # (chunks, 55 LANES): the adapted bodies' H_ref as the lanes take them (lane_references)
+
+
+@njit(cache=True, inline="always")
+def _layout(s):
+    """Where each array of :class:`Views` starts in the buffer, in its order, and the buffer's size."""
+    n, P, L = s.lam.shape[0], s.pi_hat.shape[0], LANES
+    chunks = (s.bodies.shape[0] + L - 1) // L
+    o0 = 0
+    o1 = o0 + n * P
+    o2 = o1 + 3 * n
+    o3 = o2 + P
+    o4 = o3 + n * n
+    o5 = o4 + 9 * n
+    o6 = o5 + 3 * n
+    o7 = o6 + 3 * n
+    o8 = o7 + 9
+    o9 = o8 + 3
+    o10 = o9 + 12 * n
+    o11 = o10 + 10
+    o12 = o11 + 12
+    o13 = o12 + 16
+    o14 = o13 + 16
+    o15 = o14 + 10
+    o16 = o15 + 10
+    o17 = o16 + 10 * L
+    o18 = o17 + 12 * L
+    o19 = o18 + 55 * L
+    o20 = o19 + 10 * L
+    o21 = o20 + 10 * L
+    o22 = o21 + 10 * L  # o16 … o22: the lanes' blocks (_LP … _LT), one array
+    o23 = o22 + chunks * 55 * L
+    o24 = o23 + (n + 2) * _W_WIDTH
+    o25 = o24 + 60
+    o26 = o25 + 6
+    return (
+        o0,
+        o1,
+        o2,
+        o3,
+        o4,
+        o5,
+        o6,
+        o7,
+        o8,
+        o9,
+        o10,
+        o11,
+        o12,
+        o13,
+        o14,
+        o15,
+        o16,
+        o17,
+        o18,
+        o19,
+        o20,
+        o21,
+        o22,
+        o23,
+        o24,
+        o25,
+        o26,
     )
 
 
 @njit(cache=True)
-def step(s, w, q, qd, qdd, q_des, qd_des, qdd_des):
+def work(s):
+    """The work of :func:`step` for the state ``s`` (made once per stretch of the compiled loop), the bodies'
+    H_ref laid out for the lanes in it."""
+    w = Work(np.zeros(_layout(s)[-1]))
+    _fill_references(s.H_ref, _scratch(s, w)[2])
+    return w
+
+
+@njit(cache=True, inline="always")
+def views(s, work):
+    """The :class:`Views` of ``work``'s buffer for the state ``s``."""
+    Y, rows, w, regressor = _core(s, work)
+    barrier, lanes, ref = _scratch(s, work)
+    return Views(Y, rows, w, regressor, _mass(s, work), barrier, lanes, ref)
+
+
+@njit(cache=True, inline="always")
+def _core(s, work):
+    """(Y, rows, w, regressor) of :class:`Views`: what every period uses."""
+    n, P, b, o = s.lam.shape[0], s.pi_hat.shape[0], work.buffer, _layout(s)
+    return (
+        _view(b, o[0], (n, P)),
+        _view(b, o[1], (3, n)),
+        _view(b, o[2], (P,)),
+        (_view(b, o[23], (n + 2, _W_WIDTH)), _view(b, o[24], (6, 10)), _view(b, o[25], (6,))),
+    )
+
+
+@njit(cache=True, inline="always")
+def _mass(s, work):
+    """The :class:`Mass` of :class:`Views`."""
+    n, b, o = s.lam.shape[0], work.buffer, _layout(s)
+    return Mass(
+        _view(b, o[3], (n, n)),
+        _view(b, o[4], (n, 3, 3)),
+        _view(b, o[5], (n, 3)),
+        _view(b, o[6], (n, 3)),
+        (_view(b, o[7], (3, 3)), _view(b, o[8], (3,))),
+        _view(b, o[9], (n, 12)),
+        _view(b, o[10], (10,)),
+        _view(b, o[11], (4, 3)),
+    )
+
+
+@njit(cache=True, inline="always")
+def _scratch(s, work):
+    """(barrier, lanes, ref) of :class:`Views`: the update's."""
+    L, b, o = LANES, work.buffer, _layout(s)
+    chunks = (s.bodies.shape[0] + L - 1) // L
+    return (
+        Barrier(_view(b, o[12], (4, 4)), _view(b, o[13], (4, 4)), _view(b, o[14], (10,)), _view(b, o[15], (10,))),
+        _view(b, o[16], (_LANES_ROWS * L,)),
+        _view(b, o[22], (chunks, 55 * L)),
+    )
+
+
+@njit(cache=True)
+def step(s, work, q, qd, qdd, q_des, qd_des, qdd_des):
     """One period of the law of ``s`` (module docstring), the saturation included. False when an input or the
     torque is not finite, or (``s.failed`` then names it) when a body's estimate has lost J ≻ 0.
 
@@ -469,26 +1265,27 @@ def step(s, w, q, qd, qdd, q_des, qd_des, qdd_des):
     s.failed[0] = 0
     update = s.adapt and not (s.freeze and clipped(s.saturated))
     if s.craig:
-        ok = _craig(s, w, q, qd, qdd, q_des, qd_des, qdd_des, update)
+        ok = _craig(s, work, q, qd, qdd, q_des, qd_des, qdd_des, update)
     else:
-        ok = _slotine_li(s, w, q, qd, q_des, qd_des, qdd_des, update)
+        ok = _slotine_li(s, work, q, qd, q_des, qd_des, qdd_des, update)
     return ok and saturate(s.demand, s.limits, s.tau, s.saturated)
 
 
 @njit(cache=True, inline="always")
-def _slotine_li(s, w, q, qd, q_des, qd_des, qdd_des, update):
+def _slotine_li(s, work, q, qd, q_des, qd_des, qdd_des, update):
     """Slotine–Li's period before the saturation: Y(q, q̇, q̇_r, q̈_r), the update from w = Yᵀ s, then
     τ = Y π̂ + K_D s + armature ⊙ q̈_r."""
-    sliding(s.lam, q, qd, q_des, qd_des, qdd_des, w.rows)
-    qd_r, qdd_r, sv = w.rows[0], w.rows[1], w.rows[2]
-    if not _regressor(s.table, q, qd, qd_r, qdd_r, s.g, _COLUMNS, s.eps, w.Y):
+    Y, rows, direction, regressor = _core(s, work)
+    sliding(s.lam, q, qd, q_des, qd_des, qdd_des, rows)
+    qd_r, qdd_r, sv = rows[0], rows[1], rows[2]
+    if not _full_in(s.table, q, qd, qd_r, qdd_r, s.g, _COLUMNS, s.eps, Y, regressor):
         return False
     if update:
-        _transposed_times(w.Y, sv, w.w)
-        if not _update(s, w):
+        _transposed_times(Y, sv, direction)
+        if not _update(s, work, direction):
             return False
     _record(s)
-    Y, pi, demand, KD, armature = w.Y, s.pi_hat, s.demand, s.KD, s.armature
+    pi, demand, KD, armature = s.pi_hat, s.demand, s.KD, s.armature
     for i in range(q.shape[0]):
         x = 0.0
         for k in range(pi.shape[0]):
@@ -498,31 +1295,38 @@ def _slotine_li(s, w, q, qd, q_des, qd_des, qdd_des, update):
 
 
 @njit(cache=True, inline="always")
-def _craig(s, w, q, qd, qdd, q_des, qd_des, qdd_des, update):
+def _craig(s, work, q, qd, qdd, q_des, qd_des, qdd_des, update):
     """Craig's period before the saturation: the update from w = Y(q, q̇, q̈)ᵀ 𝓜̂⁻¹ (P₂ e + P₃ ė), 𝓜̂ at the
     estimate before it, then τ = Y(q, q̇, a) π̂ + armature ⊙ a, a = q̈_des + K_v ė + K_p e."""
+    Y, rows, direction, regressor = _core(s, work)
     if not _finite(qdd):
         return False
-    a, v = w.rows[0], w.rows[1]
+    a, v = rows[0], rows[1]
     n = q.shape[0]
     if update:
-        if not _regressor(s.table, q, qd, qd, qdd, s.g, _COLUMNS, s.eps, w.Y):
+        if not _full_in(s.table, q, qd, qd, qdd, s.g, _COLUMNS, s.eps, Y, regressor):
             return False
-        _mass_matrix(s, w, q, w.M)
+        m = _mass(s, work)
+        _mass_matrix(s, m, q, m.M)
         P2, P3 = s.P2, s.P3
         for i in range(n):
             v[i] = P2 * (q_des[i] - q[i]) + P3 * (qd_des[i] - qd[i])
-        cholesky_solve(w.M, v)
+        cholesky_solve(m.M, v)
         if not _finite(v):
             return False
-        _transposed_times(w.Y, v, w.w)
-        if not _update(s, w):
+        _transposed_times(Y, v, direction)
+        if not _update(s, work, direction):
             return False
     _record(s)
     outer_loop(s.Kp, s.Kv, q, qd, q_des, qd_des, qdd_des, a)
-    if not _regressor(s.table, q, qd, qd, a, s.g, _COLUMNS, s.eps, w.Y):
+    # after the update's regressor at (q, q̇, q̇, q̈) only its accelerations change (regressors._full_again)
+    if update:
+        ok = _full_again(s.table, q, qd, qd, a, s.g, _COLUMNS, s.eps, Y, regressor)
+    else:
+        ok = _full_in(s.table, q, qd, qd, a, s.g, _COLUMNS, s.eps, Y, regressor)
+    if not ok:
         return False
-    Y, pi, demand, armature = w.Y, s.pi_hat, s.demand, s.armature
+    pi, demand, armature = s.pi_hat, s.demand, s.armature
     for i in range(n):
         x = 0.0
         for k in range(pi.shape[0]):
@@ -542,15 +1346,13 @@ def _transposed_times(Y, v, out):
 
 
 @njit(cache=True, inline="always")
-def _update(s, w):
+def _update(s, work, direction):
     """The adapted estimates' step from w (module docstring); False (``s.failed`` the body) when a body's
     pseudo-inertia is not positive definite."""
-    pi, direction, bodies, H_ref, rate, scratch = s.pi_hat, w.w, s.bodies, s.H_ref, s.rate, w.barrier
-    for j in range(bodies.shape[0]):
-        b = bodies[j]
-        if not _barrier(pi[10 * b : 10 * b + 10], direction[10 * b : 10 * b + 10], rate, H_ref[j], KAPPA, scratch):
-            s.failed[0] = b + 1
-            return False
+    pi = s.pi_hat
+    barrier, lanes, ref = _scratch(s, work)
+    if not _bodies_step(pi, direction, s.bodies, ref, s.rate, KAPPA, lanes, barrier, s.failed):
+        return False
     if s.friction:
         rates = s.friction_rates
         start = pi.shape[0] - rates.shape[0]
@@ -573,17 +1375,17 @@ def _record(s):
 
 
 @njit(cache=True, inline="always")
-def _mass_matrix(s, w, q, M):
+def _mass_matrix(s, m, q, M):
     """M = 𝓜(q; π̂) + diag(armature), the joint-space inertia of the estimated bodies (the links, and the payload
     at the tip frame), by the composite-body algorithm (Featherstone's CRBA) at the world origin: from the tip
     to the base C_j = Σ_{b ≥ j} (m_b, h_b, Ī_b) moved to the origin, M_ij = S_iᵀ C_j S_j for i ≤ j, S_j the
     joint's motion (ω; v) at the origin (revolute: (h_j; p_j × h_j), prismatic: (0; h_j))."""
     n = q.shape[0]
-    Rt, pt = w.tip
-    model, R, p, h, pi, armature = s.model, w.R, w.p, w.h, s.pi_hat, s.armature
+    Rt, pt = m.tip
+    model, R, p, h, pi, armature = s.model, m.R, m.p, m.h, s.pi_hat, s.armature
     _poses(model, q, R, p, h)
     _tip_pose(model, R, p, Rt, pt)
-    C, B, F = w.C, w.B, w.F
+    C, B, F = m.C, m.B, m.F
     C[:] = 0.0
     _add_body(C, pi[10 * n : 10 * n + 10], Rt, pt, B)
     for j in range(n - 1, -1, -1):
@@ -959,8 +1761,8 @@ class ConsistentCraig(ConsistentSlotineLi):
         """𝓜̂(q) of the current estimate, the armature included (:func:`_mass_matrix`)."""
         M = np.empty((self.n, self.n))
         if self._work is None:
-            self._work = work(self.state)
-        _mass_matrix(self.state, self._work, np.array(as_vector(q, self.n, "q")), M)
+            self._work = views(self.state, work(self.state))
+        _mass_matrix(self.state, self._work.mass, np.array(as_vector(q, self.n, "q")), M)
         return M
 
     def torque(self, q, qd, qdd, q_des, qd_des, qdd_des) -> np.ndarray:
