@@ -116,11 +116,11 @@ def test_barrier_step_halves_until_the_smallest_eigenvalue_keeps_its_share(irb):
 
 
 def test_the_bodies_steps_side_by_side_are_each_bodys_step_to_the_bit(irb):
-    """The full-vector update takes its bodies' steps LANES at a time (control.consistent._bodies_step): for 11
+    """The full-vector update takes its bodies' steps LANES at a time (control.barrier._bodies_step): for 11
     bodies (two passes of 8 lanes) every body's new estimate is the one barrier_step gives it alone, bit for bit,
     on steps taken whole, halved and refused (a body not positive definite: the bodies before it step, the rest
     do not, and the body is named)."""
-    from soarobot.control import consistent as cs
+    from soarobot.control import barrier as cs
 
     rng = np.random.default_rng(5)
     links = irb.inertial_parameters()

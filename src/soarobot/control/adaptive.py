@@ -61,17 +61,14 @@ from ..recursions.regressors import regressor
 
 # The laws, their state and their compiled step live in control/consistent.py (one module of the compiled loop's
 # registry); these names are kept here, where they were first written.
+from .barrier import MIN_SHARE, _E, barrier_step, logdet_metric  # noqa: F401 - re-exported
 from .consistent import (  # noqa: F401 - re-exported
     EPS,
     GROUPS,
     KAPPA,
-    MIN_SHARE,
     PAYLOAD0,
     ConsistentCraig,
     ConsistentSlotineLi,
-    _E,
-    barrier_step,
-    logdet_metric,
     parameter_set,
 )
 
