@@ -164,3 +164,47 @@ def test_shipped_payload_example_quick_draw_runs_its_study_laws_compiled():
     assert [r["loop"] for r in result["rows"]] == ["compiled"] * n
     full = result["rows"][s.controllers.index("slotine-li-full")]["metrics"]
     assert 0 < full["payload_mass_estimate"] < 2 * masses[0] and np.isfinite(full["payload_com_error_mm"])
+
+
+def test_the_mismatch_figure_draws_a_median_line_per_grid_point(tmp_path, monkeypatch):
+    """Runs at two pick-up times differ by an order of magnitude at the same payload mass: one median line through
+    both zigzags between them (seen in the example's full run), so the figure draws one line per grid point, each
+    through its own runs' medians."""
+    from types import SimpleNamespace
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from soarobot.sweep import report
+
+    rng = np.random.default_rng(3)
+    mass = np.tile(rng.uniform(10, 150, 40), 2)
+    late = np.repeat([0.0, 10.0], 40)
+    error = np.where(late > 0, 3.0, 0.1) * (1 + mass / 150)  # rad: ten times larger after a late pick-up
+    data = {
+        "controller": ["ctc"] * 80,
+        "status": ["ok"] * 80,
+        "draw": list(np.repeat([0, 1], 40) * 40 + np.tile(np.arange(40), 2)),
+        "payload_mass": list(mass),
+        "pickup_time": list(late),
+        "rms_second_half": list(error),
+    }
+    sweep = SimpleNamespace(
+        title="t",
+        ratios=("rms_second_half",),
+        controllers=("ctc",),
+        grid={"pickup_time": [0.0, 10.0]},
+        swept=["pickup_time", "payload_mass"],
+        draws=40,
+    )
+    groups = report._other_grid_points(sweep, data, "payload_mass")
+    assert [name for name, _ in groups] == [", pickup_time = 0.0", ", pickup_time = 10.0"]
+    assert [int(rows.sum()) for _, rows in groups] == [40, 40]
+    captured = {}
+    monkeypatch.setattr(report, "_save", lambda fig, path, rect=None: captured.setdefault("fig", fig) and path)
+    report._mismatch_figure(report._pyplot(), sweep, data, str(tmp_path))
+    (ax,) = [a for a in captured["fig"].axes if a.get_visible()]
+    lines = {line.get_label(): line.get_ydata() for line in ax.lines if line.get_label().startswith("computed")}
+    early, later = lines["computed torque, pickup_time = 0.0"], lines["computed torque, pickup_time = 10.0"]
+    deg = 180 / np.pi
+    assert early.max() < 0.21 * deg and later.min() > 2.9 * deg  # each line stays with its own runs

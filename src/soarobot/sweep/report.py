@@ -238,10 +238,11 @@ def write_report(sweep: Sweep, results_path: str, out_dir: str, *, figures: bool
 # ---------------------------------------------------------------------------------------------------------
 # figures
 # ---------------------------------------------------------------------------------------------------------
-def _save(fig, path: str) -> str:
+def _save(fig, path: str, rect=(0.0, 0.0, 1.0, 1.0)) -> str:
+    """Lay ``fig`` out within ``rect`` (of the figure: room left for a legend outside it) and write it."""
     import matplotlib.pyplot as plt
 
-    fig.tight_layout()
+    fig.tight_layout(rect=rect)
     with atomic_open(path, "wb") as f:
         fig.savefig(f, format="png", dpi=110)
     plt.close(fig)
@@ -339,14 +340,19 @@ def _mismatch_figure(plt, sweep, data, folder):
     cols = min(3, len(keys))
     rows = math.ceil(len(keys) / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.4 * cols, 3.3 * rows + 0.5), squeeze=False, sharey=True)
+    split = False
     for ax, k in zip(axes.flat, keys):
         x = _column(data, k)
+        groups = _other_grid_points(sweep, data, k)  # a median line per point of the other grid keys
+        split |= len(groups) > 1
         for c in sweep.controllers:
             sel = ok & (ctrl == c) & np.isfinite(x)
             ax.scatter(x[sel], v[sel], s=7, alpha=0.35, color=color(c), edgecolors="none")
-            if sel.sum() >= 5:
-                bx, by = _binned_median(x[sel], v[sel])
-                ax.plot(bx, by, color=color(c), lw=2.0, label=controller_label(c))
+            for style, (name, members) in zip(_STYLES, groups):
+                part = sel & members
+                if part.sum() >= 5:
+                    bx, by = _binned_median(x[part], v[part])
+                    ax.plot(bx, by, style, color=color(c), lw=2.0, label=controller_label(c) + name)
         if k != "payload_mass":
             ax.axvline(1.0, color="k", lw=0.8, alpha=0.5)
         ax.set_yscale("log")
@@ -356,11 +362,47 @@ def _mismatch_figure(plt, sweep, data, folder):
         ax.set_ylabel(f"{label} ({unit})" if unit else label)
     for ax in list(axes.flat)[len(keys) :]:
         ax.set_visible(False)
-    if axes.flat[0].get_legend_handles_labels()[0]:
+    handles, names = axes.flat[0].get_legend_handles_labels()
+    if handles and not split:
         axes.flat[0].legend(fontsize=7, loc="best")
-    title = f"{sweep.title}: error against the mass mismatch (dots: runs; lines: binned medians)"
+    bottom = 0.0
+    if handles and split:  # a line per controller and grid point: below the panels, not over the runs
+        ncol = 2 if cols > 1 else 1  # one panel is too narrow for two columns of these labels
+        extra = 0.17 * math.ceil(len(names) / ncol)  # inches, a legend row each
+        w, h = fig.get_size_inches()
+        fig.set_size_inches(w, h + extra)
+        fig.legend(handles, names, fontsize=7, loc="lower center", ncol=ncol, frameon=False)
+        bottom = (extra + 0.1) / (h + extra)
+    lines = "binned medians, one line style per grid point" if split else "binned medians"
+    title = f"{sweep.title}: error against the mass mismatch (dots: runs; lines: {lines})"
     fig.suptitle(textwrap.fill(title, 50 * cols), fontsize=11)  # wrapped to the panels' width
-    return _save(fig, os.path.join(folder, FIGURES[1]))
+    return _save(fig, os.path.join(folder, FIGURES[1]), rect=(0.0, bottom, 1.0, 1.0))
+
+
+_STYLES = ("-", "--", ":", "-.")  # the median lines of up to four grid points; more are pooled in one
+
+
+def _other_grid_points(sweep, data, key: str) -> list[tuple[str, np.ndarray]]:
+    """(legend suffix, rows) of each point of the grid keys other than ``key``, when there are 2 to 4 of them
+    (the medians of runs at different grid settings would zigzag between them: a pick-up at 0 s or at 10 s);
+    else one group of all rows."""
+    others = [g for g in sweep.grid if g != key]
+    rows = np.ones(len(data["controller"]), dtype=bool)
+    if not others:
+        return [("", rows)]
+    values = [tuple(_column_values(data, g)) for g in others]
+    points = sorted(set(zip(*values)), key=str)
+    if not 2 <= len(points) <= len(_STYLES):
+        return [("", rows)]
+    at = list(zip(*values))
+    return [
+        (", " + ", ".join(f"{g} = {v}" for g, v in zip(others, p)), np.array([a == p for a in at], dtype=bool))
+        for p in points
+    ]
+
+
+def _column_values(data: dict, name: str) -> list:
+    return list(np.asarray(data[name]).tolist())
 
 
 def _levels(x: np.ndarray, grid_values, bins: int = 6):
