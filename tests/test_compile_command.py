@@ -7,12 +7,37 @@ import os
 import subprocess
 import sys
 import textwrap
+import time
+from pathlib import Path
 
 import pytest
+
+import soarobot as so
 
 from soarobot.cli import compile as cc
 from soarobot.cli import main
 from soarobot.control.registry import MODULES
+
+
+# A fresh process runs PD + gravity on the SOA plant for 0.05 s and prints where soarobot came from, whether numba
+# compiled the loop (a numba:compile event for it) and how many signatures the loop holds.
+RUN_PDG = textwrap.dedent(
+    """
+    from numba.core import event
+    import soarobot
+    from soarobot.simulation import loop
+    from soarobot.simulation.scenario import run_scenario
+    compiled = []
+    class Seen(event.Listener):
+        def on_start(self, ev):
+            compiled.append(getattr(ev.data["dispatcher"], "py_func", None))
+        def on_end(self, ev):
+            pass
+    event.register("numba:compile", Seen())
+    run_scenario("pdg", "joint-sine", 1.0, 0.05, plant="soa")
+    print(soarobot.__file__, loop._run.py_func in compiled, len(loop._run.overloads))
+    """
+)
 
 
 def test_the_jobs_cover_every_law_state_once_and_the_study():
@@ -45,25 +70,9 @@ def test_a_compiled_job_is_what_a_later_run_loads(tmp_path):
     )
     assert first.returncode == 0, first.stderr
     assert "[1/1] pdg's loop on the soa plant" in first.stderr and "compiled in" in first.stderr
-    check = textwrap.dedent(
-        """
-        from numba.core import event
-        from soarobot.simulation import loop
-        from soarobot.simulation.scenario import run_scenario
-        compiled = []
-        class Seen(event.Listener):
-            def on_start(self, ev):
-                compiled.append(getattr(ev.data["dispatcher"], "py_func", None))
-            def on_end(self, ev):
-                pass
-        event.register("numba:compile", Seen())
-        run_scenario("pdg", "joint-sine", 1.0, 0.05, plant="soa")
-        print(loop._run.py_func in compiled, len(loop._run.overloads))
-        """
-    )
-    later = subprocess.run([sys.executable, "-c", check], env=env, capture_output=True, text=True)
+    later = subprocess.run([sys.executable, "-c", RUN_PDG], env=env, capture_output=True, text=True)
     assert later.returncode == 0, later.stderr
-    assert later.stdout.split() == ["False", "1"]  # loaded from the cache, not compiled
+    assert later.stdout.split()[1:] == ["False", "1"]  # loaded from the cache, not compiled
 
 
 def test_compile_options_are_checked(capsys):
@@ -141,7 +150,6 @@ def test_ctrl_c_stops_the_compile_and_its_workers_at_once(tmp_path):
     """Ctrl-C (SIGINT to the command's process group, as a terminal sends it) mid-compile: exit 130 within a few
     seconds, "interrupted", no "compiled in" line, and no worker left running."""
     import signal
-    import time
 
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), SOAROBOT_BACKGROUND_COMPILE="0")
     child = subprocess.Popen(
@@ -159,3 +167,33 @@ def test_ctrl_c_stops_the_compile_and_its_workers_at_once(tmp_path):
     assert "soarobot compile: interrupted" in err and "compiled in" not in err, err
     with pytest.raises(ProcessLookupError):  # no process is left in its group
         os.killpg(child.pid, 0)
+
+
+def test_a_reinstall_of_the_same_sources_keeps_the_compiled_loops(tmp_path):
+    """An install writes every source file anew (new modification times, same content). The loops' stamps are the
+    files' content hashes, as numba's own, so the loop compiled before is loaded after: a copy of the package,
+    its loop compiled, every file rewritten an hour later, then the same run compiles nothing of the loop."""
+    import shutil
+
+    src = tmp_path / "src"
+    shutil.copytree(Path(so.__file__).parent, src / "soarobot", ignore=shutil.ignore_patterns("__pycache__"))
+    env = dict(
+        os.environ,
+        PYTHONPATH=str(src),
+        NUMBA_CACHE_DIR=str(tmp_path / "numba"),
+        SOAROBOT_BACKGROUND_COMPILE="0",
+        MPLBACKEND="Agg",
+    )
+
+    def run():
+        done = subprocess.run([sys.executable, "-c", RUN_PDG], env=env, capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+        return done.stdout.split()[:2]
+
+    first = run()
+    assert first == [str(src / "soarobot" / "__init__.py"), "True"]  # the copy, compiling its loop
+    later = time.time() + 3600.0
+    for f in src.rglob("*.py"):
+        f.write_bytes(f.read_bytes())  # as an install writes it
+        os.utime(f, (later, later))
+    assert run() == [first[0], "False"]

@@ -26,6 +26,7 @@ that compile different kernels, or the same one, at once leave it whole.
 from __future__ import annotations
 
 import contextlib
+import functools
 import importlib
 import inspect
 import multiprocessing
@@ -336,8 +337,18 @@ def layer_files(*packages: str) -> tuple[str, ...]:
     return tuple(sorted(str(f) for name in packages for f in (root / name).rglob("*.py")))
 
 
-def source_stamp(path: str) -> tuple:
-    """A source file's stamp as numba's cache records it (modification time and size): the cache of a kernel
-    that compiles other files' code into it adds their stamps to its own (soarobot.simulation.loop)."""
+def source_stamp(path: str) -> bytes:
+    """A source file's stamp as numba (0.68) records a kernel's own: the SHA-256 of its content, so that a
+    reinstall that writes the same file anew (a new modification time) keeps the cache. The cache of a kernel that
+    compiles other files' code into it adds their stamps to its own (soarobot.simulation.loop)."""
     st = os.stat(path)
-    return st.st_mtime, st.st_size
+    return _content_hash(path, st.st_mtime, st.st_size)
+
+
+@functools.lru_cache(maxsize=None)
+def _content_hash(path: str, mtime: float, size: int) -> bytes:
+    # keyed by the modification time and size too, so that a file changed while the process runs is read again
+    import hashlib
+
+    with open(path, "rb") as f:
+        return hashlib.sha256(f.read()).digest()
