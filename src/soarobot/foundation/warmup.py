@@ -214,19 +214,15 @@ LAWS_TOGETHER = "SOAROBOT_LOOP_LAWS"  # "together": the one loop of all laws (an
 
 
 @contextlib.contextmanager
-def compile_laws_together(together: bool = True):
-    """Within the block, in this process and those it starts, the compiled closed loop is the one of all laws
-    (``together=False``: each law's own loop, as ``simulate`` runs it, also inside a block that says together)."""
+def compile_laws_together():
+    """Within the block, in this process and those it starts, the compiled closed loop is the one of all laws."""
     before = os.environ.get(LAWS_TOGETHER)
-    if together:
-        os.environ[LAWS_TOGETHER] = "together"
-    else:
-        os.environ.pop(LAWS_TOGETHER, None)
+    os.environ[LAWS_TOGETHER] = "together"
     try:
         yield
     finally:
         if before is None:
-            os.environ.pop(LAWS_TOGETHER, None)
+            del os.environ[LAWS_TOGETHER]
         else:
             os.environ[LAWS_TOGETHER] = before
 
