@@ -123,8 +123,9 @@ def _identify_kernels() -> None:
     from ..recursions.regressors import regressor_batch
     from ..simulation.scenario import run_scenario
 
-    z = np.zeros((2, load_robot("irb6620").dof))
-    regressor_batch(load_robot("irb6620"), z, z, z)
+    robot = load_robot("irb6620")
+    z = np.zeros((2, robot.dof))
+    regressor_batch(robot, z, z, z)
     run_scenario("ctc", "joint-sine", 1.0, 0.002, loop="python")
 
 

@@ -30,8 +30,6 @@ from ..foundation._numba import view as _view
 from ..foundation.checks import as_vector
 from ..foundation.errors import SoarobotError
 from ..model.chain import SerialChain
-from ..recursions import kinematics as _kinematics
-from ..recursions import regressors as _regressors
 from ..recursions.dynamics import mass_matrix
 from ..recursions.kinematics import poses as _poses
 from ..recursions.kinematics import revolute as _revolute
@@ -49,7 +47,6 @@ KAPPA = 1e-3  # the log-det barrier's weight against the quadratic part: small, 
 # 0.1 m solid sphere (its pseudo-inertia must be positive definite to start the log-det update).
 PAYLOAD0 = (15.0, (0.0, 0.0, 0.0), np.eye(3) * 0.4 * 15.0 * 0.1**2)
 TOGETHER = False  # not in the one loop of all laws (registry.Together): its kernel would lengthen that compile
-SOURCES = (_kinematics.__file__, _regressors.__file__)  # compiled into the step beside this file (registry.FILES)
 
 _COLUMNS = _PAYLOAD | _FRICTION  # the regressor's groups: links, payload, friction (parameter_layout's order)
 _nd, _F8 = np.ndarray, np.dtype(np.float64)

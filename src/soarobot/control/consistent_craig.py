@@ -5,7 +5,6 @@ both full-vector laws (``State.craig`` chooses), so that the two share one compi
 from __future__ import annotations
 
 from .consistent import (  # noqa: F401 - the law's parts
-    SOURCES,
     TOGETHER,
     ConsistentCraig,
     Held,

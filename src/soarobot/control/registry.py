@@ -15,14 +15,13 @@ state (its law by number, and one state of every law that joins it) gives the on
 at run time, which a command that runs several laws compiles once
 (:func:`soarobot.foundation.warmup.compile_laws_together`). A law whose module sets ``TOGETHER = False`` (the
 full-vector laws, whose kernel would lengthen that compile for every command) keeps its own loop there too.
-Two modules may share one ``State`` (and so one step and one compiled loop), as the full-vector laws do; a module
-may name in ``SOURCES`` other files whose code its step holds.
+Two modules may share one ``State`` (and so one step and one compiled loop), as the full-vector laws do. The
+cached steps' and loops' stamps cover every source file of the layers their code comes from (:data:`FILES`).
 """
 
 from __future__ import annotations
 
 import importlib
-import os
 from typing import NamedTuple
 
 from numba.extending import overload
@@ -49,16 +48,8 @@ for _m in MODULES:
 JOINED = tuple(m for m in MODULES if getattr(m, "TOGETHER", True))
 JOINED_CLASSES = tuple(m.CONTROLLER for m in JOINED)
 # the files whose code a law's compiled step holds: every source file of this layer and the layers below it (the
-# laws, their shared pieces, the recursions and models they call), and the other files a law names as compiled
-# into its step (its SOURCES)
-FILES = tuple(
-    dict.fromkeys(
-        (
-            *warmup.layer_files("foundation", "model", "recursions", "control"),
-            *(os.path.abspath(f) for m in MODULES for f in getattr(m, "SOURCES", ())),
-        )
-    )
-)
+# laws, their shared pieces, the recursions and models they call)
+FILES = warmup.layer_files("foundation", "model", "recursions", "control")
 # numba's cache of a function is keyed by its own file; each law's hold and python_step (base.law_entries) are
 # base.py's functions with the law's code compiled in, so a change in any of FILES makes them stale too (as
 # simulation.loop's _run); two laws sharing one state share them

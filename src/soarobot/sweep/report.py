@@ -402,7 +402,8 @@ def _other_grid_points(sweep, data, key: str) -> list[tuple[str, np.ndarray]]:
 
 
 def _column_values(data: dict, name: str) -> list:
-    return list(np.asarray(data[name]).tolist())
+    """A column as Python values (a grid key's may be strings, which :func:`_column` does not take)."""
+    return np.asarray(data[name]).tolist()
 
 
 def _levels(x: np.ndarray, grid_values, bins: int = 6):
