@@ -38,7 +38,7 @@ import timeit
 from importlib import metadata
 
 import numpy as np
-from numba import njit
+from ..foundation._numba import njit
 
 from ..foundation.errors import SoarobotWarning
 from ..foundation.mujoco_compat import mj_call

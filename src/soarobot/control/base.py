@@ -14,7 +14,8 @@ from abc import ABC, abstractmethod
 from typing import Any
 
 import numpy as np
-from numba import njit, types
+from numba import types
+from ..foundation._numba import njit
 from numba.experimental import structref
 from numba.extending import overload
 

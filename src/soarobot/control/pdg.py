@@ -6,7 +6,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from ..foundation._numba import njit
 
 from ..foundation._numba import finite as _finite
 from ..model.chain import SerialChain

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from ..foundation._numba import njit
 
 from ..model.chain import SerialChain
 from ..recursions.dynamics import mass_regressor_kernel as _mass_regressor

@@ -23,7 +23,7 @@ import os
 from abc import ABC, abstractmethod
 
 import numpy as np
-from numba import njit
+from ..foundation._numba import njit
 
 from ..model.chain import SerialChain
 from ..recursions.dynamics import tip_acceleration_kernel as _tip_acceleration

@@ -1,5 +1,6 @@
 """The numba plumbing of the per-call kernels: the dispatcher settings of an API kernel, its compiled entry
-point, zero-copy views of a workspace, the cheap input checks, and the type aliases they share. Private to the
+point, zero-copy views of a workspace, the cheap input checks, and the type aliases they share; numba's ``njit``
+for every soarobot module, with the cache made process-safe (:mod:`soarobot.foundation._numba_cache`). Private to the
 package; docs/performance.md says why each trick is there and what it saves.
 """
 
@@ -11,6 +12,10 @@ import math
 from typing import Callable, TypeVar
 
 import numpy as np
+
+# numba's cache, safe for processes compiling at once, before any kernel is compiled or loaded; every soarobot
+# module takes its njit from here (tests/test_numba_cache.py checks that none takes it from numba)
+from . import _numba_cache  # noqa: F401
 from numba import njit
 from numba.core import cgutils, types
 from numba.core.imputils import impl_ret_borrowed

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from ..foundation._numba import njit
 
 from ..foundation.checks import as_matrix, as_vector
 from ..foundation.errors import SoarobotError

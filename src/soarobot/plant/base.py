@@ -20,7 +20,7 @@ from abc import ABC, abstractmethod
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from ..foundation._numba import njit
 
 from ..model.chain import SerialChain
 from ..model.tree import KinematicTree

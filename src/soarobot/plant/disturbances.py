@@ -32,7 +32,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
+from ..foundation._numba import njit
 
 from ..foundation.errors import SoarobotError
 

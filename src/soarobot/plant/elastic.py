@@ -25,7 +25,7 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from numba import njit
+from ..foundation._numba import njit
 
 from ..foundation.errors import SoarobotError
 

@@ -24,7 +24,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from ..foundation._numba import njit
 
 from ..foundation.errors import SoarobotError
 

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numba import get_num_threads, njit, prange
+from numba import get_num_threads, prange
+from ..foundation._numba import njit
 
 from ..model.chain import SerialChain
 from ..foundation.checks import as_batch, as_vector

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from ..foundation._numba import njit
 
 from ..foundation._numba import F64_1D as _F64_1D
 from ..foundation._numba import F64_2D as _F64_2D

@@ -39,7 +39,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
+from ..foundation._numba import njit
 
 from ..model.chain import SerialChain
 from ..foundation.checks import as_batch, as_vector

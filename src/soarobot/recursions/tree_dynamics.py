@@ -26,7 +26,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from ..foundation._numba import njit
 
 from ..foundation.checks import as_vector
 from ..foundation.errors import SoarobotError

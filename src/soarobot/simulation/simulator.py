@@ -16,7 +16,7 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
+from ..foundation._numba import njit
 
 from ..model.chain import SerialChain
 from ..control import Controller, check_loop
