@@ -1,6 +1,7 @@
 """numba's cache under processes compiling at once (soarobot.foundation._numba_cache): the interleaving that swaps
-two entries of one function's index, forced, must leave every entry naming its own signature's code; and every
-soarobot module gets its njit where the lock is installed."""
+two entries of one function's index, forced, must leave every entry naming its own signature's code; two forks
+compiling specialisations whose types print alike must not give them one symbol; and every soarobot module gets
+its njit where both fixes are installed."""
 
 from __future__ import annotations
 
@@ -84,6 +85,87 @@ def test_two_processes_saving_two_specialisations_at_once_keep_each_its_own_code
     assert twice(3) == 6 and twice(1.5) == 3.0
 
 
+# two NamedTuples that print alike (as computed torque's and PD + gravity's states: one class name, fields of one
+# type, the fields' names apart, by which numba's dispatcher tells them apart), a function numba resolves by their
+# class, and a cached function calling it: its two specialisations differ only in what they call
+KIND = """
+from typing import NamedTuple
+
+class State(NamedTuple):
+    {field}: float
+"""
+CALLS = """
+import math
+
+from numba import njit
+from numba.extending import overload
+
+import kind_a, kind_b
+
+def value(s):
+    raise NotImplementedError
+
+@overload(value)
+def _value(s):
+    if getattr(s, "instance_class", None) is kind_a.State:
+        return lambda s: s[0] + 1.0
+    if getattr(s, "instance_class", None) is kind_b.State:
+        return lambda s: s[0] + 2.0
+
+@njit
+def inner(s):
+    acc = s[0]
+{busy}
+    return value(s) + 0.0 * acc
+
+@njit(cache=True)
+def through(s):
+    return inner(s)
+""".replace(
+    # a body too long for LLVM to inline `inner` into `through`: then `through` calls it by its symbol, as the
+    # loop calls its periods
+    "{busy}",
+    "\n".join(f"    acc = math.sin(acc * {i + 1.5}) + math.cos(acc + {i})" for i in range(60)),
+)
+# one process (as soarobot's, with the fixes), forking one child per kind that compiles `through` for it: both
+# start from the parent's compile history, as a pool's workers do
+FORKS = """
+import os, sys
+import soarobot.foundation._numba_cache  # noqa: F401
+import numba  # noqa: F401
+for kind in ("kind_a", "kind_b"):
+    pid = os.fork()
+    if pid == 0:
+        import importlib
+        calls, k = importlib.import_module("calls"), importlib.import_module(kind)
+        calls.through(k.State(0.0))
+        os._exit(0)
+    assert os.waitpid(pid, 0)[1] == 0
+"""
+LOAD_BOTH = """
+import calls, kind_a, kind_b
+print(calls.through(kind_a.State(0.0)), calls.through(kind_b.State(0.0)))
+print(sum(calls.through.stats.cache_hits.values()))
+"""
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="needs fork")
+def test_forks_compiling_types_that_print_alike_give_each_its_own_symbol(tmp_path):
+    import os
+
+    for name, text in (("kind_a", KIND.format(field="x")), ("kind_b", KIND.format(field="y")), ("calls", CALLS)):
+        (tmp_path / f"{name}.py").write_text(text)
+    src = str(SRC.parent)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), src]), NUMBA_CACHE_DIR=str(tmp_path / "nc"))
+    subprocess.run([sys.executable, "-c", FORKS], env=env, check=True, timeout=300)
+    out = subprocess.run([sys.executable, "-c", LOAD_BOTH], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    values, hits = out.stdout.split("\n")[:2]
+    assert hits == "2"  # both loaded from the cache the forks wrote
+    # each specialisation runs its own code (one symbol for both: the second call gave the first one's 1.0)
+    assert values == "1.0 2.0"
+
+
 def _imports_numba_njit(path: Path) -> bool:
     tree = ast.parse(path.read_text(), str(path))
     return any(
@@ -104,3 +186,28 @@ def test_the_lock_is_on_once_a_kernel_module_is_imported(module):
     code = f"import {module}; from numba.core.caching import IndexDataCacheFile as F; print(F.save.__module__)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "soarobot.foundation._numba_cache"
+
+
+def test_a_law_whose_state_numba_cannot_tell_from_another_is_refused():
+    """numba's dispatcher fingerprints a NamedTuple by its class name, field names and values: a plug-in law whose
+    State copies computed torque's in those would run computed torque's loop."""
+    import types as pytypes
+    from typing import NamedTuple
+
+    import numpy as np
+
+    from soarobot.control import base, ctc
+    from soarobot.foundation.errors import SoarobotError
+
+    fields = {name: np.ndarray for name in ctc.State._fields}
+    copy = pytypes.ModuleType("my_law")
+    copy.State = NamedTuple("State", list(fields.items()))
+    with pytest.raises(
+        SoarobotError, match=r"my_law: its State has the class name and fields of soarobot\.control\.ctc"
+    ):
+        base.register_law(copy)
+    renamed = pytypes.ModuleType("my_law")
+    renamed.State = NamedTuple("MyLawState", list(fields.items()))
+    base.register_law(renamed)  # told apart by its name: accepted
+    assert base.law_module(pytypes.SimpleNamespace(instance_class=renamed.State)) is renamed
+    del base._LAW_OF_STATE[renamed.State]

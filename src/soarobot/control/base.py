@@ -68,8 +68,17 @@ _LAW_OF_STATE: dict = {}  # a law's State class -> its module (State, work, step
 
 def register_law(module) -> None:
     """Make the law ``module`` (one of the registry's) known to :func:`law_work`, :func:`law_step`,
-    :func:`law_outputs` and :func:`hold`."""
-    _LAW_OF_STATE[module.State] = module
+    :func:`law_outputs` and :func:`hold`. Refused for a ``State`` with the class name and field names of another
+    law's: numba's dispatcher tells two NamedTuples apart by those and their values' types alone (not by class),
+    so it would run the first law's compiled loop on the second one's state."""
+    state = module.State
+    for other, m in _LAW_OF_STATE.items():
+        if other is not state and (other.__name__, other._fields) == (state.__name__, state._fields):
+            raise SoarobotError(
+                f"law module {module.__name__}: its State has the class name and fields of {m.__name__}'s "
+                f"({state.__name__}{state._fields}), which numba's dispatcher cannot tell apart; rename the class"
+            )
+    _LAW_OF_STATE[state] = module
 
 
 def law_module(state_type):

@@ -1,20 +1,29 @@
-"""numba's on-disk cache, made safe for several processes compiling at once.
+"""numba's on-disk cache, made safe for several processes compiling at once: two fixes of numba 0.68.
 
-numba saves a compiled specialisation of a cached function (``numba.core.caching.IndexDataCacheFile.save``)
-by reading the function's index, taking the first data-file number the index does not use, writing the index
-and then the data file, with nothing held between processes. Two processes that compile different
-specialisations of one function at the same time -- a sweep's workers on different laws, ``soarobot compile
---jobs 2``, a background compile beside a run -- can take the same number: the index then keeps one of the two
-entries, and when the other process writes its data file last, that entry names the other specialisation's
-machine code. Every later process loads it for its own signature and runs it: a loop computing another law's
-torques, or reading memory laid out for another law. Eight processes each compiling one signature of one
-function left such a swapped entry in 3 of 16 rounds here (numba 0.68.1); tests/test_numba_cache.py forces the
-interleaving and checks that every entry names its own signature's code.
+**The index.** numba saves a compiled specialisation of a cached function
+(``numba.core.caching.IndexDataCacheFile.save``) by reading the function's index, taking the first data-file
+number the index does not use, writing the index and then the data file, with nothing held between processes.
+Two processes that compile different specialisations of one function at the same time -- a sweep's workers on
+different laws, ``soarobot compile --jobs 2``, a background compile beside a run -- can take the same number:
+the index then keeps one of the two entries, and when the other process writes its data file last, that entry
+names the other specialisation's machine code. Eight processes each compiling one signature of one function
+left such a swapped entry in 3 of 16 rounds here. Here every save holds an exclusive lock on a file beside the
+function's index (``<index>.nbi.lock``) from reading the index until the data file is written, and every load
+a shared one (``flock``, POSIX).
 
-Importing this module makes every save hold an exclusive lock on a file beside the function's index
-(``<index>.nbi.lock``) from reading the index until the data file is written, and every load a shared one, for
-every cached numba function in the process: numba's class is patched once, here. The lock is ``flock``
-(POSIX); the kernels get ``njit`` from :mod:`soarobot.foundation._numba`, which imports this module first.
+**The symbols.** numba names a compiled function's machine code by its module, name, argument types as text,
+and a number counted from 1 in each process (``FunctionIdentity._unique_ids``). Two specialisations whose
+argument types print alike -- computed torque's and PD + gravity's loops, whose states are NamedTuples named
+``State`` with the same fields -- compiled by two processes that had compiled as many functions before (the
+workers a pool forks, or two fresh commands) get the same symbol. A process that loads both from the cache
+links the second call to the first one's code: PD + gravity ran computed torque's law on its own state and
+diverged (what the fresh-clone CI of bb5a917 saw, its cache holding two ``_run`` entries of one symbol).
+numba issue #10486 reports the same; PyTensor draws the numbers at random, as done here: 64 random bits per
+function, so that no two processes share one, forked ones included.
+
+Both hold for every cached numba function in the process: numba's classes are patched once, here, before any
+soarobot kernel is compiled or loaded (the kernels get ``njit`` from :mod:`soarobot.foundation._numba`, which
+imports this module first). tests/test_numba_cache.py forces both failures and checks that they are gone.
 """
 
 from __future__ import annotations
@@ -22,8 +31,9 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import os
+import secrets
 
-from numba.core import caching
+from numba.core import bytecode, caching
 
 _File = caching.IndexDataCacheFile
 # numba's own methods (also when this module is reloaded: a lock taken twice by one process would wait forever)
@@ -65,3 +75,18 @@ _locked_save.__doc__ = f"numba's save under an exclusive lock (soarobot.foundati
 _locked_load.__doc__ = f"numba's load under a shared lock (soarobot.foundation._numba_cache).\n\n{_load.__doc__}"
 _locked_save.__wrapped__, _locked_load.__wrapped__ = _save, _load  # type: ignore[attr-defined]
 _File.save, _File.load = _locked_save, _locked_load
+
+
+class _RandomIds:
+    """An endless iterator of random 64-bit numbers: numba's function ids, unique across processes."""
+
+    def __iter__(self):
+        return self
+
+    def __next__(self) -> int:
+        return secrets.randbits(64)
+
+
+if not hasattr(bytecode.FunctionIdentity, "_unique_ids"):  # the numba this was written for has it
+    raise ImportError("numba.core.bytecode.FunctionIdentity has no _unique_ids: soarobot needs numba < 0.69")
+bytecode.FunctionIdentity._unique_ids = _RandomIds()  # type: ignore[assignment]
