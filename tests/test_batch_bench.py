@@ -75,16 +75,22 @@ def test_scaling_chain_matches_pinocchio_and_fit(tmp_path):
 def test_closed_loop_bench_rows_describe_the_runs():
     """One row per case, in order, with the steps of the run and its derived rates consistent (the wall times
     themselves are not compared: timing is not asserted)."""
+    from soarobot.foundation.warmup import compile_laws_together
+
     cases = (
         ("ctc", "soa", "rk4", "compiled"),
         ("act", "mujoco", "rk4", "compiled"),
         ("ctc", "mujoco", "euler", "python"),
         ("slotine-li", "mujoco", "rk4", "compiled", "industrial"),
+        ("act", "mujoco", "rk4", "own"),
     )
-    rows = bench.closed_loop(0.2, 1, cases=cases)
+    with compile_laws_together():  # as soarobot bench runs it
+        rows = bench.closed_loop(0.2, 1, cases=cases)
     assert [(r["controller"], r["plant"], r["integrator"], r["loop"]) for r in rows] == [c[:4] for c in cases]
-    assert [r["preset"] for r in rows] == ["ideal"] * 3 + ["industrial"]
-    assert [r["substeps"] for r in rows] == [1, 1, 1, 4]  # the industrial plant's 0.25 ms physics step
+    assert [r["preset"] for r in rows] == ["ideal"] * 3 + ["industrial", "ideal"]
+    assert [r["substeps"] for r in rows] == [1, 1, 1, 4, 1]  # the industrial plant's 0.25 ms physics step
+    # the compiled cases ran the one loop of all laws, "own" Craig's own loop, whatever the block said
+    assert [r["together"] for r in rows] == [True, True, False, True, False]
     for row in rows:
         assert row["steps"] == round(0.2 / 1e-3)  # the duration at the 1 ms control period
         assert np.isclose(row["us_per_step"], row["wall_s"] / row["steps"] * 1e6, rtol=1e-12)

@@ -426,12 +426,18 @@ def controller_step(chain, model, repeat: int) -> list[dict]:
     return rows
 
 
-CLOSED_LOOP_CASES = (  # (controller, plant, integrator, loop)
+# (controller, plant, integrator, loop): "compiled" the one loop of all laws (the study's: bench runs within
+# compile_laws_together), "own" each law's own compiled loop (simulate's), "python" the reference loop
+CLOSED_LOOP_CASES = (
     ("ctc", "mujoco", "rk4", "compiled"),
     ("pdg", "mujoco", "rk4", "compiled"),
     ("ctc", "mujoco", "rk4", "python"),
     ("act", "mujoco", "rk4", "compiled"),
     ("slotine-li", "mujoco", "rk4", "compiled"),
+    ("ctc", "mujoco", "rk4", "own"),
+    ("pdg", "mujoco", "rk4", "own"),
+    ("act", "mujoco", "rk4", "own"),
+    ("slotine-li", "mujoco", "rk4", "own"),
     ("ctc", "mujoco", "euler", "compiled"),
     ("ctc", "mujoco", "implicitfast", "compiled"),
     ("act", "mujoco", "implicitfast", "compiled"),
@@ -564,6 +570,7 @@ def closed_loop(duration: float, repeat: int, cases=CLOSED_LOOP_CASES) -> list[d
     period is the period's own cost (``period_us``), without the run's fixed costs (loading the robot, building
     the plant, sampling the trajectory, checking the record). Beside it the plant's physics alone, replayed at
     the run's states and torques (:func:`physics_alone`), and its free-motion ``mj_step`` (:func:`free_step`)."""
+    from ..foundation.warmup import compile_laws_together, laws_together
     from ..model.robots import load_robot
     from ..simulation.scenario import plant_from_preset, run_scenario
 
@@ -571,13 +578,17 @@ def closed_loop(duration: float, repeat: int, cases=CLOSED_LOOP_CASES) -> list[d
     rows = []
     for controller, plant, integrator, loop, *rest in cases:
         preset = rest[0] if rest else "ideal"  # a fifth entry: the plant preset (soarobot.plant.realistic)
-        kw = {"plant": plant, "integrator": integrator, "loop": loop, "plant_preset": preset}
+        kw = {"plant": plant, "integrator": integrator, "loop": "compiled" if loop == "own" else loop}
+        kw["plant_preset"] = preset
+        together = laws_together() and loop == "compiled"
 
         def run(d, controller=controller, kw=kw):
             return run_scenario(controller, "joint-sine", 1.5, d, **kw)
 
-        with warnings.catch_warnings():  # what the runs are timed for, not how they track (the realistic plant's
-            warnings.simplefilter("ignore", SoarobotWarning)  # masses ×1.5 saturates joint 1 now and then)
+        # what the runs are timed for, not how they track (the realistic plant's masses ×1.5 saturates joint 1
+        # now and then)
+        with warnings.catch_warnings(), compile_laws_together(together):
+            warnings.simplefilter("ignore", SoarobotWarning)
             run(0.05)  # loads (or compiles) the compiled code, which the timed runs should not pay
             best, result = _best_run(run, duration, repeat)
             short, short_result = _best_run(run, duration / 5, repeat)
@@ -592,6 +603,7 @@ def closed_loop(duration: float, repeat: int, cases=CLOSED_LOOP_CASES) -> list[d
                 "preset": preset,
                 "integrator": integrator,
                 "loop": loop,
+                "together": together,  # the one loop of all laws ran (a compiled case inside compile_laws_together)
                 "substeps": result.config["plant"]["substeps"],
                 "duration_s": duration,
                 "steps": steps,
@@ -790,7 +802,9 @@ def _print_closed_loop(rows: list) -> None:
         "\nclosed loop on the IRB 6620, joint-sine trajectory at 1 kHz, model masses ×1.5. wall: the whole run, "
         "best of runs; period: its cost per period without the run's fixed costs (the whole run less one of a "
         "fifth the length); physics: the plant's own steps alone at the run's states and torques (a realistic "
-        "plant: its substeps of mj_step per period); free: mj_step in free motion (MuJoCo's nstep loop):"
+        "plant: its substeps of mj_step per period); free: mj_step in free motion (MuJoCo's nstep loop); loop: "
+        "compiled, the one loop of all laws (the study's), own, each law's own compiled loop (simulate's), python, "
+        "the reference loop:"
     )
     print(
         f"  {'controller':11s} {'plant':7s} {'preset':10s} {'integrator':12s} {'loop':9s} {'wall s':>7s} "

@@ -214,15 +214,19 @@ LAWS_TOGETHER = "SOAROBOT_LOOP_LAWS"  # "together": the one loop of all laws (an
 
 
 @contextlib.contextmanager
-def compile_laws_together():
-    """Within the block, in this process and those it starts, the compiled closed loop is the one of all laws."""
+def compile_laws_together(together: bool = True):
+    """Within the block, in this process and those it starts, the compiled closed loop is the one of all laws
+    (``together=False``: each law's own loop, as ``simulate`` runs it, also inside a block that says together)."""
     before = os.environ.get(LAWS_TOGETHER)
-    os.environ[LAWS_TOGETHER] = "together"
+    if together:
+        os.environ[LAWS_TOGETHER] = "together"
+    else:
+        os.environ.pop(LAWS_TOGETHER, None)
     try:
         yield
     finally:
         if before is None:
-            del os.environ[LAWS_TOGETHER]
+            os.environ.pop(LAWS_TOGETHER, None)
         else:
             os.environ[LAWS_TOGETHER] = before
 
