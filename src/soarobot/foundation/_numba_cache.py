@@ -9,7 +9,7 @@ the index then keeps one of the two entries, and when the other process writes i
 names the other specialisation's machine code. Eight processes each compiling one signature of one function
 left such a swapped entry in 3 of 16 rounds here. Here every save holds an exclusive lock on a file beside the
 function's index (``<index>.nbi.lock``) from reading the index until the data file is written, and every load
-a shared one (``flock``, POSIX).
+a shared one (``flock``; on Windows msvcrt's exclusive lock for both).
 
 **The symbols.** numba names a compiled function's machine code by its module, name, argument types as text,
 and a number counted from 1 in each process (``FunctionIdentity._unique_ids``). Two specialisations whose
@@ -29,9 +29,14 @@ imports this module first). tests/test_numba_cache.py forces both failures and c
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import os
 import secrets
+
+try:
+    import fcntl
+except ImportError:  # Windows: msvcrt's byte-range lock, exclusive only (not run on this project's machines)
+    fcntl = None  # type: ignore[assignment]
+    import msvcrt
 
 from numba.core import bytecode, caching
 
@@ -43,7 +48,7 @@ _load = getattr(_File.load, "__wrapped__", _File.load)
 
 @contextlib.contextmanager
 def _locked(cache_file, exclusive: bool):
-    """Hold ``flock`` on ``<index>.lock`` of ``cache_file`` (exclusive to save, shared to load)."""
+    """Hold the lock on ``<index>.lock`` of ``cache_file`` (exclusive to save, shared to load)."""
     path = cache_file._index_path + ".lock"
     try:
         fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
@@ -55,10 +60,17 @@ def _locked(cache_file, exclusive: bool):
         yield
         return
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
-        yield
+        if fcntl is not None:
+            fcntl.flock(fd, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+            yield
+        else:
+            msvcrt.locking(fd, msvcrt.LK_LOCK, 1)  # retries for about 10 s, then raises
+            try:
+                yield
+            finally:
+                msvcrt.locking(fd, msvcrt.LK_UNLCK, 1)
     finally:
-        os.close(fd)  # releases the lock
+        os.close(fd)  # releases flock's lock
 
 
 def _locked_save(self, key, data):
