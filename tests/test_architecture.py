@@ -11,20 +11,10 @@ from pathlib import Path
 
 import pytest
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+# the layer of every package, lowest first: a module imports only from its own layer and the ones below
+from soarobot.foundation.layers import RANK
 
-# The layer of every module, lowest first: a module imports only from its own layer and the ones below. The one
-# place this is written; docs/architecture.md draws the same layers. A package's name covers its modules.
-LAYERS = {  # a package of src/soarobot -> its layer, lowest first
-    "foundation": ("foundation",),
-    "model": ("model",),
-    "recursions": ("recursions",),
-    "control and plant": ("control", "plant"),
-    "simulation": ("simulation",),
-    "study and sweep": ("study", "sweep", "identification", "render", "bench"),
-    "cli": ("cli", "__main__"),  # __main__: python -m soarobot
-}
-RANK = {module: rank for rank, modules in enumerate(LAYERS.values()) for module in modules}
+SRC = Path(__file__).resolve().parents[1] / "src"
 
 
 def modules(src: Path = SRC) -> dict[str, tuple[Path, bool]]:
@@ -114,7 +104,7 @@ def upward(graph: dict[str, set[str]]) -> list[str]:
 
 def test_every_module_has_a_layer():
     missing = sorted({m.split(".")[1] for m in modules() if "." in m} - set(RANK))
-    assert missing == [], f"modules without a layer in LAYERS: {missing}"
+    assert missing == [], f"modules without a layer in soarobot.foundation.layers.LAYERS: {missing}"
 
 
 def test_no_import_cycles():

@@ -5,7 +5,6 @@ from __future__ import annotations
 import importlib.util
 import io
 import sys
-from pathlib import Path
 
 from soarobot.foundation import warmup
 
@@ -142,10 +141,11 @@ def test_the_slots_together_cached_reads_are_the_loops_own():
     assert warmup.LAW_ARGUMENT in names and set(warmup.PHYSICS_SLOTS.values()) <= set(names)
 
 
-def test_the_loops_cache_goes_stale_with_any_file_whose_code_it_holds():
-    """numba checks a cached kernel's own file only: the closed loops' and the laws' Python steps' stamps also
-    cover every file their compiled code comes from (the recursions, the models, the plants' kernels), so that an
-    edited callee recompiles them instead of running the old code."""
+def test_a_kernels_cache_goes_stale_with_any_file_whose_code_it_can_hold():
+    """numba checks a cached kernel's own file only: every soarobot kernel's stamp also covers every file of its
+    layer and the layers below (soarobot.foundation._numba_cache), so that an edited callee recompiles the
+    closed loops, the laws' Python steps and every other kernel instead of running the old code; and no file of a
+    layer above."""
     import soarobot.control.ctc as ctc
     import soarobot.foundation._numba as plumbing
     import soarobot.model.spatial as spatial
@@ -154,14 +154,19 @@ def test_the_loops_cache_goes_stale_with_any_file_whose_code_it_holds():
     import soarobot.recursions.dynamics as dynamics
     import soarobot.recursions.kinematics as kinematics
     from soarobot.foundation import warmup
-    from soarobot.simulation import loop
+    from soarobot.simulation import loop, simulator
 
     def covered(kernel):
         own, *others = kernel._cache._cache_file._source_stamp
         return set(others)
 
+    def stamps(*modules):
+        return {warmup.source_stamp(m.__file__) for m in modules}
+
     below = (ctc, plumbing, spatial, dynamics, kinematics)
     for kernel in (loop._run, loop._run_stepwise):
-        assert {warmup.source_stamp(m.__file__) for m in (*below, plant_base, sensing)} <= covered(kernel)
-    assert {warmup.source_stamp(m.__file__) for m in below} <= covered(ctc.python_step)
-    assert len(warmup.layer_files("recursions")) == len(list(Path(dynamics.__file__).parent.glob("*.py")))
+        assert stamps(*below, plant_base, sensing, simulator) <= covered(kernel)
+    assert stamps(*below, plant_base) <= covered(ctc.python_step)
+    assert stamps(plumbing, spatial, kinematics) <= covered(dynamics.aba_kernel)
+    assert not stamps(ctc, plant_base, loop) & covered(dynamics.aba_kernel)  # nothing from the layers above
+    assert stamps(plumbing) <= covered(spatial.cross) and not stamps(kinematics) & covered(spatial.cross)

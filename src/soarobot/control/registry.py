@@ -15,8 +15,7 @@ state (its law by number, and one state of every law that joins it) gives the on
 at run time, which a command that runs several laws compiles once
 (:func:`soarobot.foundation.warmup.compile_laws_together`). A law whose module sets ``TOGETHER = False`` (the
 full-vector laws, whose kernel would lengthen that compile for every command) keeps its own loop there too.
-Two modules may share one ``State`` (and so one step and one compiled loop), as the full-vector laws do. The
-cached steps' and loops' stamps cover every source file of the layers their code comes from (:data:`FILES`).
+Two modules may share one ``State`` (and so one step and one compiled loop), as the full-vector laws do.
 """
 
 from __future__ import annotations
@@ -26,7 +25,6 @@ from typing import NamedTuple
 
 from numba.extending import overload
 
-from ..foundation import warmup
 from . import base
 from .base import law_outputs, law_step, law_work  # noqa: F401 - the loop's entry points, resolved by state type
 
@@ -47,14 +45,6 @@ for _m in MODULES:
 # the laws of the one loop of all laws, in Together's order: every law whose module does not set TOGETHER = False
 JOINED = tuple(m for m in MODULES if getattr(m, "TOGETHER", True))
 JOINED_CLASSES = tuple(m.CONTROLLER for m in JOINED)
-# the files whose code a law's compiled step holds: every source file of this layer and the layers below it (the
-# laws, their shared pieces, the recursions and models they call)
-FILES = warmup.layer_files("foundation", "model", "recursions", "control")
-# numba's cache of a function is keyed by its own file; each law's hold and python_step (base.law_entries) are
-# base.py's functions with the law's code compiled in, so a change in any of FILES makes them stale too (as
-# simulation.loop's _run); two laws sharing one state share them
-for _f in dict.fromkeys(f for m in MODULES for f in (m.hold, m.python_step)):
-    _f._cache._cache_file._source_stamp = (_f._cache._cache_file._source_stamp, *map(warmup.source_stamp, FILES))
 
 
 class Together(NamedTuple):

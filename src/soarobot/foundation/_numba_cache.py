@@ -24,11 +24,18 @@ function, so that no two processes share one, forked ones included.
 Both hold for every cached numba function in the process: numba's classes are patched once, here, before any
 soarobot kernel is compiled or loaded (the kernels get ``njit`` from :mod:`soarobot.foundation._numba`, which
 imports this module first). tests/test_numba_cache.py forces both failures and checks that they are gone.
+
+**The stamps.** numba checks a function's cache against its own source file only, so a cached kernel that
+calls a kernel of another file runs the old callee after that file is edited. The cache of every soarobot
+kernel is stamped here with the content hashes of every source file of its layer and the layers below
+(:func:`soarobot.foundation.layers.files_up_to`), which hold all the code that can be compiled into it: an edit
+to any of them compiles it again.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import secrets
 
@@ -39,6 +46,9 @@ except ImportError:  # Windows: msvcrt's byte-range lock, exclusive only (not ru
     import msvcrt
 
 from numba.core import bytecode, caching
+
+from . import warmup
+from .layers import RANK, files_up_to
 
 _File = caching.IndexDataCacheFile
 # numba's own methods (also when this module is reloaded: a lock taken twice by one process would wait forever)
@@ -102,3 +112,23 @@ class _RandomIds:
 if not hasattr(bytecode.FunctionIdentity, "_unique_ids"):  # the numba this was written for has it
     raise ImportError("numba.core.bytecode.FunctionIdentity has no _unique_ids: soarobot needs numba < 0.69")
 bytecode.FunctionIdentity._unique_ids = _RandomIds()  # type: ignore[assignment]
+
+
+_cache_init = getattr(caching.Cache.__init__, "__wrapped__", caching.Cache.__init__)
+
+
+def _stamped_init(self, py_func):
+    _cache_init(self, py_func)
+    parts = getattr(py_func, "__module__", "").split(".")
+    if len(parts) > 1 and parts[0] == "soarobot" and parts[1] in RANK:
+        self._cache_file._source_stamp = (self._cache_file._source_stamp, *_layer_stamps(parts[1]))
+
+
+@functools.lru_cache(maxsize=None)
+def _layer_stamps(package: str) -> tuple:
+    # once per layer and process: a file edited while the process runs is seen by the next process
+    return tuple(warmup.source_stamp(f) for f in files_up_to(package))
+
+
+_stamped_init.__wrapped__ = _cache_init  # type: ignore[attr-defined]
+caching.Cache.__init__ = _stamped_init  # type: ignore[method-assign]

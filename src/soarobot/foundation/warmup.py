@@ -19,8 +19,9 @@ process compile it (:func:`soarobot.simulation.scenario.loop_compiled_beside`) w
 (the regressors, the ellipse's inverse kinematics): on two cores the two compiles overlap instead of following
 each other. A process that reaches the loop meanwhile (a worker of the study's pool) waits for that compile in
 :func:`compiled_for` and then loads the loop from numba's cache, rather than compile it a second time. numba's
-cache is one index and data file per function, each written to a temporary file and renamed, so processes
-that compile different kernels, or the same one, at once leave it whole.
+cache is one index and data file per function; processes that compile kernels at once, different ones or
+specialisations of one, leave it whole only with the lock and the random function numbers of
+:mod:`soarobot.foundation._numba_cache`.
 """
 
 from __future__ import annotations
@@ -331,20 +332,10 @@ def together_cached(kernel, plant: str) -> bool:
     )
 
 
-def layer_files(*packages: str) -> tuple[str, ...]:
-    """Every source file of these packages of soarobot ("control", "plant" …), sorted: what the stamp of a cached
-    kernel covers when code from all of them is compiled into it (numba itself checks the kernel's own file only,
-    so an edited callee elsewhere would leave the cached kernel stale)."""
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[1]
-    return tuple(sorted(str(f) for name in packages for f in (root / name).rglob("*.py")))
-
-
 def source_stamp(path: str) -> bytes:
     """A source file's stamp as numba (0.68) records a kernel's own: the SHA-256 of its content, so that a
-    reinstall that writes the same file anew (a new modification time) keeps the cache. The cache of a kernel that
-    compiles other files' code into it adds their stamps to its own (soarobot.simulation.loop)."""
+    reinstall that writes the same file anew (a new modification time) keeps the cache. Every soarobot kernel's
+    cache adds the stamps of the files whose code it can hold (soarobot.foundation._numba_cache)."""
     st = os.stat(path)
     return _content_hash(path, st.st_mtime, st.st_size)
 

@@ -39,7 +39,6 @@ from typing import NamedTuple
 import numpy as np
 from ..foundation._numba import njit
 
-from ..foundation import warmup
 from ..control import Controller
 from ..control.registry import BUILT_IN, Together, law_outputs, law_step, law_work, state_for
 from ..foundation.errors import SoarobotError
@@ -426,17 +425,6 @@ def _soa_acceleration(real, soa, state, applied, scratch):
         _aba(soa.model, q, qd, torque, qdd)
     else:
         _aba(soa.model, q, qd, applied, qdd)
-
-
-# numba's cache of _run is keyed by loop.py's source alone; the laws' steps, the plants' kernels and the recursions
-# they call are compiled into it, so a change in any file of those layers must make the cached loops stale too:
-# their stamps cover every source file of the packages below this one (FILES, the laws', among them).
-SOURCES = warmup.layer_files("foundation", "model", "recursions", "control", "plant")
-for _kernel in (_run, _run_stepwise):
-    _kernel._cache._cache_file._source_stamp = (
-        _kernel._cache._cache_file._source_stamp,
-        *(warmup.source_stamp(f) for f in SOURCES),
-    )
 
 
 # The plants the compiled loop runs (exact classes; PayloadPlant's payload events between stretches, CompiledLoop.run)
