@@ -211,3 +211,30 @@ def test_a_law_whose_state_numba_cannot_tell_from_another_is_refused():
     base.register_law(renamed)  # told apart by its name: accepted
     assert base.law_module(pytypes.SimpleNamespace(instance_class=renamed.State)) is renamed
     del base._LAW_OF_STATE[renamed.State]
+
+
+def test_a_cache_that_cannot_be_locked_still_caches_and_says_so(tmp_path, monkeypatch):
+    """A file system without flock (some network mounts) makes each save run numba's own unlocked one, with one
+    warning naming the folder, rather than fail the compile."""
+    import errno
+    import warnings
+
+    from soarobot.foundation import _numba_cache
+    from soarobot.foundation.errors import SoarobotWarning
+
+    module = f"unlockable_{time.time_ns()}"
+    (tmp_path / f"{module}.py").write_text(SOURCE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+
+    def no_flock(fd, how):
+        raise OSError(errno.ENOLCK, "No locks available")
+
+    monkeypatch.setattr(_numba_cache.fcntl, "flock", no_flock)
+    twice = importlib.import_module(module).twice
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        for signature in SIGNATURES:
+            twice.compile(signature)
+    said = [str(w.message) for w in seen if issubclass(w.category, SoarobotWarning)]
+    assert len(said) == 1 and "cannot be locked (" in said[0] and "No locks available" in said[0]
+    assert len(twice._cache._cache_file._load_index()) == 2  # both saved all the same

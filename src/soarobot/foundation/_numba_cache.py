@@ -38,6 +38,7 @@ import contextlib
 import functools
 import os
 import secrets
+import warnings
 
 try:
     import fcntl
@@ -48,6 +49,7 @@ except ImportError:  # Windows: msvcrt's byte-range lock, exclusive only (not ru
 from numba.core import bytecode, caching
 
 from . import warmup
+from .errors import SoarobotWarning
 from .layers import RANK, files_up_to
 
 _File = caching.IndexDataCacheFile
@@ -56,31 +58,69 @@ _save = getattr(_File.save, "__wrapped__", _File.save)
 _load = getattr(_File.load, "__wrapped__", _File.load)
 
 
+def _open_lock(path: str) -> int:
+    """The lock file's descriptor: made if missing; read-only where another user made it (flock needs no write)."""
+    try:
+        return os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    except PermissionError:
+        return os.open(path, os.O_RDONLY)
+
+
+def _lock(fd: int, exclusive: bool) -> None:
+    if fcntl is not None:
+        fcntl.flock(fd, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+    else:
+        msvcrt.locking(fd, msvcrt.LK_LOCK, 1)  # retries for about 10 s, then raises
+
+
+_UNLOCKED: set = set()  # the cache folders said to be unlocked, once each
+
+
+def _say_unlocked(path: str, error: OSError) -> None:
+    folder = os.path.dirname(path)
+    if folder not in _UNLOCKED:
+        _UNLOCKED.add(folder)
+        warnings.warn(
+            f"numba's cache in {folder} cannot be locked ({error}): processes that compile at the same time may "
+            "leave it naming one kernel's code for another's; compile in one process at a time there, or set "
+            "NUMBA_CACHE_DIR to a local folder",
+            SoarobotWarning,
+            stacklevel=2,
+        )
+
+
 @contextlib.contextmanager
 def _locked(cache_file, exclusive: bool):
-    """Hold the lock on ``<index>.lock`` of ``cache_file`` (exclusive to save, shared to load)."""
+    """Hold the lock on ``<index>.lock`` of ``cache_file`` (exclusive to save, shared to load). Where the lock
+    cannot be had (a file system without flock, a lock file that cannot be opened) numba's own unlocked save and
+    load run, and a warning says so once per folder; a load from a folder that is missing or not writable needs
+    no lock (no process can save there) and says nothing."""
     path = cache_file._index_path + ".lock"
     try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
-    except OSError:
+        fd = _open_lock(path)
+    except OSError as e:
         if exclusive:
-            raise
-        # the cache folder is missing or not writable: nothing is cached there yet, or no process can save
-        # there, so there is no writer to wait for
+            _say_unlocked(path, e)
         yield
         return
     try:
-        if fcntl is not None:
-            fcntl.flock(fd, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
-            yield
-        else:
-            msvcrt.locking(fd, msvcrt.LK_LOCK, 1)  # retries for about 10 s, then raises
-            try:
-                yield
-            finally:
-                msvcrt.locking(fd, msvcrt.LK_UNLCK, 1)
+        _lock(fd, exclusive)
+    except OSError as e:
+        os.close(fd)
+        _say_unlocked(path, e)
+        yield
+        return
+    except BaseException:
+        os.close(fd)
+        raise
+    try:
+        yield
     finally:
-        os.close(fd)  # releases flock's lock
+        try:
+            if fcntl is None:
+                msvcrt.locking(fd, msvcrt.LK_UNLCK, 1)
+        finally:
+            os.close(fd)  # releases flock's lock
 
 
 def _locked_save(self, key, data):
