@@ -103,7 +103,9 @@ class SlotineLi(SlidingGains, MassAdaptive):
     """
 
     name = "slotine-li"
-    compile_seconds = 10  # the first run's compile of its loop with an empty cache (soarobot.simulation.loop)
+    # the first run's compile of its loop with an empty cache (soarobot.simulation.loop): 8.9 s and 12.7 s
+    # measured on the same 2-core machine on two days
+    compile_seconds = 15
 
     def __init__(
         self,
