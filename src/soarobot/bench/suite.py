@@ -578,8 +578,12 @@ def closed_loop(duration: float, repeat: int, cases=CLOSED_LOOP_CASES) -> list[d
     rows = []
     for controller, plant, integrator, loop, *rest in cases:
         preset = rest[0] if rest else "ideal"  # a fifth entry: the plant preset (soarobot.plant.realistic)
-        kw = {"plant": plant, "integrator": integrator, "loop": "compiled" if loop == "own" else loop}
-        kw["plant_preset"] = preset
+        kw = {
+            "plant": plant,
+            "integrator": integrator,
+            "loop": "compiled" if loop == "own" else loop,
+            "plant_preset": preset,
+        }
         together = laws_together() and loop == "compiled"
 
         def run(d, controller=controller, kw=kw):

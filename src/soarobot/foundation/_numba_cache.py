@@ -89,30 +89,35 @@ def _say_unlocked(path: str, error: OSError) -> None:
         )
 
 
-@contextlib.contextmanager
-def _locked(cache_file, exclusive: bool):
-    """Hold the lock on ``<index>.lock`` of ``cache_file`` (exclusive to save, shared to load). Where the lock
-    cannot be had (a file system without flock, a lock file that cannot be opened) numba's own unlocked save and
-    load run, and a warning says so once per folder; a load from a folder that is missing or not writable needs
-    no lock (no process can save there) and says nothing."""
-    path = cache_file._index_path + ".lock"
+def _acquire(path: str, exclusive: bool) -> int | None:
+    """The lock file's descriptor, its lock held; None where the lock cannot be had (a file system without flock,
+    a lock file that cannot be opened: said once per folder) or is not needed (a load from a folder that is
+    missing or not writable, where no process can save)."""
     try:
         fd = _open_lock(path)
     except OSError as e:
         if exclusive:
             _say_unlocked(path, e)
-        yield
-        return
+        return None
     try:
         _lock(fd, exclusive)
-    except OSError as e:
+    except BaseException as e:
         os.close(fd)
+        if not isinstance(e, OSError):
+            raise
         _say_unlocked(path, e)
+        return None
+    return fd
+
+
+@contextlib.contextmanager
+def _locked(cache_file, exclusive: bool):
+    """Hold the lock on ``<index>.lock`` of ``cache_file`` (exclusive to save, shared to load), where it can be
+    had (:func:`_acquire`); else numba's own unlocked save and load run."""
+    fd = _acquire(cache_file._index_path + ".lock", exclusive)
+    if fd is None:
         yield
         return
-    except BaseException:
-        os.close(fd)
-        raise
     try:
         yield
     finally:
